@@ -1,0 +1,97 @@
+"""A pneumatic drive: valve, lines, cylinder, chambers and friction, bound to an actuator.
+
+The drive binds by name to an MJCF actuator (``motor`` or ``general``, any
+transmission). Each step it reads the piston position and velocity from that
+actuator's transmission (``actuator_length``, ``actuator_velocity``) and
+writes the piston force into its ``ctrl``; the actuator's ``gear`` turns that
+into joint or tendon force (for the Tsiclon arm, the gear is the lever l).
+So the layer never needs to know how the cylinder is mounted::
+
+    x = actuator_length - length_at_zero_m      (piston position, 0..stroke)
+    ctrl = F_pneumatic(p_A, p_B) - B x'
+"""
+
+import dataclasses
+
+from pneumanip import _validate as v
+from pneumanip.actuators.air import P_ATM, T_ROOM
+from pneumanip.actuators.chamber import Thermodynamics
+from pneumanip.actuators.cylinders import Cylinder
+from pneumanip.actuators.friction import Friction
+from pneumanip.actuators.tubes import Tube
+from pneumanip.actuators.valves import OnOffValve, ProportionalValve
+
+
+@dataclasses.dataclass(frozen=True)
+class PneumaticDrive:
+    """Everything one pneumatic axis is made of.
+
+    Attributes:
+      name: the drive's (and axis') name.
+      actuator: name of the MJCF actuator it drives.
+      cylinder: the cylinder(s).
+      valve: a ProportionalValve or OnOffValve.
+      tube_a, tube_b: the lines to ports A and B (``Tube(enabled=False)`` for none).
+      friction: seal and guide friction, applied at the actuator's joint or tendon.
+      thermo: chamber thermodynamics.
+      supply_gauge_pa: supply pressure above atmosphere; 6 bar, the seed.
+      supply_temperature_k: assumed room temperature.
+      exhaust_pa: exhaust (absolute); the atmosphere.
+      initial_gauge_pa: chamber gauge pressures (A, B) at the start; None for
+        both at half the supply, a closed-centre valve at rest (assumed).
+      length_at_zero_m: actuator length at which the piston is at x = 0.
+    """
+
+    name: str
+    actuator: str
+    cylinder: Cylinder
+    valve: ProportionalValve | OnOffValve = dataclasses.field(default_factory=ProportionalValve)
+    tube_a: Tube = dataclasses.field(default_factory=Tube)
+    tube_b: Tube = dataclasses.field(default_factory=Tube)
+    friction: Friction = dataclasses.field(default_factory=Friction)
+    thermo: Thermodynamics = dataclasses.field(default_factory=Thermodynamics)
+    supply_gauge_pa: float = 6e5
+    supply_temperature_k: float = T_ROOM
+    exhaust_pa: float = P_ATM
+    initial_gauge_pa: tuple[float, float] | None = None
+    length_at_zero_m: float = 0.0
+
+    def __post_init__(self):
+        name = f"PneumaticDrive({self.name!r})"
+        if not isinstance(self.name, str) or not self.name:
+            raise v.ConfigError(f"PneumaticDrive.name must be a non-empty string, got {self.name!r}")
+        if not isinstance(self.actuator, str) or not self.actuator:
+            raise v.ConfigError(f"{name}.actuator must be an actuator name, got {self.actuator!r}")
+        for field, kind in (
+            ("cylinder", Cylinder),
+            ("valve", (ProportionalValve, OnOffValve)),
+            ("tube_a", Tube),
+            ("tube_b", Tube),
+            ("friction", Friction),
+            ("thermo", Thermodynamics),
+        ):
+            if not isinstance(getattr(self, field), kind):
+                raise v.ConfigError(f"{name}.{field} has the wrong type: {type(getattr(self, field)).__name__}")
+        v.in_range(name, "supply_gauge_pa", self.supply_gauge_pa, 0.0, 5e6, lo_open=True)
+        v.positive(name, "supply_temperature_k", self.supply_temperature_k)
+        v.in_range(name, "exhaust_pa", self.exhaust_pa, 0.0, self.supply_pa, lo_open=True, hi_open=True)
+        if self.initial_gauge_pa is not None:
+            for i, p in enumerate(self.initial_gauge_pa):
+                v.in_range(name, f"initial_gauge_pa[{i}]", p, self.exhaust_pa - P_ATM, self.supply_gauge_pa)
+        v.finite(name, "length_at_zero_m", self.length_at_zero_m)
+
+    @property
+    def supply_pa(self) -> float:
+        """Absolute supply pressure, Pa."""
+        return self.supply_gauge_pa + P_ATM
+
+    def initial_pressures(self) -> tuple[float, float]:
+        """Absolute chamber pressures (A, B) at the start, Pa."""
+        if self.initial_gauge_pa is None:
+            mid = P_ATM + 0.5 * self.supply_gauge_pa
+            return mid, mid
+        return tuple(P_ATM + g for g in self.initial_gauge_pa)
+
+    def replace(self, **changes) -> "PneumaticDrive":
+        """A copy with ``changes``, validated again."""
+        return dataclasses.replace(self, **changes)

@@ -1,0 +1,101 @@
+"""Seal and guide friction of a pneumatic drive.
+
+The friction force opposes motion with the Stribeck envelope::
+
+    F_f(v, x) = s_run m(x) [F_c + (F_s - F_c) exp(-(v/v_s)^2)] sign(v) + B v
+
+``F_s`` breakaway (static), ``F_c`` Coulomb, ``v_s`` Stribeck velocity, ``B``
+viscous coefficient; ``s_run`` a per-run random scale and ``m(x)`` a smooth
+random map along the stroke (both seeded), the seed's "friction has a
+stochastic character".
+
+How it reaches MuJoCo: the dry part is written every step into the joint's
+(or tendon's) ``frictionloss``, a constraint that MuJoCo solves implicitly,
+so a carriage at rest truly sticks until the net force exceeds ``F_s`` and
+slides at exactly the envelope's value otherwise. A force law ``-F sign(v)``
+would need a regularisation (``tanh(v/eps)``) that makes the carriage creep at
+rest and is stiff at a 1 ms step. The viscous part ``B v`` is a plain force
+added to the drive's. MuJoCo builds the constraint at the start of a step, so
+the envelope lags the velocity by one step (1 ms: negligible beside ``v_s``).
+"""
+
+import dataclasses
+
+import numpy as np
+
+from pneumanip import _validate as v
+
+NMAP = 16
+"""Knots of the friction map along the stroke."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Friction:
+    """Stribeck friction with seeded variation.
+
+    Attributes:
+      static_n: breakaway force F_s, N.
+      coulomb_n: sliding force F_c <= F_s, N.
+      stribeck_velocity_m_s: v_s, m/s.
+      viscous_n_s_m: B, N s/m.
+      run_scale_sigma: standard deviation of the per-run scale's log; 0 for none.
+      map_amplitude: relative amplitude of the map along the stroke; 0 for none.
+    """
+
+    static_n: float = 0.0
+    coulomb_n: float = 0.0
+    stribeck_velocity_m_s: float = 0.01
+    viscous_n_s_m: float = 0.0
+    run_scale_sigma: float = 0.0
+    map_amplitude: float = 0.0
+
+    def __post_init__(self):
+        name = type(self).__name__
+        v.nonnegative(name, "static_n", self.static_n)
+        v.in_range(name, "coulomb_n", self.coulomb_n, 0.0, self.static_n)
+        v.positive(name, "stribeck_velocity_m_s", self.stribeck_velocity_m_s)
+        v.nonnegative(name, "viscous_n_s_m", self.viscous_n_s_m)
+        v.in_range(name, "run_scale_sigma", self.run_scale_sigma, 0.0, 1.0)
+        v.in_range(name, "map_amplitude", self.map_amplitude, 0.0, 0.9)
+
+    def envelope(self, velocity):
+        """Dry friction magnitude ``F_c + (F_s - F_c) exp(-(v/v_s)^2)`` (N), no variation."""
+        u = np.asarray(velocity, dtype=float) / self.stribeck_velocity_m_s
+        return self.coulomb_n + (self.static_n - self.coulomb_n) * np.exp(-u * u)
+
+    def sample(self, rng: np.random.Generator) -> tuple[float, np.ndarray]:
+        """Draw a run's scale and its map along the stroke, ``(s_run, m[NMAP])``."""
+        scale = float(np.exp(rng.normal(0.0, self.run_scale_sigma))) if self.run_scale_sigma else 1.0
+        if self.map_amplitude == 0.0:
+            return scale, np.ones(NMAP)
+        # a few smooth modes along the stroke, random phases: seals and tube wear
+        u = np.linspace(0.0, 1.0, NMAP)
+        k = np.arange(1, 4)
+        amp = rng.normal(0.0, 1.0, k.size) / k
+        phase = rng.uniform(0.0, 2 * np.pi, k.size)
+        shape = (amp[:, None] * np.sin(np.pi * k[:, None] * u[None, :] + phase[:, None])).sum(0)
+        shape /= max(np.abs(shape).max(), 1e-12)
+        return scale, 1.0 + self.map_amplitude * shape
+
+
+def origa_p210_friction(**overrides) -> Friction:
+    """Friction of the seed's X axis.
+
+    static_n: 3.5 kgf = 34.3 N, the seed's medium static friction.
+    coulomb_n: assumed 0.7 F_s = 24 N, the usual sliding-to-breakaway ratio
+      of lip seals (Stribeck curves measured on pneumatic cylinders).
+    stribeck_velocity_m_s: assumed 0.01 m/s, same sources' order.
+    viscous_n_s_m: assumed 60 N s/m, which with F_c gives about 40 N at 0.3 m/s.
+    run_scale_sigma: assumed 0.1, and map_amplitude 0.15: spread between runs
+      and along the stroke of the order measured on rodless cylinders.
+    """
+    base = dict(
+        static_n=3.5 * 9.80665,
+        coulomb_n=0.7 * 3.5 * 9.80665,
+        stribeck_velocity_m_s=0.01,
+        viscous_n_s_m=60.0,
+        run_scale_sigma=0.1,
+        map_amplitude=0.15,
+    )
+    base.update(overrides)
+    return Friction(**base)

@@ -1,0 +1,250 @@
+"""The layer that couples pneumatic drives to MuJoCo actuators each step.
+
+Per MuJoCo step of length ``dt``, after the positions and velocities of time
+``t`` are computed (``mj_step1``, or a batch step to ``mjSTAGE_VEL``) and
+before the integration (``mj_step2``), :meth:`PneumaticLayer.step`:
+
+1. integrates every chamber from the previous step to ``t`` in ``nsubstep``
+   substeps (exact compression, exponential-Euler flow: see :mod:`.chamber`),
+   with the piston volumes interpolated from the previous position to this;
+2. writes ``F(p_A, p_B) - B v`` into the actuator's ``ctrl`` and the dry
+   friction envelope into the joint's or tendon's ``frictionloss``;
+3. moves each valve (DAC, dither, hysteresis, spool lag, line delay) under the
+   new command, which acts over the coming step.
+
+The force MuJoCo integrates over ``[t, t + dt]`` is the one of the pressures
+at ``t``: a first-order explicit coupling, stable because the pneumatic
+spring (a few Hz) is far below ``1/dt``. Every state is an ``(nsim, ndrive)``
+array; one simulation is ``nsim = 1``.
+"""
+
+import mujoco
+import numpy as np
+
+from pneumanip.actuators import _kernel as K
+from pneumanip.actuators.air import R_AIR
+from pneumanip.actuators.drive import PneumaticDrive
+from pneumanip.actuators.friction import NMAP
+from pneumanip.actuators.valves import PROPORTIONAL
+from pneumanip.errors import ConfigError, SimulationDiverged
+
+
+def _closest(name: str, options) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(name, list(options), n=1)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+class PneumaticLayer:
+    """Pneumatic drives of ``nsim`` simulations of one MuJoCo model.
+
+    Args:
+      model: the MjModel the drives act in (read for names and transmissions).
+      drives: the drives, each bound by name to one of the model's actuators.
+      nsim: number of simulations.
+      dt: the MuJoCo timestep the layer is stepped with, s.
+      nsubstep: chamber substeps per MuJoCo step.
+      seed: seeds the per-run friction variation (simulation i uses
+        ``seed + i``), so a batch equals the same runs one at a time.
+
+    Attributes:
+      P: ``(nsim x ndrive x NPAR)`` parameters; per-simulation values may be
+        written (see :meth:`set`).
+      S: ``(nsim x ndrive x NSTATE)`` states.
+      cmd: ``(nsim x ndrive)`` valve commands: DAC codes for proportional
+        valves, -1/0/1 for on/off valves.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        drives: list[PneumaticDrive],
+        *,
+        nsim: int = 1,
+        nsubstep: int = 2,
+        seed: int = 0,
+    ):
+        if not isinstance(nsim, int) or nsim < 1:
+            raise ConfigError(f"nsim must be an integer >= 1, got {nsim!r}")
+        if not isinstance(nsubstep, int) or not 1 <= nsubstep <= 1000:
+            raise ConfigError(f"nsubstep must be an integer in [1, 1000], got {nsubstep!r}")
+        names = [d.name for d in drives]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"drive names must be unique, got {names}")
+        self.model = model
+        self.drives = list(drives)
+        self.names = names
+        self.nsim = nsim
+        self.ndrive = len(drives)
+        self.nsubstep = nsubstep
+        self.dt = float(model.opt.timestep)
+        self.act = np.zeros(self.ndrive, np.int64)
+        self.fkind = np.zeros(self.ndrive, np.int64)
+        self.fid = np.zeros(self.ndrive, np.int64)
+        act_names = [model.actuator(i).name for i in range(model.nu)]
+        for j, d in enumerate(drives):
+            aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, d.actuator)
+            if aid < 0:
+                raise ConfigError(
+                    f"drive {d.name!r}: actuator {d.actuator!r} not in the model "
+                    f"(actuators: {', '.join(act_names) or 'none'}){_closest(d.actuator, act_names)}"
+                )
+            if model.actuator_dyntype[aid] != mujoco.mjtDyn.mjDYN_NONE or (
+                model.actuator_gaintype[aid] != mujoco.mjtGain.mjGAIN_FIXED
+                or model.actuator_biastype[aid] != mujoco.mjtBias.mjBIAS_NONE
+                or model.actuator_gainprm[aid, 0] != 1.0
+            ):
+                raise ConfigError(
+                    f"drive {d.name!r}: actuator {d.actuator!r} must be a motor "
+                    "(no dynamics, gain 1, no bias) so that ctrl is the piston force"
+                )
+            if model.actuator_ctrllimited[aid]:
+                raise ConfigError(
+                    f"drive {d.name!r}: actuator {d.actuator!r} must not be ctrllimited; "
+                    "the pneumatic force is limited by the pressures"
+                )
+            self.act[j] = aid
+            if d.friction.static_n > 0 or d.friction.coulomb_n > 0:
+                trn = model.actuator_trntype[aid]
+                tid = model.actuator_trnid[aid, 0]
+                if trn == mujoco.mjtTrn.mjTRN_JOINT:
+                    self.fkind[j] = K.FRICTION_DOF
+                    self.fid[j] = model.jnt_dofadr[tid]
+                elif trn == mujoco.mjtTrn.mjTRN_TENDON:
+                    self.fkind[j] = K.FRICTION_TENDON
+                    self.fid[j] = tid
+                else:
+                    raise ConfigError(
+                        f"drive {d.name!r}: dry friction needs a joint or tendon transmission; "
+                        f"actuator {d.actuator!r} has another (set friction static_n = coulomb_n = 0)"
+                    )
+        self.P = np.zeros((nsim, self.ndrive, K.NPAR))
+        self.MAP = np.ones((nsim, self.ndrive, NMAP))
+        for j, d in enumerate(drives):
+            self.P[:, j, :] = self._params(d, model, int(self.act[j]))
+        for i in range(nsim):
+            rng = np.random.default_rng([seed, i])
+            for j, d in enumerate(drives):
+                scale, fmap = d.friction.sample(rng)
+                self.P[i, j, K.F_SCALE] = scale
+                self.MAP[i, j] = fmap
+        nbuf = int(self.P[:, :, K.DELAY_STEPS].max()) + 1 if self.ndrive else 1
+        self.BUF = np.zeros((nsim, self.ndrive, nbuf))
+        self.S = K.empty_state(nsim, self.ndrive)
+        self.cmd = np.zeros((nsim, self.ndrive))
+        self.reset()
+
+    def _params(self, d: PneumaticDrive, model, aid: int) -> np.ndarray:
+        p = np.zeros(K.NPAR)
+        c, vlv = d.cylinder, d.valve
+        p[K.AREA_A], p[K.AREA_B] = c.area_a, c.area_b
+        p[K.STROKE], p[K.COUNT], p[K.X0] = c.stroke_m, c.count, d.length_at_zero_m
+        p[K.VDEAD_A] = c.dead_volume_a_m3 * c.count + d.tube_a.volume_m3
+        p[K.VDEAD_B] = c.dead_volume_b_m3 * c.count + d.tube_b.volume_m3
+        p[K.P_SUP], p[K.T_SUP] = d.supply_pa, d.supply_temperature_k
+        p[K.P_EXH], p[K.T_EXH] = d.exhaust_pa, d.thermo.wall_temperature_k
+        p[K.VKIND] = vlv.kind
+        p[K.C_MAX] = vlv.conductance
+        p[K.C_LEAK] = vlv.conductance * vlv.leakage_fraction
+        p[K.B_CRIT], p[K.M_SUB] = vlv.critical_ratio, vlv.subsonic_index
+        from pneumanip.actuators.orifice import R_LAMINAR
+
+        p[K.R_LAM] = R_LAMINAR
+        p[K.TAU_SPOOL] = vlv.spool_time_constant_s
+        if vlv.kind == PROPORTIONAL:
+            p[K.HYST], p[K.FS_MA], p[K.LEVELS] = vlv.hysteresis_ma, vlv.full_scale_ma, vlv.levels
+            p[K.DITHER_A], p[K.DITHER_HZ] = vlv.dither_amplitude_ma, vlv.dither_hz
+            p[K.Z1], p[K.Z2], p[K.Z3], p[K.Z4] = vlv.zones_ma
+        else:
+            p[K.POSITIONS], p[K.SW_DELAY] = vlv.positions, vlv.switching_delay_s
+        ct_a, ct_b = d.tube_a.conductance, d.tube_b.conductance
+        p[K.INV_C2_TA] = 0.0 if np.isinf(ct_a) else 1.0 / ct_a**2
+        p[K.INV_C2_TB] = 0.0 if np.isinf(ct_b) else 1.0 / ct_b**2
+        delay = max(d.tube_a.delay_s, d.tube_b.delay_s)
+        p[K.DELAY_STEPS] = int(round(delay / model.opt.timestep))
+        p[K.THERMO] = d.thermo.code
+        p[K.NPOLY], p[K.HA_WALL], p[K.T_WALL] = (
+            d.thermo.polytropic_exponent, d.thermo.wall_heat_w_k, d.thermo.wall_temperature_k,
+        )
+        f = d.friction
+        p[K.F_STATIC], p[K.F_COULOMB] = f.static_n, f.coulomb_n
+        p[K.V_STRIBECK], p[K.B_VISC], p[K.F_SCALE] = f.stribeck_velocity_m_s, f.viscous_n_s_m, 1.0
+        p[K.F_GEAR] = abs(model.actuator_gear[aid, 0])
+        return p
+
+    def reset(self) -> None:
+        """Return every drive to its initial pressures; masses are set at the first step."""
+        self.S[:] = K.empty_state(self.nsim, self.ndrive)
+        self.BUF[:] = 0.0
+        for j, d in enumerate(self.drives):
+            pa, pb = d.initial_pressures()
+            self.S[:, j, K.PA], self.S[:, j, K.PB] = pa, pb
+            if d.valve.kind == PROPORTIONAL:
+                self.cmd[:, j] = d.valve.code(d.valve.null_ma)
+                self.S[:, j, K.IPLAY] = d.valve.null_ma
+            else:
+                self.cmd[:, j] = 0.0
+        self.S[:, :, K.MA] = np.nan  # marks "masses not yet set"
+
+    def _init_masses(self, alen: np.ndarray) -> None:
+        P, S = self.P, self.S
+        x = alen[:, self.act] - P[:, :, K.X0]
+        x = np.clip(x, 0.0, P[:, :, K.STROKE])
+        va = P[:, :, K.VDEAD_A] + P[:, :, K.COUNT] * P[:, :, K.AREA_A] * x
+        vb = P[:, :, K.VDEAD_B] + P[:, :, K.COUNT] * P[:, :, K.AREA_B] * (P[:, :, K.STROKE] - x)
+        T = P[:, :, K.T_SUP]
+        S[:, :, K.MA] = S[:, :, K.PA] * va / (R_AIR * T)
+        S[:, :, K.MB] = S[:, :, K.PB] * vb / (R_AIR * T)
+
+    def step(self, t, alen, avel, ctrl, fdof, ften) -> None:
+        """Advance every drive by one MuJoCo step; see the module docstring.
+
+        Args:
+          t: the simulation time of the current positions, s.
+          alen, avel: ``(nsim x nu)`` actuator lengths and velocities at ``t``.
+          ctrl: ``(nsim x nu)`` controls, written.
+          fdof: ``(nsim x nv)`` dof friction loss, written where drives act on joints.
+          ften: ``(nsim x ntendon)`` tendon friction loss, written likewise.
+
+        Raises:
+          SimulationDiverged: a chamber left the physically possible range.
+        """
+        if np.isnan(self.S[0, 0, K.MA]) if self.ndrive else False:
+            self._init_masses(alen)
+        bad = K.step(
+            self.P, self.S, self.MAP, self.BUF, self.cmd, alen, avel, ctrl, self.act,
+            fdof, ften, self.fkind, self.fid, float(t), self.dt, self.nsubstep,
+        )
+        if bad:
+            i, j = divmod(bad - 1, self.ndrive)
+            s = self.S[i, j]
+            raise SimulationDiverged(
+                f"simulation {i} diverged at t = {t:.4f} s in drive {self.names[j]!r}: "
+                f"p_A = {s[K.PA]:.6g} Pa, p_B = {s[K.PB]:.6g} Pa, m_A = {s[K.MA]:.3g} kg, "
+                f"m_B = {s[K.MB]:.3g} kg (allowed: 0 < p < 10 x supply, m > 0)",
+                time=float(t), sim=int(i), what=f"{self.names[j]}.pressure",
+            )
+
+    # named read-outs -------------------------------------------------------
+    def index(self, drive: str) -> int:
+        """Index of the drive called ``drive``."""
+        try:
+            return self.names.index(drive)
+        except ValueError:
+            raise ConfigError(
+                f"unknown drive {drive!r}; drives: {', '.join(self.names)}{_closest(drive, self.names)}"
+            ) from None
+
+    def pressures(self, drive: str) -> np.ndarray:
+        """``(nsim x 2)`` absolute chamber pressures (A, B) of ``drive``, Pa."""
+        j = self.index(drive)
+        return self.S[:, j, [K.PA, K.PB]]
+
+    def supply_mass(self) -> np.ndarray:
+        """``(nsim,)`` air drawn from the supply by all drives so far, kg."""
+        return self.S[:, :, K.SUPPLY_MASS].sum(axis=1)
+
+    def set(self, drive: str, param: int, values) -> None:
+        """Write per-simulation values of parameter index ``param`` (a ``_kernel`` constant)."""
+        self.P[:, self.index(drive), param] = values

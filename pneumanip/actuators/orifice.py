@@ -1,0 +1,148 @@
+"""Mass flow through an orifice: ISO 6358 and the seed's nozzle form, eq. (20).
+
+ISO 6358 (sonic conductance ``C`` in m^3/(s Pa), critical pressure ratio ``b``,
+subsonic index ``m``; ``r = p_d / p_u``)::
+
+    q_m = C p_u rho0 sqrt(T0 / T_u)                                r <= b   (choked)
+    q_m = C p_u rho0 sqrt(T0 / T_u) [1 - ((r - b)/(1 - b))^2]^m    b < r <= r_lam
+    q_m = q_m(r_lam) (1 - r) / (1 - r_lam)                         r_lam < r <= 1
+
+with ``rho0 = 1.185 kg/m^3`` and ``T0 = 293.15 K``. The last line is a laminar
+region: the ISO curve has an infinite slope at ``r = 1``, which real flow does
+not (it turns laminar) and which an implicit integrator cannot use. It keeps the
+flow continuous at ``r_lam`` and makes it vanish linearly as ``r -> 1``.
+
+The seed's eq. (20), a nozzle of area ``S`` (``Y`` its flow function)::
+
+    q_m = S p_u sqrt(2 / (R T_u)) Y(r)
+    Y = sqrt(k/(k-1) (r^(2/k) - r^((k+1)/k)))          r > r_c = (2/(k+1))^(k/(k-1))
+    Y = sqrt(k/(k+1) (2/(k+1))^(2/(k-1)))              r <= r_c  (choked)
+
+Both reverse continuously: :func:`signed_mass_flow` is positive from side 1 to
+side 2 and takes the upstream temperature of whichever side is higher.
+"""
+
+import math
+
+import numpy as np
+from numba import njit, vectorize
+
+from pneumanip.actuators.air import K_AIR, R_AIR, RHO_ISO6358, T_ISO6358
+
+R_LAMINAR = 0.999
+"""Default pressure ratio where the flow turns laminar (assumed; the value
+Simscape's pneumatic orifice blocks use by default)."""
+B_SEED_CRITICAL = (2.0 / (K_AIR + 1.0)) ** (K_AIR / (K_AIR - 1.0))
+"""Critical pressure ratio of an ideal nozzle, about 0.528."""
+_Y_CHOKED = math.sqrt(K_AIR / (K_AIR + 1.0) * (2.0 / (K_AIR + 1.0)) ** (2.0 / (K_AIR - 1.0)))
+
+
+@njit(cache=True, inline="always")
+def iso_psi(r, b, m, r_lam):
+    """ISO 6358 flow factor ``psi(r)`` and its slope ``d psi / d r``."""
+    if r <= b:
+        return 1.0, 0.0
+    if r < r_lam:
+        z = (r - b) / (1.0 - b)
+        base = 1.0 - z * z
+        psi = base**m
+        return psi, -m * base ** (m - 1.0) * 2.0 * z / (1.0 - b)
+    zl = (r_lam - b) / (1.0 - b)
+    psi_l = (1.0 - zl * zl) ** m
+    slope = -psi_l / (1.0 - r_lam)
+    return psi_l * (1.0 - r) / (1.0 - r_lam), slope
+
+
+@njit(cache=True, inline="always")
+def iso_edge(p_src, T_src, p_c, T_c, C, b, m, r_lam):
+    """Flow into a chamber from a source through an ISO 6358 restriction.
+
+    Returns ``(q, dq/dp_c, T_up)``: mass flow in kg/s (positive into the
+    chamber), its derivative with respect to the chamber pressure, and the
+    upstream temperature, which the energy balance needs.
+    """
+    if p_src >= p_c:
+        r = p_c / p_src
+        psi, dpsi = iso_psi(r, b, m, r_lam)
+        g = C * RHO_ISO6358 * math.sqrt(T_ISO6358 / T_src)
+        return g * p_src * psi, g * dpsi, T_src
+    r = p_src / p_c
+    psi, dpsi = iso_psi(r, b, m, r_lam)
+    g = C * RHO_ISO6358 * math.sqrt(T_ISO6358 / T_c)
+    return -g * p_c * psi, -g * (psi - r * dpsi), T_c
+
+
+@njit(cache=True)
+def _iso_flow(p_u, p_d, T_u, C, b, m, r_lam):
+    if p_u <= 0.0:
+        return 0.0
+    psi, _ = iso_psi(p_d / p_u, b, m, r_lam)
+    return C * RHO_ISO6358 * math.sqrt(T_ISO6358 / T_u) * p_u * psi
+
+
+@vectorize(["f8(f8, f8, f8, f8, f8, f8, f8)"], cache=True)
+def iso6358_mass_flow(p_u, p_d, T_u, C, b, m, r_lam):
+    """ISO 6358 mass flow (kg/s) from ``p_u`` to ``p_d <= p_u`` (Pa), upstream ``T_u`` (K)."""
+    return _iso_flow(p_u, p_d, T_u, C, b, m, r_lam)
+
+
+@vectorize(["f8(f8, f8, f8, f8, f8, f8, f8, f8)"], cache=True)
+def signed_mass_flow(p1, T1, p2, T2, C, b, m, r_lam):
+    """ISO 6358 mass flow (kg/s) from side 1 to side 2; negative when ``p2 > p1``."""
+    if p1 >= p2:
+        return _iso_flow(p1, p2, T1, C, b, m, r_lam)
+    return -_iso_flow(p2, p1, T2, C, b, m, r_lam)
+
+
+@njit(cache=True)
+def _nozzle_Y(r):
+    if r <= B_SEED_CRITICAL:
+        return _Y_CHOKED
+    return math.sqrt(K_AIR / (K_AIR - 1.0) * (r ** (2.0 / K_AIR) - r ** ((K_AIR + 1.0) / K_AIR)))
+
+
+@vectorize(["f8(f8, f8, f8, f8, f8)"], cache=True)
+def nozzle_mass_flow(p_u, p_d, T_u, area, r_lam):
+    """The seed's eq. (20) mass flow (kg/s) through a nozzle of ``area`` (m^2).
+
+    ``S p_u sqrt(2/(R T_u)) Y(p_d/p_u)``, with a laminar region above ``r_lam``
+    so the flow vanishes linearly, not with an infinite slope, as ``r -> 1``.
+    """
+    if p_u <= 0.0:
+        return 0.0
+    r = p_d / p_u
+    g = area * p_u * math.sqrt(2.0 / (R_AIR * T_u))
+    if r < r_lam:
+        return g * _nozzle_Y(r)
+    return g * _nozzle_Y(r_lam) * (1.0 - r) / (1.0 - r_lam)
+
+
+def sonic_conductance_from_nominal_flow(qn_lpm: float, b: float, m: float = 0.5) -> float:
+    """Sonic conductance ``C`` (m^3/(s Pa)) from a data sheet's standard nominal flow.
+
+    The standard nominal flow ``qnN`` is the ISO 6358 reference-state volume flow
+    at 6 bar gauge upstream and 5 bar gauge downstream (VDI 3290); so
+    ``qnN = C p1 psi(p2/p1)`` with ``p1 = 7.013 bar``, ``p2 = 6.013 bar`` (absolute).
+    """
+    p1 = 6e5 + 101325.0
+    p2 = 5e5 + 101325.0
+    z = (p2 / p1 - b) / (1.0 - b)
+    psi = (1.0 - z * z) ** m if p2 / p1 > b else 1.0
+    return qn_lpm / 60e3 / (p1 * psi)
+
+
+def sonic_conductance_of_nozzle(area: float, T: float = T_ISO6358) -> float:
+    """Sonic conductance of an ideal nozzle of ``area`` (m^2): equal choked flow."""
+    choked = area * math.sqrt(2.0 / (R_AIR * T)) * _Y_CHOKED
+    return float(choked / (RHO_ISO6358 * math.sqrt(T_ISO6358 / T)))
+
+
+def series_conductance(*C: float) -> float:
+    """Sonic conductance of restrictions in series, ``C^-2 = sum C_i^-2``.
+
+    The usual approximation for elements of small critical ratio (ISO 6358-3
+    gives it for lines and fittings); exact when all are choked nozzles of
+    equal ``b = 0``.
+    """
+    c = np.asarray(C, dtype=float)
+    return float(1.0 / math.sqrt(float(np.sum(1.0 / c**2))))

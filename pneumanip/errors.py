@@ -1,0 +1,25 @@
+"""The package's exceptions: one small base class, subclasses of built-ins."""
+
+
+class PneumanipError(Exception):
+    """Base class of every error pneumanip raises on purpose."""
+
+
+class ConfigError(PneumanipError, ValueError):
+    """A parameter, model or command is invalid; raised before a run starts."""
+
+
+class SimulationDiverged(PneumanipError, RuntimeError):
+    """A run left the physically possible range; says where and when.
+
+    Attributes:
+      time: simulation time (s) at which the check failed.
+      sim: index of the simulation in its batch.
+      what: the drive or object and the quantity that failed.
+    """
+
+    def __init__(self, message: str, *, time: float, sim: int = 0, what: str = ""):
+        super().__init__(message)
+        self.time = time
+        self.sim = sim
+        self.what = what

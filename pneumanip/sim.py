@@ -1,0 +1,156 @@
+"""Stepping MuJoCo and the pneumatic layer together, one or many simulations.
+
+One simulation (``nsim = 1``) runs on an ``MjData`` with ``mj_step1`` (the
+positions and velocities of the current time), the layer, then ``mj_step2``.
+Many run on a persistent ``mujoco.batch.Batch`` stepped to ``mjSTAGE_VEL``,
+which leaves the same fields current at no extra cost, with the layer between
+calls, vectorised over ``nsim``. Both paths expose the same ``(nsim, ...)``
+arrays, so everything above this module is one code path.
+"""
+
+import copy
+
+import mujoco
+import numpy as np
+from mujoco import batch as mjbatch
+
+from pneumanip.actuators.drive import PneumaticDrive
+from pneumanip.actuators.layer import PneumaticLayer
+from pneumanip.errors import ConfigError, SimulationDiverged
+
+_WARNING_NAMES = [mujoco.mjtWarning(i).name for i in range(mujoco.mjtWarning.mjNWARNING.value)]
+# warnings that invalidate a run; the others (e.g. inertia) are reported at load
+_FATAL = [
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADCTRL,
+    mujoco.mjtWarning.mjWARN_CNSTRFULL,
+    mujoco.mjtWarning.mjWARN_CONTACTFULL,
+]
+
+
+class Simulation:
+    """``nsim`` simulations of ``model`` driven by pneumatic ``drives``.
+
+    Args:
+      model: the MjModel; copied, so per-simulation writes never touch it.
+      drives: the pneumatic drives, bound to actuators by name.
+      nsim: number of simulations.
+      nthread: threads of the batch (0: all cores); unused for one simulation.
+      nsubstep: chamber substeps per MuJoCo step.
+      seed: seeds the per-run variation of the layer.
+      keyframe: name of the keyframe to start from, or None for the model's defaults.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        drives: list[PneumaticDrive],
+        *,
+        nsim: int = 1,
+        nthread: int = 0,
+        nsubstep: int = 2,
+        seed: int = 0,
+        keyframe: str | None = "home",
+    ):
+        self.model = copy.copy(model)
+        self.nsim = nsim
+        self.layer = PneumaticLayer(self.model, drives, nsim=nsim, nsubstep=nsubstep, seed=seed)
+        self.dt = float(self.model.opt.timestep)
+        self._key = -1
+        if keyframe is not None:
+            self._key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, keyframe)
+            if self._key < 0:
+                keys = [self.model.key(i).name for i in range(self.model.nkey)]
+                raise ConfigError(f"keyframe {keyframe!r} not in the model (keyframes: {keys})")
+        if nsim == 1:
+            self.data = mujoco.MjData(self.model)
+            self.batch = None
+            d, m = self.data, self.model
+            self.qpos, self.qvel = d.qpos[None, :], d.qvel[None, :]
+            self.ctrl = d.ctrl[None, :]
+            self.alen, self.avel = d.actuator_length[None, :], d.actuator_velocity[None, :]
+            self.fdof, self.ften = m.dof_frictionloss[None, :], m.tendon_frictionloss[None, :]
+            self.sensordata = d.sensordata[None, :]
+            self.xpos, self.xquat = d.xpos[None], d.xquat[None]
+        else:
+            self.data = None
+            b = self.batch = mjbatch.Batch(self.model, nsim=nsim, nthread=nthread, persistent=True)
+            self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
+            self.alen, self.avel = b.bind("actuator_length"), b.bind("actuator_velocity")
+            self.fdof = b.expand("dof_frictionloss")
+            self.ften = b.expand("tendon_frictionloss") if self.model.ntendon else np.zeros((nsim, 0))
+            self.sensordata = b.bind("sensordata")
+            self.xpos, self.xquat = b.bind("xpos"), b.bind("xquat")
+            self._time = b.bind("time")
+        self.reset()
+
+    # --------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulation time, s (every simulation of a batch shares it)."""
+        return float(self.data.time) if self.batch is None else float(self._time[0])
+
+    def expand(self, field: str) -> np.ndarray:
+        """A model field with per-simulation values, ``(nsim, ...)``, live.
+
+        For one simulation this is the (copied) model's own array.
+        """
+        if self.batch is None:
+            return getattr(self.model, field)[None]
+        return self.batch.expand(field)
+
+    def reset(self, qpos: np.ndarray | None = None) -> None:
+        """Back to the keyframe (or ``qpos``, ``(nsim, nq)``), valves at null, chambers initial."""
+        if self.batch is None:
+            if self._key >= 0:
+                mujoco.mj_resetDataKeyframe(self.model, self.data, self._key)
+            else:
+                mujoco.mj_resetData(self.model, self.data)
+            if qpos is not None:
+                self.qpos[:] = qpos
+            mujoco.mj_forward(self.model, self.data)
+        else:
+            stage = mujoco.mjtStage.mjSTAGE_NONE if qpos is not None else mujoco.mjtStage.mjSTAGE_ACC
+            self.batch.reset(keyframe=self._key, stage=stage)
+            if qpos is not None:
+                self.qpos[:] = qpos
+                self.batch.forward()
+        self.layer.reset()
+        self._nwarn = np.zeros((self.nsim, len(_FATAL)), np.int64)
+
+    def step(self, nstep: int = 1) -> None:
+        """Advance every simulation by ``nstep`` MuJoCo steps with the current valve commands."""
+        layer = self.layer
+        if self.batch is None:
+            m, d = self.model, self.data
+            for _ in range(nstep):
+                mujoco.mj_step1(m, d)
+                layer.step(d.time, self.alen, self.avel, self.ctrl, self.fdof, self.ften)
+                mujoco.mj_step2(m, d)
+        else:
+            b = self.batch
+            vel = mujoco.mjtStage.mjSTAGE_VEL
+            for _ in range(nstep):
+                layer.step(self._time[0], self.alen, self.avel, self.ctrl, self.fdof, self.ften)
+                b.step(stage=vel)
+        self.check_warnings()
+
+    def warnings(self) -> np.ndarray:
+        """``(nsim, nfatal)`` counts of the MuJoCo warnings that invalidate a run."""
+        if self.batch is None:
+            return np.array([[self.data.warning[w].number for w in _FATAL]])
+        return self.batch.warning[:, [int(w) for w in _FATAL], 0]
+
+    def check_warnings(self) -> None:
+        """Raise :class:`SimulationDiverged` if MuJoCo warned since the last check."""
+        now = self.warnings()
+        new = now > self._nwarn
+        if new.any():
+            i, k = np.argwhere(new)[0]
+            self._nwarn = now.copy()
+            raise SimulationDiverged(
+                f"simulation {i}: MuJoCo warning {_FATAL[k].name} at t = {self.time:.4f} s",
+                time=self.time, sim=int(i), what=_FATAL[k].name,
+            )
