@@ -54,6 +54,11 @@ def flow_substep(p, m, V, h, thermo, n, hA, Tw, p_s, T_s, C_s, p_e, T_e, C_e, b,
     Two ports: a source (``p_s``, ``T_s``) through conductance ``C_s`` and a
     sink (``p_e``, ``T_e``) through ``C_e``. Returns ``(p_new, dm_s, dm_e)``,
     the new pressure and the masses that came in through each port.
+
+    ``J`` is the slope of ``f`` along the path the chamber really takes as air
+    flows (``p/m`` varies as ``p^(1 - 1/n)``: outflow expands the air left
+    behind isentropically), not at frozen mass, so a linear flow law is
+    integrated exactly.
     """
     T = p * V / (m * R_AIR)
     q1, d1, Tu1 = iso_edge(p_s, T_s, p, T, C_s, b, msub, rlam)
@@ -67,19 +72,19 @@ def flow_substep(p, m, V, h, thermo, n, hA, Tw, p_s, T_s, C_s, p_e, T_e, C_e, b,
             J += c * d1 * Tu1
         else:
             f += K_AIR * p * q1 / m
-            J += K_AIR * (q1 + p * d1) / m
+            J += ((K_AIR - 1.0) * q1 + K_AIR * p * d1) / m
         if q2 >= 0.0:
             f += c * q2 * Tu2
             J += c * d2 * Tu2
         else:
             f += K_AIR * p * q2 / m
-            J += K_AIR * (q2 + p * d2) / m
+            J += ((K_AIR - 1.0) * q2 + K_AIR * p * d2) / m
         if hA > 0.0:
             f += (K_AIR - 1.0) / V * hA * (Tw - T)
             J -= (K_AIR - 1.0) * hA / (m * R_AIR)
     else:
         f = n * p * (q1 + q2) / m
-        J = n * (q1 + q2 + p * (d1 + d2)) / m
+        J = ((n - 1.0) * (q1 + q2) + n * p * (d1 + d2)) / m
     ph1, ph2 = _phi12(J * h)
     dev = f * h * ph2
     return p + f * h * ph1, h * (q1 + d1 * dev), h * (q2 + d2 * dev)

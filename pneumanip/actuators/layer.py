@@ -148,9 +148,7 @@ class PneumaticLayer:
         p[K.C_MAX] = vlv.conductance
         p[K.C_LEAK] = vlv.conductance * vlv.leakage_fraction
         p[K.B_CRIT], p[K.M_SUB] = vlv.critical_ratio, vlv.subsonic_index
-        from pneumanip.actuators.orifice import R_LAMINAR
-
-        p[K.R_LAM] = R_LAMINAR
+        p[K.R_LAM] = vlv.laminar_ratio
         p[K.TAU_SPOOL] = vlv.spool_time_constant_s
         if vlv.kind == PROPORTIONAL:
             p[K.HYST], p[K.FS_MA], p[K.LEVELS] = vlv.hysteresis_ma, vlv.full_scale_ma, vlv.levels

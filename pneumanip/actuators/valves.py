@@ -31,7 +31,7 @@ import dataclasses
 import numpy as np
 
 from pneumanip import _validate as v
-from pneumanip.actuators.orifice import sonic_conductance_from_nominal_flow
+from pneumanip.actuators.orifice import R_LAMINAR, sonic_conductance_from_nominal_flow
 
 PROPORTIONAL = 0
 ON_OFF = 1
@@ -48,6 +48,8 @@ class ProportionalValve:
       critical_ratio: ISO 6358 b; assumed 0.3, in the 0.2-0.3 that data sheets
         of such spool valves give.
       subsonic_index: ISO 6358 m; 0.5, the standard's default.
+      laminar_ratio: pressure ratio above which the flow is laminar (see
+        :mod:`.orifice`); in ``[critical_ratio, 1)``.
       leakage_fraction: leakage conductance at null as a fraction of full
         opening; assumed 0.01 (about 7 l/min, the MPYE's stated order).
       spool_time_constant_s: assumed 5 ms, a solenoid proportional valve of
@@ -65,6 +67,7 @@ class ProportionalValve:
     nominal_flow_lpm: float = 700.0
     critical_ratio: float = 0.3
     subsonic_index: float = 0.5
+    laminar_ratio: float = R_LAMINAR
     leakage_fraction: float = 0.01
     spool_time_constant_s: float = 0.005
     hysteresis_ma: float = 20.0
@@ -81,6 +84,7 @@ class ProportionalValve:
         v.in_range(name, "nominal_flow_lpm", self.nominal_flow_lpm, 0.0, 1e5, lo_open=True)
         v.in_range(name, "critical_ratio", self.critical_ratio, 0.0, 1.0, lo_open=True, hi_open=True)
         v.in_range(name, "subsonic_index", self.subsonic_index, 0.0, 1.0, lo_open=True)
+        v.in_range(name, "laminar_ratio", self.laminar_ratio, self.critical_ratio, 1.0, hi_open=True)
         v.in_range(name, "leakage_fraction", self.leakage_fraction, 0.0, 1.0)
         v.in_range(name, "spool_time_constant_s", self.spool_time_constant_s, 0.0, 1.0, lo_open=True)
         v.nonnegative(name, "hysteresis_ma", self.hysteresis_ma)
@@ -141,6 +145,7 @@ class OnOffValve:
         common small 5/3 valve.
       critical_ratio: assumed 0.3 (as for the proportional valve).
       subsonic_index: 0.5, ISO 6358's default.
+      laminar_ratio: as for the proportional valve.
       positions: 3 for a 5/3 closed-centre valve, 2 for a 5/2.
       switching_delay_s: 10 ms, the VUVG's switching time order.
       spool_time_constant_s: assumed 2 ms for the spool travel once it moves.
@@ -150,6 +155,7 @@ class OnOffValve:
     nominal_flow_lpm: float = 500.0
     critical_ratio: float = 0.3
     subsonic_index: float = 0.5
+    laminar_ratio: float = R_LAMINAR
     positions: int = 3
     switching_delay_s: float = 0.010
     spool_time_constant_s: float = 0.002
@@ -162,6 +168,7 @@ class OnOffValve:
         v.in_range(name, "nominal_flow_lpm", self.nominal_flow_lpm, 0.0, 1e5, lo_open=True)
         v.in_range(name, "critical_ratio", self.critical_ratio, 0.0, 1.0, lo_open=True, hi_open=True)
         v.in_range(name, "subsonic_index", self.subsonic_index, 0.0, 1.0, lo_open=True)
+        v.in_range(name, "laminar_ratio", self.laminar_ratio, self.critical_ratio, 1.0, hi_open=True)
         v.one_of(name, "positions", self.positions, (2, 3))
         v.in_range(name, "switching_delay_s", self.switching_delay_s, 0.0, 1.0)
         v.in_range(name, "spool_time_constant_s", self.spool_time_constant_s, 0.0, 1.0, lo_open=True)

@@ -6,8 +6,11 @@
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.001"/>
   <default>
-    <!-- end stops: rubber bumpers, assumed 4 ms time constant (2 x the step is the stiffest stable) -->
-    <joint solreflimit="0.004 1"/>
+    <!-- end stops: rubber bumpers, assumed 4 ms time constant (2 x the step is the stiffest stable).
+         solimpfriction near 1 makes the frictionloss constraint hard: a carriage held just
+         below breakaway creeps about 2 um in 70 ms, the order of real seals pre-sliding
+         displacement; the default (0.9) creeps ten times as far. -->
+    <joint solreflimit="0.004 1" solimpfriction="0.99 0.999 0.001"/>
     <geom contype="0" conaffinity="0"/>
   </default>
   <worldbody>

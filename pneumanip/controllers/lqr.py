@@ -1,0 +1,360 @@
+"""Linear-quadratic regulator for the seed's Tsiclon angle manipulator (seed section 2).
+
+The arm's linearised drive, seed eqs. (2)-(3), with state ``x = [phi_dot, phi, p]``
+(angular velocity in rad/s, angle in rad, pressure difference in Pa) and control
+``u = (R T / V) g`` (Pa/s)::
+
+    x1' = a13 x3,   x2' = x1,   x3' = -a31 x1 + u,
+    a13 = 2 F_n l / (m L^2),   a31 = 2 P F_n l / V.
+
+The regulator minimises ``I = int_0^inf (x' Q x + u' R u) dt`` (seed eq. (4), with
+``Q = diag(0, r2, r3)`` and ``R = rho``) with ``u = -K x``, ``K = R^-1 B' P`` (eq. (8)) and
+``P`` the stabilising solution of the algebraic Riccati equation (eq. (5))::
+
+    A' P + P A - P B R^-1 B' P + Q = 0.
+
+Two solvers: :func:`riccati_eigenvector` (the seed's method, eqs. (9)-(17)) and
+:func:`lqr` (python-control).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal
+
+import control
+import numpy as np
+import scipy.linalg
+
+from pneumanip import _validate
+from pneumanip.errors import ConfigError
+
+# Relative tolerances of the rank and sign tests (scaled by the norm of the balanced matrix).
+_RANK_TOL = 1e-8
+_AXIS_TOL = 1e-8
+_SYM_TOL = 1e-10
+
+
+def seed_coefficients(
+    *,
+    piston_area_m2: float,
+    lever_m: float,
+    mass_kg: float,
+    arm_length_m: float,
+    pressure_pa: float,
+    volume_m3: float,
+) -> tuple[float, float]:
+    """Coefficients of the seed's linear arm model, eqs. (3).
+
+    ``a13 = 2 F_n l / (m L^2)`` and ``a31 = 2 P F_n l / V``.
+
+    Args:
+      piston_area_m2: piston cross-section ``F_n`` (m^2).
+      lever_m: lever ``l`` of the cylinder force about the joint (m).
+      mass_kg: mass ``m`` of gripper and object at the arm's end (kg).
+      arm_length_m: arm length ``L`` (m).
+      pressure_pa: chamber pressure ``P`` at the equilibrium piston position (Pa).
+      volume_m3: full cylinder volume ``V`` (m^3).
+
+    Returns:
+      ``(a13, a31)``: ``a13`` in rad/(s^2 Pa), ``a31`` in Pa s/(rad s) = Pa/rad.
+
+    Raises:
+      ConfigError: an argument is not a positive finite number.
+    """
+    args = dict(piston_area_m2=piston_area_m2, lever_m=lever_m, mass_kg=mass_kg,
+                arm_length_m=arm_length_m, pressure_pa=pressure_pa, volume_m3=volume_m3)
+    v = {k: _validate.positive("seed_coefficients", k, x) for k, x in args.items()}
+    a13 = 2.0 * v["piston_area_m2"] * v["lever_m"] / (v["mass_kg"] * v["arm_length_m"] ** 2)
+    a31 = 2.0 * v["pressure_pa"] * v["piston_area_m2"] * v["lever_m"] / v["volume_m3"]
+    return a13, a31
+
+
+def seed_model(a13: float, a31: float) -> tuple[np.ndarray, np.ndarray]:
+    """State-space matrices of the seed's arm model, eq. (2).
+
+    ``x' = A x + B u`` with ``x = [phi_dot, phi, p]``::
+
+        A = [[0, 0, a13], [1, 0, 0], [-a31, 0, 0]],   B = [[0], [0], [1]].
+
+    Args:
+      a13: pressure-to-acceleration gain (rad/(s^2 Pa)), from :func:`seed_coefficients`.
+      a31: velocity-to-pressure-rate gain (Pa/rad), from :func:`seed_coefficients`.
+
+    Returns:
+      ``(A, B)``: ``A`` (3 x 3), ``B`` (3 x 1).
+
+    Raises:
+      ConfigError: ``a13`` or ``a31`` is not a positive finite number.
+    """
+    a13 = _validate.positive("seed_model", "a13", a13)
+    a31 = _validate.positive("seed_model", "a31", a31)
+    A = np.array([[0.0, 0.0, a13], [1.0, 0.0, 0.0], [-a31, 0.0, 0.0]])
+    B = np.array([[0.0], [0.0], [1.0]])
+    return A, B
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class LQRDesign:
+    """A state-feedback design ``u = -K x`` with ``K = R^-1 B' P``.
+
+    Attributes:
+      K: feedback gain (m x n).
+      P: stabilising solution of the Riccati equation (n x n); the optimal cost from
+        ``x0`` is ``x0' P x0``.
+      poles: eigenvalues of ``A - B K`` (n,), complex.
+      method: the solver used, ``"control"`` or ``"eigenvector"``.
+    """
+
+    K: np.ndarray
+    P: np.ndarray
+    poles: np.ndarray
+    method: str
+
+    def __post_init__(self):
+        for name in ("K", "P", "poles"):
+            getattr(self, name).setflags(write=False)
+
+
+def _matrix(name: str, value, *, column: bool = False) -> np.ndarray:
+    """``value`` as a finite 2-D float array (scalars become (1 x 1); 1-D a column if asked)."""
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be a real matrix, got {value!r}") from None
+    if a.ndim == 1 and column:
+        a = a[:, None]
+    a = np.atleast_2d(a)
+    if a.ndim != 2:
+        raise ConfigError(f"{name} must be a 2-D matrix, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
+        raise ConfigError(f"{name} must be finite, got {a[bad]} at index {bad}")
+    return a
+
+
+def _check_weight(name: str, W: np.ndarray, k: int, dims: str, *, definite: bool) -> None:
+    """Raise unless ``W`` is (k x k), symmetric and PSD (PD if ``definite``)."""
+    if W.shape != (k, k):
+        raise ConfigError(f"{name} must be ({dims}) = ({k} x {k}), got shape {W.shape}")
+    scale = max(np.abs(W).max(), np.finfo(float).tiny)
+    asym = np.abs(W - W.T).max()
+    if asym > _SYM_TOL * scale:
+        raise ConfigError(f"{name} must be symmetric, got max |{name} - {name}'| = {asym:.3g}")
+    lo = np.linalg.eigvalsh(W).min()
+    if definite and lo <= 0.0:
+        raise ConfigError(f"{name} must be positive definite, got smallest eigenvalue {lo:.3g}")
+    if not definite and lo < -1e-12 * scale:
+        raise ConfigError(f"{name} must be positive semidefinite, got smallest eigenvalue {lo:.3g}")
+
+
+def _pbh_defect(A: np.ndarray, X: np.ndarray, *, rows: bool, keep=lambda lam: True):
+    """First eigenvalue of ``A`` at which the PBH matrix loses rank, or None.
+
+    ``[A - lam I, X]`` (``rows=False``, controllability) or ``[A - lam I; X]`` (``rows=True``,
+    observability), after a diagonal balancing of ``A`` so the test is unit-independent.
+    """
+    n = A.shape[0]
+    _, (t, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    Ab = A * t[None, :] / t[:, None]
+    Xb = X * t[None, :] if rows else X / t[:, None]
+    Xb = Xb / np.maximum(np.linalg.norm(Xb, axis=1 if rows else 0, keepdims=True), 1e-300)
+    scale = max(np.linalg.norm(Ab, 2), 1.0)
+    for lam in np.linalg.eigvals(Ab):
+        if not keep(lam):
+            continue
+        M = Ab - lam * np.eye(n)
+        M = np.vstack([M, Xb]) if rows else np.hstack([M, Xb])
+        if np.linalg.svd(M, compute_uv=False)[-1] <= _RANK_TOL * scale:
+            return lam
+    return None
+
+
+def _validated(A, B, Q, R) -> tuple[np.ndarray, ...]:
+    """Check shapes, finiteness, weights and stabilisability; return float arrays."""
+    A, B = _matrix("A", A), _matrix("B", B, column=True)
+    Q, R = _matrix("Q", Q), _matrix("R", R)
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise ConfigError(f"A must be square (n x n), got shape {A.shape}")
+    if B.shape[0] != n:
+        raise ConfigError(f"B must be (n x m) with n = {n} rows, got shape {B.shape}")
+    _check_weight("Q", Q, n, "n x n", definite=False)
+    _check_weight("R", R, B.shape[1], "m x m", definite=True)
+    lam = _pbh_defect(A, B, rows=False, keep=lambda z: z.real >= -_RANK_TOL)
+    if lam is not None:
+        raise ConfigError(f"(A, B) is not stabilisable: mode at lambda = {lam:.6g} is uncontrollable")
+    return A, B, Q, R
+
+
+def _balanced_hamiltonian(A, B, Q, R) -> tuple[np.ndarray, np.ndarray]:
+    """The seed's matrix (9) in balanced coordinates, and the state scaling used.
+
+    With ``x = T z``, ``T = diag(t)`` (powers of two, so exact) the problem becomes
+    ``(T^-1 A T, T^-1 B, T Q T, R)`` whose matrix (9) is ``diag(T^-1, T) Rm diag(T, T^-1)``,
+    and the solutions are related by ``P = T^-1 P_z T^-1``.
+
+    Raises:
+      ConfigError: the matrix has eigenvalues on the imaginary axis, so no stabilising
+        solution exists (a mode of ``A`` on the axis that ``Q`` does not observe).
+    """
+    n = A.shape[0]
+    S = B @ np.linalg.solve(R, B.T)
+    Rm = np.block([[-A, S], [Q, A.T]])
+    _, (s, _) = scipy.linalg.matrix_balance(Rm, permute=False, separate=True)
+    t = 2.0 ** np.round(0.5 * np.log2(s[:n] / s[n:]))
+    d = np.concatenate([t, 1.0 / t])
+    Rb = Rm * d[None, :] / d[:, None]
+    lam = np.linalg.eigvals(Rb)
+    on_axis = np.abs(lam.real) <= _AXIS_TOL * max(np.linalg.norm(Rb, 2), 1.0)
+    if on_axis.any():
+        raise ConfigError(
+            f"the Hamiltonian matrix has an eigenvalue on the imaginary axis, lambda = "
+            f"{lam[on_axis][0]:.6g}: (Q, A) has an unobservable mode there, so no stabilising "
+            f"solution exists"
+        )
+    return Rb, t
+
+
+def riccati_eigenvector(A, B, Q, R) -> np.ndarray:
+    """Stabilising Riccati solution by the seed's polynomial method, eqs. (9)-(17).
+
+    Solves ``A' P + P A - P B R^-1 B' P + Q = 0`` with ``A - B R^-1 B' P`` Hurwitz.
+
+    Method (seed, after its ref. [9]). Form eq. (9) ``Rm = [[-A, S], [Q, A']]`` with
+    ``S = B R^-1 B'``; take the n eigenvalues ``lambda_i`` of ``Rm`` left of the imaginary axis
+    (its spectrum is symmetric about the axis, eq. (13)); form ``Delta(lambda) =
+    prod_i (lambda - lambda_i)`` (eq. (14)) and the matrix ``Delta(Rm) = [[R1, R2], [R3, R4]]``
+    (eq. (15), n x n blocks); then ``P = R4 R2^-1`` (eq. (17)).
+
+    Why this is right, and the seed's signs. The textbook Hamiltonian is
+    ``H = [[A, -S], [-Q, -A']]``; the Riccati equation is equivalent to
+    ``H [I; P] = [I; P] (A - S P)``. The seed's (9) is ``Rm = -H``, so
+    ``Rm [I; P] = [I; P] (S P - A)``: for the stabilising ``P`` the columns of ``[I; P]`` span the
+    invariant subspace of ``Rm`` belonging to the eigenvalues of ``-(A - B K)``, i.e. the n
+    eigenvalues to the *right* of the axis. Writing ``Rm = V Lambda V^-1`` gives
+    ``Delta(Rm) = V Delta(Lambda) V^-1``: ``Delta(Rm)`` annihilates the left-half-plane
+    eigenvectors and maps onto the complementary, right-half-plane subspace (Cayley-Hamilton
+    applied to each invariant subspace; also valid with Jordan blocks). So each column of
+    ``Delta(Rm)`` is ``[z; P z]``: ``R3 = P R1``, ``R4 = P R2``, and ``P = R4 R2^-1`` when ``R2`` is
+    invertible. The seed's choice "left of the imaginary axis" is therefore correct *for its
+    sign of (9)*; with the textbook ``H`` the same recipe would return the anti-stabilising
+    solution. In the printed (16) the (1, 3) entry should be ``-a13`` (from ``-A``), not
+    ``-a31``; and (18) contradicts (8): the law is
+    ``u = -rho^-1 (P31 phi_dot + P32 phi + P33 p)``, all plus signs (P31, P32, P33 > 0 for the
+    arm; with the printed minus signs the loop is unstable).
+
+    Numerics (not in the seed): the problem is first balanced by an exact power-of-two state
+    scaling (states in rad and Pa span many decades); each factor ``Rm - lambda_i I`` is
+    divided by its norm (this rescales ``Delta`` only); the product of conjugate pairs is real
+    in exact arithmetic, so its real part is kept after checking the imaginary part is
+    negligible; ``P`` comes from a linear solve, not an inverse, and is symmetrised.
+
+    Args:
+      A: state matrix (n x n).
+      B: input matrix (n x m); a 1-D array of length n is read as one column.
+      Q: state weight (n x n), symmetric positive semidefinite.
+      R: input weight (m x m), symmetric positive definite; a scalar when m = 1.
+
+    Returns:
+      P (n x n), symmetric positive semidefinite.
+
+    Raises:
+      ConfigError: bad shapes, non-finite entries, ``Q`` not symmetric PSD, ``R`` not
+        symmetric PD, ``(A, B)`` not stabilisable, no stabilising solution, or ``R2``
+        numerically singular (use :func:`lqr` then).
+    """
+    A, B, Q, R = _validated(A, B, Q, R)
+    n = A.shape[0]
+    Rm, t = _balanced_hamiltonian(A, B, Q, R)
+    lam = np.linalg.eigvals(Rm)
+    left = lam[lam.real < 0]
+    if left.size != n:  # cannot happen after the axis check; guards the selection
+        raise ConfigError(f"expected {n} eigenvalues left of the imaginary axis, got {left.size}")
+    eye = np.eye(2 * n)
+    delta = eye.astype(complex)
+    for li in left:
+        F = Rm - li * eye
+        delta = delta @ (F / np.linalg.norm(F))
+    if np.abs(delta.imag).max() > 1e-8 * np.abs(delta).max():
+        raise ConfigError("Delta(Rm) is not real to working precision: eigenvalues are ill-conditioned")
+    delta = delta.real
+    R2, R4 = delta[:n, n:], delta[n:, n:]
+    if np.linalg.cond(R2) > 1e13:
+        raise ConfigError(f"block R2 of Delta(Rm) is singular (cond = {np.linalg.cond(R2):.3g}); use lqr()")
+    Pz = np.linalg.solve(R2.T, R4.T).T  # P R2 = R4
+    P = Pz / np.outer(t, t)
+    return 0.5 * (P + P.T)
+
+
+def seed_gain(P, B, R) -> np.ndarray:
+    """Optimal feedback gain of seed eq. (8): ``K = R^-1 B' P``, so ``u = -K x``.
+
+    Args:
+      P: Riccati solution (n x n).
+      B: input matrix (n x m); a 1-D array of length n is one column.
+      R: input weight (m x m), symmetric positive definite; a scalar when m = 1.
+
+    Returns:
+      K (m x n).
+
+    Raises:
+      ConfigError: shapes do not match or ``R`` is not symmetric positive definite.
+    """
+    P, B, R = _matrix("P", P), _matrix("B", B, column=True), _matrix("R", R)
+    n, m = B.shape
+    if P.shape != (n, n):
+        raise ConfigError(f"P must be (n x n) = ({n} x {n}) to match B, got shape {P.shape}")
+    _check_weight("R", R, m, "m x m", definite=True)
+    return np.linalg.solve(R, B.T @ P)
+
+
+def lqr(A, B, Q, R, *, method: Literal["control", "eigenvector"] = "control") -> LQRDesign:
+    """Continuous-time LQR design ``u = -K x``.
+
+    Minimises ``int_0^inf (x' Q x + u' R u) dt`` subject to ``x' = A x + B u``;
+    ``K = R^-1 B' P`` with ``A' P + P A - P B R^-1 B' P + Q = 0``.
+
+    Args:
+      A: state matrix (n x n).
+      B: input matrix (n x m); a 1-D array of length n is one column.
+      Q: state weight (n x n), symmetric positive semidefinite.
+      R: input weight (m x m), symmetric positive definite; a scalar when m = 1.
+      method: ``"control"`` (python-control's ``lqr``) or ``"eigenvector"``
+        (:func:`riccati_eigenvector`, the seed's method).
+
+    Returns:
+      The design: ``K`` (m x n), ``P`` (n x n), closed-loop ``poles`` (n,).
+
+    Raises:
+      ConfigError: as :func:`riccati_eigenvector`, or an unknown ``method``.
+    """
+    _validate.one_of("lqr", "method", method, ("control", "eigenvector"))
+    A, B, Q, R = _validated(A, B, Q, R)
+    if method == "eigenvector":
+        P = riccati_eigenvector(A, B, Q, R)
+        K = seed_gain(P, B, R)
+        poles = np.linalg.eigvals(A - B @ K)
+    else:
+        _balanced_hamiltonian(A, B, Q, R)  # raises if no stabilising solution exists
+        K, P, poles = control.lqr(A, B, Q, R)
+        K, P = np.asarray(K, dtype=float), 0.5 * (np.asarray(P) + np.asarray(P).T)
+    return LQRDesign(K=K, P=P, poles=np.asarray(poles, dtype=complex), method=method)
+
+
+def dominant_pole(poles) -> complex:
+    """The pole with the largest real part (slowest decay); of a conjugate pair, ``Im >= 0``.
+
+    Args:
+      poles: closed-loop poles (n,), real or complex.
+
+    Returns:
+      The dominant pole; its time constant is ``-1 / Re``.
+
+    Raises:
+      ConfigError: ``poles`` is empty or not finite.
+    """
+    p = np.atleast_1d(np.asarray(poles, dtype=complex)).ravel()
+    if p.size == 0 or not np.all(np.isfinite(p)):
+        raise ConfigError(f"poles must be a non-empty finite array, got {poles!r}")
+    return complex(max(p, key=lambda z: (z.real, z.imag)))

@@ -1,0 +1,41 @@
+"""Shared helpers for the tests: small inline models and drives."""
+
+import mujoco
+import pytest
+
+from pneumanip.actuators.cylinders import origa_p210
+from pneumanip.actuators.drive import PneumaticDrive
+from pneumanip.actuators.valves import ProportionalValve
+
+SLIDE_XML = """
+<mujoco>
+  <option timestep="{dt}"/>
+  <worldbody>
+    <body name="carriage">
+      <joint name="x" type="slide" axis="1 0 0" range="0 {stroke}" solreflimit="0.004 1"
+             solimpfriction="0.99 0.999 0.001"
+             stiffness="{stiffness}" springref="{springref}"/>
+      <geom type="box" size="0.05 0.05 0.02" mass="{mass}" contype="0" conaffinity="0"/>
+    </body>
+  </worldbody>
+  <actuator><motor name="x" joint="x"/></actuator>
+  <keyframe><key name="home" qpos="{x0}"/></keyframe>
+</mujoco>
+"""
+
+
+def slide_model(*, dt=1e-3, stroke=1.2, mass=46.0, x0=0.3, stiffness=0.0, springref=0.0) -> mujoco.MjModel:
+    """A carriage on a slide joint with a motor: the smallest pneumatic axis."""
+    return mujoco.MjModel.from_xml_string(
+        SLIDE_XML.format(dt=dt, stroke=stroke, mass=mass, x0=x0, stiffness=stiffness, springref=springref)
+    )
+
+
+def quiet_valve(**kw) -> ProportionalValve:
+    """The seed's valve without leakage, dither or hysteresis: ideal for closed forms."""
+    return ProportionalValve(**{"leakage_fraction": 0.0, "dither_amplitude_ma": 0.0, "hysteresis_ma": 0.0, **kw})
+
+
+@pytest.fixture
+def x_drive() -> PneumaticDrive:
+    return PneumaticDrive("x", "x", origa_p210(), valve=quiet_valve())

@@ -1,0 +1,214 @@
+"""The pneumatic layer coupled to MuJoCo, against closed forms and a second integrator."""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import quiet_valve, slide_model
+from scipy.integrate import solve_ivp
+
+from pneumanip.actuators import _kernel as K
+from pneumanip.actuators import orifice
+from pneumanip.actuators.air import K_AIR, P_ATM, R_AIR, T_ROOM
+from pneumanip.actuators.cylinders import origa_p210
+from pneumanip.actuators.drive import PneumaticDrive
+from pneumanip.actuators.friction import origa_p210_friction
+from pneumanip.sim import Simulation
+
+
+def volumes(drive, x):
+    c = drive.cylinder
+    return (
+        c.dead_volume_a_m3 + drive.tube_a.volume_m3 + c.area_a * x,
+        c.dead_volume_b_m3 + drive.tube_b.volume_m3 + c.area_b * (c.stroke_m - x),
+    )
+
+
+def test_blocked_ports_oscillate_at_the_pneumatic_spring_frequency(x_drive):
+    """omega = sqrt(k A^2 (p_A/V_A + p_B/V_B) / M), valve at null, no friction."""
+    sim = Simulation(slide_model(x0=0.3), [x_drive])
+    sim.qvel[0, 0] = 0.005  # 5 mm/s: a small oscillation (amplitude ~1 mm)
+    n = 4000
+    x = np.empty(n)
+    for k in range(n):
+        sim.step()
+        x[k] = sim.qpos[0, 0]
+    p = x_drive.initial_pressures()[0]
+    va, vb = volumes(x_drive, 0.3)
+    A = x_drive.cylinder.area_a
+    omega = math.sqrt(K_AIR * A**2 * (p / va + p / vb) / 46.0)
+    # period from interpolated upward zero crossings of x - mean
+    y = x - x.mean()
+    k = np.where((y[:-1] < 0) & (y[1:] >= 0))[0]
+    t_cross = (k + y[k] / (y[k] - y[k + 1])) * sim.dt
+    period = np.diff(t_cross).mean()
+    assert period == pytest.approx(2 * math.pi / omega, rel=0.01)
+    assert np.ptp(x) < 3e-3  # stayed a small oscillation
+
+
+def test_blocked_ports_keep_pV_to_the_k_constant(x_drive):
+    """Adiabatic, no flow: p V^k is constant while MuJoCo moves the piston."""
+    sim = Simulation(slide_model(x0=0.5), [x_drive])
+    sim.qvel[0, 0] = 0.3
+    invariants, pa, x = [], [], []
+    for _ in range(1500):
+        sim.step()
+        s = sim.layer.S[0, 0]
+        va, vb = volumes(x_drive, s[K.XPREV])
+        invariants.append((s[K.PA] * va**K_AIR, s[K.PB] * vb**K_AIR))
+        pa.append(s[K.PA])
+        x.append(s[K.XPREV])
+    inv = np.array(invariants)
+    np.testing.assert_allclose(inv, np.broadcast_to(inv[0], inv.shape), rtol=1e-6)
+    # the piston really moved (centimetres) and the pressure swung by more than a bar
+    assert np.ptp(x) > 0.05 and np.ptp(pa) > 1e5
+
+
+def test_chamber_mass_equals_integrated_port_flows():
+    """Mass balance: m(t) = m(0) + integral of the port flows, and air is conserved overall."""
+    drive = PneumaticDrive("x", "x", origa_p210(), friction=origa_p210_friction())
+    sim = Simulation(slide_model(x0=0.3), [drive])
+    S = sim.layer.S
+    valve = drive.valve
+    sim.step()
+    m0 = S[0, 0, [K.MA, K.MB]].copy()
+    for k in range(1500):
+        # a varied command: through every zone
+        sim.layer.cmd[0, 0] = valve.code(550 + 400 * math.sin(2 * math.pi * k / 700))
+        sim.step()
+    m = S[0, 0, [K.MA, K.MB]]
+    cum = S[0, 0, [K.CUM_A, K.CUM_B]] - 0.0
+    np.testing.assert_allclose(m, m0 + cum, rtol=1e-9)
+    total_in = S[0, 0, K.SUPPLY_MASS] - S[0, 0, K.EXHAUST_MASS]
+    assert m.sum() - m0.sum() == pytest.approx(total_in, rel=1e-9, abs=1e-15)
+    assert np.all(np.abs(cum) > 1e-5)  # air did move
+
+
+def test_charging_a_fixed_volume_matches_solve_ivp():
+    """A 0.1 l volume filled from atmosphere at 6 bar gauge through the valve's edge."""
+    V, C, b, m = 1e-4, 2.75e-8, 0.3, 0.5
+    ps, Ts = 7.01325e5, T_ROOM
+    dt, n = 1e-3, 300
+
+    def rhs(t, y):
+        mass, p = y
+        q = orifice.signed_mass_flow(ps, Ts, p, p * V / (mass * R_AIR), C, b, m, orifice.R_LAMINAR)
+        return [q, K_AIR * R_AIR / V * q * Ts]
+
+    p0 = P_ATM
+    m0 = p0 * V / (R_AIR * Ts)
+    sol = solve_ivp(rhs, (0, n * dt), [m0, p0], method="Radau", rtol=1e-10, atol=[1e-16, 1e-6],
+                    t_eval=np.arange(1, n + 1) * dt)
+    p, mass = p0, m0
+    ours = []
+    for _ in range(n):
+        for _ in range(2):  # the layer's default two substeps
+            p, dm_s, dm_e = K.flow_substep(p, mass, V, dt / 2, 0, 1.2, 0.0, Ts, ps, Ts, C, P_ATM, Ts, 0.0,
+                                           b, m, orifice.R_LAMINAR)
+            mass += dm_s + dm_e
+        ours.append(p)
+    assert sol.y[1, -1] > 6.9e5  # it did fill
+    np.testing.assert_allclose(ours, sol.y[1], atol=100.0)  # 0.1 kPa
+
+
+def _oracle_move(drive, x0, s_ref, t_end):
+    """The same axis written out by hand and integrated by solve_ivp (Radau, rtol 1e-10)."""
+    c, f, v = drive.cylinder, drive.friction, drive.valve
+    A, M, L = c.area_a, 46.0, c.stroke_m
+    ps, Ts, Te = drive.supply_pa, drive.supply_temperature_k, drive.thermo.wall_temperature_k
+    tau, td = v.spool_time_constant_s, drive.tube_a.delay_s
+    cvalve = v.conductance
+    kw = dict(b=v.critical_ratio, m=v.subsonic_index)
+
+    def spool(t):
+        return 0.0 if t < td else s_ref * (1 - math.exp(-(t - td) / tau))
+
+    def chambers(t, x, vel, ma, mb, pa, pb):
+        s = spool(t)
+        va, vb = volumes(drive, x)
+        if s > 0:
+            cpa = orifice.series_conductance(cvalve * s, drive.tube_a.conductance)
+            cbe = orifice.series_conductance(cvalve * s, drive.tube_b.conductance)
+        else:
+            cpa = cbe = 0.0
+        ta, tb = pa * va / (ma * R_AIR), pb * vb / (mb * R_AIR)
+        qa = orifice.signed_mass_flow(ps, Ts, pa, ta, cpa, kw["b"], kw["m"], orifice.R_LAMINAR) if cpa else 0.0
+        qb = -orifice.signed_mass_flow(pb, tb, P_ATM, Te, cbe, kw["b"], kw["m"], orifice.R_LAMINAR) if cbe else 0.0
+        dpa = K_AIR * R_AIR / va * qa * (Ts if qa >= 0 else ta) - K_AIR * pa * A * vel / va
+        dpb = K_AIR * R_AIR / vb * qb * (Te if qb >= 0 else tb) + K_AIR * pb * A * vel / vb
+        return qa, qb, dpa, dpb
+
+    def stuck(t, y):
+        x, ma, mb, pa, pb = y
+        qa, qb, dpa, dpb = chambers(t, x, 0.0, ma, mb, pa, pb)
+        return [0.0, qa, qb, dpa, dpb]
+
+    def breakaway(t, y):
+        return A * (y[3] - y[4]) - f.static_n
+
+    breakaway.terminal = True
+
+    def sliding(t, y):
+        x, vel, ma, mb, pa, pb = y
+        qa, qb, dpa, dpb = chambers(t, x, vel, ma, mb, pa, pb)
+        env = f.coulomb_n + (f.static_n - f.coulomb_n) * math.exp(-((vel / f.stribeck_velocity_m_s) ** 2))
+        # moving forward throughout (checked below): friction is -env(v), no sign switch
+        # for the implicit solver to chatter on at v = 0
+        acc = (A * (pa - pb) - f.viscous_n_s_m * vel - env) / M
+        return [vel, acc, qa, qb, dpa, dpb]
+
+    p0a, p0b = drive.initial_pressures()
+    va, vb = volumes(drive, x0)
+    y0 = [x0, p0a * va / (R_AIR * Ts), p0b * vb / (R_AIR * Ts), p0a, p0b]
+    tight = dict(method="Radau", rtol=1e-10, atol=1e-12, dense_output=True)
+    first = solve_ivp(stuck, (0, t_end), y0, events=breakaway, **tight)
+    t1 = first.t_events[0][0]
+    y1 = first.y_events[0][0]
+    second = solve_ivp(sliding, (t1, t_end), [y1[0], 0.0, *y1[1:]], **tight)
+    assert np.all(second.y[1] >= 0)  # never stuck again: the two phases suffice
+
+    def state(t):
+        t = np.atleast_1d(t)
+        out = np.empty((t.size, 3))
+        for i, ti in enumerate(t):
+            if ti < t1:
+                y = first.sol(ti)
+                out[i] = y[0], y[3], y[4]
+            else:
+                y = second.sol(ti)
+                out[i] = y[0], y[4], y[5]
+        return out
+
+    return state, t1
+
+
+@pytest.mark.parametrize("dt, tol_mm", [(1e-4, 0.02), (1e-3, 0.1)])
+def test_open_loop_move_matches_solve_ivp(dt, tol_mm):
+    """46 kg on the 1200 mm rodless cylinder, with Stribeck friction, 2 s open loop.
+
+    At 0.1 ms the layer stays within one encoder count (0.02 mm) and 1 kPa of
+    the oracle; at the scenes' 1 ms, within 0.1 mm and 5 kPa (first-order coupling).
+    """
+    friction = origa_p210_friction(run_scale_sigma=0.0, map_amplitude=0.0)
+    drive = PneumaticDrive("x", "x", origa_p210(), valve=quiet_valve(), friction=friction)
+    code = drive.valve.code(490.0)  # inside the linear A zone
+    s_ref = float(drive.valve.opening(drive.valve.current_of_code(code)))
+    x0, t_end = 0.2, 2.0
+    sim = Simulation(slide_model(dt=dt, x0=x0), [drive], nsubstep=2)
+    sim.layer.cmd[0, 0] = code
+    n = int(round(t_end / dt))
+    ts, xs, pa, pb = [], [], [], []
+    for _ in range(n):
+        sim.step()
+        s = sim.layer.S[0, 0]
+        ts.append(sim.time - dt)  # the layer's state is that of the step's start
+        xs.append(s[K.XPREV])
+        pa.append(s[K.PA])
+        pb.append(s[K.PB])
+    oracle, t_break = _oracle_move(drive, x0, s_ref, t_end)
+    ref = oracle(np.array(ts))
+    assert ref[-1, 0] - x0 > 0.2 and ref[-1, 0] < 1.15  # a real move, clear of the end stop
+    err_x = np.max(np.abs(np.array(xs) - ref[:, 0]))
+    err_p = max(np.max(np.abs(np.array(pa) - ref[:, 1])), np.max(np.abs(np.array(pb) - ref[:, 2])))
+    assert err_x < tol_mm * 1e-3, f"position error {err_x * 1e3:.4f} mm"
+    assert err_p < tol_mm / 0.02 * 1e3, f"pressure error {err_p:.1f} Pa"

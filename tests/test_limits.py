@@ -1,0 +1,132 @@
+"""Limiting cases of the layer against MuJoCo's built-in actuators, and bad parameters."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from pneumanip.actuators import _kernel as K
+from pneumanip.actuators.air import P_ATM, R_AIR, RHO_ISO6358, T_ISO6358
+from pneumanip.actuators.chamber import Thermodynamics
+from pneumanip.actuators.cylinders import Cylinder, origa_p210
+from pneumanip.actuators.drive import PneumaticDrive
+from pneumanip.actuators.friction import Friction
+from pneumanip.actuators.tubes import Tube
+from pneumanip.actuators.valves import OnOffValve, ProportionalValve
+from pneumanip.errors import ConfigError
+from pneumanip.sim import Simulation
+
+SPRING = """
+<mujoco>
+  <option timestep="0.001"/>
+  <worldbody>
+    <body>
+      <joint name="x" type="slide" axis="1 0 0" stiffness="1e5"/>
+      <geom type="box" size="0.05 0.05 0.05" mass="10" contype="0" conaffinity="0"/>
+    </body>
+  </worldbody>
+  <actuator>{actuator}</actuator>
+</mujoco>
+"""
+BORE, V_DEAD, B_LIN = 0.025, 0.01, 0.1
+
+
+def first_order_drive() -> PneumaticDrive:
+    """The documented configuration in which the layer is a first-order pressure lag.
+
+    Isothermal chambers (polytropic n = 1) at the ISO reference temperature, a
+    restriction that is laminar over the whole range (laminar_ratio = b), so
+    ``q = G (p_s - p)`` with ``G = C rho0 / (1 - b)``, a chamber so large
+    (10 l) that the piston's motion barely changes it, a valve held fully open
+    (s = 1) and chamber B vented: then ``tau dp/dt = p_s - p`` with
+    ``tau = V / (R T G)``, which is MuJoCo's ``cylinder`` actuator.
+    """
+    valve = ProportionalValve(
+        nominal_flow_lpm=20000.0, critical_ratio=B_LIN, laminar_ratio=B_LIN,
+        leakage_fraction=0.0, dither_amplitude_ma=0.0, hysteresis_ma=0.0,
+    )
+    return PneumaticDrive(
+        "x", "x",
+        Cylinder(bore_m=BORE, stroke_m=0.2, dead_volume_a_m3=V_DEAD, dead_volume_b_m3=V_DEAD),
+        valve=valve, tube_a=Tube(enabled=False), tube_b=Tube(enabled=False),
+        thermo=Thermodynamics(model="polytropic", polytropic_exponent=1.0),
+        supply_temperature_k=T_ISO6358, initial_gauge_pa=(0.0, 0.0), length_at_zero_m=-0.1,
+    )
+
+
+@pytest.mark.parametrize("kind, rtol", [("filterexact", 2e-3), ("cylinder", 2e-2)])
+def test_first_order_limit_equals_mujoco_cylinder(kind, rtol):
+    drive = first_order_drive()
+    area = math.pi * BORE**2 / 4
+    G = drive.valve.conductance * RHO_ISO6358 / (1 - B_LIN)
+    V0 = V_DEAD + area * 0.1
+    tau = V0 / (R_AIR * T_ISO6358 * G)
+    assert 0.05 < tau < 0.5
+    if kind == "cylinder":
+        act = f'<cylinder name="x" joint="x" timeconst="{tau!r}" area="{area!r}"/>'
+    else:
+        act = f'<general name="x" joint="x" dyntype="filterexact" dynprm="{tau!r}" gainprm="{area!r}"/>'
+    ref_model = mujoco.MjModel.from_xml_string(SPRING.format(actuator=act))
+    ref = mujoco.MjData(ref_model)
+    ref.ctrl[0] = drive.supply_gauge_pa
+    sim = Simulation(mujoco.MjModel.from_xml_string(SPRING.format(actuator='<motor name="x" joint="x"/>')),
+                     [drive], keyframe=None)
+    sim.layer.cmd[0, 0] = drive.valve.code(0.0)  # fully open towards A
+    sim.layer.S[0, 0, K.SPOOL] = 1.0
+    x_ours, x_ref = [], []
+    for _ in range(1000):
+        sim.step()
+        mujoco.mj_step(ref_model, ref)
+        x_ours.append(sim.qpos[0, 0])
+        x_ref.append(ref.qpos[0])
+    x_ours, x_ref = np.array(x_ours), np.array(x_ref)
+    assert x_ref.max() > 1e-3  # the force did move the mass (a few mm)
+    assert np.max(np.abs(x_ours - x_ref)) < rtol * np.max(np.abs(x_ref))
+
+
+BAD = [
+    (lambda: Cylinder(bore_m=-0.025, stroke_m=1.0), r"Cylinder.bore_m must be in \(0, 1\], got -0.025"),
+    (lambda: Cylinder(bore_m=0.025, stroke_m=0.0), r"Cylinder.stroke_m must be in \(0, 20\], got 0"),
+    (lambda: Cylinder(bore_m=0.025, stroke_m=math.nan), r"Cylinder.stroke_m must be finite, got nan"),
+    (lambda: Cylinder(bore_m=0.025, stroke_m=1.0, dead_volume_a_m3=math.inf),
+     r"Cylinder.dead_volume_a_m3 must be finite, got inf"),
+    (lambda: ProportionalValve(critical_ratio=1.0), r"ProportionalValve.critical_ratio must be in \(0, 1\), got 1"),
+    (lambda: ProportionalValve(critical_ratio=0.0), r"ProportionalValve.critical_ratio must be in \(0, 1\), got 0"),
+    (lambda: OnOffValve(critical_ratio=-0.2), r"OnOffValve.critical_ratio must be in \(0, 1\), got -0.2"),
+    (lambda: ProportionalValve(zones_ma=(300, 200, 600, 800)), r"zones_ma must be 4 increasing currents"),
+    (lambda: ProportionalValve(dac_bits=0), r"dac_bits must be an integer in \[1, 24\], got 0"),
+    (lambda: OnOffValve(positions=4), r"OnOffValve.positions must be one of 2, 3, got 4"),
+    (lambda: Tube(inner_diameter_m=0.0), r"Tube.inner_diameter_m must be in \(0, 0.1\], got 0"),
+    (lambda: Friction(static_n=10.0, coulomb_n=20.0), r"Friction.coulomb_n must be in \[0, 10\], got 20"),
+    (lambda: Friction(static_n=math.nan), r"Friction.static_n must be finite, got nan"),
+    (lambda: Thermodynamics(model="isobaric"), r"Thermodynamics.model must be one of 'adiabatic', 'polytropic'"),
+    (lambda: PneumaticDrive("x", "x", origa_p210(), supply_gauge_pa=-2e5),
+     r"PneumaticDrive\('x'\).supply_gauge_pa must be in \(0, 5e\+06\], got -200000"),
+    (lambda: PneumaticDrive("x", "x", origa_p210(), exhaust_pa=0.0),
+     r"PneumaticDrive\('x'\).exhaust_pa must be in \(0, 701325\), got 0"),
+]
+
+
+@pytest.mark.parametrize("make, message", BAD)
+def test_bad_parameters_raise_naming_field_and_range(make, message):
+    with pytest.raises(ConfigError, match=message):
+        make()
+
+
+def test_supply_below_atmosphere_is_refused():
+    # a gauge supply below zero is a supply below atmosphere
+    with pytest.raises(ValueError, match=r"supply_gauge_pa must be in \(0,"):
+        PneumaticDrive("x", "x", origa_p210(), supply_gauge_pa=-0.5 * P_ATM)
+
+
+def test_drive_bound_to_a_missing_actuator_names_the_closest():
+    model = mujoco.MjModel.from_xml_string(SPRING.format(actuator='<motor name="x_axis" joint="x"/>'))
+    with pytest.raises(ConfigError, match=r"actuator 'x_axs' not in the model .*did you mean 'x_axis'\?"):
+        Simulation(model, [PneumaticDrive("x", "x_axs", origa_p210())], keyframe=None)
+
+
+def test_drive_refuses_an_actuator_that_is_not_a_plain_motor():
+    model = mujoco.MjModel.from_xml_string(SPRING.format(actuator='<position name="x" joint="x" kp="10"/>'))
+    with pytest.raises(ConfigError, match=r"must be a motor"):
+        Simulation(model, [PneumaticDrive("x", "x", origa_p210())], keyframe=None)
