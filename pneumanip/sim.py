@@ -39,7 +39,7 @@ class Simulation:
       nsim: number of simulations.
       nthread: threads of the batch (0: all cores); unused for one simulation.
       nsubstep: chamber substeps per MuJoCo step.
-      seed: seeds the per-run variation of the layer.
+      seeds: ``(nsim,)`` seeds of the per-run variation of the layer (default 0, 1, ...).
       keyframe: name of the keyframe to start from, or None for the model's defaults.
     """
 
@@ -51,12 +51,12 @@ class Simulation:
         nsim: int = 1,
         nthread: int = 0,
         nsubstep: int = 2,
-        seed: int = 0,
+        seeds=None,
         keyframe: str | None = "home",
     ):
         self.model = copy.copy(model)
         self.nsim = nsim
-        self.layer = PneumaticLayer(self.model, drives, nsim=nsim, nsubstep=nsubstep, seed=seed)
+        self.layer = PneumaticLayer(self.model, drives, nsim=nsim, nsubstep=nsubstep, seeds=seeds)
         self.dt = float(self.model.opt.timestep)
         self._key = -1
         if keyframe is not None:
@@ -91,6 +91,14 @@ class Simulation:
     def time(self) -> float:
         """Simulation time, s (every simulation of a batch shares it)."""
         return float(self.data.time) if self.batch is None else float(self._time[0])
+
+    def qpos_index(self, joint: str) -> int:
+        """Address in ``qpos`` of ``joint``'s (first) coordinate."""
+        jid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+        if jid < 0:
+            names = [self.model.joint(i).name for i in range(self.model.njnt)]
+            raise ConfigError(f"joint {joint!r} not in the model (joints: {', '.join(names)})")
+        return int(self.model.jnt_qposadr[jid])
 
     def expand(self, field: str) -> np.ndarray:
         """A model field with per-simulation values, ``(nsim, ...)``, live.

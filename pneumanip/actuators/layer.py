@@ -45,8 +45,9 @@ class PneumaticLayer:
       nsim: number of simulations.
       dt: the MuJoCo timestep the layer is stepped with, s.
       nsubstep: chamber substeps per MuJoCo step.
-      seed: seeds the per-run friction variation (simulation i uses
-        ``seed + i``), so a batch equals the same runs one at a time.
+      seeds: ``(nsim,)`` seeds of the per-run friction variation, one per
+        simulation (default ``0, 1, ...``), so a batch equals the same runs
+        one at a time.
 
     Attributes:
       P: ``(nsim x ndrive x NPAR)`` parameters; per-simulation values may be
@@ -63,7 +64,7 @@ class PneumaticLayer:
         *,
         nsim: int = 1,
         nsubstep: int = 2,
-        seed: int = 0,
+        seeds=None,
     ):
         if not isinstance(nsim, int) or nsim < 1:
             raise ConfigError(f"nsim must be an integer >= 1, got {nsim!r}")
@@ -123,17 +124,25 @@ class PneumaticLayer:
         self.MAP = np.ones((nsim, self.ndrive, NMAP))
         for j, d in enumerate(drives):
             self.P[:, j, :] = self._params(d, model, int(self.act[j]))
-        for i in range(nsim):
-            rng = np.random.default_rng([seed, i])
-            for j, d in enumerate(drives):
-                scale, fmap = d.friction.sample(rng)
-                self.P[i, j, K.F_SCALE] = scale
-                self.MAP[i, j] = fmap
+        self.reseed(np.arange(nsim) if seeds is None else seeds)
         nbuf = int(self.P[:, :, K.DELAY_STEPS].max()) + 1 if self.ndrive else 1
         self.BUF = np.zeros((nsim, self.ndrive, nbuf))
         self.S = K.empty_state(nsim, self.ndrive)
         self.cmd = np.zeros((nsim, self.ndrive))
         self.reset()
+
+    def reseed(self, seeds) -> None:
+        """Draw each simulation's friction scale and map from its seed, ``(nsim,)``."""
+        seeds = np.asarray(seeds, dtype=np.int64).reshape(-1)
+        if seeds.shape != (self.nsim,):
+            raise ConfigError(f"seeds must have shape ({self.nsim},), got {seeds.shape}")
+        self.seeds = seeds
+        for i in range(self.nsim):
+            rng = np.random.default_rng([int(seeds[i]), 0x5EED])
+            for j, d in enumerate(self.drives):
+                scale, fmap = d.friction.sample(rng)
+                self.P[i, j, K.F_SCALE] = scale
+                self.MAP[i, j] = fmap
 
     def _params(self, d: PneumaticDrive, model, aid: int) -> np.ndarray:
         p = np.zeros(K.NPAR)

@@ -62,8 +62,14 @@ def seed_coefficients(
     Raises:
       ConfigError: an argument is not a positive finite number.
     """
-    args = dict(piston_area_m2=piston_area_m2, lever_m=lever_m, mass_kg=mass_kg,
-                arm_length_m=arm_length_m, pressure_pa=pressure_pa, volume_m3=volume_m3)
+    args = dict(
+        piston_area_m2=piston_area_m2,
+        lever_m=lever_m,
+        mass_kg=mass_kg,
+        arm_length_m=arm_length_m,
+        pressure_pa=pressure_pa,
+        volume_m3=volume_m3,
+    )
     v = {k: _validate.positive("seed_coefficients", k, x) for k, x in args.items()}
     a13 = 2.0 * v["piston_area_m2"] * v["lever_m"] / (v["mass_kg"] * v["arm_length_m"] ** 2)
     a31 = 2.0 * v["pressure_pa"] * v["piston_area_m2"] * v["lever_m"] / v["volume_m3"]
@@ -148,6 +154,14 @@ def _check_weight(name: str, W: np.ndarray, k: int, dims: str, *, definite: bool
         raise ConfigError(f"{name} must be positive semidefinite, got smallest eigenvalue {lo:.3g}")
 
 
+def _fmt(z: complex) -> str:
+    """An eigenvalue for a message: real if its imaginary part is roundoff."""
+    z = complex(z)
+    if abs(z.imag) <= 1e-12 * max(1.0, abs(z)):
+        return f"{z.real + 0.0:.6g}"
+    return f"{z.real:.6g}{z.imag:+.6g}j"
+
+
 def _pbh_defect(A: np.ndarray, X: np.ndarray, *, rows: bool, keep=lambda lam: True):
     """First eigenvalue of ``A`` at which the PBH matrix loses rank, or None.
 
@@ -183,7 +197,7 @@ def _validated(A, B, Q, R) -> tuple[np.ndarray, ...]:
     _check_weight("R", R, B.shape[1], "m x m", definite=True)
     lam = _pbh_defect(A, B, rows=False, keep=lambda z: z.real >= -_RANK_TOL)
     if lam is not None:
-        raise ConfigError(f"(A, B) is not stabilisable: mode at lambda = {lam:.6g} is uncontrollable")
+        raise ConfigError(f"(A, B) is not stabilisable: mode at lambda = {_fmt(lam)} is uncontrollable")
     return A, B, Q, R
 
 
@@ -210,7 +224,7 @@ def _balanced_hamiltonian(A, B, Q, R) -> tuple[np.ndarray, np.ndarray]:
     if on_axis.any():
         raise ConfigError(
             f"the Hamiltonian matrix has an eigenvalue on the imaginary axis, lambda = "
-            f"{lam[on_axis][0]:.6g}: (Q, A) has an unobservable mode there, so no stabilising "
+            f"{_fmt(lam[on_axis][0])}: (Q, A) has an unobservable mode there, so no stabilising "
             f"solution exists"
         )
     return Rb, t
@@ -223,32 +237,34 @@ def riccati_eigenvector(A, B, Q, R) -> np.ndarray:
 
     Method (seed, after its ref. [9]). Form eq. (9) ``Rm = [[-A, S], [Q, A']]`` with
     ``S = B R^-1 B'``; take the n eigenvalues ``lambda_i`` of ``Rm`` left of the imaginary axis
-    (its spectrum is symmetric about the axis, eq. (13)); form ``Delta(lambda) =
+    (the spectrum is symmetric about the axis, eq. (13)); form ``Delta(lambda) =
     prod_i (lambda - lambda_i)`` (eq. (14)) and the matrix ``Delta(Rm) = [[R1, R2], [R3, R4]]``
-    (eq. (15), n x n blocks); then ``P = R4 R2^-1`` (eq. (17)).
+    (eq. (15), n x n blocks); read ``P`` off the blocks (eq. (17), see below).
 
-    Why this is right, and the seed's signs. The textbook Hamiltonian is
-    ``H = [[A, -S], [-Q, -A']]``; the Riccati equation is equivalent to
-    ``H [I; P] = [I; P] (A - S P)``. The seed's (9) is ``Rm = -H``, so
-    ``Rm [I; P] = [I; P] (S P - A)``: for the stabilising ``P`` the columns of ``[I; P]`` span the
-    invariant subspace of ``Rm`` belonging to the eigenvalues of ``-(A - B K)``, i.e. the n
-    eigenvalues to the *right* of the axis. Writing ``Rm = V Lambda V^-1`` gives
-    ``Delta(Rm) = V Delta(Lambda) V^-1``: ``Delta(Rm)`` annihilates the left-half-plane
-    eigenvectors and maps onto the complementary, right-half-plane subspace (Cayley-Hamilton
-    applied to each invariant subspace; also valid with Jordan blocks). So each column of
-    ``Delta(Rm)`` is ``[z; P z]``: ``R3 = P R1``, ``R4 = P R2``, and ``P = R4 R2^-1`` when ``R2`` is
-    invertible. The seed's choice "left of the imaginary axis" is therefore correct *for its
-    sign of (9)*; with the textbook ``H`` the same recipe would return the anti-stabilising
-    solution. In the printed (16) the (1, 3) entry should be ``-a13`` (from ``-A``), not
-    ``-a31``; and (18) contradicts (8): the law is
-    ``u = -rho^-1 (P31 phi_dot + P32 phi + P33 p)``, all plus signs (P31, P32, P33 > 0 for the
-    arm; with the printed minus signs the loop is unstable).
+    Derivation, and the seed's signs. The textbook Hamiltonian is ``H = [[A, -S], [-Q, -A']]``
+    and the Riccati equation is equivalent to ``H [I; P] = [I; P] (A - S P)``. The seed's (9)
+    is ``Rm = -H``, so ``Rm [I; P] = [I; P] (S P - A)``: for the stabilising ``P`` the columns of
+    ``[I; P]`` span the invariant subspace of ``Rm`` of the eigenvalues of ``-(A - B K)``, the n
+    eigenvalues *right* of the axis. ``Delta(Rm)`` annihilates the invariant subspace of the
+    chosen (left) eigenvalues and maps onto the complementary one (``Rm = V J V^-1`` gives
+    ``Delta(Rm) = V Delta(J) V^-1``, Cayley-Hamilton on each block), so every column of
+    ``Delta(Rm)`` is ``[z; P z]``: ``R3 = P R1`` and ``R4 = P R2``. The seed's "left of the
+    imaginary axis" is thus right *for its sign of (9)*; the same recipe on the textbook ``H``
+    returns the anti-stabilising solution. Its (17) ``P = R4 R2^-1`` is half of these
+    equations and fails when ``R2`` is singular (e.g. with a decoupled stable uncontrollable
+    mode); here ``P`` solves all of them, ``P [R1 R2] = [R3 R4]``, by least squares (``[R1 R2]``
+    has rank n because the subspace is a graph over the first n coordinates). Two misprints:
+    the (1, 3) entry of (16) is ``-a13`` (from ``-A``), not ``-a31``; and (18) contradicts (8):
+    the law is ``u = -rho^-1 (P31 phi_dot + P32 phi + P33 p)``, all plus signs (P31, P32,
+    P33 > 0 for the arm; with (18)'s minus signs the closed loop is unstable).
 
-    Numerics (not in the seed): the problem is first balanced by an exact power-of-two state
-    scaling (states in rad and Pa span many decades); each factor ``Rm - lambda_i I`` is
-    divided by its norm (this rescales ``Delta`` only); the product of conjugate pairs is real
-    in exact arithmetic, so its real part is kept after checking the imaginary part is
-    negligible; ``P`` comes from a linear solve, not an inverse, and is symmetrised.
+    Numerics (not in the seed): the problem is balanced by an exact power-of-two state scaling
+    (rad and Pa span many decades); each factor ``Rm - lambda_i I`` is divided by its norm
+    (this only rescales ``Delta``); the product over conjugate pairs is real in exact
+    arithmetic, so the real part is kept after checking the imaginary part is negligible;
+    the result is symmetrised. ``Delta(Rm)`` weights the right-half-plane mode ``mu_j`` by
+    ``prod_i |mu_j - lambda_i|``, so accuracy falls to roughly ``eps`` times the spread of these
+    weights: use :func:`lqr` for stiff problems.
 
     Args:
       A: state matrix (n x n).
@@ -261,8 +277,8 @@ def riccati_eigenvector(A, B, Q, R) -> np.ndarray:
 
     Raises:
       ConfigError: bad shapes, non-finite entries, ``Q`` not symmetric PSD, ``R`` not
-        symmetric PD, ``(A, B)`` not stabilisable, no stabilising solution, or ``R2``
-        numerically singular (use :func:`lqr` then).
+        symmetric PD, ``(A, B)`` not stabilisable, no stabilising solution, or ``Delta(Rm)``
+        numerically rank-deficient (use :func:`lqr` then).
     """
     A, B, Q, R = _validated(A, B, Q, R)
     n = A.shape[0]
@@ -279,10 +295,11 @@ def riccati_eigenvector(A, B, Q, R) -> np.ndarray:
     if np.abs(delta.imag).max() > 1e-8 * np.abs(delta).max():
         raise ConfigError("Delta(Rm) is not real to working precision: eigenvalues are ill-conditioned")
     delta = delta.real
-    R2, R4 = delta[:n, n:], delta[n:, n:]
-    if np.linalg.cond(R2) > 1e13:
-        raise ConfigError(f"block R2 of Delta(Rm) is singular (cond = {np.linalg.cond(R2):.3g}); use lqr()")
-    Pz = np.linalg.solve(R2.T, R4.T).T  # P R2 = R4
+    top, bottom = delta[:n], delta[n:]  # [R1 R2] and [R3 R4], each (n x 2n)
+    cond = np.linalg.cond(top)
+    if cond > 1e13:
+        raise ConfigError(f"[R1 R2] of Delta(Rm) is rank-deficient (cond = {cond:.3g}); use lqr()")
+    Pz = np.linalg.lstsq(top.T, bottom.T, rcond=None)[0].T  # P [R1 R2] = [R3 R4]
     P = Pz / np.outer(t, t)
     return 0.5 * (P + P.T)
 

@@ -21,7 +21,7 @@ import scipy.linalg
 import scipy.signal
 
 from pneumanip import _validate
-from pneumanip.controllers.lqr import _check_weight, _matrix, _pbh_defect
+from pneumanip.controllers.lqr import _check_weight, _fmt, _matrix, _pbh_defect
 from pneumanip.errors import ConfigError
 
 
@@ -71,13 +71,13 @@ class _Observer:
         self.dt = _validate.positive(owner, "dt", dt)
         lam = _pbh_defect(A, C, rows=True)
         if lam is not None:
-            raise ConfigError(f"(A, C) is not observable: mode at lambda = {lam:.6g} is not seen by C")
+            raise ConfigError(f"(A, C) is not observable: mode at lambda = {_fmt(lam)} is not seen by C")
         self.Ad, self.Bd = zoh(A, B, self.dt)
         self.C = C
         lam = _pbh_defect(self.Ad, C, rows=True)
         if lam is not None:
             raise ConfigError(
-                f"(Ad, C) is not observable at dt = {self.dt:g} s: mode z = {lam:.6g} is lost by sampling"
+                f"(Ad, C) is not observable at dt = {self.dt:g} s: mode z = {_fmt(lam)} is lost by sampling"
             )
         self._xhat: np.ndarray | None = None
 

@@ -21,7 +21,9 @@
     <default class="gantry">
       <!-- end stops: rubber bumpers, assumed 4 ms time constant (2 x the step is the stiffest stable);
            frictionloss 0: the pneumatic layer writes it every step -->
-      <joint solreflimit="0.004 1" damping="0" frictionloss="0"/>
+      <!-- solimpfriction near 1: hard stiction (a drive held just below breakaway creeps
+           microns, like real seals pre-sliding; the default 0.9 creeps ten times as far) -->
+      <joint solreflimit="0.004 1" solimpfriction="0.99 0.999 0.001" damping="0" frictionloss="0"/>
       <geom contype="0" conaffinity="0" rgba="0.75 0.76 0.78 1"/>
       <default class="barrel">
         <geom rgba="0.55 0.6 0.7 1"/>

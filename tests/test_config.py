@@ -1,0 +1,31 @@
+"""Dotted-path parameter overrides: validated like defaults, unknown paths refused."""
+
+import pytest
+
+from pneumanip.actuators.cylinders import origa_p210
+from pneumanip.actuators.drive import PneumaticDrive
+from pneumanip.config import get_path, leaf_paths, set_path
+from pneumanip.errors import ConfigError
+
+TREE = {"drives": {"x": PneumaticDrive("x", "x", origa_p210())}, "duration": 2.0}
+
+
+def test_set_path_replaces_one_leaf_and_leaves_the_original():
+    new = set_path(TREE, "drives.x.friction.static_n", 30.0)
+    assert get_path(new, "drives.x.friction.static_n") == 30.0
+    assert get_path(TREE, "drives.x.friction.static_n") == 0.0
+    assert get_path(new, "drives.x.cylinder.bore_m") == 0.025
+
+
+def test_set_path_validates_through_post_init():
+    with pytest.raises(ConfigError, match=r"Cylinder.bore_m must be in \(0, 1\], got -1"):
+        set_path(TREE, "drives.x.cylinder.bore_m", -1.0)
+    with pytest.raises(ConfigError, match=r"drives.x.supply_gauge_pa must be finite, got nan"):
+        set_path(TREE, "drives.x.supply_gauge_pa", float("nan"))
+
+
+def test_unknown_path_names_the_closest():
+    with pytest.raises(ConfigError, match=r"unknown parameter 'drives.x.fricton.static_n'; closest: "
+                                          r"drives.x.friction.static_n"):
+        set_path(TREE, "drives.x.fricton.static_n", 1.0)
+    assert "drives.x.valve.dither_hz" in leaf_paths(TREE)
