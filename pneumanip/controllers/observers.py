@@ -36,6 +36,7 @@ def zoh(A, B, dt: float) -> tuple[np.ndarray, np.ndarray]:
     Returns:
       ``(Ad, Bd)``: (n x n), (n x m).
     """
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
     n, m = B.shape
     M = np.zeros((n + m, n + m))
     M[:n, :n], M[:n, n:] = A, B
@@ -196,7 +197,8 @@ class Luenberger(_Observer):
         e[k+1] = (I - L C) Ad e[k],   eig((I - L C) Ad) = {exp(p_i dt)},
 
     by ``scipy.signal.place_poles`` on ``(Ad', (C Ad)')`` (``Ad`` is invertible, so this pair is
-    controllable exactly when ``(Ad, C)`` is observable). Update equations: module docstring.
+    controllable exactly when ``(Ad, C)`` is observable), in diagonally balanced coordinates.
+    Update equations: module docstring.
     """
 
     def __init__(self, A, B, C, *, dt: float, poles):
@@ -224,8 +226,11 @@ class Luenberger(_Observer):
             raise ConfigError(f"complex poles must come in conjugate pairs, got {poles!r}")
         self.poles = p
         z = np.exp(p * self.dt)
+        # Place in balanced coordinates x = T xb (states in rad and Pa differ by decades): L = T Lb.
+        _, (t, _) = scipy.linalg.matrix_balance(self.Ad, permute=False, separate=True)
+        Ab, Cb = self.Ad * t[None, :] / t[:, None], self.C * t[None, :]
         try:
-            res = scipy.signal.place_poles(self.Ad.T, (self.C @ self.Ad).T, z)
+            res = scipy.signal.place_poles(Ab.T, (Cb @ Ab).T, z)
         except ValueError as exc:
             raise ConfigError(f"cannot place observer poles {poles!r}: {exc}") from None
-        self.L = res.gain_matrix.T
+        self.L = res.gain_matrix.T * t[:, None]

@@ -71,6 +71,7 @@ class TwoPhase:
     def update(self, t: float) -> None:
         """One control period: read the encoder, write the DAC code."""
         p = self.params
+        self.io.sample()
         x = self.io.position()
         e = self.target - x
         travel = np.abs(self.target - self.start)
