@@ -58,6 +58,8 @@ class Simulation:
         self.nsim = nsim
         self.layer = PneumaticLayer(self.model, drives, nsim=nsim, nsubstep=nsubstep, seeds=seeds)
         self.dt = float(self.model.opt.timestep)
+        # MuJoCo's warning counters are read every check_every steps (and by check_warnings())
+        self.check_every = max(1, int(round(0.01 / self.dt)))
         self._key = -1
         if keyframe is not None:
             self._key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, keyframe)
@@ -127,6 +129,7 @@ class Simulation:
                 self.batch.forward()
         self.layer.reset()
         self._nwarn = np.zeros((self.nsim, len(_FATAL)), np.int64)
+        self._since_check = 0
 
     def step(self, nstep: int = 1) -> None:
         """Advance every simulation by ``nstep`` MuJoCo steps with the current valve commands."""
@@ -143,7 +146,9 @@ class Simulation:
             for _ in range(nstep):
                 layer.step(self._time[0], self.alen, self.avel, self.ctrl, self.fdof, self.ften)
                 b.step(stage=vel)
-        self.check_warnings()
+        self._since_check += nstep
+        if self._since_check >= self.check_every:
+            self.check_warnings()
 
     def warnings(self) -> np.ndarray:
         """``(nsim, nfatal)`` counts of the MuJoCo warnings that invalidate a run."""
@@ -153,6 +158,7 @@ class Simulation:
 
     def check_warnings(self) -> None:
         """Raise :class:`SimulationDiverged` if MuJoCo warned since the last check."""
+        self._since_check = 0
         now = self.warnings()
         new = now > self._nwarn
         if new.any():

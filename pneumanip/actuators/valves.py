@@ -42,16 +42,17 @@ class ProportionalValve:
     """A current-driven proportional 5/3 closed-centre valve with the seed's zones.
 
     Attributes:
-      nominal_flow_lpm: standard nominal flow qnN per path, l/min; 700 from the
-        Festo MPYE-5-1/8-HF data sheet, a comparable 1/8 valve (the seed does
-        not give the Martonair's).
+      nominal_flow_lpm: standard nominal flow qnN per path, l/min; 350 from the
+        Festo MPYE-5-1/8-LF data sheet, the 1/8 proportional valve Festo's
+        sizing pairs with 25-32 mm bores (the seed does not give the
+        Martonair's; the HF variant gives 700).
       critical_ratio: ISO 6358 b; assumed 0.3, in the 0.2-0.3 that data sheets
         of such spool valves give.
       subsonic_index: ISO 6358 m; 0.5, the standard's default.
       laminar_ratio: pressure ratio above which the flow is laminar (see
         :mod:`.orifice`); in ``[critical_ratio, 1)``.
       leakage_fraction: leakage conductance at null as a fraction of full
-        opening; assumed 0.01 (about 7 l/min, the MPYE's stated order).
+        opening; assumed 0.01 (a few l/min, the MPYE's stated order).
       spool_time_constant_s: assumed 5 ms, a solenoid proportional valve of
         1/8 size with a bandwidth of some 30 Hz.
       hysteresis_ma: solenoid hysteresis; assumed 20 mA, 2 % of the span.
@@ -59,12 +60,12 @@ class ProportionalValve:
       full_scale_ma: current at the top DAC code; assumed 1000 mA (the seed's
         last zone is "above 800 mA").
       dac_bits: 12, the seed.
-      dither_amplitude_ma: assumed 30 mA, more than half the hysteresis so the
-        dither averages it out.
+      dither_amplitude_ma: assumed 15 mA, 1.5 times half the hysteresis: enough
+        for the dither to sweep the play out, small beside the 200 mA zones.
       dither_hz: 50 Hz, the seed.
     """
 
-    nominal_flow_lpm: float = 700.0
+    nominal_flow_lpm: float = 350.0
     critical_ratio: float = 0.3
     subsonic_index: float = 0.5
     laminar_ratio: float = R_LAMINAR
@@ -74,7 +75,7 @@ class ProportionalValve:
     zones_ma: tuple[float, float, float, float] = (300.0, 500.0, 600.0, 800.0)
     full_scale_ma: float = 1000.0
     dac_bits: int = 12
-    dither_amplitude_ma: float = 30.0
+    dither_amplitude_ma: float = 15.0
     dither_hz: float = 50.0
 
     kind = PROPORTIONAL

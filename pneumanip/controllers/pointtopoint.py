@@ -1,4 +1,4 @@
-"""Point-to-point control of an axis on an on/off valve, against its end stops.
+"""Point-to-point control of axes on on/off valves, against their end stops.
 
 The usual way to build short pneumatic axes that only need their two end
 positions (pick-and-place Y, Z, rotation, gripper)::
@@ -7,32 +7,54 @@ positions (pick-and-place Y, Z, rotation, gripper)::
     cmd = -1                      target at the lower stop
     cmd = sign(e) if |e| > band   target in between (a 5/3 closed-centre valve
           0       otherwise        traps the air once inside the band)
+
+One controller serves a group of such axes, so the group costs one call.
 """
 
 import numpy as np
+from numba import njit
 
 from pneumanip.controllers.base import AxisIO
 
 
-class PointToPoint:
-    """Bang-bang to the target, holding end stops; vectorised over nsim."""
+@njit(cache=True)
+def _update(qpos, qi, res, lo, hi, band, target, cmd, jd, out):
+    for i in range(qpos.shape[0]):
+        for k in range(qi.shape[0]):
+            x = np.floor(qpos[i, qi[k]] / res[k] + 0.5) * res[k]
+            r = target[i, k]
+            e = r - x
+            if r >= hi[k] - band[k]:
+                c = 1.0
+            elif r <= lo[k] + band[k]:
+                c = -1.0
+            elif abs(e) > band[k]:
+                c = 1.0 if e > 0 else -1.0
+            else:
+                c = 0.0
+            out[i, k] = c
+            cmd[i, jd[k]] = c
 
-    def __init__(self, io: AxisIO, lo: float, hi: float, band: float, *, period_s: float):
-        self.io, self.lo, self.hi, self.band, self.period_s = io, lo, hi, band, period_s
+
+class PointToPoint:
+    """Bang-bang to the target, holding end stops; for several axes at once."""
+
+    def __init__(self, ios: list[AxisIO], lo, hi, band, *, period_s: float):
+        self.ios, self.period_s = ios, period_s
+        self.qi = np.array([io.qi for io in ios])
+        self.jd = np.array([io.j for io in ios])
+        self.res = np.array([io.encoder.resolution_m for io in ios])
+        self.lo, self.hi, self.band = (np.asarray(a, dtype=float) for a in (lo, hi, band))
+        self.sim = ios[0].sim
 
     def reset(self, start: np.ndarray, target: np.ndarray) -> None:
-        self.target = np.asarray(target, dtype=float).copy()
+        """``start``, ``target``: ``(nsim, naxis)`` for the group's axes."""
+        self.target = np.array(target, dtype=float).reshape(self.sim.nsim, -1)
         self.cmd = np.zeros_like(self.target)
 
     def update(self, t: float) -> None:
-        self.io.sample()
-        x = self.io.position()
-        e = self.target - x
-        inside = np.where(np.abs(e) > self.band, np.sign(e), 0.0)
-        near_hi = self.target >= self.hi - self.band
-        near_lo = self.target <= self.lo + self.band
-        self.cmd = np.where(near_hi, 1.0, np.where(near_lo, -1.0, inside))
-        self.io.write(self.cmd)
+        _update(self.sim.qpos, self.qi, self.res, self.lo, self.hi, self.band, self.target,
+                self.sim.layer.cmd, self.jd, self.cmd)
 
     def signals(self) -> dict[str, np.ndarray]:
-        return {"command": self.cmd}
+        return {f"command_{k}": self.cmd[:, k] for k in range(self.cmd.shape[1])}

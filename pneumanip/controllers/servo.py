@@ -7,12 +7,13 @@ dead-band compensation and a hold band::
 
     e   = r - x_meas
     v^  = low-pass(d x_meas / dt)                    (first order, f_v)
-    u   = K_p e - K_v v^ - K_f (F^ - F_i) + I
-    I  += K_i e dt          (clamped; frozen inside the hold band)
+    u   = K_p e - K_v v^ - K_f (F^ - F_lp) + I
+    I  += K_i e dt          (only within the integration window |e| <= w,
+                             clamped; frozen inside the hold band)
 
-``F_i`` is the force the integral term has settled on, so the force feedback
-damps the pneumatic spring without fighting the friction the carriage is
-held against. Inside the hold band (``|e| <= band``, at rest) the valve is
+``F_lp`` is the force low-passed at ``f_hp``, so the force feedback damps the
+pneumatic spring without holding the carriage off target against the seal
+friction. Inside the hold band (``|e| <= band``, at rest) the valve is
 closed: the closed-centre valve traps the air and the seal friction holds
 the carriage, which avoids the stick-slip hunting a pure integrator shows.
 """
@@ -21,15 +22,22 @@ import dataclasses
 import math
 
 import numpy as np
+from numba import njit
 
 from pneumanip import _validate as v
+from pneumanip.actuators import _kernel as K
 from pneumanip.actuators.sensors import PressureSensor
-from pneumanip.controllers.base import AxisIO, opening_to_code
+from pneumanip.controllers.base import AxisIO, demand_to_code, valve_table
 
 
 @dataclasses.dataclass(frozen=True)
 class ServoParams:
-    """Gains of the position-velocity-force servo (tuned on the seed's X axis, assumed).
+    """Gains of the position-velocity-force servo.
+
+    Start values from pole placement on the linearised X axis (46 kg, pneumatic
+    stiffness about 1.3 kN/m, force-rate gain about 30 N/s per mA: a triple pole
+    near -20 rad/s gives K_p = 12000, K_v = 1700, K_f = 2), then refined on the
+    nonlinear plant over a grid of 32 variants (the gantry's 125 mm move).
 
     Attributes:
       kp_ma_per_m: position gain, mA/m.
@@ -37,19 +45,24 @@ class ServoParams:
       kf_ma_per_n: force (pressure) gain, mA/N.
       ki_ma_per_m_s: integral gain, mA/(m s).
       integral_limit_ma: anti-windup clamp, mA.
+      integral_window_m: integrate only this close to the target, m; the
+        integral must not wind up during the fast part of a move.
       hold_band_m: close the valve inside this error at rest; 20 um, one encoder count.
       hold_speed_m_s: "at rest" below this estimated speed.
       velocity_filter_hz: cut-off of the velocity estimate's low-pass.
+      force_highpass_hz: corner below which the force feedback lets go.
     """
 
-    kp_ma_per_m: float = 20000.0
-    kv_ma_s_per_m: float = 400.0
-    kf_ma_per_n: float = 0.5
-    ki_ma_per_m_s: float = 50000.0
+    kp_ma_per_m: float = 24000.0
+    kv_ma_s_per_m: float = 3400.0
+    kf_ma_per_n: float = 2.0
+    ki_ma_per_m_s: float = 30000.0
     integral_limit_ma: float = 80.0
+    integral_window_m: float = 1e-3
     hold_band_m: float = 20e-6
     hold_speed_m_s: float = 2e-3
     velocity_filter_hz: float = 40.0
+    force_highpass_hz: float = 1.0
 
     def __post_init__(self):
         n = type(self).__name__
@@ -58,48 +71,64 @@ class ServoParams:
         v.positive(n, "velocity_filter_hz", self.velocity_filter_hz)
 
 
+@njit(cache=True)
+def _update(qpos, qi, res, S, j, sens, noise, target, st, u_out, g, vt, cmd):
+    kp, kv, kf, ki, ilim, win, hband, hspeed, alpha, beta, dt, area_a, area_b = (
+        g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], g[12])
+    enc_sigma, p_res, p_sigma = sens[0], sens[1], sens[2]
+    span = vt[1] - vt[0]
+    for i in range(qpos.shape[0]):
+        x = math.floor((qpos[i, qi] + enc_sigma * noise[i, 0]) / res + 0.5) * res
+        pa = math.floor((S[i, j, K.PA] + p_sigma * noise[i, 1]) / p_res + 0.5) * p_res
+        pb = math.floor((S[i, j, K.PB] + p_sigma * noise[i, 2]) / p_res + 0.5) * p_res
+        force = area_a * pa - area_b * pb
+        s = st[i]  # x_prev, v, integral, f_lp, started
+        if s[4] == 0.0:
+            s[0], s[3], s[4] = x, force, 1.0
+        s[1] += alpha * ((x - s[0]) / dt - s[1])
+        s[0] = x
+        s[3] += beta * (force - s[3])
+        e = target[i] - x
+        hold = abs(e) <= hband and abs(s[1]) < hspeed
+        if not hold and abs(e) <= win:
+            s[2] = min(max(s[2] + ki * e * dt, -ilim), ilim)
+        if hold:
+            u = 0.0
+        else:
+            u = kp * e - kv * s[1] - kf * (force - s[3]) + s[2]
+            u = min(max(u, -span), span)
+        u_out[i] = u
+        cmd[i, j] = demand_to_code(u, vt, True)
+
+
 class Servo:
     """Position-velocity-force servo with integral action on one proportional-valve axis."""
 
     def __init__(self, params: ServoParams, io: AxisIO, period_s: float):
         self.params, self.io, self.period_s = params, io, period_s
-        self.valve = io.drive.valve
         if io.pressure is None:
             io.pressure = PressureSensor()
         c = io.drive.cylinder
-        self.area_a, self.area_b = c.area_a * c.count, c.area_b * c.count
+        p = params
+        alpha = 1.0 - math.exp(-2 * math.pi * p.velocity_filter_hz * period_s)
+        beta = 1.0 - math.exp(-2 * math.pi * p.force_highpass_hz * period_s)
+        self.g = np.array([p.kp_ma_per_m, p.kv_ma_s_per_m, p.kf_ma_per_n, p.ki_ma_per_m_s,
+                           p.integral_limit_ma, p.integral_window_m, p.hold_band_m, p.hold_speed_m_s,
+                           alpha, beta, period_s, c.area_a * c.count, c.area_b * c.count])
+        self.vt = valve_table(io.drive.valve)
+        self.sens = np.array([io.encoder.noise_m, io.pressure.resolution_pa, io.pressure.noise_pa])
 
     def reset(self, start: np.ndarray, target: np.ndarray) -> None:
-        self.target = np.asarray(target, dtype=float).copy()
+        self.target = np.array(target, dtype=float)
         n = self.target.shape[0]
-        self.x_prev = np.asarray(start, dtype=float).copy()
-        self.v = np.zeros(n)
-        self.integral = np.zeros(n)
-        self.f_int = np.zeros(n)
+        self.st = np.zeros((n, 5))
         self.u = np.zeros(n)
-        self.alpha = 1.0 - math.exp(-2 * math.pi * self.params.velocity_filter_hz * self.period_s)
 
     def update(self, t: float) -> None:
-        p = self.params
         io = self.io
         io.sample()
-        x = io.position()
-        pr = io.pressures()
-        force = self.area_a * pr[:, 0] - self.area_b * pr[:, 1]
-        self.v += self.alpha * ((x - self.x_prev) / self.period_s - self.v)
-        self.x_prev = x
-        e = self.target - x
-        hold = (np.abs(e) <= p.hold_band_m) & (np.abs(self.v) < p.hold_speed_m_s)
-        span = self.valve.zones_ma[1] - self.valve.zones_ma[0]
-        self.integral = np.where(
-            hold, self.integral,
-            np.clip(self.integral + p.ki_ma_per_m_s * e * self.period_s, -p.integral_limit_ma, p.integral_limit_ma),
-        )
-        # the force the loop settles on while the integral holds still: slow tracking
-        self.f_int += 0.02 * (force - self.f_int)
-        u = p.kp_ma_per_m * e - p.kv_ma_s_per_m * self.v - p.kf_ma_per_n * (force - self.f_int) + self.integral
-        self.u = np.where(hold, 0.0, np.clip(u, -span, span))
-        io.write(opening_to_code(self.u, self.valve))
+        _update(io.sim.qpos, io.qi, io.encoder.resolution_m, io.sim.layer.S, io.j, self.sens, io.noise,
+                self.target, self.st, self.u, self.g, self.vt, io.sim.layer.cmd)
 
     def signals(self) -> dict[str, np.ndarray]:
-        return {"demand_ma": self.u, "velocity_m_s": self.v}
+        return {"demand_ma": self.u, "velocity_m_s": self.st[:, 1]}

@@ -5,11 +5,14 @@ high-gain proportional controller; phase 2, the approach, a PI controller
 with a small proportional gain::
 
     e = r - x_meas
-    u = K_p1 e                                  while |x_meas - x_0| < f |r - x_0|
+    u = sat_u1(K_p1 e)                          while |x_meas - x_0| < f |r - x_0|
     u = K_p2 e + K_i integral(e dt)             after (latched)
 
-``u`` is a valve demand in mA of opening (``u > 0`` towards A, i.e. +x),
-turned into a current across the dead band (500-600 mA) and a 12-bit code by
+``sat_u1`` limits the phase-1 opening (the speed the approach must brake
+from: a closed valve stops the carriage on its trapped air within about
+``v / omega_pneumatic``). ``u`` is a valve demand in mA of opening
+(``u > 0`` towards A, i.e. +x), turned into a current across the dead band
+(500-600 mA) and a 12-bit code by
 :func:`~pneumanip.controllers.base.opening_to_code`. The integral is clamped
 (anti-windup) and frozen while the valve saturates.
 """
@@ -17,9 +20,10 @@ turned into a current across the dead band (500-600 mA) and a 12-bit code by
 import dataclasses
 
 import numpy as np
+from numba import njit
 
 from pneumanip import _validate as v
-from pneumanip.controllers.base import AxisIO, opening_to_code
+from pneumanip.controllers.base import AxisIO, demand_to_code, valve_table
 
 
 @dataclasses.dataclass(frozen=True)
@@ -28,8 +32,8 @@ class TwoPhaseParams:
 
     Attributes:
       switch_fraction: fraction of the travel after which phase 2 starts; 0.8, the seed.
-      kp1_ma_per_m: phase-1 gain; assumed 20 mA/mm: fully open (200 mA) 10 mm
-        before the switch point's remaining travel on any move over 50 mm.
+      kp1_ma_per_m: phase-1 ("high") gain, mA/m.
+      phase1_limit_ma: largest phase-1 demand, mA (200: the valve fully open).
       kp2_ma_per_m: phase-2 ("small") gain, mA/m.
       ki2_ma_per_m_s: phase-2 integral gain, mA/(m s).
       integral_limit_ma: anti-windup clamp of the integral term, mA.
@@ -38,6 +42,7 @@ class TwoPhaseParams:
 
     switch_fraction: float = 0.8
     kp1_ma_per_m: float = 20000.0
+    phase1_limit_ma: float = 200.0
     kp2_ma_per_m: float = 4000.0
     ki2_ma_per_m_s: float = 40000.0
     integral_limit_ma: float = 60.0
@@ -47,9 +52,30 @@ class TwoPhaseParams:
         n = type(self).__name__
         v.in_range(n, "switch_fraction", self.switch_fraction, 0.0, 1.0)
         v.nonnegative(n, "kp1_ma_per_m", self.kp1_ma_per_m)
+        v.nonnegative(n, "phase1_limit_ma", self.phase1_limit_ma)
         v.nonnegative(n, "kp2_ma_per_m", self.kp2_ma_per_m)
         v.nonnegative(n, "ki2_ma_per_m_s", self.ki2_ma_per_m_s)
         v.nonnegative(n, "integral_limit_ma", self.integral_limit_ma)
+
+
+@njit(cache=True)
+def _update(qpos, qi, res, noise, sigma, start, target, phase2, integral, u_out, g, vt, cmd, j):
+    frac, kp1, lim1, kp2, ki, ilim, dt, db = g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7] != 0.0
+    span = vt[1] - vt[0]
+    for i in range(qpos.shape[0]):
+        x = np.floor((qpos[i, qi] + sigma * noise[i, 0]) / res + 0.5) * res
+        e = target[i] - x
+        if abs(x - start[i]) >= frac * abs(target[i] - start[i]):
+            phase2[i] = 1.0
+        if phase2[i] != 0.0:
+            u = kp2 * e + integral[i]
+            if not (abs(u) >= span and (e > 0) == (integral[i] > 0)):
+                integral[i] = min(max(integral[i] + ki * e * dt, -ilim), ilim)
+        else:
+            u = min(max(kp1 * e, -lim1), lim1)
+        u = min(max(u, -span), span)
+        u_out[i] = u
+        cmd[i, j] = demand_to_code(u, vt, db)
 
 
 class TwoPhase:
@@ -57,38 +83,27 @@ class TwoPhase:
 
     def __init__(self, params: TwoPhaseParams, io: AxisIO, period_s: float):
         self.params, self.io, self.period_s = params, io, period_s
-        self.valve = io.drive.valve
+        self.vt = valve_table(io.drive.valve)
+        p = params
+        self.g = np.array([p.switch_fraction, p.kp1_ma_per_m, p.phase1_limit_ma, p.kp2_ma_per_m,
+                           p.ki2_ma_per_m_s, p.integral_limit_ma, period_s, float(p.deadband_compensation)])
 
     def reset(self, start: np.ndarray, target: np.ndarray) -> None:
         """Start a move from ``start`` to ``target``, both ``(nsim,)``."""
-        self.start = np.asarray(start, dtype=float).copy()
-        self.target = np.asarray(target, dtype=float).copy()
+        self.start = np.array(start, dtype=float)
+        self.target = np.array(target, dtype=float)
         n = self.start.shape[0]
-        self.phase2 = np.zeros(n, bool)
+        self.phase2 = np.zeros(n)
         self.integral = np.zeros(n)
         self.u = np.zeros(n)
 
     def update(self, t: float) -> None:
         """One control period: read the encoder, write the DAC code."""
-        p = self.params
-        self.io.sample()
-        x = self.io.position()
-        e = self.target - x
-        travel = np.abs(self.target - self.start)
-        self.phase2 |= np.abs(x - self.start) >= p.switch_fraction * travel
-        span = self.valve.zones_ma[1] - self.valve.zones_ma[0]
-        u1 = p.kp1_ma_per_m * e
-        u2 = p.kp2_ma_per_m * e + self.integral
-        u = np.where(self.phase2, u2, u1)
-        saturated = np.abs(u) >= span
-        grow = self.phase2 & ~(saturated & (np.sign(e) == np.sign(self.integral)))
-        self.integral = np.where(
-            grow, np.clip(self.integral + p.ki2_ma_per_m_s * e * self.period_s,
-                          -p.integral_limit_ma, p.integral_limit_ma), self.integral,
-        )
-        self.u = np.clip(u, -span, span)
-        self.io.write(opening_to_code(self.u, self.valve, deadband_compensation=p.deadband_compensation))
+        io = self.io
+        io.sample()
+        _update(io.sim.qpos, io.qi, io.encoder.resolution_m, io.noise, io.encoder.noise_m, self.start, self.target, self.phase2,
+                self.integral, self.u, self.g, self.vt, io.sim.layer.cmd, io.j)
 
     def signals(self) -> dict[str, np.ndarray]:
         """Per-simulation signals for logging: phase (1 or 2) and demand (mA)."""
-        return {"phase": np.where(self.phase2, 2, 1), "demand_ma": self.u}
+        return {"phase": 1.0 + self.phase2, "demand_ma": self.u}

@@ -115,7 +115,8 @@ class Scene(abc.ABC):
 
     @abc.abstractmethod
     def make_controllers(self, name: str, config: dict, sim, seeds: np.ndarray) -> dict:
-        """Axis controllers by axis name (each with ``reset(start, target)``, ``update(t)``)."""
+        """Controllers by label, each with ``axes`` (the axis names it drives),
+        ``reset(start, target)`` (``(nsim,)`` for one axis, ``(nsim, k)`` for k) and ``update(t)``."""
 
     # ------------------------------------------------------------------
     def axis(self, name: str) -> Axis:
@@ -221,9 +222,13 @@ def run(
     qpos = np.array(sim.qpos)
     qpos[:, qidx] = start
     sim.reset(qpos)
-    for k, a in enumerate(axes):
-        if a.name in ctrls:
-            ctrls[a.name].reset(start[:, k], target[:, k])
+    names = [a.name for a in axes]
+    for ctl in ctrls.values():
+        cols = [names.index(a) for a in ctl.axes]
+        if len(cols) == 1:
+            ctl.reset(start[:, cols[0]], target[:, cols[0]])
+        else:
+            ctl.reset(start[:, cols], target[:, cols])
 
     every = max(1, int(round(scene.control_period_s / sim.dt)))
     ncontrol = int(round(duration_s / (sim.dt * every)))
@@ -249,6 +254,7 @@ def run(
                 recorder.log(sim=sim, t=sim.time, position=pos[n_done], controllers=ctrls)
             if progress is not None and n_done % tick == 0:
                 progress(n_done / ncontrol)
+        sim.check_warnings()
     except SimulationDiverged as exc:
         error, failed = str(exc), exc.sim
     finally:

@@ -119,10 +119,12 @@ class Gantry(Scene):
             x = TwoPhase(config["two-phase"], ios["x"], period)
         else:
             x = Servo(config["servo"], ios["x"], period)
-        out = {"x": x}
-        for a in self.axes[1:]:
-            out[a.name] = PointToPoint(ios[a.name], a.lo, a.hi, a.band, period_s=period)
-        return out
+        x.axes = ("x",)
+        rest = self.axes[1:]
+        p2p = PointToPoint([ios[a.name] for a in rest], [a.lo for a in rest], [a.hi for a in rest],
+                           [a.band for a in rest], period_s=period)
+        p2p.axes = tuple(a.name for a in rest)
+        return {"x": x, "point-to-point": p2p}
 
 
 register(Gantry)
