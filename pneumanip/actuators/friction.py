@@ -15,8 +15,8 @@ so a carriage at rest truly sticks until the net force exceeds ``F_s`` and
 slides at exactly the envelope's value otherwise. A force law ``-F sign(v)``
 would need a regularisation (``tanh(v/eps)``) that makes the carriage creep at
 rest and is stiff at a 1 ms step. The viscous part ``B v`` is a plain force
-added to the drive's. MuJoCo builds the constraint at the start of a step, so
-the envelope lags the velocity by one step (1 ms: negligible beside ``v_s``).
+added to the drive's. The envelope is written before MuJoCo builds the step's
+constraints (see :mod:`pneumanip.sim`), from the velocity at the step's start.
 """
 
 import dataclasses

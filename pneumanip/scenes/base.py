@@ -137,6 +137,43 @@ class Scene(abc.ABC):
             cfg = set_path(cfg, path, value)
         return cfg
 
+    def vary(self, sim, config: dict, path: str, values: np.ndarray) -> None:
+        """Give parameter ``path`` per-simulation ``values`` ``(nsim,)`` in a built simulation.
+
+        Supported: ``drives.<d>.supply_gauge_pa``, ``drives.<d>.valve.nominal_flow_lpm``,
+        ``drives.<d>.friction.<static_n|coulomb_n|viscous_n_s_m>`` and ``friction_scale``;
+        scenes add their own (``payload_kg``).
+        """
+        from pneumanip.actuators import _kernel as K
+        from pneumanip.actuators.air import P_ATM
+        from pneumanip.config import get_path
+
+        values = np.broadcast_to(np.asarray(values, dtype=float), (sim.nsim,))
+        parts = path.split(".")
+        P = sim.layer.P
+        if path == "friction_scale":
+            P[:, :, K.F_SCALE] *= values[:, None] / float(config.get("friction_scale", 1.0))
+            return
+        if len(parts) >= 3 and parts[0] == "drives":
+            base = get_path(config, path)  # raises with the closest names if unknown
+            j = sim.layer.index(parts[1])
+            rest = ".".join(parts[2:])
+            if rest == "supply_gauge_pa":
+                P[:, j, K.P_SUP] = values + P_ATM
+                return
+            if rest == "valve.nominal_flow_lpm":
+                P[:, j, K.C_MAX] *= values / base
+                P[:, j, K.C_LEAK] *= values / base
+                return
+            index = {"friction.static_n": K.F_STATIC, "friction.coulomb_n": K.F_COULOMB,
+                     "friction.viscous_n_s_m": K.B_VISC}.get(rest)
+            if index is not None:
+                P[:, j, index] = values
+                return
+        raise ConfigError(f"parameter {path!r} cannot vary per simulation; vary one of: "
+                          f"payload_kg, friction_scale, drives.<drive>.supply_gauge_pa, "
+                          f"drives.<drive>.valve.nominal_flow_lpm, drives.<drive>.friction.static_n")
+
     def check_positions(self, values: dict[str, float], what: str) -> None:
         """Raise unless every value names an axis and lies inside its range."""
         for name, val in values.items():
@@ -163,6 +200,7 @@ def run(
     nthread: int = 0,
     seeds: np.ndarray | None = None,
     config: dict | None = None,
+    vary: dict[str, np.ndarray] | None = None,
     recorder=None,
     progress: Callable[[float], None] | None = None,
 ) -> RunResult:
@@ -179,6 +217,7 @@ def run(
       nsim: number of simulations stepped together.
       nthread: batch threads (0: all cores).
       config: a ready config (overrides then apply on top of it).
+      vary: per-simulation values, path -> ``(nsim,)`` (see :meth:`Scene.vary`).
       recorder: an object with ``start(...)``, ``log(...)`` and ``close()`` (see ``pneumanip.recording``).
       progress: called with the fraction done, now and then.
 
@@ -214,6 +253,8 @@ def run(
     seeds = np.asarray(seeds, dtype=np.int64)
 
     sim = scene.build(cfg, nsim=nsim, seeds=seeds, nthread=nthread)
+    for path, values in (vary or {}).items():
+        scene.vary(sim, cfg, path, values)
     ctrls = scene.make_controllers(controller, cfg, sim, seeds)
     axes = scene.axes
     qidx = np.array([sim.qpos_index(a.joint) for a in axes])

@@ -105,10 +105,22 @@ class Gantry(Scene):
             )
         # X only translates x_carriage, so its mass alone carries the payload exactly
         model.body_mass[bid] += payload - carried
+        self._payload_body, self._payload_base = bid, float(model.body_mass[bid]) - payload
         drives = list(config["drives"].values())
         sim = Simulation(model, drives, nsim=nsim, nthread=nthread, seeds=seeds)
         sim.layer.P[:, :, K.F_SCALE] *= float(config["friction_scale"])
         return sim
+
+    def vary(self, sim, config, path, values):
+        if path != "payload_kg":
+            return super().vary(sim, config, path, values)
+        values = np.broadcast_to(np.asarray(values, dtype=float), (sim.nsim,))
+        other = float(sim.model.body_subtreemass[self._payload_body] - sim.model.body_mass[self._payload_body])
+        if np.any(values <= other) or np.any(values > 200):
+            from pneumanip.errors import ConfigError
+
+            raise ConfigError(f"payload_kg must be in ({other:g}, 200] kg, got {values.min():g}..{values.max():g}")
+        sim.expand("body_mass")[:, self._payload_body] = self._payload_base + values
 
     def make_controllers(self, name, config, sim, seeds):
         period = self.control_period_s
