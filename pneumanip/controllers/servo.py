@@ -36,8 +36,9 @@ class ServoParams:
 
     Start values from pole placement on the linearised X axis (46 kg, pneumatic
     stiffness about 1.3 kN/m, force-rate gain about 30 N/s per mA: a triple pole
-    near -20 rad/s gives K_p = 12000, K_v = 1700, K_f = 2), then refined on the
-    nonlinear plant over a grid of 32 variants (the gantry's 125 mm move).
+    near -20 rad/s gives K_p = 12000, K_v = 1700, K_f = 2), then tuned on the
+    nonlinear plant by ``pneumanip tune gantry --controller servo --budget 300
+    --robust 6`` (seed 0; 125 mm move, payload, supply and friction varied).
 
     Attributes:
       kp_ma_per_m: position gain, mA/m.
@@ -53,12 +54,12 @@ class ServoParams:
       force_highpass_hz: corner below which the force feedback lets go.
     """
 
-    kp_ma_per_m: float = 24000.0
-    kv_ma_s_per_m: float = 3400.0
-    kf_ma_per_n: float = 2.0
-    ki_ma_per_m_s: float = 30000.0
+    kp_ma_per_m: float = 48000.0
+    kv_ma_s_per_m: float = 7600.0
+    kf_ma_per_n: float = 2.3
+    ki_ma_per_m_s: float = 2650.0
     integral_limit_ma: float = 80.0
-    integral_window_m: float = 1e-3
+    integral_window_m: float = 1.9e-3
     hold_band_m: float = 20e-6
     hold_speed_m_s: float = 2e-3
     velocity_filter_hz: float = 40.0

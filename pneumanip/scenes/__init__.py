@@ -1,0 +1,12 @@
+"""Scene definitions: model + drives + controllers + task. Importing this registers them."""
+
+from pneumanip.scenes.base import Axis, RunResult, Scene, get_scene, register, run, scene_names
+
+from pneumanip.scenes import gantry  # noqa: E402,F401  (registers "gantry")
+
+try:  # the arm's scene registers itself when present
+    from pneumanip.scenes import tsiclon  # noqa: F401
+except ImportError:  # pragma: no cover
+    pass
+
+__all__ = ["Axis", "RunResult", "Scene", "get_scene", "register", "run", "scene_names"]

@@ -89,7 +89,8 @@
             <!-- jaws: inner faces at +-(0.012 + grip); grip in [0, 0.01] m,
                  so the gap is 24 mm closed and 44 mm open -->
             <body name="finger_left" pos="0 0 -0.045">
-              <joint name="grip" type="slide" axis="0 1 0" range="0 0.01"/>
+              <!-- armature: the gripper piston and wedge, 0.2 kg reflected to the jaw (assumed) -->
+              <joint name="grip" type="slide" axis="0 1 0" range="0 0.01" armature="0.2"/>
               <geom name="finger_left" class="finger" pos="0 0.016 -0.03" size="0.012 0.004 0.03" mass="0.05"/>
             </body>
             <body name="finger_right" pos="0 0 -0.045">

@@ -1,0 +1,800 @@
+"""The seed's LQR for the Tsiclon angle manipulator (section 2) on the pneumatic plant.
+
+**Model** (seed eqs. (2)-(3)), state ``x = [phi_dot, e, p]`` with ``e = phi - phi_target``
+the angle error (the regulator drives the error, not the angle, to zero) and
+``p = p_A - p_B`` the chambers' pressure difference; control ``u = (R T / V) g``, the
+pressure-difference rate the valve's gas flow makes (Pa/s)::
+
+    phi_dot' = a13 p,   e' = phi_dot,   p' = -a31 phi_dot + u,
+    a13 = 2 F_n l / I,  a31 = 2 P F_n l / V,   V = (1/V_A + 1/V_B)^-1.
+
+``I`` is the inertia about the hinge that MuJoCo computes (``mj_fullM``), the seed's
+``m L^2``; ``2 F_n`` is the piston area of both cylinders; ``P`` the chambers' pressure at
+the operating point (both at half the supply, the closed-centre valve's rest state);
+``V_A``, ``V_B`` the A and B sides' volumes at the target angle (all cylinders' chambers,
+their dead volumes and the line). With this ``V`` the seed's isothermal ``a31`` is exactly
+``P (1/V_A + 1/V_B) 2 F_n l``, the linearised chamber balance; for the two-cylinder drive at
+mid-stroke it is the volume of one chamber of one cylinder with its dead volume and half
+its line (the seed calls ``V`` "the full volume of the pneumatic cylinder"; taking it
+literally, both chambers of a cylinder, would halve ``a31``).
+
+**Design.** ``u = -K x`` minimises ``int (r2 e^2 + r3 p^2 + rho u^2) dt`` (seed eq. (4),
+``Q = diag(0, r2, r3)``, ``R = rho``), ``K = rho^-1 B' P`` with ``P`` from the seed's
+eigenvector method (:func:`~pneumanip.controllers.lqr.riccati_eigenvector`), checked
+against python-control's solver. Beyond the seed, integral action: the state is
+augmented with ``z = int e dt`` (weight ``r_z``), because the seal friction holds the arm
+off target where the seed's law, which has no integrator, settles its pressure
+difference: ``e_stick = K3 p_f / K2``, about 2 degrees for the default weights and the
+assumed friction (``p_f = 0.3 bar``), twenty times the 0.1 degree specification.
+
+**Valve.** The demanded rate ``u`` is made by the valve's flow law inverted at the
+measured pressures: with opening ``s >= 0`` (supply to A, B to exhaust; the other two
+edges leak) the chamber balances (:mod:`pneumanip.actuators.chamber`) give::
+
+    p' - (compression) = gamma R T [q_A / V_A - q_B / V_B]
+                       = G+(p_A, p_B) C_ser(C_max s + C_leak) + L+(p_A, p_B),
+    G+ = gamma R T [phi(p_s, p_A) / V_A + phi(p_B, p_e) / V_B],
+
+with ``phi(p_u, p_d)`` the ISO 6358 mass flow per unit sonic conductance
+(:func:`~pneumanip.actuators.orifice.iso6358_mass_flow`), ``C_ser`` the valve edge in
+series with the line (``C^-2 = C_edge^-2 + C_tube^-2``) and ``L+`` the leaking edges; the
+mirror image for ``s < 0``. Solved for ``s``, the opening becomes a current inside the
+valve's linear zones (:meth:`~pneumanip.actuators.valves.ProportionalValve.current_for_opening`,
+which also jumps the closed zone) and a DAC code. ``T`` is the supply temperature (the
+chambers' is not measured), ``gamma`` the chambers' exponent (``k = 1.4`` adiabatic). At
+full opening the demand saturates; the integral is then frozen (anti-windup).
+
+**Beyond the seed** (:func:`linearise`, :class:`ArmNonlinearLQR`): a design on the
+finite-difference linearisation of the whole nonlinear plant, MuJoCo arm and pneumatic
+layer, with states ``[phi_dot, phi, p_A, p_B]`` and the spool opening as input.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import mujoco
+import numpy as np
+import scipy.linalg
+
+from pneumanip import _validate as v
+from pneumanip.actuators import _kernel as K
+from pneumanip.actuators.air import K_AIR, R_AIR
+from pneumanip.actuators.drive import PneumaticDrive
+from pneumanip.actuators.friction import Friction
+from pneumanip.actuators.orifice import iso6358_mass_flow
+from pneumanip.actuators.valves import ProportionalValve
+from pneumanip.controllers.base import AxisIO
+from pneumanip.controllers.lqr import (
+    LQRDesign,
+    lqr,
+    riccati_eigenvector,
+    seed_coefficients,
+    seed_gain,
+    seed_model,
+)
+from pneumanip.controllers.observers import KalmanFilter
+from pneumanip.errors import ConfigError
+
+# ----------------------------------------------------------------------------------------------
+# the seed's model with this package's numbers
+
+
+@dataclasses.dataclass(frozen=True)
+class ArmModel:
+    """The numbers of the seed's third-order arm model, eqs. (2)-(3), at one operating point.
+
+    Attributes:
+      inertia_kg_m2: ``I``, inertia about the hinge (``mj_fullM``), the seed's ``m L^2``.
+      arm_length_m: ``L``, hinge axis to gripper; only names the effective mass ``I / L^2``.
+      lever_m: ``l``, the actuator's gear (pinion radius).
+      piston_area_m2: ``F_n``, one cylinder's piston area.
+      count: cylinders acting together (the seed's 2).
+      pressure_pa: ``P``, chamber pressure at the operating point (absolute).
+      volume_a_m3, volume_b_m3: ``V_A``, ``V_B``, the sides' volumes at the operating point
+        (all cylinders, dead volumes and line).
+      angle_rad: the operating point.
+    """
+
+    inertia_kg_m2: float
+    arm_length_m: float
+    lever_m: float
+    piston_area_m2: float
+    count: int
+    pressure_pa: float
+    volume_a_m3: float
+    volume_b_m3: float
+    angle_rad: float = 0.0
+
+    def __post_init__(self):
+        n = type(self).__name__
+        for f in ("inertia_kg_m2", "arm_length_m", "lever_m", "piston_area_m2", "pressure_pa",
+                  "volume_a_m3", "volume_b_m3"):
+            v.positive(n, f, getattr(self, f))
+        v.finite(n, "angle_rad", self.angle_rad)
+        if not isinstance(self.count, int) or self.count < 1:
+            raise ConfigError(f"{n}.count must be an integer >= 1, got {self.count!r}")
+
+    @property
+    def volume_m3(self) -> float:
+        """The seed's ``V``: ``(1/V_A + 1/V_B)^-1``, m^3 (see the module docstring)."""
+        return 1.0 / (1.0 / self.volume_a_m3 + 1.0 / self.volume_b_m3)
+
+    @property
+    def coefficients(self) -> tuple[float, float]:
+        """``(a13, a31)`` of seed eq. (3), via :func:`~pneumanip.controllers.lqr.seed_coefficients`.
+
+        The seed's ``2 F_n`` is ``count F_n`` here, its ``m L^2`` is ``I`` (passed as the
+        effective mass ``I / L^2`` at ``L``).
+        """
+        return seed_coefficients(
+            piston_area_m2=0.5 * self.count * self.piston_area_m2,
+            lever_m=self.lever_m,
+            mass_kg=self.inertia_kg_m2 / self.arm_length_m**2,
+            arm_length_m=self.arm_length_m,
+            pressure_pa=self.pressure_pa,
+            volume_m3=self.volume_m3,
+        )
+
+    @property
+    def pneumatic_frequency_rad_s(self) -> float:
+        """The seed model's open-loop (isothermal) pneumatic-spring frequency ``sqrt(a13 a31)``."""
+        a13, a31 = self.coefficients
+        return math.sqrt(a13 * a31)
+
+
+def inertia_about(model: mujoco.MjModel, joint: str) -> float:
+    """``M[dof, dof]`` of ``joint`` from ``mj_fullM`` at the model's ``qpos0``, kg m^2."""
+    jid = _joint_id(model, joint)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    dof = int(model.jnt_dofadr[jid])
+    return float(M[dof, dof])
+
+
+def _joint_id(model: mujoco.MjModel, joint: str) -> int:
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+    if jid < 0:
+        names = [model.joint(i).name for i in range(model.njnt)]
+        raise ConfigError(f"joint {joint!r} not in the model (joints: {', '.join(names)})")
+    return jid
+
+
+def _lever(model: mujoco.MjModel, drive: PneumaticDrive) -> float:
+    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.actuator)
+    if aid < 0:
+        raise ConfigError(f"actuator {drive.actuator!r} not in the model")
+    return float(model.actuator_gear[aid, 0])
+
+
+def side_volumes(drive: PneumaticDrive, lever_m: float, angle_rad) -> tuple[np.ndarray, np.ndarray]:
+    """``(V_A, V_B)`` of ``drive`` at hinge angle ``angle_rad`` (m^3), as the layer counts them.
+
+    ``x = l phi - length_at_zero`` (clipped to the stroke), ``V_A = count (V_dead_A + F_n x) +
+    V_tube_A``, ``V_B = count (V_dead_B + F_n (stroke - x)) + V_tube_B``.
+    """
+    c = drive.cylinder
+    x = np.clip(lever_m * np.asarray(angle_rad, dtype=float) - drive.length_at_zero_m, 0.0, c.stroke_m)
+    va = c.count * (c.dead_volume_a_m3 + c.area_a * x) + drive.tube_a.volume_m3
+    vb = c.count * (c.dead_volume_b_m3 + c.area_b * (c.stroke_m - x)) + drive.tube_b.volume_m3
+    return va, vb
+
+
+def arm_model(model: mujoco.MjModel, drive: PneumaticDrive, joint: str, *, angle_rad: float = 0.0,
+              site: str | None = "gripper") -> ArmModel:
+    """The seed model's numbers for ``drive`` on ``joint`` of ``model`` at ``angle_rad``.
+
+    Args:
+      model: the compiled model (with the payload it carries).
+      drive: the arm's drive (a symmetric cylinder: ``rod_m = 0``).
+      joint: the hinge.
+      angle_rad: operating point (the target): the volumes are taken there.
+      site: a site at the arm's end, for ``L``; None for ``L = 1 m``.
+
+    Raises:
+      ConfigError: unknown names, or a cylinder with a rod (the seed's model needs equal areas).
+    """
+    jid = _joint_id(model, joint)
+    if drive.cylinder.rod_m != 0.0:
+        raise ConfigError(f"drive {drive.name!r}: the seed's model needs equal piston areas (rod_m = 0), "
+                          f"got rod_m = {drive.cylinder.rod_m:g}")
+    L = 1.0
+    if site is not None:
+        sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site)
+        if sid >= 0:
+            data = mujoco.MjData(model)
+            mujoco.mj_forward(model, data)
+            anchor = data.xanchor[jid]
+            axis = data.xaxis[jid]
+            r = data.site_xpos[sid] - anchor
+            L = float(np.linalg.norm(r - (r @ axis) * axis))
+    va, vb = side_volumes(drive, _lever(model, drive), angle_rad)
+    pa, pb = drive.initial_pressures()
+    return ArmModel(
+        inertia_kg_m2=inertia_about(model, joint), arm_length_m=L, lever_m=_lever(model, drive),
+        piston_area_m2=drive.cylinder.area_a, count=drive.cylinder.count, pressure_pa=0.5 * (pa + pb),
+        volume_a_m3=float(va), volume_b_m3=float(vb), angle_rad=float(angle_rad),
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# design
+
+
+@dataclasses.dataclass(frozen=True)
+class ArmLQRParams:
+    """Weights and implementation of the arm's LQR.
+
+    The seed gives the form of the cost, not its weights. Bryson-style scaling: 1 rad of angle
+    error weighs like 1 MPa of pressure difference and like 18 MPa/s of control, which puts the
+    seed model's closed-loop pair at about ``-4.5 +- 4.8j`` 1/s: an error decaying as
+    ``exp(-4.5 t)``, a 2 % settling time near 0.9 s, the seed's "about 1 second".
+
+    Attributes:
+      r2: weight of the angle error, rad^-2 (the seed's r2).
+      r3: weight of the pressure difference, Pa^-2 (the seed's r3).
+      rho: weight of the control ``u``, (Pa/s)^-2 (the seed's rho).
+      integral_weight: ``r_z`` on ``z = int e dt``, (rad s)^-2; 0 gives the seed's design, no
+        integral. Assumed 10: it puts the integrator's pole near -3 1/s, fast enough to break
+        the arm free of the seal friction within a few tenths of a second.
+      integral_limit_rad_s: clamp of ``z`` (anti-windup): 0.02 rad s, which with the default
+        gain is a pressure difference of about 0.4 bar, above the friction's 0.3 bar.
+      velocity_filter_hz: cut-off of the first-order low-pass on the encoder's difference
+        quotient (controller ``lqr``): assumed 40 Hz, 50 times the closed loop's bandwidth
+        and a fifth of the velocity quantum's rate (one count per ms is 0.38 rad/s).
+      check_rtol: largest relative difference allowed between the seed-method gains and
+        python-control's; a larger one raises.
+    """
+
+    r2: float = 1.0
+    r3: float = 1e-12
+    rho: float = 3e-15
+    integral_weight: float = 10.0
+    integral_limit_rad_s: float = 0.02
+    velocity_filter_hz: float = 40.0
+    check_rtol: float = 1e-6
+
+    def __post_init__(self):
+        n = type(self).__name__
+        v.positive(n, "r2", self.r2)
+        v.nonnegative(n, "r3", self.r3)
+        v.positive(n, "rho", self.rho)
+        v.nonnegative(n, "integral_weight", self.integral_weight)
+        v.positive(n, "integral_limit_rad_s", self.integral_limit_rad_s)
+        v.positive(n, "velocity_filter_hz", self.velocity_filter_hz)
+        v.in_range(n, "check_rtol", self.check_rtol, 0.0, 1.0, lo_open=True)
+
+    @property
+    def integral(self) -> bool:
+        return self.integral_weight > 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class ArmObserverParams:
+    """The Kalman filter of controller ``lqr-observer`` (angle encoder only).
+
+    The filter runs on the seed's model (isothermal ``a31``) sampled every control period,
+    input the rate the valve is commanded to make. Its process noise stands for what the model
+    leaves out; all assumed:
+
+    Attributes:
+      acceleration_noise_rad_s2: 1-sigma of unmodelled angular acceleration (friction: its
+        0.3 bar is 12 rad/s^2 at the default inertia; the Stribeck and stick parts are
+        unpredictable), rad/s^2, white over a sample.
+      pressure_rate_noise_pa_s: 1-sigma of the error of the achieved pressure-difference
+        rate (flow law, temperatures, the adiabatic exponent the seed's model leaves out),
+        Pa/s.
+      quantisation_only: measurement noise is the encoder's quantisation, ``res^2 / 12``;
+        the encoder's own noise is added to it.
+    """
+
+    acceleration_noise_rad_s2: float = 10.0
+    pressure_rate_noise_pa_s: float = 2e6
+
+    def __post_init__(self):
+        n = type(self).__name__
+        v.positive(n, "acceleration_noise_rad_s2", self.acceleration_noise_rad_s2)
+        v.positive(n, "pressure_rate_noise_pa_s", self.pressure_rate_noise_pa_s)
+
+
+def augment_integral(A: np.ndarray, B: np.ndarray, *, error_index: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` with one more state ``z' = x[error_index]`` appended (integral action)."""
+    n = A.shape[0]
+    Aa = np.zeros((n + 1, n + 1))
+    Aa[:n, :n] = A
+    Aa[n, error_index] = 1.0
+    return Aa, np.vstack([B, np.zeros((1, B.shape[1]))])
+
+
+def _rel(X, Y) -> float:
+    return float(np.linalg.norm(np.asarray(X) - np.asarray(Y)) / max(np.linalg.norm(Y), 1e-300))
+
+
+def seed_design(model: ArmModel, params: ArmLQRParams) -> LQRDesign:
+    """The seed's LQR on its third-order model (plus the integral state if asked).
+
+    ``x = [phi_dot, e, p(, z)]``, ``Q = diag(0, r2, r3(, r_z))``, ``R = rho``; ``P`` by the
+    seed's eigenvector method, ``K = rho^-1 B' P`` (seed eq. (8), with the signs of (8), not
+    (18): see :func:`~pneumanip.controllers.lqr.riccati_eigenvector`).
+
+    Raises:
+      ConfigError: the weights or model admit no stabilising design, or the seed-method gains
+        differ from python-control's by more than ``params.check_rtol``.
+    """
+    A, B = seed_model(*model.coefficients)
+    q = [0.0, params.r2, params.r3]
+    if params.integral:
+        A, B = augment_integral(A, B)
+        q.append(params.integral_weight)
+    Q, R = np.diag(q), np.array([[params.rho]])
+    P = riccati_eigenvector(A, B, Q, R)
+    Kg = seed_gain(P, B, R)
+    check = lqr(A, B, Q, R, method="control")
+    if _rel(Kg, check.K) > params.check_rtol:
+        raise ConfigError(
+            f"seed-method gains {Kg.ravel()} differ from python-control's {check.K.ravel()} by "
+            f"{_rel(Kg, check.K):.3g} (relative), more than check_rtol = {params.check_rtol:g}"
+        )
+    return LQRDesign(K=Kg, P=P, poles=np.linalg.eigvals(A - B @ Kg), method="eigenvector")
+
+
+# ----------------------------------------------------------------------------------------------
+# the valve's flow law, inverted
+
+
+def _series(c, inv2):
+    """Edge in series with a line: ``(c^-2 + inv2)^-1/2``, written to be exact at c = 0."""
+    return c / np.sqrt(1.0 + inv2 * c * c)
+
+
+class FlowLaw:
+    """The pressure-difference rate a proportional valve makes, and the opening for a demand.
+
+    Rate of ``p = p_A - p_B`` from the flows at opening ``s`` (module docstring)::
+
+        r(s) = gamma R T [(q_PA - q_AE) / V_A - (q_PB - q_BE) / V_B],
+        q_edge = C_ser(C_edge(s)) phi(p_up, p_down),   C_edge = C_max max(+-s, 0) + C_leak.
+
+    Args:
+      drive: the drive; its valve must be a :class:`ProportionalValve`.
+      lever_m: the actuator's gear (``actuator_length = l phi``), for the volumes.
+    """
+
+    def __init__(self, drive: PneumaticDrive, lever_m: float):
+        vl = drive.valve
+        if not isinstance(vl, ProportionalValve):
+            raise ConfigError(f"drive {drive.name!r}: the arm's LQR needs a ProportionalValve, "
+                              f"got {type(vl).__name__}")
+        self.drive, self.lever_m = drive, float(lever_m)
+        self.c_max = vl.conductance
+        self.c_leak = vl.conductance * vl.leakage_fraction
+        self.b, self.m, self.r_lam = vl.critical_ratio, vl.subsonic_index, vl.laminar_ratio
+        ta, tb = drive.tube_a.conductance, drive.tube_b.conductance
+        self.inv2_a = 0.0 if math.isinf(ta) else 1.0 / ta**2
+        self.inv2_b = 0.0 if math.isinf(tb) else 1.0 / tb**2
+        self.p_s, self.p_e = drive.supply_pa, drive.exhaust_pa
+        self.T = drive.supply_temperature_k
+        gamma = K_AIR if drive.thermo.model == "adiabatic" else drive.thermo.polytropic_exponent
+        self.gRT = gamma * R_AIR * self.T
+
+    def _phi(self, p_u, p_d):
+        """ISO 6358 mass flow per unit sonic conductance, kg/s per m^3/(s Pa)."""
+        return iso6358_mass_flow(p_u, p_d, self.T, 1.0, self.b, self.m, self.r_lam)
+
+    def volumes(self, angle_rad) -> tuple[np.ndarray, np.ndarray]:
+        """``(V_A, V_B)`` at ``angle_rad``, m^3."""
+        return side_volumes(self.drive, self.lever_m, angle_rad)
+
+    def rate(self, s, pa, pb, angle_rad) -> np.ndarray:
+        """Pressure-difference rate (Pa/s) the flows make at opening ``s``; all ``(nsim,)``."""
+        s = np.asarray(s, dtype=float)
+        va, vb = self.volumes(angle_rad)
+        up, dn = np.maximum(s, 0.0), np.maximum(-s, 0.0)
+        cm, cl = self.c_max, self.c_leak
+        qa = (_series(cm * up + cl, self.inv2_a) * self._phi(self.p_s, pa)
+              - _series(cm * dn + cl, self.inv2_a) * self._phi(pa, self.p_e))
+        qb = (_series(cm * dn + cl, self.inv2_b) * self._phi(self.p_s, pb)
+              - _series(cm * up + cl, self.inv2_b) * self._phi(pb, self.p_e))
+        return self.gRT * (qa / va - qb / vb)
+
+    def opening(self, u, pa, pb, angle_rad) -> tuple[np.ndarray, np.ndarray]:
+        """Opening ``s`` in [-1, 1] that makes the rate ``u`` (Pa/s) at these pressures.
+
+        For ``s >= 0`` the rate is ``G_A C_ser,A(c) + G_B C_ser,B(c) + L`` with ``c = C_max s +
+        C_leak`` (``G`` the active edges' rate per unit conductance, ``L`` the leaking edges');
+        solved for ``c`` in closed form when both lines are equal, refined by Newton's method
+        otherwise (the rate is monotone in ``c``); the mirror image for ``s < 0``.
+
+        Returns:
+          ``(s, saturated)``: ``(nsim,)`` openings and whether the demand exceeded full opening.
+        """
+        u = np.asarray(u, dtype=float)
+        va, vb = self.volumes(angle_rad)
+        cl = self.c_leak
+        lk_a, lk_b = _series(cl, self.inv2_a), _series(cl, self.inv2_b)
+        ps_a, ps_b = self._phi(self.p_s, pa), self._phi(self.p_s, pb)
+        pe_a, pe_b = self._phi(pa, self.p_e), self._phi(pb, self.p_e)
+        # s >= 0: P->A and B->E open, A->E and P->B leak
+        ga_p, gb_p = self.gRT * ps_a / va, self.gRT * pe_b / vb
+        l_p = -self.gRT * (lk_a * pe_a / va + lk_b * ps_b / vb)
+        # s < 0: P->B and A->E open (rate -(...)), P->A and B->E leak
+        ga_n, gb_n = self.gRT * pe_a / va, self.gRT * ps_b / vb
+        l_n = self.gRT * (lk_a * ps_a / va + lk_b * pe_b / vb)
+        r0 = (ga_p * lk_a + gb_p * lk_b) + l_p  # the rate at s = 0
+        pos = u >= r0
+        ga = np.where(pos, ga_p, ga_n)
+        gb = np.where(pos, gb_p, gb_n)
+        want = np.where(pos, u - l_p, l_n - u)  # = ga C_ser,A(c) + gb C_ser,B(c)
+        g = np.maximum(ga + gb, 1e-300)
+        i2 = (ga * self.inv2_a + gb * self.inv2_b) / g  # exact when the lines are equal
+        cs = np.clip(want / g, 0.0, None)
+        c_full = self.c_max + cl
+        with np.errstate(invalid="ignore", divide="ignore"):
+            c = np.where(1.0 - i2 * cs * cs > 0.0, cs / np.sqrt(np.maximum(1.0 - i2 * cs * cs, 1e-300)), np.inf)
+        if self.inv2_a != self.inv2_b:
+            c = np.minimum(c, 10.0 * c_full)
+            for _ in range(3):
+                fa, fb = 1.0 + self.inv2_a * c * c, 1.0 + self.inv2_b * c * c
+                f = ga * c / np.sqrt(fa) + gb * c / np.sqrt(fb) - want
+                df = ga / fa**1.5 + gb / fb**1.5
+                c = np.maximum(c - f / np.maximum(df, 1e-300), 0.0)
+        mag = (c - cl) / self.c_max
+        saturated = mag >= 1.0
+        mag = np.clip(mag, 0.0, 1.0)
+        return np.where(pos, mag, -mag), saturated
+
+
+# ----------------------------------------------------------------------------------------------
+# the controllers
+
+
+def _code(valve: ProportionalValve, s: np.ndarray) -> np.ndarray:
+    """DAC code of opening ``s``: a current inside the linear zones (the closed zone jumped)."""
+    return valve.code(valve.current_for_opening(s))
+
+
+class _ArmBase:
+    """What the arm controllers share: the per-target designs, integral and valve output."""
+
+    def __init__(self, params: ArmLQRParams, io: AxisIO, period_s: float, *, joint: str):
+        self.params, self.io, self.period_s, self.joint = params, io, float(period_s), joint
+        self.sim = io.sim
+        self.drive = io.drive
+        self.valve = io.drive.valve
+        self.lever_m = _lever(self.sim.model, self.drive)
+        self.flow = FlowLaw(self.drive, self.lever_m)
+        self._designs: dict[float, object] = {}
+
+    def _groups(self, target: np.ndarray):
+        """``[(index array, target)]``: the simulations sharing a target share a design."""
+        values = np.unique(target)
+        return [(np.nonzero(target == r)[0], float(r)) for r in values]
+
+    def reset(self, start: np.ndarray, target: np.ndarray) -> None:
+        """Start a move from ``start`` to ``target``, both ``(nsim,)`` rad."""
+        self.start = np.asarray(start, dtype=float).copy()
+        self.target = np.asarray(target, dtype=float).copy()
+        n = self.target.shape[0]
+        self.z = np.zeros(n)
+        self.u = np.zeros(n)
+        self.s = np.zeros(n)
+        self.saturated = np.zeros(n, bool)
+        self.groups = self._groups(self.target)
+        self.K = np.zeros((n, self.nk))
+        for idx, r in self.groups:
+            if r not in self._designs:
+                self._designs[r] = self.design_at(r)
+            self.K[idx] = np.asarray(self._designs[r].K, dtype=float).ravel()[: self.nk]
+
+    def design_at(self, angle_rad: float):
+        raise NotImplementedError
+
+    def _integrate(self, e: np.ndarray, sign_gain: float) -> None:
+        """Advance ``z`` by ``e dt`` unless the valve is saturated in the direction z drives it."""
+        p = self.params
+        if not p.integral:
+            return
+        dz = e * self.period_s
+        # the integral's push on the demand is -K_z dz; freeze it while it pushes into saturation
+        push = -sign_gain * dz * np.sign(self.s)
+        grow = ~(self.saturated & (push > 0))
+        self.z = np.where(grow, np.clip(self.z + dz, -p.integral_limit_rad_s, p.integral_limit_rad_s), self.z)
+
+    def signals(self) -> dict[str, np.ndarray]:
+        """Per-simulation signals for logging."""
+        return {"demand_pa_s": self.u, "opening": self.s, "integral_rad_s": self.z,
+                "saturated": self.saturated.astype(float)}
+
+
+class ArmLQR(_ArmBase):
+    """The seed's LQR (eqs. (2)-(8)) with integral action on the pneumatic arm, vectorised over nsim.
+
+    Control law, every period (state as in the module docstring)::
+
+        u = -(K1 phi_dot^ + K2 e + K3 p^ + K_z z),   z = int e dt  (frozen while saturated)
+        s = FlowLaw.opening(u; p_A, p_B, phi),        code = DAC(current_for_opening(s))
+
+    Estimates, by ``estimator``:
+
+    - ``"measured"`` (controller ``lqr``): ``e`` from the encoder, ``p`` from the two pressure
+      sensors, ``phi_dot`` the encoder's difference quotient through a first-order low-pass.
+    - ``"observer"`` (controller ``lqr-observer``): the encoder alone; a steady-state Kalman
+      filter (:class:`~pneumanip.controllers.observers.KalmanFilter`) on the seed's model,
+      driven by the demanded rate ``u`` (clipped to what full opening can make), estimates
+      ``phi_dot`` and ``p``; ``e`` and ``z`` use the encoder.
+
+    Args:
+      params: weights and implementation.
+      io: the arm's sensors and valve.
+      period_s: control period.
+      joint: the hinge.
+      estimator: ``"measured"`` or ``"observer"``.
+      observer: the Kalman filter's noise model (``estimator="observer"``).
+    """
+
+    def __init__(self, params: ArmLQRParams, io: AxisIO, period_s: float, *, joint: str = "arm",
+                 estimator: str = "measured", observer: ArmObserverParams | None = None):
+        super().__init__(params, io, period_s, joint=joint)
+        v.one_of("ArmLQR", "estimator", estimator, ("measured", "observer"))
+        self.estimator = estimator
+        self.observer_params = observer or ArmObserverParams()
+        if estimator == "measured" and io.pressure is None:
+            raise ConfigError("ArmLQR(estimator='measured') needs the pressure sensors (io.pressure)")
+        self.nk = 4 if params.integral else 3
+
+    def design_at(self, angle_rad: float):
+        model = arm_model(self.sim.model, self.drive, self.joint, angle_rad=angle_rad)
+        design = seed_design(model, self.params)
+        kf = None
+        if self.estimator == "observer":
+            A, B = seed_model(*model.coefficients)
+            C = np.array([[0.0, 1.0, 0.0]])
+            o, dt = self.observer_params, self.period_s
+            Qn = np.diag([(o.acceleration_noise_rad_s2 * dt) ** 2, 0.0, (o.pressure_rate_noise_pa_s * dt) ** 2])
+            res = self.io.encoder.resolution_m
+            Rn = np.array([[res**2 / 12.0 + self.io.encoder.noise_m**2]])
+            kf = KalmanFilter(A, B, C, dt=dt, Qn=Qn, Rn=Rn)
+        return _SeedDesign(model=model, design=design, K=design.K, observer=kf)
+
+    def reset(self, start, target) -> None:
+        super().reset(start, target)
+        n = self.target.shape[0]
+        self.v = np.zeros(n)
+        self.x_prev = self.start.copy()
+        self.alpha = 1.0 - math.exp(-2 * math.pi * self.params.velocity_filter_hz * self.period_s)
+        self.kf = []
+        if self.estimator == "observer":
+            for idx, r in self.groups:
+                kf = self._designs[r].observer  # one filter per target, so per group
+                kf.reset(idx.size, np.column_stack([np.zeros(idx.size), self.start[idx], np.zeros(idx.size)]))
+                self.kf.append(kf)
+        self.p_hat = np.zeros(n)
+
+    def update(self, t: float) -> None:
+        """One control period: read the sensors, write the DAC code."""
+        io = self.io
+        io.sample()
+        phi = io.position()
+        e = phi - self.target
+        if self.estimator == "measured":
+            pr = io.pressures()
+            pa, pb = pr[:, 0], pr[:, 1]
+            p = pa - pb
+            self.v += self.alpha * ((phi - self.x_prev) / self.period_s - self.v)
+            self.x_prev = phi
+        else:
+            for (idx, _), kf in zip(self.groups, self.kf, strict=True):
+                xh = kf.update(self.u[idx, None], phi[idx, None])
+                self.v[idx], self.p_hat[idx] = xh[:, 0], xh[:, 2]
+            p = self.p_hat
+            # the flow law needs the chambers' pressures: the common mode is unmeasured; take
+            # the operating point's and split the estimated difference about it
+            pm = np.array([self._designs[r].model.pressure_pa for r in self.target])
+            pa, pb = pm + 0.5 * p, pm - 0.5 * p
+        self._integrate(e, self.K[:, -1] if self.params.integral else 0.0)
+        x = np.column_stack([self.v, e, p] + ([self.z] if self.params.integral else []))
+        u = -np.einsum("ij,ij->i", self.K, x)
+        s, sat = self.flow.opening(u, pa, pb, phi)
+        self.s, self.saturated = s, sat
+        # the observer is told the rate the valve can make, not an unreachable demand
+        self.u = np.where(sat, self.flow.rate(s, pa, pb, phi), u)
+        io.write(_code(self.valve, s))
+
+    def signals(self):
+        return {**super().signals(), "velocity_rad_s": self.v}
+
+
+@dataclasses.dataclass(frozen=True)
+class _SeedDesign:
+    model: ArmModel
+    design: LQRDesign
+    K: np.ndarray
+    observer: KalmanFilter | None
+
+
+# ----------------------------------------------------------------------------------------------
+# beyond the seed: the linearised full model
+
+
+@dataclasses.dataclass(frozen=True)
+class Linearisation:
+    """``x' = A (x - x0) + B (s - s0) + f0`` of the full plant at an operating point.
+
+    State ``x = [phi_dot, phi, p_A, p_B]`` (rad/s, rad, Pa, Pa), input the spool opening ``s``.
+
+    Attributes:
+      A: (4 x 4) continuous state matrix.
+      B: (4 x 1) continuous input matrix.
+      Ad, Bd: the one-step (``dt``) finite-difference Jacobians they come from.
+      x0: (4,) operating point; s0 its opening.
+      dt: the step, s.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    Ad: np.ndarray
+    Bd: np.ndarray
+    x0: np.ndarray
+    s0: float
+    dt: float
+
+    @property
+    def rate_gain_pa_s(self) -> float:
+        """``d(p_A - p_B)'/ds``: the pressure-difference rate per unit opening, Pa/s."""
+        return float(self.B[2, 0] - self.B[3, 0])
+
+
+# perturbations of the central differences: small against the operating point, large against
+# round-off (the pressures are ~4e5 Pa, the angle ~1 rad)
+_DELTA = np.array([1e-3, 1e-5, 20.0, 20.0])  # rad/s, rad, Pa, Pa
+_DELTA_S = 2e-3
+
+
+def linearise(model: mujoco.MjModel, drive: PneumaticDrive, joint: str, *, angle_rad: float,
+              pressures_pa: tuple[float, float] | None = None, opening: float = 0.0) -> Linearisation:
+    """Finite-difference linearisation of one step of the MuJoCo arm with the pneumatic layer.
+
+    A :class:`~pneumanip.sim.Simulation` of ``model`` and ``drive`` (dry friction removed: it is
+    a constraint, not differentiable at rest; the viscous part stays) runs ``1 + 2 (4 + 1)``
+    copies, each started at the operating point ``x0 = [0, angle, p_A, p_B]`` with one state
+    or the opening perturbed by ``+-delta``. The layer couples explicitly: the force over a
+    step is that of the pressures at its start, and the chambers are integrated over the step
+    as the piston moves. So the one-step map is read in two layer calls: the arm's state after
+    the first (the chambers' masses are set from the pressures, the force written, MuJoCo
+    steps), then the opening is set and the second call integrates the chambers over that
+    same step. Central differences give ``Ad``, ``Bd``; the continuous ``A``, ``B`` are the
+    matrix logarithm ``logm([[Ad, Bd], [0, 1]]) / dt`` (the exact inverse of a zero-order hold).
+
+    Args:
+      model: the compiled model (payload included).
+      drive: the arm's drive.
+      joint: the hinge.
+      angle_rad: operating angle.
+      pressures_pa: chamber pressures (A, B) there, absolute; default the drive's initial ones.
+      opening: operating opening.
+
+    Returns:
+      The :class:`Linearisation`.
+    """
+    from pneumanip.sim import Simulation
+
+    dof = int(model.jnt_dofadr[_joint_id(model, joint)])
+    qadr = int(model.jnt_qposadr[_joint_id(model, joint)])
+    smooth = drive.replace(friction=Friction(viscous_n_s_m=drive.friction.viscous_n_s_m))
+    pa0, pb0 = drive.initial_pressures() if pressures_pa is None else pressures_pa
+    x0 = np.array([0.0, float(angle_rad), float(pa0), float(pb0)])
+    n, m = 4, 1
+    nsim = 1 + 2 * (n + m)
+    X = np.tile(x0, (nsim, 1))
+    S = np.full(nsim, float(opening))
+    for k in range(n):
+        X[1 + 2 * k, k] += _DELTA[k]
+        X[2 + 2 * k, k] -= _DELTA[k]
+    S[1 + 2 * n] += _DELTA_S
+    S[2 + 2 * n] -= _DELTA_S
+    sim = Simulation(model, [smooth], nsim=nsim, nthread=1, seeds=np.zeros(nsim, np.int64), keyframe=None)
+    qpos = np.tile(model.qpos0, (nsim, 1))
+    qpos[:, qadr] = X[:, 1]
+    sim.reset(qpos)
+    sim.qvel[:, dof] = X[:, 0]
+    sim.batch.forward()
+    j = sim.layer.index(drive.name)
+    sim.layer.S[:, j, K.PA], sim.layer.S[:, j, K.PB] = X[:, 2], X[:, 3]
+    sim.step(1)
+    mech = np.column_stack([sim.qvel[:, dof], sim.qpos[:, qadr]])
+    sim.layer.S[:, j, K.S_EFF] = S
+    sim.step(1)
+    X1 = np.column_stack([mech, sim.layer.S[:, j, K.PA], sim.layer.S[:, j, K.PB]])
+    dt = sim.dt
+    Ad = np.column_stack([(X1[1 + 2 * k] - X1[2 + 2 * k]) / (2 * _DELTA[k]) for k in range(n)])
+    Bd = ((X1[1 + 2 * n] - X1[2 + 2 * n]) / (2 * _DELTA_S))[:, None]
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:], M[n:, n:] = Ad, Bd, np.eye(m)
+    L = scipy.linalg.logm(M)
+    if np.abs(np.imag(L)).max() > 1e-9 * np.abs(L).max():
+        raise ConfigError("the one-step Jacobian has no real logarithm: the step is too long for the dynamics")
+    L = np.real(L) / dt
+    return Linearisation(A=L[:n, :n], B=L[:n, n:], Ad=Ad, Bd=Bd, x0=x0, s0=float(opening), dt=dt)
+
+
+def nonlinear_design(lin: Linearisation, params: ArmLQRParams) -> LQRDesign:
+    """LQR on the linearised full model with the seed's weights carried over.
+
+    State ``[phi_dot, e, p_A, p_B(, z)]``; ``Q`` weighs ``e`` by ``r2``, the difference
+    ``p_A - p_B`` by ``r3`` (``r3 [[1, -1], [-1, 1]]`` on the pressures) and ``z`` by ``r_z``;
+    the input is the opening, whose weight ``rho b^2`` (``b`` = :attr:`Linearisation.rate_gain_pa_s`)
+    prices the rate it makes as the seed prices ``u``. The pressures' common mode is not weighed:
+    the valve's leakage makes it stable. Solved by python-control (the common mode's fast leak
+    pole makes the seed's polynomial method lose digits).
+    """
+    A, B = lin.A.copy(), lin.B.copy()
+    b = lin.rate_gain_pa_s
+    Q = np.zeros((4, 4))
+    Q[1, 1] = params.r2
+    Q[2:, 2:] = params.r3 * np.array([[1.0, -1.0], [-1.0, 1.0]])
+    if params.integral:
+        A, B = augment_integral(A, B)
+        Q = scipy.linalg.block_diag(Q, params.integral_weight)
+    return lqr(A, B, Q, np.array([[params.rho * b * b]]), method="control")
+
+
+class ArmNonlinearLQR(_ArmBase):
+    """LQR designed on the finite-difference linearisation of the full plant (beyond the seed).
+
+    Control law (state of :func:`nonlinear_design`, about the operating point ``x0``)::
+
+        s = -(K1 phi_dot^ + K2 e + K3 (p_A - p_A0) + K4 (p_B - p_B0) + K_z z)
+
+    clipped to [-1, 1] with the integral frozen while saturated; the opening becomes a current
+    and a DAC code directly (the design's input is the opening, so no flow-law inversion).
+    Sensing as the ``"measured"`` :class:`ArmLQR`: encoder, filtered difference, two pressures.
+    """
+
+    def __init__(self, params: ArmLQRParams, io: AxisIO, period_s: float, *, joint: str = "arm"):
+        super().__init__(params, io, period_s, joint=joint)
+        if io.pressure is None:
+            raise ConfigError("ArmNonlinearLQR needs the pressure sensors (io.pressure)")
+        self.nk = 5 if params.integral else 4
+
+    def design_at(self, angle_rad: float):
+        lin = linearise(self.sim.model, self.drive, self.joint, angle_rad=angle_rad)
+        design = nonlinear_design(lin, self.params)
+        return _NonlinearDesign(lin=lin, design=design, K=design.K)
+
+    def reset(self, start, target) -> None:
+        super().reset(start, target)
+        n = self.target.shape[0]
+        self.v = np.zeros(n)
+        self.x_prev = self.start.copy()
+        self.alpha = 1.0 - math.exp(-2 * math.pi * self.params.velocity_filter_hz * self.period_s)
+        self.p0 = np.array([self._designs[r].lin.x0[2:] for r in self.target])
+
+    def update(self, t: float) -> None:
+        """One control period: read the sensors, write the DAC code."""
+        io = self.io
+        io.sample()
+        phi = io.position()
+        e = phi - self.target
+        pr = io.pressures() - self.p0
+        self.v += self.alpha * ((phi - self.x_prev) / self.period_s - self.v)
+        self.x_prev = phi
+        self._integrate(e, self.K[:, -1] if self.params.integral else 0.0)
+        x = np.column_stack([self.v, e, pr[:, 0], pr[:, 1]] + ([self.z] if self.params.integral else []))
+        s = -np.einsum("ij,ij->i", self.K, x)
+        self.saturated = np.abs(s) >= 1.0
+        self.s = np.clip(s, -1.0, 1.0)
+        self.u = self.s
+        io.write(_code(self.valve, self.s))
+
+    def signals(self):
+        return {**super().signals(), "velocity_rad_s": self.v}
+
+
+@dataclasses.dataclass(frozen=True)
+class _NonlinearDesign:
+    lin: Linearisation
+    design: LQRDesign
+    K: np.ndarray

@@ -1,0 +1,195 @@
+"""Monte Carlo sweeps: many runs of a scene with sampled parameters, in batches.
+
+Every run's parameters and seed are drawn up front from one generator seeded
+by the sweep's seed, so the results do not depend on how the runs are split
+into batches (or onto which machine). Runs are stepped ``chunk`` at a time as
+one :func:`~pneumanip.scenes.base.run` batch; each finished run is appended
+to the output file (JSON lines) at once, so a killed sweep keeps what
+finished and ``resume`` runs only the rest. A diverged simulation is a
+result (``"failed": true``), not the end of the sweep.
+"""
+
+import dataclasses
+import json
+import os
+from collections.abc import Callable
+
+import numpy as np
+
+from pneumanip.errors import ConfigError, SimulationDiverged
+from pneumanip.scenes.base import Scene, run
+from pneumanip.units import parse_value
+
+METRICS = ("steady_state_error", "settling_time_s", "overshoot")
+
+
+@dataclasses.dataclass(frozen=True)
+class Distribution:
+    """``uniform:a:b``, ``normal:mu:sigma`` or ``choice:a,b,c`` (values with units)."""
+
+    kind: str
+    args: tuple[float, ...]
+
+    @classmethod
+    def parse(cls, text: str, *, what: str = "distribution") -> "Distribution":
+        kind, _, rest = text.partition(":")
+        kind = kind.strip().lower()
+        if kind == "uniform":
+            parts = rest.split(":")
+            if len(parts) != 2:
+                raise ConfigError(f"{what}: uniform takes uniform:LOW:HIGH, got {text!r}")
+            a, b = (parse_value(p, what=what) for p in parts)
+            if a > b:
+                raise ConfigError(f"{what}: uniform low {a:g} is above high {b:g} in {text!r}")
+            return cls("uniform", (a, b))
+        if kind == "normal":
+            parts = rest.split(":")
+            if len(parts) != 2:
+                raise ConfigError(f"{what}: normal takes normal:MEAN:SIGMA, got {text!r}")
+            mu, sigma = (parse_value(p, what=what) for p in parts)
+            if sigma < 0:
+                raise ConfigError(f"{what}: normal sigma must be >= 0, got {sigma:g} in {text!r}")
+            return cls("normal", (mu, sigma))
+        if kind == "choice":
+            values = [parse_value(p, what=what) for p in rest.split(",") if p.strip()]
+            if not values:
+                raise ConfigError(f"{what}: choice takes choice:A,B,..., got {text!r}")
+            return cls("choice", tuple(values))
+        raise ConfigError(f"{what}: unknown distribution {kind!r} in {text!r}; use uniform:a:b, normal:mu:sigma "
+                          "or choice:a,b,c")
+
+    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        if self.kind == "uniform":
+            return rng.uniform(*self.args, size=n)
+        if self.kind == "normal":
+            return rng.normal(*self.args, size=n)
+        return rng.choice(np.array(self.args), size=n)
+
+
+DEFAULT_VARIATIONS = {
+    "gantry": {"payload_kg": "uniform:23:60", "drives.x.supply_gauge_pa": "uniform:5bar:7bar",
+               "friction_scale": "uniform:0.5:1.5"},
+    "tsiclon": {"payload_kg": "uniform:1:3", "drives.arm.supply_gauge_pa": "uniform:5bar:7bar",
+                "friction_scale": "uniform:0.5:1.5"},
+}
+
+
+def plan(scene: Scene, n: int, vary: dict[str, Distribution], seed: int) -> list[dict]:
+    """The ``n`` runs of a sweep: index, seed and sampled parameters of each, drawn up front."""
+    if n < 1:
+        raise ConfigError(f"--n must be at least 1, got {n}")
+    cfg = scene.default_config()
+    from pneumanip.config import get_path
+
+    for path in vary:
+        if path not in ("payload_kg", "friction_scale"):
+            get_path(cfg, path)  # unknown paths are refused with the closest names
+    rng = np.random.default_rng(seed)
+    seeds = rng.integers(0, 2**31 - 1, size=n)
+    samples = {p: d.sample(rng, n) for p, d in vary.items()}
+    return [{"index": i, "seed": int(seeds[i]), "params": {p: float(v[i]) for p, v in samples.items()}}
+            for i in range(n)]
+
+
+def _summaries(result, runs) -> list[dict]:
+    out = []
+    for k, r in enumerate(runs):
+        rec = {**r, "failed": False, "air_consumption_nl": float(result.air_nl[k]), "axes": {}}
+        for a in result.axes:
+            m = result.metrics[a.name][k]
+            rec["axes"][a.name] = {"steady_state_error": m.steady_state_error, "settling_time_s": m.settling_time_s,
+                                   "overshoot": m.overshoot, "final": m.final}
+        out.append(rec)
+    return out
+
+
+def run_chunk(scene: Scene, runs: list[dict], *, controller: str | None, duration_s: float | None,
+              overrides: dict | None, nthread: int = 0) -> list[dict]:
+    """Run one batch of planned runs; a diverged simulation is retried alone and recorded as failed."""
+    vary = {p: np.array([r["params"][p] for r in runs]) for p in runs[0]["params"]}
+    seeds = np.array([r["seed"] for r in runs])
+    result = run(scene, controller=controller, duration_s=duration_s, overrides=overrides, nsim=len(runs),
+                 seeds=seeds, vary=vary, nthread=nthread)
+    if result.error is None:
+        return _summaries(result, runs)
+    if len(runs) == 1:
+        return [{**runs[0], "failed": True, "error": result.error}]
+    out = []
+    for r in runs:  # isolate the diverged simulation(s)
+        out.extend(run_chunk(scene, [r], controller=controller, duration_s=duration_s, overrides=overrides,
+                             nthread=nthread))
+    return out
+
+
+def done_indices(path: str) -> set[int]:
+    """Indices already in an output file (a torn last line is ignored)."""
+    done = set()
+    if path and os.path.exists(path):
+        with open(path) as f:
+            for line in f:
+                try:
+                    done.add(int(json.loads(line)["index"]))
+                except (ValueError, KeyError):
+                    continue
+    return done
+
+
+def sweep(scene: Scene, runs: list[dict], *, controller=None, duration_s=None, overrides=None, out: str | None = None,
+          chunk: int = 64, nthread: int = 0, on_result: Callable[[int], None] | None = None,
+          executor=None) -> list[dict]:
+    """Run ``runs`` (from :func:`plan`) in chunks; append each result to ``out`` as it finishes."""
+    chunks = [runs[i:i + chunk] for i in range(0, len(runs), chunk)]
+    results = []
+    fh = open(out, "a") if out else None
+    try:
+        if executor is None:
+            stream = (run_chunk(scene, c, controller=controller, duration_s=duration_s, overrides=overrides,
+                                nthread=nthread) for c in chunks)
+        else:
+            stream = executor(scene.name, chunks, controller=controller, duration_s=duration_s,
+                              overrides=overrides)
+        for recs in stream:
+            for rec in recs:
+                results.append(rec)
+                if fh:
+                    fh.write(json.dumps(rec) + "\n")
+            if fh:
+                fh.flush()
+            if on_result:
+                on_result(len(recs))
+    finally:
+        if fh:
+            fh.close()
+    return sorted(results, key=lambda r: r["index"])
+
+
+def percentiles(results: list[dict]) -> dict:
+    """Per axis and metric: p50, p95, p99 and max over the runs that did not fail.
+
+    Settling percentiles are over the runs that settled; ``unsettled`` counts the others.
+    """
+    ok = [r for r in results if not r.get("failed")]
+    axes = {}
+    unsettled = 0
+    if ok:
+        for name in ok[0]["axes"]:
+            axes[name] = {}
+            for metric in METRICS:
+                vals = [r["axes"][name][metric] for r in ok]
+                if metric == "settling_time_s":
+                    unsettled += sum(v is None for v in vals)
+                    vals = [v for v in vals if v is not None]
+                axes[name][metric] = _pct(vals)
+    air = _pct([r["air_consumption_nl"] for r in ok])
+    return {"axes": axes, "unsettled": unsettled, "failed": len(results) - len(ok), "air_consumption_nl": air}
+
+
+def _pct(vals) -> dict:
+    if not vals:
+        return {"p50": None, "p95": None, "p99": None, "max": None}
+    v = np.asarray(vals, dtype=float)
+    return {"p50": float(np.percentile(v, 50)), "p95": float(np.percentile(v, 95)),
+            "p99": float(np.percentile(v, 99)), "max": float(v.max())}
+
+
+__all__ = ["DEFAULT_VARIATIONS", "Distribution", "percentiles", "plan", "sweep", "SimulationDiverged"]

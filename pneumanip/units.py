@@ -1,0 +1,47 @@
+"""Values with units, as typed on the command line: ``125mm``, ``30deg``, ``5bar``, ``46kg``.
+
+Every value is converted to SI at this edge; a bare number is taken as SI.
+"""
+
+import math
+import re
+
+from pneumanip.errors import ConfigError
+
+_UNITS = {
+    "m": 1.0, "mm": 1e-3, "cm": 1e-2, "um": 1e-6,
+    "rad": 1.0, "deg": math.pi / 180.0,
+    "s": 1.0, "ms": 1e-3,
+    "pa": 1.0, "kpa": 1e3, "mpa": 1e6, "bar": 1e5,
+    "kg": 1.0, "g": 1e-3,
+    "n": 1.0, "kgf": 9.80665,
+    "ma": 1.0, "hz": 1.0, "lpm": 1.0,
+}
+_NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?inf|nan)\s*([a-zA-Z]*)\s*$")
+
+
+def parse_value(text: str, *, what: str = "value") -> float:
+    """SI float of ``text`` (``"125mm"`` -> 0.125); raises ConfigError naming ``what``."""
+    m = _NUMBER.match(str(text))
+    if not m:
+        raise ConfigError(f"{what}: cannot read {text!r} as a number with a unit (e.g. 125mm, 30deg, 5bar, 46kg)")
+    number, unit = m.groups()
+    value = float(number)
+    if not math.isfinite(value):
+        raise ConfigError(f"{what}: {text!r} is not a finite number")
+    if unit:
+        factor = _UNITS.get(unit.lower())
+        if factor is None:
+            raise ConfigError(f"{what}: unknown unit {unit!r} in {text!r}; known: {', '.join(sorted(_UNITS))}")
+        value *= factor
+    return value
+
+
+def parse_assignment(text: str, *, what: str) -> tuple[str, str]:
+    """``("x", "125mm")`` from ``"x=125mm"``."""
+    if "=" not in text:
+        raise ConfigError(f"{what} must look like NAME=VALUE, got {text!r}")
+    name, value = text.split("=", 1)
+    if not name.strip():
+        raise ConfigError(f"{what} must look like NAME=VALUE, got {text!r}")
+    return name.strip(), value.strip()

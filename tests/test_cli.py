@@ -1,0 +1,109 @@
+"""The command line: the JSON contract, exit codes, and one clear line for every bad input."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from pneumanip.cli import main
+from pneumanip.scenes import get_scene, run
+
+
+def test_json_equals_the_python_api(capsys):
+    assert main(["run", "gantry", "--duration", "300ms", "--controller", "servo", "--target", "x=150mm",
+                 "--set", "payload_kg=40kg", "--json", "--no-progress"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    api = run(get_scene("gantry"), duration_s=0.3, controller="servo", targets={"x": 0.15},
+              overrides={"payload_kg": 40.0}).summary()
+    for key in ("scene", "seed", "duration_s", "steps", "air_consumption_nl"):
+        assert out[key] == api[key]
+    assert out["axes"] == api["axes"]
+    assert set(out) >= {"scene", "seed", "duration_s", "steps", "wall_s", "realtime_factor",
+                        "air_consumption_nl", "axes"}
+    assert set(out["axes"]["x"]) == {"unit", "target", "final", "steady_state_error", "settling_time_s",
+                                     "settling_band", "overshoot"}
+
+
+def test_scenes_lists_axes_and_controllers(capsys):
+    assert main(["scenes"]) == 0
+    text = capsys.readouterr().out
+    assert "gantry" in text and "two-phase" in text and "x [m]" in text
+
+
+BAD = [
+    (["run", "gantri"], r"unknown scene 'gantri' .*did you mean 'gantry'"),
+    (["run", "gantry", "--controller", "pid"], r"unknown controller 'pid' for scene 'gantry' \(controllers: "),
+    (["run", "gantry", "--controller", "servoo"], r"did you mean 'servo'"),
+    (["run", "gantry", "--target", "q=1"], r"unknown axis 'q' for scene 'gantry' \(axes: x, y, z, rot, grip\)"),
+    (["run", "gantry", "--target", "xx=1"], r"did you mean 'x'"),
+    (["run", "gantry", "--target", "x=2000mm"], r"target x=2 m is outside the axis range \[0, 1.2\] m"),
+    (["run", "gantry", "--start", "x=-5mm"], r"start x=-0.005 m is outside the axis range"),
+    (["run", "gantry", "--target", "x=125furlongs"], r"unknown unit 'furlongs'"),
+    (["run", "gantry", "--target", "x=abc"], r"cannot read 'abc' as a number with a unit"),
+    (["run", "gantry", "--target", "x"], r"--target must look like NAME=VALUE"),
+    (["run", "gantry", "--target", "x=nan"], r"is not a finite number"),
+    (["run", "gantry", "--duration", "0"], r"--duration must be positive"),
+    (["run", "gantry", "--duration", "-2"], r"--duration must be positive"),
+    (["run", "gantry", "--duration", "inf"], r"is not a finite number"),
+    (["run", "gantry", "--duration", "5h"], r"unknown unit 'h'"),
+    (["run", "gantry", "--set", "drives.x.friction.statc_n=3"], r"unknown parameter .*closest: drives.x.friction.static_n"),
+    (["run", "gantry", "--set", "drives.x.cylinder.bore_m=-25mm"], r"Cylinder.bore_m must be in \(0, 1\], got -0.025"),
+    (["run", "gantry", "--set", "drives.x.supply_gauge_pa=nan"], r"is not a finite number"),
+    (["run", "gantry", "--set", "drives.x.supply_gauge_pa=inf"], r"is not a finite number"),
+    (["run", "gantry", "--set", "drives.x.valve.critical_ratio=1.5"], r"critical_ratio must be in \(0, 1\), got 1.5"),
+    (["run", "gantry", "--set", "drives.x=3"], r"drives.x is a group, not a value"),
+    (["run", "gantry", "--set", "payload_kg=5kg"], r"payload_kg must be in \("),
+    (["run", "gantry", "--set", "payload_kg"], r"--set must look like NAME=VALUE"),
+    (["run", "gantry", "--set", "two-phase.deadband_compensation=maybe"], r"must be true or false"),
+    (["run", "gantry", "--set", "drives.x.valve.dac_bits=12.5"], r"must be an integer"),
+    (["run", "gantry", "--rrd", "/nonexistent-dir/run.rrd"], r"--rrd /nonexistent-dir/run.rrd: directory /nonexistent-dir"),
+    (["run", "gantry", "--params", "/nonexistent.json"], r"--params /nonexistent.json: cannot read a JSON object"),
+    (["run", "gantry", "--seed", "abc"], r"argument --seed: invalid int value"),
+    (["run"], r"the following arguments are required: scene"),
+    (["fly"], r"invalid choice: 'fly'"),
+    (["sweep", "gantry"], r"the following arguments are required: --n"),
+    (["sweep", "gantry", "--n", "0"], r"--n must be at least 1, got 0"),
+    (["sweep", "gantry", "--n", "4", "--vary", "payload_kg=uniform:60:23"], r"uniform low 60 is above high 23"),
+    (["sweep", "gantry", "--n", "4", "--vary", "payload_kg=gauss:1:2"], r"unknown distribution 'gauss'"),
+    (["sweep", "gantry", "--n", "4", "--vary", "drives.x.friction.statik_n=uniform:1:2"], r"unknown parameter"),
+    (["sweep", "gantry", "--n", "4", "--resume"], r"--resume needs --out"),
+    (["sweep", "gantry", "--n", "4", "--out", "/nonexistent-dir/x.jsonl"], r"directory /nonexistent-dir does not exist"),
+    (["sweep", "gantry", "--n", "4", "--chunk", "0"], r"--chunk must be at least 1"),
+    (["tune", "gantry", "--controller", "two-phase", "--budget", "3"], r"--budget must be at least 10"),
+    (["tune", "gantry", "--controller", "magic"], r"no search space for controller 'magic'"),
+    (["tune", "gantry"], r"the following arguments are required: --controller"),
+    (["tune", "gantry", "--controller", "servo", "--robust", "0"], r"--robust must be at least 1"),
+    (["scenes", "extra"], r"unrecognized arguments: extra"),
+]
+
+
+@pytest.mark.parametrize("argv, message", BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_bad_input_gives_one_line_and_exit_2(argv, message, capsys, tmp_path, monkeypatch):
+    import re
+
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    assert re.search(message, lines[0]), lines[0]
+    assert "Traceback" not in captured.err and captured.out == ""
+    assert os.listdir(tmp_path) == []  # nothing written
+
+
+def test_sweep_refuses_to_overwrite_results(tmp_path, capsys):
+    out = tmp_path / "runs.jsonl"
+    out.write_text("")
+    assert main(["sweep", "gantry", "--n", "2", "--out", str(out)]) == 2
+    assert "exists; pass --resume" in capsys.readouterr().err
+
+
+def test_the_installed_command_exits_2_without_a_traceback():
+    exe = os.path.join(os.path.dirname(sys.executable), "pneumanip")
+    p = subprocess.run([exe, "run", "gantry", "--target", "x=5m"], stdin=subprocess.DEVNULL,
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2
+    assert p.stderr.strip().count("\n") == 0 and "outside the axis range" in p.stderr
+    assert "Traceback" not in p.stderr
