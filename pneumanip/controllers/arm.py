@@ -226,25 +226,36 @@ def arm_model(model: mujoco.MjModel, drive: PneumaticDrive, joint: str, *, angle
 
 @dataclasses.dataclass(frozen=True)
 class ArmLQRParams:
-    """Weights and implementation of the arm's LQR.
+    """Weights of the arm's LQR and its integral action.
 
     The seed gives the form of the cost, not its weights. Bryson-style scaling: 1 rad of angle
     error weighs like 1 MPa of pressure difference and like 18 MPa/s of control, which puts the
     seed model's closed-loop pair at about ``-4.5 +- 4.8j`` 1/s: an error decaying as
     ``exp(-4.5 t)``, a 2 % settling time near 0.9 s, the seed's "about 1 second".
 
+    Integral action (not in the seed) shifts the regulated error by ``w``::
+
+        u = -(K1 phi_dot + K2 (e + w) + K3 p),   w' = e / T_i   while |e| <= window,
+
+    clamped to ``|w| <= limit`` and frozen while the valve is saturated in the direction ``w``
+    drives it. Outside the window (the move) the law is the seed's; inside, the integral
+    walks the pressure difference out of the seal friction's dead zone, ``|e| < K3 p_f / K2``.
+
     Attributes:
       r2: weight of the angle error, rad^-2 (the seed's r2).
       r3: weight of the pressure difference, Pa^-2 (the seed's r3).
       rho: weight of the control ``u``, (Pa/s)^-2 (the seed's rho).
-      integral_weight: ``r_z`` on ``z = int e dt``, (rad s)^-2; 0 gives the seed's design, no
-        integral. Assumed 10: it puts the integrator's pole near -3 1/s, fast enough to break
-        the arm free of the seal friction within a few tenths of a second.
-      integral_limit_rad_s: clamp of ``z`` (anti-windup): 0.02 rad s, which with the default
-        gain is a pressure difference of about 0.4 bar, above the friction's 0.3 bar.
+      integral_time_s: ``T_i``; 0 for none (the seed's design). Assumed 0.1 s, so that the
+        integral crosses the friction's dead zone (twice its half width) in a few tenths of a
+        second from an error of a fifth of it.
+      integral_window_rad: integrate only within this error; assumed 1 degree, above the dead
+        zone's half width of the default design (0.9 degree at the sliding friction) and
+        below the band edge a move passes at speed.
+      integral_limit_rad: clamp of ``w``; assumed 3 degrees (a pressure difference of about
+        0.5 bar, above the breakaway's 0.3 bar).
       velocity_filter_hz: cut-off of the first-order low-pass on the encoder's difference
-        quotient (controller ``lqr``): assumed 40 Hz, 50 times the closed loop's bandwidth
-        and a fifth of the velocity quantum's rate (one count per ms is 0.38 rad/s).
+        quotient (``lqr``, ``lqr-nonlinear``): assumed 40 Hz, 50 times the closed loop's
+        bandwidth; one count per ms is 0.38 rad/s, so the filter is needed.
       check_rtol: largest relative difference allowed between the seed-method gains and
         python-control's; a larger one raises.
     """
@@ -252,8 +263,9 @@ class ArmLQRParams:
     r2: float = 1.0
     r3: float = 1e-12
     rho: float = 3e-15
-    integral_weight: float = 10.0
-    integral_limit_rad_s: float = 0.02
+    integral_time_s: float = 0.1
+    integral_window_rad: float = math.radians(1.0)
+    integral_limit_rad: float = math.radians(3.0)
     velocity_filter_hz: float = 40.0
     check_rtol: float = 1e-6
 
@@ -262,14 +274,16 @@ class ArmLQRParams:
         v.positive(n, "r2", self.r2)
         v.nonnegative(n, "r3", self.r3)
         v.positive(n, "rho", self.rho)
-        v.nonnegative(n, "integral_weight", self.integral_weight)
-        v.positive(n, "integral_limit_rad_s", self.integral_limit_rad_s)
+        v.nonnegative(n, "integral_time_s", self.integral_time_s)
+        v.positive(n, "integral_window_rad", self.integral_window_rad)
+        v.positive(n, "integral_limit_rad", self.integral_limit_rad)
         v.positive(n, "velocity_filter_hz", self.velocity_filter_hz)
         v.in_range(n, "check_rtol", self.check_rtol, 0.0, 1.0, lo_open=True)
 
     @property
     def integral(self) -> bool:
-        return self.integral_weight > 0.0
+        """Whether the law has integral action."""
+        return self.integral_time_s > 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -300,13 +314,18 @@ class ArmObserverParams:
         v.positive(n, "pressure_rate_noise_pa_s", self.pressure_rate_noise_pa_s)
 
 
-def augment_integral(A: np.ndarray, B: np.ndarray, *, error_index: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """``(A, B)`` with one more state ``z' = x[error_index]`` appended (integral action)."""
+def integral_poles(A: np.ndarray, B: np.ndarray, K: np.ndarray, integral_time_s: float,
+                   *, error_index: int = 1) -> np.ndarray:
+    """Closed-loop poles with the integral engaged: ``u = -K x - K_e w``, ``w' = x_e / T_i``.
+
+    ``eig([[A - B K, -B K_e], [e_e' / T_i, 0]])`` with ``K_e = K[:, error_index]``.
+    """
     n = A.shape[0]
-    Aa = np.zeros((n + 1, n + 1))
-    Aa[:n, :n] = A
-    Aa[n, error_index] = 1.0
-    return Aa, np.vstack([B, np.zeros((1, B.shape[1]))])
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n] = A - B @ K
+    M[:n, n] = -(B @ K[:, error_index])
+    M[n, error_index] = 1.0 / integral_time_s
+    return np.linalg.eigvals(M)
 
 
 def _rel(X, Y) -> float:
@@ -314,22 +333,19 @@ def _rel(X, Y) -> float:
 
 
 def seed_design(model: ArmModel, params: ArmLQRParams) -> LQRDesign:
-    """The seed's LQR on its third-order model (plus the integral state if asked).
+    """The seed's LQR on its third-order model.
 
-    ``x = [phi_dot, e, p(, z)]``, ``Q = diag(0, r2, r3(, r_z))``, ``R = rho``; ``P`` by the
-    seed's eigenvector method, ``K = rho^-1 B' P`` (seed eq. (8), with the signs of (8), not
-    (18): see :func:`~pneumanip.controllers.lqr.riccati_eigenvector`).
+    ``x = [phi_dot, e, p]``, ``Q = diag(0, r2, r3)``, ``R = rho``; ``P`` by the seed's
+    eigenvector method, ``K = rho^-1 B' P`` (seed eq. (8), with the signs of (8), not (18):
+    see :func:`~pneumanip.controllers.lqr.riccati_eigenvector`). The integral action of
+    :class:`ArmLQRParams` is not part of this design (:func:`integral_poles` gives its poles).
 
     Raises:
       ConfigError: the weights or model admit no stabilising design, or the seed-method gains
         differ from python-control's by more than ``params.check_rtol``.
     """
     A, B = seed_model(*model.coefficients)
-    q = [0.0, params.r2, params.r3]
-    if params.integral:
-        A, B = augment_integral(A, B)
-        q.append(params.integral_weight)
-    Q, R = np.diag(q), np.array([[params.rho]])
+    Q, R = np.diag([0.0, params.r2, params.r3]), np.array([[params.rho]])
     P = riccati_eigenvector(A, B, Q, R)
     Kg = seed_gain(P, B, R)
     check = lqr(A, B, Q, R, method="control")
@@ -478,7 +494,7 @@ class _ArmBase:
         self.start = np.asarray(start, dtype=float).copy()
         self.target = np.asarray(target, dtype=float).copy()
         n = self.target.shape[0]
-        self.z = np.zeros(n)
+        self.w = np.zeros(n)
         self.u = np.zeros(n)
         self.s = np.zeros(n)
         self.saturated = np.zeros(n, bool)
@@ -492,20 +508,21 @@ class _ArmBase:
     def design_at(self, angle_rad: float):
         raise NotImplementedError
 
-    def _integrate(self, e: np.ndarray, sign_gain: float) -> None:
-        """Advance ``z`` by ``e dt`` unless the valve is saturated in the direction z drives it."""
+    def _integrate(self, e: np.ndarray) -> None:
+        """Advance ``w`` by ``e dt / T_i`` inside the window, unless that pushes into saturation."""
         p = self.params
         if not p.integral:
             return
-        dz = e * self.period_s
-        # the integral's push on the demand is -K_z dz; freeze it while it pushes into saturation
-        push = -sign_gain * dz * np.sign(self.s)
-        grow = ~(self.saturated & (push > 0))
-        self.z = np.where(grow, np.clip(self.z + dz, -p.integral_limit_rad_s, p.integral_limit_rad_s), self.z)
+        dw = e * self.period_s / p.integral_time_s
+        # w enters as e does: its push on the demand is -K_e dw (K_e > 0); freeze it while the
+        # valve is saturated and the push would drive it further
+        push = -dw * np.sign(self.s)
+        grow = (np.abs(e) <= p.integral_window_rad) & ~(self.saturated & (push > 0))
+        self.w = np.where(grow, np.clip(self.w + dw, -p.integral_limit_rad, p.integral_limit_rad), self.w)
 
     def signals(self) -> dict[str, np.ndarray]:
         """Per-simulation signals for logging."""
-        return {"demand_pa_s": self.u, "opening": self.s, "integral_rad_s": self.z,
+        return {"demand_pa_s": self.u, "opening": self.s, "integral_rad": self.w,
                 "saturated": self.saturated.astype(float)}
 
 
@@ -543,7 +560,7 @@ class ArmLQR(_ArmBase):
         self.observer_params = observer or ArmObserverParams()
         if estimator == "measured" and io.pressure is None:
             raise ConfigError("ArmLQR(estimator='measured') needs the pressure sensors (io.pressure)")
-        self.nk = 4 if params.integral else 3
+        self.nk = 3
 
     def design_at(self, angle_rad: float):
         model = arm_model(self.sim.model, self.drive, self.joint, angle_rad=angle_rad)
@@ -594,8 +611,8 @@ class ArmLQR(_ArmBase):
             # the operating point's and split the estimated difference about it
             pm = np.array([self._designs[r].model.pressure_pa for r in self.target])
             pa, pb = pm + 0.5 * p, pm - 0.5 * p
-        self._integrate(e, self.K[:, -1] if self.params.integral else 0.0)
-        x = np.column_stack([self.v, e, p] + ([self.z] if self.params.integral else []))
+        self._integrate(e)
+        x = np.column_stack([self.v, e + self.w, p])
         u = -np.einsum("ij,ij->i", self.K, x)
         s, sat = self.flow.opening(u, pa, pb, phi)
         self.s, self.saturated = s, sat
@@ -730,14 +747,11 @@ def nonlinear_design(lin: Linearisation, params: ArmLQRParams) -> LQRDesign:
     the valve's leakage makes it stable. Solved by python-control (the common mode's fast leak
     pole makes the seed's polynomial method lose digits).
     """
-    A, B = lin.A.copy(), lin.B.copy()
+    A, B = lin.A, lin.B
     b = lin.rate_gain_pa_s
     Q = np.zeros((4, 4))
     Q[1, 1] = params.r2
     Q[2:, 2:] = params.r3 * np.array([[1.0, -1.0], [-1.0, 1.0]])
-    if params.integral:
-        A, B = augment_integral(A, B)
-        Q = scipy.linalg.block_diag(Q, params.integral_weight)
     return lqr(A, B, Q, np.array([[params.rho * b * b]]), method="control")
 
 
@@ -757,7 +771,7 @@ class ArmNonlinearLQR(_ArmBase):
         super().__init__(params, io, period_s, joint=joint)
         if io.pressure is None:
             raise ConfigError("ArmNonlinearLQR needs the pressure sensors (io.pressure)")
-        self.nk = 5 if params.integral else 4
+        self.nk = 4
 
     def design_at(self, angle_rad: float):
         lin = linearise(self.sim.model, self.drive, self.joint, angle_rad=angle_rad)
@@ -781,8 +795,8 @@ class ArmNonlinearLQR(_ArmBase):
         pr = io.pressures() - self.p0
         self.v += self.alpha * ((phi - self.x_prev) / self.period_s - self.v)
         self.x_prev = phi
-        self._integrate(e, self.K[:, -1] if self.params.integral else 0.0)
-        x = np.column_stack([self.v, e, pr[:, 0], pr[:, 1]] + ([self.z] if self.params.integral else []))
+        self._integrate(e)
+        x = np.column_stack([self.v, e + self.w, pr[:, 0], pr[:, 1]])
         s = -np.einsum("ij,ij->i", self.K, x)
         self.saturated = np.abs(s) >= 1.0
         self.s = np.clip(s, -1.0, 1.0)

@@ -30,6 +30,11 @@ from pneumanip.controllers.base import AxisIO, demand_to_code, valve_table
 class TwoPhaseParams:
     """Gains of the two-phase controller.
 
+    The gains are the best of a 60-candidate random search on the gantry's
+    X axis (125 mm, 25 mm and 500 mm moves; 3 s each; seed 1), with the
+    seed's switch point kept at 80 %. No candidate reached the seed's 0.3 mm:
+    see the gantry README.
+
     Attributes:
       switch_fraction: fraction of the travel after which phase 2 starts; 0.8, the seed.
       kp1_ma_per_m: phase-1 ("high") gain, mA/m.
@@ -41,10 +46,10 @@ class TwoPhaseParams:
     """
 
     switch_fraction: float = 0.8
-    kp1_ma_per_m: float = 20000.0
-    phase1_limit_ma: float = 200.0
-    kp2_ma_per_m: float = 4000.0
-    ki2_ma_per_m_s: float = 40000.0
+    kp1_ma_per_m: float = 8100.0
+    phase1_limit_ma: float = 64.0
+    kp2_ma_per_m: float = 28.0
+    ki2_ma_per_m_s: float = 12.0
     integral_limit_ma: float = 60.0
     deadband_compensation: bool = True
 
