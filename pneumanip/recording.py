@@ -313,10 +313,12 @@ class RerunRecorder:
             pose = rr.Transform3D(translation=model.geom_pos[g], quaternion=_xyzw(model.geom_quat[g]))
             self._each("log", _path("world", names[b], model.geom(g).name or f"geom_{g}"), pose, prim, static=True)
         # bodies welded to the world never move: one static pose; the world body is the frame itself
+        self._kin = mujoco.MjData(model)
+        d = self._kinematics(sim)
         welded = [b for b in range(1, model.nbody) if model.body_weldid[b] == 0 and model.body_mocapid[b] < 0]
         for b in welded:
             self._each("log", _path("world", names[b]), rr.Transform3D(
-                translation=sim.xpos[i, b], quaternion=_xyzw(sim.xquat[i, b])), static=True)
+                translation=d.xpos[b], quaternion=_xyzw(d.xquat[b])), static=True)
         self._bodies = np.array([b for b in range(1, model.nbody) if b not in welded], dtype=np.int64)
         self._body_paths = [_path("world", names[b]) for b in self._bodies]
 
@@ -465,10 +467,24 @@ class RerunRecorder:
         self._scalar_t.append(t)
         self._scalar_rows.append(row)
 
+    def _kinematics(self, sim) -> mujoco.MjData:
+        """Body poses at the recorded simulation's current ``qpos``.
+
+        Computed here rather than read from ``sim.xpos``: after ``mj_step2`` a
+        single simulation's ``xpos`` still holds the kinematics of the step's
+        start, one physics step behind ``qpos``.
+        """
+        d = self._kin
+        d.qpos[:] = sim.qpos[self.sim_index]
+        if sim.data is not None and sim.model.nmocap:
+            d.mocap_pos[:], d.mocap_quat[:] = sim.data.mocap_pos, sim.data.mocap_quat
+        mujoco.mj_kinematics(sim.model, d)
+        return d
+
     def _sample_poses(self, sim, t) -> None:
-        i = self.sim_index
+        d = self._kinematics(sim)
         self._pose_t.append(t)
-        self._pose_rows.append(np.concatenate([sim.xpos[i, self._bodies], sim.xquat[i, self._bodies]], axis=1))
+        self._pose_rows.append(np.concatenate([d.xpos[self._bodies], d.xquat[self._bodies]], axis=1))
 
     def _send(self) -> None:
         """Send the buffered samples as columns, then flush them to the sinks."""
