@@ -15,6 +15,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 
 demo: $(STAMP)
 	$(BIN)/pneumanip run gantry --rrd demo.rrd --no-progress
+	$(BIN)/pneumanip run gantry --controller servo --no-progress
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

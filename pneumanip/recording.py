@@ -20,14 +20,26 @@ entity                                 unit        what
 ``drives/<drive>/pressure_a``, ``_b``  Pa          absolute chamber pressures
 ``drives/<drive>/current_ma``          mA          valve current incl. dither (proportional valves)
 ``drives/<drive>/dac_code``            code        the DAC code commanded (proportional valves)
-``controllers/<axis>/<signal>``        as named    every signal of ``controller.signals()``
+``controllers/<axis>/<signal>``        as named    every signal of ``controller.signals()`` (1)
 ``air/consumption_nl``                 NL          air drawn so far, normal litres (DIN 1343)
 =====================================  ==========  ====================================
 
+(1) A controller of one axis files its signals under that axis; a controller
+of a group of axes (``ctl.axes`` longer than one) under its key in the
+scene's controllers dict, e.g. ``controllers/point-to-point/command_0``. A
+signal with several values per simulation becomes ``<signal>_<k>``.
+
 Series are sampled at ``scalar_hz``: the first control instant in each
-``1/scalar_hz`` interval (and the initial state). The recording's properties
-carry the scene, controller, seed and every parameter of the config tree by
-its dotted path; a blueprint (3D view left, plots right) is stored with it.
+``1/scalar_hz`` interval (and the initial state). Body poses are computed
+from ``qpos`` at the same instants (``mj_kinematics``). Geoms of groups 0-2
+(what MuJoCo's viewer shows) are drawn; meshes, height fields and SDFs are
+not. The recording's properties are ``run`` (scene, controller, seed, nsim,
+sim_index, axes, units, targets, which controller drives which axes) and
+``parameters`` (every leaf of the config tree by its dotted path, e.g.
+``drives.x.cylinder.bore_m``); a blueprint (3D view left; axes, pressures,
+valves and controllers right) is stored with it, so the file opens ready to
+read. :func:`read_scalars`, :func:`read_poses`, :func:`read_properties` and
+:func:`read_entity_paths` read a recording back (tests, plots for docs).
 
 Interrupt safety: samples are buffered for at most :data:`SEND_PERIOD_S` of
 simulated time or :data:`SEND_WALL_S` of wall time, whichever comes first,
@@ -267,7 +279,7 @@ class RerunRecorder:
           seed: the run's seed.
           axes: the scene's :class:`~pneumanip.scenes.base.Axis` tuple.
           target: ``(nsim, naxis)`` targets, in axis order.
-          controllers: axis controllers by axis name.
+          controllers: the scene's controllers by name (each with ``axes`` and, optionally, ``signals()``).
         """
         self.close()
         if self.sim_index >= sim.nsim:
@@ -425,7 +437,7 @@ class RerunRecorder:
           sim: the simulation, just stepped.
           t: the simulation time, s.
           position: ``(nsim, naxis)`` axis positions, in axis order.
-          controllers: axis controllers by axis name.
+          controllers: the scene's controllers by name (each with ``axes`` and, optionally, ``signals()``).
         """
         if self._file is None and self._viewer is None:
             return

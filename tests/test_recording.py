@@ -59,7 +59,7 @@ class Spy:
         self.calls, self.t, self.pos, self.S, self.cmd = 0, [], [], [], []
 
     def start(self, **kw):
-        self.config = kw["config"]
+        self.config, self.controllers, self.model = kw["config"], kw["controllers"], kw["sim"].model
         self.inner.start(**kw)
 
     def log(self, *, sim, t, position, controllers):
@@ -115,7 +115,10 @@ def test_entity_paths(recorded):
     assert {"drives/x/current_ma", "drives/x/dac_code"} <= entities
     assert not {e for e in entities if e.endswith(("/current_ma", "/dac_code")) and not e.startswith("drives/x/")}
     assert {"controllers/x/phase", "controllers/x/demand_ma", "air/consumption_nl"} <= entities
-    assert {f"controllers/point-to-point/command_{k}" for k in range(4)} <= entities
+    # every signal of every controller: one axis's under the axis, a group's under the controller's key
+    for key, ctl in spy.controllers.items():
+        where = ctl.axes[0] if len(ctl.axes) == 1 else key
+        assert {f"controllers/{where}/{s}" for s in ctl.signals()} <= entities
 
 
 def test_geometry_is_every_geom_of_the_model_under_its_body(recorded):
@@ -157,8 +160,12 @@ def test_target_and_error_are_the_runs_target_minus_position(recorded):
 
 def test_velocity_is_the_euler_step_of_the_position(recorded):
     # MuJoCo's Euler step: q[k] = q[k-1] + dt v[k], one step per control period here
-    path, result, _ = recorded
+    import mujoco
+
+    path, result, spy = recorded
+    assert spy.model.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
     dt = result.t[1] - result.t[0]
+    assert dt == pytest.approx(spy.model.opt.timestep)
     t, v = read_scalars(path, "axes/x/velocity")
     idx = index_at(result.t, t)[1:]
     fd = (result.position[idx, 0, 0] - result.position[idx - 1, 0, 0]) / dt

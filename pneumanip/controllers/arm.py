@@ -332,6 +332,34 @@ def _rel(X, Y) -> float:
     return float(np.linalg.norm(np.asarray(X) - np.asarray(Y)) / max(np.linalg.norm(Y), 1e-300))
 
 
+def state_scaling(A, B, Q, R) -> np.ndarray:
+    """Powers of two ``t`` (n,) that balance the Hamiltonian of ``(A, B, Q, R)`` in ``x = diag(t) z``.
+
+    The arm's states span ten decades (rad and Pa): scipy's Schur-based Riccati solver, which
+    python-control calls, is not invariant to the states' units and loses up to six digits on
+    the raw problem (residual ~1e-6 for some weights); on the balanced problem it is accurate to
+    round-off. Powers of two keep the scaling exact.
+    """
+    A, B, Q, R = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, Q, R))
+    n = A.shape[0]
+    S = B @ np.linalg.solve(R, B.T)
+    H = np.block([[A, -S], [-Q, -A.T]])
+    _, (s, _) = scipy.linalg.matrix_balance(H, permute=False, separate=True)
+    return 2.0 ** np.round(0.5 * np.log2(s[:n] / s[n:]))
+
+
+def scaled_lqr(A, B, Q, R) -> LQRDesign:
+    """python-control's LQR (:func:`~pneumanip.controllers.lqr.lqr`) on the balanced problem.
+
+    With ``x = T z`` (``T = diag(t)``, :func:`state_scaling`): ``(T^-1 A T, T^-1 B, T Q T, R)``
+    is solved, and ``K = K_z T^-1``, ``P = T^-1 P_z T^-1``; the poles are the same.
+    """
+    A, B, Q, R = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, Q, R))
+    t = state_scaling(A, B, Q, R)
+    d = lqr(A * t[None, :] / t[:, None], B / t[:, None], Q * np.outer(t, t), R, method="control")
+    return LQRDesign(K=d.K / t[None, :], P=d.P / np.outer(t, t), poles=d.poles.copy(), method="control")
+
+
 def seed_design(model: ArmModel, params: ArmLQRParams) -> LQRDesign:
     """The seed's LQR on its third-order model.
 
@@ -348,7 +376,7 @@ def seed_design(model: ArmModel, params: ArmLQRParams) -> LQRDesign:
     Q, R = np.diag([0.0, params.r2, params.r3]), np.array([[params.rho]])
     P = riccati_eigenvector(A, B, Q, R)
     Kg = seed_gain(P, B, R)
-    check = lqr(A, B, Q, R, method="control")
+    check = scaled_lqr(A, B, Q, R)
     if _rel(Kg, check.K) > params.check_rtol:
         raise ConfigError(
             f"seed-method gains {Kg.ravel()} differ from python-control's {check.K.ravel()} by "
@@ -744,15 +772,15 @@ def nonlinear_design(lin: Linearisation, params: ArmLQRParams) -> LQRDesign:
     ``p_A - p_B`` by ``r3`` (``r3 [[1, -1], [-1, 1]]`` on the pressures) and ``z`` by ``r_z``;
     the input is the opening, whose weight ``rho b^2`` (``b`` = :attr:`Linearisation.rate_gain_pa_s`)
     prices the rate it makes as the seed prices ``u``. The pressures' common mode is not weighed:
-    the valve's leakage makes it stable. Solved by python-control (the common mode's fast leak
-    pole makes the seed's polynomial method lose digits).
+    the valve's leakage makes it stable. Solved by python-control on the balanced problem
+    (:func:`scaled_lqr`).
     """
     A, B = lin.A, lin.B
     b = lin.rate_gain_pa_s
     Q = np.zeros((4, 4))
     Q[1, 1] = params.r2
     Q[2:, 2:] = params.r3 * np.array([[1.0, -1.0], [-1.0, 1.0]])
-    return lqr(A, B, Q, np.array([[params.rho * b * b]]), method="control")
+    return scaled_lqr(A, B, Q, np.array([[params.rho * b * b]]))
 
 
 class ArmNonlinearLQR(_ArmBase):
