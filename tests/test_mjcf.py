@@ -341,7 +341,7 @@ def test_smoke_gantry_picks_the_brick():
         pd("x", brick[0], 3000.0, 600.0)
         pd("y", brick[1], 1000.0, 150.0)
         pd("z", z, 3000.0, 200.0, -(m_z + (0.5 if t > 4.5 else 0.0)) * g)
-        pd("rot", 0.0, 20.0, 0.5)
+        pd("rot", -np.pi / 2, 20.0, 0.5)  # the brick lies across the jaws at a rotary stop
         data.actuator("grip").ctrl[0] = 5.0 if t < 3.5 else -30.0
         mujoco.mj_step(model, data)
         if t > 5.0:

@@ -285,7 +285,9 @@ def test_ctrl_c_in_a_real_process_leaves_a_valid_file(tmp_path):
     proc = subprocess.Popen([sys.executable, "-c", script, str(path)], stdin=subprocess.DEVNULL,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        assert proc.stdout.readline().strip() == "running"
+        if proc.stdout.readline().strip() != "running":
+            proc.kill()
+            pytest.fail(f"the child did not start running: {proc.communicate(timeout=60)[1]}")
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
     finally:

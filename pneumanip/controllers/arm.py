@@ -266,6 +266,8 @@ class ArmLQRParams:
     integral_time_s: float = 0.1
     integral_window_rad: float = math.radians(1.0)
     integral_limit_rad: float = math.radians(3.0)
+    integral_speed_rad_s: float = 0.05
+    hold_band_rad: float = 0.0
     velocity_filter_hz: float = 40.0
     check_rtol: float = 1e-6
 
@@ -277,6 +279,8 @@ class ArmLQRParams:
         v.nonnegative(n, "integral_time_s", self.integral_time_s)
         v.positive(n, "integral_window_rad", self.integral_window_rad)
         v.positive(n, "integral_limit_rad", self.integral_limit_rad)
+        v.positive(n, "integral_speed_rad_s", self.integral_speed_rad_s)
+        v.nonnegative(n, "hold_band_rad", self.hold_band_rad)
         v.positive(n, "velocity_filter_hz", self.velocity_filter_hz)
         v.in_range(n, "check_rtol", self.check_rtol, 0.0, 1.0, lo_open=True)
 
@@ -545,8 +549,12 @@ class _ArmBase:
         # w enters as e does: its push on the demand is -K_e dw (K_e > 0); freeze it while the
         # valve is saturated and the push would drive it further
         push = -dw * np.sign(self.s)
-        grow = (np.abs(e) <= p.integral_window_rad) & ~(self.saturated & (push > 0))
+        grow = ((np.abs(e) <= p.integral_window_rad) & (np.abs(e) > p.hold_band_rad)
+                & (np.abs(self.v) <= p.integral_speed_rad_s) & ~(self.saturated & (push > 0)))
         self.w = np.where(grow, np.clip(self.w + dw, -p.integral_limit_rad, p.integral_limit_rad), self.w)
+        # arrived: the integral has done its work (broken the arm free); clear it, so that the
+        # pressure it holds is released and the seal friction stops the arm inside the band
+        self.w = np.where(np.abs(e) <= p.hold_band_rad, 0.0, self.w)
 
     def signals(self) -> dict[str, np.ndarray]:
         """Per-simulation signals for logging."""

@@ -52,6 +52,10 @@ class PointToPoint:
         self.target = np.array(target, dtype=float).reshape(self.sim.nsim, -1)
         self.cmd = np.zeros_like(self.target)
 
+    def retarget(self, sims, k: int, target) -> None:
+        """New set-point of the group's axis ``k`` for simulations ``sims``."""
+        self.target[sims, k] = target
+
     def update(self, t: float) -> None:
         _update(self.sim.qpos, self.qi, self.res, self.lo, self.hi, self.band, self.target,
                 self.sim.layer.cmd, self.jd, self.cmd)

@@ -125,6 +125,11 @@ class Servo:
         self.st = np.zeros((n, 5))
         self.u = np.zeros(n)
 
+    def retarget(self, sims, target) -> None:
+        """New set-points for simulations ``sims``; the integral starts afresh."""
+        self.target[sims] = target
+        self.st[sims, 2] = 0.0
+
     def update(self, t: float) -> None:
         io = self.io
         io.sample()

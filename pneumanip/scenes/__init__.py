@@ -2,7 +2,7 @@
 
 from pneumanip.scenes.base import Axis, RunResult, Scene, get_scene, register, run, scene_names
 
-from pneumanip.scenes import gantry  # noqa: E402,F401  (registers "gantry")
+from pneumanip.scenes import gantry, pick  # noqa: E402,F401  (register "gantry", "gantry-pick")
 
 try:  # the arm's scene registers itself when present
     from pneumanip.scenes import tsiclon  # noqa: F401

@@ -69,6 +69,7 @@ class RunResult:
     air_nl: np.ndarray
     error: str | None = None
     failed_sim: int | None = None
+    reports: dict = dataclasses.field(default_factory=dict)
 
     @property
     def realtime_factor(self) -> float:
@@ -86,6 +87,7 @@ class RunResult:
             "realtime_factor": self.realtime_factor,
             "air_consumption_nl": float(self.air_nl[sim]),
             "axes": {a.name: self.metrics[a.name][sim].as_dict(a.unit) for a in self.axes},
+            **{k: v[sim] for k, v in self.reports.items()},
             **({"error": self.error} if self.error else {}),
         }
 
@@ -264,9 +266,11 @@ def run(
     qpos[:, qidx] = start
     sim.reset(qpos)
     names = [a.name for a in axes]
-    for ctl in ctrls.values():
+    for ctl in sorted(ctrls.values(), key=lambda c: not c.axes):  # sequencers (no axes of their own) last
         cols = [names.index(a) for a in ctl.axes]
-        if len(cols) == 1:
+        if not cols:  # a sequencer: it retargets the axis controllers
+            ctl.reset(start, target)
+        elif len(cols) == 1:
             ctl.reset(start[:, cols[0]], target[:, cols[0]])
         else:
             ctl.reset(start[:, cols], target[:, cols])
@@ -307,7 +311,9 @@ def run(
         a.name: [move_metrics(t_log, pos[:, i, k], target[i, k], a.band) for i in range(nsim)]
         for k, a in enumerate(axes)
     }
+    reports = {label: [c.report(i) for i in range(nsim)] for label, c in ctrls.items() if hasattr(c, "report")}
     return RunResult(
+        reports=reports,
         scene=scene.name, controller=controller, seed=seed, duration_s=float(t_log[-1]),
         steps=n_done * every, wall_s=wall, t=t_log, position=pos, target=target, axes=axes,
         metrics=metrics, air_nl=mass_to_normal_litres(sim.layer.supply_mass()), error=error, failed_sim=failed,

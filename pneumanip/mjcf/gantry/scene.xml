@@ -44,15 +44,17 @@
     <!-- wall panel under inspection, along the X travel (precast panel, 40 mm shown) -->
     <geom name="wall" class="frame" pos="0.6 0.62 0.7" size="0.8 0.02 0.7" rgba="0.7 0.68 0.62 1"/>
 
-    <!-- trestle table: top at 0.51 m, 5 mm below the jaw tips at the Z bottom stop -->
-    <geom name="table" class="support" type="box" pos="0.8 0.15 0.255" size="0.2 0.15 0.255"
+    <!-- trestle table: top at 0.51 m, 5 mm below the jaw tips at the Z bottom stop; it spans
+         x 0.2 .. 1.0 under the Y axis' far stop (y = 0.3), where the point-to-point Y axis can be -->
+    <geom name="table" class="support" type="box" pos="0.6 0.3 0.255" size="0.4 0.1 0.255"
       rgba="0.5 0.45 0.35 1"/>
 
-    <!-- brick 120 x 40 x 60 mm, 0.5 kg (1740 kg/m^3), resting on the table under x = 0.8, y = 0.15;
-         its 40 mm side lies across the jaws (gap 24 mm closed, 44 mm open) -->
-    <body name="brick" pos="0.8 0.15 0.54">
+    <!-- brick 40 x 120 x 60 mm, 0.5 kg (1740 kg/m^3), resting on the table under x = 0.8, y = 0.3,
+         its long side along y: the jaws (gap 24 mm closed, 44 mm open) take its 40 mm side with the
+         rotary at either stop, rot = -pi/2 or +pi/2 -->
+    <body name="brick" pos="0.8 0.3 0.54">
       <freejoint name="brick"/>
-      <geom name="brick" type="box" size="0.06 0.02 0.03" mass="0.5" contype="0" conaffinity="3"
+      <geom name="brick" type="box" size="0.02 0.06 0.03" mass="0.5" contype="0" conaffinity="3"
         condim="4" friction="1 0.005 0.0001" rgba="0.7 0.3 0.2 1"/>
     </body>
   </worldbody>
