@@ -1,15 +1,15 @@
 """Stepping MuJoCo and the pneumatic layer together, one or many simulations.
 
-One simulation (``nsim = 1``) runs on an ``MjData`` with ``mj_step1`` (the
-positions and velocities of the current time), the layer, then ``mj_step2``.
-Many run on a persistent ``mujoco.batch.Batch`` stepped to ``mjSTAGE_VEL``,
-which leaves the same fields current at no extra cost, with the layer between
-calls, vectorised over ``nsim``. The batch builds each step's constraints
-after the layer has written the friction envelope; the single path does the
-same by recomputing the position and velocity stages after the layer (about
-a microsecond), so the two give bit-identical trajectories. Both paths expose
-the same ``(nsim, ...)`` arrays, so everything above this module is one code
-path.
+Many simulations run on a persistent ``mujoco.batch.Batch`` stepped to
+``mjSTAGE_VEL``, with the layer between calls, vectorised over ``nsim``: each
+call is ``mj_step`` (whose constraints are built with the friction envelope
+the layer has just written) followed by the position and velocity stages at
+the new state, so actuator lengths, body poses and sensors are current when
+the layer and the controllers read them. One simulation (``nsim = 1``) runs on
+an ``MjData`` with exactly those calls (``mj_step``, ``mj_fwdPosition``,
+``mj_fwdVelocity``), so the two give bit-identical trajectories. Both paths
+expose the same ``(nsim, ...)`` arrays, so everything above this module is one
+code path.
 """
 
 import copy
@@ -140,14 +140,13 @@ class Simulation:
         layer = self.layer
         if self.batch is None:
             m, d = self.model, self.data
-            refresh = bool(layer.fkind.any())
             for _ in range(nstep):
-                mujoco.mj_step1(m, d)
+                # as the batch: the layer at the current state, a full step (its constraints built
+                # with the friction envelope just written), then positions and velocities at the new state
                 layer.step(d.time, self.alen, self.avel, self.ctrl, self.fdof, self.ften)
-                if refresh:  # rebuild the friction constraints with this step's envelope, as the batch does
-                    mujoco.mj_fwdPosition(m, d)
-                    mujoco.mj_fwdVelocity(m, d)
-                mujoco.mj_step2(m, d)
+                mujoco.mj_step(m, d)
+                mujoco.mj_fwdPosition(m, d)
+                mujoco.mj_fwdVelocity(m, d)
         else:
             b = self.batch
             vel = mujoco.mjtStage.mjSTAGE_VEL
