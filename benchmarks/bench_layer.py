@@ -1,8 +1,8 @@
 """Speed of the pneumatic layer against bare MuJoCo, side by side in one process.
 
 1. Single-axis bench (the seed's X axis alone), one simulation at 1 ms:
-   steps/s of mj_step alone, and of mj_step1 + layer + mj_step2 (+ the
-   friction-constraint refresh), and their ratio.
+   steps/s of mj_step alone, and of the layer + mj_step + the position and
+   velocity stages (what the batch does), and their ratio.
 2. The gantry scene, batches of N = 1, 64, 1024: simulation-steps/s of bare
    ``Batch.step()`` against the layer + controllers + batch step, same N.
 3. One gantry run at 1 kHz control: real-time factor.
@@ -68,9 +68,13 @@ def bench_batch(nsim: int, nstep: int) -> dict:
     run(scene, nsim=nsim, duration_s=0.01)  # compile and warm up
 
     def full():
+        # the marginal cost of a step: two run lengths, so building the batch is not counted
         t = time.perf_counter()
         run(scene, nsim=nsim, duration_s=nstep * 1e-3)
-        return time.perf_counter() - t
+        t1 = time.perf_counter() - t
+        t = time.perf_counter()
+        run(scene, nsim=nsim, duration_s=2 * nstep * 1e-3)
+        return time.perf_counter() - t - t1
 
     tb, tf = best_of(bare, 2), best_of(full, 2)
     return {"nsim": nsim, "bare_sim_steps_per_s": nsim * nstep / tb, "full_sim_steps_per_s": nsim * nstep / tf,

@@ -9,7 +9,7 @@ modelled: :mod:`.chamber`, :mod:`.valves`, :mod:`.tubes`, :mod:`.friction`.
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from pneumanip.actuators.air import K_AIR, P_ATM, R_AIR
 from pneumanip.actuators.orifice import iso_edge
@@ -109,6 +109,130 @@ def _zone(i, z1, z2, z3, z4):
 
 
 @njit(cache=True)
+def _simulation(i, P, S, MAP, BUF, cmd, alen, avel, ctrl, act, fdof, ften, fkind, fid, t, dt, nsub):
+    """Every drive of simulation ``i``; returns 0, or 1 + the flat index of its first failed drive."""
+    ndrive = S.shape[1]
+    nmap = MAP.shape[2]
+    nbuf = BUF.shape[2]
+    bad = 0
+    for j in range(ndrive):
+        p = P[i, j]
+        s = S[i, j]
+        a = act[j]
+        x = alen[i, a] - p[X0]
+        vel = avel[i, a]
+        stroke = p[STROKE]
+        xc = min(max(x, 0.0), stroke)
+        cnt = p[COUNT]
+        # 1. chambers from the previous call to t
+        if not math.isnan(s[XPREV]):
+            se = s[S_EFF]
+            cmax = p[C_MAX]
+            cl = p[C_LEAK]
+            c_pa = _series(cmax * max(se, 0.0) + cl, p[INV_C2_TA])
+            c_ae = _series(cmax * max(-se, 0.0) + cl, p[INV_C2_TA])
+            c_pb = _series(cmax * max(-se, 0.0) + cl, p[INV_C2_TB])
+            c_be = _series(cmax * max(se, 0.0) + cl, p[INV_C2_TB])
+            x_old = min(max(s[XPREV], 0.0), stroke)
+            h = dt / nsub
+            thermo = int(p[THERMO])
+            gam = K_AIR if thermo == 0 else p[NPOLY]
+            va_old = p[VDEAD_A] + cnt * p[AREA_A] * x_old
+            vb_old = p[VDEAD_B] + cnt * p[AREA_B] * (stroke - x_old)
+            for k in range(nsub):
+                xk = x_old + (xc - x_old) * (k + 1) / nsub
+                va = p[VDEAD_A] + cnt * p[AREA_A] * xk
+                vb = p[VDEAD_B] + cnt * p[AREA_B] * (stroke - xk)
+                s[PA] *= (va_old / va) ** gam
+                s[PB] *= (vb_old / vb) ** gam
+                va_old = va
+                vb_old = vb
+                pa, dsa, dea = flow_substep(
+                    s[PA], s[MA], va, h, thermo, p[NPOLY], p[HA_WALL], p[T_WALL],
+                    p[P_SUP], p[T_SUP], c_pa, p[P_EXH], p[T_EXH], c_ae,
+                    p[B_CRIT], p[M_SUB], p[R_LAM],
+                )
+                pb, dsb, deb = flow_substep(
+                    s[PB], s[MB], vb, h, thermo, p[NPOLY], p[HA_WALL], p[T_WALL],
+                    p[P_SUP], p[T_SUP], c_pb, p[P_EXH], p[T_EXH], c_be,
+                    p[B_CRIT], p[M_SUB], p[R_LAM],
+                )
+                s[PA] = pa
+                s[PB] = pb
+                s[MA] += dsa + dea
+                s[MB] += dsb + deb
+                s[CUM_A] += dsa + dea
+                s[CUM_B] += dsb + deb
+                s[SUPPLY_MASS] += dsa + dsb
+                s[EXHAUST_MASS] -= dea + deb
+        # 2. force at t, friction envelope for the coming step
+        force = cnt * (s[PA] * p[AREA_A] - s[PB] * p[AREA_B] - P_ATM * (p[AREA_A] - p[AREA_B]))
+        s[FORCE] = force
+        ctrl[i, a] = force - p[B_VISC] * vel
+        fk = fkind[j]
+        if fk != 0:
+            u = xc / stroke * (nmap - 1)
+            k0 = min(int(u), nmap - 2)
+            w = u - k0
+            mp = MAP[i, j, k0] * (1.0 - w) + MAP[i, j, k0 + 1] * w
+            r = vel / p[V_STRIBECK]
+            env = p[F_COULOMB] + (p[F_STATIC] - p[F_COULOMB]) * math.exp(-r * r)
+            fl = p[F_GEAR] * p[F_SCALE] * mp * env
+            if fk == 1:
+                fdof[i, fid[j]] = fl
+            else:
+                ften[i, fid[j]] = fl
+        # 3. the valve under the new command, for the coming step
+        c = cmd[i, j]
+        decay = math.exp(-dt / p[TAU_SPOOL])
+        if p[VKIND] == 0.0:
+            levels = p[LEVELS]
+            code = min(max(math.floor(c + 0.5), 0.0), levels)
+            cur = code * p[FS_MA] / levels
+            cur += p[DITHER_A] * math.sin(2.0 * math.pi * p[DITHER_HZ] * t)
+            half = 0.5 * p[HYST]
+            if cur > s[IPLAY] + half:
+                s[IPLAY] = cur - half
+            elif cur < s[IPLAY] - half:
+                s[IPLAY] = cur + half
+            s[CURRENT] = cur
+            goal = _zone(s[IPLAY], p[Z1], p[Z2], p[Z3], p[Z4])
+        else:
+            want = 1.0 if c > 0.5 else (-1.0 if c < -0.5 else 0.0)
+            if p[POSITIONS] == 2.0 and want == 0.0:
+                want = s[PENDING]
+            if want != s[PENDING]:
+                s[PENDING] = want
+                s[TIMER] = p[SW_DELAY]
+            s[TIMER] -= dt
+            if s[TIMER] <= 0.0:
+                s[GOAL] = s[PENDING]
+            goal = s[GOAL]
+        s[SREF] = goal
+        s_old = s[SPOOL]
+        s_new = goal + (s_old - goal) * decay
+        s[SPOOL] = s_new
+        s_mean = 0.5 * (s_old + s_new)
+        nd = int(p[DELAY_STEPS])
+        if nd == 0:
+            s[S_EFF] = s_mean
+        else:
+            w = int(s[BUFPOS])
+            BUF[i, j, w] = s_mean
+            s[S_EFF] = BUF[i, j, (w - nd) % nbuf]
+            s[BUFPOS] = (w + 1) % nbuf
+        s[XPREV] = x
+        # 4. physically possible?
+        if bad == 0:
+            pmax = 10.0 * p[P_SUP]
+            if not (s[PA] > 0.0 and s[PA] < pmax and s[PB] > 0.0 and s[PB] < pmax
+                    and s[MA] > 0.0 and s[MB] > 0.0 and math.isfinite(x) and math.isfinite(vel)):
+                bad = 1 + i * ndrive + j
+    return bad
+
+
+
+@njit(cache=True)
 def step(P, S, MAP, BUF, cmd, alen, avel, ctrl, act, fdof, ften, fkind, fid, t, dt, nsub):
     """One MuJoCo step of every drive; returns 0, or 1 + the flat index of a failed drive.
 
@@ -119,125 +243,25 @@ def step(P, S, MAP, BUF, cmd, alen, avel, ctrl, act, fdof, ften, fkind, fid, t, 
     friction envelope, then moves the valve under the new command for the
     coming step.
     """
-    nsim, ndrive = S.shape[0], S.shape[1]
-    nmap = MAP.shape[2]
-    nbuf = BUF.shape[2]
     bad = 0
-    for i in range(nsim):
-        for j in range(ndrive):
-            p = P[i, j]
-            s = S[i, j]
-            a = act[j]
-            x = alen[i, a] - p[X0]
-            vel = avel[i, a]
-            stroke = p[STROKE]
-            xc = min(max(x, 0.0), stroke)
-            cnt = p[COUNT]
-            # 1. chambers from the previous call to t
-            if not math.isnan(s[XPREV]):
-                se = s[S_EFF]
-                cmax = p[C_MAX]
-                cl = p[C_LEAK]
-                c_pa = _series(cmax * max(se, 0.0) + cl, p[INV_C2_TA])
-                c_ae = _series(cmax * max(-se, 0.0) + cl, p[INV_C2_TA])
-                c_pb = _series(cmax * max(-se, 0.0) + cl, p[INV_C2_TB])
-                c_be = _series(cmax * max(se, 0.0) + cl, p[INV_C2_TB])
-                x_old = min(max(s[XPREV], 0.0), stroke)
-                h = dt / nsub
-                thermo = int(p[THERMO])
-                gam = K_AIR if thermo == 0 else p[NPOLY]
-                va_old = p[VDEAD_A] + cnt * p[AREA_A] * x_old
-                vb_old = p[VDEAD_B] + cnt * p[AREA_B] * (stroke - x_old)
-                for k in range(nsub):
-                    xk = x_old + (xc - x_old) * (k + 1) / nsub
-                    va = p[VDEAD_A] + cnt * p[AREA_A] * xk
-                    vb = p[VDEAD_B] + cnt * p[AREA_B] * (stroke - xk)
-                    s[PA] *= (va_old / va) ** gam
-                    s[PB] *= (vb_old / vb) ** gam
-                    va_old = va
-                    vb_old = vb
-                    pa, dsa, dea = flow_substep(
-                        s[PA], s[MA], va, h, thermo, p[NPOLY], p[HA_WALL], p[T_WALL],
-                        p[P_SUP], p[T_SUP], c_pa, p[P_EXH], p[T_EXH], c_ae,
-                        p[B_CRIT], p[M_SUB], p[R_LAM],
-                    )
-                    pb, dsb, deb = flow_substep(
-                        s[PB], s[MB], vb, h, thermo, p[NPOLY], p[HA_WALL], p[T_WALL],
-                        p[P_SUP], p[T_SUP], c_pb, p[P_EXH], p[T_EXH], c_be,
-                        p[B_CRIT], p[M_SUB], p[R_LAM],
-                    )
-                    s[PA] = pa
-                    s[PB] = pb
-                    s[MA] += dsa + dea
-                    s[MB] += dsb + deb
-                    s[CUM_A] += dsa + dea
-                    s[CUM_B] += dsb + deb
-                    s[SUPPLY_MASS] += dsa + dsb
-                    s[EXHAUST_MASS] -= dea + deb
-            # 2. force at t, friction envelope for the coming step
-            force = cnt * (s[PA] * p[AREA_A] - s[PB] * p[AREA_B] - P_ATM * (p[AREA_A] - p[AREA_B]))
-            s[FORCE] = force
-            ctrl[i, a] = force - p[B_VISC] * vel
-            fk = fkind[j]
-            if fk != 0:
-                u = xc / stroke * (nmap - 1)
-                k0 = min(int(u), nmap - 2)
-                w = u - k0
-                mp = MAP[i, j, k0] * (1.0 - w) + MAP[i, j, k0 + 1] * w
-                r = vel / p[V_STRIBECK]
-                env = p[F_COULOMB] + (p[F_STATIC] - p[F_COULOMB]) * math.exp(-r * r)
-                fl = p[F_GEAR] * p[F_SCALE] * mp * env
-                if fk == 1:
-                    fdof[i, fid[j]] = fl
-                else:
-                    ften[i, fid[j]] = fl
-            # 3. the valve under the new command, for the coming step
-            c = cmd[i, j]
-            decay = math.exp(-dt / p[TAU_SPOOL])
-            if p[VKIND] == 0.0:
-                levels = p[LEVELS]
-                code = min(max(math.floor(c + 0.5), 0.0), levels)
-                cur = code * p[FS_MA] / levels
-                cur += p[DITHER_A] * math.sin(2.0 * math.pi * p[DITHER_HZ] * t)
-                half = 0.5 * p[HYST]
-                if cur > s[IPLAY] + half:
-                    s[IPLAY] = cur - half
-                elif cur < s[IPLAY] - half:
-                    s[IPLAY] = cur + half
-                s[CURRENT] = cur
-                goal = _zone(s[IPLAY], p[Z1], p[Z2], p[Z3], p[Z4])
-            else:
-                want = 1.0 if c > 0.5 else (-1.0 if c < -0.5 else 0.0)
-                if p[POSITIONS] == 2.0 and want == 0.0:
-                    want = s[PENDING]
-                if want != s[PENDING]:
-                    s[PENDING] = want
-                    s[TIMER] = p[SW_DELAY]
-                s[TIMER] -= dt
-                if s[TIMER] <= 0.0:
-                    s[GOAL] = s[PENDING]
-                goal = s[GOAL]
-            s[SREF] = goal
-            s_old = s[SPOOL]
-            s_new = goal + (s_old - goal) * decay
-            s[SPOOL] = s_new
-            s_mean = 0.5 * (s_old + s_new)
-            nd = int(p[DELAY_STEPS])
-            if nd == 0:
-                s[S_EFF] = s_mean
-            else:
-                w = int(s[BUFPOS])
-                BUF[i, j, w] = s_mean
-                s[S_EFF] = BUF[i, j, (w - nd) % nbuf]
-                s[BUFPOS] = (w + 1) % nbuf
-            s[XPREV] = x
-            # 4. physically possible?
-            if bad == 0:
-                pmax = 10.0 * p[P_SUP]
-                if not (s[PA] > 0.0 and s[PA] < pmax and s[PB] > 0.0 and s[PB] < pmax
-                        and s[MA] > 0.0 and s[MB] > 0.0 and math.isfinite(x) and math.isfinite(vel)):
-                    bad = 1 + i * ndrive + j
+    for i in range(S.shape[0]):
+        b = _simulation(i, P, S, MAP, BUF, cmd, alen, avel, ctrl, act, fdof, ften, fkind, fid, t, dt, nsub)
+        if bad == 0:
+            bad = b
     return bad
+
+
+@njit(cache=True, parallel=True)
+def step_parallel(P, S, MAP, BUF, cmd, alen, avel, ctrl, act, fdof, ften, fkind, fid, t, dt, nsub):
+    """:func:`step` with the simulations spread over numba's threads (for large batches)."""
+    nsim = S.shape[0]
+    flags = np.zeros(nsim, np.int64)
+    for i in prange(nsim):
+        flags[i] = _simulation(i, P, S, MAP, BUF, cmd, alen, avel, ctrl, act, fdof, ften, fkind, fid, t, dt, nsub)
+    for i in range(nsim):
+        if flags[i] != 0:
+            return flags[i]
+    return 0
 
 
 def empty_state(nsim: int, ndrive: int) -> np.ndarray:

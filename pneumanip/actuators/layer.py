@@ -29,6 +29,10 @@ from pneumanip.actuators.valves import PROPORTIONAL
 from pneumanip.errors import ConfigError, SimulationDiverged
 
 
+PARALLEL_FROM = 64
+"""Batches of at least this many simulations step the layer on numba's thread pool."""
+
+
 def _closest(name: str, options) -> str:
     import difflib
 
@@ -129,6 +133,8 @@ class PneumaticLayer:
         self.BUF = np.zeros((nsim, self.ndrive, nbuf))
         self.S = K.empty_state(nsim, self.ndrive)
         self.cmd = np.zeros((nsim, self.ndrive))
+        # numba's threads pay off from a few dozen simulations; one simulation stays serial
+        self._step = K.step_parallel if nsim >= PARALLEL_FROM else K.step
         self.reset()
 
     def reseed(self, seeds) -> None:
@@ -192,7 +198,7 @@ class PneumaticLayer:
                 self.S[:, j, K.IPLAY] = d.valve.null_ma
             else:
                 self.cmd[:, j] = 0.0
-        self.S[:, :, K.MA] = np.nan  # marks "masses not yet set"
+        self._fresh = self.ndrive > 0  # masses are set from the first step's positions
 
     def _init_masses(self, alen: np.ndarray) -> None:
         P, S = self.P, self.S
@@ -217,9 +223,10 @@ class PneumaticLayer:
         Raises:
           SimulationDiverged: a chamber left the physically possible range.
         """
-        if np.isnan(self.S[0, 0, K.MA]) if self.ndrive else False:
+        if self._fresh:
             self._init_masses(alen)
-        bad = K.step(
+            self._fresh = False
+        bad = self._step(
             self.P, self.S, self.MAP, self.BUF, self.cmd, alen, avel, ctrl, self.act,
             fdof, ften, self.fkind, self.fid, float(t), self.dt, self.nsubstep,
         )
