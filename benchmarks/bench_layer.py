@@ -15,7 +15,6 @@ import json
 import time
 
 import mujoco
-import numpy as np
 from mujoco import batch as mjbatch
 
 from pneumanip import mjcf

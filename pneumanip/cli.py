@@ -259,8 +259,8 @@ def cmd_sweep(args) -> int:
         progress(count[0] / max(1, len(todo)), f"{count[0]}/{len(todo)} runs, {count[0] / max(el, 1e-9):.1f} runs/s")
 
     try:
-        results = sw.sweep(scene, todo, controller=args.controller, duration_s=duration, overrides=overrides, out=args.out,
-                 chunk=args.chunk, on_result=on_result, executor=executor)
+        results = sw.sweep(scene, todo, controller=args.controller, duration_s=duration, overrides=overrides,
+                           out=args.out, chunk=args.chunk, on_result=on_result, executor=executor)
     except KeyboardInterrupt:
         progress.done()
         where = f"; finished runs kept in {args.out} (--resume continues)" if args.out else ""
@@ -287,8 +287,12 @@ def cmd_sweep(args) -> int:
         for axis, metrics in stats["axes"].items():
             unit = scene.axis(axis).unit
             for metric, pct in metrics.items():
-                vals = "  ".join(f"{k} {_fmt(v, unit) if metric != 'settling_time_s' else (f'{v:.3f} s' if v is not None else '-')}"
-                                 for k, v in pct.items())
+                def show(v, metric=metric, unit=unit):
+                    if metric != "settling_time_s":
+                        return _fmt(v, unit)
+                    return "-" if v is None else f"{v:.3f} s"
+
+                vals = "  ".join(f"{k} {show(v)}" for k, v in pct.items())
                 print(f"  {axis:5s} {metric:20s} {vals}")
         a = stats["air_consumption_nl"]
         print(f"  air used (normal litres): p50 {a['p50']:.2f}  p95 {a['p95']:.2f}  max {a['max']:.2f}"

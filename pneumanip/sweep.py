@@ -121,6 +121,16 @@ def run_chunk(scene: Scene, runs: list[dict], *, controller: str | None, duratio
     return out
 
 
+def _drop_torn_tail(path: str) -> None:
+    """Cut a half-written last line (a sweep killed mid-write) so appends start on a fresh line."""
+    if not os.path.exists(path):
+        return
+    with open(path, "rb+") as f:
+        data = f.read()
+        if data and not data.endswith(b"\n"):
+            f.truncate(data.rfind(b"\n") + 1)
+
+
 def done_indices(path: str) -> set[int]:
     """Indices already in an output file (a torn last line is ignored)."""
     done = set()
@@ -140,6 +150,8 @@ def sweep(scene: Scene, runs: list[dict], *, controller=None, duration_s=None, o
     """Run ``runs`` (from :func:`plan`) in chunks; append each result to ``out`` as it finishes."""
     chunks = [runs[i:i + chunk] for i in range(0, len(runs), chunk)]
     results = []
+    if out:
+        _drop_torn_tail(out)
     fh = open(out, "a") if out else None
     try:
         if executor is None:

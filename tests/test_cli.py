@@ -107,3 +107,31 @@ def test_the_installed_command_exits_2_without_a_traceback():
     assert p.returncode == 2
     assert p.stderr.strip().count("\n") == 0 and "outside the axis range" in p.stderr
     assert "Traceback" not in p.stderr
+
+
+def test_sweep_json_and_resume_through_the_cli(tmp_path, capsys):
+    out = tmp_path / "runs.jsonl"
+    args = ["sweep", "gantry", "--n", "4", "--duration", "0.2", "--chunk", "2", "--seed", "5", "--out", str(out),
+            "--json", "--no-progress"]
+    assert main(args) == 0
+    first = json.loads(capsys.readouterr().out)
+    assert first["n"] == 4 and set(first["axes"]["x"]) == {"steady_state_error", "settling_time_s", "overshoot"}
+    assert set(first["axes"]["x"]["overshoot"]) == {"p50", "p95", "p99", "max"}
+    lines = out.read_text().splitlines()
+    out.write_text("\n".join(lines[:2]) + "\n" + lines[2][: len(lines[2]) // 2])  # killed mid-write
+    assert main(args + ["--resume"]) == 0
+    again = json.loads(capsys.readouterr().out)
+    indices = sorted(json.loads(line)["index"] for line in out.read_text().splitlines() if line.endswith("}"))
+    assert indices == [0, 1, 2, 3]
+    assert again["axes"] == first["axes"]  # same seed, same results
+
+
+def test_tune_writes_parameters_that_run_accepts(tmp_path, capsys):
+    best = tmp_path / "best.json"
+    assert main(["tune", "gantry", "--controller", "servo", "--budget", "10", "--robust", "1", "--duration", "0.2",
+                 "--out", str(best), "--no-progress"]) == 0
+    assert "--set servo.kp_ma_per_m=" in capsys.readouterr().out
+    params = json.loads(best.read_text())["parameters"]
+    assert set(params) == {"servo.kp_ma_per_m", "servo.kv_ma_s_per_m", "servo.kf_ma_per_n", "servo.ki_ma_per_m_s",
+                           "servo.integral_window_m"}
+    assert main(["run", "gantry", "--controller", "servo", "--params", str(best), "--duration", "0.1", "--json"]) == 0

@@ -114,7 +114,7 @@ def test_charging_a_fixed_volume_matches_solve_ivp():
 def _oracle_move(drive, x0, s_ref, t_end):
     """The same axis written out by hand and integrated by solve_ivp (Radau, rtol 1e-10)."""
     c, f, v = drive.cylinder, drive.friction, drive.valve
-    A, M, L = c.area_a, 46.0, c.stroke_m
+    A, M = c.area_a, 46.0
     ps, Ts, Te = drive.supply_pa, drive.supply_temperature_k, drive.thermo.wall_temperature_k
     tau, td = v.spool_time_constant_s, drive.tube_a.delay_s
     cvalve = v.conductance

@@ -28,7 +28,6 @@ from pneumanip.actuators.friction import NMAP
 from pneumanip.actuators.valves import PROPORTIONAL
 from pneumanip.errors import ConfigError, SimulationDiverged
 
-
 PARALLEL_FROM = 64
 """Batches of at least this many simulations step the layer on numba's thread pool."""
 

@@ -106,8 +106,8 @@ class TwoPhase:
         """One control period: read the encoder, write the DAC code."""
         io = self.io
         io.sample()
-        _update(io.sim.qpos, io.qi, io.encoder.resolution_m, io.noise, io.encoder.noise_m, self.start, self.target, self.phase2,
-                self.integral, self.u, self.g, self.vt, io.sim.layer.cmd, io.j)
+        _update(io.sim.qpos, io.qi, io.encoder.resolution_m, io.noise, io.encoder.noise_m, self.start, self.target,
+                self.phase2, self.integral, self.u, self.g, self.vt, io.sim.layer.cmd, io.j)
 
     def signals(self) -> dict[str, np.ndarray]:
         """Per-simulation signals for logging: phase (1 or 2) and demand (mA)."""
