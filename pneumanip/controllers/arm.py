@@ -311,11 +311,13 @@ class ArmObserverParams:
 
     acceleration_noise_rad_s2: float = 10.0
     pressure_rate_noise_pa_s: float = 2e6
+    stuck_time_s: float = 0.03
 
     def __post_init__(self):
         n = type(self).__name__
         v.positive(n, "acceleration_noise_rad_s2", self.acceleration_noise_rad_s2)
         v.positive(n, "pressure_rate_noise_pa_s", self.pressure_rate_noise_pa_s)
+        v.positive(n, "stuck_time_s", self.stuck_time_s)
 
 
 def integral_poles(A: np.ndarray, B: np.ndarray, K: np.ndarray, integral_time_s: float,
@@ -625,6 +627,8 @@ class ArmLQR(_ArmBase):
                 kf.reset(idx.size, np.column_stack([np.zeros(idx.size), self.start[idx], np.zeros(idx.size)]))
                 self.kf.append(kf)
         self.p_hat = np.zeros(n)
+        self.still = np.zeros(n, np.int64)
+        self.stuck_samples = max(1, int(round(self.observer_params.stuck_time_s / self.period_s)))
 
     def update(self, t: float) -> None:
         """One control period: read the sensors, write the DAC code."""
@@ -639,8 +643,19 @@ class ArmLQR(_ArmBase):
             self.v += self.alpha * ((phi - self.x_prev) / self.period_s - self.v)
             self.x_prev = phi
         else:
+            moved = phi != self.x_prev
+            self.still = np.where(moved, 0, self.still + 1)
+            self.x_prev = phi
+            stuck = self.still >= self.stuck_samples
             for (idx, _), kf in zip(self.groups, self.kf, strict=True):
                 xh = kf.update(self.u[idx, None], phi[idx, None])
+                st = stuck[idx]
+                if st.any():
+                    # held by the seals: the encoder says nothing about p; keep the model's
+                    # integral of the rate (p' = u at rest) and the arm at rest where it reads
+                    xs = np.column_stack([np.zeros(idx.size), phi[idx], self.p_hat[idx] + self.u[idx] * self.period_s])
+                    xh = np.where(st[:, None], xs, xh)
+                    kf.reset(idx.size, xh)
                 self.v[idx], self.p_hat[idx] = xh[:, 0], xh[:, 2]
             p = self.p_hat
             # the flow law needs the chambers' pressures: the common mode is unmeasured; take
