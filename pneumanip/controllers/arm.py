@@ -261,13 +261,13 @@ class ArmLQRParams:
     """
 
     r2: float = 1.0
-    r3: float = 1e-12
-    rho: float = 3e-15
+    r3: float = 3e-13
+    rho: float = 3e-16
     integral_time_s: float = 0.1
-    integral_window_rad: float = math.radians(1.0)
-    integral_limit_rad: float = math.radians(3.0)
+    integral_window_rad: float = math.radians(3.0)
+    integral_limit_rad: float = math.radians(5.0)
     integral_speed_rad_s: float = 0.05
-    hold_band_rad: float = 0.0
+    hold_band_rad: float = math.radians(0.05)
     velocity_filter_hz: float = 40.0
     check_rtol: float = 1e-6
 
@@ -309,8 +309,8 @@ class ArmObserverParams:
         the encoder's own noise is added to it.
     """
 
-    acceleration_noise_rad_s2: float = 10.0
-    pressure_rate_noise_pa_s: float = 2e6
+    acceleration_noise_rad_s2: float = 3.0
+    pressure_rate_noise_pa_s: float = 3e5
     stuck_time_s: float = 0.03
 
     def __post_init__(self):
@@ -438,8 +438,8 @@ class FlowLaw:
         """``(V_A, V_B)`` at ``angle_rad``, m^3."""
         return side_volumes(self.drive, self.lever_m, angle_rad)
 
-    def rate(self, s, pa, pb, angle_rad) -> np.ndarray:
-        """Pressure-difference rate (Pa/s) the flows make at opening ``s``; all ``(nsim,)``."""
+    def chamber_rates(self, s, pa, pb, angle_rad) -> tuple[np.ndarray, np.ndarray]:
+        """Rates of ``p_A`` and ``p_B`` (Pa/s) the flows make at opening ``s``; all ``(nsim,)``."""
         s = np.asarray(s, dtype=float)
         va, vb = self.volumes(angle_rad)
         up, dn = np.maximum(s, 0.0), np.maximum(-s, 0.0)
@@ -448,7 +448,12 @@ class FlowLaw:
               - _series(cm * dn + cl, self.inv2_a) * self._phi(pa, self.p_e))
         qb = (_series(cm * dn + cl, self.inv2_b) * self._phi(self.p_s, pb)
               - _series(cm * up + cl, self.inv2_b) * self._phi(pb, self.p_e))
-        return self.gRT * (qa / va - qb / vb)
+        return self.gRT * qa / va, self.gRT * qb / vb
+
+    def rate(self, s, pa, pb, angle_rad) -> np.ndarray:
+        """Pressure-difference rate (Pa/s) the flows make at opening ``s``; all ``(nsim,)``."""
+        ra, rb = self.chamber_rates(s, pa, pb, angle_rad)
+        return ra - rb
 
     def opening(self, u, pa, pb, angle_rad) -> tuple[np.ndarray, np.ndarray]:
         """Opening ``s`` in [-1, 1] that makes the rate ``u`` (Pa/s) at these pressures.
@@ -627,6 +632,10 @@ class ArmLQR(_ArmBase):
                 kf.reset(idx.size, np.column_stack([np.zeros(idx.size), self.start[idx], np.zeros(idx.size)]))
                 self.kf.append(kf)
         self.p_hat = np.zeros(n)
+        pa0, pb0 = self.drive.initial_pressures()
+        self.p_m = np.full(n, 0.5 * (pa0 + pb0))
+        self.p_hat_prev = np.zeros(n)
+        self.phi_prev = self.start.copy()
         self.still = np.zeros(n, np.int64)
         self.stuck_samples = max(1, int(round(self.observer_params.stuck_time_s / self.period_s)))
 
@@ -658,10 +667,7 @@ class ArmLQR(_ArmBase):
                     kf.reset(idx.size, xh)
                 self.v[idx], self.p_hat[idx] = xh[:, 0], xh[:, 2]
             p = self.p_hat
-            # the flow law needs the chambers' pressures: the common mode is unmeasured; take
-            # the operating point's and split the estimated difference about it
-            pm = np.array([self._designs[r].model.pressure_pa for r in self.target])
-            pa, pb = pm + 0.5 * p, pm - 0.5 * p
+            pa, pb = self._common_mode(phi, p)
         self._integrate(e)
         x = np.column_stack([self.v, e + self.w, p])
         u = -np.einsum("ij,ij->i", self.K, x)
@@ -670,6 +676,27 @@ class ArmLQR(_ArmBase):
         # the observer is told the rate the valve can make, not an unreachable demand
         self.u = np.where(sat, self.flow.rate(s, pa, pb, phi), u)
         io.write(_code(self.valve, s))
+
+    def _common_mode(self, phi: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Chamber pressures for the flow law when only the angle is measured.
+
+        The flow law needs both pressures, the seed's model (and the angle) gives only their
+        difference. The common mode ``p_m = (p_A + p_B) / 2`` is predicted open loop from the
+        flows of the opening commanded over the last period and the volume change read by the
+        encoder (adiabatic chambers, the flow law's temperature)::
+
+            p_m' = (r_A + r_B) / 2 - (gamma / 2) (p_A / V_A - p_B / V_B) V_A',   V_A' = -V_B'
+
+        It needs no correction: the valve's leakage pulls model and plant to the same level.
+        """
+        pa, pb = self.p_m + 0.5 * self.p_hat_prev, self.p_m - 0.5 * self.p_hat_prev
+        ra, rb = self.flow.chamber_rates(self.s, pa, pb, self.phi_prev)
+        va, vb = self.flow.volumes(self.phi_prev)
+        dva = self.flow.volumes(phi)[0] - va
+        gamma = self.flow.gRT / (R_AIR * self.flow.T)
+        self.p_m = self.p_m + 0.5 * (ra + rb) * self.period_s - 0.5 * gamma * (pa / va - pb / vb) * dva
+        self.phi_prev, self.p_hat_prev = phi, p.copy()
+        return self.p_m + 0.5 * p, self.p_m - 0.5 * p
 
     def signals(self):
         return {**super().signals(), "velocity_rad_s": self.v}

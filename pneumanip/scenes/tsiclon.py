@@ -58,13 +58,13 @@ def tsiclon_friction() -> Friction:
     coulomb_n: assumed 0.7 of the breakaway, the usual sliding-to-breakaway ratio of lip seals.
     stribeck_velocity_m_s: assumed 0.01 m/s (0.33 rad/s at the hinge), as for the gantry.
     viscous_n_s_m: assumed 2 x 25.6 N s/m, the gantry's small-cylinder value scaled by bore.
-    No run-to-run or along-stroke variation by default (set ``run_scale_sigma``,
-    ``map_amplitude`` in the config for it).
+    run_scale_sigma: assumed 0.1 (10 % between runs), map_amplitude 0.1 along the stroke: the
+      seed's "stochastic character" of friction, a little below the long rodless X axis's.
     """
     f6 = 6e5 * math.pi * BORE_M**2 / 4
     static = 2 * 0.05 * f6
     return Friction(static_n=static, coulomb_n=0.7 * static, stribeck_velocity_m_s=0.01,
-                    viscous_n_s_m=2 * 20.0 * BORE_M / 0.025)
+                    viscous_n_s_m=2 * 20.0 * BORE_M / 0.025, run_scale_sigma=0.1, map_amplitude=0.1)
 
 
 def tsiclon_drive() -> PneumaticDrive:
