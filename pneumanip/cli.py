@@ -61,6 +61,7 @@ def _build_parser() -> argparse.ArgumentParser:
     t.add_argument("--robust", type=int, default=8)
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--duration")
+    t.add_argument("--band", help="settling and steady-state band, e.g. 0.05mm (default: the axis')")
     t.add_argument("--out", metavar="FILE", help="write the best parameters (JSON, for --params)")
     t.add_argument("--json", action="store_true")
     t.add_argument("--no-progress", action="store_true")
@@ -282,7 +283,8 @@ def cmd_sweep(args) -> int:
     if args.json:
         print(json.dumps(summary))
     else:
-        print(f"sweep {scene.name}: {args.n} runs in {wall:.1f} s ({len(todo) / max(wall, 1e-9):.1f} runs/s), "
+        print(f"sweep {scene.name}: {args.n} runs ({len(todo)} run now) in {wall:.1f} s "
+              f"({len(todo) / max(wall, 1e-9):.1f} runs/s), "
               f"{stats['failed']} failed, {stats['unsettled']} unsettled")
         for axis, metrics in stats["axes"].items():
             unit = scene.axis(axis).unit
@@ -303,15 +305,18 @@ def cmd_sweep(args) -> int:
 def cmd_tune(args) -> int:
     from pneumanip.controllers.tuning import tune
     from pneumanip.scenes import get_scene
+    from pneumanip.units import parse_value
 
     scene = get_scene(args.scene)
     duration = _duration(args)
+    band = None if args.band is None else parse_value(args.band, what="--band")
     if args.out:
         _check_writable(args.out, "--out")
     progress = _Progress(not args.no_progress, f"tune {args.scene}")
     try:
         res = tune(scene, args.controller, budget=args.budget, robust=args.robust, seed=args.seed,
-                   duration_s=duration, progress=lambda n, c: progress(min(1.0, n / args.budget), f"best {c:.3f}"))
+                   duration_s=duration, band=band,
+                   progress=lambda n, c: progress(min(1.0, n / args.budget), f"best {c:.3f}"))
     except KeyboardInterrupt:
         progress.done()
         print("pneumanip: tune interrupted; nothing written", file=sys.stderr)

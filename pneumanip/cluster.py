@@ -17,6 +17,8 @@ extra); this module imports it only when :func:`ray_executor` is called.
 import importlib.metadata
 import logging
 import os
+import re
+import socket
 from collections.abc import Callable, Iterator
 
 from pneumanip.errors import ConfigError
@@ -64,8 +66,6 @@ def _run_chunk_task(scene_name: str, runs: list[dict], controller: str | None, d
     mine = _versions()
     diff = [f"{p} {mine.get(p)} (driver {v})" for p, v in driver_versions.items() if mine.get(p) != v]
     if diff:
-        import socket
-
         return _failed(runs, f"worker {socket.gethostname()} has {', '.join(diff)}; install the driver's versions")
     from pneumanip.scenes import get_scene
     from pneumanip.sweep import run_chunk
@@ -96,9 +96,6 @@ def _probe(address: str, timeout_s: float = 5.0) -> None:
     Ray itself keeps retrying an unreachable head for many minutes; this says at once what is wrong.
     Other forms (``auto``) are left to Ray.
     """
-    import re
-    import socket
-
     m = re.fullmatch(r"(?:ray://)?\[?([^\[\]]+?)\]?:(\d+)", address.strip())
     if m is None:
         return
@@ -107,8 +104,8 @@ def _probe(address: str, timeout_s: float = 5.0) -> None:
         socket.create_connection((host, port), timeout=timeout_s).close()
     except OSError as exc:
         reason = exc.strerror or type(exc).__name__
-        raise ConfigError(f"--address {address}: no Ray head answers at {host}:{port} ({reason}); "
-                          f"start one with `ray start --head --port={port}`") from None
+        raise ConfigError(f"--address {address}: nothing answers at {host}:{port} ({reason}); "
+                          "is `ray start --head` running there?") from None
 
 
 def ray_executor(address: str | None = None, *, num_cpus: int | None = None, max_retries: int = 3) -> Executor:
@@ -116,7 +113,7 @@ def ray_executor(address: str | None = None, *, num_cpus: int | None = None, max
 
     Connects to Ray now, so a missing Ray or an unreachable cluster is reported
     before the sweep writes anything. If Ray is already initialised in this
-    process it is used as it is.
+    process it is used as it is (an ``address`` is still checked to answer).
 
     Args:
       address: a running cluster (``HEAD:6379``, or ``auto`` for the cluster this
@@ -142,12 +139,13 @@ def ray_executor(address: str | None = None, *, num_cpus: int | None = None, max
                           f"{address!r} has its own (set them with `ray start --num-cpus`)")
     if isinstance(max_retries, bool) or not isinstance(max_retries, int) or max_retries < 0:
         raise ConfigError(f"max_retries must be an integer >= 0, got {max_retries!r}")
+    if address is not None:
+        _probe(address)
     if not ray.is_initialized():
         quiet = {"include_dashboard": False, "log_to_driver": False, "logging_level": logging.ERROR}
         if address is None:
             ray.init(address="local", num_cpus=num_cpus or _cpu_count(), **quiet)
         else:
-            _probe(address)
             try:
                 ray.init(address=address, **quiet)
             except (ConnectionError, RuntimeError, ValueError) as exc:

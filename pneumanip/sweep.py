@@ -21,6 +21,8 @@ from pneumanip.scenes.base import Scene, run
 from pneumanip.units import parse_value
 
 METRICS = ("steady_state_error", "settling_time_s", "overshoot")
+LOST = "ray task failed"
+"""How an executor marks runs it lost (see pneumanip.cluster); a resume runs them again."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -132,14 +134,21 @@ def _drop_torn_tail(path: str) -> None:
 
 
 def done_indices(path: str) -> set[int]:
-    """Indices already in an output file (a torn last line is ignored)."""
+    """Indices already in an output file (a torn last line is ignored).
+
+    A run whose executor lost it (a Ray task that failed after its retries) is
+    not done: ``--resume`` runs it again. A diverged simulation is a result.
+    """
     done = set()
     if path and os.path.exists(path):
         with open(path) as f:
             for line in f:
                 try:
-                    done.add(int(json.loads(line)["index"]))
-                except (ValueError, KeyError):
+                    rec = json.loads(line)
+                    if str(rec.get("error", "")).startswith(LOST):
+                        continue
+                    done.add(int(rec["index"]))
+                except (ValueError, KeyError, AttributeError):
                     continue
     return done
 

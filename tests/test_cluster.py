@@ -44,7 +44,9 @@ def ray_2cpu():
 
 @pytest.mark.slow
 def test_ray_sweep_equals_local_executor(gantry, planned, local_result, ray_2cpu):
-    got = sw.sweep(gantry, planned, duration_s=DURATION_S, chunk=CHUNK, executor=ray_2cpu)
+    arrived = []  # one call per finished chunk, as the progress bar sees them
+    got = sw.sweep(gantry, planned, duration_s=DURATION_S, chunk=CHUNK, executor=ray_2cpu, on_result=arrived.append)
+    assert arrived == [CHUNK] * (N // CHUNK)
     assert [r["index"] for r in got] == list(range(N))
     assert not any(r["failed"] for r in local_result)
     for mine, oracle in zip(got, local_result, strict=True):
@@ -125,3 +127,15 @@ def test_worker_with_other_versions_records_its_runs_as_failed(planned):
         assert r["failed"] is True
         assert re.fullmatch(rf"worker \S+ has mujoco {re.escape(mine)} \(driver 0\.0\.0\); install the driver's "
                             r"versions", r["error"])
+
+
+def test_unreachable_address_is_refused_at_once():
+    pytest.importorskip("ray")
+    import socket
+
+    with socket.socket() as s:  # a port that was free a moment ago: nothing listens on it
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with pytest.raises(ConfigError, match=re.escape(f"--address 127.0.0.1:{port}: nothing answers at 127.0.0.1:{port} "
+                                                    "(Connection refused); is `ray start --head` running there?")):
+        ray_executor(f"127.0.0.1:{port}")

@@ -21,11 +21,20 @@ literally, both chambers of a cylinder, would halve ``a31``).
 **Design.** ``u = -K x`` minimises ``int (r2 e^2 + r3 p^2 + rho u^2) dt`` (seed eq. (4),
 ``Q = diag(0, r2, r3)``, ``R = rho``), ``K = rho^-1 B' P`` with ``P`` from the seed's
 eigenvector method (:func:`~pneumanip.controllers.lqr.riccati_eigenvector`), checked
-against python-control's solver. Beyond the seed, integral action: the state is
-augmented with ``z = int e dt`` (weight ``r_z``), because the seal friction holds the arm
-off target where the seed's law, which has no integrator, settles its pressure
-difference: ``e_stick = K3 p_f / K2``, about 2 degrees for the default weights and the
-assumed friction (``p_f = 0.3 bar``), twenty times the 0.1 degree specification.
+against python-control's solver (on the balanced problem, :func:`scaled_lqr`).
+
+**Friction, and the integral action the seed does not have.** At rest the seed's law
+settles its pressure difference at ``p = -(K2/K3) e``; the seals hold the arm while
+``|p| < p_f`` (breakaway 0.30 bar for the assumed friction), so it stops anywhere within
+``|e| < K3 p_f / K2`` of the target: 1.3 degrees for the default weights, thirteen times the
+0.1 degree specification. So (:class:`ArmLQRParams`) the regulated error is shifted by an
+integral ``w`` that runs only while the arm is stuck near the target (within a window, at
+low speed) and is cleared once the arm is inside a hold band (the pressure it built is let
+go and the seals stop the arm there)::
+
+    u = -(K1 phi_dot + K2 (e + w) + K3 p),
+    w' = e / T_i    while |e| <= window, |phi_dot| <= v_i, |e| > hold,
+    w  = 0          while |e| <= hold.
 
 **Valve.** The demanded rate ``u`` is made by the valve's flow law inverted at the
 measured pressures: with opening ``s >= 0`` (supply to A, B to exhaust; the other two
@@ -43,6 +52,9 @@ valve's linear zones (:meth:`~pneumanip.actuators.valves.ProportionalValve.curre
 which also jumps the closed zone) and a DAC code. ``T`` is the supply temperature (the
 chambers' is not measured), ``gamma`` the chambers' exponent (``k = 1.4`` adiabatic). At
 full opening the demand saturates; the integral is then frozen (anti-windup).
+
+**Encoder only** (``lqr-observer``): a Kalman filter on the seed's model estimates
+``phi_dot`` and ``p`` from the angle (:class:`ArmLQR` explains what it needs beyond the seed).
 
 **Beyond the seed** (:func:`linearise`, :class:`ArmNonlinearLQR`): a design on the
 finite-difference linearisation of the whole nonlinear plant, MuJoCo arm and pneumatic
@@ -229,33 +241,36 @@ class ArmLQRParams:
     """Weights of the arm's LQR and its integral action.
 
     The seed gives the form of the cost, not its weights. Bryson-style scaling: 1 rad of angle
-    error weighs like 1 MPa of pressure difference and like 18 MPa/s of control, which puts the
-    seed model's closed-loop pair at about ``-4.5 +- 4.8j`` 1/s: an error decaying as
-    ``exp(-4.5 t)``, a 2 % settling time near 0.9 s, the seed's "about 1 second".
+    error weighs like 1.8 MPa of pressure difference and like 58 MPa/s of control. For the
+    nominal arm this puts the seed model's closed-loop poles at ``-6.1 +- 6.3j`` and ``-31``
+    1/s: the error decays as ``exp(-6.1 t)``, into a 2 % band in about 0.6 s, within the seed's
+    "response time about 1 second". The softer ``r3 = 1e-12, rho = 3e-15`` (pair at
+    ``-4.5 +- 4.8j``, the seed's 1 s) leaves a friction dead zone ``K3 p_f / K2`` of 2.5 degrees,
+    which the integral then needs over 1 s to cross: the stiffest design of the seed's family
+    that keeps the move a "1 second" one was taken.
 
-    Integral action (not in the seed) shifts the regulated error by ``w``::
-
-        u = -(K1 phi_dot + K2 (e + w) + K3 p),   w' = e / T_i   while |e| <= window,
-
-    clamped to ``|w| <= limit`` and frozen while the valve is saturated in the direction ``w``
-    drives it. Outside the window (the move) the law is the seed's; inside, the integral
-    walks the pressure difference out of the seal friction's dead zone, ``|e| < K3 p_f / K2``.
+    The integral action (module docstring; not in the seed): with it always on, the loop
+    ``eig([[A - B K, -B K2], [e'/T_i, 0]])`` is stable only for ``T_i`` above about 0.2 s; it
+    runs only while the seals hold the arm (speed below ``v_i``), where the loop is open, so a
+    faster ``T_i`` is safe and crosses the dead zone sooner.
 
     Attributes:
       r2: weight of the angle error, rad^-2 (the seed's r2).
       r3: weight of the pressure difference, Pa^-2 (the seed's r3).
       rho: weight of the control ``u``, (Pa/s)^-2 (the seed's rho).
-      integral_time_s: ``T_i``; 0 for none (the seed's design). Assumed 0.1 s, so that the
-        integral crosses the friction's dead zone (twice its half width) in a few tenths of a
-        second from an error of a fifth of it.
-      integral_window_rad: integrate only within this error; assumed 1 degree, above the dead
-        zone's half width of the default design (0.9 degree at the sliding friction) and
-        below the band edge a move passes at speed.
-      integral_limit_rad: clamp of ``w``; assumed 3 degrees (a pressure difference of about
-        0.5 bar, above the breakaway's 0.3 bar).
+      integral_time_s: ``T_i``; 0 for none (the seed's law). Assumed 0.1 s: from 0.2 degrees
+        short, the integral builds the breakaway pressure in about half a second.
+      integral_window_rad: integrate only within this error; 3 degrees, above the dead zone's
+        half width (1.3 degrees at nominal friction, 1.8 at 1.4 times it).
+      integral_limit_rad: clamp of ``w``; 5 degrees, a pressure difference of 1.2 bar, four
+        times the breakaway.
+      integral_speed_rad_s: integrate only below this speed (estimated); 0.05 rad/s, a sixth of
+        the Stribeck velocity at the hinge: "stuck or creeping", never the move itself.
+      hold_band_rad: inside this error the integral is cleared; 0.05 degree, two encoder counts,
+        half the specification.
       velocity_filter_hz: cut-off of the first-order low-pass on the encoder's difference
-        quotient (``lqr``, ``lqr-nonlinear``): assumed 40 Hz, 50 times the closed loop's
-        bandwidth; one count per ms is 0.38 rad/s, so the filter is needed.
+        quotient (``lqr``, ``lqr-nonlinear``): assumed 40 Hz, 40 times the closed loop's
+        bandwidth; one count per ms is 0.38 rad/s, so the quotient needs filtering.
       check_rtol: largest relative difference allowed between the seed-method gains and
         python-control's; a larger one raises.
     """
@@ -294,30 +309,37 @@ class ArmLQRParams:
 class ArmObserverParams:
     """The Kalman filter of controller ``lqr-observer`` (angle encoder only).
 
-    The filter runs on the seed's model (isothermal ``a31``) sampled every control period,
-    input the rate the valve is commanded to make. Its process noise stands for what the model
-    leaves out; all assumed:
+    The filter runs on the seed's model sampled every control period, with ``a31`` times
+    ``exponent`` (the chambers are adiabatic: the seed's isothermal ``a31`` integrated open
+    loop between corrections leaves a pressure error of ``0.4 a31 delta phi``, 0.9 bar over
+    the 30 degree move). Its process noise stands for what the model leaves out; all assumed,
+    chosen on the nominal arm for the steadiest end of the move (larger noises track faster
+    and hunt more at the target):
 
     Attributes:
       acceleration_noise_rad_s2: 1-sigma of unmodelled angular acceleration (friction: its
-        0.3 bar is 12 rad/s^2 at the default inertia; the Stribeck and stick parts are
-        unpredictable), rad/s^2, white over a sample.
-      pressure_rate_noise_pa_s: 1-sigma of the error of the achieved pressure-difference
-        rate (flow law, temperatures, the adiabatic exponent the seed's model leaves out),
-        Pa/s.
-      quantisation_only: measurement noise is the encoder's quantisation, ``res^2 / 12``;
-        the encoder's own noise is added to it.
+        Coulomb part is 0.9 rad/s^2 at the nominal inertia), rad/s^2, white over a sample.
+      pressure_rate_noise_pa_s: 1-sigma of the error of the achieved pressure-difference rate
+        (flow law, chamber temperatures), Pa/s.
+      stuck_time_s: the encoder has not moved for this long: the seals hold the arm, and the
+        angle says nothing about the pressure; the filter then keeps its model's integral of
+        the commanded rate. 30 ms: at the slowest creep seen (0.01 rad/s) the 14-bit encoder
+        ticks every 38 ms.
+      exponent: the chambers' exponent on the filter's ``a31``; 1.4 (adiabatic), 1.0 for the
+        seed's isothermal model.
     """
 
     acceleration_noise_rad_s2: float = 3.0
     pressure_rate_noise_pa_s: float = 3e5
     stuck_time_s: float = 0.03
+    exponent: float = K_AIR
 
     def __post_init__(self):
         n = type(self).__name__
         v.positive(n, "acceleration_noise_rad_s2", self.acceleration_noise_rad_s2)
         v.positive(n, "pressure_rate_noise_pa_s", self.pressure_rate_noise_pa_s)
         v.positive(n, "stuck_time_s", self.stuck_time_s)
+        v.in_range(n, "exponent", self.exponent, 1.0, K_AIR)
 
 
 def integral_poles(A: np.ndarray, B: np.ndarray, K: np.ndarray, integral_time_s: float,
@@ -342,9 +364,10 @@ def state_scaling(A, B, Q, R) -> np.ndarray:
     """Powers of two ``t`` (n,) that balance the Hamiltonian of ``(A, B, Q, R)`` in ``x = diag(t) z``.
 
     The arm's states span ten decades (rad and Pa): scipy's Schur-based Riccati solver, which
-    python-control calls, is not invariant to the states' units and loses up to six digits on
-    the raw problem (residual ~1e-6 for some weights); on the balanced problem it is accurate to
-    round-off. Powers of two keep the scaling exact.
+    python-control calls, is not invariant to the states' units; on the raw nominal arm problem
+    its gains are off by 2e-4 (its Riccati residual is 1e-2 of the equation's terms, the seed
+    method's 3e-14); on the balanced problem they agree with the seed method's to 1e-9 or
+    better. Powers of two keep the scaling exact.
     """
     A, B, Q, R = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, Q, R))
     n = A.shape[0]
@@ -572,19 +595,34 @@ class _ArmBase:
 class ArmLQR(_ArmBase):
     """The seed's LQR (eqs. (2)-(8)) with integral action on the pneumatic arm, vectorised over nsim.
 
-    Control law, every period (state as in the module docstring)::
+    Control law, every period (state and integral ``w`` as in the module docstring)::
 
-        u = -(K1 phi_dot^ + K2 e + K3 p^ + K_z z),   z = int e dt  (frozen while saturated)
+        u = -(K1 phi_dot^ + K2 (e + w) + K3 p^)
         s = FlowLaw.opening(u; p_A, p_B, phi),        code = DAC(current_for_opening(s))
 
-    Estimates, by ``estimator``:
+    ``K`` is designed per target (the volumes, so ``a31``, depend on the angle). Estimates, by
+    ``estimator``:
 
     - ``"measured"`` (controller ``lqr``): ``e`` from the encoder, ``p`` from the two pressure
       sensors, ``phi_dot`` the encoder's difference quotient through a first-order low-pass.
-    - ``"observer"`` (controller ``lqr-observer``): the encoder alone; a steady-state Kalman
-      filter (:class:`~pneumanip.controllers.observers.KalmanFilter`) on the seed's model,
-      driven by the demanded rate ``u`` (clipped to what full opening can make), estimates
-      ``phi_dot`` and ``p``; ``e`` and ``z`` use the encoder.
+    - ``"observer"`` (controller ``lqr-observer``): the encoder alone. A steady-state Kalman
+      filter (:class:`~pneumanip.controllers.observers.KalmanFilter`) on the seed's model
+      (``a31`` times the adiabatic exponent, :class:`ArmObserverParams`), input the rate the
+      valve is commanded to make, estimates ``phi_dot`` and ``p``; ``e`` and ``w`` use the
+      encoder. Three additions the plant forces on it, none of which measures anything:
+
+      1. the filter's ``a31`` is a constant, the chambers' is not (the pressures rise 20 % with
+         the valve's leakage, the volumes change with the angle): the difference, computed
+         from the estimated pressures and the measured angle, is fed to the filter as a known
+         input, ``u_f = u - (c(t) - a31_f) phi_dot^`` (:meth:`_compression_gain`);
+      2. the flow law needs both pressures, the model knows only their difference: the common
+         mode is predicted open loop from the commanded flows (:meth:`_common_mode`);
+      3. while the seals hold the arm the encoder says nothing about ``p``: the filter then
+         keeps its model's integral of the commanded rate (``stuck_time_s``).
+
+      What it cannot do: friction and pressure enter the angle only as their sum (the pair
+      ``(p, p_f)`` is unobservable from the angle), so ``p^`` is the net accelerating pressure,
+      and near the target the arm hunts by stick-slip (README, "Measured").
 
     Args:
       params: weights and implementation.
@@ -610,14 +648,16 @@ class ArmLQR(_ArmBase):
         design = seed_design(model, self.params)
         kf = None
         if self.estimator == "observer":
-            A, B = seed_model(*model.coefficients)
-            C = np.array([[0.0, 1.0, 0.0]])
             o, dt = self.observer_params, self.period_s
+            a13, a31 = model.coefficients
+            A, B = seed_model(a13, o.exponent * a31)
+            C = np.array([[0.0, 1.0, 0.0]])
             Qn = np.diag([(o.acceleration_noise_rad_s2 * dt) ** 2, 0.0, (o.pressure_rate_noise_pa_s * dt) ** 2])
             res = self.io.encoder.resolution_m
             Rn = np.array([[res**2 / 12.0 + self.io.encoder.noise_m**2]])
             kf = KalmanFilter(A, B, C, dt=dt, Qn=Qn, Rn=Rn)
-        return _SeedDesign(model=model, design=design, K=design.K, observer=kf)
+            return _SeedDesign(model=model, design=design, K=design.K, observer=kf, observer_a=A)
+        return _SeedDesign(model=model, design=design, K=design.K, observer=None)
 
     def reset(self, start, target) -> None:
         super().reset(start, target)
@@ -637,6 +677,10 @@ class ArmLQR(_ArmBase):
         self.p_hat_prev = np.zeros(n)
         self.phi_prev = self.start.copy()
         self.still = np.zeros(n, np.int64)
+        self.a31_obs = np.zeros(n)
+        for idx, r in self.groups:
+            if self._designs[r].observer is not None:
+                self.a31_obs[idx] = -self._designs[r].observer_a[2, 0]
         self.stuck_samples = max(1, int(round(self.observer_params.stuck_time_s / self.period_s)))
 
     def update(self, t: float) -> None:
@@ -656,8 +700,9 @@ class ArmLQR(_ArmBase):
             self.still = np.where(moved, 0, self.still + 1)
             self.x_prev = phi
             stuck = self.still >= self.stuck_samples
+            u_obs = self.u - (self._compression_gain(phi) - self.a31_obs) * self.v
             for (idx, _), kf in zip(self.groups, self.kf, strict=True):
-                xh = kf.update(self.u[idx, None], phi[idx, None])
+                xh = kf.update(u_obs[idx, None], phi[idx, None])
                 st = stuck[idx]
                 if st.any():
                     # held by the seals: the encoder says nothing about p; keep the model's
@@ -676,6 +721,18 @@ class ArmLQR(_ArmBase):
         # the observer is told the rate the valve can make, not an unreachable demand
         self.u = np.where(sat, self.flow.rate(s, pa, pb, phi), u)
         io.write(_code(self.valve, s))
+
+    def _compression_gain(self, phi: np.ndarray) -> np.ndarray:
+        """``gamma count F_n l (p_A / V_A + p_B / V_B)``: the chambers' ``-dp/dphi_dot`` now, Pa/rad.
+
+        The filter's model has the constant ``a31`` of its design point; the difference to this
+        (pressures and volumes move, by 20 % and more over a move) is fed to it as a known input.
+        """
+        c = self.drive.cylinder
+        va, vb = self.flow.volumes(phi)
+        pa, pb = self.p_m + 0.5 * self.p_hat, self.p_m - 0.5 * self.p_hat
+        gamma = self.flow.gRT / (R_AIR * self.flow.T)
+        return gamma * c.count * c.area_a * self.lever_m * (pa / va + pb / vb)
 
     def _common_mode(self, phi: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Chamber pressures for the flow law when only the angle is measured.
@@ -708,6 +765,7 @@ class _SeedDesign:
     design: LQRDesign
     K: np.ndarray
     observer: KalmanFilter | None
+    observer_a: np.ndarray | None = None
 
 
 # ----------------------------------------------------------------------------------------------
@@ -818,15 +876,24 @@ def linearise(model: mujoco.MjModel, drive: PneumaticDrive, joint: str, *, angle
 def nonlinear_design(lin: Linearisation, params: ArmLQRParams) -> LQRDesign:
     """LQR on the linearised full model with the seed's weights carried over.
 
-    State ``[phi_dot, e, p_A, p_B(, z)]``; ``Q`` weighs ``e`` by ``r2``, the difference
-    ``p_A - p_B`` by ``r3`` (``r3 [[1, -1], [-1, 1]]`` on the pressures) and ``z`` by ``r_z``;
+    State ``[phi_dot, e, p_A, p_B]``; ``Q`` weighs ``e`` by ``r2`` and the difference
+    ``p_A - p_B`` by ``r3`` (``r3 [[1, -1], [-1, 1]]`` on the pressures);
     the input is the opening, whose weight ``rho b^2`` (``b`` = :attr:`Linearisation.rate_gain_pa_s`)
     prices the rate it makes as the seed prices ``u``. The pressures' common mode is not weighed:
     the valve's leakage makes it stable. Solved by python-control on the balanced problem
     (:func:`scaled_lqr`).
+
+    Raises:
+      ConfigError: the opening does not move the pressure difference, or ``(A, B)`` is not
+        stabilisable (e.g. pressures that do not act on the arm).
     """
     A, B = lin.A, lin.B
     b = lin.rate_gain_pa_s
+    if not abs(b) > 1e-6 * max(abs(B[2, 0]), abs(B[3, 0]), 1e-300):
+        raise ConfigError(
+            f"the opening does not change the pressure difference (d(p_A - p_B)'/ds = {b:.3g} Pa/s, "
+            f"dp_A'/ds = {B[2, 0]:.3g}, dp_B'/ds = {B[3, 0]:.3g}): is the valve plumbed to both ports alike?"
+        )
     Q = np.zeros((4, 4))
     Q[1, 1] = params.r2
     Q[2:, 2:] = params.r3 * np.array([[1.0, -1.0], [-1.0, 1.0]])
@@ -838,10 +905,11 @@ class ArmNonlinearLQR(_ArmBase):
 
     Control law (state of :func:`nonlinear_design`, about the operating point ``x0``)::
 
-        s = -(K1 phi_dot^ + K2 e + K3 (p_A - p_A0) + K4 (p_B - p_B0) + K_z z)
+        s = -(K1 phi_dot^ + K2 (e + w) + K3 (p_A - p_A0) + K4 (p_B - p_B0))
 
-    clipped to [-1, 1] with the integral frozen while saturated; the opening becomes a current
-    and a DAC code directly (the design's input is the opening, so no flow-law inversion).
+    clipped to [-1, 1], with the integral ``w`` of :class:`ArmLQRParams` frozen while saturated;
+    the opening becomes a current and a DAC code directly (the design's input is the opening,
+    so there is no flow-law inversion: the design's linear flow gain is all it knows).
     Sensing as the ``"measured"`` :class:`ArmLQR`: encoder, filtered difference, two pressures.
     """
 
@@ -878,11 +946,12 @@ class ArmNonlinearLQR(_ArmBase):
         s = -np.einsum("ij,ij->i", self.K, x)
         self.saturated = np.abs(s) >= 1.0
         self.s = np.clip(s, -1.0, 1.0)
-        self.u = self.s
         io.write(_code(self.valve, self.s))
 
     def signals(self):
-        return {**super().signals(), "velocity_rad_s": self.v}
+        """Per-simulation signals for logging."""
+        return {"opening": self.s, "integral_rad": self.w, "saturated": self.saturated.astype(float),
+                "velocity_rad_s": self.v}
 
 
 @dataclasses.dataclass(frozen=True)

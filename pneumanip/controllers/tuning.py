@@ -55,7 +55,11 @@ def _cost(result, axis: str, band: float, overshoot_max: float, duration: float)
     ms = result.metrics[axis]
     if result.error is not None:
         return 10.0 * duration
-    t = np.array([m.settling_time_s if m.settling_time_s is not None else duration for m in ms])
+    from pneumanip.metrics import settling_time
+
+    k = [a.name for a in result.axes].index(axis)
+    t = np.array([settling_time(result.t, result.position[:, i, k] - m.target, band) for i, m in enumerate(ms)])
+    t = np.array([duration if v is None else v for v in t])
     e = np.array([m.steady_state_error for m in ms])
     o = np.array([m.overshoot for m in ms])
     pen = np.maximum(0.0, e - band) / band + np.maximum(0.0, o - overshoot_max) / overshoot_max
@@ -64,14 +68,16 @@ def _cost(result, axis: str, band: float, overshoot_max: float, duration: float)
 
 def tune(scene: Scene, controller: str, *, budget: int = 200, robust: int = 8, seed: int = 0,
          duration_s: float | None = None, overshoot_max: float | None = None, axis: str | None = None,
-         nthread: int = 0, progress: Callable[[int, float], None] | None = None) -> TuneResult:
+         band: float | None = None, nthread: int = 0,
+         progress: Callable[[int, float], None] | None = None) -> TuneResult:
     """Search ``controller``'s parameters on ``scene``; see the module docstring.
 
     Args:
       budget: number of candidate evaluations (each a batch of ``robust`` runs).
       robust: Monte Carlo runs per candidate (the same draws for every candidate).
-      overshoot_max: the overshoot bound (default: 5 x the axis' settling band).
+      overshoot_max: the overshoot bound (default: 5 x the band).
       axis: the axis judged (default: the scene's first).
+      band: the settling and steady-state band (default: the axis').
     """
     space = SPACES.get((scene.name, controller))
     if space is None:
@@ -82,8 +88,11 @@ def tune(scene: Scene, controller: str, *, budget: int = 200, robust: int = 8, s
     if robust < 1:
         raise ConfigError(f"--robust must be at least 1, got {robust}")
     ax = scene.axis(axis) if axis else scene.axes[0]
+    if band is not None and not (np.isfinite(band) and band > 0):
+        raise ConfigError(f"--band must be a positive length, got {band!r}")
+    band = ax.band if band is None else float(band)
     duration = duration_s or scene.duration_s
-    omax = overshoot_max if overshoot_max is not None else 5 * ax.band
+    omax = overshoot_max if overshoot_max is not None else 5 * band
     vary = {p: Distribution.parse(d) for p, d in DEFAULT_VARIATIONS.get(scene.name, {}).items()}
     runs = plan(scene, robust, vary, seed)
     values = {p: np.array([r["params"][p] for r in runs]) for p in vary}
@@ -101,7 +110,7 @@ def tune(scene: Scene, controller: str, *, budget: int = 200, robust: int = 8, s
     def evaluate(params: dict) -> float:
         r = run(scene, controller=controller, duration_s=duration, overrides=params, nsim=robust, seeds=seeds,
                 vary=values, nthread=nthread)
-        return _cost(r, ax.name, ax.band, omax, duration)
+        return _cost(r, ax.name, band, omax, duration)
 
     def objective(z):
         params = decode(z)
