@@ -71,8 +71,9 @@ class Distribution:
 DEFAULT_VARIATIONS = {
     "gantry": {"payload_kg": "uniform:23:60", "drives.x.supply_gauge_pa": "uniform:5bar:7bar",
                "friction_scale": "uniform:0.5:1.5"},
-    "tsiclon": {"payload_kg": "uniform:1:3", "drives.arm.supply_gauge_pa": "uniform:5bar:7bar",
-                "friction_scale": "uniform:0.5:1.5"},
+    # the arm's LQR is designed on the compiled inertia, so its payload varies between sweeps, not within one
+    "tsiclon": {"drives.arm.supply_gauge_pa": "uniform:5bar:7bar",
+                "drives.arm.friction.static_n": "uniform:10:40"},
 }
 
 

@@ -507,8 +507,9 @@ class FlowLaw:
         gb = np.where(pos, gb_p, gb_n)
         want = np.where(pos, u - l_p, l_n - u)  # = ga C_ser,A(c) + gb C_ser,B(c)
         g = np.maximum(ga + gb, 1e-300)
-        i2 = (ga * self.inv2_a + gb * self.inv2_b) / g  # exact when the lines are equal
-        cs = np.clip(want / g, 0.0, None)
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):  # g -> 0: no flow possible
+            i2 = (ga * self.inv2_a + gb * self.inv2_b) / g  # exact when the lines are equal
+            cs = np.clip(want / g, 0.0, None)
         c_full = self.c_max + cl
         with np.errstate(invalid="ignore", divide="ignore"):
             c = np.where(1.0 - i2 * cs * cs > 0.0, cs / np.sqrt(np.maximum(1.0 - i2 * cs * cs, 1e-300)), np.inf)
@@ -756,6 +757,7 @@ class ArmLQR(_ArmBase):
         return self.p_m + 0.5 * p, self.p_m - 0.5 * p
 
     def signals(self):
+        """Per-simulation signals for logging (with the velocity estimate)."""
         return {**super().signals(), "velocity_rad_s": self.v}
 
 

@@ -30,6 +30,11 @@ SPACES = {
         "two-phase.kp2_ma_per_m": (10.0, 20000.0, True),
         "two-phase.ki2_ma_per_m_s": (10.0, 100000.0, True),
     },
+    ("tsiclon", "lqr"): {
+        "lqr.r3": (1e-15, 1e-11, True),
+        "lqr.rho": (1e-18, 1e-14, True),
+        "lqr.integral_time_s": (0.03, 1.0, True),
+    },
     ("gantry", "servo"): {
         "servo.kp_ma_per_m": (3000.0, 100000.0, True),
         "servo.kv_ma_s_per_m": (300.0, 20000.0, True),
