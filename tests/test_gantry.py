@@ -62,7 +62,7 @@ def test_two_phase_does_switch_phase_at_80_percent_of_the_travel():
     assert 0.8 - 0.02 <= covered <= 0.8 + 0.02  # within one control period of the switch point
 
 
-SERVO_MISSES = {"+25mm@200": 0.077, "-500mm@900": 0.107}  # measured errors, mm
+SERVO_MISSES = {"+25mm@200": 0.069}  # measured error, mm
 
 
 @pytest.mark.parametrize("start, target", MOVES, ids=IDS)

@@ -37,8 +37,10 @@ class ServoParams:
     Start values from pole placement on the linearised X axis (46 kg, pneumatic
     stiffness about 1.3 kN/m, force-rate gain about 30 N/s per mA: a triple pole
     near -20 rad/s gives K_p = 12000, K_v = 1700, K_f = 2), then tuned on the
-    nonlinear plant by ``pneumanip tune gantry --controller servo --budget 300
-    --robust 6`` (seed 0; 125 mm move, payload, supply and friction varied).
+    nonlinear plant by ``pneumanip tune gantry --controller servo --budget 250
+    --robust 4 --duration 2.5 --band 0.05mm`` (seed 0; the 125 mm move with
+    payload, supply and friction varied; 320 evaluations, cost 1.85 s against
+    13.6 s for the start values).
 
     Attributes:
       kp_ma_per_m: position gain, mA/m.
@@ -54,12 +56,12 @@ class ServoParams:
       force_highpass_hz: corner below which the force feedback lets go.
     """
 
-    kp_ma_per_m: float = 48000.0
-    kv_ma_s_per_m: float = 7600.0
-    kf_ma_per_n: float = 2.3
-    ki_ma_per_m_s: float = 2650.0
+    kp_ma_per_m: float = 67800.0
+    kv_ma_s_per_m: float = 11700.0
+    kf_ma_per_n: float = 5.0
+    ki_ma_per_m_s: float = 5100.0
     integral_limit_ma: float = 80.0
-    integral_window_m: float = 1.9e-3
+    integral_window_m: float = 0.35e-3
     hold_band_m: float = 20e-6
     hold_speed_m_s: float = 2e-3
     velocity_filter_hz: float = 40.0
