@@ -1,15 +1,16 @@
 """Stepping MuJoCo and the pneumatic layer together, one or many simulations.
 
-Many simulations run on a persistent ``mujoco.batch.Batch`` stepped to
-``mjSTAGE_VEL``, with the layer between calls, vectorised over ``nsim``: each
-call is ``mj_step`` (whose constraints are built with the friction envelope
-the layer has just written) followed by the position and velocity stages at
-the new state, so actuator lengths, body poses and sensors are current when
-the layer and the controllers read them. One simulation (``nsim = 1``) runs on
-an ``MjData`` with exactly those calls (``mj_step``, ``mj_fwdPosition``,
-``mj_fwdVelocity``), so the two give bit-identical trajectories. Both paths
-expose the same ``(nsim, ...)`` arrays, so everything above this module is one
-code path.
+Each step is: the layer (and, every control period, the controllers) at the
+current state, then ``mj_step``, whose constraints are built with the friction
+envelope the layer has just written. Pistons on hinge or slide joints are read
+from ``qpos``/``qvel``, which are current after ``mj_step``; derived fields
+(``xpos``, sensors) are, as with ``mj_step``, those of the step's start. Many
+simulations run on a ``mujoco.batch.Batch``, one on an ``MjData``, with the
+same calls, so the two give bit-identical trajectories. A drive on any other
+transmission (tendon, slider-crank) needs MuJoCo's ``actuator_length`` at the
+new state: then each step adds the position and velocity stages (a persistent
+batch stepped to ``mjSTAGE_VEL``). Both paths expose the same ``(nsim, ...)``
+arrays, so everything above this module is one code path.
 """
 
 import copy
@@ -82,7 +83,10 @@ class Simulation:
             self.xpos, self.xquat = d.xpos[None], d.xquat[None]
         else:
             self.data = None
-            b = self.batch = mjbatch.Batch(self.model, nsim=nsim, nthread=nthread, persistent=True)
+            # pistons on joints are read from qpos/qvel, so the batch need not keep derived fields
+            # current; other transmissions need actuator_length after each step: a persistent batch
+            persistent = not self.layer.joint_mode
+            b = self.batch = mjbatch.Batch(self.model, nsim=nsim, nthread=nthread, persistent=persistent)
             self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
             self.alen, self.avel = b.bind("actuator_length"), b.bind("actuator_velocity")
             self.fdof = b.expand("dof_frictionloss")
@@ -138,21 +142,25 @@ class Simulation:
     def step(self, nstep: int = 1) -> None:
         """Advance every simulation by ``nstep`` MuJoCo steps with the current valve commands."""
         layer = self.layer
+        pos, vel = (self.qpos, self.qvel) if layer.joint_mode else (self.alen, self.avel)
         if self.batch is None:
             m, d = self.model, self.data
-            for _ in range(nstep):
-                # as the batch: the layer at the current state, a full step (its constraints built
-                # with the friction envelope just written), then positions and velocities at the new state
-                layer.step(d.time, self.alen, self.avel, self.ctrl, self.fdof, self.ften)
-                mujoco.mj_step(m, d)
-                mujoco.mj_fwdPosition(m, d)
-                mujoco.mj_fwdVelocity(m, d)
+            if layer.joint_mode:
+                for _ in range(nstep):
+                    layer.step(d.time, pos, vel, self.ctrl, self.fdof, self.ften)
+                    mujoco.mj_step(m, d)
+            else:
+                for _ in range(nstep):
+                    layer.step(d.time, pos, vel, self.ctrl, self.fdof, self.ften)
+                    mujoco.mj_step(m, d)
+                    mujoco.mj_fwdPosition(m, d)
+                    mujoco.mj_fwdVelocity(m, d)
         else:
             b = self.batch
-            vel = mujoco.mjtStage.mjSTAGE_VEL
+            stage = mujoco.mjtStage.mjSTAGE_NONE if layer.joint_mode else mujoco.mjtStage.mjSTAGE_VEL
             for _ in range(nstep):
-                layer.step(self._time[0], self.alen, self.avel, self.ctrl, self.fdof, self.ften)
-                b.step(stage=vel)
+                layer.step(self._time[0], pos, vel, self.ctrl, self.fdof, self.ften)
+                b.step(stage=stage)
         self._since_check += nstep
         if self._since_check >= self.check_every:
             self.check_warnings()

@@ -130,3 +130,44 @@ def test_drive_refuses_an_actuator_that_is_not_a_plain_motor():
     model = mujoco.MjModel.from_xml_string(SPRING.format(actuator='<position name="x" joint="x" kp="10"/>'))
     with pytest.raises(ConfigError, match=r"must be a motor"):
         Simulation(model, [PneumaticDrive("x", "x", origa_p210())], keyframe=None)
+
+
+TENDON = """
+<mujoco>
+  <option timestep="0.001"/>
+  <worldbody>
+    <body name="carriage">
+      <joint name="x" type="slide" axis="1 0 0" range="0 1.2" solreflimit="0.004 1"
+             solimpfriction="0.99 0.999 0.001"/>
+      <geom type="box" size="0.05 0.05 0.02" mass="46" contype="0" conaffinity="0"/>
+    </body>
+  </worldbody>
+  <tendon><fixed name="belt" solimpfriction="0.99 0.999 0.001"><joint joint="x" coef="1"/></fixed></tendon>
+  <actuator><motor name="x" {transmission}/></actuator>
+  <keyframe><key name="home" qpos="0.3"/></keyframe>
+</mujoco>
+"""
+
+
+def test_a_drive_on_a_tendon_moves_like_the_same_drive_on_the_joint():
+    """Any transmission: a fixed tendon of coefficient 1 is the joint itself, so the two runs agree.
+
+    The joint drive reads qpos and writes the joint's frictionloss; the tendon drive reads
+    MuJoCo's actuator_length (stepping the position and velocity stages) and writes the
+    tendon's frictionloss. Oracle: the joint-driven run.
+    """
+    from pneumanip.actuators.friction import origa_p210_friction
+
+    drive = PneumaticDrive("x", "x", origa_p210(), friction=origa_p210_friction(run_scale_sigma=0, map_amplitude=0))
+    runs = []
+    for transmission in ('joint="x"', 'tendon="belt"'):
+        sim = Simulation(mujoco.MjModel.from_xml_string(TENDON.format(transmission=transmission)), [drive])
+        assert sim.layer.joint_mode == (transmission == 'joint="x"')
+        x = []
+        for k in range(800):
+            sim.layer.cmd[0, 0] = drive.valve.code(420.0 if k < 400 else 680.0)
+            sim.step()
+            x.append(sim.qpos[0, 0])
+        runs.append(np.array(x))
+    assert np.ptp(runs[0]) > 0.02  # it moved
+    np.testing.assert_allclose(runs[1], runs[0], atol=1e-9)

@@ -22,9 +22,12 @@ from pneumanip.actuators.orifice import iso_edge
     DITHER_A, DITHER_HZ, Z1, Z2, Z3, Z4, POSITIONS, SW_DELAY,
     INV_C2_TA, INV_C2_TB, DELAY_STEPS,
     THERMO, NPOLY, HA_WALL, T_WALL,
-    F_STATIC, F_COULOMB, V_STRIBECK, B_VISC, F_SCALE, F_GEAR,
+    F_STATIC, F_COULOMB, V_STRIBECK, B_VISC, F_SCALE, F_GEAR, GEAR,
     NPAR,
-) = range(43)
+) = range(44)
+
+# columns of the per-drive index table
+I_ACT, I_POS, I_VEL, I_FKIND, I_FID, NIDX = range(6)
 
 # state indices
 (
@@ -109,8 +112,13 @@ def _zone(i, z1, z2, z3, z4):
 
 
 @njit(cache=True)
-def _simulation(i, P, S, MAP, BUF, cmd, alen, avel, ctrl, act, fdof, ften, fkind, fid, t, dt, nsub):
-    """Every drive of simulation ``i``; returns 0, or 1 + the flat index of its first failed drive."""
+def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, dt, nsub):
+    """Every drive of simulation ``i``; returns 0, or 1 + the flat index of its first failed drive.
+
+    The piston position is ``GEAR * pos[i, I_POS] - X0`` and its velocity ``GEAR * vel_src[i, I_VEL]``:
+    ``pos, vel_src`` are ``qpos, qvel`` for joint transmissions (GEAR the actuator's gear), else
+    MuJoCo's ``actuator_length, actuator_velocity`` (GEAR 1).
+    """
     ndrive = S.shape[1]
     nmap = MAP.shape[2]
     nbuf = BUF.shape[2]
@@ -118,9 +126,9 @@ def _simulation(i, P, S, MAP, BUF, cmd, alen, avel, ctrl, act, fdof, ften, fkind
     for j in range(ndrive):
         p = P[i, j]
         s = S[i, j]
-        a = act[j]
-        x = alen[i, a] - p[X0]
-        vel = avel[i, a]
+        a = idx[j, I_ACT]
+        x = p[GEAR] * pos[i, idx[j, I_POS]] - p[X0]
+        vel = p[GEAR] * vel_src[i, idx[j, I_VEL]]
         stroke = p[STROKE]
         xc = min(max(x, 0.0), stroke)
         cnt = p[COUNT]
@@ -169,7 +177,7 @@ def _simulation(i, P, S, MAP, BUF, cmd, alen, avel, ctrl, act, fdof, ften, fkind
         force = cnt * (s[PA] * p[AREA_A] - s[PB] * p[AREA_B] - P_ATM * (p[AREA_A] - p[AREA_B]))
         s[FORCE] = force
         ctrl[i, a] = force - p[B_VISC] * vel
-        fk = fkind[j]
+        fk = idx[j, I_FKIND]
         if fk != 0:
             u = xc / stroke * (nmap - 1)
             k0 = min(int(u), nmap - 2)
@@ -179,9 +187,9 @@ def _simulation(i, P, S, MAP, BUF, cmd, alen, avel, ctrl, act, fdof, ften, fkind
             env = p[F_COULOMB] + (p[F_STATIC] - p[F_COULOMB]) * math.exp(-r * r)
             fl = p[F_GEAR] * p[F_SCALE] * mp * env
             if fk == 1:
-                fdof[i, fid[j]] = fl
+                fdof[i, idx[j, I_FID]] = fl
             else:
-                ften[i, fid[j]] = fl
+                ften[i, idx[j, I_FID]] = fl
         # 3. the valve under the new command, for the coming step
         c = cmd[i, j]
         decay = math.exp(-dt / p[TAU_SPOOL])
@@ -233,7 +241,7 @@ def _simulation(i, P, S, MAP, BUF, cmd, alen, avel, ctrl, act, fdof, ften, fkind
 
 
 @njit(cache=True)
-def step(P, S, MAP, BUF, cmd, alen, avel, ctrl, act, fdof, ften, fkind, fid, t, dt, nsub):
+def step(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub):
     """One MuJoCo step of every drive; returns 0, or 1 + the flat index of a failed drive.
 
     Called after the positions and velocities of time ``t`` are known and
@@ -245,19 +253,19 @@ def step(P, S, MAP, BUF, cmd, alen, avel, ctrl, act, fdof, ften, fkind, fid, t, 
     """
     bad = 0
     for i in range(S.shape[0]):
-        b = _simulation(i, P, S, MAP, BUF, cmd, alen, avel, ctrl, act, fdof, ften, fkind, fid, t, dt, nsub)
+        b = _simulation(i, P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub)
         if bad == 0:
             bad = b
     return bad
 
 
 @njit(cache=True, parallel=True)
-def step_parallel(P, S, MAP, BUF, cmd, alen, avel, ctrl, act, fdof, ften, fkind, fid, t, dt, nsub):
+def step_parallel(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub):
     """:func:`step` with the simulations spread over numba's threads (for large batches)."""
     nsim = S.shape[0]
     flags = np.zeros(nsim, np.int64)
     for i in prange(nsim):
-        flags[i] = _simulation(i, P, S, MAP, BUF, cmd, alen, avel, ctrl, act, fdof, ften, fkind, fid, t, dt, nsub)
+        flags[i] = _simulation(i, P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub)
     for i in range(nsim):
         if flags[i] != 0:
             return flags[i]

@@ -127,6 +127,21 @@ class PneumaticLayer:
         self.MAP = np.ones((nsim, self.ndrive, NMAP))
         for j, d in enumerate(drives):
             self.P[:, j, :] = self._params(d, model, int(self.act[j]))
+        # Pistons on hinge or slide joints are read from qpos/qvel directly (exact, and current
+        # right after mj_step); any other transmission from MuJoCo's actuator_length/velocity.
+        trn = model.actuator_trntype[self.act] if self.ndrive else np.zeros(0)
+        jid = model.actuator_trnid[self.act, 0] if self.ndrive else np.zeros(0, int)
+        self.joint_mode = bool(np.all(trn == mujoco.mjtTrn.mjTRN_JOINT)) and bool(
+            np.all(np.isin(model.jnt_type[jid], (mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE))))
+        self.idx = np.zeros((self.ndrive, K.NIDX), np.int64)
+        self.idx[:, K.I_ACT], self.idx[:, K.I_FKIND], self.idx[:, K.I_FID] = self.act, self.fkind, self.fid
+        if self.joint_mode:
+            self.idx[:, K.I_POS] = model.jnt_qposadr[jid]
+            self.idx[:, K.I_VEL] = model.jnt_dofadr[jid]
+            self.P[:, :, K.GEAR] = model.actuator_gear[self.act, 0]
+        else:
+            self.idx[:, K.I_POS] = self.idx[:, K.I_VEL] = self.act
+            self.P[:, :, K.GEAR] = 1.0
         self.reseed(np.arange(nsim) if seeds is None else seeds)
         nbuf = int(self.P[:, :, K.DELAY_STEPS].max()) + 1 if self.ndrive else 1
         self.BUF = np.zeros((nsim, self.ndrive, nbuf))
@@ -199,9 +214,9 @@ class PneumaticLayer:
                 self.cmd[:, j] = 0.0
         self._fresh = self.ndrive > 0  # masses are set from the first step's positions
 
-    def _init_masses(self, alen: np.ndarray) -> None:
+    def _init_masses(self, pos: np.ndarray) -> None:
         P, S = self.P, self.S
-        x = alen[:, self.act] - P[:, :, K.X0]
+        x = P[:, :, K.GEAR] * pos[:, self.idx[:, K.I_POS]] - P[:, :, K.X0]
         x = np.clip(x, 0.0, P[:, :, K.STROKE])
         va = P[:, :, K.VDEAD_A] + P[:, :, K.COUNT] * P[:, :, K.AREA_A] * x
         vb = P[:, :, K.VDEAD_B] + P[:, :, K.COUNT] * P[:, :, K.AREA_B] * (P[:, :, K.STROKE] - x)
@@ -209,12 +224,13 @@ class PneumaticLayer:
         S[:, :, K.MA] = S[:, :, K.PA] * va / (R_AIR * T)
         S[:, :, K.MB] = S[:, :, K.PB] * vb / (R_AIR * T)
 
-    def step(self, t, alen, avel, ctrl, fdof, ften) -> None:
+    def step(self, t, pos, vel, ctrl, fdof, ften) -> None:
         """Advance every drive by one MuJoCo step; see the module docstring.
 
         Args:
           t: the simulation time of the current positions, s.
-          alen, avel: ``(nsim x nu)`` actuator lengths and velocities at ``t``.
+          pos, vel: ``(nsim x nq)`` qpos and ``(nsim x nv)`` qvel at ``t`` when ``joint_mode``,
+            else ``(nsim x nu)`` actuator lengths and velocities.
           ctrl: ``(nsim x nu)`` controls, written.
           fdof: ``(nsim x nv)`` dof friction loss, written where drives act on joints.
           ften: ``(nsim x ntendon)`` tendon friction loss, written likewise.
@@ -223,12 +239,10 @@ class PneumaticLayer:
           SimulationDiverged: a chamber left the physically possible range.
         """
         if self._fresh:
-            self._init_masses(alen)
+            self._init_masses(pos)
             self._fresh = False
-        bad = self._step(
-            self.P, self.S, self.MAP, self.BUF, self.cmd, alen, avel, ctrl, self.act,
-            fdof, ften, self.fkind, self.fid, float(t), self.dt, self.nsubstep,
-        )
+        bad = self._step(self.P, self.S, self.MAP, self.BUF, self.cmd, pos, vel, ctrl, fdof, ften, self.idx,
+                         float(t), self.dt, self.nsubstep)
         if bad:
             i, j = divmod(bad - 1, self.ndrive)
             s = self.S[i, j]
