@@ -182,12 +182,12 @@ def _oracle_move(drive, x0, s_ref, t_end):
     return state, t1
 
 
-@pytest.mark.parametrize("dt, tol_mm", [(1e-4, 0.02), (1e-3, 0.1)])
+@pytest.mark.parametrize("dt, tol_mm", [(1e-4, 0.02), (1e-3, 0.05)])
 def test_open_loop_move_matches_solve_ivp(dt, tol_mm):
     """46 kg on the 1200 mm rodless cylinder, with Stribeck friction, 2 s open loop.
 
     At 0.1 ms the layer stays within one encoder count (0.02 mm) and 1 kPa of
-    the oracle; at the scenes' 1 ms, within 0.1 mm and 5 kPa (first-order coupling).
+    the oracle; at the scenes' 1 ms, within 0.05 mm and 2.5 kPa (measured: 0.028 mm, 65 Pa).
     """
     friction = origa_p210_friction(run_scale_sigma=0.0, map_amplitude=0.0)
     drive = PneumaticDrive("x", "x", origa_p210(), valve=quiet_valve(), friction=friction)
