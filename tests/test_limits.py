@@ -171,3 +171,47 @@ def test_a_drive_on_a_tendon_moves_like_the_same_drive_on_the_joint():
         runs.append(np.array(x))
     assert np.ptp(runs[0]) > 0.02  # it moved
     np.testing.assert_allclose(runs[1], runs[0], atol=1e-9)
+
+
+def _lugre_drive(**kw):
+    from pneumanip.actuators.friction import origa_p210_friction
+
+    return PneumaticDrive("x", "x", origa_p210(), valve=ProportionalValve(leakage_fraction=0.0),
+                          friction=origa_p210_friction(run_scale_sigma=0.0, map_amplitude=0.0, model="lugre"), **kw)
+
+
+@pytest.mark.parametrize("v", [-0.3, -0.02, 0.005, 0.05, 0.4])
+def test_lugre_steady_sliding_force_is_the_stribeck_curve(v):
+    """At constant velocity LuGre's force tends to g(v) sign(v): the closed-form Stribeck envelope."""
+    from conftest import slide_model
+
+    drive = _lugre_drive()
+    sim = Simulation(slide_model(x0=0.6), [drive])
+    L = sim.layer
+    for _ in range(int(min(3000, 0.5 / abs(v) / sim.dt))):  # the piston moved kinematically at v
+        sim.qvel[0, 0] = v
+        sim.qpos[0, 0] += v * sim.dt
+        L.step(0.0, sim.qpos, sim.qvel, sim.ctrl, sim.fdof, sim.ften)
+    friction = L.S[0, 0, K.FORCE] - drive.friction.viscous_n_s_m * v - sim.ctrl[0, 0]
+    assert friction == pytest.approx(np.sign(v) * drive.friction.envelope(v), rel=1e-6)
+
+
+def test_lugre_holds_below_breakaway_with_pre_sliding_deflection():
+    """A small net force F, well below breakaway: the bristles deflect F / sigma0 and hold, no creep."""
+    from conftest import slide_model
+
+    dp = 10e3  # 5 N over the 25 mm piston, a seventh of the 34 N breakaway
+    drive = _lugre_drive(initial_gauge_pa=(3e5 + dp, 3e5))
+    sim = Simulation(slide_model(x0=0.6), [drive])
+    x = []
+    for _ in range(1500):
+        sim.step()
+        x.append(sim.qpos[0, 0])
+    x = np.array(x) - 0.6
+    s = sim.layer.S[0, 0]
+    sigma0 = drive.friction.lugre_stiffness_n_m
+    # at rest the bristles carry the net pneumatic force (equilibrium), and the carriage stays
+    assert sigma0 * s[K.Z_LUGRE] == pytest.approx(s[K.FORCE], rel=1e-3)
+    assert abs(x[-1] - x[-500]) < 1e-8
+    # its pre-sliding displacement is of the order F / sigma0 (LuGre drifts a little while it rings down)
+    assert 1.0 <= x[-1] / (drive.cylinder.area_a * dp / sigma0) <= 2.0

@@ -22,9 +22,9 @@ from pneumanip.actuators.orifice import iso_edge
     DITHER_A, DITHER_HZ, Z1, Z2, Z3, Z4, POSITIONS, SW_DELAY,
     INV_C2_TA, INV_C2_TB, DELAY_STEPS,
     THERMO, NPOLY, HA_WALL, T_WALL,
-    F_STATIC, F_COULOMB, V_STRIBECK, B_VISC, F_SCALE, F_GEAR, GEAR,
+    F_STATIC, F_COULOMB, V_STRIBECK, B_VISC, F_SCALE, F_GEAR, GEAR, SIGMA0, SIGMA1,
     NPAR,
-) = range(44)
+) = range(46)
 
 # columns of the per-drive index table
 I_ACT, I_POS, I_VEL, I_FKIND, I_FID, NIDX = range(6)
@@ -32,11 +32,11 @@ I_ACT, I_POS, I_VEL, I_FKIND, I_FID, NIDX = range(6)
 # state indices
 (
     PA, MA, PB, MB, XPREV, SPOOL, IPLAY, GOAL, PENDING, TIMER,
-    SUPPLY_MASS, EXHAUST_MASS, CUM_A, CUM_B, FORCE, CURRENT, BUFPOS, S_EFF, SREF,
+    SUPPLY_MASS, EXHAUST_MASS, CUM_A, CUM_B, FORCE, CURRENT, BUFPOS, S_EFF, SREF, Z_LUGRE,
     NSTATE,
-) = range(20)
+) = range(21)
 
-FRICTION_NONE, FRICTION_DOF, FRICTION_TENDON = 0, 1, 2
+FRICTION_NONE, FRICTION_DOF, FRICTION_TENDON, FRICTION_LUGRE = 0, 1, 2, 3
 
 
 @njit(cache=True, inline="always")
@@ -184,12 +184,21 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
             w = u - k0
             mp = MAP[i, j, k0] * (1.0 - w) + MAP[i, j, k0 + 1] * w
             r = vel / p[V_STRIBECK]
-            env = p[F_COULOMB] + (p[F_STATIC] - p[F_COULOMB]) * math.exp(-r * r)
-            fl = p[F_GEAR] * p[F_SCALE] * mp * env
-            if fk == 1:
-                fdof[i, idx[j, I_FID]] = fl
-            else:
-                ften[i, idx[j, I_FID]] = fl
+            env = p[F_SCALE] * mp * (p[F_COULOMB] + (p[F_STATIC] - p[F_COULOMB]) * math.exp(-r * r))
+            if fk == FRICTION_DOF:
+                fdof[i, idx[j, I_FID]] = p[F_GEAR] * env
+            elif fk == FRICTION_TENDON:
+                ften[i, idx[j, I_FID]] = p[F_GEAR] * env
+            else:  # LuGre: bristle deflection z over the coming step at this velocity, exactly
+                z = s[Z_LUGRE]
+                rate = p[SIGMA0] * abs(vel) / max(env, 1e-12)
+                if rate * dt > 1e-12:
+                    z_ss = math.copysign(env / p[SIGMA0], vel)
+                    z_new = z_ss + (z - z_ss) * math.exp(-rate * dt)
+                else:
+                    z_new = z + vel * dt
+                s[Z_LUGRE] = z_new
+                ctrl[i, a] -= p[SIGMA0] * z_new + p[SIGMA1] * (z_new - z) / dt
         # 3. the valve under the new command, for the coming step
         c = cmd[i, j]
         decay = math.exp(-dt / p[TAU_SPOOL])

@@ -17,6 +17,17 @@ would need a regularisation (``tanh(v/eps)``) that makes the carriage creep at
 rest and is stiff at a 1 ms step. The viscous part ``B v`` is a plain force
 added to the drive's. The envelope is written before MuJoCo builds the step's
 constraints (see :mod:`pneumanip.sim`), from the velocity at the step's start.
+
+``model="lugre"`` replaces the frictionloss constraint by the LuGre force law
+(Canudas de Wit et al. 1995) on the same envelope ``g(v)``, with bristle
+deflection ``z``::
+
+    dz/dt = v - sigma0 |v| z / g(v)        F = sigma0 z + sigma1 dz/dt + B v
+
+integrated exactly over each step at the step's velocity. It models
+pre-sliding displacement and frictional lag, works with any transmission,
+and is explicit: it needs ``sqrt(sigma0 / M) dt`` well below 1 for the moved
+mass ``M``.
 """
 
 import dataclasses
@@ -40,6 +51,10 @@ class Friction:
       viscous_n_s_m: B, N s/m.
       run_scale_sigma: standard deviation of the per-run scale's log; 0 for none.
       map_amplitude: relative amplitude of the map along the stroke; 0 for none.
+      model: "stribeck" (MuJoCo's implicit frictionloss) or "lugre" (force law).
+      lugre_stiffness_n_m: sigma0; assumed 1e5 N/m, the order identified on
+        pneumatic cylinder seals (pre-sliding of a few tenths of a mm at breakaway).
+      lugre_damping_n_s_m: sigma1; assumed 2 sqrt(sigma0 x 1 kg), small damping of the bristles.
     """
 
     static_n: float = 0.0
@@ -48,9 +63,15 @@ class Friction:
     viscous_n_s_m: float = 0.0
     run_scale_sigma: float = 0.0
     map_amplitude: float = 0.0
+    model: str = "stribeck"
+    lugre_stiffness_n_m: float = 1e5
+    lugre_damping_n_s_m: float = 630.0
 
     def __post_init__(self):
         name = type(self).__name__
+        v.one_of(name, "model", self.model, ("stribeck", "lugre"))
+        v.positive(name, "lugre_stiffness_n_m", self.lugre_stiffness_n_m)
+        v.nonnegative(name, "lugre_damping_n_s_m", self.lugre_damping_n_s_m)
         v.nonnegative(name, "static_n", self.static_n)
         v.in_range(name, "coulomb_n", self.coulomb_n, 0.0, self.static_n)
         v.positive(name, "stribeck_velocity_m_s", self.stribeck_velocity_m_s)

@@ -109,7 +109,9 @@ class PneumaticLayer:
                     "the pneumatic force is limited by the pressures"
                 )
             self.act[j] = aid
-            if d.friction.static_n > 0 or d.friction.coulomb_n > 0:
+            if d.friction.model == "lugre":
+                self.fkind[j] = K.FRICTION_LUGRE  # a force law: any transmission
+            elif d.friction.static_n > 0 or d.friction.coulomb_n > 0:
                 trn = model.actuator_trntype[aid]
                 tid = model.actuator_trnid[aid, 0]
                 if trn == mujoco.mjtTrn.mjTRN_JOINT:
@@ -198,6 +200,7 @@ class PneumaticLayer:
         p[K.F_STATIC], p[K.F_COULOMB] = f.static_n, f.coulomb_n
         p[K.V_STRIBECK], p[K.B_VISC], p[K.F_SCALE] = f.stribeck_velocity_m_s, f.viscous_n_s_m, 1.0
         p[K.F_GEAR] = abs(model.actuator_gear[aid, 0])
+        p[K.SIGMA0], p[K.SIGMA1] = f.lugre_stiffness_n_m, f.lugre_damping_n_s_m
         return p
 
     def reset(self) -> None:
