@@ -319,14 +319,20 @@ def cmd_tune(args) -> int:
                    progress=lambda n, c: progress(min(1.0, n / args.budget), f"best {c:.3f}"))
     except KeyboardInterrupt:
         progress.done()
-        print("pneumanip: tune interrupted; nothing written", file=sys.stderr)
+        print("pneumanip: tune interrupted before its first evaluation; nothing written", file=sys.stderr)
         return EXIT_INTERRUPTED
     progress.done()
     out = {"scene": scene.name, "controller": args.controller, "seed": args.seed, "cost": res.cost,
-           "default_cost": res.default_cost, "evaluations": res.evaluations, "parameters": res.best}
+           "default_cost": res.default_cost, "evaluations": res.evaluations, "parameters": res.best,
+           "interrupted": res.interrupted}
     if args.out:
         with open(args.out, "w") as f:
             json.dump(out, f, indent=1)
+    if res.interrupted:
+        where = f"; written to {args.out}" if args.out else ""
+        print(f"pneumanip: tune interrupted after {res.evaluations} evaluations; best so far (cost {res.cost:.4f})"
+              f"{where}: " + " ".join(f"--set {k}={v:.6g}" for k, v in res.best.items()), file=sys.stderr)
+        return EXIT_INTERRUPTED
     if args.json:
         print(json.dumps(out))
     else:

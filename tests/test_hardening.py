@@ -132,3 +132,87 @@ def test_smoke_every_scene_steps_1s_under_random_valve_commands(name):
     sim.check_warnings()
     assert np.all(sim.warnings() == 0)
     assert np.isfinite(sim.layer.S).all() or np.isnan(sim.layer.S[:, :, K.XPREV]).sum() == 0
+
+
+def test_a_diverged_simulation_in_a_sweep_is_a_failed_result_and_the_sweep_goes_on(monkeypatch):
+    """One planned run breaks (its state is poisoned at t = 0.1 s); the others finish as usual."""
+    import pneumanip.scenes.base as base
+    from pneumanip import sweep as sw
+
+    scene = get_scene("gantry")
+    vary = {p: sw.Distribution.parse(d) for p, d in sw.DEFAULT_VARIATIONS["gantry"].items()}
+    runs = sw.plan(scene, 4, vary, seed=1)
+    poisoned = runs[2]["seed"]
+    real_run = base.run
+
+    def run_with_fault(*a, **k):
+        seeds = k["seeds"]
+
+        class Fault:
+            def start(self, **kw):
+                pass
+
+            def log(self, sim, t, position, controllers):
+                if t >= 0.1:
+                    for i in np.nonzero(np.asarray(seeds) == poisoned)[0]:
+                        sim.layer.S[i, 0, K.PA] = np.nan
+
+            def close(self):
+                pass
+
+        return real_run(*a, **{**k, "recorder": Fault()})
+
+    monkeypatch.setattr(sw, "run", run_with_fault)
+    results = sw.sweep(scene, runs, duration_s=0.3, chunk=4)
+    assert [r["index"] for r in results] == [0, 1, 2, 3]
+    assert [r["failed"] for r in results] == [False, False, True, False]
+    assert "diverged at t = 0.1" in results[2]["error"]
+    clean = sw.sweep(scene, [runs[0]], duration_s=0.3, chunk=1)[0]
+    assert results[0]["axes"] == clean["axes"]  # the others are untouched by the failure
+    assert sw.percentiles(results)["failed"] == 1
+
+
+def test_ctrl_c_in_a_sweep_keeps_the_finished_runs_and_exits_130(tmp_path, monkeypatch, capsys):
+    import json
+
+    from pneumanip import sweep as sw
+
+    real_chunk = sw.run_chunk
+    calls = []
+
+    def chunk_then_interrupt(*a, **k):
+        calls.append(1)
+        if len(calls) > 1:
+            raise KeyboardInterrupt
+        return real_chunk(*a, **k)
+
+    monkeypatch.setattr(sw, "run_chunk", chunk_then_interrupt)
+    out = tmp_path / "runs.jsonl"
+    code = main(["sweep", "gantry", "--n", "4", "--chunk", "2", "--duration", "0.1", "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 130 and f"finished runs kept in {out}" in err and "--resume" in err
+    assert sorted(json.loads(line)["index"] for line in out.read_text().splitlines()) == [0, 1]
+
+
+def test_ctrl_c_in_tune_writes_the_best_so_far_and_exits_130(tmp_path, monkeypatch, capsys):
+    import json
+
+    import pneumanip.controllers.tuning as tuning
+
+    real_run = tuning.run
+    calls = []
+
+    def run_then_interrupt(*a, **k):
+        calls.append(1)
+        if len(calls) > 3:
+            raise KeyboardInterrupt
+        return real_run(*a, **k)
+
+    monkeypatch.setattr(tuning, "run", run_then_interrupt)
+    out = tmp_path / "best.json"
+    code = main(["tune", "gantry", "--controller", "servo", "--budget", "20", "--robust", "1", "--duration", "0.1",
+                 "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 130 and "interrupted after 3 evaluations" in err and str(out) in err
+    saved = json.loads(out.read_text())
+    assert saved["interrupted"] and set(saved["parameters"]) >= {"servo.kp_ma_per_m"}

@@ -54,6 +54,7 @@ class TuneResult:
     default_cost: float
     evaluations: int
     history: list[tuple[dict, float]]
+    interrupted: bool = False
 
 
 def _cost(result, axis: str, band: float, overshoot_max: float, duration: float) -> float:
@@ -128,8 +129,15 @@ def tune(scene: Scene, controller: str, *, budget: int = 200, robust: int = 8, s
     bounds = [(math.log(lo), math.log(hi)) if log else (lo, hi) for lo, hi, log in space.values()]
     popsize = max(4, budget // (10 * len(names)))
     maxiter = max(1, budget // (popsize * len(names)) - 1)
-    res = differential_evolution(objective, bounds, seed=seed, popsize=popsize, maxiter=maxiter, polish=False,
-                                 tol=0.0, init="sobol")
+    try:
+        res = differential_evolution(objective, bounds, seed=seed, popsize=popsize, maxiter=maxiter,
+                                     polish=False, tol=0.0, init="sobol")
+    except KeyboardInterrupt:  # Ctrl-C: the best candidate so far is a result too
+        if not history:
+            raise
+        params, cost = min(history, key=lambda h: h[1])
+        return TuneResult(best=params, cost=cost, default_cost=float("nan"), evaluations=len(history),
+                          history=history, interrupted=True)
     best = decode(res.x)
     return TuneResult(best=best, cost=float(res.fun), default_cost=evaluate({}), evaluations=len(history),
                       history=history)
