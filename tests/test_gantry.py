@@ -99,3 +99,13 @@ def test_other_axes_hold_their_end_stops_during_the_move():
     for axis in ("y", "z", "rot", "grip"):
         m = r.metrics[axis][0]
         assert m.steady_state_error <= get_scene("gantry").axis(axis).band, axis
+
+
+@pytest.mark.xfail(strict=True, reason="measured: the two-phase controller misses 0.3 mm even at nominal payload, "
+                   "supply and friction (3.6 mm on the 125 mm move)")
+def test_two_phase_is_robust_to_payload_supply_and_friction():
+    vary = {"payload_kg": np.array([23.0, 60.0, 46.0]), "drives.x.supply_gauge_pa": np.array([5e5, 7e5, 6e5]),
+            "friction_scale": np.array([0.5, 1.5, 1.0])}
+    r = run(get_scene("gantry"), controller="two-phase", duration_s=3.0, nsim=3, seeds=np.arange(3) + 100,
+            vary=vary)
+    assert max(m.steady_state_error for m in r.metrics["x"]) <= SEED_BAND
