@@ -71,7 +71,7 @@ def _build_parser() -> argparse.ArgumentParser:
 # ---------------------------------------------------------------------------
 def _overrides(args, scene) -> dict:
     from pneumanip.config import get_path
-    from pneumanip.units import parse_assignment, parse_value
+    from pneumanip.units import parse_assignment
 
     out = {}
     if getattr(args, "params", None):
@@ -80,17 +80,16 @@ def _overrides(args, scene) -> dict:
                 loaded = json.load(f)
         except (OSError, ValueError) as exc:
             raise ConfigError(f"--params {args.params}: cannot read a JSON object ({exc})") from None
-        if not isinstance(loaded, dict):
-            raise ConfigError(f"--params {args.params}: expected a JSON object of PATH: VALUE")
-        out.update(loaded.get("parameters", loaded))
+        params = loaded.get("parameters", loaded) if isinstance(loaded, dict) else loaded
+        if not isinstance(params, dict):
+            raise ConfigError(f"--params {args.params}: expected a JSON object of PATH: VALUE, got a "
+                              f"{type(params).__name__}")
+        out.update(params)
     cfg = scene.default_config()
     for item in args.set:
         path, text = parse_assignment(item, what="--set")
-        old = get_path(cfg, path)
-        if isinstance(old, bool) or isinstance(old, str):
-            out[path] = text
-        else:
-            out[path] = parse_value(text, what=f"--set {path}")
+        get_path(cfg, path)  # unknown paths: the closest names
+        out[path] = text  # parsed with units, and validated, by the parameter tree
     # validate now, before anything runs or is written
     scene.configure(out)
     return out
@@ -236,7 +235,7 @@ def cmd_sweep(args) -> int:
         from pneumanip.scenes import run
 
         run(scene, controller=args.controller, duration_s=1e-3)
-    runs = sw.plan(scene, args.n, vary, args.seed)
+    runs = sw.plan(scene, args.n, vary, args.seed, overrides)
     if args.resume and not args.out:
         raise ConfigError("--resume needs --out (the file of finished runs)")
     if args.out:
@@ -350,10 +349,13 @@ def main(argv=None) -> int:
     try:
         args = _build_parser().parse_args(argv)
         return {"scenes": cmd_scenes, "run": cmd_run, "sweep": cmd_sweep, "tune": cmd_tune}[args.command](args)
-    except (ConfigError, PneumanipError) as exc:
+    except ConfigError as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(msg if msg.startswith("pneumanip") else f"pneumanip: error: {msg}", file=sys.stderr)
         return EXIT_USAGE
+    except PneumanipError as exc:  # a simulation that failed outside a run's own reporting
+        print(f"pneumanip: simulation failed: {str(exc).splitlines()[0]}", file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt:
         print("pneumanip: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

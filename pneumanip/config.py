@@ -52,24 +52,33 @@ def get_path(root, path: str):
 
 
 def _coerce(old, value, path: str):
+    """``value`` as the type of ``old`` (text with units for numbers), or ConfigError naming ``path``."""
     if isinstance(old, bool):
         if isinstance(value, str) and value.lower() in ("true", "false", "1", "0"):
             return value.lower() in ("true", "1")
         if isinstance(value, bool):
             return value
         raise ConfigError(f"{path} must be true or false, got {value!r}")
-    if isinstance(old, int) and not isinstance(old, bool):
-        f = float(value)
-        if f != int(f):
-            raise ConfigError(f"{path} must be an integer, got {value!r}")
-        return int(f)
-    if isinstance(old, float):
-        f = float(value)
+    if isinstance(old, (int, float)):
+        if isinstance(value, str):
+            from pneumanip.units import parse_value
+
+            f = parse_value(value, what=path)
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            f = float(value)
+        else:
+            raise ConfigError(f"{path} must be a number, got {value!r}")
         if not math.isfinite(f):
             raise ConfigError(f"{path} must be finite, got {value!r}")
+        if isinstance(old, int):
+            if f != int(f):
+                raise ConfigError(f"{path} must be an integer, got {value!r}")
+            return int(f)
         return f
     if isinstance(old, str):
-        return str(value)
+        if not isinstance(value, str):
+            raise ConfigError(f"{path} must be text, got {value!r}")
+        return value
     if isinstance(old, tuple) and isinstance(value, (tuple, list)):
         return tuple(value)
     raise ConfigError(f"{path} cannot be set from the command line (it is a {type(old).__name__})")
@@ -77,21 +86,36 @@ def _coerce(old, value, path: str):
 
 def set_path(root, path: str, value):
     """A copy of ``root`` with the leaf at ``path`` set to ``value`` (validated)."""
-    parts = path.split(".")
+    return set_paths(root, {path: value})
 
-    def rebuild(obj, i):
+
+def set_paths(root, changes: dict):
+    """A copy of ``root`` with every ``path: value`` of ``changes`` applied at once.
+
+    Changes to one dataclass are applied together, so that coupled fields (a
+    Coulomb force and the breakaway force it must not exceed) can move in one
+    go; the result is validated by each rebuilt dataclass's ``__post_init__``.
+    """
+
+    def apply(obj, items, prefix):
         kids = _children(obj)
-        if parts[i] not in kids:
-            raise _unknown(path, root)
-        old = kids[parts[i]]
-        if i == len(parts) - 1:
-            if _children(old):
-                raise ConfigError(f"{path} is a group, not a value; e.g. {leaf_paths(old, path + '.')[0]}")
-            new = _coerce(old, value, path)
-        else:
-            new = rebuild(old, i + 1)
+        direct, nested = {}, {}
+        for parts, value, path in items:
+            if parts[0] not in kids:
+                raise _unknown(path, root)
+            if len(parts) == 1:
+                old = kids[parts[0]]
+                if _children(old):
+                    raise ConfigError(f"{path} is a group, not a value; e.g. {leaf_paths(old, path + '.')[0]}")
+                direct[parts[0]] = _coerce(old, value, path)
+            else:
+                nested.setdefault(parts[0], []).append((parts[1:], value, path))
+        new = {k: apply(kids[k], sub, f"{prefix}{k}.") for k, sub in nested.items()}
+        new.update(direct)
         if isinstance(obj, Mapping):
-            return {**obj, parts[i]: new}
-        return dataclasses.replace(obj, **{parts[i]: new})
+            return {**obj, **new}
+        return dataclasses.replace(obj, **new)
 
-    return rebuild(root, 0)
+    if not changes:
+        return root
+    return apply(root, [(p.split("."), v, p) for p, v in changes.items()], "")

@@ -99,8 +99,8 @@ class Simulation:
     # --------------------------------------------------------------------
     @property
     def time(self) -> float:
-        """Simulation time, s (every simulation of a batch shares it)."""
-        return float(self.data.time) if self.batch is None else float(self._time[0])
+        """Simulation time, s (every simulation of a batch shares it; a reset one restarts)."""
+        return float(self.data.time) if self.batch is None else float(self._time.min())
 
     def qpos_index(self, joint: str) -> int:
         """Address in ``qpos`` of ``joint``'s (first) coordinate."""
@@ -138,6 +138,7 @@ class Simulation:
         self.layer.reset()
         self._nwarn = np.zeros((self.nsim, len(_FATAL)), np.int64)
         self._since_check = 0
+        self._clock = self.time  # what the time should be; MuJoCo's own restarts on a reset
 
     def step(self, nstep: int = 1) -> None:
         """Advance every simulation by ``nstep`` MuJoCo steps with the current valve commands."""
@@ -161,8 +162,10 @@ class Simulation:
             for _ in range(nstep):
                 layer.step(self._time[0], pos, vel, self.ctrl, self.fdof, self.ften)
                 b.step(stage=stage)
+        self._clock += nstep * self.dt
         self._since_check += nstep
-        if self._since_check >= self.check_every:
+        # MuJoCo resets a simulation whose state goes bad (its time restarts): look at once
+        if self._since_check >= self.check_every or self.time < self._clock - 0.5 * self.dt:
             self.check_warnings()
 
     def warnings(self) -> np.ndarray:
@@ -180,6 +183,6 @@ class Simulation:
             i, k = np.argwhere(new)[0]
             self._nwarn = now.copy()
             raise SimulationDiverged(
-                f"simulation {i}: MuJoCo warning {_FATAL[k].name} at t = {self.time:.4f} s",
-                time=self.time, sim=int(i), what=_FATAL[k].name,
+                f"simulation {i}: MuJoCo warning {_FATAL[k].name} by t = {self._clock:.4f} s (MuJoCo reset it)",
+                time=self._clock, sim=int(i), what=_FATAL[k].name,
             )

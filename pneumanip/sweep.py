@@ -16,11 +16,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-from pneumanip.errors import ConfigError, SimulationDiverged
+from pneumanip.errors import ConfigError
 from pneumanip.scenes.base import Scene, run
 from pneumanip.units import parse_value
 
 METRICS = ("steady_state_error", "settling_time_s", "overshoot")
+MAX_RUNS = 2_000_000
 LOST = "ray task failed"
 """How an executor marks runs it lost (see pneumanip.cluster); a resume runs them again."""
 
@@ -72,24 +73,23 @@ DEFAULT_VARIATIONS = {
     "gantry": {"payload_kg": "uniform:23:60", "drives.x.supply_gauge_pa": "uniform:5bar:7bar",
                "friction_scale": "uniform:0.5:1.5"},
     # the arm's LQR is designed on the compiled inertia, so its payload varies between sweeps, not within one
-    "tsiclon": {"drives.arm.supply_gauge_pa": "uniform:5bar:7bar",
-                "drives.arm.friction.static_n": "uniform:10:40"},
+    "tsiclon": {"drives.arm.supply_gauge_pa": "uniform:5bar:7bar", "friction_scale": "uniform:0.5:1.5"},
 }
 
 
-def plan(scene: Scene, n: int, vary: dict[str, Distribution], seed: int) -> list[dict]:
-    """The ``n`` runs of a sweep: index, seed and sampled parameters of each, drawn up front."""
+def plan(scene: Scene, n: int, vary: dict[str, Distribution], seed: int, overrides: dict | None = None) -> list[dict]:
+    """The ``n`` runs of a sweep: index, seed and sampled parameters of each, drawn up front and validated."""
     if n < 1:
         raise ConfigError(f"--n must be at least 1, got {n}")
-    cfg = scene.default_config()
-    from pneumanip.config import get_path
-
-    for path in vary:
-        if path not in ("payload_kg", "friction_scale"):
-            get_path(cfg, path)  # unknown paths are refused with the closest names
+    if n > MAX_RUNS:
+        raise ConfigError(f"--n must be at most {MAX_RUNS:,} per sweep (plans are kept in memory), got {n:,}; "
+                          "split larger studies into sweeps with different --seed")
+    cfg = scene.configure(overrides)
     rng = np.random.default_rng(seed)
     seeds = rng.integers(0, 2**31 - 1, size=n)
     samples = {p: d.sample(rng, n) for p, d in vary.items()}
+    for path, values in samples.items():  # every sampled value must be valid before anything runs
+        scene.check_vary(cfg, path, values)
     return [{"index": i, "seed": int(seeds[i]), "params": {p: float(v[i]) for p, v in samples.items()}}
             for i in range(n)]
 
@@ -214,4 +214,4 @@ def _pct(vals) -> dict:
             "p99": float(np.percentile(v, 99)), "max": float(v.max())}
 
 
-__all__ = ["DEFAULT_VARIATIONS", "Distribution", "percentiles", "plan", "sweep", "SimulationDiverged"]
+__all__ = ["DEFAULT_VARIATIONS", "Distribution", "percentiles", "plan", "sweep"]

@@ -31,6 +31,21 @@ def test_batch_equals_runs_one_by_one_bit_for_bit():
     assert np.ptp(batch.position[-1, :, 0]) > 0  # the three really differ
 
 
+def test_large_batches_on_numba_threads_equal_single_runs():
+    """From 64 simulations the layer runs on numba's thread pool; still bit for bit the single runs."""
+    from pneumanip.actuators.layer import PARALLEL_FROM
+
+    scene = get_scene("gantry")
+    n = PARALLEL_FROM
+    seeds = np.arange(n) + 500
+    vary = {"payload_kg": np.linspace(23.0, 60.0, n)}
+    batch = run(scene, controller="servo", duration_s=0.15, nsim=n, seeds=seeds, vary=vary)
+    for i in (0, n // 2, n - 1):
+        one = run(scene, controller="servo", duration_s=0.15, seeds=seeds[i:i + 1],
+                  vary={"payload_kg": vary["payload_kg"][i:i + 1]})
+        np.testing.assert_array_equal(one.position[:, 0], batch.position[:, i])
+
+
 def test_sweep_plan_is_independent_of_chunking_and_resumes(tmp_path):
     scene = get_scene("gantry")
     vary = {p: sw.Distribution.parse(d) for p, d in sw.DEFAULT_VARIATIONS["gantry"].items()}

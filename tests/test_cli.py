@@ -69,6 +69,14 @@ BAD = [
     (["sweep", "gantry", "--n", "4", "--vary", "payload_kg=gauss:1:2"], r"unknown distribution 'gauss'"),
     (["sweep", "gantry", "--n", "4", "--vary", "drives.x.friction.statik_n=uniform:1:2"], r"unknown parameter"),
     (["sweep", "gantry", "--n", "4", "--resume"], r"--resume needs --out"),
+    (["sweep", "gantry", "--n", "4", "--vary", "drives.x.friction.static_n=normal:0:100"], r"Friction\.(static_n|coulomb_n) must be in"),
+    (["sweep", "gantry", "--n", "4", "--vary", "drives.x.valve.nominal_flow_lpm=uniform:-10:0"], r"ProportionalValve.nominal_flow_lpm must be in \(0, 100000\]"),
+    (["sweep", "gantry", "--n", "4", "--vary", "friction_scale=uniform:-2:-1"], r"friction_scale must be >= 0, got -1.9"),
+    (["sweep", "gantry", "--n", "4", "--vary", "payload_kg=uniform:1:2"], r"payload_kg must be in \(7.2, 200\] kg"),
+    (["sweep", "gantry", "--n", "4", "--vary", "drives.x.cylinder.bore_m=uniform:0.02:0.03", "--out", "o.jsonl"], r"'drives.x.cylinder.bore_m' cannot vary per simulation; vary one of: payload_kg, friction_scale"),
+    (["sweep", "gantry", "--n", "4", "--set", "drives.x.friction.static_n=0", "--set", "drives.x.friction.coulomb_n=0", "--vary", "drives.x.friction.static_n=uniform:1:2"], r"drive 'x' has no dry friction to vary"),
+    (["sweep", "gantry", "--n", "3000000"], r"--n must be at most 2,000,000 per sweep"),
+    (["run", "gantry", "--set", "friction_scale=-1"], r"friction_scale must be >= 0, got -1"),
     (["sweep", "gantry", "--n", "4", "--out", "/nonexistent-dir/x.jsonl"], r"directory /nonexistent-dir does not exist"),
     (["sweep", "gantry", "--n", "4", "--chunk", "0"], r"--chunk must be at least 1"),
     (["tune", "gantry", "--controller", "two-phase", "--budget", "3"], r"--budget must be at least 10"),
@@ -135,3 +143,29 @@ def test_tune_writes_parameters_that_run_accepts(tmp_path, capsys):
     assert set(params) == {"servo.kp_ma_per_m", "servo.kv_ma_s_per_m", "servo.kf_ma_per_n", "servo.ki_ma_per_m_s",
                            "servo.integral_window_m"}
     assert main(["run", "gantry", "--controller", "servo", "--params", str(best), "--duration", "0.1", "--json"]) == 0
+
+
+@pytest.mark.parametrize("content, message", [
+    ('{"drives.x.friction.static_n": "abc"}', r"drives.x.friction.static_n: cannot read 'abc' as a number"),
+    ('{"drives.x.friction.static_n": null}', r"drives.x.friction.static_n must be a number, got None"),
+    ('{"drives.x.valve.dac_bits": 1e400}', r"drives.x.valve.dac_bits must be finite"),
+    ('{"parameters": [1]}', r"expected a JSON object of PATH: VALUE, got a list"),
+    ('[1, 2]', r"expected a JSON object of PATH: VALUE, got a list"),
+    ('{"payload_kg": "heavy"}', r"payload_kg: cannot read 'heavy'"),
+    ('{"drives.x.frictio.static_n": 3}', r"unknown parameter 'drives.x.frictio.static_n'"),
+    ("{not json", r"cannot read a JSON object"),
+])
+def test_bad_parameter_files_give_one_line_and_exit_2(content, message, tmp_path, capsys):
+    import re
+
+    f = tmp_path / "p.json"
+    f.write_text(content)
+    assert main(["run", "gantry", "--params", str(f), "--duration", "0.1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and re.search(message, err[0]), err
+
+
+def test_coupled_parameters_can_change_together(capsys):
+    """Coulomb must not exceed breakaway: lowering both at once is accepted, in either order."""
+    assert main(["run", "gantry", "--duration", "0.05", "--json", "--set", "drives.x.friction.static_n=10",
+                 "--set", "drives.x.friction.coulomb_n=8"]) == 0

@@ -75,10 +75,15 @@ def test_servo_steady_state_within_0_05mm(start, target, request):
 
 
 @pytest.mark.parametrize("start, target", MOVES, ids=IDS)
-def test_servo_within_the_seed_band_and_faster_than_two_phase(start, target):
+def test_servo_within_the_seed_band_and_not_slower_than_two_phase(start, target):
+    """The seed's band on every move, settled within 2.5 s (the README's figures: 1.0-2.3 s).
+
+    The two-phase controller never settles on these moves (its own xfails), so "not slower" is
+    asserted as: the servo settles and the two-phase either does not or does later.
+    """
     r, m = move("servo", start, target)
     assert m.steady_state_error <= SEED_BAND
-    assert m.settling_time_s is not None
+    assert m.settling_time_s is not None and m.settling_time_s <= 2.5
     _, m2 = move("two-phase", start, target)
     assert m2.settling_time_s is None or m.settling_time_s <= m2.settling_time_s
 

@@ -73,7 +73,9 @@ def test_a_mujoco_warning_invalidates_the_run():
         sim.qvel[0, 0] = 1e12  # MuJoCo flags BADQACC/BADQVEL
 
     r = run(get_scene("gantry"), duration_s=0.5, recorder=_Inject(0.1, blow_up))
-    assert r.error is not None and ("MuJoCo warning" in r.error or "diverged" in r.error)
+    assert r.error is not None and "MuJoCo warning mjWARN_BADQ" in r.error
+    assert "t = 0.10" in r.error  # when it happened, not where MuJoCo's reset clock says
+    assert np.all(np.diff(r.t) > 0) and r.t[-1] <= 0.102  # nothing after the reset is kept
 
 
 # --- property tests over random valid parameters and commands ----------------------------------------------
@@ -105,6 +107,8 @@ def test_random_valid_axes_stay_physical(bore, stroke, dead, supply, flow, mass,
         p = np.array(p)
         s = sim.layer.S[0, 0]
         assert np.all(np.isfinite(p)) and np.isfinite(sim.qpos).all()
+        # bookkeeping: nothing but the ports changes a chamber's air (the physics of the balance
+        # itself is checked against closed forms in test_layer)
         np.testing.assert_allclose(s[[K.MA, K.MB]], m0 + s[[K.CUM_A, K.CUM_B]], rtol=1e-9)
         # bounds from supply, exhaust and isentropic compression between the volume extremes
         c = drive.cylinder
@@ -129,9 +133,8 @@ def test_smoke_every_scene_steps_1s_under_random_valve_commands(name):
             lvl = getattr(d.valve, "levels", None)
             sim.layer.cmd[0, j] = rng.integers(0, lvl + 1) if lvl else rng.integers(-1, 2)
         sim.step(10)
-    sim.check_warnings()
-    assert np.all(sim.warnings() == 0)
-    assert np.isfinite(sim.layer.S).all() or np.isnan(sim.layer.S[:, :, K.XPREV]).sum() == 0
+    sim.check_warnings()  # raises on any warning
+    assert np.isfinite(sim.layer.S).all()
 
 
 def test_a_diverged_simulation_in_a_sweep_is_a_failed_result_and_the_sweep_goes_on(monkeypatch):

@@ -64,24 +64,41 @@ def test_blocked_ports_keep_pV_to_the_k_constant(x_drive):
     assert np.ptp(x) > 0.05 and np.ptp(pa) > 1e5
 
 
-def test_chamber_mass_equals_integrated_port_flows():
-    """Mass balance: m(t) = m(0) + integral of the port flows, and air is conserved overall."""
-    drive = PneumaticDrive("x", "x", origa_p210(), friction=origa_p210_friction())
-    sim = Simulation(slide_model(x0=0.3), [drive])
-    S = sim.layer.S
-    valve = drive.valve
-    sim.step()
-    m0 = S[0, 0, [K.MA, K.MB]].copy()
-    for k in range(1500):
-        # a varied command: through every zone
-        sim.layer.cmd[0, 0] = valve.code(550 + 400 * math.sin(2 * math.pi * k / 700))
-        sim.step()
-    m = S[0, 0, [K.MA, K.MB]]
-    cum = S[0, 0, [K.CUM_A, K.CUM_B]] - 0.0
-    np.testing.assert_allclose(m, m0 + cum, rtol=1e-9)
-    total_in = S[0, 0, K.SUPPLY_MASS] - S[0, 0, K.EXHAUST_MASS]
-    assert m.sum() - m0.sum() == pytest.approx(total_in, rel=1e-9, abs=1e-15)
-    assert np.all(np.abs(cum) > 1e-5)  # air did move
+def _fixed_volume(p0, n_steps, *, thermo=0, n=1.2, supply=True, exhaust=False, V=1e-4, h=5e-4):
+    """A chamber of fixed volume V through the layer's own substep, from p0 at room temperature."""
+    C = 2.75e-8
+    m = p0 * V / (R_AIR * T_ROOM)
+    p, out = p0, [(p0, m)]
+    for _ in range(n_steps):
+        p, dm_s, dm_e = K.flow_substep(p, m, V, h, thermo, n, 0.0, T_ROOM, 7.01325e5, T_ROOM, C if supply else 0.0,
+                                       P_ATM, T_ROOM, C if exhaust else 0.0, 0.3, 0.5, orifice.R_LAMINAR)
+        m += dm_s + dm_e
+        out.append((p, m))
+    return np.array(out), V
+
+
+def test_charging_obeys_the_energy_balance():
+    """Adiabatic inflow at T_s into a fixed volume: dp = k R T_s dm / V, whatever the flow did."""
+    pm, V = _fixed_volume(P_ATM, 400)
+    p, m = pm.T
+    assert p[-1] > 6e5  # it filled
+    np.testing.assert_allclose(p - p[0], K_AIR * R_AIR * T_ROOM / V * (m - m[0]), rtol=1e-9)
+
+
+def test_discharge_is_isentropic_for_the_gas_left_behind():
+    """Outflow only: the air left in the chamber expands isentropically, T/T0 = (p/p0)^((k-1)/k)."""
+    pm, V = _fixed_volume(6e5, 400, supply=False, exhaust=True)
+    p, m = pm.T
+    T = p * V / (m * R_AIR)
+    assert p[-1] < 2e5  # it emptied
+    np.testing.assert_allclose(T / T_ROOM, (p / p[0]) ** ((K_AIR - 1) / K_AIR), rtol=1e-4)
+
+
+def test_polytropic_chamber_follows_its_law():
+    """The polytropic model at fixed volume: p/p0 = (m/m0)^n while it fills."""
+    pm, _ = _fixed_volume(P_ATM, 400, thermo=1, n=1.2)
+    p, m = pm.T
+    np.testing.assert_allclose(p / p[0], (m / m[0]) ** 1.2, rtol=5e-4)  # the scheme's error at h = 0.5 ms
 
 
 def test_charging_a_fixed_volume_matches_solve_ivp():

@@ -215,3 +215,30 @@ def test_lugre_holds_below_breakaway_with_pre_sliding_deflection():
     assert abs(x[-1] - x[-500]) < 1e-8
     # its pre-sliding displacement is of the order F / sigma0 (LuGre drifts a little while it rings down)
     assert 1.0 <= x[-1] / (drive.cylinder.area_a * dp / sigma0) <= 2.0
+
+
+@pytest.mark.parametrize("delay_s", [0.0, 0.001, 0.003, 0.010])
+def test_on_off_valve_switches_after_exactly_its_delay(delay_s):
+    """Oracle: the data-sheet switching delay; the spool starts to move delay_s after the command."""
+    from conftest import slide_model
+
+    drive = PneumaticDrive("x", "x", origa_p210(), valve=OnOffValve(switching_delay_s=delay_s),
+                           tube_a=Tube(enabled=False), tube_b=Tube(enabled=False))
+    sim = Simulation(slide_model(x0=0.3), [drive])
+    sim.step(5)
+    sim.layer.cmd[0, 0] = 1.0
+    t0 = sim.time
+    while sim.layer.S[0, 0, K.SPOOL] == 0.0:
+        sim.step()
+    # the spool first moves during the step that starts at t0 + delay
+    assert sim.time - sim.dt - t0 == pytest.approx(delay_s, abs=1e-9)
+
+
+def test_a_5_2_valve_starts_on_one_side_not_closed():
+    from conftest import slide_model
+
+    drive = PneumaticDrive("g", "x", origa_p210(), valve=OnOffValve(positions=2), initial_gauge_pa=(6e5, 0.0))
+    sim = Simulation(slide_model(x0=0.3), [drive])
+    assert sim.layer.S[0, 0, K.SPOOL] == 1.0
+    sim.step(200)
+    assert sim.layer.S[0, 0, K.PA] > sim.layer.S[0, 0, K.PB]  # supplied, not sealed

@@ -221,9 +221,9 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
             if want != s[PENDING]:
                 s[PENDING] = want
                 s[TIMER] = p[SW_DELAY]
-            s[TIMER] -= dt
-            if s[TIMER] <= 0.0:
+            if s[TIMER] < 0.5 * dt:  # the delay has run out: the spool moves in the coming step
                 s[GOAL] = s[PENDING]
+            s[TIMER] -= dt
             goal = s[GOAL]
         s[SREF] = goal
         s_old = s[SPOOL]

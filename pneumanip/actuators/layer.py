@@ -159,11 +159,12 @@ class PneumaticLayer:
         if seeds.shape != (self.nsim,):
             raise ConfigError(f"seeds must have shape ({self.nsim},), got {seeds.shape}")
         self.seeds = seeds
+        self.run_scale = np.ones((self.nsim, self.ndrive))
         for i in range(self.nsim):
             rng = np.random.default_rng([int(seeds[i]), 0x5EED])
             for j, d in enumerate(self.drives):
                 scale, fmap = d.friction.sample(rng)
-                self.P[i, j, K.F_SCALE] = scale
+                self.P[i, j, K.F_SCALE] = self.run_scale[i, j] = scale
                 self.MAP[i, j] = fmap
 
     def _params(self, d: PneumaticDrive, model, aid: int) -> np.ndarray:
@@ -213,6 +214,12 @@ class PneumaticLayer:
             if d.valve.kind == PROPORTIONAL:
                 self.cmd[:, j] = d.valve.code(d.valve.null_ma)
                 self.S[:, j, K.IPLAY] = d.valve.null_ma
+            elif d.valve.positions == 2:  # a 5/2 valve has no centre: it starts where its pressures say
+                side = 1.0 if pa >= pb else -1.0
+                self.cmd[:, j] = side
+                self.S[:, j, K.SPOOL] = self.S[:, j, K.GOAL] = self.S[:, j, K.PENDING] = side
+                self.S[:, j, K.S_EFF] = self.S[:, j, K.SREF] = side
+                self.BUF[:, j, :] = side
             else:
                 self.cmd[:, j] = 0.0
         self._fresh = self.ndrive > 0  # masses are set from the first step's positions
@@ -277,4 +284,7 @@ class PneumaticLayer:
 
     def set(self, drive: str, param: int, values) -> None:
         """Write per-simulation values of parameter index ``param`` (a ``_kernel`` constant)."""
+        if param in (K.DELAY_STEPS, K.VKIND, K.THERMO):
+            raise ConfigError("the line delay, valve kind and thermodynamic model are fixed when the layer is "
+                              "built; build it from drives with the values wanted")
         self.P[:, self.index(drive), param] = values

@@ -1,6 +1,7 @@
 """Experimental optimisation on the simulator: the seed's section 3.2, done with many runs.
 
-Search a controller's parameters (scipy's differential evolution, seeded) to
+Search a controller's parameters (scipy's differential evolution, seeded,
+Latin-hypercube start, at most ``budget`` evaluations) to
 minimise the settling time, subject to the steady-state error staying inside
 the band and the overshoot under a bound, each candidate judged over a Monte
 Carlo batch of ``robust`` runs (payload, supply pressure and friction drawn
@@ -127,11 +128,13 @@ def tune(scene: Scene, controller: str, *, budget: int = 200, robust: int = 8, s
         return c
 
     bounds = [(math.log(lo), math.log(hi)) if log else (lo, hi) for lo, hi, log in space.values()]
-    popsize = max(4, budget // (10 * len(names)))
-    maxiter = max(1, budget // (popsize * len(names)) - 1)
+    # scipy's population is popsize x (number of parameters); generations = 1 + maxiter: stay in budget
+    npar = len(names)
+    popsize = max(1, min(15, budget // (4 * npar)))
+    maxiter = max(0, budget // (popsize * npar) - 1)
     try:
         res = differential_evolution(objective, bounds, seed=seed, popsize=popsize, maxiter=maxiter,
-                                     polish=False, tol=0.0, init="sobol")
+                                     polish=False, tol=0.0, init="latinhypercube")
     except KeyboardInterrupt:  # Ctrl-C: the best candidate so far is a result too
         if not history:
             raise

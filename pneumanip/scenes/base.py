@@ -15,7 +15,7 @@ from collections.abc import Callable
 import numpy as np
 
 from pneumanip.actuators.air import mass_to_normal_litres
-from pneumanip.config import set_path
+from pneumanip.config import set_paths
 from pneumanip.errors import ConfigError, SimulationDiverged
 from pneumanip.metrics import MoveMetrics, move_metrics
 
@@ -134,47 +134,75 @@ class Scene(abc.ABC):
 
     def configure(self, overrides: dict[str, object] | None = None) -> dict:
         """The default config with ``overrides`` (dotted path -> value) applied and validated."""
-        cfg = self.default_config()
-        for path, value in (overrides or {}).items():
-            cfg = set_path(cfg, path, value)
-        return cfg
+        return set_paths(self.default_config(), overrides or {})
+
+    VARIABLE = ("friction_scale", "drives.<drive>.supply_gauge_pa", "drives.<drive>.valve.nominal_flow_lpm",
+                "drives.<drive>.friction.static_n", "drives.<drive>.friction.coulomb_n",
+                "drives.<drive>.friction.viscous_n_s_m")
+    _DRIVE_PATHS = ("supply_gauge_pa", "valve.nominal_flow_lpm", "friction.static_n", "friction.coulomb_n",
+                    "friction.viscous_n_s_m")
+
+    def check_vary(self, config: dict, path: str, values) -> None:
+        """Raise unless ``path`` may vary per simulation and every value is one its dataclass accepts.
+
+        Called before anything runs or is written (a sweep's plan), and again by :meth:`vary`.
+        """
+        from pneumanip.config import get_path, set_path
+
+        values = np.asarray(values, dtype=float)
+        if not np.all(np.isfinite(values)):
+            raise ConfigError(f"{path}: every varied value must be finite, got {values[~np.isfinite(values)][0]}")
+        lo, hi = float(values.min()), float(values.max())
+        if path == "friction_scale":
+            if lo < 0:
+                raise ConfigError(f"friction_scale must be >= 0, got {lo:g}")
+            return
+        parts = path.split(".")
+        if parts[0] == "drives":
+            get_path(config, path)  # unknown paths are refused with the closest names
+        if len(parts) >= 3 and parts[0] == "drives" and ".".join(parts[2:]) in self._DRIVE_PATHS:
+            for v in (lo, hi):  # the dataclass's own rules, at both ends of the range
+                set_path(config, path, v)
+            if parts[2] == "friction" and config["drives"][parts[1]].friction.model == "stribeck":
+                f = config["drives"][parts[1]].friction
+                if f.static_n == 0 and f.coulomb_n == 0:
+                    raise ConfigError(f"{path}: drive {parts[1]!r} has no dry friction to vary; give it a "
+                                      "static_n first (--set)")
+            return
+        raise ConfigError(f"parameter {path!r} cannot vary per simulation; vary one of: "
+                          f"{', '.join(('payload_kg',) + self.VARIABLE)}")
 
     def vary(self, sim, config: dict, path: str, values: np.ndarray) -> None:
         """Give parameter ``path`` per-simulation ``values`` ``(nsim,)`` in a built simulation.
 
-        Supported: ``drives.<d>.supply_gauge_pa``, ``drives.<d>.valve.nominal_flow_lpm``,
-        ``drives.<d>.friction.<static_n|coulomb_n|viscous_n_s_m>`` and ``friction_scale``;
-        scenes add their own (``payload_kg``).
+        Supported: :attr:`VARIABLE` (and scenes' own, such as ``payload_kg``); every value is
+        validated first (:meth:`check_vary`).
         """
         from pneumanip.actuators import _kernel as K
         from pneumanip.actuators.air import P_ATM
         from pneumanip.config import get_path
 
         values = np.broadcast_to(np.asarray(values, dtype=float), (sim.nsim,))
-        parts = path.split(".")
+        self.check_vary(config, path, values)
         P = sim.layer.P
         if path == "friction_scale":
-            P[:, :, K.F_SCALE] *= values[:, None] / float(config.get("friction_scale", 1.0))
+            P[:, :, K.F_SCALE] = sim.layer.run_scale * values[:, None]
             return
-        if len(parts) >= 3 and parts[0] == "drives":
-            base = get_path(config, path)  # raises with the closest names if unknown
-            j = sim.layer.index(parts[1])
-            rest = ".".join(parts[2:])
-            if rest == "supply_gauge_pa":
-                P[:, j, K.P_SUP] = values + P_ATM
-                return
-            if rest == "valve.nominal_flow_lpm":
-                P[:, j, K.C_MAX] *= values / base
-                P[:, j, K.C_LEAK] *= values / base
-                return
+        parts = path.split(".")
+        j = sim.layer.index(parts[1])
+        rest = ".".join(parts[2:])
+        if rest == "supply_gauge_pa":
+            P[:, j, K.P_SUP] = values + P_ATM
+        elif rest == "valve.nominal_flow_lpm":
+            base = get_path(config, path)
+            P[:, j, K.C_MAX] *= values / base
+            P[:, j, K.C_LEAK] *= values / base
+        else:
             index = {"friction.static_n": K.F_STATIC, "friction.coulomb_n": K.F_COULOMB,
-                     "friction.viscous_n_s_m": K.B_VISC}.get(rest)
-            if index is not None:
-                P[:, j, index] = values
-                return
-        raise ConfigError(f"parameter {path!r} cannot vary per simulation; vary one of: "
-                          f"payload_kg, friction_scale, drives.<drive>.supply_gauge_pa, "
-                          f"drives.<drive>.valve.nominal_flow_lpm, drives.<drive>.friction.static_n")
+                     "friction.viscous_n_s_m": K.B_VISC}[rest]
+            P[:, j, index] = values
+            if not np.all(P[:, j, K.F_COULOMB] <= P[:, j, K.F_STATIC]):
+                raise ConfigError(f"{path}: varied values give coulomb_n above static_n for drive {parts[1]!r}")
 
     def check_positions(self, values: dict[str, float], what: str) -> None:
         """Raise unless every value names an axis and lies inside its range."""
@@ -242,9 +270,7 @@ def run(
             f"unknown controller {controller!r} for scene {scene.name!r} "
             f"(controllers: {', '.join(scene.controllers)}){hint}"
         )
-    cfg = config if config is not None else scene.default_config()
-    for path, value in (overrides or {}).items():
-        cfg = set_path(cfg, path, value)
+    cfg = set_paths(config if config is not None else scene.default_config(), overrides or {})
     s0, r0 = scene.default_task()
     starts = {**s0, **(starts or {})}
     targets = {**r0, **(targets or {})}
@@ -277,6 +303,8 @@ def run(
 
     every = max(1, int(round(scene.control_period_s / sim.dt)))
     ncontrol = int(round(duration_s / (sim.dt * every)))
+    if ncontrol < 1:
+        raise ConfigError(f"duration must be at least one control period ({sim.dt * every:g} s), got {duration_s:g} s")
     t_log = np.zeros(ncontrol + 1)
     pos = np.zeros((ncontrol + 1, nsim, len(axes)))
     pos[0] = sim.qpos[:, qidx]

@@ -25,6 +25,7 @@ from pneumanip.controllers.base import AxisIO
 from pneumanip.controllers.pointtopoint import PointToPoint
 from pneumanip.controllers.servo import Servo, ServoParams
 from pneumanip.controllers.twophase import TwoPhase, TwoPhaseParams
+from pneumanip.errors import ConfigError
 from pneumanip.scenes.base import Axis, Scene, register
 from pneumanip.sim import Simulation
 
@@ -55,6 +56,13 @@ def gantry_drives() -> dict[str, PneumaticDrive]:
                           valve=OnOffValve(positions=2), tube_a=short, tube_b=short,
                           friction=_small_friction(0.010), initial_gauge_pa=(6e5, 0.0))
     return {d.name: d for d in (x, y, z, rot, grip)}
+
+
+def _assembly_mass() -> float:
+    """Mass the X carriage carries besides itself (the Y-Z-gripper assembly), kg, from the MJCF."""
+    model = mjcf.load("gantry", "gantry.xml")
+    bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "x_carriage")
+    return float(model.body_subtreemass[bid] - model.body_mass[bid])
 
 
 class Gantry(Scene):
@@ -91,8 +99,6 @@ class Gantry(Scene):
         return starts, targets
 
     def build(self, config, *, nsim, seeds, nthread):
-        from pneumanip.errors import ConfigError
-
         model = mjcf.load("gantry", self.model_file)
         payload = float(config["payload_kg"])
         bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "x_carriage")
@@ -103,24 +109,33 @@ class Gantry(Scene):
                 f"payload_kg must be in ({other:g}, 200] kg (the moved mass includes the Y-Z-gripper "
                 f"assembly, {other:g} kg), got {payload:g}"
             )
+        scale = float(config["friction_scale"])
+        if not np.isfinite(scale) or scale < 0:
+            raise ConfigError(f"friction_scale must be >= 0, got {scale:g}")
         # X only translates x_carriage, so its mass alone carries the payload exactly
         model.body_mass[bid] += payload - carried
-        self._payload_body, self._payload_base = bid, float(model.body_mass[bid]) - payload
         drives = list(config["drives"].values())
         sim = Simulation(model, drives, nsim=nsim, nthread=nthread, seeds=seeds)
-        sim.layer.P[:, :, K.F_SCALE] *= float(config["friction_scale"])
+        sim.payload = (bid, float(model.body_mass[bid]) - payload, other)  # body, its own mass, the rest
+        sim.layer.P[:, :, K.F_SCALE] *= scale
         return sim
+
+    def check_vary(self, config, path, values):
+        if path != "payload_kg":
+            return super().check_vary(config, path, values)
+        values = np.asarray(values, dtype=float)
+        other = _assembly_mass()
+        if not np.all(np.isfinite(values)) or values.min() <= other or values.max() > 200:
+            raise ConfigError(f"payload_kg must be in ({other:g}, 200] kg (the moved mass includes the Y-Z-gripper "
+                              f"assembly, {other:g} kg), got {values.min():g}..{values.max():g}")
 
     def vary(self, sim, config, path, values):
         if path != "payload_kg":
             return super().vary(sim, config, path, values)
         values = np.broadcast_to(np.asarray(values, dtype=float), (sim.nsim,))
-        other = float(sim.model.body_subtreemass[self._payload_body] - sim.model.body_mass[self._payload_body])
-        if np.any(values <= other) or np.any(values > 200):
-            from pneumanip.errors import ConfigError
-
-            raise ConfigError(f"payload_kg must be in ({other:g}, 200] kg, got {values.min():g}..{values.max():g}")
-        sim.expand("body_mass")[:, self._payload_body] = self._payload_base + values
+        self.check_vary(config, path, values)
+        bid, own, _ = sim.payload
+        sim.expand("body_mass")[:, bid] = own + values
 
     def make_controllers(self, name, config, sim, seeds):
         period = self.control_period_s
