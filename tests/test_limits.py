@@ -242,3 +242,29 @@ def test_a_5_2_valve_starts_on_one_side_not_closed():
     assert sim.layer.S[0, 0, K.SPOOL] == 1.0
     sim.step(200)
     assert sim.layer.S[0, 0, K.PA] > sim.layer.S[0, 0, K.PB]  # supplied, not sealed
+
+
+def test_each_port_sees_the_valve_after_its_own_line_delay():
+    """Oracle: the transport delay L / c of each line (c = sqrt(k R T)), in whole steps."""
+    from conftest import slide_model
+
+    from pneumanip.actuators.air import K_AIR, R_AIR, T_ROOM
+
+    drive = PneumaticDrive("x", "x", origa_p210(), valve=ProportionalValve(leakage_fraction=0.0, dither_amplitude_ma=0.0),
+                           tube_a=Tube(length_m=1.0), tube_b=Tube(length_m=4.0))
+    sim = Simulation(slide_model(x0=0.3, mass=1e6), [drive])  # a heavy carriage: pressures, not motion
+    sim.step(3)
+    p0 = sim.layer.S[0, 0, [K.PA, K.PB]].copy()
+    sim.layer.cmd[0, 0] = drive.valve.code(300.0)  # fully open towards A
+    first = [None, None]
+    for k in range(40):
+        sim.step()
+        moved = np.abs(sim.layer.S[0, 0, [K.PA, K.PB]] - p0) > 1.0
+        for side in (0, 1):
+            if first[side] is None and moved[side]:
+                first[side] = k
+    c = math.sqrt(K_AIR * R_AIR * T_ROOM)
+    delays = [round(1.0 / c / sim.dt), round(4.0 / c / sim.dt)]
+    assert delays == [3, 12]
+    # the chamber integrates the step after the valve's opening reaches it
+    assert first == [delays[0] + 1, delays[1] + 1]

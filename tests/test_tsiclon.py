@@ -251,7 +251,7 @@ def test_flow_law_matches_the_layer():
     sim.reset(np.full((s.size, 1), MOVE_RAD))
     sim.layer.S[:, 0, K.PA] = sim.layer.S[:, 0, K.PB] = 4.6e5  # no force: the arm stays put
     sim.step(1)
-    sim.layer.S[:, 0, K.S_EFF] = s
+    sim.layer.S[:, 0, K.S_EFF] = sim.layer.S[:, 0, K.S_EFF_B] = s
     p0 = sim.layer.S[:, 0, K.PA] - sim.layer.S[:, 0, K.PB]
     sim.step(1)
     rate = (sim.layer.S[:, 0, K.PA] - sim.layer.S[:, 0, K.PB] - p0) / sim.dt

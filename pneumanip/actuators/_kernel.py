@@ -22,9 +22,9 @@ from pneumanip.actuators.orifice import iso_edge
     DITHER_A, DITHER_HZ, Z1, Z2, Z3, Z4, POSITIONS, SW_DELAY,
     INV_C2_TA, INV_C2_TB, DELAY_STEPS,
     THERMO, NPOLY, HA_WALL, T_WALL,
-    F_STATIC, F_COULOMB, V_STRIBECK, B_VISC, F_SCALE, F_GEAR, GEAR, SIGMA0, SIGMA1,
+    F_STATIC, F_COULOMB, V_STRIBECK, B_VISC, F_SCALE, F_GEAR, GEAR, SIGMA0, SIGMA1, DELAY_B,
     NPAR,
-) = range(46)
+) = range(47)
 
 # columns of the per-drive index table
 I_ACT, I_POS, I_VEL, I_FKIND, I_FID, NIDX = range(6)
@@ -32,9 +32,10 @@ I_ACT, I_POS, I_VEL, I_FKIND, I_FID, NIDX = range(6)
 # state indices
 (
     PA, MA, PB, MB, XPREV, SPOOL, IPLAY, GOAL, PENDING, TIMER,
-    SUPPLY_MASS, EXHAUST_MASS, CUM_A, CUM_B, FORCE, CURRENT, BUFPOS, S_EFF, SREF, Z_LUGRE,
+    SUPPLY_MASS, EXHAUST_MASS, CUM_A, CUM_B, FORCE, CURRENT, BUFPOS, S_EFF, SREF, Z_LUGRE, S_EFF_B,
     NSTATE,
-) = range(21)
+) = range(22)
+# DELAY_STEPS and S_EFF are port A's line delay and delayed spool; DELAY_B and S_EFF_B port B's
 
 FRICTION_NONE, FRICTION_DOF, FRICTION_TENDON, FRICTION_LUGRE = 0, 1, 2, 3
 
@@ -134,13 +135,13 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
         cnt = p[COUNT]
         # 1. chambers from the previous call to t
         if not math.isnan(s[XPREV]):
-            se = s[S_EFF]
+            se, se_b = s[S_EFF], s[S_EFF_B]
             cmax = p[C_MAX]
             cl = p[C_LEAK]
             c_pa = _series(cmax * max(se, 0.0) + cl, p[INV_C2_TA])
             c_ae = _series(cmax * max(-se, 0.0) + cl, p[INV_C2_TA])
-            c_pb = _series(cmax * max(-se, 0.0) + cl, p[INV_C2_TB])
-            c_be = _series(cmax * max(se, 0.0) + cl, p[INV_C2_TB])
+            c_pb = _series(cmax * max(-se_b, 0.0) + cl, p[INV_C2_TB])
+            c_be = _series(cmax * max(se_b, 0.0) + cl, p[INV_C2_TB])
             x_old = min(max(s[XPREV], 0.0), stroke)
             h = dt / nsub
             thermo = int(p[THERMO])
@@ -230,14 +231,12 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
         s_new = goal + (s_old - goal) * decay
         s[SPOOL] = s_new
         s_mean = 0.5 * (s_old + s_new)
-        nd = int(p[DELAY_STEPS])
-        if nd == 0:
-            s[S_EFF] = s_mean
-        else:
-            w = int(s[BUFPOS])
-            BUF[i, j, w] = s_mean
-            s[S_EFF] = BUF[i, j, (w - nd) % nbuf]
-            s[BUFPOS] = (w + 1) % nbuf
+        # each port sees the spool through its own line's transport delay
+        w = int(s[BUFPOS])
+        BUF[i, j, w] = s_mean
+        s[S_EFF] = BUF[i, j, (w - int(p[DELAY_STEPS])) % nbuf]
+        s[S_EFF_B] = BUF[i, j, (w - int(p[DELAY_B])) % nbuf]
+        s[BUFPOS] = (w + 1) % nbuf
         s[XPREV] = x
         # 4. physically possible?
         if bad == 0:

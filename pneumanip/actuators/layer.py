@@ -145,7 +145,7 @@ class PneumaticLayer:
             self.idx[:, K.I_POS] = self.idx[:, K.I_VEL] = self.act
             self.P[:, :, K.GEAR] = 1.0
         self.reseed(np.arange(nsim) if seeds is None else seeds)
-        nbuf = int(self.P[:, :, K.DELAY_STEPS].max()) + 1 if self.ndrive else 1
+        nbuf = int(self.P[:, :, [K.DELAY_STEPS, K.DELAY_B]].max()) + 1 if self.ndrive else 1
         self.BUF = np.zeros((nsim, self.ndrive, nbuf))
         self.S = K.empty_state(nsim, self.ndrive)
         self.cmd = np.zeros((nsim, self.ndrive))
@@ -191,8 +191,8 @@ class PneumaticLayer:
         ct_a, ct_b = d.tube_a.conductance, d.tube_b.conductance
         p[K.INV_C2_TA] = 0.0 if np.isinf(ct_a) else 1.0 / ct_a**2
         p[K.INV_C2_TB] = 0.0 if np.isinf(ct_b) else 1.0 / ct_b**2
-        delay = max(d.tube_a.delay_s, d.tube_b.delay_s)
-        p[K.DELAY_STEPS] = int(round(delay / model.opt.timestep))
+        p[K.DELAY_STEPS] = int(round(d.tube_a.delay_s / model.opt.timestep))
+        p[K.DELAY_B] = int(round(d.tube_b.delay_s / model.opt.timestep))
         p[K.THERMO] = d.thermo.code
         p[K.NPOLY], p[K.HA_WALL], p[K.T_WALL] = (
             d.thermo.polytropic_exponent, d.thermo.wall_heat_w_k, d.thermo.wall_temperature_k,
@@ -218,7 +218,7 @@ class PneumaticLayer:
                 side = 1.0 if pa >= pb else -1.0
                 self.cmd[:, j] = side
                 self.S[:, j, K.SPOOL] = self.S[:, j, K.GOAL] = self.S[:, j, K.PENDING] = side
-                self.S[:, j, K.S_EFF] = self.S[:, j, K.SREF] = side
+                self.S[:, j, K.S_EFF] = self.S[:, j, K.S_EFF_B] = self.S[:, j, K.SREF] = side
                 self.BUF[:, j, :] = side
             else:
                 self.cmd[:, j] = 0.0
@@ -284,7 +284,7 @@ class PneumaticLayer:
 
     def set(self, drive: str, param: int, values) -> None:
         """Write per-simulation values of parameter index ``param`` (a ``_kernel`` constant)."""
-        if param in (K.DELAY_STEPS, K.VKIND, K.THERMO):
+        if param in (K.DELAY_STEPS, K.DELAY_B, K.VKIND, K.THERMO):
             raise ConfigError("the line delay, valve kind and thermodynamic model are fixed when the layer is "
                               "built; build it from drives with the values wanted")
         self.P[:, self.index(drive), param] = values

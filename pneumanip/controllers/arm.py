@@ -860,7 +860,7 @@ def linearise(model: mujoco.MjModel, drive: PneumaticDrive, joint: str, *, angle
     sim.layer.S[:, j, K.PA], sim.layer.S[:, j, K.PB] = X[:, 2], X[:, 3]
     sim.step(1)
     mech = np.column_stack([sim.qvel[:, dof], sim.qpos[:, qadr]])
-    sim.layer.S[:, j, K.S_EFF] = S
+    sim.layer.S[:, j, K.S_EFF] = sim.layer.S[:, j, K.S_EFF_B] = S  # the opening both ports see
     sim.step(1)
     X1 = np.column_stack([mech, sim.layer.S[:, j, K.PA], sim.layer.S[:, j, K.PB]])
     dt = sim.dt
