@@ -54,11 +54,9 @@ def one_of(owner: str, name: str, value, allowed):
     return value
 
 
-def check_all_finite(obj) -> None:
-    """Raise if any float field of a dataclass instance is NaN or inf."""
-    import dataclasses
+def did_you_mean(name: str, options) -> str:
+    """``"; did you mean 'x'?"`` for the closest of ``options`` to ``name``, or ``""``."""
+    import difflib
 
-    for f in dataclasses.fields(obj):
-        v = getattr(obj, f.name)
-        if isinstance(v, float) and not math.isfinite(v):
-            raise ConfigError(f"{type(obj).__name__}.{f.name} must be finite, got {v}")
+    close = difflib.get_close_matches(name, [str(o) for o in options], n=1)
+    return f"; did you mean {close[0]!r}?" if close else ""

@@ -173,8 +173,7 @@ def cmd_run(args) -> int:
     starts = _positions(args.start, scene, "--start")
     targets = _positions(args.target, scene, "--target")
     duration = _duration(args)
-    if args.controller is not None and args.controller not in scene.controllers:
-        run(scene, controller=args.controller, duration_s=1e-3)  # raises the one-line error
+    scene.check_controller(args.controller)
     recorder = None
     if args.rrd:
         _check_writable(args.rrd, "--rrd")
@@ -231,10 +230,7 @@ def cmd_sweep(args) -> int:
         vary[path] = sw.Distribution.parse(text, what=f"--vary {path}")
     if not args.vary:
         vary = {p: sw.Distribution.parse(d) for p, d in sw.DEFAULT_VARIATIONS.get(scene.name, {}).items()}
-    if args.controller is not None and args.controller not in scene.controllers:
-        from pneumanip.scenes import run
-
-        run(scene, controller=args.controller, duration_s=1e-3)
+    scene.check_controller(args.controller)
     runs = sw.plan(scene, args.n, vary, args.seed, overrides)
     if args.resume and not args.out:
         raise ConfigError("--resume needs --out (the file of finished runs)")

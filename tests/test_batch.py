@@ -11,7 +11,7 @@ from pneumanip.scenes import get_scene, run
 
 
 def test_batch_equals_runs_one_by_one_bit_for_bit():
-    """Oracle: the single-simulation path (MjData, mj_step1/mj_step2) for each member of a batch.
+    """Oracle: the single-simulation path (one MjData, mj_step) for each member of a batch.
 
     Each simulation has its own payload, supply pressure, friction draw and seed.
     The batch runs on a thread pool; MuJoCo's batch is bit-identical to a loop

@@ -26,7 +26,7 @@ def test_json_equals_the_python_api(capsys):
                                      "settling_band", "overshoot"}
 
 
-def test_scenes_lists_axes_and_controllers(capsys):
+def test_smoke_scenes_lists_axes_and_controllers(capsys):
     assert main(["scenes"]) == 0
     text = capsys.readouterr().out
     assert "gantry" in text and "two-phase" in text and "x [m]" in text
@@ -134,7 +134,7 @@ def test_sweep_json_and_resume_through_the_cli(tmp_path, capsys):
     assert again["axes"] == first["axes"]  # same seed, same results
 
 
-def test_tune_writes_parameters_that_run_accepts(tmp_path, capsys):
+def test_smoke_tune_writes_parameters_that_run_accepts(tmp_path, capsys):
     best = tmp_path / "best.json"
     assert main(["tune", "gantry", "--controller", "servo", "--budget", "10", "--robust", "1", "--duration", "0.2",
                  "--out", str(best), "--no-progress"]) == 0

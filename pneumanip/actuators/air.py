@@ -44,8 +44,3 @@ def density(p, T):
 def mass_to_normal_litres(mass_kg):
     """Volume in normal litres (DIN 1343) of ``mass_kg`` of air."""
     return np.asarray(mass_kg) / RHO_NORMAL * 1e3
-
-
-def bar_to_pa(p_bar):
-    """Pressure in Pa from bar."""
-    return np.asarray(p_bar) * 1e5

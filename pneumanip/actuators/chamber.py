@@ -24,8 +24,10 @@ method on the flow term linearised in ``p``::
 which is exact for a linear flow law and unconditionally stable for ``J < 0``,
 so a nearly empty chamber (tiny dead volume, stiff flow) cannot blow up. The
 mass moved through each port in the substep is the integral of its
-linearised flow along that same pressure path, so the chamber mass equals
-its initial value plus the integrated port flows to round-off.
+linearised flow along that same pressure path, so mass and pressure stay
+consistent: for inflow at ``T_s`` at fixed volume ``dp = k R T_s dm / V`` holds
+to round-off, and the air left behind by outflow expands isentropically
+(tests/test_layer.py).
 """
 
 import dataclasses
@@ -44,7 +46,8 @@ class Thermodynamics:
     Attributes:
       model: "adiabatic" (energy balance; the default, because the chambers of
         a fast axis have no time to exchange heat) or "polytropic".
-      polytropic_exponent: n for "polytropic"; 1 isothermal, 1.4 isentropic.
+      polytropic_exponent: n for "polytropic"; 1 isothermal, 1.4 isentropic; assumed 1.2
+        by default, the middle value often used for chambers that exchange some heat.
       wall_heat_w_k: hA of each chamber with its wall, W/K; 0 adiabatic.
       wall_temperature_k: T_w; assumed room temperature.
     """

@@ -25,8 +25,9 @@ class Cylinder:
       bore_m: piston diameter, m.
       stroke_m: stroke, m.
       rod_m: rod diameter, m; 0 for a rodless cylinder.
-      dead_volume_a_m3: volume of chamber A at x = 0 (end cap, cushioning, port), m^3.
-      dead_volume_b_m3: volume of chamber B at x = stroke, m^3.
+      dead_volume_a_m3: volume of chamber A at x = 0 (end cap, cushioning, port), m^3;
+        assumed 5 cm^3 by default, the order of a 25-32 mm cylinder's end cap and port.
+      dead_volume_b_m3: volume of chamber B at x = stroke, m^3; assumed as for A.
       count: identical cylinders acting together (the Tsiclon arm has 2).
     """
 

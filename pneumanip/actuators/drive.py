@@ -1,13 +1,14 @@
 """A pneumatic drive: valve, lines, cylinder, chambers and friction, bound to an actuator.
 
-The drive binds by name to an MJCF actuator (``motor`` or ``general``, any
-transmission). Each step it reads the piston position and velocity from that
-actuator's transmission (``actuator_length``, ``actuator_velocity``) and
-writes the piston force into its ``ctrl``; the actuator's ``gear`` turns that
-into joint or tendon force (for the Tsiclon arm, the gear is the lever l).
-So the layer never needs to know how the cylinder is mounted::
+The drive binds by name to an MJCF ``motor`` (any transmission). Each step it
+reads the piston position and velocity as that actuator's length and velocity
+(``gear x qpos`` for a hinge or slide joint, else MuJoCo's
+``actuator_length``/``actuator_velocity``) and writes the piston force into its
+``ctrl``; the actuator's ``gear`` turns that into joint or tendon force (for
+the Tsiclon arm, the gear is the lever l). So the layer never needs to know how
+the cylinder is mounted::
 
-    x = actuator_length - length_at_zero_m      (piston position, 0..stroke)
+    x = actuator length - length_at_zero_m      (piston position, 0..stroke)
     ctrl = F_pneumatic(p_A, p_B) - B x'
 """
 
@@ -36,7 +37,8 @@ class PneumaticDrive:
       thermo: chamber thermodynamics.
       supply_gauge_pa: supply pressure above atmosphere; 6 bar, the seed.
       supply_temperature_k: assumed room temperature.
-      exhaust_pa: exhaust (absolute); the atmosphere.
+      exhaust_pa: exhaust (absolute); the atmosphere. Air drawn back in from the exhaust
+        (a chamber below atmosphere) comes in at ``thermo.wall_temperature_k`` (room).
       initial_gauge_pa: chamber gauge pressures (A, B) at the start; None for
         both at half the supply, a closed-centre valve at rest (assumed).
       length_at_zero_m: actuator length at which the piston is at x = 0.

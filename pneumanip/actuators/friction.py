@@ -47,7 +47,8 @@ class Friction:
     Attributes:
       static_n: breakaway force F_s, N.
       coulomb_n: sliding force F_c <= F_s, N.
-      stribeck_velocity_m_s: v_s, m/s.
+      stribeck_velocity_m_s: v_s, m/s; assumed 0.01 by default, the order measured on
+        pneumatic lip seals (millimetres to centimetres per second).
       viscous_n_s_m: B, N s/m.
       run_scale_sigma: standard deviation of the per-run scale's log; 0 for none.
       map_amplitude: relative amplitude of the map along the stroke; 0 for none.

@@ -1,8 +1,7 @@
 """The layer that couples pneumatic drives to MuJoCo actuators each step.
 
-Per MuJoCo step of length ``dt``, after the positions and velocities of time
-``t`` are computed (``mj_step1``, or a batch step to ``mjSTAGE_VEL``) and
-before the integration (``mj_step2``), :meth:`PneumaticLayer.step`:
+Per MuJoCo step of length ``dt``, at the state of time ``t`` and before MuJoCo
+steps to ``t + dt`` (see :mod:`pneumanip.sim`), :meth:`PneumaticLayer.step`:
 
 1. integrates every chamber from the previous step to ``t`` in ``nsubstep``
    substeps (exact compression, exponential-Euler flow: see :mod:`.chamber`),
@@ -21,6 +20,7 @@ array; one simulation is ``nsim = 1``.
 import mujoco
 import numpy as np
 
+from pneumanip._validate import did_you_mean
 from pneumanip.actuators import _kernel as K
 from pneumanip.actuators.air import R_AIR
 from pneumanip.actuators.drive import PneumaticDrive
@@ -32,13 +32,6 @@ PARALLEL_FROM = 64
 """Batches of at least this many simulations step the layer on numba's thread pool."""
 
 
-def _closest(name: str, options) -> str:
-    import difflib
-
-    close = difflib.get_close_matches(name, list(options), n=1)
-    return f"; did you mean {close[0]!r}?" if close else ""
-
-
 class PneumaticLayer:
     """Pneumatic drives of ``nsim`` simulations of one MuJoCo model.
 
@@ -46,8 +39,7 @@ class PneumaticLayer:
       model: the MjModel the drives act in (read for names and transmissions).
       drives: the drives, each bound by name to one of the model's actuators.
       nsim: number of simulations.
-      dt: the MuJoCo timestep the layer is stepped with, s.
-      nsubstep: chamber substeps per MuJoCo step.
+      nsubstep: chamber substeps per MuJoCo step (the step is the model's timestep).
       seeds: ``(nsim,)`` seeds of the per-run friction variation, one per
         simulation (default ``0, 1, ...``), so a batch equals the same runs
         one at a time.
@@ -92,7 +84,7 @@ class PneumaticLayer:
             if aid < 0:
                 raise ConfigError(
                     f"drive {d.name!r}: actuator {d.actuator!r} not in the model "
-                    f"(actuators: {', '.join(act_names) or 'none'}){_closest(d.actuator, act_names)}"
+                    f"(actuators: {', '.join(act_names) or 'none'}){did_you_mean(d.actuator, act_names)}"
                 )
             if model.actuator_dyntype[aid] != mujoco.mjtDyn.mjDYN_NONE or (
                 model.actuator_gaintype[aid] != mujoco.mjtGain.mjGAIN_FIXED
@@ -270,7 +262,7 @@ class PneumaticLayer:
             return self.names.index(drive)
         except ValueError:
             raise ConfigError(
-                f"unknown drive {drive!r}; drives: {', '.join(self.names)}{_closest(drive, self.names)}"
+                f"unknown drive {drive!r}; drives: {', '.join(self.names)}{did_you_mean(drive, self.names)}"
             ) from None
 
     def pressures(self, drive: str) -> np.ndarray:

@@ -47,13 +47,16 @@ class ServoParams:
       kv_ma_s_per_m: velocity gain, mA s/m.
       kf_ma_per_n: force (pressure) gain, mA/N.
       ki_ma_per_m_s: integral gain, mA/(m s).
-      integral_limit_ma: anti-windup clamp, mA.
+      integral_limit_ma: anti-windup clamp, mA; assumed 80, 40 % of the 200 mA linear zone.
       integral_window_m: integrate only this close to the target, m; the
         integral must not wind up during the fast part of a move.
       hold_band_m: close the valve inside this error at rest; 20 um, one encoder count.
-      hold_speed_m_s: "at rest" below this estimated speed.
-      velocity_filter_hz: cut-off of the velocity estimate's low-pass.
-      force_highpass_hz: corner below which the force feedback lets go.
+      hold_speed_m_s: "at rest" below this estimated speed; assumed 2 mm/s, a tenth of
+        an encoder count per control period.
+      velocity_filter_hz: cut-off of the velocity estimate's low-pass; assumed 40 Hz, above
+        the loop's few hertz and below the 50 Hz dither and the encoder's count noise.
+      force_highpass_hz: corner below which the force feedback lets go; assumed 1 Hz, near
+        the axis' 0.8 Hz pneumatic mode, so the mode is damped but held friction is not fought.
     """
 
     kp_ma_per_m: float = 67800.0

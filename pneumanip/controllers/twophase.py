@@ -41,7 +41,8 @@ class TwoPhaseParams:
       phase1_limit_ma: largest phase-1 demand, mA (200: the valve fully open).
       kp2_ma_per_m: phase-2 ("small") gain, mA/m.
       ki2_ma_per_m_s: phase-2 integral gain, mA/(m s).
-      integral_limit_ma: anti-windup clamp of the integral term, mA.
+      integral_limit_ma: anti-windup clamp of the integral term, mA; assumed 60, 30 % of the
+        200 mA linear zone.
       deadband_compensation: jump the valve's closed zone (the seed's 500-600 mA).
     """
 

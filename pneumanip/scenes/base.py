@@ -14,6 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from pneumanip._validate import did_you_mean
 from pneumanip.actuators.air import mass_to_normal_litres
 from pneumanip.config import set_paths
 from pneumanip.errors import ConfigError, SimulationDiverged
@@ -125,12 +126,17 @@ class Scene(abc.ABC):
         for a in self.axes:
             if a.name == name:
                 return a
-        import difflib
-
         names = [a.name for a in self.axes]
-        close = difflib.get_close_matches(name, names, n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise ConfigError(f"unknown axis {name!r} for scene {self.name!r} (axes: {', '.join(names)}){hint}")
+        raise ConfigError(f"unknown axis {name!r} for scene {self.name!r} (axes: {', '.join(names)})"
+                          f"{did_you_mean(name, names)}")
+
+    def check_controller(self, name: str | None) -> str:
+        """``name`` (or the default) if it is one of the scene's controllers, else ConfigError."""
+        name = name or self.default_controller
+        if name not in self.controllers:
+            raise ConfigError(f"unknown controller {name!r} for scene {self.name!r} "
+                              f"(controllers: {', '.join(self.controllers)}){did_you_mean(name, self.controllers)}")
+        return name
 
     def configure(self, overrides: dict[str, object] | None = None) -> dict:
         """The default config with ``overrides`` (dotted path -> value) applied and validated."""
@@ -260,16 +266,7 @@ def run(
         raise ConfigError(f"duration must be a positive number of seconds, got {duration_s!r}")
     if duration_s > 3600:
         raise ConfigError(f"duration must be at most 3600 s, got {duration_s:g}")
-    controller = controller or scene.default_controller
-    if controller not in scene.controllers:
-        import difflib
-
-        close = difflib.get_close_matches(controller, scene.controllers, n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise ConfigError(
-            f"unknown controller {controller!r} for scene {scene.name!r} "
-            f"(controllers: {', '.join(scene.controllers)}){hint}"
-        )
+    controller = scene.check_controller(controller)
     cfg = set_paths(config if config is not None else scene.default_config(), overrides or {})
     s0, r0 = scene.default_task()
     starts = {**s0, **(starts or {})}
@@ -364,11 +361,7 @@ def scene_names() -> list[str]:
 def get_scene(name: str) -> Scene:
     """The scene called ``name``; unknown names list the scenes and the closest."""
     if name not in _REGISTRY:
-        import difflib
-
-        close = difflib.get_close_matches(name, list(_REGISTRY), n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise ConfigError(f"unknown scene {name!r} (scenes: {', '.join(scene_names())}){hint}")
+        raise ConfigError(f"unknown scene {name!r} (scenes: {', '.join(scene_names())}){did_you_mean(name, _REGISTRY)}")
     return _REGISTRY[name]()
 
 
