@@ -1,11 +1,22 @@
 """Shared helpers for the tests: small inline models and drives."""
 
 import mujoco
+import numpy as np
 import pytest
 
 from pneumanip.actuators.cylinders import origa_p210
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.valves import ProportionalValve
+
+SEED_ARM = dict(
+    piston_area_m2=np.pi * 0.016**2,  # a 32 mm bore
+    lever_m=0.03,
+    mass_kg=3.0,
+    arm_length_m=0.6,
+    pressure_pa=4e5,
+    volume_m3=8e-5,
+)
+"""Plausible Tsiclon numbers for the seed's third-order model (the LQR and observer tests)."""
 
 SLIDE_XML = """
 <mujoco>

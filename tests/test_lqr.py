@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import scipy.integrate
 import scipy.linalg
+from conftest import SEED_ARM as ARM  # noqa: E402
 
 from pneumanip.controllers.lqr import (
     LQRDesign,
@@ -26,14 +27,6 @@ from pneumanip.controllers.lqr import (
 )
 from pneumanip.errors import ConfigError
 
-ARM = dict(
-    piston_area_m2=np.pi * 0.016**2,
-    lever_m=0.03,
-    mass_kg=3.0,
-    arm_length_m=0.6,
-    pressure_pa=4e5,
-    volume_m3=8e-5,
-)
 Q_ARM = np.diag([0.0, 1.0, 1e-11])
 RHO = 1e-13
 

@@ -11,19 +11,12 @@ import control
 import numpy as np
 import pytest
 import scipy.signal
+from conftest import SEED_ARM as ARM  # noqa: E402
 
 from pneumanip.controllers.lqr import seed_coefficients, seed_model
 from pneumanip.controllers.observers import KalmanFilter, Luenberger, zoh
 from pneumanip.errors import ConfigError
 
-ARM = dict(
-    piston_area_m2=np.pi * 0.016**2,
-    lever_m=0.03,
-    mass_kg=3.0,
-    arm_length_m=0.6,
-    pressure_pa=4e5,
-    volume_m3=8e-5,
-)
 A, B = seed_model(*seed_coefficients(**ARM))
 DT = 0.01
 QN = np.diag([1e-4**2, 1e-6**2, 100.0**2])
