@@ -319,7 +319,7 @@ def cmd_tune(args) -> int:
     progress.done()
     out = {"scene": scene.name, "controller": args.controller, "seed": args.seed, "cost": res.cost,
            "default_cost": res.default_cost, "evaluations": res.evaluations, "parameters": res.best,
-           "interrupted": res.interrupted}
+           "interrupted": res.interrupted, "best": res.best_stats, "defaults": res.default_stats}
     if args.out:
         with open(args.out, "w") as f:
             json.dump(out, f, indent=1)
@@ -335,6 +335,13 @@ def cmd_tune(args) -> int:
               f"{res.evaluations} evaluations of {args.robust} runs")
         for k, v in res.best.items():
             print(f"  --set {k}={v:.6g}")
+        unit = scene.axes[0].unit
+        print(f"over the {args.robust} Monte Carlo runs (band {_fmt(res.best_stats['band'], unit)}):")
+        for label, st in (("tuned", res.best_stats), ("defaults", res.default_stats)):
+            e, t = st["steady_state_error"], st["settling_time_s"]
+            settle = "-" if t["p50"] is None else f"p50 {t['p50']:.3f} s, max {t['max']:.3f} s"
+            print(f"  {label:8s} ss error p50 {_fmt(e['p50'], unit)}, max {_fmt(e['max'], unit)}; "
+                  f"settling {settle}; unsettled {st['unsettled']}")
         if args.out:
             print(f"written to {args.out}: pass it to run/sweep with --params {args.out}")
     return EXIT_OK

@@ -139,7 +139,10 @@ def test_smoke_tune_writes_parameters_that_run_accepts(tmp_path, capsys):
     assert main(["tune", "gantry", "--controller", "servo", "--budget", "10", "--robust", "1", "--duration", "0.2",
                  "--out", str(best), "--no-progress"]) == 0
     assert "--set servo.kp_ma_per_m=" in capsys.readouterr().out
-    params = json.loads(best.read_text())["parameters"]
+    saved = json.loads(best.read_text())
+    assert saved["evaluations"] == 10  # within the budget
+    assert set(saved["best"]["steady_state_error"]) == {"p50", "p95", "p99", "max"} and "defaults" in saved
+    params = saved["parameters"]
     assert set(params) == {"servo.kp_ma_per_m", "servo.kv_ma_s_per_m", "servo.kf_ma_per_n", "servo.ki_ma_per_m_s",
                            "servo.integral_window_m"}
     assert main(["run", "gantry", "--controller", "servo", "--params", str(best), "--duration", "0.1", "--json"]) == 0

@@ -19,8 +19,9 @@ import numpy as np
 from scipy.optimize import differential_evolution
 
 from pneumanip.errors import ConfigError
+from pneumanip.metrics import settling_time
 from pneumanip.scenes.base import Scene, run
-from pneumanip.sweep import DEFAULT_VARIATIONS, Distribution, plan
+from pneumanip.sweep import DEFAULT_VARIATIONS, Distribution, _pct, plan
 
 # parameter -> (low, high, log-scaled) search ranges, per scene and controller
 SPACES = {
@@ -56,6 +57,8 @@ class TuneResult:
     evaluations: int
     history: list[tuple[dict, float]]
     interrupted: bool = False
+    best_stats: dict = dataclasses.field(default_factory=dict)
+    default_stats: dict = dataclasses.field(default_factory=dict)
 
 
 def _cost(result, axis: str, band: float, overshoot_max: float, duration: float) -> float:
@@ -114,10 +117,24 @@ def tune(scene: Scene, controller: str, *, budget: int = 200, robust: int = 8, s
             out[name] = float(math.exp(zi)) if log else float(zi)
         return out
 
+    def batch(params: dict):
+        return run(scene, controller=controller, duration_s=duration, overrides=params, nsim=robust, seeds=seeds,
+                   vary=values, nthread=nthread)
+
     def evaluate(params: dict) -> float:
-        r = run(scene, controller=controller, duration_s=duration, overrides=params, nsim=robust, seeds=seeds,
-                vary=values, nthread=nthread)
-        return _cost(r, ax.name, band, omax, duration)
+        return _cost(batch(params), ax.name, band, omax, duration)
+
+    def stats(params: dict) -> tuple[float, dict]:
+        """Cost and the Monte Carlo percentiles of the judged axis' metrics."""
+        r = batch(params)
+        ms = r.metrics[ax.name]
+        k = [a.name for a in r.axes].index(ax.name)
+        settle = [settling_time(r.t, r.position[:, i, k] - m.target, band) for i, m in enumerate(ms)]
+        out = {"steady_state_error": _pct([m.steady_state_error for m in ms]),
+               "settling_time_s": _pct([t for t in settle if t is not None]),
+               "overshoot": _pct([m.overshoot for m in ms]), "unsettled": sum(t is None for t in settle),
+               "band": band}
+        return _cost(r, ax.name, band, omax, duration), out
 
     def objective(z):
         params = decode(z)
@@ -142,5 +159,7 @@ def tune(scene: Scene, controller: str, *, budget: int = 200, robust: int = 8, s
         return TuneResult(best=params, cost=cost, default_cost=float("nan"), evaluations=len(history),
                           history=history, interrupted=True)
     best = decode(res.x)
-    return TuneResult(best=best, cost=float(res.fun), default_cost=evaluate({}), evaluations=len(history),
-                      history=history)
+    cost, best_stats = stats(best)
+    default_cost, default_stats = stats({})
+    return TuneResult(best=best, cost=cost, default_cost=default_cost, evaluations=len(history), history=history,
+                      best_stats=best_stats, default_stats=default_stats)
