@@ -1,5 +1,7 @@
 """MJCF models shipped with the package, one folder per machine."""
 
+import copy
+import functools
 from pathlib import Path
 
 import mujoco
@@ -12,6 +14,11 @@ def path(robot: str, file: str = "scene.xml") -> Path:
     return ROOT / robot / file
 
 
-def load(robot: str, file: str = "scene.xml") -> mujoco.MjModel:
-    """Compile ``mjcf/<robot>/<file>``."""
+@functools.lru_cache(maxsize=16)
+def _compiled(robot: str, file: str) -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_path(str(path(robot, file)))
+
+
+def load(robot: str, file: str = "scene.xml") -> mujoco.MjModel:
+    """``mjcf/<robot>/<file>`` compiled: a fresh copy each call (compiled once per process)."""
+    return copy.copy(_compiled(robot, file))
