@@ -268,3 +268,21 @@ def test_each_port_sees_the_valve_after_its_own_line_delay():
     assert delays == [3, 12]
     # the chamber integrates the step after the valve's opening reaches it
     assert first == [delays[0] + 1, delays[1] + 1]
+
+
+def test_incompatible_or_missing_models_are_refused_clearly():
+    from pneumanip import mjcf
+
+    with pytest.raises(ConfigError, match=r"no MJCF file 'scene.xml' for robot 'gantri' \(robots: bench, gantry, tsiclon\)"):
+        mjcf.load("gantri")
+    ball = mujoco.MjModel.from_xml_string("""<mujoco><worldbody><body><joint name="b" type="ball"/>
+        <geom size="0.1" mass="1"/></body></worldbody><actuator><motor name="m" joint="b" gear="1 0 0"/></actuator>
+        </mujoco>""")
+    with pytest.raises(ConfigError, match=r"drives a ball or free joint; a cylinder needs a hinge or slide joint"):
+        Simulation(ball, [PneumaticDrive("x", "m", origa_p210())], keyframe=None)
+    limited = mujoco.MjModel.from_xml_string(SPRING.format(actuator='<motor name="x" joint="x" ctrlrange="-1 1"/>'))
+    with pytest.raises(ConfigError, match=r"must not be ctrllimited"):
+        Simulation(limited, [PneumaticDrive("x", "x", origa_p210())], keyframe=None)
+    with pytest.raises(ConfigError, match=r"keyframe 'home' not in the model"):
+        Simulation(mujoco.MjModel.from_xml_string(SPRING.format(actuator='<motor name="x" joint="x"/>')),
+                   [PneumaticDrive("x", "x", origa_p210())])

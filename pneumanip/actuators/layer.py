@@ -100,6 +100,11 @@ class PneumaticLayer:
                     f"drive {d.name!r}: actuator {d.actuator!r} must not be ctrllimited; "
                     "the pneumatic force is limited by the pressures"
                 )
+            free_or_ball = (int(mujoco.mjtJoint.mjJNT_BALL), int(mujoco.mjtJoint.mjJNT_FREE))
+            if model.actuator_trntype[aid] == mujoco.mjtTrn.mjTRN_JOINT and int(
+                    model.jnt_type[model.actuator_trnid[aid, 0]]) in free_or_ball:
+                raise ConfigError(f"drive {d.name!r}: actuator {d.actuator!r} drives a ball or free joint; a "
+                                  "cylinder needs a hinge or slide joint, a tendon or a slider-crank")
             self.act[j] = aid
             if d.friction.model == "lugre":
                 self.fkind[j] = K.FRICTION_LUGRE  # a force law: any transmission

@@ -16,7 +16,16 @@ def path(robot: str, file: str = "scene.xml") -> Path:
 
 @functools.lru_cache(maxsize=16)
 def _compiled(robot: str, file: str) -> mujoco.MjModel:
-    return mujoco.MjModel.from_xml_path(str(path(robot, file)))
+    from pneumanip.errors import ConfigError
+
+    f = path(robot, file)
+    if not f.is_file():
+        robots = sorted(p.name for p in ROOT.iterdir() if p.is_dir() and not p.name.startswith("_"))
+        raise ConfigError(f"no MJCF file {file!r} for robot {robot!r} (robots: {', '.join(robots)})")
+    try:
+        return mujoco.MjModel.from_xml_path(str(f))
+    except ValueError as exc:  # MuJoCo's compiler error, one line
+        raise ConfigError(f"{f}: MuJoCo cannot compile it: {str(exc).splitlines()[0]}") from None
 
 
 def load(robot: str, file: str = "scene.xml") -> mujoco.MjModel:
