@@ -272,7 +272,8 @@ def cmd_sweep(args) -> int:
                     results.append(json.loads(line))
                 except ValueError:
                     continue
-        results = [r for r in results if r["index"] < args.n]
+        latest = {r["index"]: r for r in results if r["index"] < args.n}  # a re-run lost run: its last line
+        results = [latest[i] for i in sorted(latest)]
     stats = sw.percentiles(results)
     summary = {"scene": scene.name, "n": args.n, "seed": args.seed, "wall_s": wall, **stats}
     if args.json:

@@ -8,14 +8,16 @@ import re
 
 from pneumanip.errors import ConfigError
 
+# unit -> (multiplier, divisor): decimal prefixes divide, so "350mm" is exactly 0.35 (350 / 1000),
+# not 350 * 0.001 = 0.35000000000000003
 _UNITS = {
-    "m": 1.0, "mm": 1e-3, "cm": 1e-2, "um": 1e-6,
-    "rad": 1.0, "deg": math.pi / 180.0,
-    "s": 1.0, "ms": 1e-3,
-    "pa": 1.0, "kpa": 1e3, "mpa": 1e6, "bar": 1e5,
-    "kg": 1.0, "g": 1e-3,
-    "n": 1.0, "kgf": 9.80665,
-    "ma": 1.0, "hz": 1.0, "lpm": 1.0,
+    "m": (1.0, 1.0), "mm": (1.0, 1e3), "cm": (1.0, 1e2), "um": (1.0, 1e6),
+    "rad": (1.0, 1.0), "deg": (math.pi, 180.0),
+    "s": (1.0, 1.0), "ms": (1.0, 1e3),
+    "pa": (1.0, 1.0), "kpa": (1e3, 1.0), "mpa": (1e6, 1.0), "bar": (1e5, 1.0),
+    "kg": (1.0, 1.0), "g": (1.0, 1e3),
+    "n": (1.0, 1.0), "kgf": (9.80665, 1.0),
+    "ma": (1.0, 1.0), "hz": (1.0, 1.0), "lpm": (1.0, 1.0),
 }
 _NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?inf|nan)\s*([a-zA-Z]*)\s*$")
 
@@ -33,7 +35,7 @@ def parse_value(text: str, *, what: str = "value") -> float:
         factor = _UNITS.get(unit.lower())
         if factor is None:
             raise ConfigError(f"{what}: unknown unit {unit!r} in {text!r}; known: {', '.join(sorted(_UNITS))}")
-        value *= factor
+        value = value * factor[0] / factor[1]
     return value
 
 

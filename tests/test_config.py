@@ -29,3 +29,17 @@ def test_unknown_path_names_the_closest():
                                           r"drives.x.friction.static_n"):
         set_path(TREE, "drives.x.fricton.static_n", 1.0)
     assert "drives.x.valve.dither_hz" in leaf_paths(TREE)
+
+
+def test_units_convert_decimal_prefixes_exactly():
+    """Oracle: the decimal value typed; 350 mm is 0.35 m to the last bit, as the API's 0.35."""
+    import math
+
+    from pneumanip.units import parse_value
+
+    assert parse_value("350mm") == 0.35
+    assert parse_value("125mm") == 0.125
+    assert parse_value("20um") == 20e-6
+    assert parse_value("1500ms") == 1.5
+    assert parse_value("5bar") == 5e5
+    assert abs(parse_value("30deg") - math.pi / 6) <= 1e-16

@@ -148,7 +148,8 @@ def tune(scene: Scene, controller: str, *, budget: int = 200, robust: int = 8, s
     # scipy's population is popsize x (number of parameters); generations = 1 + maxiter: stay in budget
     npar = len(names)
     popsize = max(1, min(15, budget // (4 * npar)))
-    maxiter = max(0, budget // (popsize * npar) - 1)
+    population = max(5, popsize * npar)  # scipy never uses fewer than 5 members
+    maxiter = max(0, budget // population - 1)
     try:
         res = differential_evolution(objective, bounds, seed=seed, popsize=popsize, maxiter=maxiter,
                                      polish=False, tol=0.0, init="latinhypercube")
