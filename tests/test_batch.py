@@ -31,12 +31,10 @@ def test_batch_equals_runs_one_by_one_bit_for_bit():
     assert np.ptp(batch.position[-1, :, 0]) > 0  # the three really differ
 
 
-def test_large_batches_on_numba_threads_equal_single_runs():
-    """From 64 simulations the layer runs on numba's thread pool; still bit for bit the single runs."""
-    from pneumanip.actuators.layer import PARALLEL_FROM
-
+def test_a_large_batch_on_the_thread_pool_equals_single_runs():
+    """64 simulations on MuJoCo's batch threads: still bit for bit the single runs."""
     scene = get_scene("gantry")
-    n = PARALLEL_FROM
+    n = 64
     seeds = np.arange(n) + 500
     vary = {"payload_kg": np.linspace(23.0, 60.0, n)}
     batch = run(scene, controller="servo", duration_s=0.15, nsim=n, seeds=seeds, vary=vary)

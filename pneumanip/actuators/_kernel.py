@@ -9,7 +9,7 @@ modelled: :mod:`.chamber`, :mod:`.valves`, :mod:`.tubes`, :mod:`.friction`.
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from pneumanip.actuators.air import K_AIR, P_ATM, R_AIR
 from pneumanip.actuators.orifice import iso_edge
@@ -265,19 +265,6 @@ def step(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub):
         if bad == 0:
             bad = b
     return bad
-
-
-@njit(cache=True, parallel=True)
-def step_parallel(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub):
-    """:func:`step` with the simulations spread over numba's threads (for large batches)."""
-    nsim = S.shape[0]
-    flags = np.zeros(nsim, np.int64)
-    for i in prange(nsim):
-        flags[i] = _simulation(i, P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub)
-    for i in range(nsim):
-        if flags[i] != 0:
-            return flags[i]
-    return 0
 
 
 def empty_state(nsim: int, ndrive: int) -> np.ndarray:

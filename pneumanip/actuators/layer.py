@@ -28,10 +28,6 @@ from pneumanip.actuators.friction import NMAP
 from pneumanip.actuators.valves import PROPORTIONAL
 from pneumanip.errors import ConfigError, SimulationDiverged
 
-PARALLEL_FROM = 64
-"""Batches of at least this many simulations step the layer on numba's thread pool."""
-
-
 class PneumaticLayer:
     """Pneumatic drives of ``nsim`` simulations of one MuJoCo model.
 
@@ -146,8 +142,9 @@ class PneumaticLayer:
         self.BUF = np.zeros((nsim, self.ndrive, nbuf))
         self.S = K.empty_state(nsim, self.ndrive)
         self.cmd = np.zeros((nsim, self.ndrive))
-        # numba's threads pay off from a few dozen simulations; one simulation stays serial
-        self._step = K.step_parallel if nsim >= PARALLEL_FROM else K.step
+        # serial on purpose: numba's thread pool, spinning after each parallel region, takes the
+        # cores from MuJoCo's batch threads (measured: 7.9 against 6.4 us per simulation-step at 1024)
+        self._step = K.step
         self.reset()
 
     def reseed(self, seeds) -> None:
