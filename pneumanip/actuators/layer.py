@@ -28,6 +28,7 @@ from pneumanip.actuators.friction import NMAP
 from pneumanip.actuators.valves import PROPORTIONAL
 from pneumanip.errors import ConfigError, SimulationDiverged
 
+
 class PneumaticLayer:
     """Pneumatic drives of ``nsim`` simulations of one MuJoCo model.
 

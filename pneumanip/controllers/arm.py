@@ -561,6 +561,10 @@ class _ArmBase:
         self.u = np.zeros(n)
         self.s = np.zeros(n)
         self.saturated = np.zeros(n, bool)
+        # the encoder's filtered difference (used by every estimator for the velocity or as a fallback)
+        self.v = np.zeros(n)
+        self.x_prev = self.start.copy()
+        self.alpha = 1.0 - math.exp(-2 * math.pi * self.params.velocity_filter_hz * self.period_s)
         self.groups = self._groups(self.target)
         self.K = np.zeros((n, self.nk))
         for idx, r in self.groups:
@@ -663,9 +667,6 @@ class ArmLQR(_ArmBase):
     def reset(self, start, target) -> None:
         super().reset(start, target)
         n = self.target.shape[0]
-        self.v = np.zeros(n)
-        self.x_prev = self.start.copy()
-        self.alpha = 1.0 - math.exp(-2 * math.pi * self.params.velocity_filter_hz * self.period_s)
         self.kf = []
         if self.estimator == "observer":
             for idx, r in self.groups:
@@ -928,10 +929,6 @@ class ArmNonlinearLQR(_ArmBase):
 
     def reset(self, start, target) -> None:
         super().reset(start, target)
-        n = self.target.shape[0]
-        self.v = np.zeros(n)
-        self.x_prev = self.start.copy()
-        self.alpha = 1.0 - math.exp(-2 * math.pi * self.params.velocity_filter_hz * self.period_s)
         self.p0 = np.array([self._designs[r].lin.x0[2:] for r in self.target])
 
     def update(self, t: float) -> None:
