@@ -22,6 +22,16 @@ class _Parser(argparse.ArgumentParser):
         raise ConfigError(f"{self.prog}: {message}")
 
 
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None
+    if not 0 <= value < 2**63:
+        raise argparse.ArgumentTypeError(f"must be an integer in [0, 2^63), got {value}")
+    return value
+
+
 def _build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="pneumanip", description="Servo-pneumatic manipulators on MuJoCo.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -30,7 +40,7 @@ def _build_parser() -> argparse.ArgumentParser:
     def common(q):
         q.add_argument("scene")
         q.add_argument("--controller")
-        q.add_argument("--seed", type=int, default=0)
+        q.add_argument("--seed", type=_seed, default=0)
         q.add_argument("--duration", help="simulated time, e.g. 2 or 1500ms")
         q.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", help="override a parameter")
         q.add_argument("--params", metavar="FILE", help="a JSON file of PATH: VALUE overrides (from tune)")
@@ -59,7 +69,7 @@ def _build_parser() -> argparse.ArgumentParser:
     t.add_argument("--controller", required=True)
     t.add_argument("--budget", type=int, default=200)
     t.add_argument("--robust", type=int, default=8)
-    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--seed", type=_seed, default=0)
     t.add_argument("--duration")
     t.add_argument("--band", help="settling and steady-state band, e.g. 0.05mm (default: the axis')")
     t.add_argument("--out", metavar="FILE", help="write the best parameters (JSON, for --params)")
@@ -238,6 +248,9 @@ def cmd_sweep(args) -> int:
         _check_writable(args.out, "--out")
         if os.path.exists(args.out) and not args.resume:
             raise ConfigError(f"--out {args.out} exists; pass --resume to continue it, or choose another file")
+    if args.resume and os.path.exists(args.out):
+        sw._drop_torn_tail(args.out)  # a half-written last line is not a finished run
+        sw.check_resume(args.out, runs)
     done = sw.done_indices(args.out) if args.resume else set()
     todo = [r for r in runs if r["index"] not in done]
     executor = None

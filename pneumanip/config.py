@@ -80,7 +80,9 @@ def _coerce(old, value, path: str):
             raise ConfigError(f"{path} must be text, got {value!r}")
         return value
     if isinstance(old, tuple) and isinstance(value, (tuple, list)):
-        return tuple(value)
+        if len(value) != len(old):
+            raise ConfigError(f"{path} takes {len(old)} values, got {len(value)}: {value!r}")
+        return tuple(_coerce(o, v, f"{path}[{i}]") for i, (o, v) in enumerate(zip(old, value, strict=True)))
     raise ConfigError(f"{path} cannot be set from the command line (it is a {type(old).__name__})")
 
 

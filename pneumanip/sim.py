@@ -172,7 +172,7 @@ class Simulation:
         """``(nsim, nfatal)`` counts of the MuJoCo warnings that invalidate a run."""
         if self.batch is None:
             return np.array([[self.data.warning[w].number for w in _FATAL]])
-        return self.batch.warning[:, [int(w) for w in _FATAL], 0]
+        return self.batch.warning[:, [int(w) for w in _FATAL], 1]  # (lastinfo, number)
 
     def check_warnings(self) -> None:
         """Raise :class:`SimulationDiverged` if MuJoCo warned since the last check."""

@@ -90,6 +90,15 @@ def plan(scene: Scene, n: int, vary: dict[str, Distribution], seed: int, overrid
     samples = {p: d.sample(rng, n) for p, d in vary.items()}
     for path, values in samples.items():  # every sampled value must be valid before anything runs
         scene.check_vary(cfg, path, values)
+    for name, drive in cfg.get("drives", {}).items():  # and each run's pair of dry-friction values
+        static = samples.get(f"drives.{name}.friction.static_n", drive.friction.static_n)
+        coulomb = samples.get(f"drives.{name}.friction.coulomb_n", drive.friction.coulomb_n)
+        bad = np.nonzero(np.broadcast_to(coulomb, (n,)) > np.broadcast_to(static, (n,)))[0]
+        if bad.size:
+            raise ConfigError(f"drive {name!r}: the varied friction gives coulomb_n above static_n in {bad.size} of "
+                              f"{n} runs (first: run {bad[0]}); narrow the ranges")
+    if seed < 0:
+        raise ConfigError(f"--seed must be >= 0, got {seed}")
     return [{"index": i, "seed": int(seeds[i]), "params": {p: float(v[i]) for p, v in samples.items()}}
             for i in range(n)]
 
@@ -132,6 +141,21 @@ def _drop_torn_tail(path: str) -> None:
         data = f.read()
         if data and not data.endswith(b"\n"):
             f.truncate(data.rfind(b"\n") + 1)
+
+
+def check_resume(path: str, runs: list[dict]) -> None:
+    """Refuse to resume a file whose finished runs were planned differently (seed, parameters)."""
+    planned = {r["index"]: r for r in runs}
+    with open(path) as f:
+        for k, line in enumerate(f):
+            try:
+                rec = json.loads(line)
+            except ValueError:
+                continue
+            want = planned.get(rec.get("index"))
+            if want is not None and (rec.get("seed") != want["seed"] or rec.get("params") != want["params"]):
+                raise ConfigError(f"--resume {path}: line {k + 1} (run {rec.get('index')}) was planned with another "
+                                  "--seed, --n or --vary; resume with the sweep's own arguments")
 
 
 def done_indices(path: str) -> set[int]:

@@ -5,11 +5,12 @@ Every value is converted to SI at this edge; a bare number is taken as SI.
 
 import math
 import re
+from decimal import Decimal
 
 from pneumanip.errors import ConfigError
 
-# unit -> (multiplier, divisor): decimal prefixes divide, so "350mm" is exactly 0.35 (350 / 1000),
-# not 350 * 0.001 = 0.35000000000000003
+# unit -> (multiplier, divisor). Decimal factors are applied in decimal arithmetic, so "350mm"
+# and "123.4mm" are exactly the floats 0.35 and 0.1234 (not 350 * 0.001 = 0.35000000000000003)
 _UNITS = {
     "m": (1.0, 1.0), "mm": (1.0, 1e3), "cm": (1.0, 1e2), "um": (1.0, 1e6),
     "rad": (1.0, 1.0), "deg": (math.pi, 180.0),
@@ -35,7 +36,10 @@ def parse_value(text: str, *, what: str = "value") -> float:
         factor = _UNITS.get(unit.lower())
         if factor is None:
             raise ConfigError(f"{what}: unknown unit {unit!r} in {text!r}; known: {', '.join(sorted(_UNITS))}")
-        value = value * factor[0] / factor[1]
+        if unit.lower() == "deg":
+            value = value * factor[0] / factor[1]
+        else:  # decimal factors: exact from the digits typed, then rounded once
+            value = float(Decimal(number) * Decimal(repr(factor[0])) / Decimal(repr(factor[1])))
     return value
 
 

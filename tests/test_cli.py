@@ -76,6 +76,10 @@ BAD = [
     (["sweep", "gantry", "--n", "4", "--vary", "drives.x.cylinder.bore_m=uniform:0.02:0.03", "--out", "o.jsonl"], r"'drives.x.cylinder.bore_m' cannot vary per simulation; vary one of: payload_kg, friction_scale"),
     (["sweep", "gantry", "--n", "4", "--set", "drives.x.friction.static_n=0", "--set", "drives.x.friction.coulomb_n=0", "--vary", "drives.x.friction.static_n=uniform:1:2"], r"drive 'x' has no dry friction to vary"),
     (["sweep", "gantry", "--n", "3000000"], r"--n must be at most 2,000,000 per sweep"),
+    (["sweep", "gantry", "--n", "20", "--vary", "drives.x.friction.coulomb_n=uniform:10:34", "--vary", "drives.x.friction.static_n=uniform:25:40", "--out", "o.jsonl"], r"drive 'x': the varied friction gives coulomb_n above static_n in \d+ of 20 runs"),
+    (["sweep", "tsiclon", "--n", "2", "--vary", "payload_kg=uniform:1:2"], r"payload_kg cannot vary per simulation in scene 'tsiclon'"),
+    (["run", "gantry", "--seed", "-1"], r"argument --seed: must be an integer in \[0, 2\^63\), got -1"),
+    (["sweep", "gantry", "--n", "2", "--seed", "-3"], r"argument --seed: must be an integer in \[0, 2\^63\)"),
     (["run", "gantry", "--set", "friction_scale=-1"], r"friction_scale must be >= 0, got -1"),
     (["sweep", "gantry", "--n", "4", "--out", "/nonexistent-dir/x.jsonl"], r"directory /nonexistent-dir does not exist"),
     (["sweep", "gantry", "--n", "4", "--chunk", "0"], r"--chunk must be at least 1"),
@@ -156,6 +160,7 @@ def test_smoke_tune_writes_parameters_that_run_accepts(tmp_path, capsys):
     ('[1, 2]', r"expected a JSON object of PATH: VALUE, got a list"),
     ('{"payload_kg": "heavy"}', r"payload_kg: cannot read 'heavy'"),
     ('{"drives.x.frictio.static_n": 3}', r"unknown parameter 'drives.x.frictio.static_n'"),
+    ('{"drives.z.initial_gauge_pa": [0, 1e5, 2e5]}', r"drives.z.initial_gauge_pa takes 2 values, got 3"),
     ("{not json", r"cannot read a JSON object"),
 ])
 def test_bad_parameter_files_give_one_line_and_exit_2(content, message, tmp_path, capsys):
@@ -172,3 +177,22 @@ def test_coupled_parameters_can_change_together(capsys):
     """Coulomb must not exceed breakaway: lowering both at once is accepted, in either order."""
     assert main(["run", "gantry", "--duration", "0.05", "--json", "--set", "drives.x.friction.static_n=10",
                  "--set", "drives.x.friction.coulomb_n=8"]) == 0
+
+
+def test_resume_refuses_a_file_planned_otherwise(tmp_path, capsys):
+    out = tmp_path / "runs.jsonl"
+    assert main(["sweep", "gantry", "--n", "2", "--seed", "1", "--duration", "0.05", "--out", str(out),
+                 "--no-progress"]) == 0
+    assert main(["sweep", "gantry", "--n", "3", "--seed", "2", "--duration", "0.05", "--out", str(out), "--resume",
+                 "--no-progress"]) == 2
+    assert "was planned with another --seed, --n or --vary" in capsys.readouterr().err
+
+
+def test_resume_reruns_a_last_run_whose_line_lost_only_its_newline(tmp_path, capsys):
+    out = tmp_path / "runs.jsonl"
+    args = ["sweep", "gantry", "--n", "3", "--duration", "0.05", "--out", str(out), "--no-progress", "--json"]
+    assert main(args) == 0
+    capsys.readouterr()
+    out.write_text(out.read_text().rstrip("\n"))
+    assert main(args + ["--resume"]) == 0
+    assert sorted(json.loads(line)["index"] for line in out.read_text().splitlines()) == [0, 1, 2]

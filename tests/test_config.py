@@ -38,6 +38,9 @@ def test_units_convert_decimal_prefixes_exactly():
     from pneumanip.units import parse_value
 
     assert parse_value("350mm") == 0.35
+    assert parse_value("123.4mm") == 0.1234
+    assert parse_value("5.1bar") == 510000.0
+    assert parse_value("3.5kgf") == 34.323275
     assert parse_value("125mm") == 0.125
     assert parse_value("20um") == 20e-6
     assert parse_value("1500ms") == 1.5

@@ -68,11 +68,12 @@ def test_ctrl_c_exits_130_and_says_so(monkeypatch, capsys):
     assert "interrupted" in capsys.readouterr().err
 
 
-def test_a_mujoco_warning_invalidates_the_run():
+@pytest.mark.parametrize("nsim", [1, 2])
+def test_a_mujoco_warning_invalidates_the_run(nsim):
     def blow_up(sim):
         sim.qvel[0, 0] = 1e12  # MuJoCo flags BADQACC/BADQVEL
 
-    r = run(get_scene("gantry"), duration_s=0.5, recorder=_Inject(0.1, blow_up))
+    r = run(get_scene("gantry"), duration_s=0.5, nsim=nsim, recorder=_Inject(0.1, blow_up))
     assert r.error is not None and "MuJoCo warning mjWARN_BADQ" in r.error
     assert "t = 0.10" in r.error  # when it happened, not where MuJoCo's reset clock says
     assert np.all(np.diff(r.t) > 0) and r.t[-1] <= 0.102  # nothing after the reset is kept
@@ -219,3 +220,35 @@ def test_ctrl_c_in_tune_writes_the_best_so_far_and_exits_130(tmp_path, monkeypat
     assert code == 130 and "interrupted after 3 evaluations" in err and str(out) in err
     saved = json.loads(out.read_text())
     assert saved["interrupted"] and set(saved["parameters"]) >= {"servo.kp_ma_per_m"}
+
+
+def test_ctrl_c_after_the_search_keeps_its_result(tmp_path, monkeypatch, capsys):
+    import json
+
+    import pneumanip.controllers.tuning as tuning
+
+    real_run = tuning.run
+    calls = []
+
+    def interrupt_in_the_final_report(*a, **k):
+        calls.append(1)
+        if len(calls) > 10:  # the 10 evaluations of --budget 10 are done; the report runs are next
+            raise KeyboardInterrupt
+        return real_run(*a, **k)
+
+    monkeypatch.setattr(tuning, "run", interrupt_in_the_final_report)
+    out = tmp_path / "best.json"
+    code = main(["tune", "gantry", "--controller", "servo", "--budget", "10", "--robust", "1", "--duration", "0.05",
+                 "--out", str(out), "--no-progress"])
+    assert code == 130 and "interrupted after 10 evaluations" in capsys.readouterr().err
+    assert json.loads(out.read_text())["evaluations"] == 10
+
+
+def test_reseed_keeps_the_scenes_friction_scale():
+    scene = get_scene("gantry")
+    cfg = scene.configure({"friction_scale": 2.0})
+    sim = scene.build(cfg, nsim=2, seeds=np.array([0, 1]), nthread=1)
+    before = sim.layer.P[:, :, K.F_SCALE].copy()
+    sim.layer.reseed(np.array([0, 1]))
+    np.testing.assert_array_equal(sim.layer.P[:, :, K.F_SCALE], before)
+    np.testing.assert_allclose(before, 2.0 * sim.layer.run_scale)

@@ -280,6 +280,11 @@ def test_incompatible_or_missing_models_are_refused_clearly():
         </mujoco>""")
     with pytest.raises(ConfigError, match=r"drives a ball or free joint; a cylinder needs a hinge or slide joint"):
         Simulation(ball, [PneumaticDrive("x", "m", origa_p210())], keyframe=None)
+    in_parent = mujoco.MjModel.from_xml_string("""<mujoco><worldbody><body><joint name="b" type="ball"/>
+        <geom size="0.1" mass="1"/></body></worldbody><actuator><motor name="m" jointinparent="b" gear="1 0 0"/>
+        </actuator></mujoco>""")
+    with pytest.raises(ConfigError, match=r"drives a ball or free joint"):
+        Simulation(in_parent, [PneumaticDrive("x", "m", origa_p210())], keyframe=None)
     limited = mujoco.MjModel.from_xml_string(SPRING.format(actuator='<motor name="x" joint="x" ctrlrange="-1 1"/>'))
     with pytest.raises(ConfigError, match=r"must not be ctrllimited"):
         Simulation(limited, [PneumaticDrive("x", "x", origa_p210())], keyframe=None)

@@ -78,6 +78,9 @@ class PneumaticDrive:
         v.positive(name, "supply_temperature_k", self.supply_temperature_k)
         v.in_range(name, "exhaust_pa", self.exhaust_pa, 0.0, self.supply_pa, lo_open=True, hi_open=True)
         if self.initial_gauge_pa is not None:
+            if len(self.initial_gauge_pa) != 2:
+                raise v.ConfigError(f"{name}.initial_gauge_pa takes two pressures (A, B), "
+                                    f"got {self.initial_gauge_pa!r}")
             for i, p in enumerate(self.initial_gauge_pa):
                 v.in_range(name, f"initial_gauge_pa[{i}]", p, self.exhaust_pa - P_ATM, self.supply_gauge_pa)
         v.finite(name, "length_at_zero_m", self.length_at_zero_m)

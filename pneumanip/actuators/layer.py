@@ -98,8 +98,9 @@ class PneumaticLayer:
                     "the pneumatic force is limited by the pressures"
                 )
             free_or_ball = (int(mujoco.mjtJoint.mjJNT_BALL), int(mujoco.mjtJoint.mjJNT_FREE))
-            if model.actuator_trntype[aid] == mujoco.mjtTrn.mjTRN_JOINT and int(
-                    model.jnt_type[model.actuator_trnid[aid, 0]]) in free_or_ball:
+            on_joint = int(model.actuator_trntype[aid]) in (int(mujoco.mjtTrn.mjTRN_JOINT),
+                                                            int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
+            if on_joint and int(model.jnt_type[model.actuator_trnid[aid, 0]]) in free_or_ball:
                 raise ConfigError(f"drive {d.name!r}: actuator {d.actuator!r} drives a ball or free joint; a "
                                   "cylinder needs a hinge or slide joint, a tendon or a slider-crank")
             self.act[j] = aid
@@ -153,14 +154,18 @@ class PneumaticLayer:
         seeds = np.asarray(seeds, dtype=np.int64).reshape(-1)
         if seeds.shape != (self.nsim,):
             raise ConfigError(f"seeds must have shape ({self.nsim},), got {seeds.shape}")
+        if np.any(seeds < 0):
+            raise ConfigError(f"seeds must be >= 0, got {int(seeds.min())}")
+        factor = self.P[:, :, K.F_SCALE] / self.run_scale if hasattr(self, "run_scale") else 1.0
         self.seeds = seeds
         self.run_scale = np.ones((self.nsim, self.ndrive))
         for i in range(self.nsim):
             rng = np.random.default_rng([int(seeds[i]), 0x5EED])
             for j, d in enumerate(self.drives):
                 scale, fmap = d.friction.sample(rng)
-                self.P[i, j, K.F_SCALE] = self.run_scale[i, j] = scale
+                self.run_scale[i, j] = scale
                 self.MAP[i, j] = fmap
+        self.P[:, :, K.F_SCALE] = self.run_scale * factor  # a scene's friction_scale survives a reseed
 
     def _params(self, d: PneumaticDrive, model, aid: int) -> np.ndarray:
         p = np.zeros(K.NPAR)

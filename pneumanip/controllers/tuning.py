@@ -160,7 +160,11 @@ def tune(scene: Scene, controller: str, *, budget: int = 200, robust: int = 8, s
         return TuneResult(best=params, cost=cost, default_cost=float("nan"), evaluations=len(history),
                           history=history, interrupted=True)
     best = decode(res.x)
-    cost, best_stats = stats(best)
-    default_cost, default_stats = stats({})
+    try:
+        cost, best_stats = stats(best)
+        default_cost, default_stats = stats({})
+    except KeyboardInterrupt:  # the search finished: its result stands
+        return TuneResult(best=best, cost=float(res.fun), default_cost=float("nan"), evaluations=len(history),
+                          history=history, interrupted=True)
     return TuneResult(best=best, cost=cost, default_cost=default_cost, evaluations=len(history), history=history,
                       best_stats=best_stats, default_stats=default_stats)

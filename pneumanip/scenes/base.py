@@ -169,7 +169,7 @@ class Scene(abc.ABC):
         if len(parts) >= 3 and parts[0] == "drives" and ".".join(parts[2:]) in self._DRIVE_PATHS:
             for v in (lo, hi):  # the dataclass's own rules, at both ends of the range
                 set_path(config, path, v)
-            if parts[2] == "friction" and config["drives"][parts[1]].friction.model == "stribeck":
+            if parts[-1] in ("static_n", "coulomb_n") and config["drives"][parts[1]].friction.model == "stribeck":
                 f = config["drives"][parts[1]].friction
                 if f.static_n == 0 and f.coulomb_n == 0:
                     raise ConfigError(f"{path}: drive {parts[1]!r} has no dry friction to vary; give it a "

@@ -148,12 +148,16 @@ class Tsiclon(Scene):
         ctl.axes = (a.name,)
         return {a.name: ctl}
 
-    def vary(self, sim, config, path, values):
+    def check_vary(self, config, path, values):
         if path == "payload_kg":
             raise ConfigError(
                 "payload_kg cannot vary per simulation in scene 'tsiclon': the controllers' designs take "
                 "the hinge inertia from the compiled model; run one batch per payload (--set payload_kg=...)"
             )
+        return super().check_vary(config, path, values)
+
+    def vary(self, sim, config, path, values):
+        self.check_vary(config, path, values)
         return super().vary(sim, config, path, values)
 
 
