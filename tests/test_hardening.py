@@ -34,6 +34,19 @@ class _Inject:
         pass
 
 
+def _interrupt_after(n, real):
+    """``real``, raising KeyboardInterrupt from its (n + 1)-th call on: a Ctrl-C at a chosen moment."""
+    calls = []
+
+    def wrapped(*a, **k):
+        calls.append(1)
+        if len(calls) > n:
+            raise KeyboardInterrupt
+        return real(*a, **k)
+
+    return wrapped
+
+
 def _nan(sim):
     sim.layer.S[0, 0, K.PA] = np.nan
 
@@ -181,16 +194,7 @@ def test_ctrl_c_in_a_sweep_keeps_the_finished_runs_and_exits_130(tmp_path, monke
 
     from pneumanip import sweep as sw
 
-    real_chunk = sw.run_chunk
-    calls = []
-
-    def chunk_then_interrupt(*a, **k):
-        calls.append(1)
-        if len(calls) > 1:
-            raise KeyboardInterrupt
-        return real_chunk(*a, **k)
-
-    monkeypatch.setattr(sw, "run_chunk", chunk_then_interrupt)
+    monkeypatch.setattr(sw, "run_chunk", _interrupt_after(1, sw.run_chunk))
     out = tmp_path / "runs.jsonl"
     code = main(["sweep", "gantry", "--n", "4", "--chunk", "2", "--duration", "0.1", "--out", str(out), "--no-progress"])
     err = capsys.readouterr().err
@@ -203,16 +207,7 @@ def test_ctrl_c_in_tune_writes_the_best_so_far_and_exits_130(tmp_path, monkeypat
 
     import pneumanip.controllers.tuning as tuning
 
-    real_run = tuning.run
-    calls = []
-
-    def run_then_interrupt(*a, **k):
-        calls.append(1)
-        if len(calls) > 3:
-            raise KeyboardInterrupt
-        return real_run(*a, **k)
-
-    monkeypatch.setattr(tuning, "run", run_then_interrupt)
+    monkeypatch.setattr(tuning, "run", _interrupt_after(3, tuning.run))
     out = tmp_path / "best.json"
     code = main(["tune", "gantry", "--controller", "servo", "--budget", "20", "--robust", "1", "--duration", "0.1",
                  "--out", str(out), "--no-progress"])
@@ -227,16 +222,8 @@ def test_ctrl_c_after_the_search_keeps_its_result(tmp_path, monkeypatch, capsys)
 
     import pneumanip.controllers.tuning as tuning
 
-    real_run = tuning.run
-    calls = []
-
-    def interrupt_in_the_final_report(*a, **k):
-        calls.append(1)
-        if len(calls) > 10:  # the 10 evaluations of --budget 10 are done; the report runs are next
-            raise KeyboardInterrupt
-        return real_run(*a, **k)
-
-    monkeypatch.setattr(tuning, "run", interrupt_in_the_final_report)
+    # the 10 evaluations of --budget 10 finish; the report's runs are interrupted
+    monkeypatch.setattr(tuning, "run", _interrupt_after(10, tuning.run))
     out = tmp_path / "best.json"
     code = main(["tune", "gantry", "--controller", "servo", "--budget", "10", "--robust", "1", "--duration", "0.05",
                  "--out", str(out), "--no-progress"])
