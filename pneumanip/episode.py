@@ -124,6 +124,71 @@ def check_duration(duration_s: float) -> float:
     return float(duration_s)
 
 
+@dataclasses.dataclass
+class Episode:
+    """A scene's simulations built, placed at their starts and under their reset controllers, ready to step.
+
+    Attributes:
+      sim: the Simulation.
+      controllers: by label, in the order they are called every control period (a later one's valve
+        command replaces an earlier one's for the same drive).
+      qidx: ``(naxis,)`` each scene axis' address in ``qpos``.
+      start, target: ``(nsim, naxis)``, SI.
+      every: MuJoCo steps per control period.
+    """
+
+    sim: object
+    controllers: dict
+    qidx: np.ndarray
+    start: np.ndarray
+    target: np.ndarray
+    every: int
+
+    def control_period(self) -> None:
+        """One control period: every controller at the period's start time, then ``every`` MuJoCo steps
+        (with the layer) under the commands they wrote. Raises SimulationDiverged as ``sim.step`` does."""
+        t = self.sim.time
+        for ctl in self.controllers.values():
+            ctl.update(t)
+        self.sim.step(self.every)
+
+
+def start_episode(scene: Scene, configs: list[dict], config: dict, controller: str, starts: dict, targets: dict,
+                  seeds: np.ndarray, *, nthread: int = 0) -> Episode:
+    """The :class:`Episode` of validated trees ``configs`` (one per simulation) and controller ``controller``.
+
+    Args:
+      scene: the scene.
+      configs: one validated tree per simulation (:meth:`Scene.per_sim_configs`).
+      config: the batch's tree the controllers are built from.
+      controller: a checked controller name (:meth:`Scene.check_controller`).
+      starts, targets: every axis by name, SI; a value or an ``(nsim,)`` array each, checked.
+      seeds: ``(nsim,)`` per-simulation seeds.
+      nthread: batch threads (0: all cores).
+    """
+    nsim = len(configs)
+    sim = scene.build(configs, seeds=seeds, nthread=nthread)
+    ctrls = scene.build_controllers(controller, config, sim, seeds)
+    axes = scene.axes
+    qidx = np.array([sim.qpos_index(a.joint) for a in axes])
+    start = np.stack([np.broadcast_to(np.asarray(starts[a.name], float), (nsim,)) for a in axes], axis=1)
+    target = np.stack([np.broadcast_to(np.asarray(targets[a.name], float), (nsim,)) for a in axes], axis=1)
+    qpos = np.array(sim.qpos)
+    qpos[:, qidx] = start
+    sim.reset(qpos)
+    names = [a.name for a in axes]
+    for ctl in sorted(ctrls.values(), key=lambda c: not c.axes):  # sequencers (no axes of their own) last
+        cols = [names.index(a) for a in ctl.axes]
+        if not cols:  # a sequencer: it retargets the axis controllers
+            ctl.reset(start, target)
+        elif len(cols) == 1:
+            ctl.reset(start[:, cols[0]], target[:, cols[0]])
+        else:
+            ctl.reset(start[:, cols], target[:, cols])
+    every = max(1, int(round(scene.control_period_s / sim.dt)))
+    return Episode(sim, ctrls, qidx, start, target, every)
+
+
 def run(
     scene: Scene,
     *,
@@ -193,26 +258,9 @@ def run(
         seeds = seed + np.arange(nsim)
     seeds = np.asarray(seeds, dtype=np.int64)
 
-    sim = scene.build(configs, seeds=seeds, nthread=nthread)
-    ctrls = scene.build_controllers(controller, cfg, sim, seeds)
-    axes = scene.axes
-    qidx = np.array([sim.qpos_index(a.joint) for a in axes])
-    start = np.stack([np.broadcast_to(np.asarray(starts[a.name], float), (nsim,)) for a in axes], axis=1)
-    target = np.stack([np.broadcast_to(np.asarray(targets[a.name], float), (nsim,)) for a in axes], axis=1)
-    qpos = np.array(sim.qpos)
-    qpos[:, qidx] = start
-    sim.reset(qpos)
-    names = [a.name for a in axes]
-    for ctl in sorted(ctrls.values(), key=lambda c: not c.axes):  # sequencers (no axes of their own) last
-        cols = [names.index(a) for a in ctl.axes]
-        if not cols:  # a sequencer: it retargets the axis controllers
-            ctl.reset(start, target)
-        elif len(cols) == 1:
-            ctl.reset(start[:, cols[0]], target[:, cols[0]])
-        else:
-            ctl.reset(start[:, cols], target[:, cols])
-
-    every = max(1, int(round(scene.control_period_s / sim.dt)))
+    ep = start_episode(scene, configs, cfg, controller, starts, targets, seeds, nthread=nthread)
+    sim, ctrls, axes, qidx, start, target, every = ep.sim, ep.controllers, scene.axes, ep.qidx, ep.start, ep.target, \
+        ep.every
     ncontrol = int(round(duration_s / (sim.dt * every)))
     if ncontrol < 1:
         raise ConfigError(f"duration must be at least one control period ({sim.dt * every:g} s), got {duration_s:g} s")
@@ -238,10 +286,7 @@ def run(
     tick = max(1, ncontrol // 100)
     try:
         for c in range(ncontrol):
-            t = sim.time
-            for ctl in ctrls.values():
-                ctl.update(t)
-            sim.step(every)
+            ep.control_period()
             n_done = c + 1
             if row == rows - 1:  # the block is full: fold it into the metrics, keep its last sample as the first
                 acc.fold(t_log, pos)
@@ -305,4 +350,4 @@ def _output_error(exc: OSError) -> str:
     return f"cannot write{where} ({exc.strerror or exc})"
 
 
-__all__ = ["MoveMetrics", "RunResult", "check_duration", "run"]
+__all__ = ["Episode", "MoveMetrics", "RunResult", "check_duration", "run", "start_episode"]
