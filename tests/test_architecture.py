@@ -10,7 +10,8 @@ Floors, bottom up (``tests/test_architecture.py`` is the one list of them)::
     registry                                            names -> scenes and controllers (entry points)
     scenes                                              model + drives + controllers + task
     episode                                             the loop that runs a scene
-    sweep, results, summary, recording, trace           many runs, their file and statistics; a run to rerun
+    sweep, results, summary, recording, trace, gym      many runs, their file and statistics; a run to rerun;
+                                                        one axis as a Gymnasium environment
     tuning, cluster, limit, sensitivity, identification, plots   searches, sweeps on Ray, the floor, fits, figures
     cli                                                 the command line
 """
@@ -29,7 +30,7 @@ FLOORS = [
     {"registry"},
     {"scenes"},
     {"episode"},
-    {"sweep", "results", "summary", "recording", "trace"},
+    {"sweep", "results", "summary", "recording", "trace", "gym"},
     {"tuning", "cluster", "sensitivity", "excitation", "identification", "identification_plot", "limit", "plots"},
     {"cli", "__main__"},
 ]

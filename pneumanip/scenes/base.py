@@ -16,7 +16,7 @@ import numpy as np
 
 from pneumanip._validate import did_you_mean
 from pneumanip.actuators.drive import PneumaticDrive
-from pneumanip.actuators.sensors import Encoder
+from pneumanip.actuators.sensors import Encoder, PressureSensor
 from pneumanip.config import get_path, leaf_paths, set_paths
 from pneumanip.errors import ConfigError
 from pneumanip.sim import Simulation
@@ -109,6 +109,12 @@ class Scene(abc.ABC):
                 d = d.replace(friction=dataclasses.replace(d.friction, scale=d.friction.scale * scale))
             out.append(d)
         return out
+
+    def sensors(self, config: dict, axis: str) -> tuple[Encoder, PressureSensor]:
+        """The encoder and chamber pressure sensors axis ``axis``'s controller reads in ``config``: the tree's
+        ``encoder`` and ``pressure_sensor`` (the defaults where it has none)."""
+        self.axis(axis)
+        return config.get("encoder", Encoder()), config.get("pressure_sensor", PressureSensor())
 
     def apply_model(self, sim: Simulation, configs: list[dict]) -> None:
         """Write each simulation's model fields from its tree (``sim.expand``); none by default."""

@@ -255,6 +255,12 @@ class FileScene(Scene):
         except ValueError as exc:
             raise ConfigError(f"{self.model_path}: MuJoCo cannot compile it: {str(exc).splitlines()[0]}") from None
 
+    def sensors(self, config, axis):
+        """The tree's encoder on the first axis, each other axis' from its ``[axes]`` table; every axis'
+        pressure sensors from its table."""
+        enc, ps = self._sensors[self.axis(axis).name]
+        return (config["encoder"] if axis == self.axes[0].name else enc), ps
+
     def make_controllers(self, name, config, sim, seeds):
         from pneumanip.registry import get_controller
 
@@ -262,9 +268,8 @@ class FileScene(Scene):
         period = self.control_period_s
         ctrls, p2p = {}, []
         for k, a in enumerate(self.axes):
-            enc, ps = self._sensors[a.name]
-            io = AxisIO(sim, a.drive, a.joint, config["encoder"] if k == 0 else enc, ps if spec.pressure else None,
-                        seeds, channel=4 * k, axis=a.name)
+            enc, ps = self.sensors(config, a.name)
+            io = AxisIO(sim, a.drive, a.joint, enc, ps if spec.pressure else None, seeds, channel=4 * k, axis=a.name)
             if config["drives"][a.drive].valve.kind == 0:
                 ctrls[a.name] = spec.make(io, config, period)
             else:

@@ -146,12 +146,18 @@ class Gantry(Scene):
                               f"assembly, {lo:g} kg), got {payload[bad][0]:g}")
         sim.expand("body_mass")[:, bid] = own + (payload - carried)
 
+    def sensors(self, config, axis):
+        """The tree's encoder on the linear axes, a 1 mrad one on the rotary; the tree's pressure sensors."""
+        enc, ps = super().sensors(config, axis)
+        return (enc if self.axis(axis).unit == "m" else Encoder(resolution_m=1e-3)), ps
+
     def make_controllers(self, name, config, sim, seeds):
         period = self.control_period_s
         spec = get_controller(name)
-        enc, ps = config["encoder"], config["pressure_sensor"]
-        ios = {a.name: AxisIO(sim, a.drive, a.joint, enc if a.unit == "m" else Encoder(resolution_m=1e-3),
-                              ps if (a.name != "x" or spec.pressure) else None, seeds, channel=4 * k, axis=a.name)
+        sensors = {a.name: self.sensors(config, a.name) for a in self.axes}
+        ios = {a.name: AxisIO(sim, a.drive, a.joint, sensors[a.name][0],
+                              sensors[a.name][1] if (a.name != "x" or spec.pressure) else None, seeds, channel=4 * k,
+                              axis=a.name)
                for k, a in enumerate(self.axes)}
         x = spec.make(ios["x"], config, period)
         rest = self.axes[1:]
