@@ -154,6 +154,7 @@ class PneumaticAxisEnv(gymnasium.Env):
         if settle_time_s is not None:
             v.arg_number(f, "settle_time_s", settle_time_s, positive=True)
         self.settle_time_s = settle_time_s
+        self._settle_n = math.inf if settle_time_s is None else max(1, round(settle_time_s / self.period_s))
         self.air_weight = float(v.arg_number(f, "air_weight", air_weight))
         if not (math.isfinite(self.air_weight) and self.air_weight >= 0):
             raise ConfigError(f"{f}(): air_weight must be a finite number >= 0, got {air_weight!r}")
@@ -190,6 +191,8 @@ class PneumaticAxisEnv(gymnasium.Env):
         w, p_max = a.hi - a.lo, PRESSURE_BOUND * drive.supply_pa
         self.observation_space = spaces.Box(np.array([a.lo - w, 0.0, 0.0, a.lo]),
                                             np.array([a.hi + w, p_max, p_max, a.hi]), dtype=np.float64)
+        self._obs_lo, self._obs_hi = self.observation_space.low.tolist(), self.observation_space.high.tolist()
+        self._levels = float(self.valve.levels) if self.valve.kind == PROPORTIONAL else None
         self._episode = None
 
     # ------------------------------------------------------------------
@@ -213,13 +216,15 @@ class PneumaticAxisEnv(gymnasium.Env):
         io = self._io
         io.sample()
         p = io.pressures()[0]
-        obs = np.array([io.position()[0], p[0], p[1], self.target])
-        return np.clip(obs, self.observation_space.low, self.observation_space.high)
+        lo, hi = self._obs_lo, self._obs_hi
+        return np.array([min(max(float(x), lo[k]), hi[k]) for k, x in enumerate((io.position()[0], p[0], p[1]))]
+                        + [self.target])
 
     def _info(self, **more) -> dict:
         ep = self._episode
         return {"time_s": ep.sim.time, "position": float(ep.sim.qpos[0, self._qi]),
-                "error": float(ep.sim.qpos[0, self._qi] - self.target), "air_nl": float(self._air_nl),
+                "error": float(ep.sim.qpos[0, self._qi] - self.target),
+                "air_nl": float(mass_to_normal_litres(self._air_kg - self._air0_kg)),
                 "seed": self._seed, **more}
 
     # ------------------------------------------------------------------
@@ -257,8 +262,8 @@ class PneumaticAxisEnv(gymnasium.Env):
         ep.controllers["agent"] = agent  # last: its command replaces the others' for the axis
         self._episode, self._io, self._agent, self.target = ep, io, agent, target
         self._qi = io.qi
-        self._k, self._inside_s, self._done = 0, 0.0, False
-        self._air_kg, self._air_nl = float(sim.layer.supply_mass()[0]), 0.0
+        self._k, self._inside, self._done = 0, 0, False
+        self._air0_kg = self._air_kg = float(sim.layer.supply_mass()[0])
         self._obs = self._observe()
         return self._obs.copy(), self._info()
 
@@ -271,17 +276,17 @@ class PneumaticAxisEnv(gymnasium.Env):
         self._agent.command[:] = self._command(action)
         ep, a = self._episode, self.axis
         error = None
+        self._k += 1
         try:
             ep.control_period()
-            self._k += 1
             if self._k >= self.nstep:
                 ep.sim.check_warnings()
         except SimulationDiverged as exc:
             error = str(exc)
-            self._k += 1
-        air_kg = float(ep.sim.layer.supply_mass()[0])
-        air = mass_to_normal_litres(air_kg) - mass_to_normal_litres(self._air_kg) if error is None else 0.0
-        self._air_kg, self._air_nl = air_kg, self._air_nl + air
+        if error is None:
+            air_kg = float(ep.sim.layer.supply_mass()[0])
+            air = float(mass_to_normal_litres(air_kg - self._air_kg)) if self.air_weight else 0.0
+            self._air_kg = air_kg
         x = float(ep.sim.qpos[0, self._qi])
         e = abs(x - self.target)
         if error is None and math.isfinite(x):
@@ -291,8 +296,8 @@ class PneumaticAxisEnv(gymnasium.Env):
             error = error or f"the axis position is {x} at t = {ep.sim.time:.4f} s"
             reward = 0.0
         out = error is None and not (a.lo - self.band <= x <= a.hi + self.band)
-        self._inside_s = self._inside_s + self.period_s if e <= self.band else 0.0
-        settled = error is None and self.settle_time_s is not None and self._inside_s >= self.settle_time_s - 1e-12
+        self._inside = self._inside + 1 if e <= self.band else 0
+        settled = error is None and self._inside >= self._settle_n
         failed = error is not None or out
         if failed:
             reward -= (a.hi - a.lo) * (self.nstep - self._k + (error is not None))
@@ -308,10 +313,12 @@ class PneumaticAxisEnv(gymnasium.Env):
         """The valve command of ``action``: a DAC code (proportional), -1/0/1 (on/off)."""
         if self.commands is None:
             current_ma = np.asarray(action, dtype=float).reshape(-1)
-            if current_ma.shape != (1,) or not np.isfinite(current_ma[0]):
+            if current_ma.shape != (1,) or not math.isfinite(current_ma[0]):
                 raise ConfigError(f"step(): action must be one finite current in mA ([0, {self.valve.full_scale_ma:g}]"
                                   f"), got {action!r}")
-            return float(self.valve.code(current_ma[0]))
+            # ProportionalValve.code for one current, without numpy's per-call cost (tests/test_gym.py compares)
+            levels = self._levels
+            return min(max(float(round(float(current_ma[0]) / self.valve.full_scale_ma * levels)), 0.0), levels)
         k = np.asarray(action).reshape(-1)
         if k.shape != (1,) or not self.action_space.contains(np.int64(k[0])) or k[0] != int(k[0]):
             raise ConfigError(f"step(): action must be one of {self.action_space}, got {action!r}")

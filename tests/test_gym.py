@@ -69,6 +69,16 @@ def test_action_spaces_are_the_valves_own():
     assert PneumaticAxisEnv("gantry", "grip").action_space == gymnasium.spaces.Discrete(2)
 
 
+def test_an_actions_dac_code_is_the_valves_own():
+    """The env's scalar rounding gives ProportionalValve.code's DAC code for every current, half-codes included."""
+    env = PneumaticAxisEnv("gantry", "x")
+    rng = np.random.default_rng(0)
+    half = (np.arange(0, 4096) + 0.5) * env.valve.full_scale_ma / env.valve.levels
+    currents = np.concatenate([rng.uniform(-100.0, 1100.0, 2000), half, [0.0, 1000.0, -1e9, 1e9]])
+    ours = np.array([env._command(np.array([c])) for c in currents])
+    np.testing.assert_array_equal(ours, env.valve.code(currents))
+
+
 @pytest.mark.parametrize("scene, overrides, seed", [
     ("gantry", {"payload_kg": "60kg"}, 3),
     (TRANSFER, {"drives.slide.supply_gauge_pa": "5bar"}, 1),
