@@ -122,11 +122,11 @@ def test_settling_ends_the_episode_when_the_trajectory_has_stayed_in_the_band():
     env = PneumaticAxisEnv("gantry", "x", controller="servo", settle_time_s=0.1)
     env.reset(seed=0)
     valve = env.valve
-    for k, code in enumerate(log.cmd):
+    for code in log.cmd:
         _, _, terminated, truncated, info = env.step([valve.current_of_code(code)])
         if terminated or truncated:
             break
-    assert (k, terminated, info["settled"]) == (k_settle, True, True)
+    assert (round(info["time_s"] / 1e-3) - 1, terminated, info["settled"]) == (k_settle, True, True)
     with pytest.raises(gymnasium.error.ResetNeeded, match="after the episode ended"):
         env.step([550.0])
 
@@ -226,3 +226,18 @@ def test_pneumanip_does_not_import_gymnasium_and_the_env_names_the_extra():
     assert out.returncode == 1
     assert "ModuleNotFoundError: pneumanip.gym needs gymnasium, the optional extra 'rl': " \
            "pip install 'pneumanip[rl]'" in out.stderr
+
+
+def test_the_readme_snippet_runs_and_moves_towards_a():
+    """The README's "Research hooks" snippet, run as written: 450 mA opens the valve towards chamber A."""
+    from pathlib import Path
+
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    code = readme.split("## Research hooks")[1].split("```python")[1].split("```")[0]
+    assert len(code.strip().splitlines()) == 5
+    space: dict = {}
+    exec(code, space)
+    obs, info = space["obs"], space["info"]
+    assert obs[3] == 0.3 and info["time_s"] == pytest.approx(0.3)
+    assert info["position"] > 0.101  # moved at least 1 mm from its 100 mm start, towards the target
+    assert space["reward"] == -abs(info["position"] - 0.3)
