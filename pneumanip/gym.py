@@ -113,7 +113,8 @@ class PneumaticAxisEnv(gymnasium.Env):
         ``np_random`` (``reset(seed=...)``), unless ``options`` names one.
       band: the settling band, the axis' unit (default the axis' own: 0.3 mm for the gantry's X).
       settle_time_s: time inside the band that ends the episode; None: never end on settling.
-      air_weight: reward lost per normal litre of air drawn (default 0).
+      air_weight: reward lost per normal litre of air drawn, the axis' unit per litre (default 0: the
+        position alone, as the scenes' own metrics judge a move).
 
     Seeds: ``reset(seed=s)`` seeds the simulation as ``pneumanip run --seed s`` does (the sensor
     noise, the layer's per-run variation) and ``np_random``; a reset without a seed draws the
@@ -193,6 +194,7 @@ class PneumaticAxisEnv(gymnasium.Env):
                                             np.array([a.hi + w, p_max, p_max, a.hi]), dtype=np.float64)
         self._obs_lo, self._obs_hi = self.observation_space.low.tolist(), self.observation_space.high.tolist()
         self._levels = float(self.valve.levels) if self.valve.kind == PROPORTIONAL else None
+        scene.build([self.config], seeds=np.zeros(1, np.int64))  # what only a build checks (a payload's range): now
         self._episode = None
 
     # ------------------------------------------------------------------

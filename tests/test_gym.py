@@ -192,7 +192,8 @@ def test_reset_options_and_target_range():
                                           r"did you mean 'rot'\?"),
     ({"scene": "gantry", "controller": "servoo"}, r"unknown controller 'servoo' .*did you mean 'servo'\?"),
     ({"scene": "gantry", "set": {"payload_kgg": "60kg"}}, r"unknown parameter 'payload_kgg'; closest: payload_kg"),
-    ({"scene": "gantry", "set": {"payload_kg": "60mm"}}, r"payload_kg"),
+    ({"scene": "gantry", "set": {"payload_kg": "60mm"}}, r"payload_kg is a mass, but 'mm' measures a length"),
+    ({"scene": "gantry", "set": {"payload_kg": "500kg"}}, r"payload_kg must be in \(.*, 200\] kg .*got 500"),
     ({"scene": "gantry", "target": "2m"}, r"target x=2 m is outside the axis range \[0, 1\.2\] m"),
     ({"scene": "gantry", "duration_s": -1.0}, r"duration must be a positive number of seconds, got -1"),
     ({"scene": "gantry", "render_mode": "human"}, r"render_mode must be None"),
@@ -217,15 +218,15 @@ def test_bad_actions_are_refused():
 
 
 def test_pneumanip_does_not_import_gymnasium_and_the_env_names_the_extra():
+    """One fresh interpreter: the package, its loop, sweeps, CLI and every scene without gymnasium; then
+    pneumanip.gym with gymnasium missing names the extra."""
     code = ("import sys; import pneumanip, pneumanip.episode, pneumanip.sweep, pneumanip.cli, pneumanip.registry as r; "
-            "r.scene_names(); print('gymnasium' in sys.modules)")
+            "r.scene_names(); print('gymnasium' in sys.modules); sys.modules['gymnasium'] = None\n"
+            "try:\n    import pneumanip.gym\nexcept ModuleNotFoundError as exc:\n    print(exc)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
-    code = "import sys; sys.modules['gymnasium'] = None; import pneumanip.gym"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert out.returncode == 1
-    assert "ModuleNotFoundError: pneumanip.gym needs gymnasium, the optional extra 'rl': " \
-           "pip install 'pneumanip[rl]'" in out.stderr
+    imported, message = out.stdout.splitlines()
+    assert imported == "False"
+    assert message.startswith("pneumanip.gym needs gymnasium, the optional extra 'rl': pip install 'pneumanip[rl]'")
 
 
 def test_the_readme_snippet_runs_and_moves_towards_a():
