@@ -95,8 +95,9 @@ class PneumaticAxisEnv(gymnasium.Env):
 
     Terminated: settled, ``|x - target| <= band`` for ``settle_time_s`` on end (``info["settled"]``);
     or failed: the axis leaves its range by more than its band (``[lo - band, hi + band]``: an
-    end stop struck where the range is the joint's) or the simulation diverges (MuJoCo's or the
-    layer's check, ``info["error"]`` says what and when; the observation is then the last good one).
+    end stop struck where the range is the joint's; ``info["out_of_range"]``), if ``range_fails``,
+    or the simulation diverges (MuJoCo's or the layer's check, ``info["error"]`` says what and when;
+    the observation is then the last good one).
     Truncated: ``duration_s`` of simulated time reached.
 
     Args:
@@ -113,6 +114,10 @@ class PneumaticAxisEnv(gymnasium.Env):
         ``np_random`` (``reset(seed=...)``), unless ``options`` names one.
       band: the settling band, the axis' unit (default the axis' own: 0.3 mm for the gantry's X).
       settle_time_s: time inside the band that ends the episode; None: never end on settling.
+      range_fails: whether leaving the range ends the episode as failed. Default: yes on a
+        proportional valve's axis, a servo axis that must not strike its stops (the gantry's X);
+        no on an on/off valve's, which is driven against them (the gantry's Y strikes its stop
+        2.2 mm deep at full speed, MuJoCo's soft limit).
       air_weight: reward lost per normal litre of air drawn, the axis' unit per litre (default 0: the
         position alone, as the scenes' own metrics judge a move).
 
@@ -126,7 +131,8 @@ class PneumaticAxisEnv(gymnasium.Env):
     def __init__(self, scene: str | Scene = "gantry", axis: str | None = None, *, controller: str | None = None,
                  set: dict | None = None, duration_s: float | None = None, target=None, start=None,
                  target_range: tuple | None = None, band: float | None = None,
-                 settle_time_s: float | None = SETTLE_TIME_S, air_weight: float = 0.0, render_mode: str | None = None):
+                 settle_time_s: float | None = SETTLE_TIME_S, range_fails: bool | None = None, air_weight: float = 0.0,
+                 render_mode: str | None = None):
         from pneumanip import _validate as v
         from pneumanip.registry import get_scene
 
@@ -189,6 +195,9 @@ class PneumaticAxisEnv(gymnasium.Env):
         else:
             self.action_space = spaces.Discrete(2)
             self.commands = (-1.0, 1.0)
+        if range_fails is not None and not isinstance(range_fails, bool):
+            raise ArgumentTypeError(f"{f}(): range_fails must be True, False or None, got {range_fails!r}")
+        self.range_fails = self.valve.kind == PROPORTIONAL if range_fails is None else range_fails
         w, p_max = a.hi - a.lo, PRESSURE_BOUND * drive.supply_pa
         self.observation_space = spaces.Box(np.array([a.lo - w, 0.0, 0.0, a.lo]),
                                             np.array([a.hi + w, p_max, p_max, a.hi]), dtype=np.float64)
@@ -297,7 +306,7 @@ class PneumaticAxisEnv(gymnasium.Env):
         else:
             error = error or f"the axis position is {x} at t = {ep.sim.time:.4f} s"
             reward = 0.0
-        out = error is None and not (a.lo - self.band <= x <= a.hi + self.band)
+        out = error is None and self.range_fails and not (a.lo - self.band <= x <= a.hi + self.band)
         self._inside = self._inside + 1 if e <= self.band else 0
         settled = error is None and self._inside >= self._settle_n
         failed = error is not None or out

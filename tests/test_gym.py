@@ -108,6 +108,24 @@ def test_replayed_servo_commands_give_the_runs_trajectory_bit_for_bit(scene, ove
     assert info["air_nl"] == pytest.approx(res.air_nl[0], rel=1e-12)
 
 
+def test_an_on_off_axis_replaces_the_scenes_command_for_it(tmp_path):
+    """Gantry Y on its 5/3 valve: out, back, centre, as a replay run commands it, and as the env's actions
+    with the replay holding Y at rest (the env's command replaces it): the same trajectory, bit for bit."""
+    s = get_scene("gantry")
+    both, x_only = tmp_path / "both.csv", tmp_path / "x.csv"
+    null = s.tree()["drives"]["x"].valve.code(550.0)
+    both.write_text(f"t_s,x,y\n0,{null:g},1\n0.2,{null:g},-1\n0.4,{null:g},0\n")
+    x_only.write_text(f"t_s,x\n0,{null:g}\n")
+    res = run(s, controller="replay", overrides={"replay.commands": str(both)}, duration_s=0.6, trajectory=True)
+    y = s.axes.index(s.axis("y"))
+    env = PneumaticAxisEnv("gantry", "y", controller="replay", set={"replay.commands": str(x_only)},
+                           duration_s=0.6, settle_time_s=None)
+    env.reset(seed=0)
+    ys = [env.step(1 if k < 200 else -1 if k < 400 else 0)[4]["position"] for k in range(600)]
+    np.testing.assert_array_equal(np.array(ys), res.position[1:, 0, y])
+    assert max(ys) > 0.05  # it moved out (and the replay alone would have held it at rest)
+
+
 def test_settling_ends_the_episode_when_the_trajectory_has_stayed_in_the_band():
     """Terminated (settled) at the first sample that ends ``settle_time_s`` of samples inside the band,
     found on the run's own trajectory."""
