@@ -71,12 +71,12 @@ class PneumaticAxisEnv(gymnasium.Env):
       about 1e5 (atmosphere) to 7.0e5 (6 bar gauge supply). Nothing is scaled: wrap the env in
       ``gymnasium.wrappers.NormalizeObservation`` or divide by ``stroke`` and the supply
       yourself.
-
-    Bounds: ``position`` in the axis' range widened by its width on either side (the episode has
-    failed, below, as soon as it leaves the range by its band), the pressures in ``[0, 10 p_supply]``
-    (beyond it the layer stops the run as diverged), the target in the range; a reading is clipped
-    to them (only a pressure reading's noise near vacuum or a failing episode's last step reaches them).
     - ``target``: the episode's set-point, the axis' unit.
+
+    Bounds: ``position`` in the axis' range widened by its width on either side (MuJoCo's soft end
+    stops let it out by millimetres; a servo axis' episode fails, below, once out by its band), the
+    pressures in ``[0, 10 p_supply]`` (beyond it the layer stops the run as diverged), the target in
+    the range; a reading is clipped to them (only a pressure reading's noise near vacuum could be).
 
     Action, the valve command in the valve's own unit:
 
