@@ -1,13 +1,13 @@
 """The recorder :func:`pneumanip.episode.run` calls: ``start(...)`` once, ``log(...)`` after every control period,
 ``close()`` in a ``finally``.
 
-Samples are buffered for at most :data:`SEND_PERIOD_S` of simulated time or :data:`SEND_WALL_S` of wall time,
-then sent and flushed, so the file grows as the run goes and the recorder's memory stays bounded: the buffer
-holds at most one period, and the file's chunk index (which the writer keeps until the footer) gains one
-row per entity per send. :meth:`RerunRecorder.close` sends the rest and writes the RRD footer, so a
-run stopped by ``KeyboardInterrupt`` or divergence leaves a file ``rerun rrd verify`` accepts. A killed
-process (SIGKILL) leaves every flushed chunk readable but no footer; ``rerun rrd optimize killed.rrd -o
-fixed.rrd`` writes a complete copy.
+Samples are buffered for at most :data:`SEND_PERIOD_S` of simulated time or :data:`SEND_WALL_S` of wall time
+(:data:`FILE_SEND_WALL_S` with no viewer), then sent and flushed, so the file grows as the run goes and the
+recorder's memory stays bounded: the buffer holds at most one period, and the file's chunk index (which the
+writer keeps until the footer) gains one row per entity per send. :meth:`RerunRecorder.close` sends the rest
+and writes the RRD footer, so a run stopped by ``KeyboardInterrupt`` or divergence leaves a file ``rerun rrd
+verify`` accepts. A killed process (SIGKILL) leaves every flushed chunk readable but no footer; ``rerun rrd
+optimize killed.rrd -o fixed.rrd`` writes a complete copy.
 """
 
 from __future__ import annotations
@@ -37,11 +37,13 @@ from pneumanip.recording.series import Samples, data_series, parameters_property
 SEND_PERIOD_S = 10.0
 """Simulated time between sending the buffered samples and flushing them to the sinks, s.
 
-Each send adds one chunk per entity; the writer keeps a row of the file's chunk index per chunk until
-it writes the footer, so fewer, longer chunks keep a long run's memory flat (a 600 s gantry run sent
-every 0.5 s held 55 000 chunks and 500 MB of index)."""
+Each send adds one chunk per entity, and the writer keeps a row of the file's chunk index per chunk until
+the footer: fewer, longer chunks keep a long run's memory flat."""
 SEND_WALL_S = 0.5
-"""Wall-clock time after which buffered samples are sent anyway (slow runs and a live viewer stay live), s."""
+"""Wall-clock time after which buffered samples are sent anyway when a viewer watches (it stays live), s."""
+FILE_SEND_WALL_S = 5.0
+"""The same for a file alone, s (what a killed process loses at most): longer, as each send adds index rows
+(about 1.6 kB per entity, rerun 0.45-0.46); on a loaded machine every 0.5 s grew a 600 s run by 45 MB."""
 VIEWER_PORT = 9876
 """The port a spawned viewer listens on (rerun's default)."""
 CLOSE_TIMEOUT_S = 10.0  # how long close() waits for a viewer to take what is left, s (a file: _flush)
@@ -73,15 +75,13 @@ def _warn(message: str) -> None:
 class RerunRecorder:
     """Records a run of :func:`pneumanip.episode.run` to rerun.
 
-    One simulation of a batch is recorded (``sim_index``). Geometry, poses,
-    axis, drive, controller and air signals go to the entities listed in the
-    package docstring (:mod:`pneumanip.recording`), on the ``sim_time`` timeline.
+    One simulation of a batch is recorded (``sim_index``). Geometry, poses, axis, drive, controller and air
+    signals go to the entities listed in the package docstring (:mod:`pneumanip.recording`), on ``sim_time``.
 
     Args:
       path: the ``.rrd`` file to write as the run goes (None: no file).
-      spawn: also start a rerun viewer and stream to it live. If none can be
-        started (no display, no ``rerun`` executable), says so on stderr and
-        records to ``path`` only.
+      spawn: also start a rerun viewer and stream to it live. If none can be started (no display, no
+        ``rerun`` executable), says so on stderr and records to ``path`` only.
       display_hz: rate of the body poses (3D view), Hz.
       scalar_hz: rate of the time series, Hz.
       sim_index: which simulation of a batch to record.
@@ -370,7 +370,7 @@ class RerunRecorder:
         self._each("flush", timeout_sec=0.0)  # start writing now, don't wait: close() waits
         if len(ts) or len(tp):
             self._next_send = max([*ts[-1:], *tp[-1:]]) + SEND_PERIOD_S * (1 - _BIN_TOL)
-        self._next_send_wall = time.perf_counter() + SEND_WALL_S
+        self._next_send_wall = time.perf_counter() + (SEND_WALL_S if self._viewer is not None else FILE_SEND_WALL_S)
 
     def close(self) -> None:
         """Send what is buffered, flush, finalise the file and disconnect; safe to call twice.
@@ -397,4 +397,4 @@ class RerunRecorder:
             raise OSError(f"rerun: {str(failed).strip().splitlines()[0]}")
 
 
-__all__ = ["SEND_PERIOD_S", "SEND_WALL_S", "VIEWER_PORT", "RerunRecorder"]
+__all__ = ["FILE_SEND_WALL_S", "SEND_PERIOD_S", "SEND_WALL_S", "VIEWER_PORT", "RerunRecorder"]
