@@ -23,13 +23,44 @@ def _children(obj) -> dict[str, Any]:
     return {}
 
 
-def leaf_paths(obj, prefix: str = "") -> list[str]:
-    """Every settable leaf path below ``obj``."""
-    out = []
+def leaf_items(obj, prefix: str = ""):
+    """``(path, value, owner)`` of every settable leaf below ``obj``, in the tree's order; ``owner`` is
+    the dataclass or dict that holds the leaf (its class docstring documents the field)."""
     for k, val in _children(obj).items():
         p = f"{prefix}{k}"
-        kids = _children(val)
-        out.extend(leaf_paths(val, p + ".") if kids else [p])
+        if _children(val):
+            yield from leaf_items(val, p + ".")
+        else:
+            yield p, val, obj
+
+
+def leaf_paths(obj, prefix: str = "") -> list[str]:
+    """Every settable leaf path below ``obj``."""
+    return [p for p, _, _ in leaf_items(obj, prefix)]
+
+
+def field_docs(cls) -> dict[str, str]:
+    """Field name -> its text under ``Attributes:`` in ``cls``'s (Google-style) docstring, joined to one line.
+
+    An entry may document several fields at once (``lo, hi: ...``).
+    """
+    import inspect
+    import re
+
+    doc = inspect.getdoc(cls) or ""
+    out: dict[str, str] = {}
+    current: list[str] = []
+    for line in doc.partition("Attributes:")[2].splitlines():
+        m = re.match(r"\s{2}(\w+(?:, \w+)*): (.*)", line)
+        if m:
+            current = [n.strip() for n in m.group(1).split(",")]
+            for name in current:
+                out[name] = m.group(2)
+        elif current and line.startswith("    ") and line.strip():
+            for name in current:
+                out[name] += " " + line.strip()
+        elif line.strip() and not line.startswith(" "):  # the next section
+            break
     return out
 
 

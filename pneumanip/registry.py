@@ -108,10 +108,25 @@ def scene_names() -> list[str]:
     return sorted(_scenes)
 
 
+def _check_scene_file(name: str) -> None:
+    """Refuse a scene file that does not exist, naming the closest ``.toml`` files beside where it would be."""
+    from pathlib import Path
+
+    path = Path(name)
+    if path.is_file():
+        return
+    folder = path.parent if path.parent.is_dir() else None
+    files = sorted(str(p) if str(path.parent) != "." else p.name for p in folder.glob("*.toml")) if folder else []
+    where = f"no folder {str(path.parent)!r}" if folder is None else \
+        f"scene files there: {', '.join(files[:8])}" if files else "no .toml files there"
+    raise ConfigError(f"scene file {name!r} not found ({where}){did_you_mean(str(name), files)}")
+
+
 def get_scene(name: str):
     """The scene called ``name``, or read from ``name`` if it is a ``.toml`` scene file; unknown names list
     the scenes and the closest."""
     if name.endswith(".toml"):
+        _check_scene_file(name)
         return importlib.import_module("pneumanip.scenes.file").load_scene_file(name)
     _load()
     if name not in _scenes:

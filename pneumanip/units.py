@@ -102,6 +102,25 @@ def parse_value(text: str, *, what: str = "value", dimension: str | None = None)
     return value
 
 
+_ENGINEERING = {"length": "mm", "angle": "deg", "pressure": "bar", "mass": "kg", "force": "N", "current": "mA",
+                "frequency": "Hz", "flow": "lpm"}
+
+
+def format_value(value: float, dimension: str, digits: int = 6) -> str:
+    """``value`` (SI) as typed on the command line, in the quantity's engineering unit: ``0.125`` length is
+    ``"125mm"``, 6e5 pressure ``"6bar"``; a time under a second in ms; :data:`BARE` and unknown quantities as
+    the bare number. :func:`parse_value` reads it back (to ``digits`` significant digits)."""
+    unit = _ENGINEERING.get(dimension)
+    if dimension == "time":
+        unit = "ms" if 0 < abs(value) < 1.0 else "s"
+    elif dimension == "length" and 0 < abs(value) < 1e-4:
+        unit = "um"
+    if unit is None or not math.isfinite(value):
+        return f"{value:.{digits}g}"
+    mult, div = _UNITS[unit.lower()]
+    return f"{value * div / mult:.{digits}g}{unit}"
+
+
 def _article(word: str) -> str:
     return ("an " if word[0] in "aeiou" else "a ") + word
 

@@ -25,7 +25,8 @@ from pneumanip.cli.common import (
 )
 from pneumanip.cli.identify import cmd_excite, cmd_identify
 from pneumanip.cli.limit import add_limit_parser, cmd_limit
-from pneumanip.cli.run import cmd_run, cmd_scenes
+from pneumanip.cli.run import cmd_run
+from pneumanip.cli.scenes import add_scenes_parser, cmd_scenes
 from pneumanip.cli.sensitivity import cmd_sensitivity
 from pneumanip.cli.sweep import cmd_sweep, cmd_tune
 from pneumanip.errors import ConfigError, OutputError, PneumanipError
@@ -34,7 +35,7 @@ from pneumanip.errors import ConfigError, OutputError, PneumanipError
 def build_parser() -> argparse.ArgumentParser:
     p = Parser(prog="pneumanip", description="Servo-pneumatic manipulators on MuJoCo.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
-    sub.add_parser("scenes", help="list the scenes")
+    add_scenes_parser(sub)
 
     def common(q):
         q.add_argument("scene")

@@ -1,4 +1,4 @@
-"""``pneumanip scenes`` and ``pneumanip run``."""
+"""``pneumanip run``."""
 
 import json
 import os
@@ -18,17 +18,6 @@ from pneumanip.cli.common import (
     stop_status,
 )
 from pneumanip.errors import ConfigError
-
-
-def cmd_scenes(args) -> int:
-    from pneumanip.registry import get_scene, scene_names
-
-    for name in scene_names():
-        s = get_scene(name)
-        axes = ", ".join(f"{a.name} [{a.unit}]" for a in s.axes)
-        print(f"{name:10s} {s.description}\n{'':10s} axes: {axes}; controllers: {', '.join(s.controllers)} "
-              f"(default {s.default_controller})")
-    return EXIT_OK
 
 
 def cmd_run(args) -> int:

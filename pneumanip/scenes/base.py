@@ -10,13 +10,14 @@ The episode loop that runs a scene is :mod:`pneumanip.episode`.
 
 import abc
 import dataclasses
+from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from pneumanip._validate import did_you_mean
 from pneumanip.actuators.drive import PneumaticDrive
-from pneumanip.actuators.sensors import Encoder
+from pneumanip.actuators.sensors import Encoder, PressureSensor
 from pneumanip.config import get_path, leaf_paths, set_paths
 from pneumanip.errors import ConfigError
 from pneumanip.sim import Simulation
@@ -72,6 +73,19 @@ class Scene(abc.ABC):
     """The MJCF keyframe runs start from (None: the model's defaults)."""
     batch_fixed: dict[str, str] = {}
     """Paths that must be alike in a batch, with the reason (e.g. a controller designed on the model)."""
+    parameter_docs: dict[str, str] = {
+        "friction_scale": "every drive's friction forces times this (1: as the drives give them); a sweep varies it",
+        "timestep_s": "MuJoCo's step, s (default: the MJCF's); a whole fraction of the 1 ms control period",
+        "encoder": "the main axis' encoder",
+        "pressure_sensor": "the chamber pressure sensors a controller that reads pressures gets",
+    }
+    """What the scene's own (non-dataclass) parameters mean, by path or path prefix (``pneumanip scenes
+    --describe``); dataclass fields are documented by their class docstrings."""
+    model_parameters: tuple[str, ...] = ()
+    """Paths of the tree whose value the scene writes into the compiled model (:meth:`model`,
+    :meth:`apply_model`): a scene file has them in its MJCF instead (``scenes --export``)."""
+    export_refusal: str = ""
+    """Why the scene cannot be written as a scene file (``scenes --export``); empty if it can."""
 
     @abc.abstractmethod
     def default_config(self) -> dict:
@@ -81,6 +95,10 @@ class Scene(abc.ABC):
     def default_task(self) -> tuple[dict[str, float], dict[str, float]]:
         """``(starts, targets)`` by axis name, SI units."""
 
+    def model_path(self) -> Path | None:
+        """The MJCF file :meth:`model` compiles (None: the model is built in code), for ``scenes --export``."""
+        return None
+
     @abc.abstractmethod
     def model(self, config: dict) -> mujoco.MjModel:
         """The compiled model for ``config`` (the batch's first tree; per-simulation fields go
@@ -89,6 +107,11 @@ class Scene(abc.ABC):
     @abc.abstractmethod
     def make_controllers(self, name: str, config: dict, sim: Simulation, seeds: np.ndarray) -> dict:
         """Controllers by label (:class:`~pneumanip.controllers.base.Controller`), for controller ``name``."""
+
+    def sensors(self, config: dict, axis: Axis) -> tuple[Encoder, PressureSensor]:
+        """The encoder ``axis`` is read by and its chambers' pressure sensors, for tree ``config`` (default:
+        the tree's ``encoder`` and ``pressure_sensor``, for every axis)."""
+        return config.get("encoder", Encoder()), config.get("pressure_sensor", PressureSensor())
 
     # ------------------------------------------------------------------
     @property
@@ -160,8 +183,7 @@ class Scene(abc.ABC):
         spec = get_controller(name)
         if not spec.whole_scene:
             return self.make_controllers(name, config, sim, seeds)
-        enc = config.get("encoder", Encoder())
-        ios = [AxisIO(sim, a.drive, a.joint, enc, None, seeds, channel=4 * k, axis=a.name)
+        ios = [AxisIO(sim, a.drive, a.joint, self.sensors(config, a)[0], None, seeds, channel=4 * k, axis=a.name)
                for k, a in enumerate(self.axes)]
         return {name: spec.make(ios, config, self.control_period_s)}
 

@@ -213,6 +213,13 @@ class FileScene(Scene):
             cfg["timestep_s"] = self._file_timestep
         return cfg
 
+    def sensors(self, config, axis):
+        """The first axis' sensors are the tree's ``encoder`` and ``pressure_sensor`` (``--set`` reaches them);
+        every other axis' are its own, from the file."""
+        if axis.name == self.axes[0].name:
+            return config["encoder"], config["pressure_sensor"]
+        return self._sensors[axis.name]
+
     def tree(self) -> dict:
         """The scene's tree with the file's ``[set]`` applied (validated like ``--set``)."""
         return set_paths(super().tree(), self._set)
@@ -262,9 +269,8 @@ class FileScene(Scene):
         period = self.control_period_s
         ctrls, p2p = {}, []
         for k, a in enumerate(self.axes):
-            enc, ps = self._sensors[a.name]
-            io = AxisIO(sim, a.drive, a.joint, config["encoder"] if k == 0 else enc, ps if spec.pressure else None,
-                        seeds, channel=4 * k, axis=a.name)
+            enc, ps = self.sensors(config, a)
+            io = AxisIO(sim, a.drive, a.joint, enc, ps if spec.pressure else None, seeds, channel=4 * k, axis=a.name)
             if config["drives"][a.drive].valve.kind == 0:
                 ctrls[a.name] = spec.make(io, config, period)
             else:

@@ -89,6 +89,10 @@ class Gantry(Scene):
     variations = {"payload_kg": "uniform:23:60", "drives.x.supply_gauge_pa": "uniform:5bar:7bar",
                   "friction_scale": "uniform:0.5:1.5"}
     per_sim_paths = ("friction_scale", "payload_kg")
+    parameter_docs = {**Scene.parameter_docs,
+                      "payload_kg": "the whole mass X moves, kg (the seed's 46, section 3.1), the Y-Z-gripper "
+                                    "assembly included: written into the X carriage's body mass",
+                      "encoder": "the encoder of the slides (X, Y, Z, gripper); the rotary axis has its own"}
     tuning = {  # parameter -> (low, high, log-scaled) search ranges
         "two-phase": {
             "two-phase.switch_fraction": (0.5, 0.95, False),
@@ -126,10 +130,21 @@ class Gantry(Scene):
             "trajectory": TrajectoryParams(),
         }
 
+    def sensors(self, config, axis):
+        """The tree's encoder on the slides; the rotary axis' own encoder, 1e-3 rad (assumed: it only needs
+        its end positions)."""
+        enc = config["encoder"] if axis.unit == "m" else Encoder(resolution_m=1e-3)
+        return enc, config["pressure_sensor"]
+
     def default_task(self):
         starts = {"x": 0.1, "y": 0.0, "z": 0.0, "rot": 0.0, "grip": 0.01}
         targets = {**starts, "x": 0.225}
         return starts, targets
+
+    model_parameters = ("payload_kg",)
+
+    def model_path(self):
+        return mjcf.path("gantry", self.model_file)
 
     def model(self, config):
         return mjcf.load("gantry", self.model_file)
@@ -149,10 +164,11 @@ class Gantry(Scene):
     def make_controllers(self, name, config, sim, seeds):
         period = self.control_period_s
         spec = get_controller(name)
-        enc, ps = config["encoder"], config["pressure_sensor"]
-        ios = {a.name: AxisIO(sim, a.drive, a.joint, enc if a.unit == "m" else Encoder(resolution_m=1e-3),
-                              ps if (a.name != "x" or spec.pressure) else None, seeds, channel=4 * k, axis=a.name)
-               for k, a in enumerate(self.axes)}
+        ios = {}
+        for k, a in enumerate(self.axes):
+            enc, ps = self.sensors(config, a)
+            ios[a.name] = AxisIO(sim, a.drive, a.joint, enc, ps if (a.name != "x" or spec.pressure) else None,
+                                 seeds, channel=4 * k, axis=a.name)
         x = spec.make(ios["x"], config, period)
         rest = self.axes[1:]
         p2p = PointToPoint([ios[a.name] for a in rest], [a.lo for a in rest], [a.hi for a in rest],

@@ -110,6 +110,8 @@ class GantryPick(Gantry):
     description = "five-axis pick and place of a brick along the X stroke (servo on X, end stops elsewhere)"
     default_controller = "servo"
     duration_s = 9.0
+    export_refusal = ("its task is a program (a sequencer stepping all five axes through the pick-and-place "
+                      "waypoints), and a scene file's task is one start and one target per axis")
 
     def default_task(self):
         # the rotary starts on a stop: an on/off valve can only hold mid-stroke where it happens to stop

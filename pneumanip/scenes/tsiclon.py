@@ -119,6 +119,14 @@ class Tsiclon(Scene):
     def default_task(self):
         return {"arm": 0.0}, {"arm": MOVE_RAD}
 
+    model_parameters = ("payload_kg",)
+    parameter_docs = {**Scene.parameter_docs,
+                      "payload_kg": "the block the gripper holds, kg (2.0, tsiclon.xml): its geom's mass",
+                      "observer": "the lqr-observer's Kalman filter on the seed's model"}
+
+    def model_path(self):
+        return mjcf.path("tsiclon", self.model_file)
+
     def model(self, config) -> mujoco.MjModel:
         """The scene's model with the payload of ``config`` (the block's geom mass, via MjSpec).
 
