@@ -6,5 +6,24 @@ to MuJoCo), :mod:`pneumanip.controllers`, :mod:`pneumanip.scenes`; models in ``p
 
 from pneumanip.errors import ConfigError, PneumanipError, SimulationDiverged
 
-__version__ = "0.1.0"
+
+def _version() -> str:
+    """The installed distribution's version (pyproject.toml's, as built); a source tree that is not installed
+    reads pyproject.toml itself, so the version has one source."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("pneumanip")
+    except metadata.PackageNotFoundError:
+        import tomllib
+        from pathlib import Path
+
+        try:
+            with open(Path(__file__).parents[1] / "pyproject.toml", "rb") as f:
+                return str(tomllib.load(f)["project"]["version"])
+        except (OSError, KeyError, tomllib.TOMLDecodeError):
+            return "unknown"
+
+
+__version__ = _version()
 __all__ = ["ConfigError", "PneumanipError", "SimulationDiverged", "__version__"]

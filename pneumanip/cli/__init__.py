@@ -32,8 +32,30 @@ from pneumanip.cli.sweep import cmd_sweep, cmd_tune
 from pneumanip.errors import ConfigError, OutputError, PneumanipError
 
 
+class _Version(Exception):
+    """Raised by ``--version`` once it printed the version: the command ends there with status 0."""
+
+
+class _VersionAction(argparse.Action):
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, help="print the version and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from importlib import metadata
+
+        from pneumanip import __version__
+
+        try:
+            version = metadata.version("pneumanip")
+        except metadata.PackageNotFoundError:  # a source tree on the path, not installed
+            version = __version__
+        print(f"pneumanip {version}")
+        raise _Version
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = Parser(prog="pneumanip", description="Servo-pneumatic manipulators on MuJoCo.")
+    p.add_argument("--version", action=_VersionAction)
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
     add_scenes_parser(sub)
 
@@ -131,6 +153,8 @@ def _main(argv) -> int:
             return {"scenes": cmd_scenes, "run": cmd_run, "sweep": cmd_sweep, "tune": cmd_tune,
                     "sensitivity": cmd_sensitivity, "excite": cmd_excite, "identify": cmd_identify,
                     "limit": cmd_limit, "plot": plot.cmd_plot}[args.command](args)
+    except _Version:
+        return 0
     except ConfigError as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(msg if msg.startswith("pneumanip") else f"pneumanip: error: {msg}", file=sys.stderr)

@@ -25,7 +25,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 
 from pneumanip import _validate
 from pneumanip.actuators.drive import PneumaticDrive
@@ -244,8 +243,10 @@ class Luenberger(_Observer):
         # Place in balanced coordinates x = T xb (states in rad and Pa differ by decades): L = T Lb.
         _, (t, _) = scipy.linalg.matrix_balance(self.Ad, permute=False, separate=True)
         Ab, Cb = self.Ad * t[None, :] / t[:, None], self.C * t[None, :]
+        from scipy.signal import place_poles  # here: importing it costs seconds; listing the scenes needs none of it
+
         try:
-            res = scipy.signal.place_poles(Ab.T, (Cb @ Ab).T, z)
+            res = place_poles(Ab.T, (Cb @ Ab).T, z)
         except ValueError as exc:
             raise ConfigError(f"cannot place observer poles {poles!r}: {exc}") from None
         self.L = res.gain_matrix.T * t[:, None]
