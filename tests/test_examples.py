@@ -88,3 +88,11 @@ def test_a_four_run_sweep_of_the_example_settles_every_run(example, vary, band, 
         assert not r["failed"]
         for m in r["axes"].values():
             assert m["settling_time_s"] is not None and m["steady_state_error"] <= band, r
+
+
+@pytest.mark.parametrize("controller", ["lqr-observer", "lqr-nonlinear"])
+def test_smoke_the_arms_other_controllers_run_from_the_file(controller, capsys):
+    """Every controller the arm's file lists runs from it (the observer's parameters are the defaults there);
+    within 2 s neither settles to 0.1 deg (measured 0.19 / 0.12 deg and 0.05 / 0.11 deg: README.md)."""
+    summary, _ = _run(["run", str(ARM), "--controller", controller, "--duration", "0.3"], capsys)
+    assert summary["controller"] == controller and abs(summary["axes"]["shoulder"]["final"]) > 0.01  # it moved

@@ -366,7 +366,9 @@ SPECS = (
                    params=ArmLQRParams, valve="proportional", unit="rad", pressure=True),
     ControllerSpec("lqr-observer", "the seed's LQR from the angle encoder alone, through a Kalman filter",
                    lambda io, config, period_s: ArmLQR(config["lqr"], io, period_s, joint=io.joint,
-                                                       estimator="observer", observer=config["observer"]),
+                                                       estimator="observer",
+                                                       # a scene without the branch (a scene file): the defaults
+                                                       observer=config.get("observer", ArmObserverParams())),
                    valve="proportional", unit="rad", pressure=False),
     ControllerSpec("lqr-nonlinear", "LQR on the finite-difference linearisation of the full MuJoCo + layer step",
                    lambda io, config, period_s: ArmNonlinearLQR(config["lqr"], io, period_s, joint=io.joint),
