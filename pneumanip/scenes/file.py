@@ -213,6 +213,14 @@ class FileScene(Scene):
             cfg["timestep_s"] = self._file_timestep
         return cfg
 
+    def sensors(self, config, axis):
+        """The first axis' sensors are the tree's ``encoder`` and ``pressure_sensor`` (``--set`` reaches them);
+        every other axis' are its own, from the file."""
+        a = self.axis(axis)
+        if a.name == self.axes[0].name:
+            return config["encoder"], config["pressure_sensor"]
+        return self._sensors[a.name]
+
     def tree(self) -> dict:
         """The scene's tree with the file's ``[set]`` applied (validated like ``--set``)."""
         return set_paths(super().tree(), self._set)
@@ -254,12 +262,6 @@ class FileScene(Scene):
             return spec.compile()
         except ValueError as exc:
             raise ConfigError(f"{self.model_path}: MuJoCo cannot compile it: {str(exc).splitlines()[0]}") from None
-
-    def sensors(self, config, axis):
-        """The tree's encoder on the first axis, each other axis' from its ``[axes]`` table; every axis'
-        pressure sensors from its table."""
-        enc, ps = self._sensors[self.axis(axis).name]
-        return (config["encoder"] if axis == self.axes[0].name else enc), ps
 
     def make_controllers(self, name, config, sim, seeds):
         from pneumanip.registry import get_controller

@@ -89,6 +89,10 @@ class Gantry(Scene):
     variations = {"payload_kg": "uniform:23:60", "drives.x.supply_gauge_pa": "uniform:5bar:7bar",
                   "friction_scale": "uniform:0.5:1.5"}
     per_sim_paths = ("friction_scale", "payload_kg")
+    parameter_docs = {**Scene.parameter_docs,
+                      "payload_kg": "the whole mass X moves, kg (the seed's 46, section 3.1), the Y-Z-gripper "
+                                    "assembly included: written into the X carriage's body mass",
+                      "encoder": "the encoder of the slides (X, Y, Z, gripper); the rotary axis has its own"}
     tuning = {  # parameter -> (low, high, log-scaled) search ranges
         "two-phase": {
             "two-phase.switch_fraction": (0.5, 0.95, False),
@@ -130,6 +134,11 @@ class Gantry(Scene):
         starts = {"x": 0.1, "y": 0.0, "z": 0.0, "rot": 0.0, "grip": 0.01}
         targets = {**starts, "x": 0.225}
         return starts, targets
+
+    model_parameters = ("payload_kg",)
+
+    def model_path(self):
+        return mjcf.path("gantry", self.model_file)
 
     def model(self, config):
         return mjcf.load("gantry", self.model_file)
