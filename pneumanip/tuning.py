@@ -56,6 +56,17 @@ ROBUST_CHUNK = 64
 """A candidate's Monte Carlo runs are stepped this many at a time (memory stays bounded however many)."""
 
 
+def check_band(ax, band: float | None) -> float:
+    """The band ``tune`` judges axis ``ax`` at (default: its own), checked: positive and below its range."""
+    if band is not None and not (np.isfinite(band) and band > 0):
+        raise ConfigError(f"--band must be a positive length, got {band!r}")
+    band = ax.band if band is None else float(band)
+    if band >= ax.hi - ax.lo:
+        raise ConfigError(f"--band {band:g} {ax.unit} is not below the {ax.name} axis' range "
+                          f"({ax.hi - ax.lo:g} {ax.unit}): every run would count as settled")
+    return band
+
+
 def _cost(ms: list, failed: bool, band: float, overshoot_max: float, duration: float) -> float:
     """The cost of one candidate from the judged axis' metrics (settling at ``band``) of its runs."""
     if failed:
@@ -103,12 +114,7 @@ def tune(scene: Scene, controller: str, *, budget: int = 200, robust: int = 8, s
     if robust < 1:
         raise ConfigError(f"--robust must be at least 1, got {robust}")
     ax = scene.axis(axis) if axis else scene.axes[0]
-    if band is not None and not (np.isfinite(band) and band > 0):
-        raise ConfigError(f"--band must be a positive length, got {band!r}")
-    band = ax.band if band is None else float(band)
-    if band >= ax.hi - ax.lo:
-        raise ConfigError(f"--band {band:g} {ax.unit} is not below the {ax.name} axis' range "
-                          f"({ax.hi - ax.lo:g} {ax.unit}): every run would count as settled")
+    band = check_band(ax, band)
     duration = check_duration(scene.duration_s if duration_s is None else duration_s)
     if duration < scene.control_period_s:
         raise ConfigError(f"duration must be at least one control period ({scene.control_period_s:g} s), "

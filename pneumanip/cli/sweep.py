@@ -205,7 +205,7 @@ def _announce_tune(args, scene, duration) -> None:
 
 def cmd_tune(args) -> int:
     from pneumanip.registry import get_scene
-    from pneumanip.tuning import tune
+    from pneumanip.tuning import check_band, tune
     from pneumanip.units import axis_dimension, parse_value
 
     scene = get_scene(args.scene)
@@ -213,6 +213,7 @@ def cmd_tune(args) -> int:
     axis = scene.axes[0]  # the axis tune judges
     band = None if args.band is None else parse_value(args.band, what=f"--band (of axis {axis.name})",
                                                       dimension=axis_dimension(axis.unit))
+    check_band(axis, band)  # before the time estimate: bad input is refused before anything is announced
     if args.out:
         check_writable(args.out, "--out", regular=True)
     _announce_tune(args, scene, duration)
