@@ -56,6 +56,9 @@ class RunResult:
     warnings: list = dataclasses.field(default_factory=list)
     """``warnings[sim]``: what the run could not do as asked (an axis that did not move or never settled,
     a physical quantity outside its plausible range), each a sentence starting with what it is about."""
+    stopped_early: bool = False
+    """The ``watch`` hook stopped the run before its duration (a live viewer's window was closed): the
+    metrics are those of what ran, up to ``duration_s``."""
 
     @property
     def realtime_factor(self) -> float:
@@ -76,11 +79,12 @@ class RunResult:
             **{k: v[sim] for k, v in self.reports.items()},
             "warnings": list(self.warnings[sim]) if self.warnings else [],
             **({"error": self.error} if self.error else {}),
+            **({"stopped_early": True} if self.stopped_early else {}),
         }
 
 
 def _check_run_arguments(scene, duration_s, starts, targets, controller, seed, overrides, nsim, nthread, seeds,
-                         config, vary, recorder, progress) -> None:
+                         config, vary, recorder, progress, watch) -> None:
     """The types (and simple ranges) of :func:`run`'s arguments, each error naming the argument."""
     from pneumanip import _validate as v
 
@@ -113,6 +117,7 @@ def _check_run_arguments(scene, duration_s, starts, targets, controller, seed, o
         raise ArgumentTypeError(f"run(): recorder must have start(), log() and close() methods, got "
                                 f"{type(recorder).__name__}")
     v.arg_callable(f, "progress", progress)
+    v.arg_callable(f, "watch", watch)
 
 
 def check_duration(duration_s: float) -> float:
@@ -142,6 +147,7 @@ def run(
     progress: Callable[[float], None] | None = None,
     trajectory: bool | None = None,
     bands: dict[str, float] | None = None,
+    watch: Callable[[object, float], bool] | None = None,
 ) -> RunResult:
     """Run ``scene``: every axis from its start towards its target, metrics per axis.
 
@@ -167,13 +173,16 @@ def run(
         computed as the run goes, in blocks of :data:`BLOCK` samples: memory does not grow with the
         duration). None: keep them if they take at most :data:`MAX_TRAJECTORY_BYTES`, else refuse.
       bands: settling bands by axis name for the metrics (default: each axis' own).
+      watch: called as ``watch(sim, t)`` with the :class:`~pneumanip.sim.Simulation` at its initial state
+        and after every control period (a live viewer, :mod:`pneumanip.viewer`); it only reads. A false
+        return stops the run there: the result holds what ran and ``stopped_early`` is set.
 
     Returns:
       The :class:`RunResult`; on divergence its ``error`` says where and when and
       the arrays hold everything up to it.
     """
     _check_run_arguments(scene, duration_s, starts, targets, controller, seed, overrides, nsim, nthread, seeds,
-                         config, vary, recorder, progress)
+                         config, vary, recorder, progress, watch)
     if trajectory is not None and not isinstance(trajectory, bool):
         raise ArgumentTypeError(f"run(): trajectory must be True, False or None, got {type(trajectory).__name__}")
     for name, b in (bands or {}).items():
@@ -232,12 +241,14 @@ def run(
     if recorder is not None:
         recorder.start(scene=scene, sim=sim, config=cfg, controller=controller, seed=seed,
                        axes=axes, target=target, controllers=ctrls)
-    error, failed, n_done, output_error = None, None, 0, None
+    error, failed, n_done, output_error, stopped = None, None, 0, None, False
     extremes = PressureExtremes(sim.layer)
     wall0 = _time.perf_counter()
     tick = max(1, ncontrol // 100)
     try:
-        for c in range(ncontrol):
+        stopped = watch is not None and not watch(sim, sim.time)
+        wall0 = _time.perf_counter()  # a viewer's window opening is not the run's time
+        for c in range(0 if stopped else ncontrol):
             t = sim.time
             for ctl in ctrls.values():
                 ctl.update(t)
@@ -261,6 +272,9 @@ def run(
                 extremes.sample(sim.layer)
                 if progress is not None:
                     progress(n_done / ncontrol)
+            if watch is not None and not watch(sim, sim.time):
+                stopped = True
+                break
         sim.check_warnings()
     except SimulationDiverged as exc:
         error, failed = str(exc), exc.sim
@@ -289,6 +303,7 @@ def run(
         steps=n_done * every, wall_s=wall, t=t_log if keep else None, position=pos if keep else None,
         target=target, axes=axes,
         metrics=metrics, air_nl=air, error=error, failed_sim=failed, output_error=output_error, warnings=warnings,
+        stopped_early=stopped,
     )
 
 

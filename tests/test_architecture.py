@@ -29,7 +29,7 @@ FLOORS = [
     {"registry"},
     {"scenes"},
     {"episode"},
-    {"sweep", "results", "summary", "recording", "trace"},
+    {"sweep", "results", "summary", "recording", "trace", "viewer"},
     {"tuning", "cluster", "sensitivity", "excitation", "identification", "identification_plot", "limit", "plots"},
     {"cli", "__main__"},
 ]

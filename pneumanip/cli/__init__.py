@@ -54,6 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--spawn", action="store_true", help="open a rerun viewer")
     r.add_argument("--trace", metavar="FILE.csv", help="write the trajectory, one row per control period")
     r.add_argument("--commands", metavar="FILE.csv", help="valve commands to replay (--controller replay)")
+    r.add_argument("--viewer", action="store_true", help="watch it in MuJoCo's viewer (space pauses)")
+    r.add_argument("--speed", metavar="X", help="with --viewer: simulated time at X times real time (default 1)")
 
     s = sub.add_parser("sweep", help="Monte Carlo sweep of a scene")
     common(s)

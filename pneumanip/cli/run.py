@@ -31,6 +31,19 @@ def cmd_scenes(args) -> int:
     return EXIT_OK
 
 
+def _viewer(args):
+    """The live viewer ``--viewer`` asks for (checked, before anything runs, that it can open), or None."""
+    if args.speed is not None and not args.viewer:
+        raise ConfigError(f"--speed {args.speed} paces the live viewer: it takes --viewer")
+    if not args.viewer:
+        return None
+    from pneumanip.viewer import LiveViewer, check_display, check_speed
+
+    speed = check_speed(1.0 if args.speed is None else args.speed)
+    check_display()
+    return LiveViewer(speed)
+
+
 def cmd_run(args) -> int:
     from pneumanip.episode import run
     from pneumanip.registry import get_scene
@@ -54,6 +67,7 @@ def cmd_run(args) -> int:
         if not path:
             raise ConfigError("controller 'replay' needs a commands file: --commands FILE.csv")
         read_commands(path, {a.name: a for a in scene.axes})
+    viewer = _viewer(args)
     recorder = None
     if args.rrd:
         check_writable(args.rrd, "--rrd")
@@ -72,7 +86,8 @@ def cmd_run(args) -> int:
     progress = Progress(not args.no_progress and (duration or scene.duration_s) > 1.0, args.scene)
     try:
         result = run(scene, duration_s=duration, starts=starts, targets=targets, controller=args.controller,
-                     seed=args.seed, overrides=overrides, recorder=recorder, progress=progress, trajectory=False)
+                     seed=args.seed, overrides=overrides, recorder=recorder, progress=progress, trajectory=False,
+                     watch=viewer)
     except KeyboardInterrupt as exc:
         progress.done()
         code, word = stop_status(exc)
@@ -80,6 +95,9 @@ def cmd_run(args) -> int:
         where = f"; kept {', '.join(kept)}" if kept else ""
         print(f"pneumanip: {word}{where}", file=sys.stderr)
         return code
+    finally:
+        if viewer is not None:
+            viewer.close()
     progress.done()
     summary = result.summary()
     if args.json:
@@ -96,6 +114,9 @@ def cmd_run(args) -> int:
         print(f"air used: {summary['air_consumption_nl']:.2f} normal litres (DIN 1343)")
         if args.rrd:
             print(f"recording: {args.rrd}")
+    if result.stopped_early:
+        print(f"pneumanip: the viewer's window was closed at {result.duration_s:.3f} s of "
+              f"{duration or scene.duration_s:g} s; the metrics are those of what ran", file=sys.stderr)
     for w in summary["warnings"]:
         print(f"pneumanip: warning: {w}", file=sys.stderr)
     if result.error:
