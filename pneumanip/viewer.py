@@ -151,7 +151,7 @@ class LiveViewer:
                 self._sleep(1.0 / self.frame_hz)
                 self._show(sim, t)
             self._anchor(t)
-        self._next_t = t + self.speed / self.frame_hz
+        self._next_t = max(self._next_t + self.speed / self.frame_hz, t)  # on average frame_hz, whatever the period
         return self.handle.is_running()
 
     def _anchor(self, t: float) -> None:
