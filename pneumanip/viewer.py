@@ -93,7 +93,7 @@ class LiveViewer:
         self.show_ui = bool(show_ui)
         self._launch, self._clock, self._sleep = launch, clock, sleep
         self.handle = None
-        self.paused = False
+        self.paused = self._shown_paused = False
         self.frames = 0
         self._thread = None
 
@@ -117,6 +117,8 @@ class LiveViewer:
                              show_right_ui=self.show_ui)
         # the thread that runs the window: joined on close, so the process never exits while it tears down
         self._thread = next((t for t in threading.enumerate() if t not in before and t.daemon), None)
+        with self.handle.lock():  # the model's own framing: <statistic> and <visual><global azimuth elevation>
+            mujoco.mjv_defaultFreeCamera(self._model, self.handle.cam)
 
     def _show(self, sim, t: float) -> None:
         """Copy the simulation's state into the viewer's data and draw it."""
@@ -124,8 +126,12 @@ class LiveViewer:
         with h.lock():
             mujoco.mj_copyData(self._data, self._model, sim.data)
             mujoco.mj_forward(self._model, self._data)  # the copy's kinematics at its own qpos
-        h.set_texts((None, None, f"t = {t:.3f} s  x{self.speed:g}", "paused: space resumes" if self.paused else
-                     "space pauses"))
+        if self.paused != self._shown_paused:  # set_texts waits for the window to draw it: only on a change
+            self._shown_paused = self.paused
+            if self.paused:
+                h.set_texts((None, None, f"paused at t = {t:.3f} s", "space resumes"))
+            else:
+                h.clear_texts()
         h.sync()
         self.frames += 1
 

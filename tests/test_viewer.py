@@ -46,8 +46,13 @@ class FakeHandle:
     def lock(self):
         return contextlib.nullcontext()
 
+    cam = mujoco.MjvCamera()
+
     def set_texts(self, texts):
         self.texts = texts
+
+    def clear_texts(self):
+        self.texts = None
 
     def sync(self):
         self.frames.append((self.clock.now, float(self.data.time)))
@@ -129,7 +134,7 @@ def test_space_pauses_simulated_time_and_the_run_resumes_on_schedule_without_rac
     after = slice(k + npause + 1, None)
     np.testing.assert_allclose(wall[after] - wall[k + npause], (t[after] - t[k]) / speed, atol=1e-12)
     np.testing.assert_allclose(clock.now, t[-1] / speed + npause / FRAME_HZ, atol=1e-12)
-    assert "space resumes" not in handle.texts[3]
+    assert handle.texts is None  # the "paused" overlay is gone
 
 
 def test_a_closed_window_stops_the_hook_at_the_next_frame():
@@ -275,13 +280,31 @@ def screenshot(display, window) -> np.ndarray:
     return np.frombuffer(raw, np.uint8)[: w * h * 3].reshape(h, w, 3)
 
 
-def assert_scene_drawn(image):
-    """A lit, textured 3D scene, not a blank, black or loading window."""
+def drawn_stats(image) -> tuple[float, float, int]:
+    """``(spread, largest share, colours)``: the pixels' standard deviation (mean over R, G, B), the share of
+    the window its most common colour fills, and how many colours it has."""
     flat = image.reshape(-1, 3)
     colours, counts = np.unique(flat, axis=0, return_counts=True)
-    assert flat.std(axis=0).mean() > 15, flat.std(axis=0)
-    assert counts.max() / len(flat) < 0.5, counts.max() / len(flat)  # no one colour fills the window
-    assert len(colours) > 1000, len(colours)  # shading: a blank or loading window has a handful
+    return float(flat.std(axis=0).mean()), float(counts.max() / len(flat)), len(colours)
+
+
+def assert_scene_drawn(image):
+    """A lit, textured 3D scene, not a blank, black or loading window (one of those has a spread under 10, one
+    colour over 90 % of it and a few dozen colours; the gantry's scene measured 44, 2 % and tens of thousands)."""
+    spread, share, ncolour = drawn_stats(image)
+    assert spread > 15 and share < 0.5 and ncolour > 1000, (spread, share, ncolour)
+
+
+def screenshot_when_drawn(display, window, timeout_s=120.0) -> np.ndarray:
+    """The window's pixels once its first frame is drawn (software OpenGL: seconds after it appears), or
+    the last ones after ``timeout_s``, for the assertion to report."""
+    end = time.monotonic() + timeout_s
+    while True:
+        image = screenshot(display, window)
+        spread, share, ncolour = drawn_stats(image)
+        if (spread > 15 and share < 0.5 and ncolour > 1000) or time.monotonic() > end:
+            return image
+        time.sleep(0.5)
 
 
 def close_window(display, window) -> None:
@@ -337,16 +360,19 @@ def test_cli_viewer_run_prints_the_same_metrics_as_without_it(display):
 @pytest.mark.slow
 @xvfb
 def test_cli_window_is_drawn_and_closing_it_stops_the_run_with_its_metrics(display):
-    with cli(display, "run", "gantry", "--duration", "20", "--json", "--no-progress", "--viewer") as p:
+    p = cli(display, "run", "gantry", "--duration", "600", "--json", "--no-progress", "--viewer")
+    try:
         window = find_window(display)
-        time.sleep(1.0)  # a few frames
-        image = screenshot(display, window)
+        image = screenshot_when_drawn(display, window)
         close_window(display, window)
         out, err = p.communicate(timeout=120)
+    finally:
+        p.kill()
+        p.communicate()
     assert_scene_drawn(image)
     assert p.returncode == 0, err
     summary = json.loads(out)
-    assert summary["stopped_early"] is True and 0 < summary["duration_s"] < 20
+    assert summary["stopped_early"] is True and 0 < summary["duration_s"] < 600
     assert "the viewer's window was closed at" in err and "the metrics are those of what ran" in err
     assert "Traceback" not in err and "Segmentation" not in err
 
@@ -382,7 +408,7 @@ def test_space_in_the_window_pauses_the_run_and_the_run_is_unchanged(display, mo
         report["paused"] = viewer.paused
         time.sleep(0.5)
         report["t_paused"] = times[-1]
-        report["image"] = screenshot(display, window)
+        report["image"] = screenshot_when_drawn(display, window)
         time.sleep(0.5)
         report["t_still"] = times[-1]
         report["frames_paused"] = viewer.frames
@@ -397,6 +423,9 @@ def test_space_in_the_window_pauses_the_run_and_the_run_is_unchanged(display, mo
     finally:
         viewer.close()
         thread.join(timeout=60)
+        import glfw
+
+        glfw.terminate()  # let go of the display before Xvfb stops (Xlib ends a process that loses its display)
     assert report.get("paused"), report
     assert report["t_paused"] == report["t_still"] < 1.5  # simulated time stood still
     assert report["frames_later"] > report["frames_paused"]  # and the window stayed live
