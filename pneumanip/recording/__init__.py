@@ -35,12 +35,13 @@ for a group (e.g. ``controllers/point-to-point/command_0``); a signal with sever
 simulation becomes ``<signal>_<k>``.
 
 Series are sampled at ``scalar_hz`` (the first control instant of each ``1/scalar_hz``
-interval, and the initial state), body poses at ``display_hz``. Geoms of groups 0-2 are drawn;
-meshes, height fields and SDFs are not; an infinite floor is drawn as a slab reaching a quarter of
-the machine's size beyond it. The properties are ``run`` (scene, controller, seed, nsim,
-sim_index, axes, units, targets, settling bands, the axes' drives, which controller drives which
-axes) and ``parameters``: every config leaf as two aligned lists, ``path`` (dotted, e.g.
-``drives.x.cylinder.bore_m``) and ``value`` (JSON text); :func:`read_parameters` gives them as a dict.
+interval, and the initial state), body poses at ``display_hz``. Geoms of groups 0-2 are drawn, meshes
+as MuJoCo compiled them (scaled, in the geom's frame; once, static); height fields and SDFs are not;
+an infinite floor is drawn as a slab reaching a quarter of the machine's size beyond it. The properties
+are ``run`` (scene, controller, seed, nsim, sim_index, axes, units, targets, settling bands, the axes'
+drives, which controller drives which axes) and ``parameters``: every config leaf as two aligned lists,
+``path`` (dotted, e.g. ``drives.x.cylinder.bore_m``) and ``value`` (JSON text); :func:`read_parameters`
+gives them as a dict.
 """
 
 from pneumanip.recording._names import APPLICATION_ID as APPLICATION_ID
@@ -51,11 +52,12 @@ from pneumanip.recording.reading import (
     read_poses,
     read_properties,
     read_scalars,
+    read_static,
 )
 from pneumanip.recording.recorder import SEND_PERIOD_S, SEND_WALL_S, RerunRecorder
 from pneumanip.recording.recorder import VIEWER_PORT as VIEWER_PORT
 
 __all__ = [
     "SEND_PERIOD_S", "SEND_WALL_S", "TIMELINE", "RerunRecorder",
-    "read_entity_paths", "read_parameters", "read_poses", "read_properties", "read_scalars",
+    "read_entity_paths", "read_parameters", "read_poses", "read_properties", "read_scalars", "read_static",
 ]

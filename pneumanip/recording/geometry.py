@@ -1,5 +1,5 @@
 """MJCF geoms as rerun primitives (boxes, planes as slabs sized to the machine, spheres, ellipsoids, capsules,
-cylinders), the machine's bounding box and a camera that frames it."""
+cylinders, meshes as MuJoCo compiled them), the machine's bounding box and a camera that frames it."""
 
 from __future__ import annotations
 
@@ -69,8 +69,37 @@ def geom_primitive(model: mujoco.MjModel, g: int, floor=None):
         return rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], translations=[[0, 0, -size[1]]], colors=colour)
     if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
         return rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], colors=colour, fill_mode=solid)
-    # meshes, height fields and SDFs are not drawn: none of the package's models has one
+    if kind == mujoco.mjtGeom.mjGEOM_MESH:
+        vertices, faces = mesh_arrays(model, int(model.geom_dataid[g]))
+        return rr.Mesh3D(vertex_positions=vertices, triangle_indices=faces,
+                         vertex_normals=vertex_normals(vertices, faces), albedo_factor=colour[0])
+    # height fields and SDFs are not drawn: none of the package's models has one
     return None
+
+
+def mesh_arrays(model: mujoco.MjModel, mesh: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(vertices, faces)`` of compiled mesh ``mesh``: ``(nvert x 3)`` m in the frame of every geom using it,
+    ``(nface x 3)`` indices into them.
+
+    MuJoCo compiles the asset's ``scale`` into the vertices and moves them to the mesh's own frame (its centre
+    of mass and principal axes: ``mesh_pos``, ``mesh_quat``), folding that offset into each such geom's
+    ``geom_pos`` and ``geom_quat``; so the vertices are drawn as they are, in the geom's frame.
+    """
+    v0, nv = int(model.mesh_vertadr[mesh]), int(model.mesh_vertnum[mesh])
+    f0, nf = int(model.mesh_faceadr[mesh]), int(model.mesh_facenum[mesh])
+    return model.mesh_vert[v0 : v0 + nv], model.mesh_face[f0 : f0 + nf].astype(np.uint32)
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``(nvert x 3)`` unit normals: the area-weighted mean of the normals of the faces around each vertex."""
+    v = np.asarray(vertices, float)
+    a, b, c = (v[faces[:, k]] for k in range(3))
+    face_normal = np.cross(b - a, c - a)  # length: twice the face's area
+    n = np.zeros_like(v)
+    for k in range(3):
+        np.add.at(n, faces[:, k], face_normal)
+    norm = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.divide(n, norm, out=np.tile([0.0, 0.0, 1.0], (len(v), 1)), where=norm > 0).astype(np.float32)
 
 
 def body_names(model: mujoco.MjModel) -> list[str]:
@@ -104,7 +133,7 @@ def machine_bounds(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarr
     """``(lo, hi)``: the world-aligned box around every geom drawn but planes, at ``data``'s kinematics, m.
 
     Boxes, cylinders, capsules and ellipsoids are bounded exactly or by their oriented box, spheres by
-    their radius; ``data`` must hold ``mj_kinematics`` of the pose to bound.
+    their radius, meshes by their vertices; ``data`` must hold ``mj_kinematics`` of the pose to bound.
     """
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
     for g in range(model.ngeom):
@@ -112,6 +141,11 @@ def machine_bounds(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarr
         if not drawn(model, g) or kind == mujoco.mjtGeom.mjGEOM_PLANE:
             continue
         size = model.geom_size[g]
+        if kind == mujoco.mjtGeom.mjGEOM_MESH:  # exactly: its vertices, posed
+            vertices = mesh_arrays(model, int(model.geom_dataid[g]))[0]
+            world = data.geom_xpos[g] + vertices @ data.geom_xmat[g].reshape(3, 3).T
+            lo, hi = np.minimum(lo, world.min(axis=0)), np.maximum(hi, world.max(axis=0))
+            continue
         if kind == mujoco.mjtGeom.mjGEOM_BOX or kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
             local = size
         elif kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
@@ -120,7 +154,7 @@ def machine_bounds(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarr
             local = np.array([size[0], size[0], size[1] + size[0]])
         elif kind == mujoco.mjtGeom.mjGEOM_SPHERE:
             local = np.full(3, size[0])
-        else:  # meshes and the rest: their bounding sphere
+        else:  # height fields and the rest: their bounding sphere
             local = np.full(3, model.geom_rbound[g])
         half = np.abs(data.geom_xmat[g].reshape(3, 3)) @ local
         lo = np.minimum(lo, data.geom_xpos[g] - half)

@@ -1,4 +1,5 @@
-"""Reading a recording back (tests, ``pneumanip plot``): entity paths, scalar series, body poses, properties.
+"""Reading a recording back (tests, ``pneumanip plot``): entity paths, scalar series, body poses, static values
+(a geom's mesh), properties.
 
 A file still being written, or left without its footer by a killed process, reads up to its last
 flushed chunk.
@@ -103,6 +104,28 @@ def read_poses(path, body: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return t, p, q
 
 
+def read_static(path, entity: str, components: list[str]) -> list[np.ndarray]:
+    """The static values of ``components`` at ``entity`` (e.g. ``"Mesh3D:vertex_positions"``), each as an array
+    of its instances (``(n, 3)`` for vectors); the last logged value where one was logged twice.
+
+    Raises:
+      ValueError: ``entity`` holds no static value of one of them.
+    """
+    out = {}
+    for chunk in _reader(path).stream().filter(content=_abs(entity), is_static=True):
+        batch = chunk.to_record_batch()
+        for c in components:
+            if c in batch.schema.names:
+                col = batch.column(c)
+                rows = col[len(col) - 1].values  # the last row's instances
+                out[c] = (rows.flatten().to_numpy(zero_copy_only=False).reshape(len(rows), -1)
+                          if hasattr(rows, "flatten") else rows.to_numpy(zero_copy_only=False))
+    missing = [c for c in components if c not in out]
+    if missing:
+        raise ValueError(f"entity {entity!r} holds no static {', '.join(missing)} in {path}")
+    return [out[c] for c in components]
+
+
 def read_properties(path, name: str) -> dict:
     """The recording property ``name`` (e.g. ``"parameters"``, ``"run"``) as ``{field: value}``.
 
@@ -133,4 +156,4 @@ def read_parameters(path) -> dict:
     return {p: json.loads(v) for p, v in zip(paths, values, strict=True)}
 
 
-__all__ = ["read_entity_paths", "read_parameters", "read_poses", "read_properties", "read_scalars"]
+__all__ = ["read_entity_paths", "read_parameters", "read_poses", "read_properties", "read_scalars", "read_static"]
