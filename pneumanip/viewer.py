@@ -33,8 +33,9 @@ than raced to catch up, s (MuJoCo's ``simulate`` does the same, its ``MAX_SYNC_M
 LAUNCH_TIMEOUT_S = 120.0
 """How long to wait for the viewer's window, s (assumed: software OpenGL under Xvfb on a busy 2-core machine
 took 4-9 s here)."""
-INSTALL_HINT = "apt-get install xvfb libgl1-mesa-dri libglx-mesa0 libglfw3, then run under xvfb-run"
-"""What a machine without a display or OpenGL needs (Debian and Ubuntu package names)."""
+INSTALL_HINT = "apt-get install xvfb libgl1-mesa-dri libglx-mesa0, then run under xvfb-run -a"
+"""What a machine without a display or OpenGL needs (Debian and Ubuntu package names; GLFW itself comes with
+the ``glfw`` Python package, a dependency of ``mujoco``)."""
 _SPACE = 32  # GLFW's key code of the space bar
 
 
@@ -60,6 +61,14 @@ def check_display() -> None:
         raise ConfigError(f"--viewer needs GLFW ({str(exc).strip().splitlines()[0]}); {INSTALL_HINT}") from None
     if not glfw.init():  # the viewer's thread calls it again; a second call returns at once
         raise ConfigError(f"--viewer: GLFW cannot open the display {os.environ.get('DISPLAY', '')!r}; {INSTALL_HINT}")
+    # an OpenGL window, hidden: without one the viewer's thread would fail where nobody waits for it
+    glfw.window_hint(glfw.VISIBLE, glfw.FALSE)
+    window = glfw.create_window(64, 64, "pneumanip", None, None)
+    glfw.default_window_hints()
+    if not window:
+        raise ConfigError(f"--viewer: no OpenGL window opens on the display {os.environ.get('DISPLAY', '')!r}; "
+                          f"{INSTALL_HINT}")
+    glfw.destroy_window(window)
 
 
 class LiveViewer:
@@ -113,10 +122,25 @@ class LiveViewer:
 
             launch = viewer.launch_passive
         before = set(threading.enumerate())
-        self.handle = launch(self._model, self._data, key_callback=self._on_key, show_left_ui=self.show_ui,
-                             show_right_ui=self.show_ui)
+        got: list = []
+
+        def open_window():  # launch_passive waits, without a timeout, for a window its own thread may not open
+            try:
+                got.append(launch(self._model, self._data, key_callback=self._on_key, show_left_ui=self.show_ui,
+                                  show_right_ui=self.show_ui))
+            except Exception as exc:
+                got.append(exc)
+
+        opener = threading.Thread(target=open_window, daemon=True)
+        opener.start()
+        opener.join(LAUNCH_TIMEOUT_S)
+        if not got or isinstance(got[0], Exception):
+            why = f"failed ({str(got[0]).strip()[:200]})" if got else f"did not open in {LAUNCH_TIMEOUT_S:g} s"
+            raise ConfigError(f"the viewer's window {why}; {INSTALL_HINT}")
+        self.handle = got[0]
         # the thread that runs the window: joined on close, so the process never exits while it tears down
-        self._thread = next((t for t in threading.enumerate() if t not in before and t.daemon), None)
+        self._thread = next((t for t in threading.enumerate() if t not in before and t.daemon and t is not opener),
+                            None)
         with self.handle.lock():  # the model's own framing: <statistic> and <visual><global azimuth elevation>
             mujoco.mjv_defaultFreeCamera(self._model, self.handle.cam)
 

@@ -10,7 +10,7 @@ Floors, bottom up (``tests/test_architecture.py`` is the one list of them)::
     registry                                            names -> scenes and controllers (entry points)
     scenes                                              model + drives + controllers + task
     episode                                             the loop that runs a scene
-    sweep, results, summary, recording, trace           many runs, their file and statistics; a run to rerun
+    sweep, results, summary, recording, trace, viewer   many runs, their file and statistics; a run to rerun, live
     tuning, cluster, limit, sensitivity, identification, plots   searches, sweeps on Ray, the floor, fits, figures
     cli                                                 the command line
 """

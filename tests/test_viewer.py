@@ -9,6 +9,7 @@ what to install, where Xvfb, xdotool, ImageMagick or Mesa's OpenGL is missing.
 
 import contextlib
 import ctypes
+import ctypes.util
 import json
 import os
 import shutil
@@ -188,6 +189,11 @@ def test_the_viewer_refuses_a_batch():
         run(get_scene("gantry"), duration_s=0.1, nsim=3, watch=viewer)
 
 
+def test_watch_must_be_callable():
+    with pytest.raises(TypeError, match=r"run\(\): watch must be callable or None, got int 5"):
+        run(get_scene("gantry"), watch=5)
+
+
 BAD = [
     (["run", "gantry", "--speed", "4"], r"--speed 4 paces the live viewer: it takes --viewer"),
     (["run", "gantry", "--viewer", "--speed", "0"], r"--speed must be a positive number .*got '0'"),
@@ -227,10 +233,9 @@ def test_no_display_is_refused_before_the_run_naming_what_to_install(capsys, mon
 # MuJoCo's own window, under Xvfb
 NEEDS = {"Xvfb": "xvfb", "xdotool": "xdotool", "import": "imagemagick"}
 _missing = [pkg for exe, pkg in NEEDS.items() if shutil.which(exe) is None]
-if not any(Path(p).exists() for p in ("/usr/lib/x86_64-linux-gnu/dri/swrast_dri.so",
-                                      "/usr/lib/x86_64-linux-gnu/dri/llvmpipe_dri.so",
-                                      "/usr/lib/aarch64-linux-gnu/dri/swrast_dri.so")):
-    _missing.append("libgl1-mesa-dri libglx-mesa0")
+if ctypes.util.find_library("GLX_mesa") is None or not any(
+        Path(f"/usr/lib/{arch}-linux-gnu/dri/swrast_dri.so").exists() for arch in ("x86_64", "aarch64")):
+    _missing.append("libgl1-mesa-dri libglx-mesa0")  # Mesa's software OpenGL
 INSTALL = f"apt-get install {' '.join(_missing)}" if _missing else ""
 xvfb = pytest.mark.skipif(bool(_missing), reason=f"the live viewer's window needs Xvfb and OpenGL: {INSTALL}")
 
@@ -345,13 +350,11 @@ def cli(display, *args):
 @pytest.mark.slow
 @xvfb
 def test_cli_viewer_run_prints_the_same_metrics_as_without_it(display):
-    args = ["run", "gantry", "--duration", "0.5", "--json", "--no-progress"]
-    with cli(display, *args, "--viewer", "--speed", "4") as p:
+    with cli(display, "run", "gantry", "--viewer", "--speed", "4", "--duration", "0.5", "--json") as p:
         out, err = p.communicate(timeout=300)
     assert p.returncode == 0, err
     seen = json.loads(out)
-    with cli(display, *args) as p:
-        plain = json.loads(p.communicate(timeout=300)[0])
+    plain = run(get_scene("gantry"), duration_s=0.5).summary()  # the command's JSON is this (tests/test_cli.py)
     for key in ("duration_s", "steps", "air_consumption_nl", "axes", "warnings"):
         assert seen[key] == plain[key], key
     assert "stopped_early" not in seen
