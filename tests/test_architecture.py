@@ -10,8 +10,8 @@ Floors, bottom up (``tests/test_architecture.py`` is the one list of them)::
     registry                                            names -> scenes and controllers (entry points)
     scenes                                              model + drives + controllers + task
     episode                                             the loop that runs a scene
-    sweep, results, summary, recording, trace, gym      many runs, their file and statistics; a run to rerun;
-                                                        one axis as a Gymnasium environment
+    sweep, results, summary, recording, trace, viewer,  many runs, their file and statistics; a run to rerun, live;
+    gym                                                 one axis as a Gymnasium environment
     tuning, cluster, limit, sensitivity, identification, plots   searches, sweeps on Ray, the floor, fits, figures
     cli                                                 the command line
 """
@@ -30,7 +30,7 @@ FLOORS = [
     {"registry"},
     {"scenes"},
     {"episode"},
-    {"sweep", "results", "summary", "recording", "trace", "gym"},
+    {"sweep", "results", "summary", "recording", "trace", "viewer", "gym"},
     {"tuning", "cluster", "sensitivity", "excitation", "identification", "identification_plot", "limit", "plots"},
     {"cli", "__main__"},
 ]
