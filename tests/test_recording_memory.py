@@ -39,8 +39,8 @@ def test_a_recordings_memory_does_not_grow_with_the_runs_duration(peaks):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "measured (rerun-sdk 0.46.1, 2 cores): the gantry run peaks at 299-302 MB without --rrd and 425-430 MB "
-    "with (1.42x), for 0.1 s as for 600 s; the cost is rerun's own and fixed: importing rerun and pyarrow "
+    "measured (rerun-sdk 0.46.1, 2 cores): the gantry run peaks at 299-307 MB without --rrd and 408-430 MB "
+    "with (1.33-1.42x), for 0.1 s as for 600 s; the cost is rerun's own and fixed: importing rerun and pyarrow "
     "takes 67 MB, and the first blueprint rerun builds (an in-memory recording) 48 MB more, where rerun-sdk "
     "0.45.0 took 13 MB (1.30x in all). The recorder's buffers are a few MB. 1.2x of 300 MB leaves 60 MB, "
     "less than the import alone."))
