@@ -6,12 +6,13 @@ Floors, bottom up (``tests/test_architecture.py`` is the one list of them)::
     plausibility, mjcf
     actuators                                           the pneumatic drives and the layer
     sim                                                 the layer stepped with MuJoCo
-    controllers, linearise                              what reads sensors and writes valve commands
+    controllers, linearisation                          what reads sensors and writes valve commands
     registry                                            names -> scenes and controllers (entry points)
     scenes                                              model + drives + controllers + task
     episode                                             the loop that runs a scene
-    sweep, results, summary, recording, trace           many runs, their file and statistics; a run to rerun
-    tuning, cluster, limit, sensitivity, identification, plots   searches, sweeps on Ray, the floor, fits, figures
+    sweep, results, sweepdata, summary, recording, trace   many runs, their file, frame and statistics; a run to rerun
+    tuning, cluster, limit, sensitivity, identification, statespace, plots   searches, sweeps on Ray, the floor,
+                                                        fits, an axis as a control.StateSpace, figures
     cli                                                 the command line
 """
 
@@ -25,12 +26,13 @@ FLOORS = [
     {"errors", "_validate", "units", "config", "metrics", "plausibility", "mjcf", "__init__"},
     {"actuators"},
     {"sim"},
-    {"controllers", "linearise"},
+    {"controllers", "linearisation"},
     {"registry"},
     {"scenes"},
     {"episode"},
-    {"sweep", "results", "summary", "recording", "trace"},
-    {"tuning", "cluster", "sensitivity", "excitation", "identification", "identification_plot", "limit", "plots"},
+    {"sweep", "results", "sweepdata", "summary", "recording", "trace"},
+    {"tuning", "cluster", "sensitivity", "excitation", "identification", "identification_plot", "limit", "statespace",
+     "plots"},
     {"cli", "__main__"},
 ]
 
@@ -42,10 +44,11 @@ def _floor(top: str) -> int:
     raise AssertionError(f"module pneumanip.{top} has no floor in tests/test_architecture.py")
 
 
-def _imports(path: Path):
-    """Every ``pneumanip.X`` a module imports, at module level or inside functions."""
+def _imports(path: Path, *, module_level: bool = False):
+    """Every ``pneumanip.X`` a module imports, at module level or inside functions (``module_level``: only
+    the module's own statements)."""
     tree = ast.parse(path.read_text())
-    for node in ast.walk(tree):
+    for node in (tree.body if module_level else ast.walk(tree)):
         if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("pneumanip"):
             parts = node.module.split(".")
             if len(parts) == 1:  # from pneumanip import x
@@ -67,7 +70,9 @@ def test_imports_point_down(path):
     rel = path.relative_to(ROOT)
     top = rel.parts[0].removesuffix(".py")
     own = _floor(top)
-    for target in _imports(path):
+    # the package's own __init__ runs before any of its modules, so at module level it imports floor 0 only;
+    # its functions (pneumanip.linearise) are the front door and import what they serve when called
+    for target in _imports(path, module_level=rel == Path("__init__.py")):
         if target == "__version__":
             continue
         assert _floor(target) <= own, f"pneumanip/{rel} (floor {own}) imports pneumanip.{target} (floor {_floor(target)})"

@@ -30,7 +30,7 @@ from pneumanip.controllers.base import AxisIO
 from pneumanip.controllers.lqr import dominant_pole, seed_model
 from pneumanip.episode import run
 from pneumanip.errors import ConfigError
-from pneumanip.linearise import linearise
+from pneumanip.linearisation import linearise
 from pneumanip.registry import get_scene
 from pneumanip.scenes.tsiclon import MOVE_RAD, NOMINAL_PAYLOAD_KG, Tsiclon
 from pneumanip.sim import Simulation

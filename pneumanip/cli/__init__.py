@@ -1,4 +1,5 @@
-"""The ``pneumanip`` command: list scenes, run one headless, sweep it, tune it, plot a run or a sweep.
+"""The ``pneumanip`` command: list scenes, run one headless, sweep it, tune it, linearise an axis, plot a run or
+a sweep.
 
 Exit status: 0 success; 2 bad usage or input (one line on stderr, no
 traceback, nothing written); 1 the simulation failed (diverged, or a MuJoCo
@@ -25,6 +26,7 @@ from pneumanip.cli.common import (
 )
 from pneumanip.cli.identify import cmd_excite, cmd_identify
 from pneumanip.cli.limit import add_limit_parser, cmd_limit
+from pneumanip.cli.linearise import add_linearise_parser, cmd_linearise
 from pneumanip.cli.run import cmd_run, cmd_scenes
 from pneumanip.cli.sensitivity import cmd_sensitivity
 from pneumanip.cli.sweep import cmd_sweep, cmd_tune
@@ -93,6 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--no-progress", action="store_true")
 
     add_limit_parser(sub)
+    add_linearise_parser(sub)
 
     t = sub.add_parser("tune", help="experimental optimisation of a controller on the simulator")
     t.add_argument("scene")
@@ -129,7 +132,8 @@ def _main(argv) -> int:
             check_arguments(args)
             return {"scenes": cmd_scenes, "run": cmd_run, "sweep": cmd_sweep, "tune": cmd_tune,
                     "sensitivity": cmd_sensitivity, "excite": cmd_excite, "identify": cmd_identify,
-                    "limit": cmd_limit, "plot": plot.cmd_plot}[args.command](args)
+                    "limit": cmd_limit, "linearise": cmd_linearise,
+                    "plot": plot.cmd_plot}[args.command](args)
     except ConfigError as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(msg if msg.startswith("pneumanip") else f"pneumanip: error: {msg}", file=sys.stderr)

@@ -5,7 +5,7 @@ The pieces: the seed's third-order model with this package's numbers and its LQR
 ``p = p_A - p_B``, control ``u`` the pressure-difference rate); the valve's flow law inverted
 (:mod:`pneumanip.actuators.flow_inverse`), which turns the demanded rate into an opening at
 the measured pressures; the encoder-only estimator (:class:`~pneumanip.controllers.observers.ArmObserver`);
-the finite-difference linearisation of the full plant (:mod:`pneumanip.linearise`). Here:
+the finite-difference linearisation of the full plant (:mod:`pneumanip.linearisation`). Here:
 the parameters, the controllers and their registration (:data:`SPECS`).
 
 **Friction, and the integral action the seed does not have.** At rest the seed's law
@@ -31,7 +31,7 @@ frozen (anti-windup).
 ``phi_dot`` and ``p`` from the angle (:class:`ArmLQR` and
 :class:`~pneumanip.controllers.observers.ArmObserver` explain what it needs beyond the seed).
 
-**Beyond the seed** (:func:`~pneumanip.linearise.linearise`, :func:`nonlinear_design`,
+**Beyond the seed** (:func:`~pneumanip.linearisation.linearise`, :func:`nonlinear_design`,
 :class:`ArmNonlinearLQR`): a design on the finite-difference linearisation of the whole
 nonlinear plant, MuJoCo arm and pneumatic layer, with states ``[phi_dot, phi, p_A, p_B]`` and
 the spool opening as input.
@@ -57,7 +57,7 @@ from pneumanip.controllers.base import AxisIO, ControllerSpec
 from pneumanip.controllers.lqr import LQRDesign, scaled_lqr
 from pneumanip.controllers.observers import ArmObserver, KalmanFilter, seed_filter
 from pneumanip.errors import ConfigError
-from pneumanip.linearise import Linearisation, linearise
+from pneumanip.linearisation import Linearisation, linearise
 
 # ----------------------------------------------------------------------------------------------
 # parameters

@@ -11,6 +11,7 @@ rack, a slide, a payload) beyond what the model holds.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import mujoco
 import numpy as np
@@ -56,6 +57,9 @@ DELTA = (1e-3, 1e-5, 20.0, 20.0)
 """Default half-steps of ``[q_dot, q, p_A, p_B]``: rad/s (m/s), rad (m), Pa, Pa."""
 DELTA_S = 2e-3
 """Default half-step of the opening."""
+LOGM_TOLERANCE = 1e-8
+"""Largest relative residual ``|expm(L) - M|_1 / |M|_1`` of the logarithm accepted; assumed, because the
+gantry's and the arm's one-step maps give 1e-13 and round-off alone stays far below 1e-8."""
 
 
 def _one_dof_joint(model: mujoco.MjModel, joint: str) -> tuple[int, int]:
@@ -105,7 +109,7 @@ def linearise(model: mujoco.MjModel, drive: PneumaticDrive, joint: str, *, posit
 
     Raises:
       ConfigError: not exactly one of ``position``, ``angle_rad``; an unknown or multi-dof
-        joint; a ``qpos`` of the wrong shape; or a one-step Jacobian with no real logarithm.
+        joint; a ``qpos`` of the wrong shape; or a one-step Jacobian with no real (or no accurate) logarithm.
     """
     if (position is None) == (angle_rad is None):
         raise ConfigError(f"linearise: give the operating point as position or angle_rad (one of them), "
@@ -151,8 +155,14 @@ def linearise(model: mujoco.MjModel, drive: PneumaticDrive, joint: str, *, posit
     Bd = ((X1[1 + 2 * n] - X1[2 + 2 * n]) / (2 * delta_s))[:, None]
     M = np.zeros((n + m, n + m))
     M[:n, :n], M[:n, n:], M[n:, n:] = Ad, Bd, np.eye(m)
-    L = scipy.linalg.logm(M)
+    with warnings.catch_warnings():  # scipy warns of its own error estimate (~1e-13 here): checked below instead
+        warnings.simplefilter("ignore", RuntimeWarning)
+        L = scipy.linalg.logm(M)
     if np.abs(np.imag(L)).max() > 1e-9 * np.abs(L).max():
         raise ConfigError("the one-step Jacobian has no real logarithm: the step is too long for the dynamics")
+    residual = np.linalg.norm(scipy.linalg.expm(np.real(L)) - M, 1) / np.linalg.norm(M, 1)
+    if not residual < LOGM_TOLERANCE:
+        raise ConfigError(f"the one-step Jacobian's logarithm is inaccurate (relative residual {residual:.1e}, "
+                          f"allowed {LOGM_TOLERANCE:g}): the step is too long for the dynamics")
     L = np.real(L) / dt
     return Linearisation(A=L[:n, :n], B=L[:n, n:], Ad=Ad, Bd=Bd, x0=x0, s0=float(opening), dt=dt)
