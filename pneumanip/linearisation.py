@@ -2,10 +2,11 @@
 
 The axis is a drive on a one-dof (hinge or slide) joint; its state is
 ``x = [q_dot, q, p_A, p_B]`` (the joint's velocity and coordinate, rad/s and rad or m/s and
-m, and the chambers' absolute pressures, Pa), its input the valve's spool opening ``s``. The
-result is ``x' = A (x - x0) + B (s - s0) + f0`` about an operating point: the plant the
-MuJoCo model and the layer integrate, with nothing assumed about the mechanism (a lever, a
-rack, a slide, a payload) beyond what the model holds.
+m, and the chambers' absolute pressures, Pa; with ``masses`` also the chambers' air masses
+``m_A, m_B``, kg: the energy balance's chamber has both, its temperature ``p V / (m R)`` free), its
+input the valve's spool opening ``s``. The result is ``x' = A (x - x0) + B (s - s0) + f0`` about an
+operating point: the plant the MuJoCo model and the layer integrate, with nothing assumed about the
+mechanism (a lever, a rack, a slide, a payload) beyond what the model holds.
 """
 
 from __future__ import annotations
@@ -27,13 +28,14 @@ from pneumanip.sim import Simulation
 class Linearisation:
     """``x' = A (x - x0) + B (s - s0) + f0`` of the full plant at an operating point.
 
-    State ``x = [q_dot, q, p_A, p_B]`` (rad/s, rad or m/s, m; Pa, Pa), input the spool opening ``s``.
+    State ``x = [q_dot, q, p_A, p_B]`` (rad/s, rad or m/s, m; Pa, Pa), or ``[q_dot, q, p_A, p_B, m_A, m_B]``
+    (kg) with the chamber masses; input the spool opening ``s``.
 
     Attributes:
-      A: (4 x 4) continuous state matrix.
-      B: (4 x 1) continuous input matrix.
+      A: (n x n) continuous state matrix, n = 4 or 6.
+      B: (n x 1) continuous input matrix.
       Ad, Bd: the one-step (``dt``) finite-difference Jacobians they come from.
-      x0: (4,) operating point; s0 its opening.
+      x0: (n,) operating point; s0 its opening.
       dt: the step, s.
     """
 
@@ -77,7 +79,7 @@ def _one_dof_joint(model: mujoco.MjModel, joint: str) -> tuple[int, int]:
 def linearise(model: mujoco.MjModel, drive: PneumaticDrive, joint: str, *, position: float | None = None,
               angle_rad: float | None = None, pressures_pa: tuple[float, float] | None = None,
               opening: float = 0.0, qpos: np.ndarray | None = None, delta=DELTA,
-              delta_s: float = DELTA_S) -> Linearisation:
+              delta_s: float = DELTA_S, masses: bool = False) -> Linearisation:
     """Finite-difference linearisation of one step of ``model`` with ``drive`` on ``joint``.
 
     A :class:`~pneumanip.sim.Simulation` of ``model`` and ``drive`` alone (dry friction removed:
@@ -87,7 +89,8 @@ def linearise(model: mujoco.MjModel, drive: PneumaticDrive, joint: str, *, posit
     couples explicitly: the force over a step is that of the pressures at its start, and the
     chambers are integrated over the step as the piston moves. So the one-step map is read in
     two layer calls: the mechanism's state after the first (the chambers' masses are set from
-    the pressures, the force written, MuJoCo steps), then the opening is set and the second
+    the pressures at the supply temperature, or with ``masses`` kept at the operating point's and
+    perturbed on their own; the force written, MuJoCo steps), then the opening is set and the second
     call integrates the chambers over that same step. Central differences give ``Ad``, ``Bd``;
     the continuous ``A``, ``B`` are the matrix logarithm ``logm([[Ad, Bd], [0, 1]]) / dt``
     (the exact inverse of a zero-order hold).
@@ -103,6 +106,9 @@ def linearise(model: mujoco.MjModel, drive: PneumaticDrive, joint: str, *, posit
       qpos: ``(nq,)`` configuration of the other joints; default the model's ``qpos0``.
       delta: half-steps of ``[q_dot, q, p_A, p_B]`` (:data:`DELTA`).
       delta_s: half-step of the opening (:data:`DELTA_S`).
+      masses: add the chambers' masses to the state (their half-steps: the pressures' at the
+        chamber's temperature): exact for the energy balance, whose temperatures relax by heat
+        exchange on their own; without them a pressure moves at the supply temperature.
 
     Returns:
       The :class:`Linearisation`.
@@ -126,8 +132,20 @@ def linearise(model: mujoco.MjModel, drive: PneumaticDrive, joint: str, *, posit
     smooth = drive.replace(friction=Friction(viscous_n_s_m=drive.friction.viscous_n_s_m))
     pa0, pb0 = drive.initial_pressures() if pressures_pa is None else pressures_pa
     x0 = np.array([0.0, q0, float(pa0), float(pb0)])
-    n, m = 4, 1
+    n, m = (6, 1) if masses else (4, 1)
     nsim = 1 + 2 * (n + m)
+    sim = Simulation(model, [smooth], nsim=nsim, nthread=1, seeds=np.zeros(nsim, np.int64), keyframe=None)
+    layer, name = sim.layer, drive.name
+    Q = np.tile(base, (nsim, 1))
+    if masses:  # the operating point's masses, from its pressures (as a run's first step sets them)
+        Q[:, qadr] = q0
+        sim.reset(Q)
+        layer.set_state("p_a_pa", x0[2], name)
+        layer.set_state("p_b_pa", x0[3], name)
+        layer.set_masses_from_pressures(sim.qpos if layer.joint_mode else sim.alen)
+        ma0, mb0 = float(layer.state("m_a_kg", name)[0]), float(layer.state("m_b_kg", name)[0])
+        x0 = np.r_[x0, ma0, mb0]
+        step = np.r_[step, ma0 * step[2] / x0[2], mb0 * step[3] / x0[3]]
     X = np.tile(x0, (nsim, 1))
     S = np.full(nsim, float(opening))
     for k in range(n):
@@ -135,21 +153,25 @@ def linearise(model: mujoco.MjModel, drive: PneumaticDrive, joint: str, *, posit
         X[2 + 2 * k, k] -= step[k]
     S[1 + 2 * n] += delta_s
     S[2 + 2 * n] -= delta_s
-    sim = Simulation(model, [smooth], nsim=nsim, nthread=1, seeds=np.zeros(nsim, np.int64), keyframe=None)
-    Q = np.tile(base, (nsim, 1))
     Q[:, qadr] = X[:, 1]
-    sim.reset(Q)
+    if masses:
+        sim.qpos[:] = Q  # no reset: it would set the masses from the pressures again
+    else:
+        sim.reset(Q)
     sim.qvel[:, dof] = X[:, 0]
     sim.batch.forward()
-    layer, name = sim.layer, drive.name
     layer.set_state("p_a_pa", X[:, 2], name)
     layer.set_state("p_b_pa", X[:, 3], name)
+    if masses:
+        layer.set_state("m_a_kg", X[:, 4], name)
+        layer.set_state("m_b_kg", X[:, 5], name)
     sim.step(1)
     mech = np.column_stack([sim.qvel[:, dof], sim.qpos[:, qadr]])
     layer.set_state("spool_seen_a", S, name)  # the opening both ports see
     layer.set_state("spool_seen_b", S, name)
     sim.step(1)
-    X1 = np.column_stack([mech, layer.state("p_a_pa", name), layer.state("p_b_pa", name)])
+    chambers = ("p_a_pa", "p_b_pa", "m_a_kg", "m_b_kg") if masses else ("p_a_pa", "p_b_pa")
+    X1 = np.column_stack([mech, *(layer.state(c, name) for c in chambers)])
     dt = sim.dt
     Ad = np.column_stack([(X1[1 + 2 * k] - X1[2 + 2 * k]) / (2 * step[k]) for k in range(n)])
     Bd = ((X1[1 + 2 * n] - X1[2 + 2 * n]) / (2 * delta_s))[:, None]

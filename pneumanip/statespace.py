@@ -8,14 +8,18 @@ simulation (payload, timestep, every override) and linearises the axis' drive th
 
     x' = A (x - x0) + B (u - u0)        y = C (x - x0) + D (u - u0)
 
-    x = [velocity, position, p_A, p_B]  (m/s, m or rad/s, rad; absolute chamber pressures, Pa)
+    x = [velocity, position, p_A, p_B, m_A, m_B]  (m/s, m or rad/s, rad; absolute chamber pressures, Pa;
+        the chambers' air masses, kg, where the chamber model has them free: the energy balance,
+        "heat-exchange" or "adiabatic"; for "isothermal" and "polytropic" the mass follows the pressure
+        and x has the first four)
     u = the valve demand, mA of opening towards A with the dead band compensated (a proportional
         valve: the unit of the controllers' gains, opening s = u / (z2 - z1) towards A and
         u / (z4 - z3) towards B), or the spool opening s in [-1, 1] (an on/off valve)
     y = the position
 
-The chamber masses are not states of their own: the linearisation moves each pressure at the
-chamber's temperature of the operating point. What the model leaves out (module
+Without the masses, the heat exchange's relaxation of the temperatures a compression leaves is
+missing: on the gantry's X axis the travel of a 0.3 s step to a 0.25 % opening then comes out 3.1 %
+off the nonlinear plant's, with them 0.13 % (tests/test_statespace.py). What the model leaves out (module
 :mod:`pneumanip.linearisation`): dry friction (a constraint, not differentiable at rest; the
 viscous part stays), the spool's lag, the lines' transport delay and the other drives' forces.
 """
@@ -32,6 +36,10 @@ from pneumanip.errors import ArgumentTypeError, ConfigError
 from pneumanip.linearisation import Linearisation
 from pneumanip.linearisation import linearise as linearise_drive
 from pneumanip.scenes.base import Axis, Scene
+
+ENERGY_BALANCE = ("heat-exchange", "adiabatic")
+"""The chamber models whose temperature is free (:class:`~pneumanip.actuators.chamber.Thermodynamics`): their
+chambers' masses are states beside the pressures; in the others the mass follows the pressure."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,18 +74,20 @@ class AxisModel:
 
     @property
     def A(self) -> np.ndarray:
-        """(4 x 4) state matrix."""
+        """(n x n) state matrix, n = 4 or 6 (module docstring)."""
         return self.lin.A
 
     @property
     def B(self) -> np.ndarray:
-        """(4 x 1) input matrix, per unit of the input."""
+        """(n x 1) input matrix, per unit of the input."""
         return self.lin.B * self.opening_per_input
 
     @property
     def C(self) -> np.ndarray:
-        """(1 x 4) output matrix: the position."""
-        return np.array([[0.0, 1.0, 0.0, 0.0]])
+        """(1 x n) output matrix: the position."""
+        c = np.zeros((1, len(self.states)))
+        c[0, 1] = 1.0
+        return c
 
     @property
     def D(self) -> np.ndarray:
@@ -86,7 +96,7 @@ class AxisModel:
 
     @property
     def x0(self) -> np.ndarray:
-        """(4,) the operating point's state."""
+        """(n,) the operating point's state."""
         return self.lin.x0
 
     @property
@@ -191,8 +201,9 @@ def linearise_axis(scene, axis: str, *, at=None, set=None, what: str = "at") -> 
     for name, value in place.items():
         qpos[sim.qpos_index(scene.axis(name).joint)] = value
     drive = {d.name: d for d in scene.drives(cfg)}[ax.drive]
+    masses = drive.thermo.model in ENERGY_BALANCE  # temperature free: the masses are states of their own
     try:
-        lin = linearise_drive(sim.model, drive, ax.joint, position=place[ax.name], qpos=qpos)
+        lin = linearise_drive(sim.model, drive, ax.joint, position=place[ax.name], qpos=qpos, masses=masses)
     except ConfigError as exc:
         if "one-step Jacobian" not in str(exc):
             raise
@@ -201,7 +212,8 @@ def linearise_axis(scene, axis: str, *, at=None, set=None, what: str = "at") -> 
     q, v = ("position_m", "velocity_m_s") if ax.unit == "m" else ("position_rad", "velocity_rad_s")
     name, text, per = _input(drive, ax.unit)
     return AxisModel(scene=scene.name, axis=ax, at=place, units={n: scene.axis(n).unit for n in place}, lin=lin,
-                     states=(v, q, "p_a_pa", "p_b_pa"), inputs=(name,), outputs=(q,), input_text=text,
+                     states=(v, q, "p_a_pa", "p_b_pa", *(("m_a_kg", "m_b_kg") if masses else ())),
+                     inputs=(name,), outputs=(q,), input_text=text,
                      opening_per_input=per)
 
 
@@ -216,7 +228,7 @@ def linearise(scene, axis: str, *, at=None, set=None):
       set: parameter overrides by ``--set`` path: ``{"payload_kg": "60kg"}`` or ``["payload_kg=60kg"]``.
 
     Returns:
-      ``control.StateSpace`` with states ``velocity_m_s, position_m, p_a_pa, p_b_pa`` (``_rad_s``, ``_rad``
+      ``control.StateSpace`` with states ``velocity_m_s, position_m, p_a_pa, p_b_pa[, m_a_kg, m_b_kg]`` (``_rad_s``,
       on a hinge), input ``valve_ma`` (``opening`` for an on/off valve), output ``position_m``: deviations
       from the operating point (module docstring).
 

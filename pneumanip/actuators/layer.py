@@ -283,6 +283,13 @@ class PneumaticLayer:
                     self.cmd[i, j] = 0.0
         self._fresh = self.ndrive > 0  # masses are set from the first step's positions
 
+    def set_masses_from_pressures(self, pos: np.ndarray) -> None:
+        """Set every chamber's mass from its pressure at the supply temperature and its volume at ``pos``
+        (what the first step after a reset does), now: masses written after this are kept (a linearisation
+        that perturbs them). ``pos`` as :meth:`step` takes it."""
+        self._init_masses(pos)
+        self._fresh = False
+
     def _init_masses(self, pos: np.ndarray) -> None:
         P, S = self._P, self._S
         x = P[:, :, K.GEAR] * pos[:, self.idx[:, K.I_POS]] - P[:, :, K.X0]
