@@ -10,7 +10,7 @@ $(BIN)/python:
 
 $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -e '.[test,cluster,plot]'
+	$(BIN)/pip install -q -e '.[test,cluster,plot,data]'
 	touch $(STAMP)
 
 demo: $(STAMP)

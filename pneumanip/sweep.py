@@ -30,6 +30,7 @@ from pneumanip.results import (  # noqa: F401  (the results file's API, also rea
 )
 from pneumanip.scenes.base import Scene, check_scene
 from pneumanip.summary import METRICS, Summary, _pct, percentiles  # noqa: F401  (reached from here too)
+from pneumanip.sweepdata import load
 from pneumanip.units import parse_value
 
 MAX_RUNS = 2_000_000
@@ -336,5 +337,5 @@ def sweep(scene: Scene, runs: list[dict], *, controller=None, duration_s=None, o
     return sorted(results, key=lambda r: r["index"])
 
 
-__all__ = ["Distribution", "Plan", "ResultsFile", "Summary", "make_header", "percentiles", "plan", "read_results",
-           "sweep"]
+__all__ = ["Distribution", "Plan", "ResultsFile", "Summary", "load", "make_header", "percentiles", "plan",
+           "read_results", "sweep"]

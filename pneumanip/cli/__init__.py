@@ -61,7 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
     common(s)
     s.add_argument("--n", type=int_arg, required=True)
     s.add_argument("--vary", action="append", default=[], metavar="PATH=DIST")
-    s.add_argument("--out", metavar="FILE", help="JSON lines of every run, written as runs finish")
+    s.add_argument("--out", metavar="FILE", help="JSON lines of every run, written as runs finish (FILE.parquet: "
+                   "also Parquet, at the end, from FILE.jsonl beside it)")
     s.add_argument("--resume", action="store_true", help="run only the runs missing from --out")
     s.add_argument("--chunk", type=int_arg, default=64, help="simulations stepped together")
     s.add_argument("--executor", choices=("local", "ray"), default="local")

@@ -50,6 +50,9 @@ def cmd_sweep(args) -> int:
     runs = sw.plan(scene, args.n, vary, args.seed, overrides, controller=args.controller)
     if args.resume and not args.out:
         raise ConfigError("--resume needs --out (the file of finished runs)")
+    args.parquet = None
+    if args.out:
+        args.out, args.parquet = out_paths(args.out, resume=args.resume)
     summary = sw.Summary(args.n)
     results_file = None
     if args.out:
@@ -64,6 +67,44 @@ def cmd_sweep(args) -> int:
     finally:
         if results_file is not None:
             results_file.close(remove_if_empty=True)
+
+
+JSON_SUFFIXES = ("", ".jsonl", ".json", ".ndjson")
+"""What a sweep's ``--out`` may end in for JSON lines (no suffix: a device such as /dev/null)."""
+
+
+def out_paths(out: str, *, resume: bool) -> tuple[str, str | None]:
+    """``(JSON lines, Parquet or None)`` of ``--out``: ``runs.parquet`` is written at the end from ``runs.jsonl``
+    beside it, which is appended as runs finish and read by ``--resume``."""
+    import os
+    from pathlib import Path
+
+    suffix = Path(out).suffix.lower()
+    if suffix == ".parquet":
+        if os.path.lexists(out) and not resume:
+            raise ConfigError(f"--out {out} exists; pass --resume to continue its sweep (from "
+                              f"{Path(out).with_suffix('.jsonl')}), or choose another file")
+        check_writable(out, "--out", regular=True)
+        return str(Path(out).with_suffix(".jsonl")), out
+    if suffix not in JSON_SUFFIXES:
+        raise ConfigError(f"--out {out}: a sweep writes JSON lines (.jsonl, .json, .ndjson) or Parquet (.parquet, "
+                          f"with the JSON lines beside it), got {suffix!r}")
+    return out, None
+
+
+def write_parquet(args) -> bool:
+    """Write ``args.parquet`` from the finished JSON lines; False (said on stderr) if it could not be written."""
+    from pneumanip.results import read_results
+    from pneumanip.sweepdata import write_parquet as write
+
+    header, records = read_results(args.out)
+    try:
+        write(args.parquet, header, records)
+    except OSError as exc:
+        print(f"pneumanip: cannot write --out {args.parquet} ({exc.strerror or exc}); the runs are in {args.out}",
+              file=sys.stderr)
+        return False
+    return True
 
 
 def _sweep(args, scene, runs, summary, results_file, overrides, duration) -> int:
@@ -144,6 +185,7 @@ def _run_sweep(args, scene, todo, summary, results_file, overrides, duration, ex
         return EXIT_FAILED
     progress.done()
     wall = time.perf_counter() - t0
+    parquet_ok = write_parquet(args) if args.parquet else True
     stats = summary.stats()  # from the runs in memory: the file may have been replaced meanwhile
     if args.json:
         print(json.dumps({"scene": scene.name, "n": args.n, "seed": args.seed, "runs": summary.count, "wall_s": wall,
@@ -171,7 +213,7 @@ def _run_sweep(args, scene, todo, summary, results_file, overrides, duration, ex
         print(f"pneumanip: --out {args.out} was deleted or replaced during the sweep: the runs written to it are "
               "not at that path any more (the summary above is from memory)", file=sys.stderr)
         return EXIT_FAILED
-    return EXIT_OK if stats["failed"] == 0 else EXIT_FAILED
+    return EXIT_OK if stats["failed"] == 0 and parquet_ok else EXIT_FAILED
 
 
 def _finite(value):

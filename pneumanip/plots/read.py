@@ -162,9 +162,12 @@ def read_sweep(path) -> list[dict]:
         try:
             import pyarrow.parquet as pq
 
-            runs = pq.read_table(path).to_pylist()
+            rows = pq.read_table(path).to_pylist()
         except Exception as exc:  # pyarrow raises its own types for a missing or bad file
             raise ConfigError(f"plot {path}: cannot read it as parquet ({str(exc).splitlines()[0]})") from None
+        from pneumanip.sweepdata import records_from_rows
+
+        runs = records_from_rows(rows)  # a sweep's flat table (--out runs.parquet), or nested records
     else:
         runs = []
         try:
