@@ -186,6 +186,16 @@ def _read(f, what: str, *, n: int | None = None, on_header: Callable[[dict | Non
     return end
 
 
+def scan_results(path: str, on_record: Callable[[dict], None], *, what: str | None = None) -> dict | None:
+    """Read a results file, calling ``on_record`` with each run record as it is read (none is kept: the
+    memory of a file of millions of runs stays bounded); returns its header (None for a file written before
+    headers). Lines as :func:`read_results` reads them."""
+    box = [None]
+    with open(path, "rb") as f:
+        _read(f, what or path, on_header=lambda h: box.__setitem__(0, h), on_record=on_record)
+    return box[0]
+
+
 def read_results(path: str, *, what: str | None = None) -> tuple[dict | None, list[dict]]:
     """The header (None for a file written before headers) and the run records of a results file.
 
@@ -365,4 +375,4 @@ class ResultsFile:
 
 
 __all__ = ["LOST", "PINNED", "ResultsFile", "check_resume", "done_indices", "make_header",
-           "read_results"]
+           "read_results", "scan_results"]

@@ -27,7 +27,7 @@ import os
 from pathlib import Path
 
 from pneumanip.errors import ConfigError
-from pneumanip.results import HEADER, read_results
+from pneumanip.results import HEADER, scan_results
 
 FIXED = ("index", "seed", "failed", "error", "air_consumption_nl", "warnings")
 """The columns every sweep table has (besides the varied parameters and the metrics)."""
@@ -41,41 +41,99 @@ def _latest(records: list[dict]) -> list[dict]:
     return [latest[i] for i in sorted(latest)]
 
 
+class _Names:
+    """The table's columns, found from the header and the records: varied paths, then each axis' metrics."""
+
+    def __init__(self, header: dict | None):
+        self.varied = list((header or {}).get("variations") or {})
+        self.metrics: dict[tuple[str, str], None] = {}  # ordered, as first seen
+
+    def see(self, rec: dict) -> None:
+        for p in rec.get("params", {}):
+            if p not in self.varied:
+                self.varied.append(p)
+        for axis, values in (rec.get("axes") or {}).items():
+            for m in values:
+                self.metrics.setdefault((axis, m), None)
+
+    def after(self, header: dict | None) -> _Names:
+        """These names with ``header``'s varied paths first, in its order."""
+        out = _Names(header)
+        out.varied += [p for p in self.varied if p not in out.varied]
+        out.metrics = self.metrics
+        return out
+
+    def names(self) -> list[str]:
+        names = [*FIXED[:2], *self.varied, *FIXED[2:5], *(f"{a}.{m}" for a, m in self.metrics), FIXED[5]]
+        if len(set(names)) != len(names):
+            twice = sorted({n for n in names if names.count(n) > 1})
+            raise ConfigError(f"sweep table: column {twice[0]!r} is both a varied parameter and a metric or run "
+                              "field; rename the axis or the parameter")
+        return names
+
+
+KINDS = {"index": "int", "seed": "int", "failed": "bool", "error": "str", "warnings": "int"}
+"""Each fixed column's kind; every other column is a float."""
+
+
+class _Rows:
+    """Columns of runs being gathered, one value per run per column."""
+
+    def __init__(self, names: _Names):
+        self.names = names.names()
+        self.varied, self.metrics = list(names.varied), list(names.metrics)
+        self.cols: dict[str, list] = {n: [] for n in self.names}
+
+    def __len__(self) -> int:
+        return len(self.cols["index"])
+
+    def add(self, r: dict) -> None:
+        c, params, axes = self.cols, r.get("params", {}), r.get("axes") or {}
+        nan = float("nan")
+        c["index"].append(int(r["index"]))
+        c["seed"].append(int(r["seed"]))
+        for p in self.varied:
+            v = params.get(p)
+            c[p].append(nan if v is None else float(v))
+        c["failed"].append(bool(r.get("failed", False)))
+        c["error"].append(None if r.get("error") is None else str(r["error"]))
+        v = r.get("air_consumption_nl")
+        c["air_consumption_nl"].append(nan if v is None else float(v))
+        for a, m in self.metrics:
+            v = axes.get(a, {}).get(m)
+            c[f"{a}.{m}"].append(nan if v is None else float(v))
+        c["warnings"].append(len(r.get("warnings") or ()))
+
+    def schema(self, header: dict | None):
+        import pyarrow as pa
+
+        types = {"int": pa.int64(), "float": pa.float64(), "bool": pa.bool_(), "str": pa.string()}
+        return pa.schema([pa.field(n, types[KINDS.get(n, "float")]) for n in self.names],
+                         metadata={METADATA_KEY: json.dumps(header).encode()})
+
+    def take(self, schema):
+        """The gathered runs as a pyarrow Table of ``schema``; the columns start empty again."""
+        import pyarrow as pa
+
+        t = pa.table({f.name: pa.array(self.cols[f.name], type=f.type) for f in schema}, schema=schema)
+        self.cols = {n: [] for n in self.names}
+        return t
+
+
 def columns(header: dict | None, records: list[dict]) -> tuple[dict[str, list], dict[str, str]]:
-    """The table's columns (name -> values, one per run) and each column's kind (int, float, bool, str).
+    """The table's columns (name -> values, one per run, by index) and each column's kind (int, float, bool, str).
 
     Raises:
       ConfigError: a metric column's name is also a varied parameter's.
     """
+    names = _Names(header)
     runs = _latest(records)
-    varied = list((header or {}).get("variations") or {})
     for r in runs:
-        varied += [p for p in r.get("params", {}) if p not in varied]
-    metrics: list[tuple[str, str]] = []
+        names.see(r)
+    rows = _Rows(names)
     for r in runs:
-        for axis, values in (r.get("axes") or {}).items():
-            metrics += [(axis, m) for m in values if (axis, m) not in metrics]
-    names = [*FIXED[:2], *varied, *FIXED[2:5], *(f"{a}.{m}" for a, m in metrics), FIXED[5]]
-    if len(set(names)) != len(names):
-        twice = sorted({n for n in names if names.count(n) > 1})
-        raise ConfigError(f"sweep table: column {twice[0]!r} is both a varied parameter and a metric or run field; "
-                          "rename the axis or the parameter")
-
-    def number(value):
-        return float("nan") if value is None else float(value)
-
-    cols: dict[str, list] = {"index": [int(r["index"]) for r in runs], "seed": [int(r["seed"]) for r in runs]}
-    for p in varied:
-        cols[p] = [number(r.get("params", {}).get(p)) for r in runs]
-    cols["failed"] = [bool(r.get("failed", False)) for r in runs]
-    cols["error"] = [None if r.get("error") is None else str(r["error"]) for r in runs]
-    cols["air_consumption_nl"] = [number(r.get("air_consumption_nl")) for r in runs]
-    for a, m in metrics:
-        cols[f"{a}.{m}"] = [number((r.get("axes") or {}).get(a, {}).get(m)) for r in runs]
-    cols["warnings"] = [len(r.get("warnings") or []) for r in runs]
-    kinds = {n: "float" for n in cols}
-    kinds.update(index="int", seed="int", failed="bool", error="str", warnings="int")
-    return cols, kinds
+        rows.add(r)
+    return rows.cols, {n: KINDS.get(n, "float") for n in rows.names}
 
 
 def _pandas():
@@ -96,28 +154,85 @@ def frame(header: dict | None, records: list[dict]):
 
 
 def table(header: dict | None, records: list[dict]):
-    """The runs as a pyarrow Table, the header in its schema metadata."""
-    import pyarrow as pa
+    """The runs as a pyarrow Table, one row per run by index, the header in its schema metadata."""
+    names = _Names(header)
+    runs = _latest(records)
+    for r in runs:
+        names.see(r)
+    rows = _Rows(names)
+    for r in runs:
+        rows.add(r)
+    return rows.take(rows.schema(header))
 
-    cols, kinds = columns(header, records)
-    types = {"int": pa.int64(), "float": pa.float64(), "bool": pa.bool_(), "str": pa.string()}
-    schema = pa.schema([pa.field(n, types[kinds[n]]) for n in cols],
-                       metadata={METADATA_KEY: json.dumps(header).encode()})
-    return pa.table({n: pa.array(v, type=types[kinds[n]]) for n, v in cols.items()}, schema=schema)
+
+ROW_GROUP = 65536
+"""Runs per Parquet row group: the runs held in memory at once while a results file is converted."""
 
 
-def write_parquet(path, header: dict | None, records: list[dict]) -> None:
-    """Write the runs to ``path`` as Parquet, atomically (a file of the same name is replaced whole)."""
+def _convert(results: str, emit, *, what: str | None = None):
+    """Read the results file ``results`` into tables of at most :data:`ROW_GROUP` runs, each given to ``emit``
+    (``emit(schema, table)``), in the file's order, each run's last line only. Two passes over the file,
+    neither keeping its records: the first finds each run's last line and the columns."""
+    last: dict[int, int] = {}
+    count = [0]
+    names = _Names(None)
+
+    def first(rec):
+        last[rec["index"]] = count[0]
+        count[0] += 1
+        names.see(rec)
+
+    header = scan_results(results, first, what=what)
+    rows = _Rows(names.after(header))
+    schema = rows.schema(header)
+    seen = [0]
+
+    def second(rec):
+        if last[rec["index"]] == seen[0]:
+            rows.add(rec)
+            if len(rows) >= ROW_GROUP:
+                emit(schema, rows.take(schema))
+        seen[0] += 1
+
+    scan_results(results, second, what=what)
+    emit(schema, rows.take(schema))
+    return header
+
+
+def write_parquet(path, results: str) -> None:
+    """Write the runs of the results file ``results`` (JSON lines) to ``path`` as Parquet.
+
+    The runs are written :data:`ROW_GROUP` at a time (memory stays bounded whatever the sweep's size), in
+    the file's order: a sweep's own is by index, unless it was resumed out of order or ran on Ray (then
+    sort by ``index``; :func:`load` does). Written atomically: a file of the same name is replaced whole.
+    """
     import pyarrow.parquet as pq
 
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    writer = []
+
+    def emit(schema, t):
+        if not writer:
+            writer.append(pq.ParquetWriter(tmp, schema))
+        writer[0].write_table(t)
+
     try:
-        pq.write_table(table(header, records), tmp)
+        try:
+            _convert(results, emit)
+        finally:
+            if writer:
+                writer[0].close()
         os.replace(tmp, path)
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def _by_index(df):
+    if not df["index"].is_monotonic_increasing:
+        df = df.sort_values("index", kind="stable", ignore_index=True)
+    return df
 
 
 def read_parquet_header(path) -> dict | None:
@@ -144,17 +259,22 @@ def load(path):
         import pyarrow.parquet as pq
 
         try:
-            df = pq.read_table(path).to_pandas()
+            df = _by_index(pq.read_table(path).to_pandas())
             header = read_parquet_header(path)
         except (OSError, ValueError) as exc:  # pyarrow's errors derive from these
             raise ConfigError(f"sweep.load {path}: cannot read it as Parquet ({str(exc).splitlines()[0]})") from None
         df.attrs["header"] = header
         return df
+    import pyarrow as pa
+
+    tables = []
     try:
-        header, records = read_results(os.fspath(path), what=f"sweep.load {path}")
+        header = _convert(os.fspath(path), lambda schema, t: tables.append(t), what=f"sweep.load {path}")
     except OSError as exc:
         raise ConfigError(f"sweep.load {path}: cannot read it ({exc.strerror or exc})") from None
-    return frame(header, records)
+    df = _by_index(pa.concat_tables(tables).to_pandas())
+    df.attrs["header"] = header
+    return df
 
 
 def records_from_rows(rows: list[dict]) -> list[dict]:

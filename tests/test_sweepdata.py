@@ -122,3 +122,26 @@ def test_load_without_pandas_names_the_extra(swept, monkeypatch):
     monkeypatch.setitem(sys.modules, "pandas", None)
     with pytest.raises(ConfigError, match=r"needs pandas: install the data extra \(pip install 'pneumanip\[data\]'\)"):
         sw.load(swept / "runs.jsonl")
+
+
+def test_out_of_order_runs_stream_in_row_groups_and_load_by_index(tmp_path, monkeypatch):
+    """A Ray sweep's file (runs out of order, one lost and run again) converted two runs at a time equals the
+    in-memory table of the same records."""
+    import pneumanip.sweepdata as sd
+
+    def rec(i, **kw):
+        return {"index": i, "seed": 10 + i, "params": {"payload_kg": 20.0 + i}, "failed": False,
+                "air_consumption_nl": 0.5 * i, "axes": {"x": {"steady_state_error": 1e-5 * i, "settling_time_s": 0.1,
+                                                              "overshoot": 0.0, "final": 0.3}}, **kw}
+
+    recs = [rec(3), rec(1), {"index": 0, "seed": 10, "params": {"payload_kg": 20.0}, "failed": True,
+                             "error": "ray task failed: lost"}, rec(4), rec(2), rec(0)]
+    path = tmp_path / "runs.jsonl"
+    path.write_text("".join(json.dumps(r) + "\n" for r in recs))
+    monkeypatch.setattr(sd, "ROW_GROUP", 2)
+    sd.write_parquet(tmp_path / "runs.parquet", str(path))
+    assert pq.ParquetFile(tmp_path / "runs.parquet").metadata.num_row_groups >= 3
+    want = frame(None, recs)
+    assert want["index"].tolist() == [0, 1, 2, 3, 4] and not want["failed"].any()
+    pd.testing.assert_frame_equal(sw.load(path), want)
+    pd.testing.assert_frame_equal(sw.load(tmp_path / "runs.parquet"), want)

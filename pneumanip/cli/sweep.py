@@ -94,12 +94,10 @@ def out_paths(out: str, *, resume: bool) -> tuple[str, str | None]:
 
 def write_parquet(args) -> bool:
     """Write ``args.parquet`` from the finished JSON lines; False (said on stderr) if it could not be written."""
-    from pneumanip.results import read_results
     from pneumanip.sweepdata import write_parquet as write
 
-    header, records = read_results(args.out)
     try:
-        write(args.parquet, header, records)
+        write(args.parquet, args.out)
     except OSError as exc:
         print(f"pneumanip: cannot write --out {args.parquet} ({exc.strerror or exc}); the runs are in {args.out}",
               file=sys.stderr)
