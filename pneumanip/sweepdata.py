@@ -26,6 +26,8 @@ import json
 import os
 from pathlib import Path
 
+import numpy as np
+
 from pneumanip.errors import ConfigError
 from pneumanip.results import HEADER, scan_results
 
@@ -165,7 +167,7 @@ def table(header: dict | None, records: list[dict]):
     return rows.take(rows.schema(header))
 
 
-ROW_GROUP = 65536
+ROW_GROUP = 16384
 """Runs per Parquet row group: the runs held in memory at once while a results file is converted."""
 
 
@@ -173,12 +175,15 @@ def _convert(results: str, emit, *, what: str | None = None):
     """Read the results file ``results`` into tables of at most :data:`ROW_GROUP` runs, each given to ``emit``
     (``emit(schema, table)``), in the file's order, each run's last line only. Two passes over the file,
     neither keeping its records: the first finds each run's last line and the columns."""
-    last: dict[int, int] = {}
+    last = [np.full(1024, -1, dtype=np.int64)]  # by run index: the ordinal of its last line (8 bytes a run)
     count = [0]
     names = _Names(None)
 
     def first(rec):
-        last[rec["index"]] = count[0]
+        i = rec["index"]
+        if i >= len(last[0]):
+            last[0] = np.concatenate([last[0], np.full(max(i + 1, 2 * len(last[0])) - len(last[0]), -1)])
+        last[0][i] = count[0]
         count[0] += 1
         names.see(rec)
 
@@ -188,7 +193,7 @@ def _convert(results: str, emit, *, what: str | None = None):
     seen = [0]
 
     def second(rec):
-        if last[rec["index"]] == seen[0]:
+        if last[0][rec["index"]] == seen[0]:
             rows.add(rec)
             if len(rows) >= ROW_GROUP:
                 emit(schema, rows.take(schema))
