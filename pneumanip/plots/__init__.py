@@ -8,9 +8,10 @@ and the settling instant; the chamber pressures (bar abs); the valve current (mA
 command of an on/off valve.
 
 A sweep, from its results (``.jsonl``, one run a line as ``pneumanip sweep --out`` writes them, or a
-``.parquet`` of the same records): per axis, histograms of the steady-state error and of the
-settling time with the band and the p50, p95 and p99 marked; the percentiles are
-:func:`pneumanip.sweep.percentiles`, the numbers ``pneumanip sweep`` prints.
+``.parquet``: the flat table ``pneumanip sweep --out runs.parquet`` writes, or the same records
+nested): per axis, histograms of the steady-state error and of the settling time with the band and
+the p50, p95 and p99 marked; the percentiles are :func:`pneumanip.sweep.percentiles`, the numbers
+``pneumanip sweep`` prints.
 
 The data stay SI until drawn; the figure's size in pixels is fixed (:data:`STEP_SIZE_PX`,
 :data:`SWEEP_ROW_PX`). Needs matplotlib (the ``plot`` extra); :func:`require_matplotlib` says so in
