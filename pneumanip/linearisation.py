@@ -177,6 +177,11 @@ def linearise(model: mujoco.MjModel, drive: PneumaticDrive, joint: str, *, posit
     Bd = ((X1[1 + 2 * n] - X1[2 + 2 * n]) / (2 * delta_s))[:, None]
     M = np.zeros((n + m, n + m))
     M[:n, :n], M[:n, n:], M[n:, n:] = Ad, Bd, np.eye(m)
+    # in units of the half-steps: the entries span 1e-15 to 1e6 otherwise (kg against Pa), and the
+    # logarithm's round-off, relative to the largest, swamps the small ones (the chamber masses' modes
+    # moved with the half-steps); logm(D^-1 M D) = D^-1 logm(M) D
+    scale = np.r_[step, np.full(m, delta_s)]
+    M = M * scale[None, :] / scale[:, None]
     with warnings.catch_warnings():  # scipy warns of its own error estimate (~1e-13 here): checked below instead
         warnings.simplefilter("ignore", RuntimeWarning)
         L = scipy.linalg.logm(M)
@@ -186,5 +191,5 @@ def linearise(model: mujoco.MjModel, drive: PneumaticDrive, joint: str, *, posit
     if not residual < LOGM_TOLERANCE:
         raise ConfigError(f"the one-step Jacobian's logarithm is inaccurate (relative residual {residual:.1e}, "
                           f"allowed {LOGM_TOLERANCE:g}): the step is too long for the dynamics")
-    L = np.real(L) / dt
+    L = np.real(L) * scale[:, None] / scale[None, :] / dt
     return Linearisation(A=L[:n, :n], B=L[:n, n:], Ad=Ad, Bd=Bd, x0=x0, s0=float(opening), dt=dt)

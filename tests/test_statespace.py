@@ -75,25 +75,25 @@ def test_closed_valve_poles_are_the_pneumatic_spring(gantry, thermo, kappa):
 
 
 def test_default_physics_moves_the_spring_by_about_one_percent_and_converges(gantry):
-    """Heat exchange, leakage and viscous friction damp the spring and stiffen it a little: the pair nearest
-    the closed form is within 2 % of it (measured 0.99 %), and is the same to 1e-6 with half-steps ten times
-    smaller (central differences converge). The two thermal modes leakage couples are nearly degenerate:
-    whether they are a slow pair or two real poles depends on the half-steps (measured 2.44j at the default,
-    1.78j at a tenth), so they are not asserted."""
+    """Heat exchange, leakage and viscous friction damp the spring and stiffen it a little: the pair is within
+    2 % of the closed form (measured 0.99 %), and every pole is the same to 1e-5 (measured 2e-6, the slowest) with half-steps ten times
+    smaller or larger (central differences converge; before the logarithm was taken in units of the
+    half-steps, its round-off made the two thermal modes a pair that moved with them)."""
     cfg = gantry.configure()
     sim = gantry.build([cfg], seeds=np.zeros(1, np.int64), nthread=1)
     q = sim.qpos[0].copy()
     q[sim.qpos_index("x")] = 0.6
     w, _ = _spring(gantry, {}, 0.6, K_AIR)
-    pairs = []
-    for f in (1.0, 0.1):
+    poles = []
+    for f in (1.0, 0.1, 10.0):
         lin = linearise_drive(sim.model, cfg["drives"]["x"], "x", position=0.6, qpos=q, masses=True,
                               delta=tuple(f * np.array(DELTA)), delta_s=f * DELTA_S)
-        p = np.linalg.eigvals(lin.A)
-        pairs.append(p[np.argmin(np.abs(np.abs(p) - w) + (p.imag <= 0))])
-    assert pairs[0].real < 0
-    assert abs(pairs[0]) == pytest.approx(w, rel=2e-2)
-    assert pairs[1] == pytest.approx(pairs[0], rel=1e-6)
+        poles.append(np.sort_complex(np.linalg.eigvals(lin.A)))
+    pair = poles[0][np.abs(poles[0].imag) > 0]
+    assert len(pair) == 2 and np.all(pair.real < 0) and np.all(poles[0].real < 0)
+    np.testing.assert_allclose(np.abs(pair), w, rtol=2e-2)
+    np.testing.assert_allclose(poles[1], poles[0], rtol=1e-5)
+    np.testing.assert_allclose(poles[2], poles[0], rtol=1e-5)
 
 
 @pytest.fixture(scope="module")
