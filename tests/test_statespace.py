@@ -12,6 +12,7 @@ import json
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -39,19 +40,20 @@ def gantry():
     return get_scene("gantry")
 
 
-def _spring(scene, overrides, x, kappa):
+def _spring(scene, overrides, x, kappa, axis="x"):
     """``(sqrt(k / M), M)``: the closed form, with ``M`` from MuJoCo's mass matrix of the built scene."""
+    ax = scene.axis(axis)
     cfg = scene.configure(overrides)
     sim = scene.build([cfg], seeds=np.zeros(1, np.int64), nthread=1)
     model, data = sim.model, mujoco.MjData(sim.model)
     data.qpos[:] = sim.qpos[0]
-    data.qpos[sim.qpos_index("x")] = x
+    data.qpos[sim.qpos_index(ax.joint)] = x
     mujoco.mj_forward(model, data)
     M = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, M)
-    dof = model.jnt_dofadr[model.joint("x").id]
+    dof = model.jnt_dofadr[model.joint(ax.joint).id]
     mass = M[dof, dof]
-    drive = cfg["drives"]["x"]
+    drive = cfg["drives"][ax.drive]
     c, gear = drive.cylinder, float(model.actuator(drive.actuator).gear[0])
     va, vb = volumes_at_joint(drive, gear, x)
     pa, pb = drive.initial_pressures()
@@ -72,6 +74,23 @@ def test_closed_valve_poles_are_the_pneumatic_spring(gantry, thermo, kappa):
     # measured: 1e-6 of the closed form; the other poles are the integrators of a closed, lossless valve
     np.testing.assert_allclose(np.abs(pair), w, rtol=1e-5)
     assert np.all(np.abs(poles.real) < 1e-6 * w)
+
+
+def test_a_scene_file_axis_with_a_rod_is_the_pneumatic_spring_too():
+    """examples/transfer: a 12 kg slide on a 25 mm cylinder with a 10 mm rod (A_B < A_A), from its TOML file."""
+    path = Path(__file__).parents[1] / "examples" / "transfer" / "transfer.toml"
+    scene = get_scene(str(path))
+    overrides = {"drives.slide.friction.viscous_n_s_m": 0, "drives.slide.valve.leakage_lpm": 0,
+                 "drives.slide.thermo.model": "adiabatic"}
+    sys_ = pneumanip.linearise(path, "slide", at={"slide": "100mm"}, set=overrides)
+    w, _ = _spring(scene, overrides, 0.1, K_AIR, axis="slide")
+    poles = sys_.poles()
+    fast = poles[np.abs(poles) > 1e-2 * w]  # the spring; the rest are the near-integrators of a closed valve
+    # (among the rest a slow pair, 0.013 rad/s: at equal pressures the rod's unequal areas push with 24 N, so the
+    # point is no equilibrium and the one-step map's drift leaks into the Jacobian at that level)
+    assert len(fast) == 2
+    np.testing.assert_allclose(np.abs(fast), w, rtol=1e-5)  # measured 6e-6
+    assert sys_.state_labels[:2] == ["velocity_m_s", "position_m"]
 
 
 def test_default_physics_moves_the_spring_by_about_one_percent_and_converges(gantry):
