@@ -1,4 +1,5 @@
-"""The ``pneumanip`` command: list scenes, run one headless, sweep it, tune it, plot a run or a sweep.
+"""The ``pneumanip`` command: list scenes, run one headless, sweep it, tune it, linearise an axis, plot a run or
+a sweep.
 
 Exit status: 0 success; 2 bad usage or input (one line on stderr, no
 traceback, nothing written); 1 the simulation failed (diverged, or a MuJoCo
@@ -25,6 +26,7 @@ from pneumanip.cli.common import (
 )
 from pneumanip.cli.identify import cmd_excite, cmd_identify
 from pneumanip.cli.limit import add_limit_parser, cmd_limit
+from pneumanip.cli.linearise import add_linearise_parser, cmd_linearise
 from pneumanip.cli.run import cmd_run
 from pneumanip.cli.scenes import add_scenes_parser, cmd_scenes
 from pneumanip.cli.sensitivity import cmd_sensitivity
@@ -84,7 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
     common(s)
     s.add_argument("--n", type=int_arg, required=True)
     s.add_argument("--vary", action="append", default=[], metavar="PATH=DIST")
-    s.add_argument("--out", metavar="FILE", help="JSON lines of every run, written as runs finish")
+    s.add_argument("--out", metavar="FILE", help="JSON lines of every run, written as runs finish (FILE.parquet: "
+                   "also Parquet, at the end, from FILE.jsonl beside it)")
     s.add_argument("--resume", action="store_true", help="run only the runs missing from --out")
     s.add_argument("--chunk", type=int_arg, default=64, help="simulations stepped together")
     s.add_argument("--executor", choices=("local", "ray"), default="local")
@@ -118,6 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--no-progress", action="store_true")
 
     add_limit_parser(sub)
+    add_linearise_parser(sub)
 
     t = sub.add_parser("tune", help="experimental optimisation of a controller on the simulator")
     t.add_argument("scene")
@@ -154,7 +158,8 @@ def _main(argv) -> int:
             check_arguments(args)
             return {"scenes": cmd_scenes, "run": cmd_run, "sweep": cmd_sweep, "tune": cmd_tune,
                     "sensitivity": cmd_sensitivity, "excite": cmd_excite, "identify": cmd_identify,
-                    "limit": cmd_limit, "plot": plot.cmd_plot}[args.command](args)
+                    "limit": cmd_limit, "linearise": cmd_linearise,
+                    "plot": plot.cmd_plot}[args.command](args)
     except _Version:
         return 0
     except ConfigError as exc:
