@@ -128,6 +128,12 @@ def columns(header: dict | None, records: list[dict]) -> tuple[dict[str, list], 
     Raises:
       ConfigError: a metric column's name is also a varied parameter's.
     """
+    rows = _rows(header, records)
+    return rows.cols, {n: KINDS.get(n, "float") for n in rows.names}
+
+
+def _rows(header: dict | None, records: list[dict]) -> _Rows:
+    """The runs' rows (each index once, its last record), their columns named after all of them."""
     names = _Names(header)
     runs = _latest(records)
     for r in runs:
@@ -135,7 +141,7 @@ def columns(header: dict | None, records: list[dict]) -> tuple[dict[str, list], 
     rows = _Rows(names)
     for r in runs:
         rows.add(r)
-    return rows.cols, {n: KINDS.get(n, "float") for n in rows.names}
+    return rows
 
 
 def _pandas():
@@ -157,13 +163,7 @@ def frame(header: dict | None, records: list[dict]):
 
 def table(header: dict | None, records: list[dict]):
     """The runs as a pyarrow Table, one row per run by index, the header in its schema metadata."""
-    names = _Names(header)
-    runs = _latest(records)
-    for r in runs:
-        names.see(r)
-    rows = _Rows(names)
-    for r in runs:
-        rows.add(r)
+    rows = _rows(header, records)
     return rows.take(rows.schema(header))
 
 
