@@ -17,8 +17,8 @@ removed when it is edited.
 import math
 
 import numpy as np
-from numba import njit
 
+from pneumanip._jit import njit
 from pneumanip.actuators.air import K_AIR, P_ATM, R_AIR
 from pneumanip.actuators.orifice import iso_edge
 

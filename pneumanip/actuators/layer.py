@@ -53,6 +53,7 @@ budget. Every state is an ``(nsim, ndrive)`` array; one simulation is ``nsim = 1
 import mujoco
 import numpy as np
 
+from pneumanip import _jit
 from pneumanip._validate import did_you_mean
 from pneumanip.actuators import _kernel as K
 from pneumanip.actuators.air import R_AIR
@@ -212,6 +213,7 @@ class PneumaticLayer:
         self.cmd = np.zeros((nsim, self.ndrive))
         # serial on purpose: numba's thread pool, spinning after each parallel region, takes the
         # cores from MuJoCo's batch threads (measured: 7.9 against 6.4 us per simulation-step at 1024)
+        _jit.ready()  # numba's dispatcher itself, not the lazy stand-in (pneumanip._jit)
         self._step = K.step
         self.reset()
 

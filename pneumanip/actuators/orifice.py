@@ -25,8 +25,8 @@ side 2 and takes the upstream temperature of whichever side is higher.
 import math
 
 import numpy as np
-from numba import njit, vectorize
 
+from pneumanip._jit import njit, vectorize
 from pneumanip.actuators.air import K_AIR, P_ATM, R_AIR, RHO_ISO6358, T_ISO6358
 
 R_LAMINAR = 0.999
@@ -151,8 +151,8 @@ def leak_conductance(leak_lpm: float, supply_pa: float, b: float, m: float, r_la
         return 0.0
     from scipy.optimize import brentq
 
-    def unit(p_u, p_d):  # mass flow per unit conductance
-        return float(iso6358_mass_flow(p_u, p_d, T_ISO6358, 1.0, b, m, r_lam))
+    def unit(p_u, p_d):  # mass flow per unit conductance at T0: _iso_flow's formula in Python (nothing to compile)
+        return RHO_ISO6358 * p_u * iso_psi.py_func(p_d / p_u, b, m, r_lam)[0]
 
     p_star = brentq(lambda p: unit(supply_pa, p) - unit(p, P_ATM), P_ATM * (1 + 1e-9), supply_pa * (1 - 1e-9),
                     xtol=1e-6)

@@ -17,9 +17,9 @@ import dataclasses
 import math
 
 import numpy as np
-from numba import njit
 
 from pneumanip import _validate as v
+from pneumanip._jit import njit
 
 
 @dataclasses.dataclass(frozen=True)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
 from pneumanip.errors import ConfigError
 
@@ -59,6 +58,7 @@ def pbh_defect(A: np.ndarray, X: np.ndarray, *, rows: bool, keep=lambda lam: Tru
     observability), after a diagonal balancing of ``A`` so the test is unit-independent.
     """
     n = A.shape[0]
+    import scipy.linalg  # here, not at import: the gantry's controllers never need it
     _, (t, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
     Ab = A * t[None, :] / t[:, None]
     Xb = X * t[None, :] if rows else X / t[:, None]

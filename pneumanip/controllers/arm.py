@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -55,9 +56,11 @@ from pneumanip.controllers.arm_base import ArmController
 from pneumanip.controllers.arm_model import ArmModel, arm_model, seed_design
 from pneumanip.controllers.base import AxisIO, ControllerSpec
 from pneumanip.controllers.lqr import LQRDesign, scaled_lqr
-from pneumanip.controllers.observers import ArmObserver, KalmanFilter, seed_filter
 from pneumanip.errors import ConfigError
-from pneumanip.linearise import Linearisation, linearise
+
+if TYPE_CHECKING:  # scipy.signal and the linearisation load when an arm controller is built, not with the registry
+    from pneumanip.controllers.observers import KalmanFilter
+    from pneumanip.linearise import Linearisation
 
 # ----------------------------------------------------------------------------------------------
 # parameters
@@ -213,12 +216,16 @@ class ArmLQR(ArmController):
             raise ConfigError("ArmLQR(estimator='measured') needs the pressure sensors (io.pressure)")
         self.nk = 3
         stuck = max(1, int(round(self.observer_params.stuck_time_s / self.period_s)))
+        from pneumanip.controllers.observers import ArmObserver
+
         self.observer = ArmObserver(self.flow, self.drives, self.lever_m, self.period_s, stuck)
 
     def design_at(self, angle_rad: float, drive: PneumaticDrive):
         model = arm_model(self.sim.model, drive, self.joint, angle_rad=angle_rad)
         design = seed_design(model, self.params)
         if self.estimator == "observer":
+            from pneumanip.controllers.observers import seed_filter
+
             kf, A = seed_filter(*model.coefficients, self.observer_params, self.io.encoder, self.period_s)
             return _SeedDesign(model=model, design=design, K=design.K, observer=kf, observer_a=A)
         return _SeedDesign(model=model, design=design, K=design.K, observer=None)
@@ -321,6 +328,8 @@ class ArmNonlinearLQR(ArmController):
         self.nk = 4
 
     def design_at(self, angle_rad: float, drive: PneumaticDrive):
+        from pneumanip.linearise import linearise
+
         lin = linearise(self.sim.model, drive, self.joint, angle_rad=angle_rad)
         design = nonlinear_design(lin, self.params)
         return _NonlinearDesign(lin=lin, design=design, K=design.K)

@@ -32,7 +32,6 @@ import dataclasses
 import math
 from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 
 from pneumanip import _validate as v
@@ -49,7 +48,9 @@ from pneumanip.controllers.lqr import (
 )
 from pneumanip.errors import ConfigError
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # mujoco loads when an arm controller is built, not with the registry
+    import mujoco
+
     from pneumanip.controllers.arm import ArmLQRParams
 
 
@@ -118,6 +119,8 @@ class ArmModel:
 
 def inertia_about(model: mujoco.MjModel, joint: str) -> float:
     """``M[dof, dof]`` of ``joint`` from ``mj_fullM`` at the model's ``qpos0``, kg m^2."""
+    import mujoco
+
     jid = _joint_id(model, joint)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
@@ -128,6 +131,8 @@ def inertia_about(model: mujoco.MjModel, joint: str) -> float:
 
 
 def _joint_id(model: mujoco.MjModel, joint: str) -> int:
+    import mujoco
+
     jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
     if jid < 0:
         names = [model.joint(i).name for i in range(model.njnt)]
@@ -141,6 +146,8 @@ def actuator_gear(model: mujoco.MjModel, drive: PneumaticDrive) -> float:
     Raises:
       ConfigError: the actuator is not in the model.
     """
+    import mujoco
+
     aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.actuator)
     if aid < 0:
         raise ConfigError(f"actuator {drive.actuator!r} not in the model")
@@ -170,6 +177,8 @@ def arm_model(model: mujoco.MjModel, drive: PneumaticDrive, joint: str, *, angle
     Raises:
       ConfigError: unknown names, or a cylinder with a rod (the seed's model needs equal areas).
     """
+    import mujoco
+
     jid = _joint_id(model, joint)
     if drive.cylinder.rod_m != 0.0:
         raise ConfigError(f"drive {drive.name!r}: the seed's model needs equal piston areas (rod_m = 0), "

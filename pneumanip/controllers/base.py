@@ -13,10 +13,9 @@ import dataclasses
 import math
 from collections.abc import Callable
 
-import mujoco
 import numpy as np
-from numba import njit
 
+from pneumanip._jit import njit
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.sensors import Encoder, PressureSensor, gaussian, quantise
 from pneumanip.actuators.valves import ProportionalValve
@@ -46,6 +45,8 @@ class AxisIO:
         self.j = sim.layer.index(drive)
         self.drives = tuple(sim.layer.drive(drive, i) for i in range(sim.nsim))
         """``(nsim,)`` the drive as each simulation has it (values may differ per simulation)."""
+        import mujoco
+
         jid = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_JOINT, joint)
         if jid < 0:
             raise ConfigError(f"joint {joint!r} not in the model")

@@ -12,8 +12,8 @@ One controller serves a group of such axes, so the group costs one call.
 """
 
 import numpy as np
-from numba import njit
 
+from pneumanip._jit import njit
 from pneumanip.actuators.sensors import quantise
 from pneumanip.controllers.base import AxisIO, Controller
 

@@ -11,7 +11,6 @@ and check the seed. Tests with exact solutions: ``tests/test_riccati.py``.
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
 from pneumanip.controllers._matrices import RANK_TOL, as_matrix, check_weight, format_eigenvalue, pbh_defect
 from pneumanip.errors import ConfigError
@@ -40,6 +39,7 @@ def _validated(A, B, Q, R) -> tuple[np.ndarray, ...]:
 
 def _state_powers_of_two(H: np.ndarray, n: int) -> np.ndarray:
     """Powers of two ``t`` (n,) with which ``diag(t^-1, t) H diag(t, t^-1)`` is balanced (``H`` 2n x 2n)."""
+    import scipy.linalg  # here, not at import: the gantry's controllers never need it
     _, (s, _) = scipy.linalg.matrix_balance(H, permute=False, separate=True)
     return 2.0 ** np.round(0.5 * np.log2(s[:n] / s[n:]))
 
@@ -154,6 +154,7 @@ def _schur_solution(A, S, Q) -> tuple[np.ndarray, float]:
     n = A.shape[0]
     Rm = np.block([[-A, S], [Q, A.T]])
     try:
+        import scipy.linalg  # here, not at import: the gantry's controllers never need it
         _, U, sdim = scipy.linalg.schur(Rm, output="real", sort="rhp")
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise ConfigError(f"ordering the Schur form of the Hamiltonian failed: {exc}") from exc
@@ -182,6 +183,7 @@ def _newton_step(A, S, Q, P) -> np.ndarray:
     """
     Ac = A - S @ P
     try:
+        import scipy.linalg  # here, not at import: the gantry's controllers never need it
         X = scipy.linalg.solve_continuous_lyapunov(Ac.T, -(Q + P @ S @ P))
     except (np.linalg.LinAlgError, ValueError):
         return P

@@ -22,9 +22,9 @@ import dataclasses
 import math
 
 import numpy as np
-from numba import njit
 
 from pneumanip import _validate as v
+from pneumanip._jit import njit
 from pneumanip.actuators.sensors import PressureSensor, quantise
 from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, demand_to_code, valve_table
 

@@ -33,9 +33,9 @@ import dataclasses
 import math
 
 import numpy as np
-from numba import njit
 
 from pneumanip import _validate as v
+from pneumanip._jit import njit
 from pneumanip.actuators.air import P_ATM, R_AIR, RHO_ISO6358, T_ISO6358
 from pneumanip.actuators.orifice import iso_psi
 from pneumanip.actuators.sensors import PressureSensor, quantise

@@ -20,9 +20,9 @@ from: a closed valve stops the carriage on its trapped air within about
 import dataclasses
 
 import numpy as np
-from numba import njit
 
 from pneumanip import _validate as v
+from pneumanip._jit import njit
 from pneumanip.actuators.sensors import quantise
 from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, demand_to_code, valve_table
 

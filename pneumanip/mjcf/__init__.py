@@ -1,10 +1,14 @@
 """MJCF models shipped with the package, one folder per machine."""
 
+from __future__ import annotations
+
 import copy
 import functools
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import mujoco
+if TYPE_CHECKING:  # mujoco loads when a model is built, not when scenes are listed or configured
+    import mujoco
 
 ROOT = Path(__file__).parent
 
@@ -16,6 +20,8 @@ def path(robot: str, file: str = "scene.xml") -> Path:
 
 @functools.lru_cache(maxsize=16)
 def _compiled(robot: str, file: str) -> mujoco.MjModel:
+    import mujoco
+
     from pneumanip.errors import ConfigError
 
     f = path(robot, file)

@@ -8,10 +8,12 @@ layer through :meth:`Scene.drives` only; fields that live in the MJCF (a body ma
 The episode loop that runs a scene is :mod:`pneumanip.episode`.
 """
 
+from __future__ import annotations
+
 import abc
 import dataclasses
+from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 
 from pneumanip._validate import did_you_mean
@@ -19,7 +21,11 @@ from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.sensors import Encoder
 from pneumanip.config import get_path, leaf_paths, set_paths
 from pneumanip.errors import ConfigError
-from pneumanip.sim import Simulation
+
+if TYPE_CHECKING:  # mujoco and the kernel load when a model is built, not when scenes are listed or configured
+    import mujoco
+
+    from pneumanip.sim import Simulation
 
 
 @dataclasses.dataclass(frozen=True)
@@ -132,6 +138,8 @@ class Scene(abc.ABC):
 
     def build(self, configs: list[dict], *, seeds: np.ndarray, nthread: int = 0) -> Simulation:
         """The Simulation of one validated tree per simulation (see :func:`per_sim_configs`)."""
+        from pneumanip.sim import Simulation
+
         model = self.model(configs[0])
         model.opt.timestep = self.timestep(configs[0])
         sim = Simulation(model, [self.drives(c) for c in configs], nsim=len(configs),

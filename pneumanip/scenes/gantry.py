@@ -8,9 +8,11 @@ cycle, so they are built as industry builds them: cylinders on 5/3 (gripper
 is in ``pneumanip/mjcf/gantry/README.md`` and the dataclasses' docstrings.
 """
 
-import math
+from __future__ import annotations
 
-import mujoco
+import math
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from pneumanip import mjcf
@@ -28,6 +30,9 @@ from pneumanip.controllers.twophase import TwoPhaseParams
 from pneumanip.errors import ConfigError
 from pneumanip.registry import get_controller, register_scene
 from pneumanip.scenes.base import Axis, Scene
+
+if TYPE_CHECKING:  # mujoco loads when a model is built, not when scenes are listed or configured
+    import mujoco
 
 SEED_MOVING_MASS_KG = 46.0
 """The seed's payload moved by the X cylinder (section 3.1)."""
@@ -60,6 +65,8 @@ def gantry_drives() -> dict[str, PneumaticDrive]:
 
 def _carriage(model: mujoco.MjModel) -> tuple[int, float, float]:
     """The X carriage's body id, its own mass and the mass it carries (subtree), kg, as compiled."""
+    import mujoco
+
     bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "x_carriage")
     return bid, float(model.body_mass[bid]), float(model.body_subtreemass[bid])
 

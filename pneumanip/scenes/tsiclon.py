@@ -14,9 +14,11 @@ The model and every number's source: ``pneumanip/mjcf/tsiclon/README.md`` and th
 dataclasses' docstrings.
 """
 
-import math
+from __future__ import annotations
 
-import mujoco
+import math
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from pneumanip import mjcf
@@ -31,6 +33,9 @@ from pneumanip.controllers.base import AxisIO
 from pneumanip.errors import ConfigError
 from pneumanip.registry import get_controller, register_scene
 from pneumanip.scenes.base import Axis, Scene
+
+if TYPE_CHECKING:  # mujoco loads when a model is built, not when scenes are listed or configured
+    import mujoco
 
 LEVER_M = 0.03
 """Pinion pitch radius l, the actuator's gear (tsiclon/README.md)."""
@@ -128,6 +133,8 @@ class Tsiclon(Scene):
         payload = float(config["payload_kg"])
         if not np.isfinite(payload) or not 0.0 < payload <= 10.0:
             raise ConfigError(f"payload_kg must be in (0, 10] kg, got {payload:g}")
+        import mujoco
+
         spec = mujoco.MjSpec.from_file(str(mjcf.path("tsiclon", self.model_file)))
         spec.geom("payload").mass = payload
         return spec.compile()

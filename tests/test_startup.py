@@ -1,0 +1,43 @@
+"""What each command imports: listing scenes loads no kernel, numba or MuJoCo; a gantry run no python-control.
+
+The oracle is the interpreter's own ``sys.modules`` in a fresh process after the command's work.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).parents[1]
+
+
+def _modules_after(code: str) -> set[str]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = subprocess.run([sys.executable, "-c", code + "\nimport json, sys\nprint(json.dumps(sorted(sys.modules)))"],
+                         capture_output=True, text=True, env=env, check=True, timeout=300)
+    return set(json.loads(out.stdout.splitlines()[-1]))
+
+
+def _prefixed(modules: set[str], *prefixes: str) -> list[str]:
+    return sorted(m for m in modules if any(m == p or m.startswith(p + ".") for p in prefixes))
+
+
+def test_listing_scenes_imports_no_kernel_numba_or_mujoco():
+    mods = _modules_after("from pneumanip.cli import main\n"
+                          "import contextlib, io\n"
+                          "with contextlib.redirect_stdout(io.StringIO()):\n"
+                          "    code = main(['scenes'])\n"
+                          "assert code == 0, code")
+    assert _prefixed(mods, "numba", "mujoco", "scipy", "control", "pneumanip.actuators._kernel", "pneumanip.sim") == []
+    assert "pneumanip.scenes.gantry" in mods  # it did list them
+
+
+def test_a_gantry_run_imports_no_python_control_or_scipy_signal():
+    mods = _modules_after("from pneumanip.episode import run\n"
+                          "from pneumanip.registry import get_scene\n"
+                          "for c in ('two-phase', 'servo', 'trajectory'):\n"
+                          "    r = run(get_scene('gantry'), controller=c, duration_s=0.01, trajectory=False)\n"
+                          "    assert r.error is None and r.steps > 0, r.error")
+    assert _prefixed(mods, "control", "scipy.signal", "pneumanip.controllers.observers", "pneumanip.linearise") == []
+    assert "pneumanip.actuators._kernel" in mods and "numba" in mods  # it did run
