@@ -31,8 +31,26 @@ class Lazy:
 
     def __call__(self, *args, **kwargs):
         if self._real is None:
-            self._realise()
+            if self._kind == "njit-any-layout":
+                self._realise_for(args)
+            else:
+                self._realise()
         return self._real(*args, **kwargs)
+
+    def _realise_for(self, args) -> None:
+        """Compile for ``args``' types with every array typed as any layout, and only that version."""
+        ready()
+        import numba
+        from numba.core import types
+
+        def relax(t):
+            return t.copy(layout="A") if isinstance(t, types.Array) and t.layout != "A" else t
+
+        dispatcher = numba.njit(**self._options)(self.py_func)
+        dispatcher.compile(tuple(relax(numba.typeof(a)) for a in args))
+        dispatcher.disable_compile()  # later calls convert to that version (a C array to any layout)
+        self._real = dispatcher
+        _rebind()
 
     def __getattr__(self, name):  # numba's own attributes (signatures, inspect_types, ...)
         if name.startswith("__") or name in ("_real", "_kind", "_options", "py_func"):
@@ -42,11 +60,12 @@ class Lazy:
 
     def _realise(self) -> None:
         ready()
-        if self._real is None:  # a vectorized function: numba compiles it for its signatures at once
+        if self._real is None:  # one with signatures: numba compiles it for them at once, so only when called
             import numba
 
             signatures, options = self._options
-            self._real = numba.vectorize(signatures, **options)(self.py_func)
+            make = numba.vectorize if self._kind == "vectorize" else numba.njit
+            self._real = make(signatures, **options)(self.py_func)
             _rebind()
 
 
@@ -76,10 +95,27 @@ def ready() -> None:
     _rebind()
 
 
-def njit(**options):
-    """``numba.njit(**options)``, applied when numba is first needed."""
+def njit(signature: str | None = None, *, any_layout: bool = False, **options):
+    """``numba.njit(**options)``, applied when numba is first needed.
+
+    With a ``signature`` (numba's string form, e.g. ``"int64(float64[:, :], float64)"``), numba
+    compiles that one version when the function is first called and converts other layouts to
+    it (a C-contiguous array to ``[:, :]``), instead of compiling one version per layout: one
+    simulation's arrays and a batch's strided views then run the same machine code.
+    ``any_layout=True`` does the same with the types of the first call's arguments (every array
+    as any layout), for a function called from Python only, always with the same kinds of
+    arguments (a controller's update); a call with other types is numba's TypeError.
+    """
 
     def decorate(func):
+        if any_layout:
+            return Lazy(func, "njit-any-layout", options)
+        if signature is not None:
+            lazy = Lazy(func, "njit-signature", (signature, options))
+            if _ready:
+                lazy._realise()
+                return lazy._real
+            return lazy
         if _ready:
             import numba
 
@@ -102,3 +138,11 @@ def vectorize(signatures, **options):
         return lazy
 
     return decorate
+
+
+def compiled(func):
+    """numba's object for ``func`` (compiling it now if it has a signature), for a hot call from Python."""
+    if isinstance(func, Lazy):
+        func._realise()
+        return func._real
+    return func

@@ -76,7 +76,7 @@ middle, the mean force a predictor-corrector of the chamber states would apply."
 FRICTION_NONE, FRICTION_DOF, FRICTION_TENDON, FRICTION_LUGRE = 0, 1, 2, 3
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def chamber_volumes(p, x):
     """Chamber volumes ``(V_A, V_B)``, m^3, at piston position ``x`` for parameters ``p`` (``(..., NPAR)``).
 
@@ -87,7 +87,7 @@ def chamber_volumes(p, x):
             p[..., VDEAD_B] + p[..., COUNT] * p[..., AREA_B] * (p[..., STROKE] - x))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def wall_conductances(p, x):
     """Heat conductances ``(hA_A, hA_B)`` of the two sides with their walls, W/K, at piston position ``x``.
 
@@ -100,7 +100,7 @@ def wall_conductances(p, x):
             p[..., HA_WALL] + h * (p[..., AWALL_B] + p[..., PERIM] * (p[..., STROKE] - x)))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _phi12(z):
     """phi1(z) = (e^z - 1)/z and phi2(z) = (e^z - 1 - z)/z^2, accurate near 0."""
     if z > 50.0:
@@ -186,7 +186,7 @@ def flow_substep(p, m, V, h, thermo, n, hA, Tw, p_s, T_s, C_s, p_e, T_e, C_e, b,
             h * q2 + hh * (qp2 * f + qm2 * Q))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _series(C, inv2):
     if C <= 0.0:
         return 0.0
@@ -195,7 +195,7 @@ def _series(C, inv2):
     return C / math.sqrt(1.0 + inv2 * C * C)  # = (C^-2 + inv2)^-1/2, without overflow for tiny C
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _zone(i, z1, z2, z3, z4):
     a = (z2 - i) / (z2 - z1)
     a = min(max(a, 0.0), 1.0)
@@ -204,13 +204,13 @@ def _zone(i, z1, z2, z3, z4):
     return a - c
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _trapezoid(s0, goal, decay):
     """A step's mean spool by the trapezoid of its ends (the scheme of before, ``SPOOL_EXACT`` off)."""
     return 0.5 * (s0 + (goal + (s0 - goal) * decay))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _window(BUF, i, j, w0, nbuf, start, rho, exact, decay):
     """The valve records a port sees over one step that starts ``start <= 0`` steps from the start of
     the record at ring index ``w0`` (``-start`` is the line delay, ``L / (c dt)``).
@@ -241,7 +241,7 @@ def _window(BUF, i, j, w0, nbuf, start, rho, exact, decay):
     return v0, a0, g0, a1, g1, base, whole, e0, moving
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _window_integral(v, ev, v0, a0, g0, a1, g1, base, whole, rho, exact, decay):
     """Integral of the spool a port sees from the window's start ``v0`` to ``v <= v0 + 1`` (steps from the
     first record's start); ``ev = exp(-v_loc / rho)`` at ``v``'s offset in its own record."""
@@ -254,7 +254,7 @@ def _window_integral(v, ev, v0, a0, g0, a1, g1, base, whole, rho, exact, decay):
     return whole - base + _trapezoid(a1, g1, decay) * (v - 1.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _next_e(ev, v_prev, v, q, rho, decay, moving):
     """``exp(-v_loc / rho)`` at ``v`` from its value at ``v_prev`` (``q = exp(-(v - v_prev) / rho)``), the
     local offset restarting in the second record."""
@@ -477,8 +477,15 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
 
 
 
-@njit(cache=True)
-def step(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub, scheme=SCHEME_ALL):
+# one compiled version for every caller: qpos, qvel and ctrl are strided views in a batch and contiguous rows
+# for one simulation; typed as any layout, both run the same machine code (and numba compiles it once)
+_STEP_SIGNATURE = ("int64(float64[:, :, ::1], float64[:, :, ::1], float64[:, :, ::1], float64[:, :, :, ::1], "
+                   "float64[:, ::1], float64[:, :], float64[:, :], float64[:, :], float64[:, :], float64[:, :], "
+                   "int64[:, ::1], float64, float64, int64, int64)")
+
+
+@njit(_STEP_SIGNATURE, cache=True)
+def step(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub, scheme):
     """One MuJoCo step of every drive; returns 0, or 1 + the flat index of a failed drive.
 
     Called after the positions and velocities of time ``t`` are known and

@@ -213,8 +213,7 @@ class PneumaticLayer:
         self.cmd = np.zeros((nsim, self.ndrive))
         # serial on purpose: numba's thread pool, spinning after each parallel region, takes the
         # cores from MuJoCo's batch threads (measured: 7.9 against 6.4 us per simulation-step at 1024)
-        _jit.ready()  # numba's dispatcher itself, not the lazy stand-in (pneumanip._jit)
-        self._step = K.step
+        self._step = _jit.compiled(K.step)  # numba's dispatcher itself, not the lazy stand-in (pneumanip._jit)
         self.reset()
 
     def _stiffen_friction(self, per_sim) -> None:

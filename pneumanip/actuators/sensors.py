@@ -64,7 +64,7 @@ def quantise(x, step):
     return np.floor(x / step + 0.5) * step
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _splitmix(z):
     z = (z + np.uint64(0x9E3779B97F4A7C15)) & np.uint64(0xFFFFFFFFFFFFFFFF)
     z = ((z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)) & np.uint64(0xFFFFFFFFFFFFFFFF)

@@ -107,7 +107,7 @@ def valve_table(valve: ProportionalValve) -> np.ndarray:
     return np.array([*valve.zones_ma, valve.null_ma, valve.full_scale_ma, float(valve.levels)])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def demand_to_code(u, vt, deadband_compensation):
     """DAC code for a signed demand ``u`` (mA of opening, ``u > 0`` towards A); see :func:`opening_to_code`."""
     if deadband_compensation:

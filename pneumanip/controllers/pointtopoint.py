@@ -18,7 +18,7 @@ from pneumanip.actuators.sensors import quantise
 from pneumanip.controllers.base import AxisIO, Controller
 
 
-@njit(cache=True)
+@njit(cache=True, any_layout=True)  # one version for one simulation's qpos and a batch's
 def _update(qpos, qi, res, lo, hi, band, target, cmd, jd, out):
     for i in range(qpos.shape[0]):
         for k in range(qi.shape[0]):

@@ -80,7 +80,7 @@ class ServoParams:
         v.positive(n, "velocity_filter_hz", self.velocity_filter_hz)
 
 
-@njit(cache=True)
+@njit(cache=True, any_layout=True)  # one version for one simulation's qpos and a batch's
 def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, st, u_out, g, vt, cmd):
     kp, kv, kf, ki, ilim, win, hband, hspeed, alpha, beta, dt, area_a, area_b = (
         g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], g[12])

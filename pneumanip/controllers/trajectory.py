@@ -121,7 +121,7 @@ P_S, P_E, T_S, GRT, C_MAX, C_LEAK, INV2_A, INV2_B, B_ISO, M_ISO, R_LAM = range(1
 NPLANT = 11
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _phi(p_u, p_d, T, b, m, r_lam):
     """ISO 6358 mass flow per unit conductance, kg/s per m^3/(s Pa) (as FlowLaw's ``_phi``)."""
     if p_u <= 0.0:
@@ -130,7 +130,7 @@ def _phi(p_u, p_d, T, b, m, r_lam):
     return RHO_ISO6358 * math.sqrt(T_ISO6358 / T) * p_u * psi
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _ser(c, inv2):
     return c / math.sqrt(1.0 + inv2 * c * c)
 
@@ -251,7 +251,7 @@ XH, VH, INTEG, STARTED, XPREV, STILL, SXX, SXY, YINT, VF, YF, MHAT, WAS_STUCK, T
 NSTATE = 15
 
 
-@njit(cache=True)
+@njit(cache=True, any_layout=True)  # one version for one simulation's qpos and a batch's
 def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, geo, g, vt, cmd, out):
     (wn, zeta, tau_f, fc, fs, bv, lo1, lo2, ki, win, ilim, cut, hband, hspeed, dt, m0w, mlo, mhi,
      alpha, hold_periods, m0, beta) = (g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10],

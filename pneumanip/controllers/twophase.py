@@ -65,7 +65,7 @@ class TwoPhaseParams:
         v.nonnegative(n, "integral_limit_ma", self.integral_limit_ma)
 
 
-@njit(cache=True)
+@njit(cache=True, any_layout=True)  # one version for one simulation's qpos and a batch's
 def _update(qpos, qi, res, noise, sigma, start, target, phase2, integral, u_out, g, vt, cmd, j):
     frac, kp1, lim1, kp2, ki, ilim, dt, db = g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7] != 0.0
     span = vt[1] - vt[0]
