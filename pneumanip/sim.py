@@ -84,8 +84,10 @@ class Simulation:
         else:
             self.data = None
             # pistons on joints are read from qpos/qvel, so the batch need not keep derived fields
-            # current; other transmissions need actuator_length after each step: a persistent batch
-            persistent = not self.layer.joint_mode
+            # current; other transmissions need actuator_length after each step: a persistent batch;
+            # so does island sleeping, whose state (which bodies sleep, for how long) lives in mjData
+            sleep = bool(self.model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP)
+            persistent = not self.layer.joint_mode or sleep
             b = self.batch = mjbatch.Batch(self.model, nsim=nsim, nthread=nthread, persistent=persistent)
             self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
             self.alen, self.avel = b.bind("actuator_length"), b.bind("actuator_velocity")

@@ -131,10 +131,9 @@ def test_entity_paths(recorded):
 def test_geometry_is_every_geom_of_the_model_under_its_body(recorded):
     import mujoco
 
-    from pneumanip import mjcf
 
     path, _, _ = recorded
-    model = mjcf.load("gantry", Gantry.model_file)
+    model = Gantry().model(Gantry().tree())  # the scene's model: the X move leaves the brick and table out
     expected = {f"world/{model.body(model.geom_bodyid[g]).name}/{model.geom(g).name}" for g in range(model.ngeom)}
     entities = set(read_entity_paths(path))
     assert expected <= entities

@@ -19,7 +19,7 @@ def path(robot: str, file: str = "scene.xml") -> Path:
 
 
 @functools.lru_cache(maxsize=16)
-def _compiled(robot: str, file: str) -> mujoco.MjModel:
+def _compiled(robot: str, file: str, without: tuple[str, ...]) -> mujoco.MjModel:
     import mujoco
 
     from pneumanip.errors import ConfigError
@@ -29,11 +29,23 @@ def _compiled(robot: str, file: str) -> mujoco.MjModel:
         robots = sorted(p.name for p in ROOT.iterdir() if p.is_dir() and not p.name.startswith("_"))
         raise ConfigError(f"no MJCF file {file!r} for robot {robot!r} (robots: {', '.join(robots)})")
     try:
-        return mujoco.MjModel.from_xml_path(str(f))
+        if not without:
+            return mujoco.MjModel.from_xml_path(str(f))
+        spec = mujoco.MjSpec.from_file(str(f))
+        for name in without:
+            element = spec.body(name) or spec.geom(name)
+            if element is None:
+                raise ConfigError(f"{f}: no body or geom {name!r} to leave out")
+            spec.delete(element)
+        return spec.compile()
     except ValueError as exc:  # MuJoCo's compiler error, one line
         raise ConfigError(f"{f}: MuJoCo cannot compile it: {str(exc).splitlines()[0]}") from None
 
 
-def load(robot: str, file: str = "scene.xml") -> mujoco.MjModel:
-    """``mjcf/<robot>/<file>`` compiled: a fresh copy each call (compiled once per process)."""
-    return copy.copy(_compiled(robot, file))
+def load(robot: str, file: str = "scene.xml", *, without: tuple[str, ...] = ()) -> mujoco.MjModel:
+    """``mjcf/<robot>/<file>`` compiled: a fresh copy each call (compiled once per process).
+
+    ``without``: names of bodies (with everything they carry) or world geoms left out of the
+    model (through ``MjSpec``), for a scene that does not use them.
+    """
+    return copy.copy(_compiled(robot, file, tuple(without)))

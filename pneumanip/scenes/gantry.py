@@ -93,6 +93,11 @@ class Gantry(Scene):
     default_controller = "two-phase"
     duration_s = 2.0
     model_file = "scene.xml"
+    unused = ("brick", "table")
+    """What the X move does not touch, left out of its model: the resting brick's elliptic-cone contacts
+    cost bare MuJoCo more than the whole gantry (issue 17: 6.3 against 3.6 us a step)."""
+    sleep = False
+    """MuJoCo's island sleeping (``mjENBL_SLEEP``): bodies at rest are not stepped until touched."""
     variations = {"payload_kg": "uniform:23:60", "drives.x.supply_gauge_pa": "uniform:5bar:7bar",
                   "friction_scale": "uniform:0.5:1.5"}
     per_sim_paths = ("friction_scale", "payload_kg")
@@ -139,7 +144,12 @@ class Gantry(Scene):
         return starts, targets
 
     def model(self, config):
-        return mjcf.load("gantry", self.model_file)
+        model = mjcf.load("gantry", self.model_file, without=self.unused)
+        if self.sleep:
+            import mujoco
+
+            model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
+        return model
 
     def apply_model(self, sim, configs):
         """``payload_kg``, the whole moved mass, as the X carriage's body mass (X only translates it,

@@ -110,6 +110,8 @@ class GantryPick(Gantry):
     description = "five-axis pick and place of a brick along the X stroke (servo on X, end stops elsewhere)"
     default_controller = "servo"
     duration_s = 9.0
+    unused = ()  # the brick and the table it rests on are the task
+    sleep = True  # the brick rests until the jaws close on it and after it is set down (tests/test_model_trim.py)
 
     def default_task(self):
         # the rotary starts on a stop: an on/off valve can only hold mid-stroke where it happens to stop
