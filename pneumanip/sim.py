@@ -148,10 +148,8 @@ class Simulation:
         pos, vel = (self.qpos, self.qvel) if layer.joint_mode else (self.alen, self.avel)
         if self.batch is None:
             m, d = self.model, self.data
-            if layer.joint_mode:
-                for _ in range(nstep):
-                    layer.step(d.time, pos, vel, self.ctrl, self.fdof, self.ften)
-                    mujoco.mj_step(m, d)
+            if layer.joint_mode:  # one compiled loop of layer.step and mj_step
+                layer.steps_with_mujoco(m, d, nstep, self.ctrl, self.fdof, self.ften)
             else:
                 for _ in range(nstep):
                     layer.step(d.time, pos, vel, self.ctrl, self.fdof, self.ften)

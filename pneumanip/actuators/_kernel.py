@@ -479,9 +479,9 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
 
 # one compiled version for every caller: qpos, qvel and ctrl are strided views in a batch and contiguous rows
 # for one simulation; typed as any layout, both run the same machine code (and numba compiles it once)
-_STEP_SIGNATURE = ("int64(float64[:, :, ::1], float64[:, :, ::1], float64[:, :, ::1], float64[:, :, :, ::1], "
-                   "float64[:, ::1], float64[:, :], float64[:, :], float64[:, :], float64[:, :], float64[:, :], "
-                   "int64[:, ::1], float64, float64, int64, int64)")
+_STEP_ARRAYS = ("float64[:, :, ::1], float64[:, :, ::1], float64[:, :, ::1], float64[:, :, :, ::1], float64[:, ::1], "
+                "float64[:, :], float64[:, :], float64[:, :], float64[:, :], float64[:, :], int64[:, ::1]")
+_STEP_SIGNATURE = f"int64({_STEP_ARRAYS}, float64, float64, int64, int64)"
 
 
 @njit(_STEP_SIGNATURE, cache=True)
@@ -501,6 +501,44 @@ def step(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub, sche
         if bad == 0:
             bad = b
     return bad
+
+
+_mj_step = None  # MuJoCo's C mj_step(const mjModel*, mjData*), bound by bind_mujoco() before steps_with_mujoco compiles
+
+
+def bind_mujoco() -> None:
+    """Make MuJoCo's C ``mj_step`` callable from compiled code: its library's symbols are loaded into
+    numba's JIT and the function declared by name (not by address, so the compiled loop can be cached)."""
+    global _mj_step
+    if _mj_step is not None:
+        return
+    from pathlib import Path
+
+    import llvmlite.binding as llvm
+    import mujoco
+    from numba import types
+
+    llvm.load_library_permanently(str(next(Path(mujoco.__file__).parent.glob("libmujoco.so*"))))
+    _mj_step = types.ExternalFunction("mj_step", types.void(types.intp, types.intp))
+
+
+@njit(f"UniTuple(int64, 2)(int64, intp, intp, float64, {_STEP_ARRAYS}, float64, int64, int64)", cache=True)
+def steps_with_mujoco(nstep, model, data, t, P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, dt, nsub, scheme):
+    """``nstep`` times: :func:`step` at time ``t``, then MuJoCo's ``mj_step`` on one simulation.
+
+    ``model``, ``data``: the addresses of its ``mjModel`` and ``mjData`` (``_address``); ``pos``,
+    ``vel``, ``ctrl``, ``fdof``, ``ften`` are ``(1 x n)`` views into them. ``t`` advances as MuJoCo
+    advances ``d->time`` (``+= timestep``), so every call sees the time a Python loop of
+    ``step`` and ``mj_step`` gives it: the same arithmetic, bit for bit. Returns ``(steps done,
+    bad)``: at a failed drive (``bad``, as :func:`step`) it stops before that step's ``mj_step``.
+    """
+    for k in range(nstep):
+        bad = step(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub, scheme)
+        if bad:
+            return k, bad
+        _mj_step(model, data)
+        t += dt
+    return nstep, 0
 
 
 def empty_state(nsim: int, ndrive: int) -> np.ndarray:

@@ -214,6 +214,8 @@ class PneumaticLayer:
         # serial on purpose: numba's thread pool, spinning after each parallel region, takes the
         # cores from MuJoCo's batch threads (measured: 7.9 against 6.4 us per simulation-step at 1024)
         self._step = _jit.compiled(K.step)  # numba's dispatcher itself, not the lazy stand-in (pneumanip._jit)
+        K.bind_mujoco()
+        self._loop = _jit.compiled(K.steps_with_mujoco) if self.joint_mode and nsim == 1 else None
         self.reset()
 
     def _stiffen_friction(self, per_sim) -> None:
@@ -312,14 +314,38 @@ class PneumaticLayer:
         bad = self._step(self._P, self._S, self._MAP, self._BUF, self.cmd, pos, vel, ctrl, fdof, ften, self.idx,
                          float(t), self.dt, self.nsubstep, self.scheme)
         if bad:
-            i, j = divmod(bad - 1, self.ndrive)
-            s = self._S[i, j]
-            raise SimulationDiverged(
-                f"simulation {i} diverged at t = {t:.4f} s in drive {self.names[j]!r}: "
-                f"p_A = {s[K.PA]:.6g} Pa, p_B = {s[K.PB]:.6g} Pa, m_A = {s[K.MA]:.3g} kg, "
-                f"m_B = {s[K.MB]:.3g} kg (allowed: 0 < p < 10 x supply, m > 0)",
-                time=float(t), sim=int(i), what=f"{self.names[j]}.pressure",
-            )
+            self._diverged(bad, t)
+
+    def steps_with_mujoco(self, model: mujoco.MjModel, data: mujoco.MjData, nstep: int, ctrl, fdof, ften) -> None:
+        """``nstep`` times :meth:`step` then ``mj_step`` on one simulation (``joint_mode``), in one compiled loop.
+
+        Bit for bit a Python loop of ``step(data.time, qpos, qvel, ...)`` and ``mujoco.mj_step``, without
+        its per-step dispatch (``benchmarks/bench_nstep.py``). ``ctrl, fdof, ften``: ``(1 x n)`` views of
+        ``data.ctrl`` and the model's dof and tendon friction loss, written as :meth:`step` writes them.
+        Raises SimulationDiverged as :meth:`step` (``data`` then at that step's start).
+        """
+        if not self.joint_mode or self.nsim != 1:
+            raise ConfigError("steps_with_mujoco needs one simulation with every piston on a hinge or slide joint")
+        pos, vel = data.qpos[None, :], data.qvel[None, :]
+        if self._fresh:
+            self._init_masses(pos)
+            self._fresh = False
+        done, bad = self._loop(nstep, model._address, data._address, float(data.time), self._P, self._S, self._MAP,
+                               self._BUF, self.cmd, pos, vel, ctrl, fdof, ften, self.idx, self.dt, self.nsubstep,
+                               self.scheme)
+        if bad:
+            self._diverged(bad, float(data.time))
+
+    def _diverged(self, bad: int, t: float):
+        """Raise :class:`SimulationDiverged` for the kernel's ``bad`` flag at time ``t``."""
+        i, j = divmod(bad - 1, self.ndrive)
+        s = self._S[i, j]
+        raise SimulationDiverged(
+            f"simulation {i} diverged at t = {t:.4f} s in drive {self.names[j]!r}: "
+            f"p_A = {s[K.PA]:.6g} Pa, p_B = {s[K.PB]:.6g} Pa, m_A = {s[K.MA]:.3g} kg, "
+            f"m_B = {s[K.MB]:.3g} kg (allowed: 0 < p < 10 x supply, m > 0)",
+            time=float(t), sim=int(i), what=f"{self.names[j]}.pressure",
+        )
 
     # named views -----------------------------------------------------------
     def index(self, drive: str) -> int:
