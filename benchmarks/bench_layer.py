@@ -1,20 +1,29 @@
-"""Speed of the pneumatic layer against bare MuJoCo, side by side in one process.
+"""Speed of pneumanip against bare MuJoCo of the same model, side by side in one process (``make bench``).
 
-1. Single-axis bench (the seed's X axis alone), one simulation at 1 ms:
-   steps/s of mj_step alone, and of the layer + mj_step + the position and
-   velocity stages (what the batch does), and their ratio.
-2. The gantry scene, batches of N = 1, 64, 1024: simulation-steps/s of bare
-   ``Batch.step()`` against the layer + controllers + batch step, same N.
-3. One gantry run at 1 kHz control: real-time factor.
+The rows of issue 17, each over ``--repeat`` rounds (a range, since the machine is shared):
 
-Run: ``.venv/bin/python benchmarks/bench_layer.py [--quick]``; prints a table and JSON.
+1. single axis (bench.xml), one simulation at 1 ms: ``Simulation.step`` (layer and ``mj_step`` in
+   one compiled loop) against a Python loop of bare ``mujoco.mj_step``;
+2. the gantry scene's model, batches of N = 1, 64, 1024: simulation-steps/s of bare ``Batch.step()``
+   against the layer + controllers + batch step (the marginal cost of a step: two run lengths);
+3. one 2 s gantry run at 1 kHz control: real-time factor of the loop, and bare MuJoCo's own;
+4. whole processes, warm caches: ``pneumanip run gantry`` and ``pneumanip scenes``, against the
+   interpreter starting and importing mujoco;
+5. with ``--sweep``: 1000 gantry moves of 2 s (Monte Carlo, servo, benchmarks/bench_sweep.py).
+
+Run: ``.venv/bin/python benchmarks/bench_layer.py [--quick] [--repeat 3] [--sweep] [--json out.json]``;
+prints a table and one JSON object.
 """
 
 import argparse
 import json
+import os
+import subprocess
+import sys
 import time
 
 import mujoco
+import numpy as np
 from mujoco import batch as mjbatch
 
 from pneumanip import mjcf
@@ -55,7 +64,7 @@ def bench_single(nstep: int) -> dict:
 
 def bench_batch(nsim: int, nstep: int) -> dict:
     scene = get_scene("gantry")
-    model = mjcf.load("gantry")
+    model = scene.model(scene.tree())  # the scene's own model (no brick or table for the X move)
     b = mjbatch.Batch(model, nsim=nsim, nthread=0)
     b.step()
 
@@ -68,7 +77,6 @@ def bench_batch(nsim: int, nstep: int) -> dict:
     run(scene, nsim=nsim, duration_s=0.01)  # compile and warm up
 
     def full():
-        # the marginal cost of a step: two run lengths, so building the batch is not counted
         t = time.perf_counter()
         run(scene, nsim=nsim, duration_s=nstep * 1e-3)
         t1 = time.perf_counter() - t
@@ -81,23 +89,98 @@ def bench_batch(nsim: int, nstep: int) -> dict:
             "ratio": tf / tb}
 
 
+def bench_run() -> dict:
+    scene = get_scene("gantry")
+    r = run(scene, duration_s=2.0, trajectory=False)
+    model = scene.model(scene.tree())
+    data = mujoco.MjData(model)
+    t = time.perf_counter()
+    for _ in range(2000):
+        mujoco.mj_step(model, data)
+    return {"run_realtime_factor": r.realtime_factor, "bare_realtime_factor": 2.0 / (time.perf_counter() - t)}
+
+
+def process_seconds(args: list[str], repeat: int) -> float:
+    """Median wall time of a whole process (the cache is warm: one run first, not counted)."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONWARNINGS"}
+    ts = []
+    for k in range(repeat + 1):
+        t = time.perf_counter()
+        subprocess.run([sys.executable, *args], env=env, capture_output=True, check=False)
+        if k:
+            ts.append(time.perf_counter() - t)
+    return float(np.median(ts))
+
+
+def bench_processes(repeat: int) -> dict:
+    return {"run_gantry_s": process_seconds(["-m", "pneumanip", "run", "gantry", "--no-progress"], repeat),
+            "scenes_s": process_seconds(["-m", "pneumanip", "scenes"], repeat),
+            "import_mujoco_s": process_seconds(["-c", "import mujoco"], repeat),
+            "python_s": process_seconds(["-c", "pass"], repeat)}
+
+
+def bench_sweep() -> dict:
+    from pneumanip import sweep as sw
+
+    scene = get_scene("gantry")
+    vary = {p: sw.Distribution.parse(d) for p, d in scene.variations.items()}
+    runs = sw.plan(scene, 1000, vary, seed=0)
+    sw.sweep(scene, runs[:2], controller="servo", duration_s=0.05, chunk=2)
+    t = time.perf_counter()
+    sw.sweep(scene, runs, controller="servo", duration_s=2.0, chunk=250)
+    return {"monte_carlo_1000_s": time.perf_counter() - t}
+
+
+def one_round(quick: bool, sweep: bool) -> dict:
+    out = {"single_axis": bench_single(5000 if quick else 50000)}
+    out["gantry_batch"] = [bench_batch(n, s) for n, s in ((1, 2000), (64, 300), (1024, 40 if quick else 100))]
+    out.update(bench_run())
+    out.update(bench_processes(2 if quick else 3))
+    if sweep:
+        out.update(bench_sweep())
+    return out
+
+
+def _range(values, fmt="{:.2f}") -> str:
+    lo, hi = min(values), max(values)
+    return fmt.format(lo) if fmt.format(lo) == fmt.format(hi) else f"{fmt.format(lo)}-{fmt.format(hi)}"
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--sweep", action="store_true", help="also time 1000 gantry moves of 2 s")
+    ap.add_argument("--json", metavar="FILE", help="write the rounds as JSON")
     a = ap.parse_args()
-    out = {"single_axis": bench_single(5000 if a.quick else 50000)}
-    out["gantry_batch"] = [bench_batch(n, s) for n, s in
-                           ((1, 2000), (64, 300), (1024, 40 if a.quick else 100))]
-    r = run(get_scene("gantry"), duration_s=2.0)
-    out["gantry_run_realtime_factor"] = r.realtime_factor
-    s = out["single_axis"]
-    print(f"single axis, 1 ms: bare mj_step {s['bare_steps_per_s']:,.0f} steps/s, with layer "
-          f"{s['layer_steps_per_s']:,.0f} steps/s: ratio {s['ratio']:.2f}")
-    print(f"{'N':>6s} {'bare sim-steps/s':>18s} {'full sim-steps/s':>18s} {'ratio':>7s}")
-    for row in out["gantry_batch"]:
-        print(f"{row['nsim']:6d} {row['bare_sim_steps_per_s']:18,.0f} {row['full_sim_steps_per_s']:18,.0f} "
-              f"{row['ratio']:7.2f}")
-    print(f"one gantry run (2 s, 1 kHz control): {out['gantry_run_realtime_factor']:.0f}x real time")
+    rounds = [one_round(a.quick, a.sweep) for _ in range(a.repeat)]
+    load = os.getloadavg()[0]
+    sa = [r["single_axis"] for r in rounds]
+    rows = [("single axis, one simulation, 1 ms: layer + mj_step / bare mj_step", [s["ratio"] for s in sa],
+             f"{_range([s['layer_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k against "
+             f"{_range([s['bare_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k steps/s")]
+    for k, n in enumerate((1, 64, 1024)):
+        b = [r["gantry_batch"][k] for r in rounds]
+        rows.append((f"gantry batch N = {n}: layer + controllers / bare Batch.step", [x["ratio"] for x in b],
+                     f"{_range([x['full_sim_steps_per_s'] / 1e3 for x in b], '{:.0f}')}k against "
+                     f"{_range([x['bare_sim_steps_per_s'] / 1e3 for x in b], '{:.0f}')}k sim-steps/s"))
+    rows.append(("one 2 s gantry run (loop), x real time", [r["run_realtime_factor"] for r in rounds],
+                 f"bare MuJoCo {_range([r['bare_realtime_factor'] for r in rounds], '{:.0f}')}x"))
+    rows.append(("pneumanip run gantry, whole process (warm), s", [r["run_gantry_s"] for r in rounds],
+                 f"python -c 'import mujoco' {_range([r['import_mujoco_s'] for r in rounds])} s"))
+    rows.append(("pneumanip scenes, whole process, s", [r["scenes_s"] for r in rounds],
+                 f"python -c pass {_range([r['python_s'] for r in rounds])} s"))
+    if a.sweep:
+        rows.append(("1000 gantry moves of 2 s (servo, chunks of 250), s", [r["monte_carlo_1000_s"] for r in rounds],
+                     ""))
+    print(f"{a.repeat} rounds, load average {load:.1f} on {os.cpu_count()} cores")
+    print(f"{'what':72s} {'measured':>12s}  beside it")
+    for what, values, beside in rows:
+        print(f"{what:72s} {_range(values):>12s}  {beside}")
+    out = {"load_average": load, "rounds": rounds}
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(out, f, indent=1)
     print(json.dumps(out))
 
 
