@@ -22,7 +22,7 @@ import pytest
 
 ROOT = Path(__file__).parents[1] / "pneumanip"
 FLOORS = [
-    {"errors", "_validate", "_jit", "units", "config", "metrics", "plausibility", "mjcf", "__init__"},
+    {"errors", "_validate", "_jit", "_roots", "units", "config", "metrics", "plausibility", "mjcf", "__init__"},
     {"actuators"},
     {"sim"},
     {"controllers", "linearise"},

@@ -149,7 +149,7 @@ def leak_conductance(leak_lpm: float, supply_pa: float, b: float, m: float, r_la
     """
     if leak_lpm == 0.0:
         return 0.0
-    from scipy.optimize import brentq
+    from pneumanip._roots import brentq  # scipy's, without importing scipy.optimize
 
     def unit(p_u, p_d):  # mass flow per unit conductance at T0: _iso_flow's formula in Python (nothing to compile)
         return RHO_ISO6358 * p_u * iso_psi.py_func(p_d / p_u, b, m, r_lam)[0]

@@ -98,7 +98,7 @@ def fanno_entry_mach(fld: float, k: float = K_AIR) -> float:
     """The subsonic entry Mach ``M1`` with ``fanno_parameter(M1) = fld`` (the flow chokes at the exit)."""
     if fld <= 0.0:
         return 1.0
-    from scipy.optimize import brentq
+    from pneumanip._roots import brentq  # scipy's, without importing scipy.optimize
 
     lo = 0.5 / math.sqrt(k * (fld + 1.0))  # there fanno_parameter ~ 4 fld + 2 - 0.86 ln(fld + 1) > fld
     return brentq(lambda M: fanno_parameter(M, k) - fld, lo, 1.0, xtol=1e-15, rtol=1e-15)
@@ -152,7 +152,7 @@ def choked_line_flow(inner_diameter_m: float, length_m: float, minor_loss: float
     if friction_factor > 0.0:
         f = friction_factor
     else:
-        from scipy.optimize import brentq
+        from pneumanip._roots import brentq
 
         q_nozzle = _choked(area, p0, T0, 0.0)[0]
 
