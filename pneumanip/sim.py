@@ -149,7 +149,7 @@ class Simulation:
         if self.batch is None:
             m, d = self.model, self.data
             if layer.joint_mode:  # one compiled loop of layer.step and mj_step
-                layer.steps_with_mujoco(m, d, nstep, self.ctrl, self.fdof, self.ften)
+                layer.steps_with_mujoco(m, d, nstep, pos, vel, self.ctrl, self.fdof, self.ften)
             else:
                 for _ in range(nstep):
                     layer.step(d.time, pos, vel, self.ctrl, self.fdof, self.ften)

@@ -316,17 +316,17 @@ class PneumaticLayer:
         if bad:
             self._diverged(bad, t)
 
-    def steps_with_mujoco(self, model: mujoco.MjModel, data: mujoco.MjData, nstep: int, ctrl, fdof, ften) -> None:
+    def steps_with_mujoco(self, model: mujoco.MjModel, data: mujoco.MjData, nstep: int, pos, vel, ctrl, fdof,
+                          ften) -> None:
         """``nstep`` times :meth:`step` then ``mj_step`` on one simulation (``joint_mode``), in one compiled loop.
 
         Bit for bit a Python loop of ``step(data.time, qpos, qvel, ...)`` and ``mujoco.mj_step``, without
-        its per-step dispatch (``benchmarks/bench_nstep.py``). ``ctrl, fdof, ften``: ``(1 x n)`` views of
-        ``data.ctrl`` and the model's dof and tendon friction loss, written as :meth:`step` writes them.
+        its per-step dispatch (``benchmarks/bench_nstep.py``). ``pos, vel, ctrl, fdof, ften``: ``(1 x n)``
+        views of ``data.qpos``, ``data.qvel``, ``data.ctrl`` and the model's dof and tendon friction loss.
         Raises SimulationDiverged as :meth:`step` (``data`` then at that step's start).
         """
         if not self.joint_mode or self.nsim != 1:
             raise ConfigError("steps_with_mujoco needs one simulation with every piston on a hinge or slide joint")
-        pos, vel = data.qpos[None, :], data.qvel[None, :]
         if self._fresh:
             self._init_masses(pos)
             self._fresh = False
