@@ -20,7 +20,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_layer.py
+	$(BIN)/python benchmarks/bench_layer.py --sweep --json bench.json
 
 # the README's pictures: rerun's viewer headless (needs a Vulkan driver: apt-get install mesa-vulkan-drivers)
 # and pneumanip.plots
@@ -29,4 +29,4 @@ screenshots: $(STAMP)
 	$(BIN)/python docs/make_recording_plot.py
 
 clean:
-	rm -rf $(VENV) *.rrd .pytest_cache
+	rm -rf $(VENV) *.rrd .pytest_cache bench.json

@@ -1,0 +1,26 @@
+#!/bin/sh
+# First run after a wheel install, read-only, against warm runs (issue 17). Needs root (a read-only bind mount).
+# Usage: benchmarks/first_run.sh [PYTHON]   (PYTHON: an interpreter with pneumanip's dependencies; default python3)
+# The wheel goes into a fresh venv whose only other site directory is PYTHON's (a .pth line), its package
+# directory is mounted read-only, and numba then caches in the user cache dir ($XDG_CACHE_HOME/numba), emptied first.
+set -e
+PY=${1:-python3}
+HERE=$(cd "$(dirname "$0")/.." && pwd)
+W=$(mktemp -d)
+"$PY" -m pip wheel -q --no-deps "$HERE" -w "$W/wheel"
+"$PY" -m venv "$W/venv"
+SP=$("$W/venv/bin/python" -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")
+"$W/venv/bin/pip" install -q --no-deps "$W"/wheel/*.whl
+"$PY" -c "import sysconfig; print(sysconfig.get_paths()['purelib'])" > "$SP/zz_deps.pth"
+mount --bind "$SP/pneumanip" "$SP/pneumanip" && mount -o remount,bind,ro "$SP/pneumanip"
+trap 'umount "$SP/pneumanip"; rm -rf "$W"' EXIT
+cd "$W"
+for what in "first run" "warm" "warm" "warm"; do
+  start=$(date +%s.%N)
+  env -u PYTHONPATH XDG_CACHE_HOME="$W/cache" "$W/venv/bin/python" -m pneumanip run gantry --no-progress >/dev/null 2>&1 || true
+  echo "pneumanip run gantry, $what: $(echo "$(date +%s.%N) - $start" | bc) s"
+done
+start=$(date +%s.%N)
+env -u PYTHONPATH XDG_CACHE_HOME="$W/cache" "$W/venv/bin/python" -m pneumanip scenes >/dev/null
+echo "pneumanip scenes: $(echo "$(date +%s.%N) - $start" | bc) s"
+echo "numba cache: $(find "$W/cache" -name '*.nbi' | wc -l) index files in $W/cache/numba (none in the read-only package)"
