@@ -60,6 +60,8 @@ class Lazy:
 
     def _realise(self) -> None:
         ready()
+        if self._real is None and self._kind == "njit-any-layout":
+            raise TypeError(f"{self.__name__} is compiled for the types of its first call: call it first")
         if self._real is None:  # one with signatures: numba compiles it for them at once, so only when called
             import numba
 

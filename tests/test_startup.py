@@ -41,3 +41,14 @@ def test_a_gantry_run_imports_no_python_control_or_scipy_signal():
                           "    assert r.error is None and r.steps > 0, r.error")
     assert _prefixed(mods, "control", "scipy.signal", "pneumanip.controllers.observers", "pneumanip.linearise") == []
     assert "pneumanip.actuators._kernel" in mods and "numba" in mods  # it did run
+
+
+def test_a_lazy_kernel_is_numbas_own_after_its_first_call():
+    """pneumanip._jit: the dispatcher that runs is numba's, with its py_func, and gives the Python function's result."""
+    import numba
+
+    from pneumanip import _jit
+    from pneumanip.actuators import sensors
+
+    assert sensors.quantise.py_func(0.123456, 0.01) == _jit.compiled(sensors.quantise)(0.123456, 0.01)
+    assert isinstance(sensors.quantise, numba.core.registry.CPUDispatcher)  # the module's name was rebound
