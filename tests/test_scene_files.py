@@ -107,6 +107,8 @@ BAD = [
     ("STROKE", r"puts the piston at 0.01..0.29 m, outside the cylinder's stroke 0..0.1 m"),
     ("VALVE", r"valve kind 'servo' is not one of proportional, on-off, on-off-2"),
     ("FIELD", r"unknown parameter 'drives.slide.supply_gauge'"),
+    ("WITHOUT", r"no body or geom 'slid' to leave out.*did you mean 'slide'"),
+    ("WITHOUT-TYPE", r"without must be a list of body or geom names, got 'slide'"),
 ]
 
 
@@ -117,7 +119,10 @@ def test_a_bad_scene_file_is_one_line_and_exit_2(tmp_path, capsys, text, message
             "JOINT": good.replace('joint = "slide"', 'joint = "slid"'),
             "STROKE": good.replace('stroke_m = "300mm"', 'stroke_m = "100mm"'),
             "VALVE": good.replace('kind = "proportional"', 'kind = "servo"'),
-            "FIELD": good.replace('supply_gauge_pa = "6bar"', 'supply_gauge = "6bar"')}.get(text, text)
+            "FIELD": good.replace('supply_gauge_pa = "6bar"', 'supply_gauge = "6bar"'),
+            "WITHOUT": good.replace('model = "transfer.xml"', 'model = "transfer.xml"\nwithout = ["slid"]'),
+            "WITHOUT-TYPE": good.replace('model = "transfer.xml"', 'model = "transfer.xml"\nwithout = "slide"'),
+            }.get(text, text)
     (tmp_path / "transfer.xml").write_bytes((EXAMPLE.parent / "transfer.xml").read_bytes())
     path = tmp_path / "s.toml"
     path.write_text(text)

@@ -25,8 +25,8 @@ side 2 and takes the upstream temperature of whichever side is higher.
 import math
 
 import numpy as np
-from numba import njit, vectorize
 
+from pneumanip._jit import njit, vectorize
 from pneumanip.actuators.air import K_AIR, P_ATM, R_AIR, RHO_ISO6358, T_ISO6358
 
 R_LAMINAR = 0.999
@@ -37,7 +37,7 @@ B_SEED_CRITICAL = (2.0 / (K_AIR + 1.0)) ** (K_AIR / (K_AIR - 1.0))
 _Y_CHOKED = math.sqrt(K_AIR / (K_AIR + 1.0) * (2.0 / (K_AIR + 1.0)) ** (2.0 / (K_AIR - 1.0)))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def iso_psi(r, b, m, r_lam):
     """ISO 6358 flow factor ``psi(r)`` and its slope ``d psi / d r``."""
     if r <= b:
@@ -53,7 +53,7 @@ def iso_psi(r, b, m, r_lam):
     return psi_l * (1.0 - r) / (1.0 - r_lam), slope
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def iso_edge(p_src, T_src, p_c, T_c, C, b, m, r_lam):
     """Flow into a chamber from a source through an ISO 6358 restriction.
 
@@ -149,10 +149,10 @@ def leak_conductance(leak_lpm: float, supply_pa: float, b: float, m: float, r_la
     """
     if leak_lpm == 0.0:
         return 0.0
-    from scipy.optimize import brentq
+    from pneumanip._roots import brentq  # scipy's, without importing scipy.optimize
 
-    def unit(p_u, p_d):  # mass flow per unit conductance
-        return float(iso6358_mass_flow(p_u, p_d, T_ISO6358, 1.0, b, m, r_lam))
+    def unit(p_u, p_d):  # mass flow per unit conductance at T0: _iso_flow's formula in Python (nothing to compile)
+        return RHO_ISO6358 * p_u * iso_psi.py_func(p_d / p_u, b, m, r_lam)[0]
 
     p_star = brentq(lambda p: unit(supply_pa, p) - unit(p, P_ATM), P_ATM * (1 + 1e-9), supply_pa * (1 - 1e-9),
                     xtol=1e-6)

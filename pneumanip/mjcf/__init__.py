@@ -1,10 +1,14 @@
 """MJCF models shipped with the package, one folder per machine."""
 
+from __future__ import annotations
+
 import copy
 import functools
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import mujoco
+if TYPE_CHECKING:  # mujoco loads when a model is built, not when scenes are listed or configured
+    import mujoco
 
 ROOT = Path(__file__).parent
 
@@ -15,7 +19,9 @@ def path(robot: str, file: str = "scene.xml") -> Path:
 
 
 @functools.lru_cache(maxsize=16)
-def _compiled(robot: str, file: str) -> mujoco.MjModel:
+def _compiled(robot: str, file: str, without: tuple[str, ...]) -> mujoco.MjModel:
+    import mujoco
+
     from pneumanip.errors import ConfigError
 
     f = path(robot, file)
@@ -23,11 +29,32 @@ def _compiled(robot: str, file: str) -> mujoco.MjModel:
         robots = sorted(p.name for p in ROOT.iterdir() if p.is_dir() and not p.name.startswith("_"))
         raise ConfigError(f"no MJCF file {file!r} for robot {robot!r} (robots: {', '.join(robots)})")
     try:
-        return mujoco.MjModel.from_xml_path(str(f))
+        if not without:
+            return mujoco.MjModel.from_xml_path(str(f))
+        spec = mujoco.MjSpec.from_file(str(f))
+        leave_out(spec, without, str(f))
+        return spec.compile()
     except ValueError as exc:  # MuJoCo's compiler error, one line
         raise ConfigError(f"{f}: MuJoCo cannot compile it: {str(exc).splitlines()[0]}") from None
 
 
-def load(robot: str, file: str = "scene.xml") -> mujoco.MjModel:
-    """``mjcf/<robot>/<file>`` compiled: a fresh copy each call (compiled once per process)."""
-    return copy.copy(_compiled(robot, file))
+def leave_out(spec, names, where: str) -> None:
+    """Delete bodies (with everything they carry) or world geoms ``names`` from ``spec`` (an ``MjSpec``)."""
+    from pneumanip._validate import did_you_mean
+    from pneumanip.errors import ConfigError
+
+    for name in names:
+        element = spec.body(name) or spec.geom(name)
+        if element is None:
+            known = [b.name for b in spec.bodies if b.name] + [g.name for g in spec.geoms if g.name]
+            raise ConfigError(f"{where}: no body or geom {name!r} to leave out{did_you_mean(name, known)}")
+        spec.delete(element)
+
+
+def load(robot: str, file: str = "scene.xml", *, without: tuple[str, ...] = ()) -> mujoco.MjModel:
+    """``mjcf/<robot>/<file>`` compiled: a fresh copy each call (compiled once per process).
+
+    ``without``: names of bodies (with everything they carry) or world geoms left out of the
+    model (through ``MjSpec``), for a scene that does not use them.
+    """
+    return copy.copy(_compiled(robot, file, tuple(without)))

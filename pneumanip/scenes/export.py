@@ -89,6 +89,8 @@ def _text(scene: Scene, config: dict, model: Path, extra: dict) -> str:
               "a scene file has no such parameter; edit the MJCF to change it" for p in scene.model_parameters]
     lines += [f"name = {json.dumps(scene.name)}", f"description = {json.dumps(scene.description)}",
               f"model = {json.dumps(str(model))}"]
+    if scene.unused:
+        lines.append(f"without = {json.dumps(list(scene.unused))}  # what the task does not use")
     if "timestep_s" in config:
         lines.append(f"timestep_s = {_value(float(config['timestep_s']), 'time')}")
     for d in config["drives"].values():

@@ -6,6 +6,7 @@ The file's vocabulary is the parameter tree's: every key below a drive is the do
     name = "lift"
     description = "a vertical lift on a 32 mm cylinder"
     model = "lift.xml"                      # MJCF, relative to this file
+    without = ["crate"]                     # optional: bodies or world geoms of it the task does not use
     timestep_s = "1ms"                      # optional: MuJoCo's step for this scene
 
     [drives.lift]
@@ -43,6 +44,7 @@ from pathlib import Path
 
 import mujoco
 
+from pneumanip import mjcf
 from pneumanip._validate import did_you_mean
 from pneumanip.actuators.cylinders import Cylinder
 from pneumanip.actuators.drive import PneumaticDrive
@@ -56,7 +58,7 @@ from pneumanip.scenes.base import Axis, Scene
 from pneumanip.units import parse_value
 
 VALVES = {"proportional": ProportionalValve, "on-off": OnOffValve, "on-off-2": lambda: OnOffValve(positions=2)}
-TOP = ("name", "description", "model", "timestep_s", "drives", "axes", "task", "set")
+TOP = ("name", "description", "model", "without", "timestep_s", "drives", "axes", "task", "set")
 AXIS_KEYS = ("joint", "drive", "range", "band", "encoder", "pressure_sensor")
 TASK_KEYS = ("start", "target", "controller", "duration_s")
 COARSE_STEP_S = 2e-3
@@ -106,6 +108,10 @@ class FileScene(Scene):
         self.description = str(doc.get("description", f"a scene from {self.path.name}"))
         self.model_path = (self.path.parent / doc["model"]).resolve()
         _keys(doc["task"], TASK_KEYS, f"{path} [task]")
+        without = doc.get("without", [])
+        if not isinstance(without, list) or not all(isinstance(n, str) for n in without):
+            raise ConfigError(f"{path}: without must be a list of body or geom names, got {without!r}")
+        self.unused = tuple(without)
         self._spec_model = self._load_model(doc)
         self._drives, self._gears = self._read_drives(doc)
         self.axes = self._read_axes(doc)
@@ -232,6 +238,7 @@ class FileScene(Scene):
 
     def model(self, config) -> mujoco.MjModel:
         spec = mujoco.MjSpec.from_file(str(self.model_path))
+        mjcf.leave_out(spec, self.unused, str(self.path))
         names = [a.name for a in spec.actuators]
         for d in config["drives"].values():
             if d.actuator not in names:

@@ -8,9 +8,11 @@ cycle, so they are built as industry builds them: cylinders on 5/3 (gripper
 is in ``pneumanip/mjcf/gantry/README.md`` and the dataclasses' docstrings.
 """
 
-import math
+from __future__ import annotations
 
-import mujoco
+import math
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from pneumanip import mjcf
@@ -28,6 +30,9 @@ from pneumanip.controllers.twophase import TwoPhaseParams
 from pneumanip.errors import ConfigError
 from pneumanip.registry import get_controller, register_scene
 from pneumanip.scenes.base import Axis, Scene
+
+if TYPE_CHECKING:  # mujoco loads when a model is built, not when scenes are listed or configured
+    import mujoco
 
 SEED_MOVING_MASS_KG = 46.0
 """The seed's payload moved by the X cylinder (section 3.1)."""
@@ -60,6 +65,8 @@ def gantry_drives() -> dict[str, PneumaticDrive]:
 
 def _carriage(model: mujoco.MjModel) -> tuple[int, float, float]:
     """The X carriage's body id, its own mass and the mass it carries (subtree), kg, as compiled."""
+    import mujoco
+
     bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "x_carriage")
     return bid, float(model.body_mass[bid]), float(model.body_subtreemass[bid])
 
@@ -86,6 +93,11 @@ class Gantry(Scene):
     default_controller = "two-phase"
     duration_s = 2.0
     model_file = "scene.xml"
+    unused = ("brick", "table")
+    """What the X move does not touch, left out of its model: the resting brick's elliptic-cone contacts
+    cost bare MuJoCo more than the whole gantry (issue 17: 6.3 against 3.6 us a step)."""
+    sleep = False
+    """MuJoCo's island sleeping (``mjENBL_SLEEP``): bodies at rest are not stepped until touched."""
     variations = {"payload_kg": "uniform:23:60", "drives.x.supply_gauge_pa": "uniform:5bar:7bar",
                   "friction_scale": "uniform:0.5:1.5"}
     per_sim_paths = ("friction_scale", "payload_kg")
@@ -141,7 +153,12 @@ class Gantry(Scene):
         return mjcf.path("gantry", self.model_file)
 
     def model(self, config):
-        return mjcf.load("gantry", self.model_file)
+        model = mjcf.load("gantry", self.model_file, without=self.unused)
+        if self.sleep:
+            import mujoco
+
+            model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
+        return model
 
     def apply_model(self, sim, configs):
         """``payload_kg``, the whole moved mass, as the X carriage's body mass (X only translates it,
