@@ -17,9 +17,14 @@ against the seal friction, and whose speed limit is the line's. Every control pe
     s       = the opening whose valve-plus-line flow makes q* at the measured p_A, p_B and the
               measured supply (ISO 6358 edges in series with the lines, as FlowLaw)
 
-``I`` integrates the position error near the target and is cut back when the carriage breaks
-away (so the stick-slip hunting of a pure integral stops at the first slip); inside the hold
-band at rest the valve closes and traps the air, as the servo does. ``m^`` is estimated online
+``I`` integrates the position error near the target (after the reference, while the carriage
+sticks, at least at a fixed rate) and is set back at breakaway to the Coulomb friction the
+carriage met, so it slides on the position loop alone instead of hunting in stick-slip; inside the
+hold band at rest the valve closes and traps the air, as the servo does. The friction met is
+measured, not assumed: each rest-to-rest slide of 1 mm or more gives its Coulomb force from the
+momentum balance ``integral F dt = F_c integral sign(v) dt + B dx`` (force from the two pressure
+sensors, ``dx`` and the sign from the encoder; no mass needed), and the force at the first count
+after rest is the breakaway, which raises the integral's clamp to twice itself. ``m^`` is estimated online
 from the acceleration phase of each move by least squares on the integral form
 ``m v(t) = integral(F - F_friction) dt`` (no differentiation of the encoder), regularised
 towards the prior mass. The supply is taken as measured: a supply pressure sensor is standard,
@@ -75,12 +80,21 @@ class TrajectoryParams:
         count noise at 1 kHz and above the loop.
       ki_n_per_m_s: integral gain on the position error near the target, N/(m s); tuned.
       integral_window_m: integrate only this close to the target, m; tuned.
-      integral_limit_n: clamp of the integral, N; assumed 60, about twice the breakaway.
+      integral_limit_n: clamp of the integral, N; assumed 60, about twice the nominal breakaway (raised
+        to twice the breakaway force measured at the last breakaway where that is larger).
       breakaway_cut: factor the integral is multiplied by when the carriage breaks away near the
         target; tuned (0 drops it, 1 keeps it).
       hold_band_m: inside this error, at rest, after the reference has ended, the valve closes;
         20 um, one encoder count.
       hold_speed_m_s: "at rest" below this estimated speed, m/s; assumed 2 mm/s (as servo).
+      stuck_rate_n_s: the least rate of the integral while the carriage sticks after the reference,
+        N/s (``ki e`` alone needs seconds to reach the breakaway a few counts off); tuned: 300 (one
+        breakaway of the nominal seals in about 0.1 s) took the Monte Carlo's p95 from 0.14 to 0.06 mm.
+      breakaway_coulomb: at a breakaway near the target the integral is set to this times the
+        Coulomb friction measured on the last slide (the momentum balance of a rest-to-rest slide,
+        ``integral F dt = F_c integral sign(v) dt + B dx``, from the pressure sensors and the encoder
+        alone), bounded by ``breakaway_cut`` times itself and itself; 1, the carriage then slides on the
+        position loop alone (tuned: with it the Monte Carlo's p95 fell from 0.06 to 0.03 mm).
     """
 
     prior_mass_kg: float = 46.0
@@ -103,6 +117,8 @@ class TrajectoryParams:
     breakaway_cut: float = 0.5
     hold_band_m: float = 20e-6
     hold_speed_m_s: float = 2e-3
+    stuck_rate_n_s: float = 300.0
+    breakaway_coulomb: float = 1.0
 
     def __post_init__(self):
         n = type(self).__name__
@@ -248,15 +264,17 @@ def sample_profile(segs: list[tuple[float, float]], dt: float) -> np.ndarray:
 # --- the per-period update ----------------------------------------------------------------------
 # state columns
 XH, VH, INTEG, STARTED, XPREV, STILL, SXX, SXY, YINT, VF, YF, MHAT, WAS_STUCK, TAU, LAM = range(15)
-NSTATE = 15
+# the friction met: a slide's momentum balance (from rest to rest, integral(F) = F_c integral(sign v) + B dx)
+SEG, SX0, SFI, SSI, SDIR, SNAP_FI, SNAP_SI, SNAP_X, FCH, FBH = range(15, 25)
+NSTATE = 25
 
 
 @njit(cache=True)
 def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, geo, g, vt, cmd, out):
     (wn, zeta, tau_f, fc, fs, bv, lo1, lo2, ki, win, ilim, cut, hband, hspeed, dt, m0w, mlo, mhi,
-     alpha, hold_periods, m0, beta) = (g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10],
-                                       g[11], g[12], g[13], g[14], g[15], g[16], g[17], g[18], g[19], g[20],
-                                       g[21])
+     alpha, hold_periods, m0, beta, rstuck, seg_min, kc) = (
+        g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], g[12], g[13], g[14], g[15],
+        g[16], g[17], g[18], g[19], g[20], g[21], g[22], g[23], g[24])
     area, va0, vb0, stroke, gamma = geo[0], geo[1], geo[2], geo[3], geo[4]
     enc_sigma, p_res, p_sigma = sens[0], sens[1], sens[2]
     span = vt[1] - vt[0]
@@ -303,15 +321,31 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, g
             s[MHAT] = min(max((s[SXY] + m0w * m0) / (s[SXX] + m0w), mlo), mhi)
         s[LAM] += beta * (min(1.0, math.sqrt(m0 / s[MHAT])) - s[LAM])
         s[TAU] += s[LAM]
+        # the slide's momentum balance: integrals of F and sign(v) since it broke away, kept at each count
+        if s[SEG] == 1.0:
+            s[SFI] += force * dt
+            s[SSI] += s[SDIR] * dt
         # stuck: the encoder unchanged for hold_periods periods
         if x == s[XPREV]:
             s[STILL] += 1.0
         else:
-            if s[WAS_STUCK] == 1.0 and not moving:  # breakaway near the target: cut the integral back
-                s[INTEG] *= cut
+            if s[WAS_STUCK] == 1.0 or s[SEG] == 0.0:  # breakaway: the force it took, a new slide
+                s[FBH] = abs(force)
+                s[SEG], s[SX0], s[SFI], s[SSI] = 1.0, s[XPREV], 0.0, 0.0
+            if s[WAS_STUCK] == 1.0 and not moving:  # breakaway near the target: the integral back to the
+                # sliding friction met (at least cut times itself, at most itself)
+                a_i = abs(s[INTEG])
+                s[INTEG] = math.copysign(min(a_i, max(cut * a_i, kc * s[FCH])), s[INTEG])
+            s[SDIR] = math.copysign(1.0, x - s[XPREV])
+            s[SNAP_FI], s[SNAP_SI], s[SNAP_X] = s[SFI], s[SSI], x
             s[STILL] = 0.0
             s[WAS_STUCK] = 0.0
         if s[STILL] >= hold_periods:
+            if s[WAS_STUCK] == 0.0 and s[SEG] == 1.0:  # it stopped: the slide's Coulomb friction
+                dx = s[SNAP_X] - s[SX0]
+                if abs(dx) >= seg_min and abs(s[SNAP_SI]) > 0.0:
+                    s[FCH] = min(max((s[SNAP_FI] - bv * dx) / s[SNAP_SI], 0.0), 3.0 * fs)
+                s[SEG] = 0.0
             s[WAS_STUCK] = 1.0
         s[XPREV] = x
         m = s[MHAT]
@@ -321,7 +355,11 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, g
         # the integral: near the target while the reference moves; after it, only while the
         # carriage sticks (the integral then meets no dynamics, only the seals' breakaway)
         if not hold and ((moving and abs(target[i] - x) <= win) or (not moving and s[STILL] >= 2.0)):
-            s[INTEG] = min(max(s[INTEG] + ki * e * dt, -ilim), ilim)
+            rate = ki * e
+            if not moving and abs(rate) < rstuck:
+                rate = math.copysign(rstuck, e)
+            lim = max(ilim, 2.0 * s[FBH])
+            s[INTEG] = min(max(s[INTEG] + rate * dt, -lim), lim)
         if hold:
             u = 0.0
         else:
@@ -378,7 +416,7 @@ class Trajectory(Controller):
                            2 * wo * dt, wo * wo * dt, p.ki_n_per_m_s, p.integral_window_m, p.integral_limit_n,
                            p.breakaway_cut, p.hold_band_m, p.hold_speed_m_s, dt, p.mass_prior_weight,
                            p.mass_min_kg, p.mass_max_kg, alpha, 5.0, p.prior_mass_kg,
-                           1.0 - math.exp(-dt / 0.02)])
+                           1.0 - math.exp(-dt / 0.02), p.stuck_rate_n_s, 1e-3, p.breakaway_coulomb])
 
     def force_rate_full(self, x: float, i: int) -> float:
         """The force rate (N/s) full opening makes at rest at ``x`` with both chambers at mid-pressure."""
@@ -409,6 +447,7 @@ class Trajectory(Controller):
         n = self.target.shape[0]
         self.st = np.zeros((n, NSTATE))
         self.st[:, MHAT] = self.params.prior_mass_kg
+        self.st[:, FCH] = self.params.coulomb_n
         self.out = np.zeros((n, 3))
         self.ref, self.nref = np.zeros((n, 1, 4)), np.ones(n, dtype=np.int64)
         self._replan(np.arange(n), self.start)
@@ -448,7 +487,8 @@ class Trajectory(Controller):
         return {"demand_ma": self.out[:, 0], "velocity_m_s": self.out[:, 1], "mass_kg": self.out[:, 2]}
 
     def report(self, sim: int = 0) -> dict:
-        return {"mass_estimate_kg": float(self.st[sim, MHAT])}
+        return {"mass_estimate_kg": float(self.st[sim, MHAT]), "coulomb_estimate_n": float(self.st[sim, FCH]),
+                "breakaway_n": float(self.st[sim, FBH])}
 
 
 SPEC = ControllerSpec(
