@@ -21,6 +21,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_layer.py
+	$(BIN)/python benchmarks/bench_floor.py
 
 # the README's pictures: rerun's viewer headless (needs a Vulkan driver: apt-get install mesa-vulkan-drivers)
 # and pneumanip.plots
