@@ -297,8 +297,8 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, g
         xr = ref[i, kk, 0] + w * (ref[i, kn, 0] - ref[i, kk, 0])
         vr = lam * (ref[i, kk, 1] + w * (ref[i, kn, 1] - ref[i, kk, 1]))
         ar = lam * lam * (ref[i, kk, 2] + w * (ref[i, kn, 2] - ref[i, kk, 2]))
-        jr = lam * lam * lam * ref[i, kk, 3]
         moving = tau < n_i - 1.0
+        jr = lam * lam * lam * ref[i, kk, 3] if moving else 0.0  # the last segment's jerk ends with it
         m = s[MHAT]
         # observer: predict with the measured force less the friction model, correct by the encoder
         vh = s[VH]
@@ -309,6 +309,9 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, g
         eo = x - s[XH]
         s[XH] += vh * dt + lo1 * eo
         s[VH] += fnet / m * dt + lo2 * eo
+        if s[STILL] >= hold_periods:  # the encoder bounds the speed: not a count in STILL periods
+            vb_max = res / (s[STILL] * dt)
+            s[VH] = min(max(s[VH], -vb_max), vb_max)
         # the mass: least squares on m v = integral(F - friction) over the acceleration phase
         vraw = (x - s[XPREV]) / dt
         s[VF] += alpha * (vraw - s[VF])
@@ -350,15 +353,15 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, g
         s[XPREV] = x
         m = s[MHAT]
         e = xr - x
-        at_rest = s[STILL] >= hold_periods
-        hold = (not moving) and abs(target[i] - x) <= hband and at_rest
+        in_band = (not moving) and abs(target[i] - x) <= hband
+        hold = in_band and s[STILL] >= 4.0 * hold_periods  # below a count in 4 hold periods: at rest
         # the integral: near the target while the reference moves; after it, only while the
         # carriage sticks (the integral then meets no dynamics, only the seals' breakaway)
-        if not hold and ((moving and abs(target[i] - x) <= win) or (not moving and s[STILL] >= 2.0)):
+        if not in_band and ((moving and abs(target[i] - x) <= win) or (not moving and s[STILL] >= 2.0)):
             rate = ki * e
             if not moving and abs(rate) < rstuck:
                 rate = math.copysign(rstuck, e)
-            lim = max(ilim, 2.0 * s[FBH])
+            lim = max(ilim, 2.0 * s[FBH], 2.0 * s[FCH])
             s[INTEG] = min(max(s[INTEG] + rate * dt, -lim), lim)
         if hold:
             u = 0.0
