@@ -4,8 +4,9 @@ Oracle: the specification (issue 14) measured with :mod:`pneumanip.metrics` on t
 plant: the seed's 125 mm move settled to 0.3 mm in at most 0.5 s (nominal); on every move of
 the gantry README table at most 1 mm overshoot and 0.05 mm steady-state error; with payload
 23-60 kg and supply 5-7 bar the 125 mm move settled in at most 0.8 s; air no more than the
-servo's on the same moves. The flow inversion is checked against FlowLaw, the reference
-against its closed form.
+servo's on the same moves; with friction x0.5-1.5 as well, p95 steady-state error at most
+0.05 mm and none unsettled. The flow inversion is checked against FlowLaw, the reference
+against its closed form, the friction the controller measures against the plant's hidden one.
 """
 
 import itertools
@@ -40,7 +41,7 @@ def table():
 
 
 def test_seed_move_settles_within_0_3mm_in_0_5s():
-    """Measured 0.46 s (seed 0)."""
+    """Measured 0.46 s, 0.017 mm off (seed 0)."""
     r = run(get_scene("gantry"), controller="trajectory", starts={"x": 0.1}, targets={"x": 0.225}, duration_s=2.0)
     m = r.metrics["x"][0]
     assert m.steady_state_error <= SEED_BAND
@@ -49,7 +50,7 @@ def test_seed_move_settles_within_0_3mm_in_0_5s():
 
 @pytest.mark.parametrize("k", range(len(MOVES)), ids=IDS)
 def test_every_move_overshoot_1mm_steady_state_0_05mm(table, k):
-    """Measured 0.014-0.028 mm off, 0.02-0.13 mm overshoot over the eight moves."""
+    """Measured 0.000-0.017 mm off, 0.02-0.12 mm overshoot over the eight moves."""
     m = table["trajectory"].metrics["x"][k]
     assert m.overshoot <= 1e-3
     assert m.steady_state_error <= 0.05e-3
@@ -58,13 +59,13 @@ def test_every_move_overshoot_1mm_steady_state_0_05mm(table, k):
 
 @pytest.mark.parametrize("k", range(len(MOVES)), ids=IDS)
 def test_air_no_more_than_servo(table, k):
-    """Measured 3.06-4.43 NL against the servo's 3.1-7.2 NL (closest: +25 mm, 3.06 against 3.1)."""
+    """Measured 2.71-4.46 NL against the servo's 3.1-6.9 NL (closest: -25 mm, 2.89 against 3.24)."""
     assert table["trajectory"].air_nl[k] <= table["servo"].air_nl[k]
 
 
 def test_payload_and_supply_worst_case_settles_in_0_8s():
-    """Payload 23, 46, 60 kg x supply 5, 6, 7 bar on the 125 mm move: measured worst 0.53 s
-    (60 kg, 5 bar); every run within 0.03 mm."""
+    """Payload 23, 46, 60 kg x supply 5, 6, 7 bar on the 125 mm move: measured worst 0.54 s
+    (60 kg, 5 bar); every run within 0.02 mm."""
     grid = list(itertools.product([23.0, 46.0, 60.0], [5e5, 6e5, 7e5]))
     vary = {"payload_kg": np.array([g[0] for g in grid]), "drives.x.supply_gauge_pa": np.array([g[1] for g in grid])}
     r = run(get_scene("gantry"), controller="trajectory", duration_s=3.0, nsim=len(grid),
@@ -78,8 +79,8 @@ def test_payload_and_supply_worst_case_settles_in_0_8s():
 
 def test_random_payload_and_supply_settle_in_0_8s():
     """48 runs, payload uniform 23-60 kg and supply 5-7 bar, each with its own seed (and so its own
-    draw of the seals' friction along the stroke): measured p50 0.48 s, max 0.75 s, all within
-    0.09 mm at 2 s."""
+    draw of the seals' friction along the stroke): measured p50 0.48 s, max 0.58 s, all within
+    0.03 mm at 2 s."""
     n = 48
     rng = np.random.default_rng(1)
     vary = {"payload_kg": rng.uniform(23, 60, n), "drives.x.supply_gauge_pa": rng.uniform(5e5, 7e5, n)}
@@ -90,7 +91,7 @@ def test_random_payload_and_supply_settle_in_0_8s():
 
 
 def test_mass_estimate_follows_the_payload():
-    """The online estimate from the acceleration phase: measured 25.3, 46.6, 60.0 kg for 23, 46, 60 kg
+    """The online estimate from the acceleration phase: measured 25.3, 46.5, 60.1 kg for 23, 46, 60 kg
     (the carriage's seal friction is not known exactly, so the light mass is overestimated)."""
     masses = np.array([23.0, 46.0, 60.0])
     r = run(get_scene("gantry"), controller="trajectory", duration_s=0.6, nsim=3, seeds=np.arange(3) + 100,
@@ -138,19 +139,43 @@ def test_double_s_reaches_the_distance_within_its_limits(distance, jerk, accel, 
     assert total >= 2 * math.sqrt(distance / accel) - 1e-12  # never faster than bang-bang on accel
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: `pneumanip sweep gantry --controller trajectory --n 1000` (payload "
-                   "23-60 kg, supply 5-7 bar, friction x0.5-1.5) gives p95 steady-state error 0.164 mm, max 0.39 mm, "
-                   "10 of 1000 unsettled, settling p95 1.09 s; the friction range moves the breakaway the integral "
-                   "must cross (x0.5: 1.3 mm overshoot), which a fixed Coulomb feedforward does not follow")
-def test_monte_carlo_with_friction_p95_within_0_05mm_and_none_unsettled():
-    """The issue's Monte Carlo target, on 64 runs of the scene's own variations (one batch)."""
+def _monte_carlo(n):
     from pneumanip import sweep as sw
 
     sc = get_scene("gantry")
     vary = {p: sw.Distribution.parse(d) for p, d in sc.variations.items()}
-    runs = sw.plan(sc, 64, vary, seed=0, controller="trajectory")
-    res = sw.sweep(sc, runs, controller="trajectory", chunk=64)
+    runs = sw.plan(sc, n, vary, seed=0, controller="trajectory")
+    res = sw.sweep(sc, runs, controller="trajectory", chunk=min(n, 250))
     e = np.array([r["axes"]["x"]["steady_state_error"] for r in res])
     unsettled = sum(r["axes"]["x"]["settling_time_s"] is None for r in res)
+    return e, unsettled
+
+
+def test_monte_carlo_with_friction_p95_within_0_05mm_and_none_unsettled():
+    """The issue's Monte Carlo target on 64 runs of the scene's own variations (payload 23-60 kg,
+    supply 5-7 bar, friction x0.5-1.5; one batch): measured p95 0.027 mm, max 0.029 mm, none unsettled."""
+    e, unsettled = _monte_carlo(64)
     assert np.percentile(e, 95) <= 0.05e-3 and unsettled == 0, (np.percentile(e, 95), unsettled)
+
+
+@pytest.mark.slow
+def test_monte_carlo_1000_runs_p95_within_0_05mm_and_none_unsettled():
+    """The issue's 1000 runs (`pneumanip sweep gantry --controller trajectory --n 1000`): measured
+    p95 0.028 mm, max 0.077 mm, none unsettled; settling p95 0.72 s, max 0.87 s (issue 14 measured
+    p95 0.164 mm, 10 unsettled, before the controller measured the friction it meets)."""
+    e, unsettled = _monte_carlo(1000)
+    assert np.percentile(e, 95) <= 0.05e-3 and unsettled == 0, (np.percentile(e, 95), unsettled)
+
+
+def test_coulomb_estimate_follows_the_seals_friction():
+    """The Coulomb friction the controller measures (each slide's momentum balance, from the pressure
+    sensors and the encoder) against the plant's, which it never reads: the same run (seed, payload,
+    friction map) at friction x0.5, x1 and x1.5 scales the seals' dry friction by exactly 1 : 2 : 3, so
+    the estimates must too. Measured 12.9, 23.4, 35.2 N (ratios 0.55 : 1 : 1.51)."""
+    scales = np.array([0.5, 1.0, 1.5])
+    r = run(get_scene("gantry"), controller="trajectory", duration_s=0.8, nsim=3, seeds=np.full(3, 7),
+            vary={"friction_scale": scales})
+    est = np.array([rep["coulomb_estimate_n"] for rep in r.reports["x"]])
+    ratio = est / est[1]
+    assert np.all(np.abs(ratio / scales - 1.0) <= 0.15), est
+    assert abs(est[1] / (0.7 * 3.5 * 9.80665) - 1.0) <= 0.35, est  # the nominal 24 N, within the seals' spread
