@@ -73,28 +73,34 @@ class TrajectoryParams:
       force_time_constant_s: ``tau_F`` of the inner force loop, s; tuned, a few times the
         valve's 1.7 ms spool lag and the lines' delay.
       coulomb_n: Coulomb friction fed forward while the reference moves, N; 24 N, the drive's
-        nominal (0.7 of the seed's 34.3 N breakaway).
+        nominal (0.7 of the seed's 34.3 N breakaway); the integral's set-back at breakaway uses the
+        measured one instead (module docstring), which starts from this.
       static_n: breakaway force the observer lets the stiction hold, N; 34.3 N, the seed.
       viscous_n_s_m: viscous friction fed forward, N s/m; 60, the drive's nominal.
       observer_hz: bandwidth of the position-speed observer, Hz; assumed 25, below the encoder's
         count noise at 1 kHz and above the loop.
       ki_n_per_m_s: integral gain on the position error near the target, N/(m s); tuned.
       integral_window_m: integrate only this close to the target, m; tuned.
-      integral_limit_n: clamp of the integral, N; assumed 60, about twice the nominal breakaway (raised
-        to twice the breakaway force measured at the last breakaway where that is larger).
+      integral_limit_n: clamp of the integral, N; assumed 60, about twice the nominal breakaway;
+        raised to twice the measured Coulomb friction or twice the force at the last breakaway
+        where either is larger (friction x1.5 puts the breakaway near 60 N).
       breakaway_cut: factor the integral is multiplied by when the carriage breaks away near the
         target; tuned (0 drops it, 1 keeps it).
-      hold_band_m: inside this error, at rest, after the reference has ended, the valve closes;
-        20 um, one encoder count.
-      hold_speed_m_s: "at rest" below this estimated speed, m/s; assumed 2 mm/s (as servo).
+      hold_band_m: inside this error, at rest (no count for 20 ms: below 1 mm/s), after the
+        reference has ended, the valve closes, and the integral rests inside it; 20 um, one encoder
+        count. (At 5 ms a slow slide between counts read as rest and closed the valve mid-slide.)
+      hold_speed_m_s: the observer's "at rest" below this estimated speed, m/s; assumed 2 mm/s (as
+        servo). While the encoder shows no count for 5 periods the estimated speed is also bounded by
+        one count over that time (the stiction can hold more than ``static_n``).
       stuck_rate_n_s: the least rate of the integral while the carriage sticks after the reference,
-        N/s (``ki e`` alone needs seconds to reach the breakaway a few counts off); tuned: 300 (one
-        breakaway of the nominal seals in about 0.1 s) took the Monte Carlo's p95 from 0.14 to 0.06 mm.
+        N/s (``ki e`` alone needs seconds to reach the breakaway a few counts off); assumed 300, one
+        nominal breakaway in about 0.1 s. On the first 200 runs of the 1000-run Monte Carlo: without
+        the set-back below it takes p95 from 0.101 to 0.030 mm; with it, it changes little (p95
+        0.027 mm, max 0.060 mm; 0.028 and 0.038 mm at 0).
       breakaway_coulomb: at a breakaway near the target the integral is set to this times the
-        Coulomb friction measured on the last slide (the momentum balance of a rest-to-rest slide,
-        ``integral F dt = F_c integral sign(v) dt + B dx``, from the pressure sensors and the encoder
-        alone), bounded by ``breakaway_cut`` times itself and itself; 1, the carriage then slides on the
-        position loop alone (tuned: with it the Monte Carlo's p95 fell from 0.06 to 0.03 mm).
+        Coulomb friction measured on the last slide (module docstring), bounded by ``breakaway_cut``
+        times itself and itself; 1, so the carriage then slides on the position loop alone (same 200
+        runs: max 0.146 mm and settling up to 1.42 s at 0, max 0.060 mm and 0.77 s at 1).
     """
 
     prior_mass_kg: float = 46.0
