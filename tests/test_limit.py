@@ -59,3 +59,22 @@ def test_cli_bad_input_one_line_exit_2(argv, message, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and re.search(message, err[0]), err
+
+
+def test_second_reopening_replays_as_the_search_simulates_it(tmp_path):
+    """The sequence with its second re-opening after a closed gap, as the search simulates it
+    (``simulate``) and as a commands file replayed by the ``replay`` controller: the same path."""
+    from pneumanip.limit import Limit, simulate
+
+    p = np.array([0.12, 0.08, 0.3, 0.02, -0.2, 0.015, 0.1])
+    t, x = simulate(get_scene("gantry"), 0.2, 0.3, p[None, :], 0.6)
+    lim = Limit(0.2, 0.3, None, *p[:4], s4=p[4], t4_s=p[5], tg_s=p[6], steady_state_error=0.0, overshoot=0.0,
+                horizon_s=0.6, evaluations=1)
+    path = tmp_path / "seq.csv"
+    rows = commands(lim, gantry_drives()["x"].valve)
+    assert len(rows) == 6  # +1, -1, s3, closed, s4, closed
+    path.write_text("t_s,x\n" + "".join(f"{t!r},{c}\n" for t, c in rows))
+    r = run(get_scene("gantry"), controller="replay", starts={"x": 0.2}, targets={"x": 0.3}, duration_s=0.6,
+            overrides={"replay.commands": str(path)})
+    assert np.abs(x[:, 0] - x[0, 0]).max() > 0.02  # it moved
+    assert np.allclose(r.position[:, 0, 0], x[:, 0], atol=1e-9)
