@@ -31,7 +31,8 @@ towards the prior mass. The supply is taken as measured: a supply pressure senso
 and each simulation's drive gives its own supply.
 
 The module is over 400 lines because the reference planner, the compiled valve-plus-line flow
-law and the per-period update it feeds are one design, read together.
+law and the per-period update it feeds (with the friction it measures) are one design, read
+together.
 """
 
 import dataclasses
