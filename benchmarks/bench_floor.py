@@ -7,6 +7,8 @@ its settling time into the band over the floor's is the ratio (1 is the floor it
 either never settles). Prints a table, then one JSON object.
 
 Run: .venv/bin/python benchmarks/bench_floor.py [--budget 20] [--controllers two-phase,servo,trajectory]
+(about 13 min on the shared 2-core machine, nearly all of it the eight limit searches; --budget 0
+skips their refinement).
 """
 
 import argparse
