@@ -27,7 +27,9 @@ def peaks(tmp_path_factory):
     out = {}
     for d in (SHORT_S, LONG_S):
         base = ["run", "gantry", "--duration", f"{d:g}", "--no-progress"]
-        out[d] = bench.peak_mb(base), bench.peak_mb(base + ["--rrd", str(rrd)])
+        # the smaller of two: a process that compiles a kernel the cache lacks peaks ~100 MB higher
+        out[d] = (min(bench.peak_mb(base) for _ in range(2)),
+                  min(bench.peak_mb(base + ["--rrd", str(rrd)]) for _ in range(2)))
     return out
 
 
@@ -39,8 +41,8 @@ def test_a_recordings_memory_does_not_grow_with_the_runs_duration(peaks):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "measured (rerun-sdk 0.46.1, 2 cores): the gantry run peaks at 299-307 MB without --rrd and 408-430 MB "
-    "with (1.33-1.42x), for 0.1 s as for 600 s; the cost is rerun's own and fixed: importing rerun and pyarrow "
+    "measured (rerun-sdk 0.46.1, 2 cores): the gantry run peaks at 236-307 MB without --rrd and 363-430 MB "
+    "with (1.33-1.54x), for 0.1 s as for 600 s; the cost is rerun's own and fixed: importing rerun and pyarrow "
     "takes 67 MB, and the first blueprint rerun builds (an in-memory recording) 48 MB more, where rerun-sdk "
     "0.45.0 took 13 MB (1.30x in all). The recorder's buffers are a few MB. 1.2x of 300 MB leaves 60 MB, "
     "less than the import alone."))

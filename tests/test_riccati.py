@@ -146,12 +146,13 @@ def _oscillators(k: int, rotated: bool):
 
 @pytest.mark.parametrize("rotated", [False, True])
 def test_ill_conditioned_no_worse_than_scipy(rotated):
-    """Near-axis closed loops, condition 1e3 .. 2e7: both solvers lose accuracy as ``eps / d``.
+    """Near-axis closed loops, condition 1e3 .. 2e7: scipy loses accuracy as ``eps / d``.
 
-    Measured (ours / scipy) over d = 2.4e-4 .. 6e-8: 2 states, 0.01 .. 0.85; 4 states (rotated),
-    0.13 .. 2.1. Neither is better than the other by more than the scatter of round-off; the
-    worst error over the family is ours 1.1e-9, scipy's 1.3e-9 (2 states) and ours 1.4e-9,
-    scipy's 5.4e-9 (4 states).
+    Double-precision Schur solutions alone lose it too (measured: ours 1.5e-9 against scipy's
+    9.2e-10 at worst, 4 states, scipy 1.17.1), so the ratio of the two was a coin toss of
+    round-off; the Newton refinement with an extended-precision residual takes ours below
+    1e-20 over the family (measured at most 9e-24), where scipy's worst is 3.1e-9 (2 states)
+    and 9.2e-10 (4 states).
     """
     ours, theirs = [], []
     for k in range(6, 13):
@@ -161,6 +162,8 @@ def test_ill_conditioned_no_worse_than_scipy(rotated):
         assert ours[-1] < 3.0 * theirs[-1]
         assert ours[-1] < 1e-16 * 4.0**k * 100  # about eps times the condition number
     assert max(ours) <= max(theirs)
+    if np.finfo(np.longdouble).eps < np.finfo(float).eps:  # the refinement's residual is extended
+        assert max(ours) < 1e-18
     assert theirs[-1] > 1e-10  # the family really is ill-conditioned
 
 

@@ -97,9 +97,10 @@ def riccati_eigenvector(A, B, Q, R) -> np.ndarray:
     balances the Hamiltonian (rad and Pa span many decades, :func:`state_scaling`); the Schur
     step is then repeated in the scaling that gives ``P`` a unit diagonal, and the basis whose
     ``U11`` is better conditioned is kept (this bounds ``||P_z||`` by n, and is what makes
-    nearly unstabilisable problems such as CAREX example 2.1 accurate). One Newton
-    (Kleinman) step, a Lyapunov solve on the closed loop, then refines ``P``; it is kept only
-    if it lowers the Riccati residual. The result is symmetrised.
+    nearly unstabilisable problems such as CAREX example 2.1 accurate). Newton (Kleinman) steps
+    in correction form, Lyapunov solves on the closed loop with the residual formed in extended
+    precision, then refine ``P`` (:func:`_newton_step`); each is kept only if it lowers the
+    Riccati residual. The result is symmetrised.
 
     Args:
       A: state matrix (n x n).
@@ -168,28 +169,45 @@ def _schur_solution(A, S, Q) -> tuple[np.ndarray, float]:
     return 0.5 * (P + P.T), cond
 
 
+def _residual_matrix(A, S, Q, P) -> np.ndarray:
+    """``A' P + P A - P S P + Q`` in extended precision (``np.longdouble``: 64-bit mantissa on x86)."""
+    A, S, Q, P = (np.asarray(x, np.longdouble) for x in (A, S, Q, P))
+    AP = A.T @ P
+    return AP + AP.T - P @ S @ P + Q
+
+
 def _residual(A, S, Q, P) -> float:
     """Riccati residual relative to the size of its terms (Frobenius norms)."""
     AP = A.T @ P
-    PSP = P @ S @ P
-    scale = np.linalg.norm(Q) + 2.0 * np.linalg.norm(AP) + np.linalg.norm(PSP)
-    return float(np.linalg.norm(AP + AP.T - PSP + Q) / max(scale, 1e-300))
+    scale = np.linalg.norm(Q) + 2.0 * np.linalg.norm(AP) + np.linalg.norm(P @ S @ P)
+    return float(np.linalg.norm(_residual_matrix(A, S, Q, P)) / max(scale, 1e-300))
 
 
-def _newton_step(A, S, Q, P) -> np.ndarray:
-    """One Newton (Kleinman) step from ``P``: ``Ac' X + X Ac = -(Q + P S P)``, ``Ac = A - S P``.
+def _newton_step(A, S, Q, P, steps: int = 3) -> np.ndarray:
+    """Newton (Kleinman) steps from ``P`` in correction form: ``Ac' E + E Ac = -Res(P)``, ``Ac = A - S P``,
+    ``P + E``, with the residual ``Res`` formed in extended precision.
 
-    Kept if the result is finite and lowers :func:`_residual`; otherwise ``P`` is returned.
+    Iterative refinement with an accurate residual: each step solves for the (small) correction, so its
+    error is relative to the correction, and ``P`` converges to the solution of the stored ``A, S, Q``
+    to about double precision where plain double arithmetic stops at ``eps`` times the condition
+    number (the near-axis family of tests/test_riccati.py: 1e-9 -> below 1e-20). A step is kept only if
+    the result is finite and lowers :func:`_residual`; where ``np.longdouble`` is double (some
+    platforms) it is the plain Newton correction.
     """
-    Ac = A - S @ P
-    try:
-        import scipy.linalg  # here, not at import: the gantry's controllers never need it
-        X = scipy.linalg.solve_continuous_lyapunov(Ac.T, -(Q + P @ S @ P))
-    except (np.linalg.LinAlgError, ValueError):
-        return P
-    X = 0.5 * (X + X.T)
-    if np.all(np.isfinite(X)) and _residual(A, S, Q, X) < _residual(A, S, Q, P):
-        return X
+    import scipy.linalg  # here, not at import: the gantry's controllers never need it
+
+    best = _residual(A, S, Q, P)
+    for _ in range(steps):
+        try:
+            E = scipy.linalg.solve_continuous_lyapunov((A - S @ P).T, -np.asarray(_residual_matrix(A, S, Q, P), float))
+        except (np.linalg.LinAlgError, ValueError):
+            break
+        X = np.asarray(np.asarray(P, np.longdouble) + 0.5 * (E + E.T), float)
+        X = 0.5 * (X + X.T)
+        r = _residual(A, S, Q, X) if np.all(np.isfinite(X)) else np.inf
+        if not r < best:
+            break
+        P, best = X, r
     return P
 
 
