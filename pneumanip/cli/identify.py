@@ -20,7 +20,7 @@ def cmd_excite(args) -> int:
         raise ConfigError(f"--scale must be in [0.25, 4], got {args.scale:g}")
     overrides = parse_overrides(args, scene)
     check_writable(args.out, "--out")
-    exc = excitation(scene, axis, scale_s=args.scale)
+    exc = excitation(scene, axis, scale_s=args.scale, overrides=overrides)
     tmp = f"{args.out}.tmp{os.getpid()}"
     exc.write(tmp, provenance(args))
     try:
