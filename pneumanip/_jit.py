@@ -23,9 +23,9 @@ _ready = False
 class Lazy:
     """A function that numba compiles once it, or any lazy function, is first called; calls it."""
 
-    def __init__(self, func, kind, options):
+    def __init__(self, func, kind, options, before=None):
         self.py_func = func
-        self._kind, self._options = kind, options
+        self._kind, self._options, self._before = kind, options, before
         self._real = None
         functools.update_wrapper(self, func)
 
@@ -53,7 +53,7 @@ class Lazy:
         _rebind()
 
     def __getattr__(self, name):  # numba's own attributes (signatures, inspect_types, ...)
-        if name.startswith("__") or name in ("_real", "_kind", "_options", "py_func"):
+        if name.startswith("__") or name in ("_real", "_kind", "_options", "_before", "py_func"):
             raise AttributeError(name)
         self._realise()
         return getattr(self._real, name)
@@ -64,6 +64,9 @@ class Lazy:
             raise TypeError(f"{self.__name__} is compiled for the types of its first call: call it first")
         if self._real is None:  # one with signatures: numba compiles it for them at once, so only when called
             import numba
+
+            if self._before is not None:  # what its compiled code needs bound first (MuJoCo's C functions)
+                self._before()
 
             signatures, options = self._options
             make = numba.vectorize if self._kind == "vectorize" else numba.njit
@@ -97,7 +100,7 @@ def ready() -> None:
     _rebind()
 
 
-def njit(signature: str | None = None, *, any_layout: bool = False, **options):
+def njit(signature: str | None = None, *, any_layout: bool = False, before=None, **options):
     """``numba.njit(**options)``, applied when numba is first needed.
 
     With a ``signature`` (numba's string form, e.g. ``"int64(float64[:, :], float64)"``), numba
@@ -107,14 +110,17 @@ def njit(signature: str | None = None, *, any_layout: bool = False, **options):
     ``any_layout=True`` does the same with the types of the first call's arguments (every array
     as any layout), for a function called from Python only, always with the same kinds of
     arguments (a controller's update); a call with other types is numba's TypeError.
+    ``before`` (with a ``signature``): called just before numba compiles or loads the function, which
+    then stays lazy until its first call even once numba is running (it may need what ``before``
+    binds: :func:`pneumanip.actuators._kernel.bind_mujoco`).
     """
 
     def decorate(func):
         if any_layout:
             return Lazy(func, "njit-any-layout", options)
         if signature is not None:
-            lazy = Lazy(func, "njit-signature", (signature, options))
-            if _ready:
+            lazy = Lazy(func, "njit-signature", (signature, options), before)
+            if _ready and before is None:
                 lazy._realise()
                 return lazy._real
             return lazy

@@ -52,3 +52,16 @@ def test_a_lazy_kernel_is_numbas_own_after_its_first_call():
 
     assert sensors.quantise.py_func(0.123456, 0.01) == _jit.compiled(sensors.quantise)(0.123456, 0.01)
     assert isinstance(sensors.quantise, numba.core.registry.CPUDispatcher)  # the module's name was rebound
+
+
+def test_the_compiled_mujoco_loop_works_when_numba_started_before_the_kernel_was_imported():
+    # a test module (or user code) that touches a lazy kernel first starts numba; the single-simulation loop
+    # that calls MuJoCo's C mj_step must still bind MuJoCo before numba compiles or loads it
+    code = ("import pneumanip._jit as J; J.ready()\n"
+            "from pneumanip.episode import run; from pneumanip.scenes.gantry import Gantry\n"
+            "r = run(Gantry(), controller='servo', duration_s=0.05)\n"
+            "print(r.metrics['x'][0].final)")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=env)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert abs(float(out.stdout.split()[-1]) - 0.1) < 0.01  # started at 100 mm, 50 ms of a move

@@ -522,7 +522,8 @@ def bind_mujoco() -> None:
     _mj_step = types.ExternalFunction("mj_step", types.void(types.intp, types.intp))
 
 
-@njit(f"UniTuple(int64, 2)(int64, intp, intp, float64, {_STEP_ARRAYS}, float64, int64, int64)", cache=True)
+@njit(f"UniTuple(int64, 2)(int64, intp, intp, float64, {_STEP_ARRAYS}, float64, int64, int64)", cache=True,
+      before=bind_mujoco)
 def steps_with_mujoco(nstep, model, data, t, P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, dt, nsub, scheme):
     """``nstep`` times: :func:`step` at time ``t``, then MuJoCo's ``mj_step`` on one simulation.
 
