@@ -1,7 +1,9 @@
 """Peak memory of a long run with and without a recording (``pneumanip run gantry --duration D [--rrd x.rrd]``).
 
-Each run is its own process; its peak resident set comes from ``wait4`` (what ``/usr/bin/time -v``
-reports as "Maximum resident set size"). A short run first fills numba's cache, so every measured
+Each run is its own process; its peak resident set is the kernel's high-water mark of that
+program's memory (``VmHWM`` in ``/proc/self/status``, read as it exits). Not ``wait4``'s
+``ru_maxrss``: that counts the parent's pages shared into the child between fork and exec, so
+under a 1.4 GB pytest process every run "peaked" at 1.4 GB. A short run first fills numba's cache, so every measured
 run loads the same compiled kernels; with ``--repeat`` the two variants alternate and the median
 is reported. The recording's cost is the difference: rerun's import (rerun, pyarrow) plus the
 recorder, which should not grow with the duration (the samples are sent every
@@ -18,20 +20,28 @@ import subprocess
 import sys
 import tempfile
 
-CLI = "import sys; from pneumanip.cli import main; sys.exit(main())"
+CLI = """import atexit, os, sys
+def _hwm():
+    with open('/proc/self/status') as f:
+        kb = next(line.split()[1] for line in f if line.startswith('VmHWM:'))
+    with open(os.environ['PNEUMANIP_HWM_FILE'], 'w') as f:
+        f.write(kb)
+atexit.register(_hwm)
+from pneumanip.cli import main
+sys.exit(main())"""
 
 
 def peak_mb(args: list[str]) -> float:
-    """Peak RSS (MB) of ``pneumanip <args>`` in a process of its own."""
-    proc = subprocess.Popen([sys.executable, "-c", CLI, *args], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    err = proc.stderr.read().decode()
-    proc.stderr.close()
-    if proc.returncode != 0:
-        raise SystemExit(f"pneumanip {' '.join(args)} failed ({proc.returncode}): {err.strip()}")
-    return usage.ru_maxrss / 1024  # kB on Linux
+    """Peak RSS (MB) of ``pneumanip <args>`` in a process of its own (its ``VmHWM``)."""
+    with tempfile.TemporaryDirectory() as d:
+        hwm = os.path.join(d, "hwm")
+        proc = subprocess.run([sys.executable, "-c", CLI, *args], stdin=subprocess.DEVNULL,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              env={**os.environ, "PNEUMANIP_HWM_FILE": hwm})
+        if proc.returncode != 0:
+            raise SystemExit(f"pneumanip {' '.join(args)} failed ({proc.returncode}): {proc.stderr.decode().strip()}")
+        with open(hwm) as f:
+            return int(f.read()) / 1024  # kB
 
 
 def main():

@@ -1,8 +1,8 @@
 """A recording's memory: what it costs, and that the cost does not grow with the run's duration.
 
-Each run is a process of its own, measured as ``benchmarks/bench_recording_memory.py`` measures it (peak
-resident set from ``wait4``). The oracle is the same run without ``--rrd``: whatever the run itself
-costs, and however it grows with the duration, is in both.
+Each run is a process of its own, measured as ``benchmarks/bench_recording_memory.py`` measures it
+(the program's own peak resident set, ``VmHWM``). The oracle is the same run without ``--rrd``:
+whatever the run itself costs, and however it grows with the duration, is in both.
 """
 import importlib.util
 from pathlib import Path
@@ -27,7 +27,7 @@ def peaks(tmp_path_factory):
     out = {}
     for d in (SHORT_S, LONG_S):
         base = ["run", "gantry", "--duration", f"{d:g}", "--no-progress"]
-        # the smaller of two: a process that compiles a kernel the cache lacks peaks ~100 MB higher
+        # the smaller of two: a process that compiles a kernel the cache lacks peaks higher
         out[d] = (min(bench.peak_mb(base) for _ in range(2)),
                   min(bench.peak_mb(base + ["--rrd", str(rrd)]) for _ in range(2)))
     return out
@@ -41,10 +41,10 @@ def test_a_recordings_memory_does_not_grow_with_the_runs_duration(peaks):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "measured (rerun-sdk 0.46.1, 2 cores): the gantry run peaks at 236-307 MB without --rrd and 363-430 MB "
-    "with (1.33-1.54x), for 0.1 s as for 600 s; the cost is rerun's own and fixed: importing rerun and pyarrow "
-    "takes 67 MB, and the first blueprint rerun builds (an in-memory recording) 48 MB more, where rerun-sdk "
-    "0.45.0 took 13 MB (1.30x in all). The recorder's buffers are a few MB. 1.2x of 300 MB leaves 60 MB, "
+    "measured (rerun-sdk 0.46.1, 2 cores, VmHWM): the gantry run peaks at 202 MB without --rrd and 316-321 MB "
+    "with (1.57-1.59x), for 5 s as for 120 s; the 115-119 MB are rerun's own and fixed: importing rerun and "
+    "pyarrow takes 67 MB, and the first blueprint rerun builds (an in-memory recording) 48 MB more, where "
+    "rerun-sdk 0.45.0 took 13 MB. The recorder's buffers are a few MB. 1.2x of 202 MB leaves 40 MB, "
     "less than the import alone."))
 def test_a_recording_costs_at_most_a_fifth_of_the_run(peaks):
     plain, recorded = peaks[LONG_S]
