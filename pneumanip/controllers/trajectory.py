@@ -64,8 +64,13 @@ class TrajectoryParams:
         room to correct).
       accel_fraction: fraction of ``(A (p_s - p_atm) - F_c) / m`` the reference may ask for;
         tuned (full opening gives about 60 % of the stall force through the lines).
-      speed_max_m_s: the reference's speed limit, m/s; tuned, below the speed at which the
-        lines choke the exhaust.
+      speed_max_m_s: the reference's speed limit, m/s; 1, tuned by a scan of the eight moves (of
+        which only the -500 and +-1000 mm ones cruise): at 0.8 the -500 mm move settled at 1.30 times
+        its floor, whose open-loop sequence peaks at 1.29 m/s, at 0.9 1.25, at 1.0 1.22 (+-1000 mm
+        1.59 -> 1.40 s), and on those moves and +250 mm with payload 23/60 kg x supply 5/7 bar x
+        friction x0.5/1.5 (32 runs) the worst overshoot fell from 3.7 to 1.8 mm and error from 0.24
+        to 0.046 mm. Full opening sustains about 1.8 m/s on the nominal drive (fill and exhaust flows
+        balanced, force equal to the friction), so 1 m/s leaves the force loop most of the valve.
       bandwidth_hz: the outer loop's natural frequency ``w / 2 pi``, Hz; tuned to 5 by a scan on
         the eight moves and 48 runs of the 125 mm move with payload 23-60 kg (seed 0): at 4 the
         slowest of the 48 settled in 0.89 s, at 6 the -25 mm move overshot 1.1 mm, at 8 a 59 kg
@@ -110,7 +115,7 @@ class TrajectoryParams:
     mass_prior_weight: float = 2.0
     jerk_fraction: float = 0.5
     accel_fraction: float = 0.5
-    speed_max_m_s: float = 0.8
+    speed_max_m_s: float = 1.0
     bandwidth_hz: float = 5.0
     damping: float = 1.0
     force_time_constant_s: float = 0.01
