@@ -78,3 +78,36 @@ def test_second_reopening_replays_as_the_search_simulates_it(tmp_path):
             overrides={"replay.commands": str(path)})
     assert np.abs(x[:, 0] - x[0, 0]).max() > 0.02  # it moved
     assert np.allclose(r.position[:, 0, 0], x[:, 0], atol=1e-9)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("start, target", [(0.05, 1.05), (1.05, 0.05)], ids=["+1000mm@50", "-1000mm@1050"])
+@pytest.mark.xfail(strict=True, reason=(
+    "no floor on the 1000 mm moves: no searched sequence arrives and stays within 0.3 mm. Measured: budget 0 "
+    "(this test) the best ends 10.4 mm (+1000) and 27.9 mm (-1000) off, budget 20 (benchmarks/bench_floor.py) "
+    "21.6 and 21.9 mm, budget 10 on +1000 13.8 mm. Cause: the closed-centre valve's null leakage (20 l/min, the "
+    "MPYE's data-sheet maximum) fills the chamber with 150 mm of stroke left towards the null's equal pressures "
+    "much faster than the large one, and 1.3 s after the valve closes the force passes the 34 N breakaway and "
+    "drives the carriage back. A valve leaking 2 l/min gives floors of 1.069 s on +1000 and 1.096 s on -1000 mm "
+    "(budget 10; test_a_tighter_valve_gives_the_1000mm_move_a_floor); an exhaust-centre 5/3 valve or a rod brake "
+    "holding the carriage once it stops should too (not measured)."))
+def test_the_1000mm_moves_have_a_floor(start, target):
+    lim = find_limit(get_scene("gantry"), start, target, refine=0)
+    assert lim.time_s is not None, lim.describe()
+
+
+@pytest.mark.slow
+def test_a_tighter_valve_gives_the_1000mm_move_a_floor(tmp_path):
+    """The reason the 1000 mm moves have no floor, checked: with the valve's null leakage cut from 20 to
+    2 l/min (nothing else changed) the search finds a sequence that settles and stays on +1000 mm.
+    Measured 1.069 s (budget 10), 0.081 mm off; the replayed sequence is the oracle that it stays."""
+    over = {"drives.x.valve.leakage_lpm": 2.0}
+    lim = find_limit(get_scene("gantry"), 0.05, 1.05, refine=10, overrides=over)
+    assert lim.time_s is not None and lim.steady_state_error <= 0.3e-3, lim.describe()
+    path = tmp_path / "seq.csv"
+    path.write_text("t_s,x\n" + "".join(f"{t!r},{c}\n" for t, c in commands(lim, gantry_drives()["x"].valve)))
+    r = run(get_scene("gantry"), controller="replay", starts={"x": 0.05}, targets={"x": 1.05},
+            duration_s=lim.horizon_s, overrides={**over, "replay.commands": str(path)})
+    m = r.metrics["x"][0]
+    assert m.settling_time_s is not None and abs(m.settling_time_s - lim.time_s) <= 0.01
+    assert m.steady_state_error <= 0.3e-3

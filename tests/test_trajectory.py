@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from pneumanip.actuators.flow_inverse import FlowLaw
-from pneumanip.controllers.trajectory import _opening, double_s, sample_profile
+from pneumanip.controllers.trajectory import double_s, sample_profile
 from pneumanip.episode import run
 from pneumanip.registry import get_scene
 from pneumanip.scenes.gantry import gantry_drives
@@ -104,7 +104,10 @@ def test_flow_inversion_matches_flowlaw():
     d = gantry_drives()["x"]
     law = FlowLaw(d, 1.0)
     rng = np.random.default_rng(0)
-    from pneumanip.controllers.trajectory import NPLANT, plant_table
+    # imported here, not at the top: pytest's collection probes a module's names, and probing a lazy
+    # kernel (pneumanip._jit.Lazy) readies numba before the layer's kernel module is imported, which then
+    # compiles steps_with_mujoco before bind_mujoco (LLVM: 'Symbol not found: mj_step')
+    from pneumanip.controllers.trajectory import NPLANT, _opening, plant_table
 
     class _IO:  # the two attributes plant_table reads
         drives = (d,)
@@ -174,3 +177,20 @@ def test_coulomb_estimate_follows_the_seals_friction():
     ratio = est / est[1]
     assert np.all(np.abs(ratio / scales - 1.0) <= 0.15), est
     assert abs(est[1] / (0.7 * 3.5 * 9.80665) - 1.0) <= 0.35, est  # the nominal 24 N, within the seals' spread
+
+
+@pytest.mark.slow
+def test_minus_500mm_within_1_3_times_the_floor():
+    """The -500 mm move (900 -> 400 mm) settles within 1.3 times the floor: the fastest open-loop valve
+    sequence ``pneumanip limit`` finds on the same plant, searched here afresh (refinement budget 5,
+    about 25 s on 2 cores; it found 0.7452 s, budget 20 0.7445 s). Measured: trajectory 0.910 s, ratio
+    1.22 (1.30 with the former 0.8 m/s speed limit: the move cruised at 62 % of the floor's 1.29 m/s)."""
+    from pneumanip.limit import find_limit
+
+    lim = find_limit(get_scene("gantry"), 0.9, 0.4, refine=5)
+    assert lim.time_s is not None and lim.steady_state_error <= SEED_BAND, lim.describe()
+    r = run(get_scene("gantry"), controller="trajectory", starts={"x": 0.9}, targets={"x": 0.4}, duration_s=3.0)
+    m = r.metrics["x"][0]
+    assert m.settling_time_s is not None
+    assert m.settling_time_s >= lim.time_s  # the floor is below the controller (or the search is broken)
+    assert m.settling_time_s <= 1.3 * lim.time_s, (m.settling_time_s, lim.time_s, m.settling_time_s / lim.time_s)
