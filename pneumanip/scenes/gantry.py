@@ -95,7 +95,7 @@ class Gantry(Scene):
     model_file = "scene.xml"
     unused = ("brick", "table")
     """What the X move does not touch, left out of its model: the resting brick's elliptic-cone contacts
-    cost bare MuJoCo more than the whole gantry (issue 17: 6.3 against 3.6 us a step)."""
+    cost bare MuJoCo more than the whole gantry (measured: 6.3 against 3.6 us a step)."""
     sleep = False
     """MuJoCo's island sleeping (``mjENBL_SLEEP``): bodies at rest are not stepped until touched."""
     variations = {"payload_kg": "uniform:23:60", "drives.x.supply_gauge_pa": "uniform:5bar:7bar",
