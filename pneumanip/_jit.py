@@ -112,7 +112,7 @@ def njit(signature: str | None = None, *, any_layout: bool = False, before=None,
     arguments (a controller's update); a call with other types is numba's TypeError.
     ``before`` (with a ``signature``): called just before numba compiles or loads the function, which
     then stays lazy until its first call even once numba is running (it may need what ``before``
-    binds: :func:`pneumanip.actuators._kernel.bind_mujoco`).
+    binds: MuJoCo's C functions, for the compiled loop that calls mj_step).
     """
 
     def decorate(func):
