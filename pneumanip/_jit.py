@@ -69,7 +69,7 @@ class Lazy:
                 self._before()
 
             signatures, options = self._options
-            make = numba.vectorize if self._kind == "vectorize" else numba.njit
+            make = {"vectorize": numba.vectorize, "cfunc": numba.cfunc}.get(self._kind, numba.njit)
             self._real = make(signatures, **options)(self.py_func)
             _rebind()
 
@@ -110,6 +110,7 @@ def njit(signature: str | None = None, *, any_layout: bool = False, before=None,
     ``any_layout=True`` does the same with the types of the first call's arguments (every array
     as any layout), for a function called from Python only, always with the same kinds of
     arguments (a controller's update); a call with other types is numba's TypeError.
+    ``cfunc=True`` (with a ``signature``): a C function, ``numba.cfunc`` (its ``address`` for C callers).
     ``before`` (with a ``signature``): called just before numba compiles or loads the function, which
     then stays lazy until its first call even once numba is running (it may need what ``before``
     binds: MuJoCo's C functions, for the compiled loop that calls mj_step).
@@ -119,7 +120,8 @@ def njit(signature: str | None = None, *, any_layout: bool = False, before=None,
         if any_layout:
             return Lazy(func, "njit-any-layout", options)
         if signature is not None:
-            lazy = Lazy(func, "njit-signature", (signature, options), before)
+            kind = "cfunc" if options.pop("cfunc", False) else "njit-signature"
+            lazy = Lazy(func, kind, (signature, options), before)
             if _ready and before is None:
                 lazy._realise()
                 return lazy._real

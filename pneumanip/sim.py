@@ -17,8 +17,8 @@ import copy
 
 import mujoco
 import numpy as np
-from mujoco import batch as mjbatch
 
+from pneumanip._mjbatch import CBatch
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.layer import PneumaticLayer
 from pneumanip.errors import ConfigError, SimulationDiverged
@@ -88,7 +88,7 @@ class Simulation:
             # so does island sleeping, whose state (which bodies sleep, for how long) lives in mjData
             sleep = bool(self.model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP)
             persistent = not self.layer.joint_mode or sleep
-            b = self.batch = mjbatch.Batch(self.model, nsim=nsim, nthread=nthread, persistent=persistent)
+            b = self.batch = CBatch(self.model, nsim=nsim, nthread=nthread, persistent=persistent)
             self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
             self.alen, self.avel = b.bind("actuator_length"), b.bind("actuator_velocity")
             self.fdof = b.expand("dof_frictionloss")
@@ -156,12 +156,8 @@ class Simulation:
                     mujoco.mj_step(m, d)
                     mujoco.mj_fwdPosition(m, d)
                     mujoco.mj_fwdVelocity(m, d)
-        else:
-            b = self.batch
-            stage = mujoco.mjtStage.mjSTAGE_NONE if layer.joint_mode else mujoco.mjtStage.mjSTAGE_VEL
-            for _ in range(nstep):
-                layer.step(self._time[0], pos, vel, self.ctrl, self.fdof, self.ften)
-                b.step(stage=stage)
+        else:  # layer and mj_step together in the batch's threads
+            layer.steps_in_batch(self.batch, nstep, pos)
         self._clock += nstep * self.dt
         self._since_check += nstep
         # MuJoCo resets a simulation whose state goes bad (its time restarts): look at once

@@ -3,7 +3,7 @@
 Floors, bottom up (``tests/test_architecture.py`` is the one list of them)::
 
     errors, _validate, units, config, metrics,         plain helpers
-    plausibility, mjcf
+    plausibility, mjcf, _mjbatch                        _mjbatch: MuJoCo's C batch with mjb_apply
     actuators                                           the pneumatic drives and the layer
     sim                                                 the layer stepped with MuJoCo
     controllers, linearisation                          what reads sensors and writes valve commands
@@ -24,7 +24,7 @@ import pytest
 
 ROOT = Path(__file__).parents[1] / "pneumanip"
 FLOORS = [
-    {"errors", "_validate", "_jit", "_roots", "units", "config", "metrics", "plausibility", "mjcf", "__init__"},
+    {"errors", "_validate", "_jit", "_roots", "_mjbatch", "units", "config", "metrics", "plausibility", "mjcf", "__init__"},
     {"actuators"},
     {"sim"},
     {"controllers", "linearisation"},

@@ -20,6 +20,7 @@ import numpy as np
 
 from pneumanip._jit import njit
 from pneumanip.actuators.air import K_AIR, P_ATM, R_AIR
+from pneumanip.actuators.friction import NMAP as NMAP_K
 from pneumanip.actuators.orifice import iso_edge
 
 # parameter indices
@@ -503,23 +504,48 @@ def step(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub, sche
     return bad
 
 
-_mj_step = None  # MuJoCo's C mj_step(const mjModel*, mjData*), bound by bind_mujoco() before steps_with_mujoco compiles
+# MuJoCo's C functions and raw-memory access for compiled code, bound by bind_mujoco() before the loops below compile
+_mj_step = _mj_fwd_position = _mj_fwd_velocity = None
+_f64_at = _i64_at = _f64_pointer_at = carray = None
 
 
 def bind_mujoco() -> None:
-    """Make MuJoCo's C ``mj_step`` callable from compiled code: its library's symbols are loaded into
-    numba's JIT and the function declared by name (not by address, so the compiled loop can be cached)."""
-    global _mj_step
+    """Make MuJoCo's C ``mj_step``, ``mj_fwdPosition`` and ``mj_fwdVelocity`` callable from compiled code
+    (its library's symbols loaded into numba's JIT and each declared by name, not by address, so the compiled
+    loops can be cached), and define the three reads of raw memory :func:`steps_in_batch` needs: an address as
+    a ``float64*`` or ``int64*``, and the ``float64*`` stored at an address (a pointer field of ``mjData``)."""
+    global _mj_step, _mj_fwd_position, _mj_fwd_velocity, _f64_at, _i64_at, _f64_pointer_at, carray
     if _mj_step is not None:
         return
     from pathlib import Path
 
     import llvmlite.binding as llvm
     import mujoco
-    from numba import types
+    from numba import carray, types
+    from numba.extending import intrinsic
 
     llvm.load_library_permanently(str(next(Path(mujoco.__file__).parent.glob("libmujoco.so*"))))
     _mj_step = types.ExternalFunction("mj_step", types.void(types.intp, types.intp))
+    _mj_fwd_position = types.ExternalFunction("mj_fwdPosition", types.void(types.intp, types.intp))
+    _mj_fwd_velocity = types.ExternalFunction("mj_fwdVelocity", types.void(types.intp, types.intp))
+
+    def cast_to(target, load_first):
+        @intrinsic
+        def at(typingctx, address):
+            def codegen(context, builder, signature, args):
+                pointer_type = context.get_value_type(target)
+                if load_first:  # the word at the address is itself the pointer
+                    word = builder.load(builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.intp))))
+                    return builder.inttoptr(word, pointer_type)
+                return builder.inttoptr(args[0], pointer_type)
+
+            return target(types.intp), codegen
+
+        return at
+
+    _f64_at = cast_to(types.CPointer(types.float64), False)
+    _i64_at = cast_to(types.CPointer(types.int64), False)
+    _f64_pointer_at = cast_to(types.CPointer(types.float64), True)
 
 
 @njit(f"UniTuple(int64, 2)(int64, intp, intp, float64, {_STEP_ARRAYS}, float64, int64, int64)", cache=True,
@@ -540,6 +566,88 @@ def steps_with_mujoco(nstep, model, data, t, P, S, MAP, BUF, cmd, pos, vel, ctrl
         _mj_step(model, data)
         t += dt
     return nstep, 0
+
+
+# the frame steps_in_batch reads (int64[NFRAME]): the layer's arrays by address, sizes, the step, the offsets
+# of the mjData and mjModel fields it uses (pneumanip._mjbatch.field_offsets), and its results' arrays
+(
+    FR_P, FR_S, FR_MAP, FR_BUF, FR_CMD, FR_IDX, FR_DT, FR_BAD, FR_DONE,
+    FR_NSIM, FR_NDRIVE, FR_NBUF, FR_NQ, FR_NV, FR_NU, FR_NTENDON,
+    FR_NSTEP, FR_NSUB, FR_SCHEME, FR_JOINT_MODE,
+    FR_D_TIME, FR_D_QPOS, FR_D_QVEL, FR_D_CTRL, FR_D_ALEN, FR_D_AVEL, FR_M_FDOF, FR_M_FTEN,
+    NFRAME,
+) = range(29)
+
+
+@njit("void(intp, intp, int32, intp)", cfunc=True, cache=True, before=bind_mujoco)
+def steps_in_batch(model, data, sim, frame_address):
+    """MuJoCo's batch function (``mjfBatchFunc``, run by ``mjb_apply`` on its threads): ``nstep`` times
+    :func:`step` on simulation ``sim``'s rows of the layer's arrays, then ``mj_step`` on its ``data``.
+
+    The same calls as :func:`steps_with_mujoco` on one simulation (the time read from ``d->time``, which
+    MuJoCo advances as that loop does), so a batch and one simulation give the same bits. Where a drive
+    fails it stops before that step's ``mj_step``; ``bad[sim]`` is then :func:`step`'s flag for the whole
+    batch (``1 + sim * ndrive + drive``) and ``done[sim]`` the steps it did. Without ``joint_mode`` the
+    positions are the actuators' lengths, made current after each step by MuJoCo's position and velocity
+    stages (a persistent batch keeps them between calls). ``model`` is the simulation's own model (its
+    friction loss written here; the batch expands that field, so no other simulation sees it)."""
+    fr = carray(_i64_at(frame_address), (NFRAME,))
+    nsim, ndrive, nbuf = fr[FR_NSIM], fr[FR_NDRIVE], fr[FR_NBUF]
+    P = carray(_f64_at(fr[FR_P] + 8 * sim * ndrive * NPAR), (1, ndrive, NPAR))
+    S = carray(_f64_at(fr[FR_S] + 8 * sim * ndrive * NSTATE), (1, ndrive, NSTATE))
+    MAP = carray(_f64_at(fr[FR_MAP] + 8 * sim * ndrive * NMAP_K), (1, ndrive, NMAP_K))
+    BUF = carray(_f64_at(fr[FR_BUF] + 8 * sim * ndrive * nbuf * 2), (1, ndrive, nbuf, 2))
+    cmd = carray(_f64_at(fr[FR_CMD] + 8 * sim * ndrive), (1, ndrive))
+    idx = carray(_i64_at(fr[FR_IDX]), (ndrive, NIDX))
+    bad_out = carray(_i64_at(fr[FR_BAD]), (nsim,))
+    done_out = carray(_i64_at(fr[FR_DONE]), (nsim,))
+    dt = carray(_f64_at(fr[FR_DT]), (1,))[0]
+    joint_mode = fr[FR_JOINT_MODE] != 0
+    if joint_mode:
+        pos = carray(_f64_pointer_at(data + fr[FR_D_QPOS]), (1, fr[FR_NQ]))
+        vel = carray(_f64_pointer_at(data + fr[FR_D_QVEL]), (1, fr[FR_NV]))
+    else:
+        pos = carray(_f64_pointer_at(data + fr[FR_D_ALEN]), (1, fr[FR_NU]))
+        vel = carray(_f64_pointer_at(data + fr[FR_D_AVEL]), (1, fr[FR_NU]))
+    ctrl = carray(_f64_pointer_at(data + fr[FR_D_CTRL]), (1, fr[FR_NU]))
+    fdof = carray(_f64_pointer_at(model + fr[FR_M_FDOF]), (1, fr[FR_NV]))
+    ften = carray(_f64_pointer_at(model + fr[FR_M_FTEN]), (1, fr[FR_NTENDON]))
+    time = carray(_f64_at(data + fr[FR_D_TIME]), (1,))
+    nsub, scheme = fr[FR_NSUB], fr[FR_SCHEME]
+    for k in range(fr[FR_NSTEP]):
+        bad = step(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, time[0], dt, nsub, scheme)
+        if bad:
+            bad_out[sim] = bad + sim * ndrive
+            done_out[sim] = k
+            return
+        _mj_step(model, data)
+        if not joint_mode:
+            _mj_fwd_position(model, data)
+            _mj_fwd_velocity(model, data)
+    done_out[sim] = fr[FR_NSTEP]
+
+
+def batch_frame(P, S, MAP, BUF, cmd, idx, dt_cell, bad, done, model, nsub: int, joint_mode: bool,
+                offsets: dict) -> np.ndarray:
+    """The frame :func:`steps_in_batch` reads: the addresses of the layer's arrays (C-contiguous, kept
+    alive by the caller), ``dt_cell`` (``(1,)``: the step), the ``(nsim,)`` int64 ``bad`` and ``done`` it
+    writes, the model's sizes and ``offsets`` of the ``mjData``/``mjModel`` fields (``pneumanip._mjbatch``).
+    ``FR_NSTEP`` and ``FR_SCHEME`` are the caller's to set before each call."""
+    arrays = {FR_P: P, FR_S: S, FR_MAP: MAP, FR_BUF: BUF, FR_CMD: cmd, FR_IDX: idx, FR_DT: dt_cell, FR_BAD: bad,
+              FR_DONE: done}
+    frame = np.zeros(NFRAME, np.int64)
+    for k, a in arrays.items():
+        if not a.flags.c_contiguous:
+            raise ValueError("steps_in_batch reads C-contiguous arrays")
+        frame[k] = a.ctypes.data
+    frame[[FR_NSIM, FR_NDRIVE, FR_NBUF]] = S.shape[0], S.shape[1], BUF.shape[2]
+    frame[[FR_NQ, FR_NV, FR_NU, FR_NTENDON]] = model.nq, model.nv, model.nu, model.ntendon
+    frame[FR_NSUB], frame[FR_JOINT_MODE] = nsub, int(joint_mode)
+    for k, name in ((FR_D_TIME, "d.time"), (FR_D_QPOS, "d.qpos"), (FR_D_QVEL, "d.qvel"), (FR_D_CTRL, "d.ctrl"),
+                    (FR_D_ALEN, "d.actuator_length"), (FR_D_AVEL, "d.actuator_velocity"),
+                    (FR_M_FDOF, "m.dof_frictionloss"), (FR_M_FTEN, "m.tendon_frictionloss")):
+        frame[k] = offsets[name]
+    return frame
 
 
 def empty_state(nsim: int, ndrive: int) -> np.ndarray:

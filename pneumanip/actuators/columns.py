@@ -10,11 +10,14 @@ import math
 from collections.abc import Callable
 from typing import NamedTuple
 
+import mujoco
 import numpy as np
 
+from pneumanip._validate import did_you_mean
 from pneumanip.actuators import _kernel as K
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.valves import PROPORTIONAL
+from pneumanip.errors import ConfigError
 
 # The kernel's parameter columns, each with the dataclass field (or derived value) it holds:
 # ``(name, column, value(drive, binding))``. :func:`pack` reads this table and nothing else, so a
@@ -116,3 +119,36 @@ def pack(drive: PneumaticDrive, binding: Binding) -> np.ndarray:
     for _, col, value in COLUMNS:
         row[col] = value(drive, binding)
     return row
+
+
+def actuator_of(model, d: PneumaticDrive) -> int:
+    """The id of the MJCF actuator ``d`` binds to, checked to be a plain motor on a transmission a cylinder can
+    drive (ConfigError naming the drive, the actuator and what is allowed)."""
+    act_names = [model.actuator(i).name for i in range(model.nu)]
+    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, d.actuator)
+    if aid < 0:
+        raise ConfigError(
+            f"drive {d.name!r}: actuator {d.actuator!r} not in the model "
+            f"(actuators: {', '.join(act_names) or 'none'}){did_you_mean(d.actuator, act_names)}"
+        )
+    if model.actuator_dyntype[aid] != mujoco.mjtDyn.mjDYN_NONE or (
+        model.actuator_gaintype[aid] != mujoco.mjtGain.mjGAIN_FIXED
+        or model.actuator_biastype[aid] != mujoco.mjtBias.mjBIAS_NONE
+        or model.actuator_gainprm[aid, 0] != 1.0
+    ):
+        raise ConfigError(
+            f"drive {d.name!r}: actuator {d.actuator!r} must be a motor "
+            "(no dynamics, gain 1, no bias) so that ctrl is the piston force"
+        )
+    if model.actuator_ctrllimited[aid]:
+        raise ConfigError(
+            f"drive {d.name!r}: actuator {d.actuator!r} must not be ctrllimited; "
+            "the pneumatic force is limited by the pressures"
+        )
+    free_or_ball = (int(mujoco.mjtJoint.mjJNT_BALL), int(mujoco.mjtJoint.mjJNT_FREE))
+    on_joint = int(model.actuator_trntype[aid]) in (int(mujoco.mjtTrn.mjTRN_JOINT),
+                                                    int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
+    if on_joint and int(model.jnt_type[model.actuator_trnid[aid, 0]]) in free_or_ball:
+        raise ConfigError(f"drive {d.name!r}: actuator {d.actuator!r} drives a ball or free joint; a "
+                          "cylinder needs a hinge or slide joint, a tendon or a slider-crank")
+    return aid

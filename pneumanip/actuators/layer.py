@@ -57,7 +57,7 @@ from pneumanip import _jit
 from pneumanip._validate import did_you_mean
 from pneumanip.actuators import _kernel as K
 from pneumanip.actuators.air import R_AIR
-from pneumanip.actuators.columns import PARAM_COLUMNS, STATE_COLUMNS, STRUCTURAL, Binding, pack
+from pneumanip.actuators.columns import PARAM_COLUMNS, STATE_COLUMNS, STRUCTURAL, Binding, actuator_of, pack
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.friction import NMAP
 from pneumanip.actuators.valves import PROPORTIONAL
@@ -127,34 +127,8 @@ class PneumaticLayer:
         self.act = np.zeros(self.ndrive, np.int64)
         self.fkind = np.zeros(self.ndrive, np.int64)
         self.fid = np.zeros(self.ndrive, np.int64)
-        act_names = [model.actuator(i).name for i in range(model.nu)]
         for j, d in enumerate(drives):
-            aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, d.actuator)
-            if aid < 0:
-                raise ConfigError(
-                    f"drive {d.name!r}: actuator {d.actuator!r} not in the model "
-                    f"(actuators: {', '.join(act_names) or 'none'}){did_you_mean(d.actuator, act_names)}"
-                )
-            if model.actuator_dyntype[aid] != mujoco.mjtDyn.mjDYN_NONE or (
-                model.actuator_gaintype[aid] != mujoco.mjtGain.mjGAIN_FIXED
-                or model.actuator_biastype[aid] != mujoco.mjtBias.mjBIAS_NONE
-                or model.actuator_gainprm[aid, 0] != 1.0
-            ):
-                raise ConfigError(
-                    f"drive {d.name!r}: actuator {d.actuator!r} must be a motor "
-                    "(no dynamics, gain 1, no bias) so that ctrl is the piston force"
-                )
-            if model.actuator_ctrllimited[aid]:
-                raise ConfigError(
-                    f"drive {d.name!r}: actuator {d.actuator!r} must not be ctrllimited; "
-                    "the pneumatic force is limited by the pressures"
-                )
-            free_or_ball = (int(mujoco.mjtJoint.mjJNT_BALL), int(mujoco.mjtJoint.mjJNT_FREE))
-            on_joint = int(model.actuator_trntype[aid]) in (int(mujoco.mjtTrn.mjTRN_JOINT),
-                                                            int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
-            if on_joint and int(model.jnt_type[model.actuator_trnid[aid, 0]]) in free_or_ball:
-                raise ConfigError(f"drive {d.name!r}: actuator {d.actuator!r} drives a ball or free joint; a "
-                                  "cylinder needs a hinge or slide joint, a tendon or a slider-crank")
+            aid = actuator_of(model, d)
             self.act[j] = aid
             column = [ds[j] for ds in per_sim]
             lugre = {c.friction.model == "lugre" for c in column}
@@ -216,6 +190,8 @@ class PneumaticLayer:
         self._step = _jit.compiled(K.step)  # numba's dispatcher itself, not the lazy stand-in (pneumanip._jit)
         K.bind_mujoco()
         self._loop = _jit.compiled(K.steps_with_mujoco) if self.joint_mode and nsim == 1 else None
+        self._frame, self._dt_cell = None, np.array([self.dt])  # steps_in_batch's, made at its first call
+        self._bad, self._done = np.zeros(nsim, np.int64), np.zeros(nsim, np.int64)
         self.reset()
 
     def _stiffen_friction(self, per_sim) -> None:
@@ -336,6 +312,26 @@ class PneumaticLayer:
                                self.scheme)
         if bad:
             self._diverged(bad, float(data.time))
+
+    def steps_in_batch(self, batch, nstep: int, pos) -> None:
+        """:meth:`steps_with_mujoco` on every simulation of ``batch`` (a :class:`pneumanip._mjbatch.CBatch`
+        expanding the friction losses the step writes), in its threads: the same calls, so the same bits.
+        ``pos`` as :meth:`step` takes it. Raises SimulationDiverged for the first failed simulation."""
+        if self._fresh:
+            self.set_masses_from_pressures(pos)
+        if self._frame is None:
+            from pneumanip._mjbatch import field_offsets
+
+            self._batch_step = _jit.compiled(K.steps_in_batch)
+            self._frame = K.batch_frame(self._P, self._S, self._MAP, self._BUF, self.cmd, self.idx, self._dt_cell,
+                                        self._bad, self._done, self.model, self.nsubstep, self.joint_mode,
+                                        field_offsets())
+        self._frame[K.FR_NSTEP], self._frame[K.FR_SCHEME] = nstep, self.scheme
+        self._bad[:] = 0
+        batch.apply(self._batch_step.address, self._frame.ctypes.data)
+        if self._bad.any():
+            i = int(np.flatnonzero(self._bad)[0])
+            self._diverged(int(self._bad[i]), float(batch.bind("time")[i]))
 
     def _diverged(self, bad: int, t: float):
         """Raise :class:`SimulationDiverged` for the kernel's ``bad`` flag at time ``t``."""
