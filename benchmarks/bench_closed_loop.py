@@ -18,12 +18,28 @@ stand-in for its IO (the same encoder, pressure ADC and noise sequence).
 The reference is that solve_ivp at Radau rtol 1e-10, checked against pneumanip at a 10 us step.
 Each method runs at the coarsest setting whose positions at the control instants stay within
 0.05 mm of the reference over the move: pneumanip at 1 ms (or the coarsest step that passes),
-solve_ivp with each of RK45, LSODA and Radau at the loosest rtol that passes (atol the rtol times
-each state's scale). Prints wall times (best of ``--repeat``, after a warm-up that compiles numba),
-errors, the speed ratio solve_ivp / pneumanip, and one JSON object.
+solve_ivp with each of RK45, LSODA and Radau at the loosest rtol from 1e-2 down that passes (atol
+the rtol times each state's scale). Prints wall times (best of ``--repeat``, after a warm-up that
+compiles numba; pneumanip's is ``RunResult.wall_s``, the loop without building the model), errors,
+the speed ratio solve_ivp / pneumanip, and one JSON object.
+
+What the errors mean (measured, seed 0): the loop is closed through a 20 um encoder, and a reading
+one count off shifts the 40 Hz velocity estimate by 20 um / 1 ms, about 57 mA of valve demand for a
+period. So two integrations that differ by nanometres keep agreeing only until one of them sees a
+count flip a period earlier; from then on they differ by about a count (10-30 um) and stay within
+that, the loop pulling both to the target. Radau at rtol 1e-9 and 1e-8 agree with 1e-10 within 1 um
+until 1.54 s and 1.11 s (max 0.013 and 0.015 mm, near the target); pneumanip at 10 us within 1 um
+until 0.36 s (0.02 um at 0.15 s: the same equations), max 0.019 mm; at 0.1 ms max 0.028 mm. Every
+method lands in that band, so 0.05 mm (2.5 counts) separates only what leaves it (LSODA above
+rtol 1e-6); the "1 um until" column says how long each follows the reference before a flip. The
+final positions differ by a few um: each run stops, held by the seals, somewhere inside the hold
+band. Loosening RK45 and Radau past 1e-2 changes nothing (RK45 at 1e-2, 1e-1 and 1, Radau at 1e-2
+and 1e-1: the same right-hand-side calls and errors): RK45 takes one step per piece between
+restarts, 8 calls, so its cost is the restart, about 0.8 ms per solve_ivp call and two calls per
+period (the delayed spool's kink splits each), not the tolerance.
 
 Run: ``.venv/bin/python benchmarks/bench_closed_loop.py [--repeat 3] [--json out.json]``
-(about two minutes on a quiet 2-core machine).
+(about 100 s on the 2-core machine, most of it the rtol 1e-10 reference).
 """
 
 import argparse
