@@ -27,7 +27,8 @@ What the errors mean (measured, seed 0): the loop is closed through a 20 um enco
 one count off shifts the 40 Hz velocity estimate by 20 um / 1 ms, about 57 mA of valve demand for a
 period. So two integrations that differ by nanometres keep agreeing only until one of them sees a
 count flip a period earlier; from then on they differ by about a count (10-30 um) and stay within
-that, the loop pulling both to the target. Radau at rtol 1e-9 and 1e-8 agree with 1e-10 within 1 um
+that, the loop pulling both to the target. Radau at rtol 1e-9 and 1e-8 (runs of ``reference_run``
+beside this script's) agree with 1e-10 within 1 um
 until 1.54 s and 1.11 s (max 0.013 and 0.015 mm, near the target); pneumanip at 10 us within 1 um
 until 0.36 s (0.02 um at 0.15 s: the same equations), max 0.019 mm; at 0.1 ms max 0.028 mm. Every
 method lands in that band, so 0.05 mm (2.5 counts) separates only what leaves it (LSODA above
@@ -39,7 +40,7 @@ restarts, 8 calls, so its cost is the restart, about 0.8 ms per solve_ivp call a
 period (the delayed spool's kink splits each), not the tolerance.
 
 Run: ``.venv/bin/python benchmarks/bench_closed_loop.py [--repeat 3] [--json out.json]``
-(about 100 s on the 2-core machine, most of it the rtol 1e-10 reference).
+(about 100 s on the shared 2-core machine, 23-28 s of it the rtol 1e-10 reference).
 """
 
 import argparse
