@@ -348,8 +348,10 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
                     xk = x_old + (xc - x_old) * (k + 1) / nsub
                 va, vb = chamber_volumes(p, xk)
                 ha, hb = wall_conductances(p, xk)
-                s[PA] *= (va_old / va) ** gam
-                s[PB] *= (vb_old / vb) ** gam
+                if va != va_old:  # a piston at rest compresses nothing (and pow is the substep's dearest call)
+                    s[PA] *= (va_old / va) ** gam
+                if vb != vb_old:
+                    s[PB] *= (vb_old / vb) ** gam
                 va_old = va
                 vb_old = vb
                 pa, dsa, dea = flow_substep(
@@ -372,8 +374,10 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
                 s[EXHAUST_MASS] -= dea + deb
             if strang:
                 va, vb = chamber_volumes(p, xc)
-                s[PA] *= (va_old / va) ** gam
-                s[PB] *= (vb_old / vb) ** gam
+                if va != va_old:
+                    s[PA] *= (va_old / va) ** gam
+                if vb != vb_old:
+                    s[PB] *= (vb_old / vb) ** gam
         # 2. force at t, friction envelope for the coming step
         force = cnt * (s[PA] * p[AREA_A] - s[PB] * p[AREA_B] - P_ATM * (p[AREA_A] - p[AREA_B]))
         v_at_t = vel

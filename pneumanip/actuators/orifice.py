@@ -45,10 +45,13 @@ def iso_psi(r, b, m, r_lam):
     if r < r_lam:
         z = (r - b) / (1.0 - b)
         base = 1.0 - z * z
+        if m == 0.5:  # the ISO's usual index: sqrt, not pow (to the last bit where pow is correctly rounded)
+            psi = math.sqrt(base)
+            return psi, -z / ((1.0 - b) * psi)
         psi = base**m
         return psi, -m * base ** (m - 1.0) * 2.0 * z / (1.0 - b)
     zl = (r_lam - b) / (1.0 - b)
-    psi_l = (1.0 - zl * zl) ** m
+    psi_l = math.sqrt(1.0 - zl * zl) if m == 0.5 else (1.0 - zl * zl) ** m
     slope = -psi_l / (1.0 - r_lam)
     return psi_l * (1.0 - r) / (1.0 - r_lam), slope
 
