@@ -145,18 +145,10 @@ class Simulation:
     def step(self, nstep: int = 1) -> None:
         """Advance every simulation by ``nstep`` MuJoCo steps with the current valve commands."""
         layer = self.layer
-        pos, vel = (self.qpos, self.qvel) if layer.joint_mode else (self.alen, self.avel)
-        if self.batch is None:
-            m, d = self.model, self.data
-            if layer.joint_mode:  # one compiled loop of layer.step and mj_step
-                layer.steps_with_mujoco(m, d, nstep, pos, vel, self.ctrl, self.fdof, self.ften)
-            else:
-                for _ in range(nstep):
-                    layer.step(d.time, pos, vel, self.ctrl, self.fdof, self.ften)
-                    mujoco.mj_step(m, d)
-                    mujoco.mj_fwdPosition(m, d)
-                    mujoco.mj_fwdVelocity(m, d)
-        else:  # layer and mj_step together in the batch's threads
+        pos = self.qpos if layer.joint_mode else self.alen  # for the masses of the first step after a reset
+        if self.batch is None:  # one compiled loop of layer.step and mj_step
+            layer.steps_with_mujoco(self.model, self.data, nstep, pos)
+        else:  # the same loop, in the batch's threads
             layer.steps_in_batch(self.batch, nstep, pos)
         self._clock += nstep * self.dt
         self._since_check += nstep

@@ -508,7 +508,7 @@ def step(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub, sche
     return bad
 
 
-# MuJoCo's C functions and raw-memory access for compiled code, bound by bind_mujoco() before the loops below compile
+# MuJoCo's C functions and raw-memory access for compiled code, bound by bind_mujoco() before the loop below compiles
 _mj_step = _mj_fwd_position = _mj_fwd_velocity = None
 _f64_at = _i64_at = _f64_pointer_at = carray = None
 
@@ -516,7 +516,7 @@ _f64_at = _i64_at = _f64_pointer_at = carray = None
 def bind_mujoco() -> None:
     """Make MuJoCo's C ``mj_step``, ``mj_fwdPosition`` and ``mj_fwdVelocity`` callable from compiled code
     (its library's symbols loaded into numba's JIT and each declared by name, not by address, so the compiled
-    loops can be cached), and define the three reads of raw memory :func:`steps_in_batch` needs: an address as
+    loop can be cached), and define the three reads of raw memory :func:`steps_with_mujoco` needs: an address as
     a ``float64*`` or ``int64*``, and the ``float64*`` stored at an address (a pointer field of ``mjData``)."""
     global _mj_step, _mj_fwd_position, _mj_fwd_velocity, _f64_at, _i64_at, _f64_pointer_at, carray
     if _mj_step is not None:
@@ -552,49 +552,32 @@ def bind_mujoco() -> None:
     _f64_pointer_at = cast_to(types.CPointer(types.float64), True)
 
 
-@njit(f"UniTuple(int64, 2)(int64, intp, intp, float64, {_STEP_ARRAYS}, float64, int64, int64)", cache=True,
-      before=bind_mujoco)
-def steps_with_mujoco(nstep, model, data, t, P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, dt, nsub, scheme):
-    """``nstep`` times: :func:`step` at time ``t``, then MuJoCo's ``mj_step`` on one simulation.
-
-    ``model``, ``data``: the addresses of its ``mjModel`` and ``mjData`` (``_address``); ``pos``,
-    ``vel``, ``ctrl``, ``fdof``, ``ften`` are ``(1 x n)`` views into them. ``t`` advances as MuJoCo
-    advances ``d->time`` (``+= timestep``), so every call sees the time a Python loop of
-    ``step`` and ``mj_step`` gives it: the same arithmetic, bit for bit. Returns ``(steps done,
-    bad)``: at a failed drive (``bad``, as :func:`step`) it stops before that step's ``mj_step``.
-    """
-    for k in range(nstep):
-        bad = step(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub, scheme)
-        if bad:
-            return k, bad
-        _mj_step(model, data)
-        t += dt
-    return nstep, 0
-
-
-# the frame steps_in_batch reads (int64[NFRAME]): the layer's arrays by address, sizes, the step, the offsets
+# the frame steps_with_mujoco reads (int64[NFRAME]): the layer's arrays by address, sizes, the step, the offsets
 # of the mjData and mjModel fields it uses (pneumanip._mjbatch.field_offsets), and its results' arrays
 (
     FR_P, FR_S, FR_MAP, FR_BUF, FR_CMD, FR_IDX, FR_DT, FR_BAD, FR_DONE,
     FR_NSIM, FR_NDRIVE, FR_NBUF, FR_NQ, FR_NV, FR_NU, FR_NTENDON,
     FR_NSTEP, FR_NSUB, FR_SCHEME, FR_JOINT_MODE,
     FR_D_TIME, FR_D_QPOS, FR_D_QVEL, FR_D_CTRL, FR_D_ALEN, FR_D_AVEL, FR_M_FDOF, FR_M_FTEN,
+    FR_FAILED,
     NFRAME,
-) = range(29)
+) = range(30)
+# FR_FAILED: set to 1 by any simulation that failed (each writes the same value), cleared by the caller
 
 
 @njit("void(intp, intp, int32, intp)", cfunc=True, cache=True, before=bind_mujoco)
-def steps_in_batch(model, data, sim, frame_address):
-    """MuJoCo's batch function (``mjfBatchFunc``, run by ``mjb_apply`` on its threads): ``nstep`` times
-    :func:`step` on simulation ``sim``'s rows of the layer's arrays, then ``mj_step`` on its ``data``.
+def steps_with_mujoco(model, data, sim, frame_address):
+    """``nstep`` times :func:`step` on simulation ``sim``'s rows of the layer's arrays, then MuJoCo's
+    ``mj_step`` on its ``mjData``, as a C function ``void(const mjModel*, mjData*, int, void*)``.
 
-    The same calls as :func:`steps_with_mujoco` on one simulation (the time read from ``d->time``, which
-    MuJoCo advances as that loop does), so a batch and one simulation give the same bits. Where a drive
-    fails it stops before that step's ``mj_step``; ``bad[sim]`` is then :func:`step`'s flag for the whole
-    batch (``1 + sim * ndrive + drive``) and ``done[sim]`` the steps it did. Without ``joint_mode`` the
-    positions are the actuators' lengths, made current after each step by MuJoCo's position and velocity
-    stages (a persistent batch keeps them between calls). ``model`` is the simulation's own model (its
-    friction loss written here; the batch expands that field, so no other simulation sees it)."""
+    One function for one simulation (called with its ``MjData``, ``sim = 0``) and for a batch (MuJoCo's
+    ``mjfBatchFunc``, which ``mjb_apply`` runs on the batch's threads with each simulation's state loaded
+    into ``data``): the same calls, so the same bits. The time is MuJoCo's ``d->time``. Where a drive fails
+    it stops before that step's ``mj_step``; ``bad[sim]`` is then :func:`step`'s flag for the whole batch
+    (``1 + sim * ndrive + drive``) and ``done[sim]`` the steps it did. Without ``joint_mode`` the positions
+    are the actuators' lengths, made current after each step by MuJoCo's position and velocity stages (a
+    batch must then be persistent to keep them between calls). ``model`` is the simulation's own model
+    (its friction loss is written here; a batch expands that field, so no other simulation sees it)."""
     fr = carray(_i64_at(frame_address), (NFRAME,))
     nsim, ndrive, nbuf = fr[FR_NSIM], fr[FR_NDRIVE], fr[FR_NBUF]
     P = carray(_f64_at(fr[FR_P] + 8 * sim * ndrive * NPAR), (1, ndrive, NPAR))
@@ -623,6 +606,7 @@ def steps_in_batch(model, data, sim, frame_address):
         if bad:
             bad_out[sim] = bad + sim * ndrive
             done_out[sim] = k
+            fr[FR_FAILED] = 1
             return
         _mj_step(model, data)
         if not joint_mode:
@@ -633,7 +617,7 @@ def steps_in_batch(model, data, sim, frame_address):
 
 def batch_frame(P, S, MAP, BUF, cmd, idx, dt_cell, bad, done, model, nsub: int, joint_mode: bool,
                 offsets: dict) -> np.ndarray:
-    """The frame :func:`steps_in_batch` reads: the addresses of the layer's arrays (C-contiguous, kept
+    """The frame :func:`steps_with_mujoco` reads: the addresses of the layer's arrays (C-contiguous, kept
     alive by the caller), ``dt_cell`` (``(1,)``: the step), the ``(nsim,)`` int64 ``bad`` and ``done`` it
     writes, the model's sizes and ``offsets`` of the ``mjData``/``mjModel`` fields (``pneumanip._mjbatch``).
     ``FR_NSTEP`` and ``FR_SCHEME`` are the caller's to set before each call."""
@@ -642,7 +626,7 @@ def batch_frame(P, S, MAP, BUF, cmd, idx, dt_cell, bad, done, model, nsub: int, 
     frame = np.zeros(NFRAME, np.int64)
     for k, a in arrays.items():
         if not a.flags.c_contiguous:
-            raise ValueError("steps_in_batch reads C-contiguous arrays")
+            raise ValueError("steps_with_mujoco reads C-contiguous arrays")
         frame[k] = a.ctypes.data
     frame[[FR_NSIM, FR_NDRIVE, FR_NBUF]] = S.shape[0], S.shape[1], BUF.shape[2]
     frame[[FR_NQ, FR_NV, FR_NU, FR_NTENDON]] = model.nq, model.nv, model.nu, model.ntendon

@@ -189,8 +189,8 @@ class PneumaticLayer:
         # cores from MuJoCo's batch threads (measured: 7.9 against 6.4 us per simulation-step at 1024)
         self._step = _jit.compiled(K.step)  # numba's dispatcher itself, not the lazy stand-in (pneumanip._jit)
         K.bind_mujoco()
-        self._loop = _jit.compiled(K.steps_with_mujoco) if self.joint_mode and nsim == 1 else None
-        self._frame, self._dt_cell = None, np.array([self.dt])  # steps_in_batch's, made at its first call
+        self._loop = _jit.compiled(K.steps_with_mujoco)  # a C function: one simulation's and a batch's
+        self._frame, self._dt_cell = None, np.array([self.dt])  # what it reads, made at its first call
         self._bad, self._done = np.zeros(nsim, np.int64), np.zeros(nsim, np.int64)
         self.reset()
 
@@ -294,44 +294,49 @@ class PneumaticLayer:
         if bad:
             self._diverged(bad, t)
 
-    def steps_with_mujoco(self, model: mujoco.MjModel, data: mujoco.MjData, nstep: int, pos, vel, ctrl, fdof,
-                          ften) -> None:
-        """``nstep`` times :meth:`step` then ``mj_step`` on one simulation (``joint_mode``), in one compiled loop.
-
-        Bit for bit a Python loop of ``step(data.time, qpos, qvel, ...)`` and ``mujoco.mj_step``, without
-        its per-step dispatch (``benchmarks/bench_nstep.py``). ``pos, vel, ctrl, fdof, ften``: ``(1 x n)``
-        views of ``data.qpos``, ``data.qvel``, ``data.ctrl`` and the model's dof and tendon friction loss.
-        Raises SimulationDiverged as :meth:`step` (``data`` then at that step's start), ConfigError where
-        ``joint_mode`` is off or there are several simulations."""
-        if not self.joint_mode or self.nsim != 1:
-            raise ConfigError("steps_with_mujoco needs one simulation with every piston on a hinge or slide joint")
-        if self._fresh:
-            self.set_masses_from_pressures(pos)
-        done, bad = self._loop(nstep, model._address, data._address, float(data.time), self._P, self._S, self._MAP,
-                               self._BUF, self.cmd, pos, vel, ctrl, fdof, ften, self.idx, self.dt, self.nsubstep,
-                               self.scheme)
-        if bad:
-            self._diverged(bad, float(data.time))
+    def steps_with_mujoco(self, model: mujoco.MjModel, data: mujoco.MjData, nstep: int, pos) -> None:
+        """``nstep`` times :meth:`step` then ``mj_step`` (and without ``joint_mode`` ``mj_fwdPosition`` and
+        ``mj_fwdVelocity``) on one simulation in one compiled loop, called through ctypes; bit for bit the
+        Python loop. ``model``: the layer's own; ``pos`` as :meth:`step` takes it. Raises as :meth:`step`."""
+        if self.nsim != 1:
+            raise ConfigError("steps_with_mujoco steps one simulation; a batch steps with steps_in_batch")
+        frame = self._frame_for(nstep, pos)
+        self._c_loop(model._address, data._address, 0, self._frame_address)
+        if frame[K.FR_FAILED]:
+            self._failed(lambda i: float(data.time))
 
     def steps_in_batch(self, batch, nstep: int, pos) -> None:
         """:meth:`steps_with_mujoco` on every simulation of ``batch`` (a :class:`pneumanip._mjbatch.CBatch`
         expanding the friction losses the step writes), in its threads: the same calls, so the same bits.
-        ``pos`` as :meth:`step` takes it. Raises SimulationDiverged for the first failed simulation."""
-        if self._fresh:
-            self.set_masses_from_pressures(pos)
+        Raises SimulationDiverged for the first failed simulation (the others ran on)."""
+        if batch.nsim != self.nsim:
+            raise ConfigError(f"the batch has {batch.nsim} simulations, the layer {self.nsim}")
+        frame = self._frame_for(nstep, pos)
+        batch.apply(self._loop.address, self._frame_address)
+        if frame[K.FR_FAILED]:
+            self._failed(lambda i: float(batch.bind("time")[i]))
+
+    def _frame_for(self, nstep: int, pos) -> np.ndarray:
+        """The frame the compiled loop reads for ``nstep`` steps (made once: its arrays stay in place)."""
         if self._frame is None:
             from pneumanip._mjbatch import field_offsets
 
-            self._batch_step = _jit.compiled(K.steps_in_batch)
             self._frame = K.batch_frame(self._P, self._S, self._MAP, self._BUF, self.cmd, self.idx, self._dt_cell,
                                         self._bad, self._done, self.model, self.nsubstep, self.joint_mode,
                                         field_offsets())
+            self._frame_address, self._c_loop = self._frame.ctypes.data, self._loop.ctypes
+        if self._fresh:
+            self.set_masses_from_pressures(pos)
         self._frame[K.FR_NSTEP], self._frame[K.FR_SCHEME] = nstep, self.scheme
+        return self._frame
+
+    def _failed(self, time_of) -> None:
+        """Raise SimulationDiverged for the first simulation the compiled loop stopped (and clear its flags)."""
+        i = int(np.flatnonzero(self._bad)[0])
+        bad = int(self._bad[i])
         self._bad[:] = 0
-        batch.apply(self._batch_step.address, self._frame.ctypes.data)
-        if self._bad.any():
-            i = int(np.flatnonzero(self._bad)[0])
-            self._diverged(int(self._bad[i]), float(batch.bind("time")[i]))
+        self._frame[K.FR_FAILED] = 0
+        self._diverged(bad, time_of(i))
 
     def _diverged(self, bad: int, t: float):
         """Raise :class:`SimulationDiverged` for the kernel's ``bad`` flag at time ``t``."""
