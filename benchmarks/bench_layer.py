@@ -5,8 +5,10 @@ The rows of issue 17, each over ``--repeat`` rounds (a range, since the machine 
 1. single axis (bench.xml), one simulation at 1 ms: ``Simulation.step`` (layer and ``mj_step`` in
    one compiled loop) against a Python loop of bare ``mujoco.mj_step``;
 2. the gantry scene's model, batches of N = 1, 64, 1024: simulation-steps/s of bare ``Batch.step()``
-   against the layer + controllers + batch step (the marginal cost of a step: two run lengths);
-3. one 2 s gantry run at 1 kHz control: real-time factor of the loop, and bare MuJoCo's own;
+   against the episode's control periods (controllers, then layer and MuJoCo in the batch's threads),
+   alternating, best of three;
+3. one 2 s gantry run at 1 kHz control: real-time factor of the loop, and bare MuJoCo's own, without and
+   with the friction loss the layer writes (five friction constraints the solver then carries);
 4. whole processes, warm caches: ``pneumanip run gantry`` and ``pneumanip scenes``, against the
    interpreter starting and importing mujoco;
 5. with ``--sweep``: 1000 gantry moves of 2 s (Monte Carlo, servo, benchmarks/bench_sweep.py).
@@ -27,7 +29,7 @@ import numpy as np
 from mujoco import batch as mjbatch
 
 from pneumanip import mjcf
-from pneumanip.episode import run
+from pneumanip.episode import run, start_episode
 from pneumanip.registry import get_scene
 from pneumanip.scenes.gantry import gantry_drives
 from pneumanip.sim import Simulation
@@ -63,10 +65,16 @@ def bench_single(nstep: int) -> dict:
 
 
 def bench_batch(nsim: int, nstep: int) -> dict:
+    """Sim-steps/s of the episode's control periods (controllers, layer, MuJoCo) against bare
+    ``Batch.step()`` of the same model and batch size, alternating, best of three each."""
     scene = get_scene("gantry")
-    model = scene.model(scene.tree())  # the scene's own model (no brick or table for the X move)
+    tree = scene.tree()
+    model = scene.model(tree)  # the scene's own model (no brick or table for the X move)
     b = mjbatch.Batch(model, nsim=nsim, nthread=0)
     b.step()
+    s0, r0 = scene.default_task()
+    ep = start_episode(scene, [tree] * nsim, tree, scene.check_controller(None), s0, r0, np.arange(nsim))
+    ep.control_period()  # compile and warm up
 
     def bare():
         t = time.perf_counter()
@@ -74,17 +82,15 @@ def bench_batch(nsim: int, nstep: int) -> dict:
             b.step()
         return time.perf_counter() - t
 
-    run(scene, nsim=nsim, duration_s=0.01)  # compile and warm up
-
     def full():
         t = time.perf_counter()
-        run(scene, nsim=nsim, duration_s=nstep * 1e-3)
-        t1 = time.perf_counter() - t
-        t = time.perf_counter()
-        run(scene, nsim=nsim, duration_s=2 * nstep * 1e-3)
-        return time.perf_counter() - t - t1
+        for _ in range(nstep // ep.every):
+            ep.control_period()
+        return time.perf_counter() - t
 
-    tb, tf = best_of(bare, 2), best_of(full, 2)
+    tb, tf = np.inf, np.inf
+    for _ in range(3):
+        tb, tf = min(tb, bare()), min(tf, full())
     return {"nsim": nsim, "bare_sim_steps_per_s": nsim * nstep / tb, "full_sim_steps_per_s": nsim * nstep / tf,
             "ratio": tf / tb}
 
@@ -97,7 +103,18 @@ def bench_run() -> dict:
     t = time.perf_counter()
     for _ in range(2000):
         mujoco.mj_step(model, data)
-    return {"run_realtime_factor": r.realtime_factor, "bare_realtime_factor": 2.0 / (time.perf_counter() - t)}
+    bare = 2.0 / (time.perf_counter() - t)
+    # bare MuJoCo again, with the friction loss the layer writes (its constraint rows cost the solver): the
+    # model as the layer leaves it after the same run, stepped from the same start without the layer
+    sim = scene.build([scene.tree()], seeds=np.arange(1))
+    sim.step(2000)
+    data = mujoco.MjData(sim.model)
+    mujoco.mj_resetDataKeyframe(sim.model, data, sim._key)
+    t = time.perf_counter()
+    for _ in range(2000):
+        mujoco.mj_step(sim.model, data)
+    return {"run_realtime_factor": r.realtime_factor, "bare_realtime_factor": bare,
+            "bare_with_friction_realtime_factor": 2.0 / (time.perf_counter() - t)}
 
 
 def process_seconds(args: list[str], repeat: int) -> float:
@@ -165,7 +182,8 @@ def main():
                      f"{_range([x['full_sim_steps_per_s'] / 1e3 for x in b], '{:.0f}')}k against "
                      f"{_range([x['bare_sim_steps_per_s'] / 1e3 for x in b], '{:.0f}')}k sim-steps/s"))
     rows.append(("one 2 s gantry run (loop), x real time", [r["run_realtime_factor"] for r in rounds],
-                 f"bare MuJoCo {_range([r['bare_realtime_factor'] for r in rounds], '{:.0f}')}x"))
+                 f"bare MuJoCo {_range([r['bare_realtime_factor'] for r in rounds], '{:.0f}')}x, with the layer's "
+                 f"friction loss {_range([r['bare_with_friction_realtime_factor'] for r in rounds], '{:.0f}')}x"))
     rows.append(("pneumanip run gantry, whole process (warm), s", [r["run_gantry_s"] for r in rounds],
                  f"python -c 'import mujoco' {_range([r['import_mujoco_s'] for r in rounds])} s"))
     rows.append(("pneumanip scenes, whole process, s", [r["scenes_s"] for r in rounds],

@@ -1,9 +1,10 @@
 """One simulation: the layer and ``mj_step`` in one compiled loop against a Python loop of them.
 
 Python's loop costs about 1.4 us of numba argument dispatch per layer call plus the ``mj_step``
-binding's own overhead (issue 17). :meth:`pneumanip.sim.Simulation.step` now runs one compiled
-loop (``PneumaticLayer.steps_with_mujoco``: the layer's step and MuJoCo's C ``mj_step``, declared
-to numba by name) per call, so Python runs once per control period. Side by side in one process
+binding's own overhead. :meth:`pneumanip.sim.Simulation.step` runs one compiled loop
+(``PneumaticLayer.steps_with_mujoco``: the layer's step and MuJoCo's C ``mj_step``, declared to
+numba by name, a C function called through ctypes, the same one a batch runs in its threads) per
+call, so Python runs once per control period. Side by side in one process
 on the single-axis bench model, us per step:
 
 * bare MuJoCo, a Python loop of ``mujoco.mj_step``;

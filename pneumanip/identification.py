@@ -10,7 +10,7 @@ the two pressures::
 
 ``sigma`` the sensors' noise (the encoder's quantisation, the pressure sensor's noise and
 step). scipy's trust-region least squares does it, with the Jacobian by forward differences:
-all its columns are the simulations of one ``mujoco.batch``, so an iteration costs one batch
+all its columns are the simulations of one MuJoCo batch, so an iteration costs one batch
 (``mujoco.sysid`` fits MuJoCo model parameters; the pneumatic ones live in pneumanip's own
 layer, outside the MjModel, so it would not see them). Parameters are fitted as
 ``log(p / p_initial)`` (positive, scale-free); a Coulomb force fitted with its breakaway as

@@ -16,7 +16,7 @@ An open-loop sequence of four phases, in the direction of the move::
     s = 0             after       (valve at null: closed centre, the seals hold the carriage)
 
 is searched (shooting for the acceleration time, a grid for the rest, then scipy's differential
-evolution; every step one ``mujoco.batch`` of candidates on the scene's own plant, sensors,
+evolution; every step one MuJoCo batch of candidates on the scene's own plant, sensors,
 valve and other axes) for the earliest time after
 which the axis stays inside its settling band to the end of the horizon. The sequence knows the
 plant exactly and needs no sensor: no controller can settle sooner by such a sequence, so its

@@ -4,13 +4,18 @@ Each step is: the layer (and, every control period, the controllers) at the
 current state, then ``mj_step``, whose constraints are built with the friction
 envelope the layer has just written. Pistons on hinge or slide joints are read
 from ``qpos``/``qvel``, which are current after ``mj_step``; derived fields
-(``xpos``, sensors) are, as with ``mj_step``, those of the step's start. Many
-simulations run on a ``mujoco.batch.Batch``, one on an ``MjData``, with the
-same calls, so the two give bit-identical trajectories. A drive on any other
-transmission (tendon, slider-crank) needs MuJoCo's ``actuator_length`` at the
-new state: then each step adds the position and velocity stages (a persistent
-batch stepped to ``mjSTAGE_VEL``). Both paths expose the same ``(nsim, ...)``
-arrays, so everything above this module is one code path.
+(``xpos``, sensors) are, as with ``mj_step``, those of the step's start. A drive
+on any other transmission (tendon, slider-crank) needs MuJoCo's
+``actuator_length`` at the new state: then each step adds the position and
+velocity stages (in a persistent batch, which keeps them between calls).
+
+The steps of one call (a control period) are one compiled loop of the layer and
+MuJoCo's C ``mj_step`` (:meth:`PneumaticLayer.steps_with_mujoco`): called
+through ctypes with the ``MjData`` of one simulation, and for many run by
+MuJoCo's C batch on its own threads (``mjb_apply``, :mod:`pneumanip._mjbatch`),
+each simulation's layer inside its thread. The same function either way, so a
+batch equals its simulations run one at a time, bit for bit. Both paths expose
+the same ``(nsim, ...)`` arrays, so everything above this module is one code path.
 """
 
 import copy
