@@ -128,19 +128,7 @@ class Valve:
                     break
                 t, mode = t_next, 0
                 continue
-            best = None  # hold until the current climbs to P + h/2 or falls to P - h/2
-            for target, m in ((P + half, 1), (P - half, -1)):
-                z = (target - c) / a if a > 0 else 2.0
-                if abs(z) >= 1.0:
-                    continue
-                base = math.asin(z)
-                phase = base if m == 1 else math.pi - base
-                k = math.ceil((w * t - phase) / (2 * math.pi) - 1e-12)
-                tt = (phase + 2 * math.pi * k) / w
-                if tt <= t + 1e-15:
-                    tt += 2 * math.pi / w
-                if best is None or tt < best[0]:
-                    best = (tt, m)
+            best = RM.next_play_event(P, half, c, a, w, t)  # hold until the current reaches P + h/2 or P - h/2
             te = t1 if best is None else min(best[0], t1)
             pieces.append((t, te, 0, P))
             if best is None or best[0] >= t1:

@@ -80,6 +80,25 @@ def errors(run: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
     return float(ex), float(ep)
 
 
+
+def next_play_event(P, half, c, a, w, t):
+    """The first time after ``t`` the current ``c + a sin(w t)`` reaches a held play ``P``'s edge, ``P + half``
+    (rising, +1) or ``P - half`` (falling, -1): ``(time, direction)``, or None if it never does."""
+    best = None
+    for target, m in ((P + half, 1), (P - half, -1)):
+        z = (target - c) / a if a > 0 else 2.0
+        if abs(z) >= 1.0:
+            continue
+        base = math.asin(z)  # i = target at w t = base + 2 pi k (rising) or pi - base + 2 pi k (falling)
+        phase = base if m == 1 else math.pi - base
+        k = math.ceil((w * t - phase) / (2 * math.pi) - 1e-12)
+        tt = (phase + 2 * math.pi * k) / w
+        if tt <= t + 1e-15:
+            tt += 2 * math.pi / w
+        if best is None or tt < best[0]:
+            best = (tt, m)
+    return best
+
 def play_of_time(drive: PneumaticDrive, phases):
     """The hysteresis play's output ``P(t)`` (mA) under the DAC current of each phase plus the dither,
     and its pieces ``(t_from, mode, value)``: ``(P, pieces)``. The play follows ``i -/+ h/2`` while the current pushes it and
@@ -116,20 +135,7 @@ def play_of_time(drive: PneumaticDrive, phases):
                     break
                 t, P, mode = t_next, i(t_next) - mode * half, 0
                 continue
-            # hold until the current climbs to P + h/2 or falls to P - h/2
-            best = None
-            for target, m in ((P + half, 1), (P - half, -1)):
-                z = (target - c) / a if a > 0 else 2.0
-                if abs(z) >= 1.0:
-                    continue
-                base = math.asin(z)  # i = target at w t = base + 2 pi k (rising) or pi - base + 2 pi k (falling)
-                phase = base if m == 1 else math.pi - base
-                k = math.ceil((w * t - phase) / (2 * math.pi) - 1e-12)
-                tt = (phase + 2 * math.pi * k) / w
-                if tt <= t + 1e-15:
-                    tt += 2 * math.pi / w
-                if best is None or tt < best[0]:
-                    best = (tt, m)
+            best = next_play_event(P, half, c, a, w, t)  # hold until the current climbs to P + h/2 or falls to P - h/2
             if best is None or best[0] >= t1:
                 break
             t, mode = best
