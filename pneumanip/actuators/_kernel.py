@@ -615,7 +615,7 @@ def steps_with_mujoco(model, data, sim, frame_address):
     done_out[sim] = fr[FR_NSTEP]
 
 
-def batch_frame(P, S, MAP, BUF, cmd, idx, dt_cell, bad, done, model, nsub: int, joint_mode: bool,
+def loop_frame(P, S, MAP, BUF, cmd, idx, dt_cell, bad, done, model, nsub: int, joint_mode: bool,
                 offsets: dict) -> np.ndarray:
     """The frame :func:`steps_with_mujoco` reads: the addresses of the layer's arrays (C-contiguous, kept
     alive by the caller), ``dt_cell`` (``(1,)``: the step), the ``(nsim,)`` int64 ``bad`` and ``done`` it

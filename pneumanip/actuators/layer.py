@@ -185,8 +185,8 @@ class PneumaticLayer:
         self.scheme = K.SCHEME_ALL
         self._S = K.empty_state(nsim, self.ndrive)
         self.cmd = np.zeros((nsim, self.ndrive))
-        # serial on purpose: numba's thread pool, spinning after each parallel region, takes the
-        # cores from MuJoCo's batch threads (measured: 7.9 against 6.4 us per simulation-step at 1024)
+        # step(): the layer alone, called from Python (serial: numba's thread pool would take the cores from
+        # MuJoCo's batch threads); Simulation steps with the compiled loop below, which a batch runs in its threads
         self._step = _jit.compiled(K.step)  # numba's dispatcher itself, not the lazy stand-in (pneumanip._jit)
         K.bind_mujoco()
         self._loop = _jit.compiled(K.steps_with_mujoco)  # a C function: one simulation's and a batch's
@@ -321,7 +321,7 @@ class PneumaticLayer:
         if self._frame is None:
             from pneumanip._mjbatch import field_offsets
 
-            self._frame = K.batch_frame(self._P, self._S, self._MAP, self._BUF, self.cmd, self.idx, self._dt_cell,
+            self._frame = K.loop_frame(self._P, self._S, self._MAP, self._BUF, self.cmd, self.idx, self._dt_cell,
                                         self._bad, self._done, self.model, self.nsubstep, self.joint_mode,
                                         field_offsets())
             self._frame_address, self._c_loop = self._frame.ctypes.data, self._loop.ctypes
