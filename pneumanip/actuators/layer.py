@@ -185,10 +185,8 @@ class PneumaticLayer:
         self.scheme = K.SCHEME_ALL
         self._S = K.empty_state(nsim, self.ndrive)
         self.cmd = np.zeros((nsim, self.ndrive))
-        # step(): the layer alone, called from Python (serial: numba's thread pool would take the cores from
-        # MuJoCo's batch threads); Simulation steps with the compiled loop below, which a batch runs in its threads
-        self._step = _jit.compiled(K.step)  # numba's dispatcher itself, not the lazy stand-in (pneumanip._jit)
-        K.bind_mujoco()
+        # step() (the layer alone, serial) loads its kernel at its first call: a run steps with the loop below
+        self._step = None
         self._loop = _jit.compiled(K.steps_with_mujoco)  # a C function: one simulation's and a batch's
         self._frame, self._dt_cell = None, np.array([self.dt])  # what it reads, made at its first call
         self._bad, self._done = np.zeros(nsim, np.int64), np.zeros(nsim, np.int64)
@@ -289,6 +287,8 @@ class PneumaticLayer:
         """
         if self._fresh:
             self.set_masses_from_pressures(pos)
+        if self._step is None:
+            self._step = _jit.compiled(K.step)  # numba's dispatcher itself, not the lazy stand-in (pneumanip._jit)
         bad = self._step(self._P, self._S, self._MAP, self._BUF, self.cmd, pos, vel, ctrl, fdof, ften, self.idx,
                          float(t), self.dt, self.nsubstep, self.scheme)
         if bad:
