@@ -266,7 +266,7 @@ class PneumaticLayer:
         self._fresh = False
         P, S = self._P, self._S
         x = P[:, :, K.GEAR] * pos[:, self.idx[:, K.I_POS]] - P[:, :, K.X0]
-        va, vb = K.chamber_volumes(P, np.clip(x, 0.0, P[:, :, K.STROKE]))
+        va, vb = K.chamber_volumes.py_func(P, np.clip(x, 0.0, P[:, :, K.STROKE]))  # numpy: no kernel to load
         T = P[:, :, K.T_SUP]
         S[:, :, K.MA] = S[:, :, K.PA] * va / (R_AIR * T)
         S[:, :, K.MB] = S[:, :, K.PB] * vb / (R_AIR * T)
