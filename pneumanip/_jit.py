@@ -38,10 +38,21 @@ class Lazy:
         return self._real(*args, **kwargs)
 
     def _realise_for(self, args) -> None:
-        """Compile for ``args``' types with every array typed as any layout, and only that version."""
+        """Compile for ``args``' types with every array typed as any layout, and only that version; with
+        ``cache`` and arguments that are arrays and numbers, compiled ahead (:mod:`pneumanip._native`)."""
+        from pneumanip import _native
+
+        name = f"{self.py_func.__module__}.{self.py_func.__qualname__}"
+        kinds = _native.call_types(args) if self._options.get("cache") else None
+        if kinds is not None and (native := _native.load_call(name, self.py_func, kinds)) is not None:
+            self._real = native
+            _rebind()
+            return
         ready()
         import numba
         from numba.core import types
+
+        from pneumanip import _native_build
 
         def relax(t):
             return t.copy(layout="A") if isinstance(t, types.Array) and t.layout != "A" else t
@@ -49,8 +60,21 @@ class Lazy:
         dispatcher = numba.njit(**self._options)(self.py_func)
         dispatcher.compile(tuple(relax(numba.typeof(a)) for a in args))
         dispatcher.disable_compile()  # later calls convert to that version (a C array to any layout)
-        self._real = dispatcher
+        native = None if kinds is None else _native_build.build_call(name, dispatcher, kinds, cache=True)
+        self._real = dispatcher if native is None else native
         _rebind()
+
+    @property
+    def _numba_type_(self):
+        """To numba, compiling code that calls a layout-free function before Python has: its own dispatcher."""
+        if self._kind != "njit-any-layout":
+            self._realise()
+            return self._real._numba_type_
+        import numba
+        from numba.core import types
+
+        ready()
+        return types.Dispatcher(numba.njit(**self._options)(self.py_func))
 
     def __getattr__(self, name):  # numba's own attributes (signatures, inspect_types, ...)
         if name.startswith("__") or name in ("_real", "_kind", "_options", "_before", "py_func"):
@@ -59,6 +83,10 @@ class Lazy:
         return getattr(self._real, name)
 
     def _realise(self) -> None:
+        if self._real is None and self._kind == "cfunc":
+            self._real = _c_function(self)
+            _rebind()
+            return
         ready()
         if self._real is None and self._kind == "njit-any-layout":
             raise TypeError(f"{self.__name__} is compiled for the types of its first call: call it first")
@@ -69,9 +97,34 @@ class Lazy:
                 self._before()
 
             signatures, options = self._options
-            make = {"vectorize": numba.vectorize, "cfunc": numba.cfunc}.get(self._kind, numba.njit)
+            make = numba.vectorize if self._kind == "vectorize" else numba.njit
             self._real = make(signatures, **options)(self.py_func)
             _rebind()
+
+
+def _c_function(lazy: Lazy):
+    """A ``cfunc=True`` function: loaded from its object in pneumanip's cache without numba
+    (:mod:`pneumanip._native`), else compiled by numba now and its object saved there (with ``cache``)."""
+    from pneumanip import _native
+
+    signature, options = lazy._options
+    options = dict(options)
+    libraries = tuple(options.pop("libraries", tuple)())
+    cache = options.pop("cache", False)
+    name = f"{lazy.py_func.__module__}.{lazy.py_func.__qualname__}"
+    if cache and (function := _native.load(name, signature, libraries)) is not None:
+        return function
+    ready()
+    import numba
+
+    if lazy._before is not None:  # what its compiled code needs bound first (MuJoCo's C functions)
+        lazy._before()
+    function = numba.cfunc(signature, cache=False, **options)(lazy.py_func)  # the object below is its cache
+    if cache:
+        from pneumanip import _native_build
+
+        _native_build.save(name, signature, libraries, function)
+    return function
 
 
 def _rebind() -> None:
@@ -110,7 +163,10 @@ def njit(signature: str | None = None, *, any_layout: bool = False, before=None,
     ``any_layout=True`` does the same with the types of the first call's arguments (every array
     as any layout), for a function called from Python only, always with the same kinds of
     arguments (a controller's update); a call with other types is numba's TypeError.
-    ``cfunc=True`` (with a ``signature``): a C function, ``numba.cfunc`` (its ``address`` for C callers).
+    ``cfunc=True`` (with a ``signature``): a C function, ``numba.cfunc`` (its ``address`` for C callers,
+    ``ctypes`` for Python); with ``cache=True`` compiled ahead: its machine code is kept in pneumanip's user
+    cache and later processes load it without importing numba (:mod:`pneumanip._native`). ``libraries``
+    (with ``cfunc``): a function giving the paths of the C libraries the code calls by name.
     ``before`` (with a ``signature``): called just before numba compiles or loads the function, which
     then stays lazy until its first call even once numba is running (it may need what ``before``
     binds: MuJoCo's C functions, for the compiled loop that calls mj_step).

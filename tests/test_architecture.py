@@ -24,7 +24,7 @@ import pytest
 
 ROOT = Path(__file__).parents[1] / "pneumanip"
 FLOORS = [
-    {"errors", "_validate", "_jit", "_roots", "_mjbatch", "units", "config", "metrics", "plausibility", "mjcf", "__init__"},
+    {"errors", "_validate", "_jit", "_native", "_native_build", "_roots", "_mjbatch", "units", "config", "metrics", "plausibility", "mjcf", "__init__"},
     {"actuators"},
     {"sim"},
     {"controllers", "linearisation"},

@@ -40,7 +40,7 @@ def test_a_gantry_run_imports_no_python_control_or_scipy_signal():
                           "    r = run(get_scene('gantry'), controller=c, duration_s=0.01, trajectory=False)\n"
                           "    assert r.error is None and r.steps > 0, r.error")
     assert _prefixed(mods, "control", "scipy.signal", "pneumanip.controllers.observers", "pneumanip.linearise") == []
-    assert "pneumanip.actuators._kernel" in mods and "numba" in mods  # it did run
+    assert "pneumanip.actuators._kernel" in mods  # it did run
 
 
 def test_a_lazy_kernel_is_numbas_own_after_its_first_call():

@@ -513,6 +513,15 @@ _mj_step = _mj_fwd_position = _mj_fwd_velocity = None
 _f64_at = _i64_at = _f64_pointer_at = carray = None
 
 
+def mujoco_library() -> tuple[str]:
+    """The path of MuJoCo's C library, whose functions :func:`steps_with_mujoco` calls by name."""
+    from pathlib import Path
+
+    import mujoco
+
+    return (str(next(Path(mujoco.__file__).parent.glob("libmujoco.so*"))),)
+
+
 def bind_mujoco() -> None:
     """Make MuJoCo's C ``mj_step``, ``mj_fwdPosition`` and ``mj_fwdVelocity`` callable from compiled code
     (its library's symbols loaded into numba's JIT and each declared by name, not by address, so the compiled
@@ -521,14 +530,11 @@ def bind_mujoco() -> None:
     global _mj_step, _mj_fwd_position, _mj_fwd_velocity, _f64_at, _i64_at, _f64_pointer_at, carray
     if _mj_step is not None:
         return
-    from pathlib import Path
-
     import llvmlite.binding as llvm
-    import mujoco
     from numba import carray, types
     from numba.extending import intrinsic
 
-    llvm.load_library_permanently(str(next(Path(mujoco.__file__).parent.glob("libmujoco.so*"))))
+    llvm.load_library_permanently(mujoco_library()[0])
     _mj_step = types.ExternalFunction("mj_step", types.void(types.intp, types.intp))
     _mj_fwd_position = types.ExternalFunction("mj_fwdPosition", types.void(types.intp, types.intp))
     _mj_fwd_velocity = types.ExternalFunction("mj_fwdVelocity", types.void(types.intp, types.intp))
@@ -565,7 +571,7 @@ def bind_mujoco() -> None:
 # FR_FAILED: set to 1 by any simulation that failed (each writes the same value), cleared by the caller
 
 
-@njit("void(intp, intp, int32, intp)", cfunc=True, cache=True, before=bind_mujoco)
+@njit("void(intp, intp, int32, intp)", cfunc=True, cache=True, before=bind_mujoco, libraries=mujoco_library)
 def steps_with_mujoco(model, data, sim, frame_address):
     """``nstep`` times :func:`step` on simulation ``sim``'s rows of the layer's arrays, then MuJoCo's
     ``mj_step`` on its ``mjData``, as a C function ``void(const mjModel*, mjData*, int, void*)``.

@@ -72,7 +72,7 @@ def _splitmix(z):
     return z ^ (z >> np.uint64(31))
 
 
-@njit(cache=True)
+@njit(cache=True, any_layout=True)  # called from Python only (a controller's sample): compiled ahead
 def gaussian(seeds, counter, channel, out):
     """Fill ``out (nsim x nchan)`` with N(0, 1) samples for ``(seed_i, counter, channel + c)``."""
     for i in range(out.shape[0]):
@@ -83,4 +83,3 @@ def gaussian(seeds, counter, channel, out):
             u1 = ((key >> np.uint64(11)) + np.uint64(1)) * (1.0 / 9007199254740993.0)
             u2 = (k2 >> np.uint64(11)) * (1.0 / 9007199254740992.0)
             out[i, c] = math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
-    return out

@@ -194,7 +194,7 @@ def _opening(u, pa, pb, va, vb, P):
     return sign * mag
 
 
-@njit(cache=True)
+@njit(cache=True, any_layout=True)  # planning calls it from Python (compiled ahead), _update from compiled code
 def _rate_full(sign, pa, pb, va, vb, P):
     """Pressure-difference rate (Pa/s) at full opening ``sign`` (+1 towards A)."""
     ps, pe, T, grt, cm, cl = P[P_S], P[P_E], P[T_S], P[GRT], P[C_MAX], P[C_LEAK]

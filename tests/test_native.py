@@ -1,0 +1,168 @@
+"""Compiled ahead (pneumanip._native): what a later process loads without numba is what numba compiled.
+
+Oracles: the same run in a process that compiles with numba and in one that loads the objects (bit for bit,
+and the loading one never imports numba); numba's own dispatcher against the loaded function on the same
+inputs (bit for bit); the cache directory's files (a damaged object is replaced, a read-only one is not
+needed).
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).parents[1]
+
+# one gantry run of each controller whose run path is compiled ahead; prints its end state's bits and what loaded
+_RUN = """
+import json, sys
+from pneumanip import _native
+from pneumanip.episode import run
+from pneumanip.registry import get_scene
+out = {}
+for scene, controller in (("gantry", "two-phase"), ("gantry", "servo"), ("gantry", "trajectory")):
+    r = run(get_scene(scene), controller=controller, duration_s=0.3, trajectory=False)
+    assert r.error is None, r.error
+    out[controller] = [float(v).hex() for m in r.metrics.values() for v in (m[0].final, m[0].overshoot)]
+out["numba"] = "numba" in sys.modules
+out["loaded"] = sorted(_native.loaded)
+print(json.dumps(out))
+"""
+
+
+def _run(cache: Path, code: str = _RUN) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PNEUMANIP_CACHE_DIR": str(cache)}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=900)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return json.loads(out.stdout.splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def two_runs(tmp_path_factory):
+    """The run compiled by numba into an empty cache, then the same run loading what the first wrote."""
+    cache = tmp_path_factory.mktemp("native-cache")
+    return cache, _run(cache), _run(cache)
+
+
+def test_a_loaded_run_equals_the_compiled_one_bit_for_bit_and_imports_no_numba(two_runs):
+    cache, compiled, loaded = two_runs
+    assert compiled["numba"] and compiled["loaded"] == []  # the first compiled everything
+    assert not loaded["numba"]  # the second loaded everything, numba never imported
+    assert {"pneumanip.actuators._kernel.steps_with_mujoco", "pneumanip.controllers.twophase._update",
+            "pneumanip.controllers.servo._update", "pneumanip.actuators.sensors.gaussian",
+            "pneumanip.controllers.trajectory._update", "pneumanip.controllers.trajectory._rate_full"
+            } <= set(loaded["loaded"])
+    for controller in ("two-phase", "servo", "trajectory"):
+        assert compiled[controller] == loaded[controller]
+
+
+def test_every_object_says_how_it_was_made(two_runs):
+    cache = two_runs[0]
+    objects = sorted((cache / "native").glob("*.o"))
+    assert objects
+    for obj in objects:
+        note = json.loads(obj.with_suffix(".json").read_text())
+        assert note["function"] == obj.name.rsplit("-", 1)[0]
+        assert note["made_by"].startswith("pneumanip ") and "numba" in note["made_by"] and note["cpu"]
+        assert note["symbol"].startswith("cfunc.")
+    assert not list((cache / "native").glob(".tmp-*"))  # nothing half-written left behind
+
+
+def test_a_damaged_object_is_compiled_again_and_replaced(two_runs, tmp_path):
+    cache, compiled, _ = two_runs
+    damaged = tmp_path / "cache"
+    (damaged / "native").mkdir(parents=True)
+    for f in (cache / "native").iterdir():
+        (damaged / "native" / f.name).write_bytes(b"not an object" if f.suffix == ".o" else f.read_bytes())
+    again = _run(damaged)
+    assert again["two-phase"] == compiled["two-phase"] and again["servo"] == compiled["servo"]
+    assert again["loaded"] == []  # none of the damaged ones was used
+    for f in (damaged / "native").glob("*.o"):
+        assert f.read_bytes() == (cache / "native" / f.name).read_bytes()  # the same object written again
+
+
+def test_a_cache_that_cannot_be_written_costs_a_compile_not_the_run(two_runs, tmp_path):
+    blocked = tmp_path / "a-file"
+    blocked.write_text("")  # the cache directory would be inside a file: no directory can be made there (root too)
+    again = _run(blocked / "pneumanip")
+    assert again["two-phase"] == two_runs[1]["two-phase"] and again["numba"] and again["loaded"] == []
+
+
+def test_a_loaded_python_call_equals_numbas_dispatcher_bit_for_bit():
+    """The servo's update through its native call and through numba's own dispatcher, on equal inputs."""
+    import numba
+
+    from pneumanip import _jit, _native
+    from pneumanip.actuators import sensors
+
+    rng = np.random.default_rng(7)
+    seeds = rng.integers(0, 2**63, 5).astype(np.uint64)
+    outs = []
+    for call in (sensors.gaussian, numba.njit(sensors.gaussian.py_func)):
+        out = np.zeros((5, 3))
+        call(seeds, 12, 2, out)
+        outs.append(out)
+    assert isinstance(_jit.compiled(sensors.gaussian), (_native.NativeCall, numba.core.registry.CPUDispatcher))
+    np.testing.assert_array_equal(outs[0], outs[1])
+    # the same arrays again (their words kept) and a new array in the same place (its words rewritten)
+    again = np.zeros((5, 3))
+    sensors.gaussian(seeds, 13, 2, outs[0])
+    sensors.gaussian(seeds, 13, 2, again)
+    np.testing.assert_array_equal(outs[0], again)
+    assert not np.array_equal(again, outs[1])  # another counter, other samples
+
+
+def test_a_loaded_function_returns_what_numbas_dispatcher_does_and_compiled_code_still_calls_it():
+    """The trajectory's full-opening rate: a number back through the row; a numba function calling it."""
+    import numba
+
+    from pneumanip.controllers import trajectory
+
+    rng = np.random.default_rng(3)
+    P = np.abs(rng.normal(size=trajectory.NPLANT)) + 0.1
+    P[trajectory.P_S], P[trajectory.P_E], P[trajectory.T_S] = 7e5, 1e5, 293.15
+    args = (1.0, 3e5, 2.5e5, 1e-4, 2e-4, P)
+    native, reference = trajectory._rate_full(*args), numba.njit(trajectory._rate_full.py_func)(*args)
+    assert type(native) is float and native == reference and native != 0.0
+
+    @numba.njit
+    def twice(P):  # compiled code calling the (possibly native) function: numba's own dispatcher of it
+        return 2.0 * trajectory._rate_full(1.0, 3e5, 2.5e5, 1e-4, 2e-4, P)
+
+    assert twice(P) == 2.0 * reference
+
+
+def test_a_native_call_refuses_other_kinds_of_arguments():
+    from pneumanip import _native
+
+    kinds = _native.call_types((np.zeros((2, 3)), 1, 0.5, np.zeros(4, np.uint64)))
+    assert kinds == ("float64[2]", "int64", "float64", "uint64[1]")
+    assert _native.call_types((np.zeros(3, np.float32),)) is None  # numba runs those itself
+    assert _native.call_types((True,)) is None
+    assert _native.call_types((np.zeros(3)[::-1].copy(order="C"), np.zeros((3, 3)).T)) == ("float64[1]",
+                                                                                            "float64[2]")
+
+    from pneumanip.actuators import sensors
+
+    out = np.zeros((2, 3))
+    sensors.gaussian(np.arange(2, dtype=np.uint64), 1, 0, out)  # compiled (or loaded) for these kinds
+    call = sensors.gaussian
+    if isinstance(call, _native.NativeCall):
+        with pytest.raises(TypeError, match="argument 3 is float64\\[1\\]"):
+            call(np.arange(2, dtype=np.uint64), 1, 0, np.zeros(3))
+        with pytest.raises(TypeError):
+            call(np.arange(2, dtype=np.uint64), 1.5, 0, out)  # a float where an integer goes
+
+
+def test_the_digest_changes_with_the_package_sources_and_the_signature(monkeypatch):
+    from pneumanip import _native
+
+    base = _native.digest("f", "void(intp)")
+    assert _native.digest("f", "void(int64)") != base
+    assert _native.digest("g", "void(intp)") != base
+    monkeypatch.setattr(_native, "_sources", b"another package")
+    assert _native.digest("f", "void(intp)") != base
