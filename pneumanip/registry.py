@@ -14,18 +14,37 @@ axis (and its ``scenes``, if it names any); its parameter dataclass joins the sc
 under its name, so ``--set my-ctrl.gain=...`` and ``tune`` reach it.
 """
 
+import copy
 import importlib
 from collections.abc import Callable
 from importlib import metadata
 
 from pneumanip._validate import did_you_mean
-from pneumanip.actuators.valves import PROPORTIONAL
 from pneumanip.errors import ConfigError
 
 _BUILTIN_SCENES = ("pneumanip.scenes.gantry", "pneumanip.scenes.pick", "pneumanip.scenes.tsiclon")
 _BUILTIN_CONTROLLERS = ("pneumanip.controllers.twophase", "pneumanip.controllers.servo",
                         "pneumanip.controllers.trajectory",
                         "pneumanip.controllers.arm", "pneumanip.controllers.replay")
+
+_GROUPS = ("pneumanip.scenes", "pneumanip.controllers")
+_BUILTIN_LISTING = (
+    # scene_listing() without a registered plugin: what the built-in scenes and controllers give, so that listing
+    # them imports no scene or controller module (numpy, the controllers' kernels). tests/test_registry.py checks it
+    # against the scenes themselves: a change to a built-in scene or controller that changes it fails there.
+    {"name": "gantry", "description": "five-DOF pneumatic gantry, the seed's 125 mm X move on the Origa P210",
+     "axes": [{"name": "x", "unit": "m"}, {"name": "y", "unit": "m"}, {"name": "z", "unit": "m"},
+              {"name": "rot", "unit": "rad"}, {"name": "grip", "unit": "m"}],
+     "controllers": ["two-phase", "servo", "trajectory", "replay"], "default_controller": "two-phase"},
+    {"name": "gantry-pick",
+     "description": "five-axis pick and place of a brick along the X stroke (servo on X, end stops elsewhere)",
+     "axes": [{"name": "x", "unit": "m"}, {"name": "y", "unit": "m"}, {"name": "z", "unit": "m"},
+              {"name": "rot", "unit": "rad"}, {"name": "grip", "unit": "m"}],
+     "controllers": ["servo", "trajectory", "two-phase", "replay"], "default_controller": "servo"},
+    {"name": "tsiclon", "description": "Tsiclon-style pneumatic angle manipulator, the seed's LQR, a 30 degree move",
+     "axes": [{"name": "arm", "unit": "rad"}],
+     "controllers": ["lqr", "lqr-nonlinear", "lqr-observer", "replay"], "default_controller": "lqr"},
+)
 
 _scenes: dict[str, Callable] = {}
 _controllers: dict = {}
@@ -69,7 +88,7 @@ def _load() -> None:
 
 
 def _load_plugins() -> None:
-    for kind, group in (("scene", "pneumanip.scenes"), ("controller", "pneumanip.controllers")):
+    for kind, group in zip(("scene", "controller"), _GROUPS, strict=True):
         for ep in metadata.entry_points(group=group):
             try:
                 obj = ep.load()
@@ -106,6 +125,25 @@ def scene_names() -> list[str]:
     """Every registered scene's name, sorted."""
     _load()
     return sorted(_scenes)
+
+
+def listing(scene) -> dict:
+    """What ``pneumanip scenes`` lists of ``scene``: its name, description, axes (name, unit), the controllers
+    that fit it (:func:`controllers_for`) and its default controller."""
+    return {"name": scene.name, "description": scene.description,
+            "axes": [{"name": a.name, "unit": a.unit} for a in scene.axes],
+            "controllers": list(scene.controllers), "default_controller": scene.default_controller}
+
+
+def scene_listing() -> list[dict]:
+    """:func:`listing` of every registered scene, by name.
+
+    While nothing but the built-in scenes and controllers can be registered (no entry point of either group,
+    none registered in-process), it is ``_BUILTIN_LISTING``, and no scene is imported.
+    """
+    if not _scenes and not _controllers and not any(metadata.entry_points(group=g) for g in _GROUPS):
+        return copy.deepcopy(list(_BUILTIN_LISTING))
+    return [listing(get_scene(n)) for n in scene_names()]
 
 
 def _check_scene_file(name: str) -> None:
@@ -151,6 +189,8 @@ def get_controller(name: str):
 
 def fits(spec, scene) -> bool:
     """Whether controller ``spec`` can drive ``scene``'s main axis."""
+    from pneumanip.actuators.valves import PROPORTIONAL  # with numpy: not needed to list the built-in scenes
+
     axis = scene.axis(scene.main_axis)
     drive = scene.default_config()["drives"][axis.drive]
     kind = "proportional" if drive.valve.kind == PROPORTIONAL else "on-off"

@@ -2,6 +2,8 @@
 every controller it lists; one route for a parameter, whether set for a run or varied in a sweep."""
 
 import json
+import os
+import subprocess
 import sys
 from importlib import metadata
 from pathlib import Path
@@ -74,6 +76,33 @@ def test_a_plugin_may_not_take_a_builtin_name(monkeypatch):
         registry.reload_plugins()
     monkeypatch.undo()
     registry.reload_plugins()
+
+
+def test_the_builtin_listing_is_what_the_scenes_and_controllers_give():
+    """``pneumanip scenes`` without plugins prints ``registry._BUILTIN_LISTING``: it must be what every built-in
+    scene and the controllers that fit it give (a change to one that changes it fails here: update the listing)."""
+    registry.reload_plugins()
+    assert not registry._from_plugins
+    assert list(registry._BUILTIN_LISTING) == [registry.listing(get_scene(n)) for n in scene_names()]
+    assert registry.scene_listing() == list(registry._BUILTIN_LISTING)
+
+
+def test_the_listing_has_a_plugin_scene_and_the_builtin_scenes_its_controller_fits(plugin):
+    listed = {s["name"]: s for s in registry.scene_listing()}
+    assert sorted(listed) == ["gantry", "gantry-pick", "lift", "tsiclon"]
+    assert listed["lift"]["axes"] == [{"name": "lift", "unit": "m"}] and "my-ctrl" in listed["lift"]["controllers"]
+    assert "my-ctrl" in listed["gantry"]["controllers"] and "my-ctrl" not in listed["tsiclon"]["controllers"]
+
+
+def test_the_listing_has_a_scene_registered_in_process_before_any_lookup():
+    # a fresh process: nothing registered yet, the built-in scene modules not imported
+    code = ("from example_plugin import Lift\n"
+            "from pneumanip import registry\n"
+            "registry.register_scene(Lift)\n"
+            "print(' '.join(s['name'] for s in registry.scene_listing()))")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parents[1]), str(Path(__file__).parent)])}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True, timeout=300)
+    assert out.stdout.split() == ["gantry", "gantry-pick", "lift", "tsiclon"]
 
 
 # --- every scene with every controller it lists (a smoke test: no oracle) ------------------------------------

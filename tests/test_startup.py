@@ -1,4 +1,4 @@
-"""What each command imports: listing scenes loads no kernel, numba or MuJoCo; a gantry run no python-control.
+"""What each command imports: listing scenes loads no kernel, numba, MuJoCo, numpy or scene; a gantry run no python-control.
 
 The oracle is the interpreter's own ``sys.modules`` in a fresh process after the command's work.
 """
@@ -23,14 +23,27 @@ def _prefixed(modules: set[str], *prefixes: str) -> list[str]:
     return sorted(m for m in modules if any(m == p or m.startswith(p + ".") for p in prefixes))
 
 
-def test_listing_scenes_imports_no_kernel_numba_or_mujoco():
-    mods = _modules_after("from pneumanip.cli import main\n"
-                          "import contextlib, io\n"
-                          "with contextlib.redirect_stdout(io.StringIO()):\n"
-                          "    code = main(['scenes'])\n"
-                          "assert code == 0, code")
-    assert _prefixed(mods, "numba", "mujoco", "scipy", "control", "pneumanip.actuators._kernel", "pneumanip.sim") == []
-    assert "pneumanip.scenes.gantry" in mods  # it did list them
+def test_listing_scenes_imports_no_kernel_numba_mujoco_numpy_or_scene():
+    code = ("from pneumanip.cli import main\n"
+            "import contextlib, io\n"
+            "out = io.StringIO()\n"
+            "with contextlib.redirect_stdout(out):\n"
+            "    code = main(['scenes', '--json'])\n"
+            "assert code == 0, code\n"
+            "print(out.getvalue())")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    lines = subprocess.run([sys.executable, "-c", code + "\nimport json, sys\nprint(json.dumps(sorted(sys.modules)))"],
+                           capture_output=True, text=True, env=env, check=True, timeout=300).stdout.splitlines()
+    mods = set(json.loads(lines[-1]))
+    assert _prefixed(mods, "numba", "mujoco", "numpy", "scipy", "control", "pneumanip.actuators",
+                     "pneumanip.controllers", "pneumanip.scenes", "pneumanip.sim") == []
+    # it did list them, as the scenes themselves give them (looked up here, in this process)
+    from pneumanip import registry
+
+    registry.reload_plugins()
+    assert not registry._from_plugins
+    want = [registry.listing(registry.get_scene(n)) for n in registry.scene_names()]
+    assert json.loads(lines[0]) == {"scenes": want}
 
 
 def test_a_gantry_run_imports_no_python_control_or_scipy_signal():

@@ -17,7 +17,7 @@ def add_scenes_parser(sub) -> None:
 
 
 def cmd_scenes(args) -> int:
-    from pneumanip.registry import get_scene, scene_names
+    from pneumanip.registry import get_scene, scene_listing
 
     if args.output is not None and args.export is None:
         raise ConfigError("-o/--output names the file --export writes: it takes --export NAME")
@@ -42,16 +42,13 @@ def cmd_scenes(args) -> int:
         else:
             print(text, end="")
         return EXIT_OK
-    scenes = [get_scene(n) for n in scene_names()]
+    scenes = scene_listing()
     if args.json:
-        print(json.dumps({"scenes": [{"name": s.name, "description": s.description,
-                                      "axes": [{"name": a.name, "unit": a.unit} for a in s.axes],
-                                      "controllers": list(s.controllers), "default_controller": s.default_controller}
-                                     for s in scenes]}))
+        print(json.dumps({"scenes": scenes}))
         return EXIT_OK
     for s in scenes:
-        axes = ", ".join(f"{a.name} [{a.unit}]" for a in s.axes)
-        print(f"{s.name:10s} {s.description}\n{'':10s} axes: {axes}; controllers: {', '.join(s.controllers)} "
-              f"(default {s.default_controller})")
+        axes = ", ".join(f"{a['name']} [{a['unit']}]" for a in s["axes"])
+        print(f"{s['name']:10s} {s['description']}\n{'':10s} axes: {axes}; controllers: {', '.join(s['controllers'])} "
+              f"(default {s['default_controller']})")
     print("\npneumanip scenes --describe NAME: its axes, drives, controllers and every --set path")
     return EXIT_OK
