@@ -26,7 +26,13 @@ def _version() -> str:
             return "unknown"
 
 
-__version__ = _version()
+def __getattr__(name: str) -> str:
+    # __version__ is looked up when first asked for: importlib.metadata alone costs a command that never
+    # prints the version (pneumanip --help, pneumanip scenes) tens of milliseconds
+    if name == "__version__":
+        globals()["__version__"] = version = _version()
+        return version
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def linearise(scene, axis: str, *, at=None, set=None):

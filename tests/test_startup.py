@@ -46,6 +46,16 @@ def test_listing_scenes_imports_no_kernel_numba_mujoco_numpy_or_scene():
     assert json.loads(lines[0]) == {"scenes": want}
 
 
+def test_the_package_and_the_command_line_import_no_metadata_or_numpy_until_asked_for_the_version():
+    mods = _modules_after("import pneumanip, pneumanip.cli\n"
+                          "assert 'importlib.metadata' not in __import__('sys').modules\n"
+                          "import tomllib\n"
+                          "want = tomllib.load(open(r'%s', 'rb'))['project']['version']\n"
+                          "assert pneumanip.__version__ == want, (pneumanip.__version__, want)" % (ROOT / "pyproject.toml"))
+    assert _prefixed(mods, "numpy", "numba", "mujoco", "pneumanip.registry", "pneumanip.scenes") == []
+    assert "importlib.metadata" in mods  # asked for the version, it looked it up
+
+
 def test_a_gantry_run_imports_no_python_control_or_scipy_signal():
     mods = _modules_after("from pneumanip.episode import run\n"
                           "from pneumanip.registry import get_scene\n"
