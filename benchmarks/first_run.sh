@@ -7,7 +7,7 @@ set -e
 PY=${1:-python3}
 HERE=$(cd "$(dirname "$0")/.." && pwd)
 W=$(mktemp -d)
-"$PY" -m pip wheel -q --no-deps "$HERE" -w "$W/wheel"
+"$PY" -m pip wheel -q --no-deps --no-build-isolation "$HERE" -w "$W/wheel"  # in this environment: the kernels compiled ahead ship (hatch_build.py)
 "$PY" -m venv "$W/venv"
 SP=$("$W/venv/bin/python" -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")
 "$W/venv/bin/pip" install -q --no-deps "$W"/wheel/*.whl

@@ -74,7 +74,9 @@ class Lazy:
         from numba.core import types
 
         ready()
-        return types.Dispatcher(numba.njit(**self._options)(self.py_func))
+        if "_numba_dispatcher" not in vars(self):
+            self._numba_dispatcher = numba.njit(**self._options)(self.py_func)
+        return types.Dispatcher(self._numba_dispatcher)
 
     def __getattr__(self, name):  # numba's own attributes (signatures, inspect_types, ...)
         if name.startswith("__") or name in ("_real", "_kind", "_options", "_before", "py_func"):

@@ -1,29 +1,33 @@
-"""Compiled ahead: a numba C function's machine code kept as an object file, loaded later without numba.
+"""Compiled ahead: numba's machine code kept as object files, loaded later without numba.
 
 numba compiles :func:`steps_with_mujoco` (the layer and MuJoCo's ``mj_step`` in one C function) in
 about 7 s, and even from numba's own cache a run pays numba's import, its target's start-up (which
-imports scipy.linalg) and the cache's load: about 0.9 s of a 1.5 s run. Here the function is
+imports scipy.linalg) and the cache's load: about 0.9 s of a 1.5 s run. Here such a function is
 compiled once by numba, its whole LLVM module (every callee linked in) emitted as one ELF object
 and written to a user cache directory, and every later process loads that object with llvmlite's
 JIT linker alone (0.1 s, numba never imported). The same LLVM module gives the same machine code,
-so a loaded function computes what numba's does, bit for bit (tests/test_native.py).
+so a loaded function computes what numba's does, bit for bit (tests/test_native.py). The same goes
+for a function Python calls with arrays and numbers (a controller's update): :class:`NativeCall`.
 
 An object's name carries a digest of everything its code depends on: every source file of the
 pneumanip package (numba's own cache keys only on the function's own file, which goes stale when a
-callee in another file changes), the function's name and C signature, numba's and llvmlite's
-versions, the Python version, and the host CPU's name and features (the code is compiled for it).
+callee in another file changes), the function's name and signature, numba's and llvmlite's
+versions, the Python version, the platform, and the CPU numba compiles for with its features.
 Anything else in the cache directory is never read. The directory is ``PNEUMANIP_CACHE_DIR``, else
 ``$XDG_CACHE_HOME/pneumanip``, else ``~/.cache/pneumanip``: per user, so a read-only install works;
-where it cannot be written the function is compiled in every process, as before. An object is
-written to a temporary file and renamed into place, so a killed process leaves none half-written;
-one that does not match the SHA-256 its note records (a damaged file: LLVM's linker would crash on
-it) or does not load is compiled again and replaced.
+where it cannot be written the function is compiled in every process, as before. After the user
+cache, :data:`SHIPPED` is looked in: the objects a wheel carries, compiled for the generic CPU of
+its platform when it was built (``hatch_build.py``), so a fresh install's first run compiles
+nothing. An object is written to a temporary file and renamed into place, so a killed process
+leaves none half-written; one that does not match the SHA-256 its note records (a damaged file:
+LLVM's linker would crash on it) or does not load is compiled again and replaced.
 
 What the object needs at load: the C libraries it calls (``libraries``: MuJoCo's), the C maths
 library (already in the process), the Python C API, and numba's C helpers, which live in two of
 numba's extension modules; those are loaded here as plain extension modules (``numba._helperlib``
 and numba's runtime), without importing the numba package, and their functions declared to the
-linker under the names numba's code uses, as numba itself does.
+linker under the names numba's code uses, as numba itself does. Compiling and writing objects is
+:mod:`pneumanip._native_build`'s (it imports numba).
 """
 
 import ctypes
@@ -70,28 +74,70 @@ def package_sources() -> bytes:
     return _sources
 
 
+def sources_digest() -> str:
+    """The digest of :func:`package_sources` (hex): what names a cache entry made for this very package."""
+    return package_sources().hex()[:24]
+
+
+def write_atomic(path: Path, data: bytes) -> bool:
+    """Write ``path`` through a temporary file renamed into place (a killed process leaves none half-written);
+    False where it cannot be written."""
+    import tempfile
+
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+    except OSError:
+        return False
+    return True
+
+
 def _numba_dir() -> Path:
     import importlib.util
 
     return Path(importlib.util.find_spec("numba").origin).parent  # found, not imported
 
 
-def digest(qualname: str, signature: str, libraries: tuple[str, ...] = ()) -> str:
-    """The digest naming one function's object: see the module's docstring for what goes in."""
+def _target(generic: bool) -> tuple[str, str]:
+    """The CPU numba compiles for and its features, as numba's configuration reads them (``NUMBA_CPU_NAME``,
+    ``NUMBA_CPU_FEATURES``; none for the generic CPU), or the generic CPU's."""
+    import llvmlite.binding as llvm
+
+    name = "generic" if generic else os.environ.get("NUMBA_CPU_NAME") or llvm.get_host_cpu_name()
+    features = None if generic else os.environ.get("NUMBA_CPU_FEATURES")
+    if features is None:
+        features = "" if name.lower() == "generic" else llvm.get_host_cpu_features().flatten()
+    return name, features
+
+
+def digest(qualname: str, signature: str, libraries: tuple[str, ...] = (), generic: bool = False) -> str:
+    """The digest naming one function's object: see the module's docstring for what goes in. ``generic``: for
+    the generic CPU of this architecture (the objects a wheel ships), not the one numba compiles for here."""
     import llvmlite
     import llvmlite.binding as llvm
 
     h = hashlib.sha256()
+    python = f"{sys.implementation.name} {sys.version_info[0]}.{sys.version_info[1]}"  # the C API's version
     for part in (str(FORMAT), qualname, signature, *(Path(lib).name for lib in libraries),
-                 (_numba_dir() / "_version.py").read_text(), llvmlite.__version__, sys.version,
-                 llvm.get_process_triple(), llvm.get_host_cpu_name(), llvm.get_host_cpu_features().flatten()):
+                 (_numba_dir() / "_version.py").read_text(), llvmlite.__version__, python,
+                 llvm.get_process_triple(), *_target(generic)):
         h.update(part.encode() + b"\0")
     h.update(package_sources())
     return h.hexdigest()[:24]
 
 
-def _object_path(qualname: str, key: str) -> Path:
-    return cache_dir() / "native" / f"{qualname}-{key}.o"
+SHIPPED = _PACKAGE / "_ahead"  # a wheel's objects for the generic CPU (hatch_build.py), read-only
+
+
+def _object_path(qualname: str, key: str, folder: Path | None = None) -> Path:
+    return (folder or cache_dir() / "native") / f"{qualname}-{key}.o"
 
 
 def _ctype(signature: str):
@@ -130,9 +176,20 @@ def _linker():
 
 def load(qualname: str, signature: str, libraries: tuple[str, ...], c_signature: str | None = None
          ) -> NativeFunction | None:
-    """The function from its object in the cache, or None where there is none (or it does not load).
-    ``c_signature``: its C signature where ``signature`` (what the digest takes) is another."""
-    path = _object_path(qualname, digest(qualname, signature, libraries))
+    """The function from its object in the user cache, else from the objects a wheel shipped (for the generic
+    CPU), or None where neither has one that loads. ``c_signature``: its C signature where ``signature`` (what
+    the digest takes) is another."""
+    for path in (_object_path(qualname, digest(qualname, signature, libraries)),
+                 _object_path(qualname, digest(qualname, signature, libraries, generic=True), SHIPPED)):
+        if (found := _load_object(path, libraries)) is not None:
+            note, address = found
+            loaded[qualname] = path
+            return NativeFunction(qualname, address, _ctype(c_signature or signature), path, note)
+    return None
+
+
+def _load_object(path: Path, libraries: tuple[str, ...]) -> tuple[dict, int] | None:
+    """The note and the function's address of the object at ``path``, or None (none, damaged or foreign)."""
     meta = path.with_suffix(".json")
     if not (path.is_file() and meta.is_file()):
         return None
@@ -150,11 +207,8 @@ def load(qualname: str, signature: str, libraries: tuple[str, ...], c_signature:
         engine.finalize_object()
         address = engine.get_function_address(note["symbol"])
     except (OSError, ValueError, KeyError, TypeError, RuntimeError):
-        return None  # damaged or foreign: compiled again and replaced by the caller
-    if not address:
-        return None
-    loaded[qualname] = path
-    return NativeFunction(qualname, address, _ctype(c_signature or signature), path, note)
+        return None  # compiled again (and replaced in the user cache) by the caller
+    return (note, address) if address else None
 
 
 # A function called from Python with arrays and numbers (a controller's update, ``njit(any_layout=True)``) is

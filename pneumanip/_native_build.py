@@ -6,12 +6,10 @@ Only a process that compiles imports this module (and numba); one that loads obj
 
 import hashlib
 import json
-import os
 import sys
-import tempfile
 from pathlib import Path
 
-from pneumanip._native import NativeCall, _object_path, _signature, _words, digest
+from pneumanip._native import NativeCall, _object_path, _signature, _target, _words, digest, write_atomic
 
 
 def save(qualname: str, signature: str, libraries: tuple[str, ...], cfunc, returns: str | None = None
@@ -22,27 +20,16 @@ def save(qualname: str, signature: str, libraries: tuple[str, ...], cfunc, retur
     obj = library._codegen._tm.emit_object(library._final_module)  # the whole module: every callee linked in
     path = _object_path(qualname, digest(qualname, signature, libraries))
     import llvmlite
-    import llvmlite.binding as llvm
     import numba
 
     note = {"symbol": cfunc.native_name, "function": qualname, "signature": signature,
             "sha256": hashlib.sha256(obj).hexdigest(), "returns": returns,
             "made_by": f"pneumanip {_version()} with numba {numba.__version__}, llvmlite {llvmlite.__version__}, "
                        f"Python {sys.version.split()[0]}",
-            "cpu": llvm.get_host_cpu_name(),
+            "cpu": " ".join(part for part in _target(False) if part),  # name and features numba compiled for
             "libraries": [Path(lib).name for lib in libraries]}
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        for target, data in ((path.with_suffix(".json"), json.dumps(note, indent=1).encode()), (path, obj)):
-            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
-            try:
-                with os.fdopen(fd, "wb") as f:
-                    f.write(data)
-                os.replace(tmp, target)  # the object last: a note without its object is never read
-            except BaseException:
-                Path(tmp).unlink(missing_ok=True)
-                raise
-    except OSError:
+    # the note first, the object last: a note without its object is never read
+    if not (write_atomic(path.with_suffix(".json"), json.dumps(note, indent=1).encode()) and write_atomic(path, obj)):
         return None
     return path
 

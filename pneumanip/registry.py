@@ -14,7 +14,6 @@ axis (and its ``scenes``, if it names any); its parameter dataclass joins the sc
 under its name, so ``--set my-ctrl.gain=...`` and ``tune`` reach it.
 """
 
-import copy
 import importlib
 from collections.abc import Callable
 from importlib import metadata
@@ -28,24 +27,6 @@ _BUILTIN_CONTROLLERS = ("pneumanip.controllers.twophase", "pneumanip.controllers
                         "pneumanip.controllers.arm", "pneumanip.controllers.replay")
 
 _GROUPS = ("pneumanip.scenes", "pneumanip.controllers")
-_BUILTIN_LISTING = (
-    # scene_listing() without a registered plugin: what the built-in scenes and controllers give, so that listing
-    # them imports no scene or controller module (numpy, the controllers' kernels). tests/test_registry.py checks it
-    # against the scenes themselves: a change to a built-in scene or controller that changes it fails there.
-    {"name": "gantry", "description": "five-DOF pneumatic gantry, the seed's 125 mm X move on the Origa P210",
-     "axes": [{"name": "x", "unit": "m"}, {"name": "y", "unit": "m"}, {"name": "z", "unit": "m"},
-              {"name": "rot", "unit": "rad"}, {"name": "grip", "unit": "m"}],
-     "controllers": ["two-phase", "servo", "trajectory", "replay"], "default_controller": "two-phase"},
-    {"name": "gantry-pick",
-     "description": "five-axis pick and place of a brick along the X stroke (servo on X, end stops elsewhere)",
-     "axes": [{"name": "x", "unit": "m"}, {"name": "y", "unit": "m"}, {"name": "z", "unit": "m"},
-              {"name": "rot", "unit": "rad"}, {"name": "grip", "unit": "m"}],
-     "controllers": ["servo", "trajectory", "two-phase", "replay"], "default_controller": "servo"},
-    {"name": "tsiclon", "description": "Tsiclon-style pneumatic angle manipulator, the seed's LQR, a 30 degree move",
-     "axes": [{"name": "arm", "unit": "rad"}],
-     "controllers": ["lqr", "lqr-nonlinear", "lqr-observer", "replay"], "default_controller": "lqr"},
-)
-
 _scenes: dict[str, Callable] = {}
 _controllers: dict = {}
 _from_plugins: set[tuple[str, str]] = set()  # ("scene" | "controller", name) registered by entry points
@@ -138,12 +119,25 @@ def listing(scene) -> dict:
 def scene_listing() -> list[dict]:
     """:func:`listing` of every registered scene, by name.
 
-    While nothing but the built-in scenes and controllers can be registered (no entry point of either group,
-    none registered in-process), it is ``_BUILTIN_LISTING``, and no scene is imported.
+    Before any scene or controller is registered in the process and without entry points of either group, it
+    is read from pneumanip's user cache where it was written for this very package (its file named by the
+    digest of every source file, :func:`pneumanip._native.sources_digest`), so no scene module (numpy, the
+    controllers' kernels) is imported; else, and the first time, the scenes give it.
     """
-    if not _scenes and not _controllers and not any(metadata.entry_points(group=g) for g in _GROUPS):
-        return copy.deepcopy(list(_BUILTIN_LISTING))
-    return [listing(get_scene(n)) for n in scene_names()]
+    if _scenes or _controllers or any(metadata.entry_points(group=g) for g in _GROUPS):
+        return [listing(get_scene(n)) for n in scene_names()]
+    import json
+
+    from pneumanip import _native
+
+    path = _native.cache_dir() / f"listing-{_native.sources_digest()}.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        pass
+    scenes = [listing(get_scene(n)) for n in scene_names()]
+    _native.write_atomic(path, json.dumps(scenes).encode())  # where it cannot be written, the next lists them again
+    return scenes
 
 
 def _check_scene_file(name: str) -> None:

@@ -78,13 +78,11 @@ def test_a_plugin_may_not_take_a_builtin_name(monkeypatch):
     registry.reload_plugins()
 
 
-def test_the_builtin_listing_is_what_the_scenes_and_controllers_give():
-    """``pneumanip scenes`` without plugins prints ``registry._BUILTIN_LISTING``: it must be what every built-in
-    scene and the controllers that fit it give (a change to one that changes it fails here: update the listing)."""
+def test_the_listing_in_a_process_that_looked_scenes_up_is_what_they_give():
+    """Once scenes are registered in the process the listing is looked up (the kept one: tests/test_startup.py)."""
     registry.reload_plugins()
     assert not registry._from_plugins
-    assert list(registry._BUILTIN_LISTING) == [registry.listing(get_scene(n)) for n in scene_names()]
-    assert registry.scene_listing() == list(registry._BUILTIN_LISTING)
+    assert registry.scene_listing() == [registry.listing(get_scene(n)) for n in scene_names()]
 
 
 def test_the_listing_has_a_plugin_scene_and_the_builtin_scenes_its_controller_fits(plugin):

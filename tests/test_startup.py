@@ -23,7 +23,8 @@ def _prefixed(modules: set[str], *prefixes: str) -> list[str]:
     return sorted(m for m in modules if any(m == p or m.startswith(p + ".") for p in prefixes))
 
 
-def test_listing_scenes_imports_no_kernel_numba_mujoco_numpy_or_scene():
+def test_listing_scenes_imports_no_kernel_numba_mujoco_numpy_or_scene(tmp_path):
+    """The first listing looks the scenes up and keeps what they give in the user cache; later ones read it."""
     code = ("from pneumanip.cli import main\n"
             "import contextlib, io\n"
             "out = io.StringIO()\n"
@@ -31,19 +32,26 @@ def test_listing_scenes_imports_no_kernel_numba_mujoco_numpy_or_scene():
             "    code = main(['scenes', '--json'])\n"
             "assert code == 0, code\n"
             "print(out.getvalue())")
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    lines = subprocess.run([sys.executable, "-c", code + "\nimport json, sys\nprint(json.dumps(sorted(sys.modules)))"],
-                           capture_output=True, text=True, env=env, check=True, timeout=300).stdout.splitlines()
-    mods = set(json.loads(lines[-1]))
-    assert _prefixed(mods, "numba", "mujoco", "numpy", "scipy", "control", "pneumanip.actuators",
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PNEUMANIP_CACHE_DIR": str(tmp_path)}
+    runs = []
+    for k in range(3):
+        if k == 2:  # a damaged kept listing: looked up again
+            next(tmp_path.glob("listing-*.json")).write_text('{"scenes": [')
+        lines = subprocess.run([sys.executable, "-c", code + "\nimport json, sys\nprint(json.dumps(sorted(sys.modules)))"],
+                               capture_output=True, text=True, env=env, check=True, timeout=300).stdout.splitlines()
+        runs.append((json.loads(lines[0]), set(json.loads(lines[-1]))))
+    assert "pneumanip.scenes.gantry" in runs[0][1]  # the first looked them up
+    assert _prefixed(runs[1][1], "numba", "mujoco", "numpy", "scipy", "control", "pneumanip.actuators",
                      "pneumanip.controllers", "pneumanip.scenes", "pneumanip.sim") == []
-    # it did list them, as the scenes themselves give them (looked up here, in this process)
+    assert len(list(tmp_path.glob("listing-*.json"))) == 1
+    # both listed them as the scenes themselves give them (looked up here, in this process)
     from pneumanip import registry
 
     registry.reload_plugins()
     assert not registry._from_plugins
     want = [registry.listing(registry.get_scene(n)) for n in registry.scene_names()]
-    assert json.loads(lines[0]) == {"scenes": want}
+    assert runs[0][0] == runs[1][0] == runs[2][0] == {"scenes": want}
+    assert "pneumanip.scenes.gantry" in runs[2][1]
 
 
 def test_the_package_and_the_command_line_import_no_metadata_or_numpy_until_asked_for_the_version():

@@ -1,5 +1,5 @@
 """The ``pneumanip`` command: list scenes, run one headless, sweep it, tune it, linearise an axis, plot a run or
-a sweep.
+a sweep, compile the kernels ahead.
 
 Exit status: 0 success; 2 bad usage or input (one line on stderr, no
 traceback, nothing written); 1 the simulation failed (diverged, or a MuJoCo
@@ -24,6 +24,7 @@ from pneumanip.cli.common import (
     stop_signals,
     stop_status,
 )
+from pneumanip.cli.compile import add_compile_parser, cmd_compile
 from pneumanip.cli.identify import cmd_excite, cmd_identify
 from pneumanip.cli.limit import add_limit_parser, cmd_limit
 from pneumanip.cli.linearise import add_linearise_parser, cmd_linearise
@@ -122,6 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_limit_parser(sub)
     add_linearise_parser(sub)
+    add_compile_parser(sub)
 
     t = sub.add_parser("tune", help="experimental optimisation of a controller on the simulator")
     t.add_argument("scene")
@@ -156,7 +158,7 @@ def _main(argv) -> int:
             args = build_parser().parse_args(argv)
             args.argv = argv
             check_arguments(args)
-            return {"scenes": cmd_scenes, "run": cmd_run, "sweep": cmd_sweep, "tune": cmd_tune,
+            return {"scenes": cmd_scenes, "compile": cmd_compile, "run": cmd_run, "sweep": cmd_sweep, "tune": cmd_tune,
                     "sensitivity": cmd_sensitivity, "excite": cmd_excite, "identify": cmd_identify,
                     "limit": cmd_limit, "linearise": cmd_linearise,
                     "plot": plot.cmd_plot}[args.command](args)
