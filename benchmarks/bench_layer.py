@@ -13,6 +13,10 @@ The rows of issue 17, each over ``--repeat`` rounds (a range, since the machine 
    interpreter starting and importing mujoco;
 5. with ``--sweep``: 1000 gantry moves of 2 s (Monte Carlo, servo, benchmarks/bench_sweep.py).
 
+Both sides step with MuJoCo's stage timers off (``pneumanip.sim.stage_timers_off``, as ``episode.run``
+steps): the ratios compare the same MuJoCo work. Bare MuJoCo with its timers on, as it comes, is shown
+beside them.
+
 Run: ``.venv/bin/python benchmarks/bench_layer.py [--quick] [--repeat 3] [--sweep] [--json out.json]``;
 prints a table and one JSON object.
 """
@@ -32,7 +36,7 @@ from pneumanip import mjcf
 from pneumanip.episode import run, start_episode
 from pneumanip.registry import get_scene
 from pneumanip.scenes.gantry import gantry_drives
-from pneumanip.sim import Simulation
+from pneumanip.sim import Simulation, stage_timers_off
 
 
 def best_of(fn, repeat=3):
@@ -60,8 +64,11 @@ def bench_single(nstep: int) -> dict:
         sim.step(nstep)
         return time.perf_counter() - t
 
-    tb, tl = best_of(bare), best_of(layered)
-    return {"bare_steps_per_s": nstep / tb, "layer_steps_per_s": nstep / tl, "ratio": tl / tb}
+    td = best_of(bare)  # MuJoCo as it comes: its stage timers on
+    with stage_timers_off():  # as pneumanip steps (episode.run), and bare MuJoCo likewise
+        tb, tl = best_of(bare), best_of(layered)
+    return {"bare_steps_per_s": nstep / tb, "layer_steps_per_s": nstep / tl, "ratio": tl / tb,
+            "bare_timed_steps_per_s": nstep / td}
 
 
 def bench_batch(nsim: int, nstep: int) -> dict:
@@ -88,11 +95,13 @@ def bench_batch(nsim: int, nstep: int) -> dict:
             ep.control_period()
         return time.perf_counter() - t
 
-    tb, tf = np.inf, np.inf
+    tb, tf, td = np.inf, np.inf, np.inf
     for _ in range(3):
-        tb, tf = min(tb, bare()), min(tf, full())
+        td = min(td, bare())  # MuJoCo's stage timers on, as it comes
+        with stage_timers_off():  # as pneumanip steps, and bare MuJoCo likewise
+            tb, tf = min(tb, bare()), min(tf, full())
     return {"nsim": nsim, "bare_sim_steps_per_s": nsim * nstep / tb, "full_sim_steps_per_s": nsim * nstep / tf,
-            "ratio": tf / tb}
+            "ratio": tf / tb, "bare_timed_sim_steps_per_s": nsim * nstep / td}
 
 
 def bench_run() -> dict:
@@ -103,18 +112,26 @@ def bench_run() -> dict:
     t = time.perf_counter()
     for _ in range(2000):
         mujoco.mj_step(model, data)
-    bare = 2.0 / (time.perf_counter() - t)
+    timed = 2.0 / (time.perf_counter() - t)  # MuJoCo's stage timers on, as it comes
+    mujoco.mj_resetData(model, data)
+    with stage_timers_off():  # as episode.run steps
+        t = time.perf_counter()
+        for _ in range(2000):
+            mujoco.mj_step(model, data)
+        bare = 2.0 / (time.perf_counter() - t)
     # bare MuJoCo again, with the friction loss the layer writes (its constraint rows cost the solver): the
     # model as the layer leaves it after the same run, stepped from the same start without the layer
     sim = scene.build([scene.tree()], seeds=np.arange(1))
     sim.step(2000)
     data = mujoco.MjData(sim.model)
     mujoco.mj_resetDataKeyframe(sim.model, data, sim._key)
-    t = time.perf_counter()
-    for _ in range(2000):
-        mujoco.mj_step(sim.model, data)
+    with stage_timers_off():
+        t = time.perf_counter()
+        for _ in range(2000):
+            mujoco.mj_step(sim.model, data)
+        friction = 2.0 / (time.perf_counter() - t)
     return {"run_realtime_factor": r.realtime_factor, "bare_realtime_factor": bare,
-            "bare_with_friction_realtime_factor": 2.0 / (time.perf_counter() - t)}
+            "bare_with_friction_realtime_factor": friction, "bare_timed_realtime_factor": timed}
 
 
 def process_seconds(args: list[str], repeat: int) -> float:
@@ -175,15 +192,18 @@ def main():
     sa = [r["single_axis"] for r in rounds]
     rows = [("single axis, one simulation, 1 ms: layer + mj_step / bare mj_step", [s["ratio"] for s in sa],
              f"{_range([s['layer_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k against "
-             f"{_range([s['bare_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k steps/s")]
+             f"{_range([s['bare_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k steps/s (with MuJoCo's stage timers "
+             f"{_range([s['bare_timed_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k)")]
     for k, n in enumerate((1, 64, 1024)):
         b = [r["gantry_batch"][k] for r in rounds]
         rows.append((f"gantry batch N = {n}: layer + controllers / bare Batch.step", [x["ratio"] for x in b],
                      f"{_range([x['full_sim_steps_per_s'] / 1e3 for x in b], '{:.0f}')}k against "
-                     f"{_range([x['bare_sim_steps_per_s'] / 1e3 for x in b], '{:.0f}')}k sim-steps/s"))
+                     f"{_range([x['bare_sim_steps_per_s'] / 1e3 for x in b], '{:.0f}')}k sim-steps/s (timers on "
+                     f"{_range([x['bare_timed_sim_steps_per_s'] / 1e3 for x in b], '{:.0f}')}k)"))
     rows.append(("one 2 s gantry run (loop), x real time", [r["run_realtime_factor"] for r in rounds],
                  f"bare MuJoCo {_range([r['bare_realtime_factor'] for r in rounds], '{:.0f}')}x, with the layer's "
-                 f"friction loss {_range([r['bare_with_friction_realtime_factor'] for r in rounds], '{:.0f}')}x"))
+                 f"friction loss {_range([r['bare_with_friction_realtime_factor'] for r in rounds], '{:.0f}')}x; "
+                 f"with MuJoCo's stage timers {_range([r['bare_timed_realtime_factor'] for r in rounds], '{:.0f}')}x"))
     rows.append(("pneumanip run gantry, whole process (warm), s", [r["run_gantry_s"] for r in rounds],
                  f"python -c 'import mujoco' {_range([r['import_mujoco_s'] for r in rounds])} s"))
     rows.append(("pneumanip scenes, whole process, s", [r["scenes_s"] for r in rounds],

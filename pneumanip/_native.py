@@ -174,6 +174,16 @@ def _linker():
     return _engine
 
 
+def from_ir(name: str, ir: str, signature: str) -> NativeFunction:
+    """A C function written in LLVM IR (a few lines; compiled here by llvmlite, in about a millisecond)."""
+    import llvmlite.binding as llvm
+
+    engine = _linker()
+    engine.add_module(llvm.parse_assembly(ir))
+    engine.finalize_object()
+    return NativeFunction(name, engine.get_function_address(name), _ctype(signature), Path("<ir>"), {})
+
+
 def load(qualname: str, signature: str, libraries: tuple[str, ...], c_signature: str | None = None
          ) -> NativeFunction | None:
     """The function from its object in the user cache, else from the objects a wheel shipped (for the generic

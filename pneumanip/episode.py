@@ -293,33 +293,38 @@ def run(
     extremes = PressureExtremes(sim.layer)
     wall0 = _time.perf_counter()
     tick = max(1, ncontrol // 100)
+    from pneumanip.sim import stage_timers_off
+
+    # MuJoCo's stage timers cost a sixth of its step; a live viewer (watch) may show them
+    timers = contextlib.nullcontext() if watch is not None else stage_timers_off()
     try:
         stopped = watch is not None and not watch(sim, sim.time)
         wall0 = _time.perf_counter()  # a viewer's window opening is not the run's time
-        for c in range(0 if stopped else ncontrol):
-            ep.control_period()
-            n_done = c + 1
-            if row == rows - 1:  # the block is full: fold it into the metrics, keep its last sample as the first
-                acc.fold(t_log, pos)
-                t_log[0], pos[0], row = t_log[row], pos[row], 0
-            row += 1
-            t_log[row] = sim.time
-            pos[row] = sim.qpos[:, qidx]
-            if recorder is not None:
-                try:
-                    recorder.log(sim=sim, t=sim.time, position=pos[row], controllers=ctrls)
-                except OSError as exc:  # the output failed, not the run: go on without it
-                    output_error = _output_error(exc)
-                    with contextlib.suppress(Exception):
-                        recorder.close()
-                    recorder = None
-            if n_done % tick == 0:
-                extremes.sample(sim.layer)
-                if progress is not None:
-                    progress(n_done / ncontrol)
-            if watch is not None and not watch(sim, sim.time):
-                stopped = True
-                break
+        with timers:
+            for c in range(0 if stopped else ncontrol):
+                ep.control_period()
+                n_done = c + 1
+                if row == rows - 1:  # the block is full: fold it into the metrics, its last sample the first
+                    acc.fold(t_log, pos)
+                    t_log[0], pos[0], row = t_log[row], pos[row], 0
+                row += 1
+                t_log[row] = sim.time
+                pos[row] = sim.qpos[:, qidx]
+                if recorder is not None:
+                    try:
+                        recorder.log(sim=sim, t=sim.time, position=pos[row], controllers=ctrls)
+                    except OSError as exc:  # the output failed, not the run: go on without it
+                        output_error = _output_error(exc)
+                        with contextlib.suppress(Exception):
+                            recorder.close()
+                        recorder = None
+                if n_done % tick == 0:
+                    extremes.sample(sim.layer)
+                    if progress is not None:
+                        progress(n_done / ncontrol)
+                if watch is not None and not watch(sim, sim.time):
+                    stopped = True
+                    break
         sim.check_warnings()
     except SimulationDiverged as exc:
         error, failed = str(exc), exc.sim

@@ -18,6 +18,7 @@ batch equals its simulations run one at a time, bit for bit. Both paths expose
 the same ``(nsim, ...)`` arrays, so everything above this module is one code path.
 """
 
+import contextlib
 import copy
 
 import mujoco
@@ -38,6 +39,34 @@ _FATAL = [
     mujoco.mjtWarning.mjWARN_CNSTRFULL,
     mujoco.mjtWarning.mjWARN_CONTACTFULL,
 ]
+
+
+_zero_clock = None
+
+
+@contextlib.contextmanager
+def stage_timers_off():
+    """MuJoCo's stage timers off while the block steps: the physics is the same, ``d.timer`` reads zero.
+
+    MuJoCo 4 times every stage of each step with its own clock (``d.timer``), about 30 clock reads per
+    ``mj_step``: 0.75 us of the gantry's 4.7 us and of bench.xml's 2.2 us on this project's machine
+    (benchmarks/bench_layer.py). Here its clock (``mjcb_time``) is a C function returning 0 until the block
+    ends. A clock already set (the user's own) is left as it is; the batch's threads read the same one.
+    """
+    global _zero_clock
+    if mujoco.get_mjcb_time() is not None:
+        yield
+        return
+    if _zero_clock is None:
+        from pneumanip import _native
+
+        _zero_clock = _native.from_ir("pneumanip_zero_clock", "define double @pneumanip_zero_clock() {\n"
+                                      "  ret double 0.0\n}\n", "float64()").ctypes
+    mujoco.set_mjcb_time(_zero_clock)
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_time(None)
 
 
 class Simulation:

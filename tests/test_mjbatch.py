@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from mujoco import batch as mjbatch
 
+from pneumanip import mjcf
 from pneumanip._mjbatch import CBatch, field_offsets
 from pneumanip.errors import ConfigError
 from pneumanip.registry import get_scene
@@ -91,3 +92,35 @@ def test_a_python_physics_callback_is_refused_in_one_line():
             CBatch(model, 2)
     finally:
         mujoco.set_mjcb_control(previous)
+
+
+def test_stage_timers_off_changes_no_physics_and_leaves_a_users_clock_alone():
+    """pneumanip.sim.stage_timers_off: MuJoCo's stage timers read zero inside, the state is the same bit for bit
+    (oracle: the same steps with MuJoCo's own clock), and a clock the user set is neither replaced nor unset."""
+    from pneumanip.sim import stage_timers_off
+
+    model = mjcf.load("bench", "bench.xml")
+    timed, untimed = mujoco.MjData(model), mujoco.MjData(model)
+    timed.ctrl[:] = untimed.ctrl[:] = 20.0
+    for _ in range(200):
+        mujoco.mj_step(model, timed)
+    with stage_timers_off():
+        assert mujoco.get_mjcb_time() is not None
+        for _ in range(200):
+            mujoco.mj_step(model, untimed)
+    assert mujoco.get_mjcb_time() is None
+    step = mujoco.mjtTimer.mjTIMER_STEP
+    assert timed.timer[step].duration > 0.0 and untimed.timer[step].duration == 0.0
+    assert timed.timer[step].number == untimed.timer[step].number == 200
+    np.testing.assert_array_equal(timed.qpos, untimed.qpos)
+    np.testing.assert_array_equal(timed.qvel, untimed.qvel)
+    assert np.any(timed.qpos != 0.0)
+
+    users = ctypes.CFUNCTYPE(ctypes.c_double)(lambda: 42.0)
+    mujoco.set_mjcb_time(users)
+    try:
+        with stage_timers_off():
+            mine = mujoco.get_mjcb_time()
+        assert mine is users and mujoco.get_mjcb_time() is users
+    finally:
+        mujoco.set_mjcb_time(None)

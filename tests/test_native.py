@@ -81,8 +81,11 @@ def test_a_damaged_object_is_compiled_again_and_replaced(two_runs, tmp_path):
     again = _run(damaged)
     assert again["two-phase"] == compiled["two-phase"] and again["servo"] == compiled["servo"]
     assert again["loaded"] == []  # none of the damaged ones was used
-    for f in (damaged / "native").glob("*.o"):
-        assert f.read_bytes() == (cache / "native" / f.name).read_bytes()  # the same object written again
+    import hashlib
+
+    for f in (damaged / "native").glob("*.o"):  # each written again, whole (numba's names may number differently)
+        note = json.loads(f.with_suffix(".json").read_text())
+        assert f.read_bytes()[:4] == b"\x7fELF" and hashlib.sha256(f.read_bytes()).hexdigest() == note["sha256"]
 
 
 def test_a_cache_that_cannot_be_written_costs_a_compile_not_the_run(two_runs, tmp_path):

@@ -33,8 +33,12 @@ from pneumanip.actuators.orifice import iso_edge
     THERMO, NPOLY, HA_WALL, T_WALL,
     F_STATIC, F_COULOMB, V_STRIBECK, B_VISC, F_SCALE, F_GEAR, GEAR, SIGMA0, SIGMA1, DELAY_B,
     H_CONV, AWALL_A, AWALL_B, PERIM,
+    SPOOL_DECAY, DECAY_DT, ROOT_SUP, ROOT_EXH,
     NPAR,
-) = range(51)
+) = range(55)
+# derived, packed with the rest (columns.py) so no step recomputes them: SPOOL_DECAY = exp(-DECAY_DT / TAU_SPOOL),
+# the spool's decay over one step of DECAY_DT (the timestep); ROOT_SUP, ROOT_EXH = sqrt(T_ISO6358 / T) of the
+# supply's and the exhaust's temperature, the ISO 6358 flow's temperature factor of air coming from them
 
 # columns of the per-drive index table
 I_ACT, I_POS, I_VEL, I_FKIND, I_FID, NIDX = range(6)
@@ -113,7 +117,8 @@ def _phi12(z):
 
 
 @njit(cache=True)
-def flow_substep(p, m, V, h, thermo, n, hA, Tw, p_s, T_s, C_s, p_e, T_e, C_e, b, msub, rlam, second=True):
+def flow_substep(p, m, V, h, thermo, n, hA, Tw, p_s, T_s, C_s, p_e, T_e, C_e, b, msub, rlam, second=True,
+                 root_s=-1.0, root_e=-1.0):
     """Advance one chamber at fixed volume ``V`` by ``h`` seconds of port flow.
 
     Two ports: a source (``p_s``, ``T_s``) through conductance ``C_s`` and a
@@ -130,12 +135,13 @@ def flow_substep(p, m, V, h, thermo, n, hA, Tw, p_s, T_s, C_s, p_e, T_e, C_e, b,
     ``h q + h^2 phi2 dq/dt``: the exponential Rosenbrock-Euler scheme with its
     second-order correction, exact to ``O(h^3)`` per substep. ``second=False``
     is the first-order scheme of before (outflow's temperature frozen in
-    ``J``, no remainder).
+    ``J``, no remainder). ``root_s``, ``root_e``: ``sqrt(T_ISO6358 / T)`` of the
+    ports' temperatures where the caller has them (negative: computed here).
     """
     im = 1.0 / m
     T = p * V * im / R_AIR
-    q1, d1, Tu1 = iso_edge(p_s, T_s, p, T, C_s, b, msub, rlam)
-    q2, d2, Tu2 = iso_edge(p_e, T_e, p, T, C_e, b, msub, rlam)
+    q1, d1, Tu1 = iso_edge(p_s, T_s, p, T, C_s, b, msub, rlam, root_s)
+    q2, d2, Tu2 = iso_edge(p_e, T_e, p, T, C_e, b, msub, rlam, root_e)
     # each port's flow: its derivatives at fixed mass (qp) and at fixed pressure (qm); outflow leaves at
     # the chamber's temperature T = p V / (m R), and the ISO flow goes as T^(-1/2)
     qp1, qm1, qp2, qm2 = d1, 0.0, d2, 0.0
@@ -291,7 +297,7 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
         cnt = p[COUNT]
         # 1. chambers from the previous call to t
         exact = (scheme & SPOOL_EXACT) != 0
-        decay = math.exp(-dt / p[TAU_SPOOL])
+        decay = p[SPOOL_DECAY] if dt == p[DECAY_DT] else math.exp(-dt / p[TAU_SPOOL])
         rho = p[TAU_SPOOL] / dt
         da, db = p[DELAY_STEPS], p[DELAY_B]
         if (scheme & DELAY_INTERP) == 0:
@@ -357,12 +363,12 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
                 pa, dsa, dea = flow_substep(
                     s[PA], s[MA], va, h, thermo, p[NPOLY], ha, p[T_WALL],
                     p[P_SUP], p[T_SUP], c_pa, p[P_EXH], p[T_EXH], c_ae,
-                    p[B_CRIT], p[M_SUB], p[R_LAM], flow2,
+                    p[B_CRIT], p[M_SUB], p[R_LAM], flow2, p[ROOT_SUP], p[ROOT_EXH],
                 )
                 pb, dsb, deb = flow_substep(
                     s[PB], s[MB], vb, h, thermo, p[NPOLY], hb, p[T_WALL],
                     p[P_SUP], p[T_SUP], c_pb, p[P_EXH], p[T_EXH], c_be,
-                    p[B_CRIT], p[M_SUB], p[R_LAM], flow2,
+                    p[B_CRIT], p[M_SUB], p[R_LAM], flow2, p[ROOT_SUP], p[ROOT_EXH],
                 )
                 s[PA] = pa
                 s[PB] = pb

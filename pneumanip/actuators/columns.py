@@ -16,6 +16,7 @@ import numpy as np
 from pneumanip._validate import did_you_mean
 from pneumanip.actuators import _kernel as K
 from pneumanip.actuators.drive import PneumaticDrive
+from pneumanip.actuators.orifice import T_ISO6358
 from pneumanip.actuators.valves import PROPORTIONAL
 from pneumanip.errors import ConfigError
 
@@ -74,6 +75,11 @@ COLUMNS: tuple[tuple[str, int, Callable], ...] = (
     ("gear", K.GEAR, lambda d, b: b.gear if b.joint_mode else 1.0),
     ("lugre_stiffness_n_m", K.SIGMA0, lambda d, b: d.friction.lugre_stiffness_n_m),
     ("lugre_damping_n_s_m", K.SIGMA1, lambda d, b: d.friction.lugre_damping_n_s_m),
+    # derived (what every step would compute alike; math's exp and sqrt, the kernel's own):
+    ("spool_decay_per_step", K.SPOOL_DECAY, lambda d, b: math.exp(-b.dt / d.valve.spool_time_constant_s)),
+    ("spool_decay_step_s", K.DECAY_DT, lambda d, b: b.dt),
+    ("supply_temperature_root", K.ROOT_SUP, lambda d, b: math.sqrt(T_ISO6358 / d.supply_temperature_k)),
+    ("exhaust_temperature_root", K.ROOT_EXH, lambda d, b: math.sqrt(T_ISO6358 / d.thermo.wall_temperature_k)),
 )
 PARAM_COLUMNS = {name: col for name, col, _ in COLUMNS}
 STRUCTURAL = ("valve_kind", "positions", "thermo", "line_a_delay_steps", "line_b_delay_steps")

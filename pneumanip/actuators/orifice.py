@@ -57,17 +57,19 @@ def iso_psi(r, b, m, r_lam):
 
 
 @njit(cache=True)
-def iso_edge(p_src, T_src, p_c, T_c, C, b, m, r_lam):
+def iso_edge(p_src, T_src, p_c, T_c, C, b, m, r_lam, root_src=-1.0):
     """Flow into a chamber from a source through an ISO 6358 restriction.
 
     Returns ``(q, dq/dp_c, T_up)``: mass flow in kg/s (positive into the
     chamber), its derivative with respect to the chamber pressure, and the
-    upstream temperature, which the energy balance needs.
+    upstream temperature, which the energy balance needs. ``root_src``:
+    ``sqrt(T_ISO6358 / T_src)`` where the caller has it (a supply's fixed
+    temperature), else negative.
     """
     if p_src >= p_c:
         r = p_c / p_src
         psi, dpsi = iso_psi(r, b, m, r_lam)
-        g = C * RHO_ISO6358 * math.sqrt(T_ISO6358 / T_src)
+        g = C * RHO_ISO6358 * (root_src if root_src >= 0.0 else math.sqrt(T_ISO6358 / T_src))
         return g * p_src * psi, g * dpsi, T_src
     r = p_src / p_c
     psi, dpsi = iso_psi(r, b, m, r_lam)
