@@ -1,7 +1,7 @@
 #!/bin/sh
 # First run after a wheel install, read-only, against warm runs (issue 17). Needs root (a read-only bind mount).
 # Usage: benchmarks/first_run.sh [PYTHON]   (PYTHON: an interpreter with pneumanip's dependencies; default python3)
-# The wheel goes into a fresh venv whose only other site directory is PYTHON's (a .pth line), its package
+# The wheel (built in this environment, so it ships the kernels compiled ahead: hatch_build.py) goes into a fresh venv whose only other site directory is PYTHON's (a .pth line), its package
 # directory is mounted read-only, and numba then caches in the user cache dir ($XDG_CACHE_HOME/numba), emptied first.
 set -e
 PY=${1:-python3}
@@ -17,10 +17,18 @@ trap 'umount "$SP/pneumanip"; rm -rf "$W"' EXIT
 cd "$W"
 for what in "first run" "warm" "warm" "warm"; do
   start=$(date +%s.%N)
-  env -u PYTHONPATH XDG_CACHE_HOME="$W/cache" "$W/venv/bin/python" -m pneumanip run gantry --no-progress >/dev/null 2>&1 || true
+  env -u PYTHONPATH XDG_CACHE_HOME="$W/cache" "$W/venv/bin/python" -m pneumanip run gantry --no-progress >/dev/null 2>&1
   echo "pneumanip run gantry, $what: $(echo "$(date +%s.%N) - $start" | bc) s"
 done
 start=$(date +%s.%N)
 env -u PYTHONPATH XDG_CACHE_HOME="$W/cache" "$W/venv/bin/python" -m pneumanip scenes >/dev/null
 echo "pneumanip scenes: $(echo "$(date +%s.%N) - $start" | bc) s"
 echo "numba cache: $(find "$W/cache" -name '*.nbi' | wc -l) index files in $W/cache/numba (none in the read-only package)"
+env -u PYTHONPATH XDG_CACHE_HOME="$W/cache" "$W/venv/bin/python" -c "
+import sys
+from pneumanip import _native
+from pneumanip.episode import run
+from pneumanip.registry import get_scene
+run(get_scene('gantry'), duration_s=0.01)
+print('a run in a fresh process: numba imported:', 'numba' in sys.modules, '; kernels loaded from:',
+      sorted({p.parent.name + '/' for p in _native.loaded.values()}))"

@@ -31,7 +31,22 @@ def save(qualname: str, signature: str, libraries: tuple[str, ...], cfunc, retur
     # the note first, the object last: a note without its object is never read
     if not (write_atomic(path.with_suffix(".json"), json.dumps(note, indent=1).encode()) and write_atomic(path, obj)):
         return None
+    _prune(path.parent, qualname)
     return path
+
+
+KEEP = 4  # objects kept per function: a few source trees or versions side by side (worktrees, a venv)
+
+
+def _prune(folder: Path, qualname: str) -> None:
+    """Remove all but the :data:`KEEP` newest objects of ``qualname`` (older sources' or versions' digests)."""
+    try:
+        old = sorted(folder.glob(f"{qualname}-*.o"), key=lambda p: p.stat().st_mtime, reverse=True)[KEEP:]
+        for obj in old:
+            obj.with_suffix(".json").unlink(missing_ok=True)  # the note first: an object without one is not read
+            obj.unlink(missing_ok=True)
+    except OSError:
+        pass  # another process pruned it first, or the folder is read-only: nothing lost either way
 
 
 def _version() -> str:

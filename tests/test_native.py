@@ -169,3 +169,38 @@ def test_the_digest_changes_with_the_package_sources_and_the_signature(monkeypat
     assert _native.digest("g", "void(intp)") != base
     monkeypatch.setattr(_native, "_sources", b"another package")
     assert _native.digest("f", "void(intp)") != base
+
+
+def test_a_function_keeps_its_newest_objects_only(tmp_path):
+    """Objects of older sources are removed as new ones are written; other functions' are not touched."""
+    import time
+
+    from pneumanip import _native_build
+
+    folder = tmp_path / "native"
+    folder.mkdir()
+    for k in range(_native_build.KEEP + 3):
+        for name in ("pkg.f", "pkg.g"):
+            (folder / f"{name}-{k:024d}.json").write_text("{}")
+            (folder / f"{name}-{k:024d}.o").write_bytes(b"\x7fELF")
+        time.sleep(0.01)  # distinct modification times
+    _native_build._prune(folder, "pkg.f")
+    kept = sorted(p.stem for p in folder.glob("pkg.f-*.o"))
+    assert kept == [f"pkg.f-{k:024d}" for k in range(3, _native_build.KEEP + 3)]  # the newest
+    assert sorted(p.stem for p in folder.glob("pkg.f-*.json")) == kept
+    assert len(list(folder.glob("pkg.g-*.o"))) == _native_build.KEEP + 3
+
+
+def test_pneumanip_compile_runs_every_scene_under_each_controller_and_keeps_the_objects(two_runs):
+    cache = two_runs[0]
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PNEUMANIP_CACHE_DIR": str(cache)}
+    out = subprocess.run([sys.executable, "-m", "pneumanip", "compile", "--json"], capture_output=True, text=True,
+                         env=env, timeout=900)
+    assert out.returncode == 0, out.stderr[-2000:]
+    info = json.loads(out.stdout)
+    from pneumanip.registry import get_scene, scene_names
+
+    want = [f"{n}/{c}" for n in scene_names() for c in get_scene(n).controllers if c != "replay"]
+    assert info["runs"] == want
+    assert "pneumanip.controllers.twophase._update" in info["loaded"]  # the module's first run wrote it
+    assert info["objects"] == len(list((cache / "native").glob("*.o"))) >= 7
