@@ -13,11 +13,44 @@ numba's cache lives beside the source (``__pycache__``) where that is writable a
 user-wide cache directory (numba's own fallback; ``NUMBA_CACHE_DIR`` overrides both).
 """
 
+import contextlib
 import functools
 import sys
 
 _lazies: list["Lazy"] = []
 _ready = False
+_made: list = []  # every numba dispatcher made here: their caches are set aside while code is compiled ahead
+_fresh = 0  # > 0 while code is compiled ahead (:func:`_compiling_ahead`): numba's own cache is not used
+
+
+def _numba(obj):
+    """``obj``, a numba dispatcher just made, recorded for :func:`_compiling_ahead`."""
+    _made.append(obj)
+    return obj
+
+
+def _cache_option(options: dict) -> dict:
+    return {**options, "cache": False} if _fresh and options.get("cache") else options
+
+
+@contextlib.contextmanager
+def _compiling_ahead():
+    """While code is compiled ahead: every numba function it calls compiles from its source, none loads from
+    numba's own cache, which keys on a function's own file only (a callee edited in another file would come
+    back stale from it, and then be kept in an object named by the new sources' digest)."""
+    global _fresh
+    from numba.core.caching import NullCache
+
+    swapped = [(d, d._cache) for d in _made if not isinstance(getattr(d, "_cache", None), (NullCache, type(None)))]
+    for d, _ in swapped:
+        d._cache = NullCache()
+    _fresh += 1
+    try:
+        yield
+    finally:
+        _fresh -= 1
+        for d, cache in swapped:
+            d._cache = cache
 
 
 class Lazy:
@@ -57,10 +90,11 @@ class Lazy:
         def relax(t):
             return t.copy(layout="A") if isinstance(t, types.Array) and t.layout != "A" else t
 
-        dispatcher = numba.njit(**self._options)(self.py_func)
-        dispatcher.compile(tuple(relax(numba.typeof(a)) for a in args))
-        dispatcher.disable_compile()  # later calls convert to that version (a C array to any layout)
-        native = None if kinds is None else _native_build.build_call(name, dispatcher, kinds, cache=True)
+        with _compiling_ahead() if kinds is not None else contextlib.nullcontext():
+            dispatcher = _numba(numba.njit(**_cache_option(self._options))(self.py_func))
+            dispatcher.compile(tuple(relax(numba.typeof(a)) for a in args))
+            dispatcher.disable_compile()  # later calls convert to that version (a C array to any layout)
+            native = None if kinds is None else _native_build.build_call(name, dispatcher, kinds, cache=True)
         self._real = dispatcher if native is None else native
         _rebind()
 
@@ -75,7 +109,7 @@ class Lazy:
 
         ready()
         if "_numba_dispatcher" not in vars(self):
-            self._numba_dispatcher = numba.njit(**self._options)(self.py_func)
+            self._numba_dispatcher = _numba(numba.njit(**_cache_option(self._options))(self.py_func))
         return types.Dispatcher(self._numba_dispatcher)
 
     def __getattr__(self, name):  # numba's own attributes (signatures, inspect_types, ...)
@@ -100,7 +134,9 @@ class Lazy:
 
             signatures, options = self._options
             make = numba.vectorize if self._kind == "vectorize" else numba.njit
-            self._real = make(signatures, **options)(self.py_func)
+            self._real = make(signatures, **_cache_option(options))(self.py_func)
+            if self._kind != "vectorize":
+                _numba(self._real)
             _rebind()
 
 
@@ -121,7 +157,8 @@ def _c_function(lazy: Lazy):
 
     if lazy._before is not None:  # what its compiled code needs bound first (MuJoCo's C functions)
         lazy._before()
-    function = numba.cfunc(signature, cache=False, **options)(lazy.py_func)  # the object below is its cache
+    with _compiling_ahead() if cache else contextlib.nullcontext():
+        function = numba.cfunc(signature, cache=False, **options)(lazy.py_func)  # the object below is its cache
     if cache:
         from pneumanip import _native_build
 
@@ -151,7 +188,7 @@ def ready() -> None:
     _ready = True
     for lazy in _lazies:
         if lazy._kind == "njit":
-            lazy._real = numba.njit(**lazy._options)(lazy.py_func)
+            lazy._real = _numba(numba.njit(**lazy._options)(lazy.py_func))
     _rebind()
 
 
@@ -187,7 +224,7 @@ def njit(signature: str | None = None, *, any_layout: bool = False, before=None,
         if _ready:
             import numba
 
-            return numba.njit(**options)(func)
+            return _numba(numba.njit(**_cache_option(options))(func))
         lazy = Lazy(func, "njit", options)
         _lazies.append(lazy)
         return lazy

@@ -300,8 +300,10 @@ class NativeCall:
     def _numba_type_(self):
         from numba import njit, types
 
+        from pneumanip import _jit
+
         if self._dispatcher is None:
-            self._dispatcher = njit(cache=True)(self.py_func)
+            self._dispatcher = _jit._numba(njit(**_jit._cache_option({"cache": True}))(self.py_func))
         return types.Dispatcher(self._dispatcher)
 
     def _pack(self, i: int, at: int, a) -> None:

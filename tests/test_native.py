@@ -204,3 +204,29 @@ def test_pneumanip_compile_runs_every_scene_under_each_controller_and_keeps_the_
     assert info["runs"] == want
     assert "pneumanip.controllers.twophase._update" in info["loaded"]  # the module's first run wrote it
     assert info["objects"] == len(list((cache / "native").glob("*.o"))) >= 7
+
+
+def test_compiling_ahead_reads_nothing_from_numbas_own_cache(tmp_path):
+    """numba's cache keys on a function's own file, so a callee edited in another file would load stale: while
+    objects are built, no numba function may load from it (numba's cache is warm here, ours empty)."""
+    code = ("import json, numba.core.caching as caching\n"
+            "from pneumanip import _jit\n"
+            "loads = []\n"
+            "real = caching.Cache.load_overload\n"
+            "def load(self, sig, target):\n"
+            "    got = real(self, sig, target)\n"
+            "    loads.append((self._name, _jit._fresh, got is not None))\n"
+            "    return got\n"
+            "caching.Cache.load_overload = load\n"
+            "from pneumanip.episode import run\nfrom pneumanip.registry import get_scene\n"
+            "for c in ('servo', 'trajectory'):\n"
+            "    assert run(get_scene('gantry'), controller=c, duration_s=0.01).error is None\n"
+            "print(json.dumps(loads))")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PNEUMANIP_CACHE_DIR": str(tmp_path)}
+    for _ in range(2):  # the first fills numba's cache where it is empty (its functions outside the objects)
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=900)
+        assert out.returncode == 0, out.stderr[-2000:]
+        env["PNEUMANIP_CACHE_DIR"] = str(tmp_path / "again")  # the second builds every object afresh again
+    loads = json.loads(out.stdout.splitlines()[-1])
+    assert list((tmp_path / "again" / "native").glob("*steps_with_mujoco*.o"))
+    assert [name for name, fresh, _ in loads if fresh] == []

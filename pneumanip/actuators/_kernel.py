@@ -10,8 +10,11 @@ This module is over 400 lines because numba's cache checks only the file of a co
 a function the step calls, kept in another module, can change without the cached step being
 recompiled (a flow substep split out into its own file did, and a single simulation and a batch,
 compiled at different times, then differed in the last bits). So the step's own functions live
-here; the one it calls elsewhere, :func:`.orifice.iso_edge`, needs ``__pycache__``'s numba files
-removed when it is edited.
+here. The compiled loop a run uses (:func:`steps_with_mujoco`) is compiled ahead from every source
+afresh, never from numba's cache (:mod:`pneumanip._native`, ``_jit._compiling_ahead``); only the
+layer's Python :meth:`~.layer.PneumaticLayer.step` (linearisation, tests) still loads :func:`step`
+from numba's cache, which needs ``__pycache__``'s numba files removed when :func:`.orifice.iso_edge`,
+the one function it calls elsewhere, is edited.
 """
 
 import math
