@@ -36,11 +36,13 @@ import json
 import operator
 import os
 import sys
+import threading
 from pathlib import Path
 
 FORMAT = 1  # this module's way of writing objects; a change here changes every digest
 _PACKAGE = Path(__file__).parent
 _engine = None  # llvmlite's JIT linker, holding every loaded object's code for the life of the process
+_lock = threading.RLock()  # LLVM's linker is not thread-safe, and llvmlite's calls let other threads run
 _sources = None
 loaded: dict[str, Path] = {}  # function name -> the object file it was loaded from, in this process
 
@@ -178,10 +180,12 @@ def from_ir(name: str, ir: str, signature: str) -> NativeFunction:
     """A C function written in LLVM IR (a few lines; compiled here by llvmlite, in about a millisecond)."""
     import llvmlite.binding as llvm
 
-    engine = _linker()
-    engine.add_module(llvm.parse_assembly(ir))
-    engine.finalize_object()
-    return NativeFunction(name, engine.get_function_address(name), _ctype(signature), Path("<ir>"), {})
+    with _lock:
+        engine = _linker()
+        engine.add_module(llvm.parse_assembly(ir))
+        engine.finalize_object()
+        address = engine.get_function_address(name)
+    return NativeFunction(name, address, _ctype(signature), Path("<ir>"), {})
 
 
 def load(qualname: str, signature: str, libraries: tuple[str, ...], c_signature: str | None = None
@@ -210,12 +214,13 @@ def _load_object(path: Path, libraries: tuple[str, ...]) -> tuple[dict, int] | N
             return None  # LLVM's linker would crash the process on a damaged object, so it never sees one
         import llvmlite.binding as llvm
 
-        engine = _linker()
-        for library in libraries:
-            llvm.load_library_permanently(library)
-        engine.add_object_file(llvm.ObjectFileRef.from_data(obj))
-        engine.finalize_object()
-        address = engine.get_function_address(note["symbol"])
+        with _lock:
+            engine = _linker()
+            for library in libraries:
+                llvm.load_library_permanently(library)
+            engine.add_object_file(llvm.ObjectFileRef.from_data(obj))
+            engine.finalize_object()
+            address = engine.get_function_address(note["symbol"])
     except (OSError, ValueError, KeyError, TypeError, RuntimeError):
         return None  # compiled again (and replaced in the user cache) by the caller
     return (note, address) if address else None

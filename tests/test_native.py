@@ -230,3 +230,22 @@ def test_compiling_ahead_reads_nothing_from_numbas_own_cache(tmp_path):
     loads = json.loads(out.stdout.splitlines()[-1])
     assert list((tmp_path / "again" / "native").glob("*steps_with_mujoco*.o"))
     assert [name for name, fresh, _ in loads if fresh] == []
+
+
+def test_threads_that_load_the_objects_at_once_get_the_same_runs(two_runs):
+    """Four threads start gantry runs at once in a fresh process (its objects in the cache): one loads them
+    (LLVM's linker is not thread-safe), every run equals the others, bit for bit."""
+    code = ("import json, sys, threading\nfrom pneumanip.episode import run\nfrom pneumanip.registry import get_scene\n"
+            "out = {}\nscene = get_scene('gantry')\n"
+            "def one(k):\n"
+            "    r = run(scene, controller='servo', duration_s=0.2)\n"
+            "    out[k] = [float(m[0].final).hex() for m in r.metrics.values()]\n"
+            "ts = [threading.Thread(target=one, args=(k,)) for k in range(4)]\n"
+            "[t.start() for t in ts]; [t.join() for t in ts]\n"
+            "print(json.dumps({'runs': out, 'numba': 'numba' in sys.modules}))")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PNEUMANIP_CACHE_DIR": str(two_runs[0])}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    got = json.loads(out.stdout.splitlines()[-1])
+    runs = list(got["runs"].values())
+    assert len(runs) == 4 and all(r == runs[0] for r in runs) and not got["numba"]
