@@ -39,12 +39,18 @@ KEEP = 4  # objects kept per function: a few source trees or versions side by si
 
 
 def _prune(folder: Path, qualname: str) -> None:
-    """Remove all but the :data:`KEEP` newest objects of ``qualname`` (older sources' or versions' digests)."""
+    """Remove all but the :data:`KEEP` newest objects of ``qualname`` (older sources' or versions' digests), and
+    temporary files over an hour old (a process killed while writing)."""
+    import time
+
     try:
         old = sorted(folder.glob(f"{qualname}-*.o"), key=lambda p: p.stat().st_mtime, reverse=True)[KEEP:]
         for obj in old:
             obj.with_suffix(".json").unlink(missing_ok=True)  # the note first: an object without one is not read
             obj.unlink(missing_ok=True)
+        for tmp in folder.glob(".tmp-*"):
+            if tmp.stat().st_mtime < time.time() - 3600:
+                tmp.unlink(missing_ok=True)
     except OSError:
         pass  # another process pruned it first, or the folder is read-only: nothing lost either way
 

@@ -172,7 +172,8 @@ def test_the_digest_changes_with_the_package_sources_and_the_signature(monkeypat
 
 
 def test_a_function_keeps_its_newest_objects_only(tmp_path):
-    """Objects of older sources are removed as new ones are written; other functions' are not touched."""
+    """Objects of older sources are removed as new ones are written, and a killed writer's temporary file once
+    it is old; other functions' objects are not touched."""
     import time
 
     from pneumanip import _native_build
@@ -184,7 +185,11 @@ def test_a_function_keeps_its_newest_objects_only(tmp_path):
             (folder / f"{name}-{k:024d}.json").write_text("{}")
             (folder / f"{name}-{k:024d}.o").write_bytes(b"\x7fELF")
         time.sleep(0.01)  # distinct modification times
+    stale, fresh = folder / ".tmp-killed", folder / ".tmp-writing"
+    stale.write_bytes(b"half"), fresh.write_bytes(b"half")
+    os.utime(stale, (time.time() - 7200, time.time() - 7200))  # a process killed two hours ago
     _native_build._prune(folder, "pkg.f")
+    assert not stale.exists() and fresh.exists()  # another process may still be writing the fresh one
     kept = sorted(p.stem for p in folder.glob("pkg.f-*.o"))
     assert kept == [f"pkg.f-{k:024d}" for k in range(3, _native_build.KEEP + 3)]  # the newest
     assert sorted(p.stem for p in folder.glob("pkg.f-*.json")) == kept
