@@ -45,7 +45,6 @@ Run: ``.venv/bin/python benchmarks/bench_closed_loop.py [--repeat 3] [--json out
 
 import argparse
 import bisect
-import json
 import math
 import os
 import sys
@@ -59,6 +58,7 @@ from scipy.optimize import brentq
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 
 import reversing_move as RM  # noqa: E402
+from _made import write_results  # benchmarks/_made.py: how the results were made
 
 from pneumanip.actuators import orifice  # noqa: E402
 from pneumanip.actuators.air import K_AIR, P_ATM, R_AIR  # noqa: E402
@@ -495,10 +495,7 @@ def main():
                               solve_ivp_calls=ref_ncall),
                fine_check=dict(dt_s=1e-5, err_m=e_fine[0], final_diff_m=e_fine[2], within_1um_until_s=e_fine[3]),
                valve_check=valve_diff, rows=rows, ratio=ratio, ratio_method=best["method"])
-    if a.json:
-        with open(a.json, "w") as f:
-            json.dump(out, f, indent=1)
-    print(json.dumps(out))
+    write_results(a.json, out)
 
 
 if __name__ == "__main__":

@@ -22,7 +22,6 @@ prints a table and one JSON object.
 """
 
 import argparse
-import json
 import os
 import subprocess
 import sys
@@ -30,6 +29,7 @@ import time
 
 import mujoco
 import numpy as np
+from _made import write_results  # benchmarks/_made.py: how the results were made
 from mujoco import batch as mjbatch
 
 from pneumanip import mjcf
@@ -216,10 +216,7 @@ def main():
     for what, values, beside in rows:
         print(f"{what:72s} {_range(values):>12s}  {beside}")
     out = {"load_average": load, "rounds": rounds}
-    if a.json:
-        with open(a.json, "w") as f:
-            json.dump(out, f, indent=1)
-    print(json.dumps(out))
+    write_results(a.json, out)
 
 
 if __name__ == "__main__":
