@@ -30,12 +30,13 @@ class CompileAhead(BuildHookInterface):
         if self.target_name != "wheel" or version == "editable" or os.environ.get("PNEUMANIP_WHEEL_WITHOUT_OBJECTS"):
             return  # an editable install runs from the source tree, which compiles into the user cache
         self._work = work = Path(tempfile.mkdtemp(prefix="pneumanip-ahead-"))
-        env = {**os.environ, "PYTHONPATH": self.root, "PNEUMANIP_CACHE_DIR": str(work / "cache"),
-               "NUMBA_CACHE_DIR": str(work / "numba"), "NUMBA_CPU_NAME": "generic"}
-        env.pop("NUMBA_CPU_FEATURES", None)  # numba's features for the generic CPU: none
+        env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}  # numba's defaults, as a user's
+        env.update(PYTHONPATH=self.root, PNEUMANIP_CACHE_DIR=str(work / "cache"), NUMBA_CACHE_DIR=str(work / "numba"),
+                   NUMBA_CPU_NAME="generic")  # numba's features for the generic CPU: none
         out = subprocess.run([sys.executable, "-m", "pneumanip", "compile", "--json"], env=env, cwd=work,
                              capture_output=True, text=True)
-        objects = sorted((work / "cache" / "native").glob("*")) if out.returncode == 0 else []
+        objects = sorted(p for p in (work / "cache" / "native").glob("[!.]*") if p.suffix in (".o", ".json")) \
+            if out.returncode == 0 else []
         if not objects:
             why = (out.stderr.strip().splitlines() or ["no objects written"])[-1]
             self.app.display_warning(f"pneumanip: a wheel without compiled-ahead kernels ({why}); a first run "

@@ -40,17 +40,25 @@ def _compiling_ahead():
     back stale from it, and then be kept in an object named by the new sources' digest)."""
     global _fresh
     from numba.core.caching import NullCache
+    from numba.core.compiler_lock import global_compiler_lock
 
-    swapped = [(d, d._cache) for d in _made if not isinstance(getattr(d, "_cache", None), (NullCache, type(None)))]
-    for d, _ in swapped:
-        d._cache = NullCache()
-    _fresh += 1
-    try:
-        yield
-    finally:
-        _fresh -= 1
-        for d, cache in swapped:
-            d._cache = cache
+    with global_compiler_lock:  # one build at a time, and no other thread's compile while the caches are aside
+        swapped = [(d, d._cache) for d in _made if not isinstance(getattr(d, "_cache", None), (NullCache, type(None)))]
+        for d, _ in swapped:
+            d._cache = NullCache()
+        _fresh += 1
+        try:
+            yield
+        finally:
+            _fresh -= 1
+            for d, cache in swapped:
+                d._cache = cache
+
+
+def stale_callees() -> bool:
+    """Whether any numba function here loaded a version from numba's own cache in this process: compiled code
+    built now may have linked it in, and it keys on its own file only, so an object built now is not kept."""
+    return any(sum(getattr(d, "_cache_hits", {}).values()) for d in _made)
 
 
 class Lazy:
@@ -150,7 +158,8 @@ def _c_function(lazy: Lazy):
     libraries = tuple(options.pop("libraries", tuple)())
     cache = options.pop("cache", False)
     name = f"{lazy.py_func.__module__}.{lazy.py_func.__qualname__}"
-    if cache and (function := _native.load(name, signature, libraries)) is not None:
+    source = _native.own_source(lazy.py_func)
+    if cache and (function := _native.load(name, signature, libraries, source=source)) is not None:
         return function
     ready()
     import numba
@@ -162,7 +171,7 @@ def _c_function(lazy: Lazy):
     if cache:
         from pneumanip import _native_build
 
-        _native_build.save(name, signature, libraries, function)
+        _native_build.save(name, signature, libraries, function, source=source)
     return function
 
 

@@ -119,20 +119,47 @@ def _target(generic: bool) -> tuple[str, str]:
     return name, features
 
 
-def digest(qualname: str, signature: str, libraries: tuple[str, ...] = (), generic: bool = False) -> str:
+def own_source(py_func) -> str:
+    """The source of ``py_func``'s own file where it lies outside the package (whose sources every digest
+    holds): a function of a test or a plugin, so that editing it changes its objects' digest."""
+    import inspect
+
+    try:
+        path = Path(inspect.getsourcefile(py_func)).resolve()
+    except (TypeError, OSError):
+        return ""
+    return "" if _PACKAGE.resolve() in path.parents else path.read_text(errors="replace")
+
+
+def digest(qualname: str, signature: str, libraries: tuple[str, ...] = (), generic: bool = False,
+           source: str = "") -> str:
     """The digest naming one function's object: see the module's docstring for what goes in. ``generic``: for
-    the generic CPU of this architecture (the objects a wheel ships), not the one numba compiles for here."""
+    the generic CPU of this architecture (the objects a wheel ships), not the one numba compiles for here;
+    ``source``: :func:`own_source`."""
     import llvmlite
     import llvmlite.binding as llvm
+    import numpy
 
     h = hashlib.sha256()
     python = f"{sys.implementation.name} {sys.version_info[0]}.{sys.version_info[1]}"  # the C API's version
     for part in (str(FORMAT), qualname, signature, *(Path(lib).name for lib in libraries),
-                 (_numba_dir() / "_version.py").read_text(), llvmlite.__version__, python,
-                 llvm.get_process_triple(), *_target(generic)):
+                 (_numba_dir() / "_version.py").read_text(), llvmlite.__version__, numpy.__version__, python,
+                 llvm.get_process_triple(), *_target(generic), *_numba_settings(), source):
         h.update(part.encode() + b"\0")
     h.update(package_sources())
     return h.hexdigest()[:24]
+
+
+def _numba_settings() -> list[str]:
+    """What configures numba's code generation here (bounds checks, optimisation level, vector units, ...):
+    every ``NUMBA_*`` variable but where caches go, and a ``.numba_config.yaml`` in the working directory."""
+    settings = [f"{k}={v}" for k, v in sorted(os.environ.items())
+                if k.startswith("NUMBA_") and k not in ("NUMBA_CACHE_DIR", "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES")]
+    try:
+        settings.append(Path(".numba_config.yaml").read_text())
+    except OSError:
+        pass
+    return settings
 
 
 SHIPPED = _PACKAGE / "_ahead"  # a wheel's objects for the generic CPU (hatch_build.py), read-only
@@ -188,13 +215,13 @@ def from_ir(name: str, ir: str, signature: str) -> NativeFunction:
     return NativeFunction(name, address, _ctype(signature), Path("<ir>"), {})
 
 
-def load(qualname: str, signature: str, libraries: tuple[str, ...], c_signature: str | None = None
-         ) -> NativeFunction | None:
+def load(qualname: str, signature: str, libraries: tuple[str, ...], c_signature: str | None = None,
+         source: str = "") -> NativeFunction | None:
     """The function from its object in the user cache, else from the objects a wheel shipped (for the generic
     CPU), or None where neither has one that loads. ``c_signature``: its C signature where ``signature`` (what
     the digest takes) is another."""
-    for path in (_object_path(qualname, digest(qualname, signature, libraries)),
-                 _object_path(qualname, digest(qualname, signature, libraries, generic=True), SHIPPED)):
+    for path in (_object_path(qualname, digest(qualname, signature, libraries, source=source)),
+                 _object_path(qualname, digest(qualname, signature, libraries, True, source), SHIPPED)):
         if (found := _load_object(path, libraries)) is not None:
             note, address = found
             loaded[qualname] = path
@@ -245,7 +272,8 @@ def call_types(args) -> tuple[str, ...] | None:
     kinds = []
     for a in args:
         if type(a) is np.ndarray:
-            if a.dtype.name not in _DTYPES or not (a.flags.writeable and a.flags.aligned) or a.ndim == 0:
+            if a.dtype.name not in _DTYPES or not (a.dtype.isnative and a.flags.writeable and a.flags.aligned) \
+                    or a.ndim == 0:
                 return None
             kinds.append(f"{a.dtype.name}[{a.ndim}]")
         elif type(a) in (float, np.float64):
@@ -274,8 +302,11 @@ class NativeCall:
         self.py_func, self.address, self.kinds, self.returns, self.path = py_func, address, kinds, returns, path
         self.__name__ = py_func.__name__
         self._dispatcher = None
-        self._row = np.zeros(sum(map(_words, kinds)) + 1, np.int64)  # the last word: the result
+        # after the arguments: the result, then a word the C function sets as it returns (an exception inside it
+        # is printed by numba and returns early, which leaves the word 0: raised here instead of lost)
+        self._row = np.zeros(sum(map(_words, kinds)) + 2, np.int64)
         self._held = [None] * len(kinds)
+        self._shapes = [None] * len(kinds)  # an array reshaped in place is packed again
         self._lock = threading.Lock()  # one row per function: two threads' calls take turns
         argv = ctypes.c_void_p(self._row.ctypes.data)
         c = ctypes.CFUNCTYPE(None, ctypes.c_void_p)(address)
@@ -283,17 +314,18 @@ class NativeCall:
         lines, at, names = [], 0, [f"a{i}" for i in range(len(kinds))]
         for i, kind in enumerate(kinds):
             if "[" in kind:
-                lines.append(f"if a{i} is not held[{i}]: pack({i}, {at}, a{i})")
+                lines.append(f"if a{i} is not held[{i}] or a{i}.shape != shapes[{i}]: pack({i}, {at}, a{i})")
             else:
                 lines.append(f"f[{at}] = a{i}" if kind == "float64" else f"w[{at}] = index(a{i})")
             at += _words(kind)
-        lines.append("c(argv)")
+        lines += [f"w[{at + 1}] = 0", "c(argv)", f"if w[{at + 1}] == 0: raised()"]
         result = {"none": None, "float64": f"f.item({at})", "int64": f"w.item({at})", "bool": f"w.item({at}) != 0"}
         if result[returns] is not None:
             lines.append(f"return {result[returns]}")
         src = f"def call({', '.join(names)}):\n with lock:\n" + "".join(f"  {line}\n" for line in lines)
-        namespace = {"held": self._held, "pack": self._pack, "w": self._row, "f": self._row.view(np.float64),
-                     "lock": self._lock, "c": c, "argv": argv, "index": operator.index}
+        namespace = {"held": self._held, "shapes": self._shapes, "pack": self._pack, "w": self._row,
+                     "f": self._row.view(np.float64), "lock": self._lock, "c": c, "argv": argv,
+                     "index": operator.index, "raised": self._raised}
         exec(compile(src, f"<native call of {self.__name__}>", "exec"), namespace)
         self._call = namespace["call"]
         self._c = c  # kept alive with the row
@@ -315,15 +347,18 @@ class NativeCall:
         import numpy as np
 
         want = self.kinds[i]
-        if type(a) is not np.ndarray or f"{a.dtype.name}[{a.ndim}]" != want or not (a.flags.writeable
-                                                                                  and a.flags.aligned):
+        if type(a) is not np.ndarray or f"{a.dtype.name}[{a.ndim}]" != want or not (
+                a.dtype.isnative and a.flags.writeable and a.flags.aligned):
             got = f"{a.dtype.name}[{a.ndim}]" if isinstance(a, np.ndarray) else type(a).__name__
             raise TypeError(f"{self.__name__}: argument {i} is {got}; it was compiled for a writeable {want}")
         n = a.ndim
         self._row[at] = a.ctypes.data
         self._row[at + 1:at + 1 + n] = a.shape
         self._row[at + 1 + n:at + 1 + 2 * n] = a.strides
-        self._held[i] = a
+        self._held[i], self._shapes[i] = a, a.shape
+
+    def _raised(self):
+        raise RuntimeError(f"{self.__name__} raised an exception inside its compiled code (numba printed it above)")
 
     def __repr__(self) -> str:
         return f"<native {self.__name__}({', '.join(self.kinds)}) -> {self.returns} from {self.path}>"
@@ -335,7 +370,7 @@ def _signature(kinds: tuple[str, ...]) -> str:
 
 def load_call(qualname: str, py_func, kinds: tuple[str, ...]) -> NativeCall | None:
     """A Python-called function from its object in the cache, or None."""
-    function = load(qualname, _signature(kinds), (), "void(intp)")
+    function = load(qualname, _signature(kinds), (), "void(intp)", own_source(py_func))
     if function is None:
         return None
     return NativeCall(py_func, function.address, kinds, function.note["returns"], function.path)

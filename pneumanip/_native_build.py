@@ -9,16 +9,33 @@ import json
 import sys
 from pathlib import Path
 
-from pneumanip._native import NativeCall, _object_path, _signature, _target, _words, digest, write_atomic
+from pneumanip._native import (
+    NativeCall,
+    _object_path,
+    _signature,
+    _target,
+    _words,
+    digest,
+    own_source,
+    write_atomic,
+)
 
 
-def save(qualname: str, signature: str, libraries: tuple[str, ...], cfunc, returns: str | None = None
-         ) -> Path | None:
+def save(qualname: str, signature: str, libraries: tuple[str, ...], cfunc, returns: str | None = None,
+         source: str = "") -> Path | None:
     """Write numba's freshly compiled C function ``cfunc`` (``numba.cfunc(..., cache=False)``) as one object
     with its callees, and a JSON note of how it was made; None where the cache cannot be written."""
     library = cfunc._library
     obj = library._codegen._tm.emit_object(library._final_module)  # the whole module: every callee linked in
-    path = _object_path(qualname, digest(qualname, signature, libraries))
+    if b"missing Environment" in obj:
+        return None  # its code reads numba's run-time environment (an exception with values, a print): not outside
+    if (library._codegen._get_host_cpu_name(), library._codegen._tm_features) != _target(False):
+        return None  # numba's configuration changed after it started: the digest would name another CPU
+    from pneumanip import _jit
+
+    if _jit.stale_callees():
+        return None  # a callee came from numba's cache before this build, whose own file may have changed since
+    path = _object_path(qualname, digest(qualname, signature, libraries, source=source))
     import llvmlite
     import numba
 
@@ -87,9 +104,11 @@ def build_call(qualname: str, dispatcher, kinds: tuple[str, ...], cache: bool) -
                  **{f"r_{k.replace('[', '_').replace(']', '')}": r for k, r in readers.items()}}
     call = f"fn({', '.join(args)})"
     body = call if returns == "none" else f"store(row + {8 * at}, {call})"
-    exec(f"def native_call(row):\n    {body}\n", namespace)
+    namespace["done"] = _number_writer(types.int64)
+    # the word after the result: 1 once the function returned (NativeCall clears it before each call)
+    exec(f"def native_call(row):\n    {body}\n    done(row + {8 * (at + 1)}, 1)\n", namespace)
     cfunc = numba.cfunc("void(intp)", cache=False)(namespace["native_call"])
-    path = save(qualname, _signature(kinds), (), cfunc, returns=returns) if cache else None
+    path = save(qualname, _signature(kinds), (), cfunc, returns, own_source(dispatcher.py_func)) if cache else None
     return NativeCall(dispatcher.py_func, cfunc.address, kinds, returns, path)
 
 

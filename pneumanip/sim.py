@@ -66,7 +66,8 @@ def stage_timers_off():
     try:
         yield
     finally:
-        mujoco.set_mjcb_time(None)
+        if mujoco.get_mjcb_time() is _zero_clock:  # unless someone set their own clock meanwhile
+            mujoco.set_mjcb_time(None)
 
 
 class Simulation:

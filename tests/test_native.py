@@ -254,3 +254,115 @@ def test_threads_that_load_the_objects_at_once_get_the_same_runs(two_runs):
     got = json.loads(out.stdout.splitlines()[-1])
     runs = list(got["runs"].values())
     assert len(runs) == 4 and all(r == runs[0] for r in runs) and not got["numba"]
+
+
+# a module of compiled functions outside the package, each a case of what a loaded object must not get wrong
+_CASES = '''
+import numpy as np
+from pneumanip._jit import njit
+
+@njit(cache=True, any_layout=True)
+def checked(x, n):
+    if n < 0:
+        raise ValueError("negative n")
+    return x[0] * n
+
+@njit(cache=True, any_layout=True)
+def checked_with_value(x, n):  # its exception carries a value: its code reads numba's run-time environment
+    if n < 0:
+        raise ValueError("negative n", n)
+    return x[0] * n
+
+@njit(cache=True, any_layout=True)
+def total(a):
+    s = 0.0
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            s += a[i, j] * (i + 1)
+    return s
+'''
+
+_USE_CASES = """
+import json, sys
+import numpy as np
+import cases
+from pneumanip import _native
+out = {}
+for f in (cases.checked, cases.checked_with_value):
+    try:
+        f(np.ones(2), -1)
+        out[f.__name__] = "returned"
+    except RuntimeError as e:
+        out[f.__name__] = "RuntimeError"
+    out[f.__name__ + "_ok"] = f(np.ones(2), 3)
+a = np.arange(6.0).reshape(2, 3)
+out["total"] = [cases.total(a)]
+a.shape = (3, 2)  # reshaped in place: the same object, other shape
+out["total"].append(cases.total(a))
+out["loaded"] = sorted(_native.loaded)
+print(json.dumps(out))
+"""
+
+
+def test_loaded_functions_raise_refuse_what_they_cannot_hold_and_see_arrays_reshaped(tmp_path):
+    """Review findings, each against numba's own behaviour: an exception inside compiled code is raised, not
+    swallowed with the last result left in place; code that needs numba's run-time environment is not kept
+    as an object (loading one crashed); an array reshaped in place is read with its new shape. Twice: the
+    process that compiles and the one that loads."""
+    (tmp_path / "cases.py").write_text(_CASES)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)]),
+           "PNEUMANIP_CACHE_DIR": str(tmp_path / "cache")}
+    runs = []
+    for _ in range(2):
+        out = subprocess.run([sys.executable, "-c", _USE_CASES], capture_output=True, text=True, env=env,
+                             timeout=600, cwd=tmp_path)
+        assert out.returncode == 0, out.stderr[-2000:]
+        runs.append(json.loads(out.stdout.splitlines()[-1]))
+    a = np.arange(6.0).reshape(2, 3)
+    want = [sum(a[i, j] * (i + 1) for i in range(2) for j in range(3))]
+    a.shape = (3, 2)
+    want.append(sum(a[i, j] * (i + 1) for i in range(3) for j in range(2)))
+    for r in runs:
+        assert r["checked"] == r["checked_with_value"] == "RuntimeError"
+        assert r["checked_ok"] == r["checked_with_value_ok"] == 3.0
+        assert r["total"] == want and want[0] != want[1]
+    assert "cases.checked" in runs[1]["loaded"] and "cases.total" in runs[1]["loaded"]
+    assert "cases.checked_with_value" not in runs[1]["loaded"]  # never written: compiled in every process
+    assert not list((tmp_path / "cache" / "native").glob("cases.checked_with_value-*"))
+
+
+def test_an_object_is_not_kept_when_a_callee_came_from_numbas_cache(tmp_path):
+    """A callee loaded from numba's cache before the build may be stale (numba keys it on its own file): the
+    loop built then runs, but is not kept; a process that loaded nothing first keeps it."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PNEUMANIP_CACHE_DIR": str(tmp_path / "cache"),
+           "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    first = ("from pneumanip import _jit\nfrom pneumanip.actuators import _kernel as K\n"
+             "_jit.compiled(K.step)\n")  # numba's cache now holds the layer's step
+    run = ("from pneumanip.episode import run\nfrom pneumanip.registry import get_scene\n"
+           "print(run(get_scene('gantry'), controller='servo', duration_s=0.05).metrics['x'][0].final.hex())\n")
+    outs = []
+    for code in (first, first + run, run):
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=900)
+        assert out.returncode == 0, out.stderr[-2000:]
+        outs.append(out.stdout.split())
+        loops = list((tmp_path / "cache" / "native").glob("*steps_with_mujoco*.o"))
+        if len(outs) == 2:
+            assert loops == []  # the second process loaded step from numba's cache first: its loop not kept
+    assert len(loops) == 1 and outs[1] == outs[2]
+
+
+def test_the_digest_follows_numbas_settings_and_a_functions_own_file(monkeypatch, tmp_path):
+    from pneumanip import _native
+
+    base = _native.digest("f", "void(intp)")
+    monkeypatch.setenv("NUMBA_BOUNDSCHECK", "1")
+    assert _native.digest("f", "void(intp)") != base  # bounds checks compiled in or not
+    monkeypatch.delenv("NUMBA_BOUNDSCHECK")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    assert _native.digest("f", "void(intp)") == base  # where caches go changes no code
+    assert _native.digest("f", "void(intp)", source="def f(): pass") != base
+    from pneumanip.actuators import sensors
+
+    assert _native.own_source(sensors.gaussian.py_func) == ""  # the package's files are in every digest
+    assert "def test_the_digest_follows" in _native.own_source(test_the_digest_follows_numbas_settings_and_a_functions_own_file)
+    assert _native.call_types((np.zeros(3, ">f8"),)) is None  # big-endian: numba itself refuses it

@@ -295,26 +295,22 @@ class PneumaticLayer:
             self._diverged(bad, t)
 
     def steps_with_mujoco(self, model: mujoco.MjModel, data: mujoco.MjData, nstep: int, pos) -> None:
-        """``nstep`` times :meth:`step` then ``mj_step`` (and without ``joint_mode`` ``mj_fwdPosition`` and
-        ``mj_fwdVelocity``) on one simulation in one compiled loop, called through ctypes; bit for bit the
-        Python loop. ``model``: the layer's own; ``pos`` as :meth:`step` takes it. Raises as :meth:`step`."""
+        """``nstep`` times :meth:`step` then ``mj_step`` (without ``joint_mode`` also its position and velocity
+        stages) on one simulation, one compiled loop via ctypes; ``model`` the layer's, ``pos`` as for :meth:`step`."""
         if self.nsim != 1:
             raise ConfigError("steps_with_mujoco steps one simulation; a batch steps with steps_in_batch")
-        frame = self._frame_for(nstep, pos)
+        self._frame_for(nstep, pos)
         self._c_loop(model._address, data._address, 0, self._frame_address)
-        if frame[K.FR_FAILED]:
-            self._failed(lambda i: float(data.time))
+        self._check(lambda i: float(data.time))
 
     def steps_in_batch(self, batch, nstep: int, pos) -> None:
-        """:meth:`steps_with_mujoco` on every simulation of ``batch`` (a :class:`pneumanip._mjbatch.CBatch`
-        expanding the friction losses the step writes), in its threads: the same calls, so the same bits.
-        Raises SimulationDiverged for the first failed simulation (the others ran on)."""
+        """:meth:`steps_with_mujoco` on every simulation of ``batch`` (a :class:`pneumanip._mjbatch.CBatch` expanding
+        the friction losses the step writes) in its threads, the same bits; raises for the first that failed."""
         if batch.nsim != self.nsim:
             raise ConfigError(f"the batch has {batch.nsim} simulations, the layer {self.nsim}")
-        frame = self._frame_for(nstep, pos)
+        self._frame_for(nstep, pos)
         batch.apply(self._loop.address, self._frame_address)
-        if frame[K.FR_FAILED]:
-            self._failed(lambda i: float(batch.bind("time")[i]))
+        self._check(lambda i: float(batch.bind("time")[i]))
 
     def _frame_for(self, nstep: int, pos) -> np.ndarray:
         """The frame the compiled loop reads for ``nstep`` steps (made once: its arrays stay in place)."""
@@ -328,15 +324,20 @@ class PneumaticLayer:
         if self._fresh:
             self.set_masses_from_pressures(pos)
         self._frame[K.FR_NSTEP], self._frame[K.FR_SCHEME] = nstep, self.scheme
+        self._done.fill(-1)  # the loop writes each simulation's as it returns; an exception inside leaves it
         return self._frame
 
-    def _failed(self, time_of) -> None:
-        """Raise SimulationDiverged for the first simulation the compiled loop stopped (and clear its flags)."""
-        i = int(np.flatnonzero(self._bad)[0])
-        bad = int(self._bad[i])
-        self._bad[:] = 0
-        self._frame[K.FR_FAILED] = 0
-        self._diverged(bad, time_of(i))
+    def _check(self, time_of) -> None:
+        """SimulationDiverged for the first simulation the loop stopped, or that raised in it (numba prints it)."""
+        if self._frame[K.FR_FAILED]:
+            i = int(np.flatnonzero(self._bad)[0])
+            bad = int(self._bad[i])
+            self._bad[:], self._frame[K.FR_FAILED] = 0, 0
+            self._diverged(bad, time_of(i))
+        if self._done.min() < 0:
+            i = int(np.flatnonzero(self._done < 0)[0])
+            raise SimulationDiverged(f"simulation {i}: the compiled step raised at t = {time_of(i):.4f} s (printed "
+                                     "above)", time=time_of(i), sim=i, what="step")
 
     def _diverged(self, bad: int, t: float):
         """Raise :class:`SimulationDiverged` for the kernel's ``bad`` flag at time ``t``."""
