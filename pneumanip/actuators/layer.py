@@ -299,18 +299,20 @@ class PneumaticLayer:
         stages) on one simulation, one compiled loop via ctypes; ``model`` the layer's, ``pos`` as for :meth:`step`."""
         if self.nsim != 1:
             raise ConfigError("steps_with_mujoco steps one simulation; a batch steps with steps_in_batch")
-        self._frame_for(nstep, pos)
+        frame, self._done[0] = self._frame_for(nstep, pos), -1  # -1 unless the loop returns (see _check)
         self._c_loop(model._address, data._address, 0, self._frame_address)
-        self._check(lambda i: float(data.time))
+        if frame[K.FR_FAILED] or self._done[0] < 0:
+            self._check(lambda i: float(data.time))
 
     def steps_in_batch(self, batch, nstep: int, pos) -> None:
         """:meth:`steps_with_mujoco` on every simulation of ``batch`` (a :class:`pneumanip._mjbatch.CBatch` expanding
         the friction losses the step writes) in its threads, the same bits; raises for the first that failed."""
         if batch.nsim != self.nsim:
             raise ConfigError(f"the batch has {batch.nsim} simulations, the layer {self.nsim}")
-        self._frame_for(nstep, pos)
+        frame, self._done[:] = self._frame_for(nstep, pos), -1
         batch.apply(self._loop.address, self._frame_address)
-        self._check(lambda i: float(batch.bind("time")[i]))
+        if frame[K.FR_FAILED] or self._done.min() < 0:
+            self._check(lambda i: float(batch.bind("time")[i]))
 
     def _frame_for(self, nstep: int, pos) -> np.ndarray:
         """The frame the compiled loop reads for ``nstep`` steps (made once: its arrays stay in place)."""
@@ -324,15 +326,13 @@ class PneumaticLayer:
         if self._fresh:
             self.set_masses_from_pressures(pos)
         self._frame[K.FR_NSTEP], self._frame[K.FR_SCHEME] = nstep, self.scheme
-        self._done.fill(-1)  # the loop writes each simulation's as it returns; an exception inside leaves it
         return self._frame
 
     def _check(self, time_of) -> None:
         """SimulationDiverged for the first simulation the loop stopped, or that raised in it (numba prints it)."""
         if self._frame[K.FR_FAILED]:
             i = int(np.flatnonzero(self._bad)[0])
-            bad = int(self._bad[i])
-            self._bad[:], self._frame[K.FR_FAILED] = 0, 0
+            bad, self._bad[:], self._frame[K.FR_FAILED] = int(self._bad[i]), 0, 0
             self._diverged(bad, time_of(i))
         if self._done.min() < 0:
             i = int(np.flatnonzero(self._done < 0)[0])
