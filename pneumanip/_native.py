@@ -110,25 +110,34 @@ def _numba_dir() -> Path:
 def _target(generic: bool) -> tuple[str, str]:
     """The CPU numba compiles for and its features, as numba's configuration reads them (``NUMBA_CPU_NAME``,
     ``NUMBA_CPU_FEATURES``; none for the generic CPU), or the generic CPU's."""
-    import llvmlite.binding as llvm
-
-    name = "generic" if generic else os.environ.get("NUMBA_CPU_NAME") or llvm.get_host_cpu_name()
+    name = "generic" if generic else os.environ.get("NUMBA_CPU_NAME") or _host()[0]
     features = None if generic else os.environ.get("NUMBA_CPU_FEATURES")
     if features is None:
-        features = "" if name.lower() == "generic" else llvm.get_host_cpu_features().flatten()
+        features = "" if name.lower() == "generic" else _host()[1]
     return name, features
+
+
+_HOST: tuple[str, str] = ()
+
+
+def _host() -> tuple[str, str]:
+    """This machine's CPU name and features, as LLVM reads them (once)."""
+    global _HOST
+    if not _HOST:
+        import llvmlite.binding as llvm
+
+        _HOST = (llvm.get_host_cpu_name(), llvm.get_host_cpu_features().flatten())
+    return _HOST
 
 
 def own_source(py_func) -> str:
     """The source of ``py_func``'s own file where it lies outside the package (whose sources every digest
     holds): a function of a test or a plugin, so that editing it changes its objects' digest."""
-    import inspect
-
     try:
-        path = Path(inspect.getsourcefile(py_func)).resolve()
-    except (TypeError, OSError):
+        path = Path(py_func.__code__.co_filename).resolve()
+        return "" if _PACKAGE.resolve() in path.parents else path.read_text(errors="replace")
+    except (AttributeError, OSError):
         return ""
-    return "" if _PACKAGE.resolve() in path.parents else path.read_text(errors="replace")
 
 
 def digest(qualname: str, signature: str, libraries: tuple[str, ...] = (), generic: bool = False,
@@ -136,18 +145,29 @@ def digest(qualname: str, signature: str, libraries: tuple[str, ...] = (), gener
     """The digest naming one function's object: see the module's docstring for what goes in. ``generic``: for
     the generic CPU of this architecture (the objects a wheel ships), not the one numba compiles for here;
     ``source``: :func:`own_source`."""
-    import llvmlite
-    import llvmlite.binding as llvm
-    import numpy
-
     h = hashlib.sha256()
-    python = f"{sys.implementation.name} {sys.version_info[0]}.{sys.version_info[1]}"  # the C API's version
-    for part in (str(FORMAT), qualname, signature, *(Path(lib).name for lib in libraries),
-                 (_numba_dir() / "_version.py").read_text(), llvmlite.__version__, numpy.__version__, python,
-                 llvm.get_process_triple(), *_target(generic), *_numba_settings(), source):
+    for part in (str(FORMAT), qualname, signature, *(Path(lib).name for lib in libraries), *_toolchain(),
+                 *_target(generic), *_numba_settings(), source):
         h.update(part.encode() + b"\0")
     h.update(package_sources())
     return h.hexdigest()[:24]
+
+
+_TOOLCHAIN: tuple[str, ...] = ()
+
+
+def _toolchain() -> tuple[str, ...]:
+    """numba's, llvmlite's, numpy's and Python's versions and the platform (read once: they cannot change)."""
+    global _TOOLCHAIN
+    if not _TOOLCHAIN:
+        import llvmlite
+        import llvmlite.binding as llvm
+        import numpy
+
+        python = f"{sys.implementation.name} {sys.version_info[0]}.{sys.version_info[1]}"  # the C API's version
+        _TOOLCHAIN = ((_numba_dir() / "_version.py").read_text(), llvmlite.__version__, numpy.__version__, python,
+                      llvm.get_process_triple())
+    return _TOOLCHAIN
 
 
 def _numba_settings() -> list[str]:
