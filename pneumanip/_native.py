@@ -101,6 +101,15 @@ def write_atomic(path: Path, data: bytes) -> bool:
     return True
 
 
+def keep_newest(paths: list[Path], keep: int) -> None:
+    """Remove all but the ``keep`` most recently written of ``paths`` (where another process did not first)."""
+    try:
+        for path in sorted(paths, key=lambda p: p.stat().st_mtime, reverse=True)[keep:]:
+            path.unlink(missing_ok=True)
+    except OSError:
+        pass
+
+
 def _numba_dir() -> Path:
     import importlib.util
 

@@ -136,7 +136,8 @@ def scene_listing() -> list[dict]:
     except (OSError, ValueError):
         pass
     scenes = [listing(get_scene(n)) for n in scene_names()]
-    _native.write_atomic(path, json.dumps(scenes).encode())  # where it cannot be written, the next lists them again
+    if _native.write_atomic(path, json.dumps(scenes).encode()):  # where it cannot, the next lists them again
+        _native.keep_newest(sorted(path.parent.glob("listing-*.json")), 4)  # older sources' listings
     return scenes
 
 

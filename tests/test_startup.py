@@ -35,15 +35,19 @@ def test_listing_scenes_imports_no_kernel_numba_mujoco_numpy_or_scene(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT), "PNEUMANIP_CACHE_DIR": str(tmp_path)}
     runs = []
     for k in range(3):
-        if k == 2:  # a damaged kept listing: looked up again
-            next(tmp_path.glob("listing-*.json")).write_text('{"scenes": [')
+        if k == 2:  # a damaged kept listing: looked up again (and kept anew beside older sources' listings)
+            (kept,) = tmp_path.glob("listing-*.json")
+            kept.write_text('{"scenes": [')
+            for n in range(6):
+                old = tmp_path / f"listing-old{n}.json"
+                old.write_text("[]")
+                os.utime(old, (1e9 + n, 1e9 + n))
         lines = subprocess.run([sys.executable, "-c", code + "\nimport json, sys\nprint(json.dumps(sorted(sys.modules)))"],
                                capture_output=True, text=True, env=env, check=True, timeout=300).stdout.splitlines()
         runs.append((json.loads(lines[0]), set(json.loads(lines[-1]))))
     assert "pneumanip.scenes.gantry" in runs[0][1]  # the first looked them up
     assert _prefixed(runs[1][1], "numba", "mujoco", "numpy", "scipy", "control", "pneumanip.actuators",
                      "pneumanip.controllers", "pneumanip.scenes", "pneumanip.sim") == []
-    assert len(list(tmp_path.glob("listing-*.json"))) == 1
     # both listed them as the scenes themselves give them (looked up here, in this process)
     from pneumanip import registry
 
@@ -51,6 +55,9 @@ def test_listing_scenes_imports_no_kernel_numba_mujoco_numpy_or_scene(tmp_path):
     assert not registry._from_plugins
     want = [registry.listing(registry.get_scene(n)) for n in registry.scene_names()]
     assert runs[0][0] == runs[1][0] == runs[2][0] == {"scenes": want}
+    # the third run wrote its listing again and kept the four newest: its own and the three newest older ones
+    assert sorted(p.name for p in tmp_path.glob("listing-*.json") if "old" in p.name) == [
+        "listing-old3.json", "listing-old4.json", "listing-old5.json"]
     assert "pneumanip.scenes.gantry" in runs[2][1]
 
 
