@@ -31,6 +31,7 @@ linker under the names numba's code uses, as numba itself does. Compiling and wr
 """
 
 import ctypes
+import functools
 import hashlib
 import json
 import operator
@@ -126,17 +127,12 @@ def _target(generic: bool) -> tuple[str, str]:
     return name, features
 
 
-_HOST: tuple[str, str] = ()
-
-
+@functools.cache
 def _host() -> tuple[str, str]:
     """This machine's CPU name and features, as LLVM reads them (once)."""
-    global _HOST
-    if not _HOST:
-        import llvmlite.binding as llvm
+    import llvmlite.binding as llvm
 
-        _HOST = (llvm.get_host_cpu_name(), llvm.get_host_cpu_features().flatten())
-    return _HOST
+    return llvm.get_host_cpu_name(), llvm.get_host_cpu_features().flatten()
 
 
 def own_source(py_func) -> str:
@@ -162,21 +158,16 @@ def digest(qualname: str, signature: str, libraries: tuple[str, ...] = (), gener
     return h.hexdigest()[:24]
 
 
-_TOOLCHAIN: tuple[str, ...] = ()
-
-
+@functools.cache
 def _toolchain() -> tuple[str, ...]:
     """numba's, llvmlite's, numpy's and Python's versions and the platform (read once: they cannot change)."""
-    global _TOOLCHAIN
-    if not _TOOLCHAIN:
-        import llvmlite
-        import llvmlite.binding as llvm
-        import numpy
+    import llvmlite
+    import llvmlite.binding as llvm
+    import numpy
 
-        python = f"{sys.implementation.name} {sys.version_info[0]}.{sys.version_info[1]}"  # the C API's version
-        _TOOLCHAIN = ((_numba_dir() / "_version.py").read_text(), llvmlite.__version__, numpy.__version__, python,
-                      llvm.get_process_triple())
-    return _TOOLCHAIN
+    python = f"{sys.implementation.name} {sys.version_info[0]}.{sys.version_info[1]}"  # the C API's version
+    return ((_numba_dir() / "_version.py").read_text(), llvmlite.__version__, numpy.__version__, python,
+            llvm.get_process_triple())
 
 
 def _numba_settings() -> list[str]:
