@@ -366,3 +366,23 @@ def test_the_digest_follows_numbas_settings_and_a_functions_own_file(monkeypatch
     assert _native.own_source(sensors.gaussian.py_func) == ""  # the package's files are in every digest
     assert "def test_the_digest_follows" in _native.own_source(test_the_digest_follows_numbas_settings_and_a_functions_own_file)
     assert _native.call_types((np.zeros(3, ">f8"),)) is None  # big-endian: numba itself refuses it
+
+
+def test_a_stop_signal_while_numba_compiles_stops_the_command(tmp_path):
+    """numba compiles through llvmlite's C callbacks, where a signal handler's exception is only printed:
+    SIGTERM then stopped nothing (measured: the compile ran on and exited 0). It is raised again in Python
+    code, so the command stops at once with 143, as at any other moment."""
+    import signal
+    import time
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PNEUMANIP_CACHE_DIR": str(tmp_path / "cache"),
+           "NUMBA_CACHE_DIR": str(tmp_path / "numba")}  # both empty: the command compiles for seconds
+    p = subprocess.Popen([sys.executable, "-m", "pneumanip", "compile"], env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    time.sleep(4)
+    assert p.poll() is None  # still compiling
+    p.send_signal(signal.SIGTERM)
+    t = time.perf_counter()
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 143 and "stopped by SIGTERM" in err, (p.returncode, err[-1500:])
+    assert time.perf_counter() - t < 10 and out == ""

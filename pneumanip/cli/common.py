@@ -38,13 +38,32 @@ class Stopped(KeyboardInterrupt):
 
 
 _stopped: list[int] = []
+_again: list[bool] = [False]  # the first raise was lost in a C callback: raise it once more
 
 
 def _on_stop_signal(signum, frame):
-    if _stopped:  # the first one stops the work; a second must not break the clean-up it started
+    if _stopped and not _again[0]:  # the first one stops the work; a second must not break the clean-up it started
         return
-    _stopped.append(signum)
+    _again[0] = False
+    if not _stopped:
+        _stopped.append(signum)
     raise Stopped(signum)
+
+
+def _raise_again(hook):
+    """``sys.unraisablehook`` that re-delivers Ctrl-C or a stop signal whose exception was raised inside a C
+    callback (numba compiling through llvmlite's callbacks), which can only print it: the work would go on."""
+
+    def on_unraisable(info):
+        if not isinstance(info.exc_value, KeyboardInterrupt):
+            return hook(info)
+        import _thread
+
+        stopped = isinstance(info.exc_value, Stopped)
+        _again[0] = stopped
+        _thread.interrupt_main(info.exc_value.signum if stopped else signal.SIGINT)  # at the next Python line
+
+    return on_unraisable
 
 
 def install_stop_handlers() -> None:
@@ -70,9 +89,11 @@ def stop_signals():
     old = {s: signal.getsignal(s) for s in sigs}
     _stopped.clear()
     install_stop_handlers()
+    hook, sys.unraisablehook = sys.unraisablehook, _raise_again(sys.unraisablehook)
     try:
         yield
     finally:
+        sys.unraisablehook = hook
         for s, h in old.items():
             signal.signal(s, h if h is not None else signal.SIG_DFL)
 
