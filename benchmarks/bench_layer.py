@@ -14,14 +14,16 @@ The rows of issue 17, each over ``--repeat`` rounds (a range, since the machine 
 5. with ``--sweep``: 1000 gantry moves of 2 s (Monte Carlo, servo, benchmarks/bench_sweep.py).
 
 Both sides step with MuJoCo's stage timers off (``pneumanip.sim.stage_timers_off``, as ``episode.run``
-steps): the ratios compare the same MuJoCo work. Bare MuJoCo with its timers on, as it comes, is shown
-beside them.
+steps) and, where no geoms can collide, its collision stage off (as a ``Simulation`` steps its copy,
+:func:`pneumanip.sim.contacts_possible`): the ratios compare the same MuJoCo work. Bare MuJoCo as it comes
+(timers and collision stage on) is shown beside them.
 
 Run: ``.venv/bin/python benchmarks/bench_layer.py [--quick] [--repeat 3] [--sweep] [--json out.json]``;
 prints a table and one JSON object.
 """
 
 import argparse
+import copy
 import os
 import subprocess
 import sys
@@ -36,7 +38,16 @@ from pneumanip import mjcf
 from pneumanip.episode import run, start_episode
 from pneumanip.registry import get_scene
 from pneumanip.scenes.gantry import gantry_drives
-from pneumanip.sim import Simulation, stage_timers_off
+from pneumanip.sim import Simulation, contacts_possible, stage_timers_off
+
+
+def as_pneumanip_steps(model: mujoco.MjModel) -> mujoco.MjModel:
+    """A copy of ``model`` set as a ``Simulation`` steps its own: the collision stage off where it can find
+    nothing (the same bits)."""
+    model = copy.copy(model)
+    if not contacts_possible(model):
+        model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    return model
 
 
 def best_of(fn, repeat=3):
@@ -44,10 +55,11 @@ def best_of(fn, repeat=3):
 
 
 def bench_single(nstep: int) -> dict:
-    model = mjcf.load("bench", "bench.xml")
+    as_it_comes = mjcf.load("bench", "bench.xml")
+    model = as_pneumanip_steps(as_it_comes)
     data = mujoco.MjData(model)
 
-    def bare():
+    def bare(model=model):
         t = time.perf_counter()
         for _ in range(nstep):
             mujoco.mj_step(model, data)
@@ -64,7 +76,7 @@ def bench_single(nstep: int) -> dict:
         sim.step(nstep)
         return time.perf_counter() - t
 
-    td = best_of(bare)  # MuJoCo as it comes: its stage timers on
+    td = best_of(lambda: bare(as_it_comes))  # MuJoCo as it comes: its stage timers and collision stage on
     with stage_timers_off():  # as pneumanip steps (episode.run), and bare MuJoCo likewise
         tb, tl = best_of(bare), best_of(layered)
     return {"bare_steps_per_s": nstep / tb, "layer_steps_per_s": nstep / tl, "ratio": tl / tb,
@@ -76,14 +88,15 @@ def bench_batch(nsim: int, nstep: int) -> dict:
     ``Batch.step()`` of the same model and batch size, alternating, best of three each."""
     scene = get_scene("gantry")
     tree = scene.tree()
-    model = scene.model(tree)  # the scene's own model (no brick or table for the X move)
-    b = mjbatch.Batch(model, nsim=nsim, nthread=0)
+    as_it_comes = scene.model(tree)  # the scene's own model (no brick or table for the X move)
+    b, bt = (mjbatch.Batch(m, nsim=nsim, nthread=0) for m in (as_pneumanip_steps(as_it_comes), as_it_comes))
     b.step()
+    bt.step()
     s0, r0 = scene.default_task()
     ep = start_episode(scene, [tree] * nsim, tree, scene.check_controller(None), s0, r0, np.arange(nsim))
     ep.control_period()  # compile and warm up
 
-    def bare():
+    def bare(b=b):
         t = time.perf_counter()
         for _ in range(nstep):
             b.step()
@@ -97,7 +110,7 @@ def bench_batch(nsim: int, nstep: int) -> dict:
 
     tb, tf, td = np.inf, np.inf, np.inf
     for _ in range(3):
-        td = min(td, bare())  # MuJoCo's stage timers on, as it comes
+        td = min(td, bare(bt))  # MuJoCo as it comes: stage timers and collision stage on
         with stage_timers_off():  # as pneumanip steps, and bare MuJoCo likewise
             tb, tf = min(tb, bare()), min(tf, full())
     return {"nsim": nsim, "bare_sim_steps_per_s": nsim * nstep / tb, "full_sim_steps_per_s": nsim * nstep / tf,
@@ -107,12 +120,13 @@ def bench_batch(nsim: int, nstep: int) -> dict:
 def bench_run() -> dict:
     scene = get_scene("gantry")
     r = run(scene, duration_s=2.0, trajectory=False)
-    model = scene.model(scene.tree())
-    data = mujoco.MjData(model)
+    as_it_comes = scene.model(scene.tree())
+    data = mujoco.MjData(as_it_comes)
     t = time.perf_counter()
     for _ in range(2000):
-        mujoco.mj_step(model, data)
-    timed = 2.0 / (time.perf_counter() - t)  # MuJoCo's stage timers on, as it comes
+        mujoco.mj_step(as_it_comes, data)
+    timed = 2.0 / (time.perf_counter() - t)  # MuJoCo as it comes: stage timers and collision stage on
+    model = as_pneumanip_steps(as_it_comes)
     mujoco.mj_resetData(model, data)
     with stage_timers_off():  # as episode.run steps
         t = time.perf_counter()
@@ -192,18 +206,18 @@ def main():
     sa = [r["single_axis"] for r in rounds]
     rows = [("single axis, one simulation, 1 ms: layer + mj_step / bare mj_step", [s["ratio"] for s in sa],
              f"{_range([s['layer_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k against "
-             f"{_range([s['bare_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k steps/s (with MuJoCo's stage timers "
+             f"{_range([s['bare_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k steps/s (as it comes, timers and collision on "
              f"{_range([s['bare_timed_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k)")]
     for k, n in enumerate((1, 64, 1024)):
         b = [r["gantry_batch"][k] for r in rounds]
         rows.append((f"gantry batch N = {n}: layer + controllers / bare Batch.step", [x["ratio"] for x in b],
                      f"{_range([x['full_sim_steps_per_s'] / 1e3 for x in b], '{:.0f}')}k against "
-                     f"{_range([x['bare_sim_steps_per_s'] / 1e3 for x in b], '{:.0f}')}k sim-steps/s (timers on "
+                     f"{_range([x['bare_sim_steps_per_s'] / 1e3 for x in b], '{:.0f}')}k sim-steps/s (as it comes "
                      f"{_range([x['bare_timed_sim_steps_per_s'] / 1e3 for x in b], '{:.0f}')}k)"))
     rows.append(("one 2 s gantry run (loop), x real time", [r["run_realtime_factor"] for r in rounds],
                  f"bare MuJoCo {_range([r['bare_realtime_factor'] for r in rounds], '{:.0f}')}x, with the layer's "
                  f"friction loss {_range([r['bare_with_friction_realtime_factor'] for r in rounds], '{:.0f}')}x; "
-                 f"with MuJoCo's stage timers {_range([r['bare_timed_realtime_factor'] for r in rounds], '{:.0f}')}x"))
+                 f"MuJoCo as it comes {_range([r['bare_timed_realtime_factor'] for r in rounds], '{:.0f}')}x"))
     rows.append(("pneumanip run gantry, whole process (warm), s", [r["run_gantry_s"] for r in rounds],
                  f"python -c 'import mujoco' {_range([r['import_mujoco_s'] for r in rounds])} s"))
     rows.append(("pneumanip scenes, whole process, s", [r["scenes_s"] for r in rounds],

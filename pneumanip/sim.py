@@ -70,11 +70,26 @@ def stage_timers_off():
             mujoco.set_mjcb_time(None)
 
 
+def contacts_possible(model: mujoco.MjModel) -> bool:
+    """Whether MuJoCo's collision stage can ever find a contact in ``model``: an explicit pair, a flex, or two
+    geoms one of whose ``contype`` shares a bit with the other's ``conaffinity`` (MuJoCo's filter)."""
+    if model.npair or model.nflex:
+        return True
+    ct, ca = model.geom_contype.astype(np.int64), model.geom_conaffinity.astype(np.int64)
+    for bit in range(32):
+        a, b = np.flatnonzero(ct & (1 << bit)), np.flatnonzero(ca & (1 << bit))
+        if a.size and b.size and not (a.size == b.size == 1 and a[0] == b[0]):  # a geom never meets itself
+            return True
+    return False
+
+
 class Simulation:
     """``nsim`` simulations of ``model`` driven by pneumatic ``drives``.
 
     Args:
-      model: the MjModel; copied, so per-simulation writes never touch it.
+      model: the MjModel; copied, so per-simulation writes never touch it. Where no two of its geoms can
+        collide (:func:`contacts_possible`), the copy's collision stage is off (``mjDSBL_CONTACT``): it
+        would find nothing, at a fifth of bench.xml's ``mj_step``; the same bits.
       drives: the pneumatic drives, bound to actuators by name.
       nsim: number of simulations.
       nthread: threads of the batch (0: all cores); unused for one simulation.
@@ -95,6 +110,8 @@ class Simulation:
         keyframe: str | None = "home",
     ):
         self.model = copy.copy(model)
+        if not contacts_possible(self.model):
+            self.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
         self.nsim = nsim
         self.layer = PneumaticLayer(self.model, drives, nsim=nsim, nsubstep=nsubstep, seeds=seeds)
         self.dt = float(self.model.opt.timestep)

@@ -1,15 +1,19 @@
-"""What a scene leaves out of MuJoCo's work: objects it does not use, bodies at rest.
+"""What a scene leaves out of MuJoCo's work: objects it does not use, bodies at rest, a collision stage
+that can find nothing.
 
-Oracles: the same runs on the full model (brick and table in), and with island sleeping off.
+Oracles: the same runs on the full model (brick and table in), with island sleeping off, and with
+MuJoCo's collision stage on; MuJoCo's own contact filter for which geoms can touch.
 """
 
 import mujoco
 import numpy as np
 import pytest
 
+from pneumanip import mjcf
 from pneumanip.episode import run
-from pneumanip.scenes.gantry import Gantry
+from pneumanip.scenes.gantry import Gantry, gantry_drives
 from pneumanip.scenes.pick import GantryPick
+from pneumanip.sim import Simulation, contacts_possible
 
 
 class _FullGantry(Gantry):
@@ -63,3 +67,55 @@ def test_a_sleeping_batch_equals_its_runs_one_by_one():
     for i in range(2):
         one = run(scene, duration_s=4.0, seeds=seeds[i:i + 1], trajectory=True)
         np.testing.assert_array_equal(one.position[:, 0], batch.position[:, i])
+
+
+def _two_boxes(contype_a, conaffinity_a, contype_b, conaffinity_b, pair=False):
+    spec = mujoco.MjSpec()
+    for k, (ct, ca) in enumerate(((contype_a, conaffinity_a), (contype_b, conaffinity_b))):
+        body = spec.worldbody.add_body(name=f"b{k}", pos=[0.0, 0.0, 0.1 * k])
+        body.add_freejoint()
+        body.add_geom(name=f"g{k}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.05] * 3, contype=ct, conaffinity=ca)
+    if pair:
+        spec.add_pair(geomname1="g0", geomname2="g1")
+    return spec.compile()
+
+
+@pytest.mark.parametrize("bits, possible", [
+    ((1, 1, 1, 1), True), ((1, 0, 0, 1), True), ((2, 0, 0, 2), True),  # one's contype meets the other's conaffinity
+    ((1, 0, 1, 0), False), ((1, 2, 1, 2), False), ((0, 0, 0, 0), False),
+    ((3, 1, 0, 0), False),  # a geom's own contype and conaffinity never pair it with itself
+])
+def test_contacts_possible_follows_mujocos_filter(bits, possible):
+    model = _two_boxes(*bits)
+    assert contacts_possible(model) is possible
+    # the oracle: MuJoCo's own collision stage, the boxes overlapping
+    data = mujoco.MjData(model)
+    data.qpos[7:10] = [0.0, 0.0, 0.0]
+    mujoco.mj_forward(model, data)
+    assert (data.ncon > 0) is possible
+
+
+def test_an_explicit_pair_makes_contacts_possible():
+    assert contacts_possible(_two_boxes(0, 0, 0, 0, pair=True))
+
+
+def test_a_model_without_possible_contacts_steps_bit_identically_with_its_collision_stage_off():
+    """bench.xml's geoms never collide: the simulation's copy skips MuJoCo's collision stage, and a run with the
+    stage back on gives the same bits; gantry-pick (brick on a table) keeps it."""
+    model = mjcf.load("bench", "bench.xml")
+    sim = Simulation(model, [gantry_drives()["x"]])
+    assert sim.model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
+    assert not model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT  # the caller's model as it was
+    runs = []
+    for off in (True, False):
+        if not off:
+            sim.model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        sim.reset()
+        sim.layer.cmd[:] = 3000  # a move into the end stop at 0: limit and friction constraints, no contacts
+        sim.step(600)
+        runs.append((sim.qpos.copy(), sim.qvel.copy(), sim.layer.state("p_a_pa").copy()))
+    for a, b in zip(*runs):
+        np.testing.assert_array_equal(a, b)
+    assert runs[0][0][0, 0] < 0.001  # it did move, 0.3 m, into the stop at 0
+    pick = GantryPick()
+    assert contacts_possible(pick.model(pick.tree()))

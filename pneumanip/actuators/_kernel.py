@@ -36,12 +36,14 @@ from pneumanip.actuators.orifice import iso_edge
     THERMO, NPOLY, HA_WALL, T_WALL,
     F_STATIC, F_COULOMB, V_STRIBECK, B_VISC, F_SCALE, F_GEAR, GEAR, SIGMA0, SIGMA1, DELAY_B,
     H_CONV, AWALL_A, AWALL_B, PERIM,
-    SPOOL_DECAY, DECAY_DT, ROOT_SUP, ROOT_EXH,
+    SPOOL_DECAY, DECAY_DT, ROOT_SUP, ROOT_EXH, WINDOW_DECAY_A, WINDOW_DECAY_B, SUB_DECAY, SUB_N,
     NPAR,
-) = range(55)
+) = range(59)
 # derived, packed with the rest (columns.py) so no step recomputes them: SPOOL_DECAY = exp(-DECAY_DT / TAU_SPOOL),
 # the spool's decay over one step of DECAY_DT (the timestep); ROOT_SUP, ROOT_EXH = sqrt(T_ISO6358 / T) of the
-# supply's and the exhaust's temperature, the ISO 6358 flow's temperature factor of air coming from them
+# supply's and the exhaust's temperature, the ISO 6358 flow's temperature factor of air coming from them;
+# WINDOW_DECAY_A, _B = exp(-v0 / rho) of each port's window (:func:`_window`; v0 the fractional part of its line's
+# delay in steps); SUB_DECAY = exp(-1 / (SUB_N rho)), the spool's decay over one of SUB_N substeps
 
 # columns of the per-drive index table
 I_ACT, I_POS, I_VEL, I_FKIND, I_FID, NIDX = range(6)
@@ -83,8 +85,15 @@ middle, the mean force a predictor-corrector of the chamber states would apply."
 
 FRICTION_NONE, FRICTION_DOF, FRICTION_TENDON, FRICTION_LUGRE = 0, 1, 2, 3
 
+_FN = {"cache": True, "error_model": "numpy"}
+"""How the step's functions compile: numba's cache, and IEEE division (a zero divisor gives inf or nan, which the
+step's check of the chambers reports) rather than Python's ZeroDivisionError, tested at every division. Its big
+pieces (:func:`_simulation`, :func:`flow_substep`, :func:`_window`, :func:`.orifice.iso_edge`) are inlined into
+one function (``inline="always"``): numba passes an array as its fields, and a call of ``_simulation`` or
+``flow_substep`` spilled some eighty words; the step is 15 % faster, the same bits, and compiles in twice the time."""
 
-@njit(cache=True)
+
+@njit(**_FN)
 def chamber_volumes(p, x):
     """Chamber volumes ``(V_A, V_B)``, m^3, at piston position ``x`` for parameters ``p`` (``(..., NPAR)``).
 
@@ -95,7 +104,7 @@ def chamber_volumes(p, x):
             p[..., VDEAD_B] + p[..., COUNT] * p[..., AREA_B] * (p[..., STROKE] - x))
 
 
-@njit(cache=True)
+@njit(**_FN)
 def wall_conductances(p, x):
     """Heat conductances ``(hA_A, hA_B)`` of the two sides with their walls, W/K, at piston position ``x``.
 
@@ -108,7 +117,7 @@ def wall_conductances(p, x):
             p[..., HA_WALL] + h * (p[..., AWALL_B] + p[..., PERIM] * (p[..., STROKE] - x)))
 
 
-@njit(cache=True)
+@njit(**_FN)
 def _phi12(z):
     """phi1(z) = (e^z - 1)/z and phi2(z) = (e^z - 1 - z)/z^2, accurate near 0."""
     if z > 50.0:
@@ -119,7 +128,7 @@ def _phi12(z):
     return e / z, (e - z) / (z * z)
 
 
-@njit(cache=True)
+@njit(**_FN, inline="always")
 def flow_substep(p, m, V, h, thermo, n, hA, Tw, p_s, T_s, C_s, p_e, T_e, C_e, b, msub, rlam, second=True,
                  root_s=-1.0, root_e=-1.0):
     """Advance one chamber at fixed volume ``V`` by ``h`` seconds of port flow.
@@ -196,7 +205,16 @@ def flow_substep(p, m, V, h, thermo, n, hA, Tw, p_s, T_s, C_s, p_e, T_e, C_e, b,
             h * q2 + hh * (qp2 * f + qm2 * Q))
 
 
-@njit(cache=True)
+@njit(**_FN)
+def _exp_neg(x):
+    """``exp(-x)``, the same bits, without libm's slow underflow path (errno) where the result is 0: from
+    ``x = 745.14`` (``exp(-x)`` below half the least subnormal) it is exactly 0, as libm returns."""
+    if x > 746.0:
+        return 0.0
+    return math.exp(-x)
+
+
+@njit(**_FN)
 def _series(C, inv2):
     if C <= 0.0:
         return 0.0
@@ -205,7 +223,7 @@ def _series(C, inv2):
     return C / math.sqrt(1.0 + inv2 * C * C)  # = (C^-2 + inv2)^-1/2, without overflow for tiny C
 
 
-@njit(cache=True)
+@njit(**_FN)
 def _zone(i, z1, z2, z3, z4):
     a = (z2 - i) / (z2 - z1)
     a = min(max(a, 0.0), 1.0)
@@ -214,14 +232,14 @@ def _zone(i, z1, z2, z3, z4):
     return a - c
 
 
-@njit(cache=True)
+@njit(**_FN)
 def _trapezoid(s0, goal, decay):
     """A step's mean spool by the trapezoid of its ends (the scheme of before, ``SPOOL_EXACT`` off)."""
     return 0.5 * (s0 + (goal + (s0 - goal) * decay))
 
 
-@njit(cache=True)
-def _window(BUF, i, j, w0, nbuf, start, rho, exact, decay):
+@njit(**_FN, inline="always")
+def _window(BUF, i, j, w0, nbuf, start, rho, exact, decay, e_frac):
     """The valve records a port sees over one step that starts ``start <= 0`` steps from the start of
     the record at ring index ``w0`` (``-start`` is the line delay, ``L / (c dt)``).
 
@@ -230,7 +248,8 @@ def _window(BUF, i, j, w0, nbuf, start, rho, exact, decay):
     ``v0`` and over all of it, ``exp(-v0 / rho)``, and whether either record's spool moves (else no
     exponential is needed). Each record's spool is ``goal + (s0 - goal) exp(-u / rho)``, ``u`` in
     steps from its start, ``rho = tau / dt``: its integral to ``v`` is
-    ``goal v + (s0 - goal) rho (1 - exp(-v / rho))``.
+    ``goal v + (s0 - goal) rho (1 - exp(-v / rho))``. ``e_frac``: ``exp(-v0 / rho)`` where the caller has it
+    (:data:`WINDOW_DECAY_A`), else negative.
     """
     m0 = math.floor(start)
     v0 = start - m0
@@ -241,7 +260,9 @@ def _window(BUF, i, j, w0, nbuf, start, rho, exact, decay):
         r1 = (r0 + 1) % nbuf
         a1, g1 = BUF[i, j, r1, REC_S0], BUF[i, j, r1, REC_GOAL]
     moving = exact and (a0 != g0 or a1 != g1)
-    e0 = math.exp(-v0 / rho) if moving and v0 > 0.0 else 1.0
+    e0 = 1.0
+    if moving and v0 > 0.0:
+        e0 = e_frac if e_frac >= 0.0 else math.exp(-v0 / rho)
     if exact:
         base = g0 * v0 + (a0 - g0) * rho * (1.0 - e0)
         whole = g0 + (a0 - g0) * rho * (1.0 - decay)
@@ -251,7 +272,7 @@ def _window(BUF, i, j, w0, nbuf, start, rho, exact, decay):
     return v0, a0, g0, a1, g1, base, whole, e0, moving
 
 
-@njit(cache=True)
+@njit(**_FN)
 def _window_integral(v, ev, v0, a0, g0, a1, g1, base, whole, rho, exact, decay):
     """Integral of the spool a port sees from the window's start ``v0`` to ``v <= v0 + 1`` (steps from the
     first record's start); ``ev = exp(-v_loc / rho)`` at ``v``'s offset in its own record."""
@@ -264,7 +285,7 @@ def _window_integral(v, ev, v0, a0, g0, a1, g1, base, whole, rho, exact, decay):
     return whole - base + _trapezoid(a1, g1, decay) * (v - 1.0)
 
 
-@njit(cache=True)
+@njit(**_FN)
 def _next_e(ev, v_prev, v, q, rho, decay, moving):
     """``exp(-v_loc / rho)`` at ``v`` from its value at ``v_prev`` (``q = exp(-(v - v_prev) / rho)``), the
     local offset restarting in the second record."""
@@ -277,7 +298,7 @@ def _next_e(ev, v_prev, v, q, rho, decay, moving):
     return ev * q
 
 
-@njit(cache=True)
+@njit(**_FN, inline="always")
 def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, dt, nsub, scheme):
     """Every drive of simulation ``i``; returns 0, or 1 + the flat index of its first failed drive.
 
@@ -303,9 +324,13 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
         decay = p[SPOOL_DECAY] if dt == p[DECAY_DT] else math.exp(-dt / p[TAU_SPOOL])
         rho = p[TAU_SPOOL] / dt
         da, db = p[DELAY_STEPS], p[DELAY_B]
+        # the packed exponentials hold for this step and the delays as packed
+        packed = dt == p[DECAY_DT]
+        ewa, ewb = (p[WINDOW_DECAY_A], p[WINDOW_DECAY_B]) if packed else (-1.0, -1.0)
         if (scheme & DELAY_INTERP) == 0:
             da = math.floor(da + 0.5)
             db = math.floor(db + 0.5)
+            ewa = ewb = -1.0
         if not math.isnan(s[XPREV]):
             w_last = (int(s[BUFPOS]) - 1) % nbuf  # the record of the previous call's step
             off_a = s[S_EFF] - s[S_BUF_A]  # an override of the opening seen (0 unless written)
@@ -318,18 +343,24 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
             gam = K_AIR if thermo == 0 else p[NPOLY]
             strang = (scheme & STRANG) != 0
             flow2 = (scheme & FLOW2) != 0
+            npoly, t_wall, p_sup, t_sup, p_exh, t_exh = p[NPOLY], p[T_WALL], p[P_SUP], p[T_SUP], p[P_EXH], p[T_EXH]
+            b_crit, m_sub, r_lam, root_sup, root_exh = p[B_CRIT], p[M_SUB], p[R_LAM], p[ROOT_SUP], p[ROOT_EXH]
             va_old, vb_old = chamber_volumes(p, x_old)
             # what each port sees of the spool over this step: its line delay back along the records
             # (lines of one length: one window for both)
             same = da == db
             va0, aa0, ga0, aa1, ga1, basea, wholea, ea, mova = _window(BUF, i, j, w_last, nbuf, -da, rho, exact,
-                                                                       decay)
+                                                                       decay, ewa)
             vb0, ab0, gb0, ab1, gb1, baseb, wholeb, eb, movb = va0, aa0, ga0, aa1, ga1, basea, wholea, ea, mova
             if not same:
                 vb0, ab0, gb0, ab1, gb1, baseb, wholeb, eb, movb = _window(BUF, i, j, w_last, nbuf, -db, rho, exact,
-                                                                           decay)
-            q = math.exp(-1.0 / (nsub * rho)) if (mova or movb) else 1.0
+                                                                           decay, ewb)
+            q = 1.0
+            if mova or movb:
+                q = p[SUB_DECAY] if packed and nsub == p[SUB_N] else math.exp(-1.0 / (nsub * rho))
             ia = ib = 0.0
+            pa, ma, pb, mb = s[PA], s[MA], s[PB], s[MB]
+            cum_a, cum_b, sup, exh = s[CUM_A], s[CUM_B], s[SUPPLY_MASS], s[EXHAUST_MASS]
             for k in range(nsub):
                 if exact or k == 0:
                     u0 = k / nsub if exact else 0.0
@@ -358,35 +389,33 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
                 va, vb = chamber_volumes(p, xk)
                 ha, hb = wall_conductances(p, xk)
                 if va != va_old:  # a piston at rest compresses nothing (and pow is the substep's dearest call)
-                    s[PA] *= (va_old / va) ** gam
+                    pa *= (va_old / va) ** gam
                 if vb != vb_old:
-                    s[PB] *= (vb_old / vb) ** gam
+                    pb *= (vb_old / vb) ** gam
                 va_old = va
                 vb_old = vb
                 pa, dsa, dea = flow_substep(
-                    s[PA], s[MA], va, h, thermo, p[NPOLY], ha, p[T_WALL],
-                    p[P_SUP], p[T_SUP], c_pa, p[P_EXH], p[T_EXH], c_ae,
-                    p[B_CRIT], p[M_SUB], p[R_LAM], flow2, p[ROOT_SUP], p[ROOT_EXH],
+                    pa, ma, va, h, thermo, npoly, ha, t_wall, p_sup, t_sup, c_pa, p_exh, t_exh, c_ae,
+                    b_crit, m_sub, r_lam, flow2, root_sup, root_exh,
                 )
                 pb, dsb, deb = flow_substep(
-                    s[PB], s[MB], vb, h, thermo, p[NPOLY], hb, p[T_WALL],
-                    p[P_SUP], p[T_SUP], c_pb, p[P_EXH], p[T_EXH], c_be,
-                    p[B_CRIT], p[M_SUB], p[R_LAM], flow2, p[ROOT_SUP], p[ROOT_EXH],
+                    pb, mb, vb, h, thermo, npoly, hb, t_wall, p_sup, t_sup, c_pb, p_exh, t_exh, c_be,
+                    b_crit, m_sub, r_lam, flow2, root_sup, root_exh,
                 )
-                s[PA] = pa
-                s[PB] = pb
-                s[MA] += dsa + dea
-                s[MB] += dsb + deb
-                s[CUM_A] += dsa + dea
-                s[CUM_B] += dsb + deb
-                s[SUPPLY_MASS] += dsa + dsb
-                s[EXHAUST_MASS] -= dea + deb
+                ma += dsa + dea
+                mb += dsb + deb
+                cum_a += dsa + dea
+                cum_b += dsb + deb
+                sup += dsa + dsb
+                exh -= dea + deb
             if strang:
                 va, vb = chamber_volumes(p, xc)
                 if va != va_old:
-                    s[PA] *= (va_old / va) ** gam
+                    pa *= (va_old / va) ** gam
                 if vb != vb_old:
-                    s[PB] *= (vb_old / vb) ** gam
+                    pb *= (vb_old / vb) ** gam
+            s[PA], s[MA], s[PB], s[MB] = pa, ma, pb, mb
+            s[CUM_A], s[CUM_B], s[SUPPLY_MASS], s[EXHAUST_MASS] = cum_a, cum_b, sup, exh
         # 2. force at t, friction envelope for the coming step
         force = cnt * (s[PA] * p[AREA_A] - s[PB] * p[AREA_B] - P_ATM * (p[AREA_A] - p[AREA_B]))
         v_at_t = vel
@@ -406,7 +435,7 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
             w = u - k0
             mp = MAP[i, j, k0] * (1.0 - w) + MAP[i, j, k0 + 1] * w
             r = (vel if fk == FRICTION_LUGRE else v_at_t) / p[V_STRIBECK]
-            env = p[F_SCALE] * mp * (p[F_COULOMB] + (p[F_STATIC] - p[F_COULOMB]) * math.exp(-r * r))
+            env = p[F_SCALE] * mp * (p[F_COULOMB] + (p[F_STATIC] - p[F_COULOMB]) * _exp_neg(r * r))
             if (scheme & REVERSAL) != 0 and fk != FRICTION_LUGRE and vel * vp > 0.0 and abs(vel) < abs(vp) \
                     and abs(vp) > 1e-4 * p[V_STRIBECK]:
                 theta = vel / (vp - vel)
@@ -421,7 +450,7 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
                 rate = p[SIGMA0] * abs(vel) / max(env, 1e-12)
                 if rate * dt > 1e-12:
                     z_ss = math.copysign(env / p[SIGMA0], vel)
-                    z_new = z_ss + (z - z_ss) * math.exp(-rate * dt)
+                    z_new = z_ss + (z - z_ss) * _exp_neg(rate * dt)
                 else:
                     z_new = z + vel * dt
                 s[Z_LUGRE] = z_new
@@ -468,14 +497,14 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
         BUF[i, j, w, REC_GOAL] = goal
         # the mean each port will see over the coming step; at its end the offset in the second record is
         # v0 again, so exp(-v0 / rho) serves (or the decay, when the window is one record)
-        va0, aa0, ga0, aa1, ga1, basea, wholea, ea, mova = _window(BUF, i, j, w, nbuf, -da, rho, exact, decay)
+        va0, aa0, ga0, aa1, ga1, basea, wholea, ea, mova = _window(BUF, i, j, w, nbuf, -da, rho, exact, decay, ewa)
         ea = ea if va0 > 0.0 else decay
         s[S_EFF] = s[S_BUF_A] = _window_integral(va0 + 1.0, ea, va0, aa0, ga0, aa1, ga1, basea, wholea, rho, exact,
                                                  decay)
         if da == db:
             s[S_EFF_B] = s[S_BUF_B] = s[S_EFF]
         else:
-            vb0, ab0, gb0, ab1, gb1, baseb, wholeb, eb, movb = _window(BUF, i, j, w, nbuf, -db, rho, exact, decay)
+            vb0, ab0, gb0, ab1, gb1, baseb, wholeb, eb, movb = _window(BUF, i, j, w, nbuf, -db, rho, exact, decay, ewb)
             eb = eb if vb0 > 0.0 else decay
             s[S_EFF_B] = s[S_BUF_B] = _window_integral(vb0 + 1.0, eb, vb0, ab0, gb0, ab1, gb1, baseb, wholeb, rho,
                                                        exact, decay)
@@ -498,7 +527,7 @@ _STEP_ARRAYS = ("float64[:, :, ::1], float64[:, :, ::1], float64[:, :, ::1], flo
 _STEP_SIGNATURE = f"int64({_STEP_ARRAYS}, float64, float64, int64, int64)"
 
 
-@njit(_STEP_SIGNATURE, cache=True)
+@njit(_STEP_SIGNATURE, **_FN)
 def step(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub, scheme):
     """One MuJoCo step of every drive; returns 0, or 1 + the flat index of a failed drive.
 

@@ -80,6 +80,10 @@ COLUMNS: tuple[tuple[str, int, Callable], ...] = (
     ("spool_decay_step_s", K.DECAY_DT, lambda d, b: b.dt),
     ("supply_temperature_root", K.ROOT_SUP, lambda d, b: math.sqrt(T_ISO6358 / d.supply_temperature_k)),
     ("exhaust_temperature_root", K.ROOT_EXH, lambda d, b: math.sqrt(T_ISO6358 / d.thermo.wall_temperature_k)),
+    ("window_decay_a", K.WINDOW_DECAY_A, lambda d, b: _window_decay(d.tube_a.delay_s, d, b)),
+    ("window_decay_b", K.WINDOW_DECAY_B, lambda d, b: _window_decay(d.tube_b.delay_s, d, b)),
+    ("substep_decay", K.SUB_DECAY, lambda d, b: math.exp(-1.0 / (b.nsub * (d.valve.spool_time_constant_s / b.dt)))),
+    ("substep_count", K.SUB_N, lambda d, b: b.nsub),
 )
 PARAM_COLUMNS = {name: col for name, col, _ in COLUMNS}
 STRUCTURAL = ("valve_kind", "positions", "thermo", "line_a_delay_steps", "line_b_delay_steps")
@@ -96,11 +100,12 @@ STATE_COLUMNS = {
 
 class Binding(NamedTuple):
     """What the MJCF decides of a drive's kernel row: the timestep (s), the actuator's gear, and
-    whether pistons are read from joints (then the gear scales qpos)."""
+    whether pistons are read from joints (then the gear scales qpos); and the layer's substeps per step."""
 
     dt: float
     gear: float
     joint_mode: bool
+    nsub: int = 2
 
 
 def _prop(d: PneumaticDrive, field: str) -> float:
@@ -113,6 +118,13 @@ def _zone(d: PneumaticDrive, k: int) -> float:
 
 def _onoff(d: PneumaticDrive, field: str) -> float:
     return 0.0 if d.valve.kind == PROPORTIONAL else float(getattr(d.valve, field))
+
+
+def _window_decay(delay_s: float, d: PneumaticDrive, b: Binding) -> float:
+    """``exp(-v0 / rho)`` of a port's spool window (``_kernel._window``), as the kernel computes it."""
+    start = -(delay_s / b.dt)
+    v0 = start - math.floor(start)
+    return math.exp(-v0 / (d.valve.spool_time_constant_s / b.dt)) if v0 > 0.0 else 1.0
 
 
 def _inv2(c: float) -> float:

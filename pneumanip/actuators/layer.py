@@ -159,7 +159,7 @@ class PneumaticLayer:
             np.all(np.isin(model.jnt_type[jid], (mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE))))
         self._P = np.zeros((nsim, self.ndrive, K.NPAR))
         self._MAP = np.ones((nsim, self.ndrive, NMAP))
-        bindings = [Binding(self.dt, float(model.actuator_gear[a, 0]), self.joint_mode) for a in self.act]
+        bindings = [Binding(self.dt, float(model.actuator_gear[a, 0]), self.joint_mode, nsubstep) for a in self.act]
         for i, ds in enumerate(per_sim):
             for j, d in enumerate(ds):
                 self._P[i, j] = pack(d, bindings[j]) if i == 0 or d is not drives[j] else self._P[0, j]

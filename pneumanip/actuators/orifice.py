@@ -37,7 +37,7 @@ B_SEED_CRITICAL = (2.0 / (K_AIR + 1.0)) ** (K_AIR / (K_AIR - 1.0))
 _Y_CHOKED = math.sqrt(K_AIR / (K_AIR + 1.0) * (2.0 / (K_AIR + 1.0)) ** (2.0 / (K_AIR - 1.0)))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def iso_psi(r, b, m, r_lam):
     """ISO 6358 flow factor ``psi(r)`` and its slope ``d psi / d r``."""
     if r <= b:
@@ -56,7 +56,7 @@ def iso_psi(r, b, m, r_lam):
     return psi_l * (1.0 - r) / (1.0 - r_lam), slope
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def iso_edge(p_src, T_src, p_c, T_c, C, b, m, r_lam, root_src=-1.0):
     """Flow into a chamber from a source through an ISO 6358 restriction.
 
