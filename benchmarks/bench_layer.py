@@ -206,8 +206,8 @@ def main():
     sa = [r["single_axis"] for r in rounds]
     rows = [("single axis, one simulation, 1 ms: layer + mj_step / bare mj_step", [s["ratio"] for s in sa],
              f"{_range([s['layer_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k against "
-             f"{_range([s['bare_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k steps/s (as it comes, timers and collision on "
-             f"{_range([s['bare_timed_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k)")]
+             f"{_range([s['bare_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k steps/s (as it comes, timers and "
+             f"collision on {_range([s['bare_timed_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k)")]
     for k, n in enumerate((1, 64, 1024)):
         b = [r["gantry_batch"][k] for r in rounds]
         rows.append((f"gantry batch N = {n}: layer + controllers / bare Batch.step", [x["ratio"] for x in b],

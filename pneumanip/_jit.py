@@ -123,6 +123,8 @@ class Lazy:
     def __getattr__(self, name):  # numba's own attributes (signatures, inspect_types, ...)
         if name.startswith("__") or name in ("_real", "_kind", "_options", "_before", "py_func"):
             raise AttributeError(name)
+        if self._real is None and self._kind == "njit-any-layout":  # (numba's compiler asks hasattr of callees)
+            raise AttributeError(f"{name}: {self.__name__} is compiled for the types of its first call: call it first")
         self._realise()
         return getattr(self._real, name)
 

@@ -82,35 +82,6 @@ def sources_digest() -> str:
     return package_sources().hex()[:24]
 
 
-def write_atomic(path: Path, data: bytes) -> bool:
-    """Write ``path`` through a temporary file renamed into place (a killed process leaves none half-written);
-    False where it cannot be written."""
-    import tempfile
-
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                f.write(data)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-    except OSError:
-        return False
-    return True
-
-
-def keep_newest(paths: list[Path], keep: int) -> None:
-    """Remove all but the ``keep`` most recently written of ``paths`` (where another process did not first)."""
-    try:
-        for path in sorted(paths, key=lambda p: p.stat().st_mtime, reverse=True)[keep:]:
-            path.unlink(missing_ok=True)
-    except OSError:
-        pass
-
-
 def _numba_dir() -> Path:
     import importlib.util
 
@@ -363,7 +334,25 @@ class NativeCall:
             self._dispatcher = _jit._numba(njit(**_jit._cache_option({"cache": True}))(self.py_func))
         return types.Dispatcher(self._dispatcher)
 
-    def _pack(self, i: int, at: int, a) -> None:
+    def bind(self, *args) -> tuple:
+        """``(address, row, done_word, args)``: the C function and a row of its own holding ``args``, checked as a
+        call checks them, for compiled code to call (:mod:`pneumanip._periods`); the caller keeps ``args`` alive."""
+        import numpy as np
+
+        if len(args) != len(self.kinds):
+            raise TypeError(f"{self.__name__}: {len(args)} arguments; it was compiled for {len(self.kinds)}")
+        row, at = np.zeros_like(self._row), 0
+        for i, (kind, a) in enumerate(zip(self.kinds, args, strict=True)):
+            if "[" in kind:
+                self._pack(i, at, a, row)
+            elif kind == "float64":
+                row.view(np.float64)[at] = a
+            else:
+                row[at] = operator.index(a)
+            at += _words(kind)
+        return self.address, row, len(row) - 1, args
+
+    def _pack(self, i: int, at: int, a, row=None) -> None:
         import numpy as np
 
         want = self.kinds[i]
@@ -371,11 +360,10 @@ class NativeCall:
                 a.dtype.isnative and a.flags.writeable and a.flags.aligned):
             got = f"{a.dtype.name}[{a.ndim}]" if isinstance(a, np.ndarray) else type(a).__name__
             raise TypeError(f"{self.__name__}: argument {i} is {got}; it was compiled for a writeable {want}")
-        n = a.ndim
-        self._row[at] = a.ctypes.data
-        self._row[at + 1:at + 1 + n] = a.shape
-        self._row[at + 1 + n:at + 1 + 2 * n] = a.strides
-        self._held[i], self._shapes[i] = a, a.shape
+        n, w = a.ndim, self._row if row is None else row
+        w[at], w[at + 1:at + 1 + n], w[at + 1 + n:at + 1 + 2 * n] = a.ctypes.data, a.shape, a.strides
+        if row is None:
+            self._held[i], self._shapes[i] = a, a.shape
 
     def _raised(self):
         raise RuntimeError(f"{self.__name__} raised an exception inside its compiled code (numba printed it above)")

@@ -9,6 +9,7 @@ import json
 import sys
 from pathlib import Path
 
+from pneumanip._files import write_atomic
 from pneumanip._native import (
     NativeCall,
     _object_path,
@@ -17,7 +18,6 @@ from pneumanip._native import (
     _words,
     digest,
     own_source,
-    write_atomic,
 )
 
 

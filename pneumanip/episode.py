@@ -157,6 +157,16 @@ class Episode:
             ctl.update(t)
         self.sim.step(self.every)
 
+    def periods(self, t_log: np.ndarray, pos: np.ndarray):
+        """The control periods compiled (one simulation, :meth:`Simulation.periods`), logging into ``t_log`` and
+        ``pos``; None where a controller's update is more than compiled calls (its ``native_calls``)."""
+        calls = []
+        for ctl in self.controllers.values():
+            if (more := ctl.native_calls()) is None:
+                return None
+            calls += more
+        return self.sim.periods(calls, self.qidx, t_log, pos)
+
 
 def start_episode(scene: Scene, configs: list[dict], config: dict, controller: str, starts: dict, targets: dict,
                   seeds: np.ndarray, *, nthread: int = 0) -> Episode:
@@ -300,16 +310,33 @@ def run(
     try:
         stopped = watch is not None and not watch(sim, sim.time)
         wall0 = _time.perf_counter()  # a viewer's window opening is not the run's time
+        # with nothing to call back each period (one simulation, no recorder or viewer), the periods after the
+        # first run in C, many at a time (pneumanip._periods): the same calls, logged alike
+        compile_periods, periods = nsim == 1 and recorder is None and watch is None, None
         with timers:
-            for c in range(0 if stopped else ncontrol):
+            while not stopped and n_done < ncontrol:
+                room = rows - 1 - row  # periods the block can log before it is folded
+                if periods is not None and room:
+                    n = min(ncontrol - n_done, room, tick - n_done % tick, sim.periods_to_check(every))
+                    k, exc = sim.run_periods(periods, every, n, row)
+                    n_done, row = n_done + k, row + k
+                    if exc is not None:
+                        raise exc
+                    if n_done % tick == 0:
+                        extremes.sample(sim.layer)
+                        if progress is not None:
+                            progress(n_done / ncontrol)
+                    continue
                 ep.control_period()
-                n_done = c + 1
+                n_done += 1
                 if row == rows - 1:  # the block is full: fold it into the metrics, its last sample the first
                     acc.fold(t_log, pos)
                     t_log[0], pos[0], row = t_log[row], pos[row], 0
                 row += 1
                 t_log[row] = sim.time
                 pos[row] = sim.qpos[:, qidx]
+                if compile_periods and periods is None:
+                    periods, compile_periods = ep.periods(t_log, pos), False
                 if recorder is not None:
                     try:
                         recorder.log(sim=sim, t=sim.time, position=pos[row], controllers=ctrls)

@@ -128,7 +128,7 @@ def scene_listing() -> list[dict]:
         return [listing(get_scene(n)) for n in scene_names()]
     import json
 
-    from pneumanip import _native
+    from pneumanip import _files, _native
 
     path = _native.cache_dir() / f"listing-{_native.sources_digest()}.json"
     try:
@@ -136,8 +136,8 @@ def scene_listing() -> list[dict]:
     except (OSError, ValueError):
         pass
     scenes = [listing(get_scene(n)) for n in scene_names()]
-    if _native.write_atomic(path, json.dumps(scenes).encode()):  # where it cannot, the next lists them again
-        _native.keep_newest(sorted(path.parent.glob("listing-*.json")), 4)  # older sources' listings
+    if _files.write_atomic(path, json.dumps(scenes).encode()):  # where it cannot, the next lists them again
+        _files.keep_newest(sorted(path.parent.glob("listing-*.json")), 4)  # older sources' listings
     return scenes
 
 

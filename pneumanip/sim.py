@@ -208,6 +208,48 @@ class Simulation:
         if self._since_check >= self.check_every or self.time < self._clock - 0.5 * self.dt:
             self.check_warnings()
 
+    def periods(self, calls: list, qidx, t_log: np.ndarray, pos: np.ndarray):
+        """Control periods of this (one) simulation in one C call each chunk: a
+        :class:`pneumanip._periods.Periods` of the period's compiled ``calls`` (the controllers'
+        ``native_calls``), logging ``qpos[qidx]`` and the time into ``t_log``, ``pos``; run with
+        :meth:`run_periods`."""
+        from pneumanip._periods import Periods
+
+        if self.batch is not None:
+            raise ConfigError("compiled control periods step one simulation; a batch steps period by period")
+        self.layer._frame_for(1, self.qpos)  # the layer's loop and its frame, made once
+        return Periods(self.layer, self.model, self.data, calls, qidx, t_log, pos)
+
+    def periods_to_check(self, every: int) -> int:
+        """Control periods of ``every`` steps until :meth:`step` next reads MuJoCo's warnings (at least 1)."""
+        return max(1, -(-(self.check_every - self._since_check) // every))
+
+    def run_periods(self, periods, every: int, n: int, row: int) -> tuple[int, Exception | None]:
+        """``n`` control periods of ``every`` steps with ``periods`` (:meth:`periods`), logged from ``row + 1``:
+        ``(done, error)``, the periods completed as :meth:`step` would count them and the exception it would
+        have raised after them (or None). Call it for no more periods than until the next warnings check
+        (``check_every`` steps): then each check falls where :meth:`step` makes it, and so does its error."""
+        layer = self.layer
+        layer._frame_for(every, self.qpos if layer.joint_mode else self.alen)
+        done, status, which = periods.run(n, every, row)
+        for _ in range(done):  # as step() counts, one period at a time (the same sums)
+            self._clock += every * self.dt
+            self._since_check += every
+        if done and (self._since_check >= self.check_every or self.time < self._clock - 0.5 * self.dt):
+            try:
+                self.check_warnings()
+            except SimulationDiverged as exc:
+                return done - 1, exc
+        if status == 2:  # the layer stopped: its error, as steps_with_mujoco raises it
+            try:
+                layer._check(lambda i: float(self.data.time))
+            except SimulationDiverged as exc:
+                return done, exc
+        if status == 1:
+            return done, RuntimeError(f"control period's call {which} raised an exception inside its compiled code "
+                                      "(numba printed it above)")
+        return done, None
+
     def warnings(self) -> np.ndarray:
         """``(nsim, nfatal)`` counts of the MuJoCo warnings that invalidate a run."""
         if self.batch is None:

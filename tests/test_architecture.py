@@ -24,9 +24,9 @@ import pytest
 
 ROOT = Path(__file__).parents[1] / "pneumanip"
 FLOORS = [
-    {"errors", "_validate", "_jit", "_native", "_native_build", "_roots", "_mjbatch", "units", "config", "metrics", "plausibility", "mjcf", "__init__"},
+    {"errors", "_validate", "_jit", "_files", "_native", "_native_build", "_roots", "_mjbatch", "units", "config", "metrics", "plausibility", "mjcf", "__init__"},
     {"actuators"},
-    {"sim"},
+    {"sim", "_periods"},
     {"controllers", "linearisation"},
     {"registry"},
     {"scenes"},

@@ -114,7 +114,7 @@ def test_a_model_without_possible_contacts_steps_bit_identically_with_its_collis
         sim.layer.cmd[:] = 3000  # a move into the end stop at 0: limit and friction constraints, no contacts
         sim.step(600)
         runs.append((sim.qpos.copy(), sim.qvel.copy(), sim.layer.state("p_a_pa").copy()))
-    for a, b in zip(*runs):
+    for a, b in zip(*runs, strict=True):
         np.testing.assert_array_equal(a, b)
     assert runs[0][0][0, 0] < 0.001  # it did move, 0.3 m, into the stop at 0
     pick = GantryPick()

@@ -53,7 +53,8 @@ def test_a_loaded_run_equals_the_compiled_one_bit_for_bit_and_imports_no_numba(t
     assert compiled["numba"] and compiled["loaded"] == []  # the first compiled everything
     assert not loaded["numba"]  # the second loaded everything, numba never imported
     assert {"pneumanip.actuators._kernel.steps_with_mujoco", "pneumanip.controllers.twophase._update",
-            "pneumanip.controllers.servo._update", "pneumanip.actuators.sensors.gaussian",
+            "pneumanip.controllers.servo._update", "pneumanip.controllers.base._sample",
+            "pneumanip._periods.control_periods",
             "pneumanip.controllers.trajectory._update", "pneumanip.controllers.trajectory._rate_full"
             } <= set(loaded["loaded"])
     for controller in ("two-phase", "servo", "trajectory"):

@@ -22,6 +22,7 @@ Both reverse continuously: :func:`signed_mass_flow` is positive from side 1 to
 side 2 and takes the upstream temperature of whichever side is higher.
 """
 
+import functools
 import math
 
 import numpy as np
@@ -143,6 +144,7 @@ def sonic_conductance_from_nominal_flow(qn_lpm: float, b: float, m: float = 0.5,
     return qn_lpm / 60e3 * (REFERENCE_DENSITY[reference] / RHO_ISO6358) / (p1 * psi)
 
 
+@functools.lru_cache(maxsize=1024)  # a root search (20 us) for every drive of every simulation a batch packs
 def leak_conductance(leak_lpm: float, supply_pa: float, b: float, m: float, r_lam: float, *,
                      reference: str = "DIN 1343") -> float:
     """Sonic conductance of each of a closed-centre 5/3 valve's four edges from its stated leakage.

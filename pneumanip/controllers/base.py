@@ -57,7 +57,14 @@ class AxisIO:
         self.seeds = np.asarray(seeds, dtype=np.uint64)
         self.channel = channel
         self.noise = np.zeros((sim.nsim, 3))
-        self.counter = 0
+        self._count = np.zeros(1, np.int64)  # the periods sampled: the noise's counter (a cell, so compiled code
+        # counts too: native_calls)
+        self._noisy = int(bool(encoder.noise_m or (pressure is not None and pressure.noise_pa)))
+
+    @property
+    def counter(self) -> int:
+        """The periods sampled so far: the noise draw's counter (:func:`~pneumanip.actuators.sensors.gaussian`)."""
+        return int(self._count[0])
 
     @property
     def drive(self) -> PneumaticDrive:
@@ -83,9 +90,11 @@ class AxisIO:
 
     def sample(self) -> None:
         """Draw this period's sensor noise, if any sensor is noisy."""
-        self.counter += 1
-        if self.encoder.noise_m or (self.pressure is not None and self.pressure.noise_pa):
-            gaussian(self.seeds, self.counter, self.channel, self.noise)
+        _sample(self.seeds, self._count, self.channel, self.noise, self._noisy)
+
+    def native_calls(self) -> list | None:
+        """:meth:`sample` as the compiled call it makes (:meth:`Controller.native_calls`), or None."""
+        return bind(_sample, self.seeds, self._count, self.channel, self.noise, self._noisy)
 
     def position(self) -> np.ndarray:
         """``(nsim,)`` encoder reading: whole counts times the resolution."""
@@ -100,6 +109,26 @@ class AxisIO:
     def write(self, cmd: np.ndarray) -> None:
         """Set this axis' valve command for every simulation."""
         self.sim.layer.cmd[:, self.j] = cmd
+
+
+@njit(cache=True, any_layout=True)  # called from Python and from the compiled control periods: compiled ahead
+def _sample(seeds, count, channel, noise, noisy):
+    count[0] += 1
+    if noisy:
+        gaussian(seeds, count[0], channel, noise)
+
+
+def bind(function, *args) -> list | None:
+    """``[function.bind(*args)]`` where ``function`` is compiled ahead (a :class:`~pneumanip._native.NativeCall`,
+    which it is once called from Python), else None: a controller's :meth:`Controller.native_calls`."""
+    from pneumanip._jit import compiled
+    from pneumanip._native import NativeCall
+
+    try:
+        function = compiled(function)  # a lazy function: what it became
+    except TypeError:  # not yet called from Python: not yet compiled for any arguments
+        return None
+    return [function.bind(*args)] if isinstance(function, NativeCall) else None
 
 
 def valve_table(valve: ProportionalValve) -> np.ndarray:
@@ -153,6 +182,13 @@ class Controller(abc.ABC):
     @abc.abstractmethod
     def update(self, t: float) -> None:
         """One control period at simulation time ``t``: read the sensors, write the valve commands."""
+
+    def native_calls(self) -> list | None:
+        """What :meth:`update` does, as the compiled calls it makes, in order (each ``NativeCall.bind``'s
+        tuple), for the episode to make them without Python (:mod:`pneumanip._periods`); None (the default)
+        where ``update`` does more, or its functions are not compiled ahead. Valid until the next
+        :meth:`reset` or :meth:`retarget` (their arrays may be replaced)."""
+        return None
 
     def retarget(self, sims: np.ndarray, target) -> None:
         """New set-points for simulations ``sims`` mid-run (``(len(sims),)``, or ``(len(sims), k)``)."""

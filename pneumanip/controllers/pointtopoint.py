@@ -15,7 +15,7 @@ import numpy as np
 
 from pneumanip._jit import njit
 from pneumanip.actuators.sensors import quantise
-from pneumanip.controllers.base import AxisIO, Controller
+from pneumanip.controllers.base import AxisIO, Controller, bind
 
 
 @njit(cache=True, any_layout=True)  # one version for one simulation's qpos and a batch's
@@ -59,8 +59,14 @@ class PointToPoint(Controller):
         self.target[sims] = target
 
     def update(self, t: float) -> None:
-        _update(self.sim.qpos, self.qi, self.res, self.lo, self.hi, self.band, self.target,
+        _update(*self._args())
+
+    def _args(self) -> tuple:
+        return (self.sim.qpos, self.qi, self.res, self.lo, self.hi, self.band, self.target,
                 self.sim.layer.cmd, self.jd, self.cmd)
+
+    def native_calls(self) -> list | None:
+        return bind(_update, *self._args())
 
     def signals(self) -> dict[str, np.ndarray]:
         return {f"command_{k}": self.cmd[:, k] for k in range(self.cmd.shape[1])}

@@ -26,7 +26,7 @@ import numpy as np
 from pneumanip import _validate as v
 from pneumanip._jit import njit
 from pneumanip.actuators.sensors import PressureSensor, quantise
-from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, demand_to_code, valve_table
+from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, demand_to_code, valve_table
 
 
 @dataclasses.dataclass(frozen=True)
@@ -140,10 +140,17 @@ class Servo(Controller):
         self.st[sims, 2] = 0.0
 
     def update(self, t: float) -> None:
+        self.io.sample()
+        _update(*self._args())
+
+    def _args(self) -> tuple:
         io = self.io
-        io.sample()
-        _update(io.sim.qpos, io.qi, io.encoder.resolution_m, io.p_a, io.p_b, io.j, self.sens, io.noise,
+        return (io.sim.qpos, io.qi, io.encoder.resolution_m, io.p_a, io.p_b, io.j, self.sens, io.noise,
                 self.target, self.st, self.u, self.g, self.vt, io.sim.layer.cmd)
+
+    def native_calls(self) -> list | None:
+        calls = [self.io.native_calls(), bind(_update, *self._args())]
+        return None if None in calls else calls[0] + calls[1]
 
     def signals(self) -> dict[str, np.ndarray]:
         return {"demand_ma": self.u, "velocity_m_s": self.st[:, 1]}

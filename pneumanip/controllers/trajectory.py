@@ -45,7 +45,7 @@ from pneumanip._jit import njit
 from pneumanip.actuators.air import P_ATM, R_AIR, RHO_ISO6358, T_ISO6358
 from pneumanip.actuators.orifice import iso_psi
 from pneumanip.actuators.sensors import PressureSensor, quantise
-from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, demand_to_code, valve_table
+from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, demand_to_code, valve_table
 
 
 @dataclasses.dataclass(frozen=True)
@@ -492,11 +492,18 @@ class Trajectory(Controller):
         self._replan(sims, self.st[sims, XH].copy())
 
     def update(self, t: float) -> None:
+        self.io.sample()
+        _update(*self._args())
+
+    def _args(self) -> tuple:
         io = self.io
-        io.sample()
-        _update(io.sim.qpos, io.qi, io.encoder.resolution_m, io.p_a, io.p_b, io.j, self.sens, io.noise,
+        return (io.sim.qpos, io.qi, io.encoder.resolution_m, io.p_a, io.p_b, io.j, self.sens, io.noise,
                 self.target, self.ref, self.nref, self.st, self.P, self.geo, self.g, self.vt,
                 io.sim.layer.cmd, self.out)
+
+    def native_calls(self) -> list | None:
+        calls = [self.io.native_calls(), bind(_update, *self._args())]
+        return None if None in calls else calls[0] + calls[1]
 
     def signals(self) -> dict[str, np.ndarray]:
         return {"demand_ma": self.out[:, 0], "velocity_m_s": self.out[:, 1], "mass_kg": self.out[:, 2]}

@@ -1,0 +1,151 @@
+"""Control periods compiled: a run of one simulation makes each period's calls from C, many periods a call.
+
+Oracle: the same run period by period from Python (``Episode.periods`` returning None), the loop that was the
+only one before: every sample, metric, warning and error must come out the same, bit for bit. Failures are
+provoked from inside the compiled periods by a saboteur controller whose update is compiled too.
+"""
+
+import numpy as np
+import pytest
+
+from pneumanip._jit import njit
+from pneumanip.controllers.base import Controller, bind
+from pneumanip.episode import Episode, run
+from pneumanip.scenes.gantry import Gantry
+from pneumanip.sim import Simulation
+
+
+def _results(r):
+    return (r.t, r.position, r.air_nl, r.error, r.warnings, r.steps,
+            {k: [m.as_dict("m") for m in v] for k, v in r.metrics.items()})
+
+
+def _equal(a, b):
+    for x, y in zip(_results(a), _results(b), strict=True):
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            np.testing.assert_array_equal(x, y)
+        else:
+            assert x == y
+
+
+def _spy(monkeypatch):
+    calls = []
+    real = Simulation.run_periods
+
+    def spy(self, periods, every, n, row):
+        calls.append(n)
+        return real(self, periods, every, n, row)
+
+    monkeypatch.setattr(Simulation, "run_periods", spy)
+    return calls
+
+
+@pytest.mark.parametrize("controller", ["two-phase", "servo", "trajectory"])
+def test_compiled_periods_give_the_python_loops_bits(controller, monkeypatch):
+    fractions = []
+    kw = {"controller": controller, "duration_s": 1.0, "trajectory": True}
+    calls = _spy(monkeypatch)
+    fast = run(Gantry(), progress=fractions.append, **kw)
+    assert sum(calls) == 999 and max(calls) == 10  # all but the first period, up to each warnings check
+    monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
+    slow_fractions = []
+    slow = run(Gantry(), progress=slow_fractions.append, **kw)
+    _equal(fast, slow)
+    assert fractions == slow_fractions and len(fractions) == 100
+    assert np.ptp(fast.position[:, 0, 0]) > 0.1  # it moved
+
+
+def test_a_run_longer_than_a_block_folds_its_metrics_alike(monkeypatch):
+    """2 s without the trajectory: 2000 samples, folded into the metrics in blocks of 1024 as the run goes."""
+    fast = run(Gantry(), duration_s=2.0, trajectory=False)
+    monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
+    slow = run(Gantry(), duration_s=2.0, trajectory=False)
+    _equal(fast, slow)
+
+
+@njit(cache=True, any_layout=True)
+def _sabotage(count, at, p_a, qvel, what):
+    """From the ``at``-th call on, break the state: ``what`` 1 puts NaN into drive x's chamber A, 2 spins joint 0."""
+    count[0] += 1
+    if count[0] >= at:
+        if what == 1:
+            p_a[0, 0] = np.nan
+        else:
+            qvel[0, 0] = 1e12
+
+
+class _Saboteur(Controller):
+    def __init__(self, sim, at, what):
+        self.sim, self.args = sim, (np.zeros(1, np.int64), at, sim.layer.state("p_a_pa"), sim.qvel, what)
+
+    def reset(self, start, target):
+        pass
+
+    def update(self, t):
+        _sabotage(*self.args)
+
+    def native_calls(self):
+        return bind(_sabotage, *self.args)
+
+
+class _Sabotaged(Gantry):
+    def __init__(self, at, what):
+        super().__init__()
+        self.at, self.what = at, what
+
+    def build_controllers(self, name, config, sim, seeds):
+        return {**super().build_controllers(name, config, sim, seeds), "saboteur": _Saboteur(sim, self.at, self.what)}
+
+
+@pytest.mark.parametrize("what, says", [(1, "p_A = nan"), (2, "MuJoCo warning mjWARN_BADQ")])
+def test_a_failure_inside_the_compiled_periods_stops_the_run_where_the_python_loop_does(what, says, monkeypatch):
+    """A chamber broken in period 251 (the layer stops at once), a joint spun (MuJoCo warns and resets; seen
+    at the next warnings check): the same error, at the same time, with the same samples kept."""
+    calls = _spy(monkeypatch)
+    fast = run(_Sabotaged(251, what), duration_s=0.5, trajectory=True)
+    assert calls  # the compiled periods ran
+    monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
+    slow = run(_Sabotaged(251, what), duration_s=0.5, trajectory=True)
+    assert fast.error is not None and says in fast.error and "t = 0.25" in fast.error
+    _equal(fast, slow)
+    assert np.all(np.isfinite(fast.position)) and fast.t[-1] <= 0.252
+
+
+def test_a_batch_and_a_recorded_run_step_period_by_period(monkeypatch):
+    """What the compiled periods cannot do (many simulations: MuJoCo's batch per period; a recorder called each
+    period) runs from Python as before."""
+    calls = _spy(monkeypatch)
+    run(Gantry(), duration_s=0.05, nsim=2)
+
+    class Recorder:
+        def start(self, **kw):
+            pass
+
+        def log(self, **kw):
+            pass
+
+        def close(self):
+            pass
+
+    run(Gantry(), duration_s=0.05, recorder=Recorder())
+    assert calls == []
+
+
+def test_bind_packs_the_row_a_call_packs():
+    """A bound call's row is the one calling from Python writes (the oracle), in a row of its own."""
+    from pneumanip._jit import compiled
+    from pneumanip._native import NativeCall
+    from pneumanip.actuators import sensors
+
+    out = np.zeros((2, 3))
+    seeds = np.arange(2, dtype=np.uint64)
+    sensors.gaussian(seeds, 7, 1, out)
+    call = compiled(sensors.gaussian)
+    if not isinstance(call, NativeCall):
+        pytest.skip("gaussian is not compiled ahead in this process")
+    address, row, word, args = call.bind(seeds, 7, 1, out)
+    call(seeds, 7, 1, out)
+    assert address == call.address and row is not call._row and word == len(row) - 1
+    np.testing.assert_array_equal(row[:-2], call._row[:-2])
+    with pytest.raises(TypeError, match="argument 3 is float32"):
+        call.bind(seeds, 7, 1, out.astype(np.float32))
