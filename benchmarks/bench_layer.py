@@ -3,7 +3,9 @@
 The rows of issue 17, each over ``--repeat`` rounds (a range, since the machine is shared):
 
 1. single axis (bench.xml), one simulation at 1 ms: ``Simulation.step`` (layer and ``mj_step`` in
-   one compiled loop) against a Python loop of bare ``mujoco.mj_step``;
+   one compiled loop) against a Python loop of bare ``mujoco.mj_step`` (how the issue measured it), and
+   against MuJoCo's own loop in C (``mj_step(..., nstep=)``: no Python per step on either side), also
+   with the friction loss the layer writes;
 2. the gantry scene's model, batches of N = 1, 64, 1024: simulation-steps/s of bare ``Batch.step()``
    against the episode's control periods (controllers, then layer and MuJoCo in the batch's threads),
    alternating, best of three;
@@ -76,11 +78,20 @@ def bench_single(nstep: int) -> dict:
         sim.step(nstep)
         return time.perf_counter() - t
 
+    def bare_in_c(model=model):  # MuJoCo's own loop (mj_step's nstep), as pneumanip's steps run: no Python per step
+        d = mujoco.MjData(model)
+        t = time.perf_counter()
+        mujoco.mj_step(model, d, nstep=nstep)
+        return time.perf_counter() - t
+
     td = best_of(lambda: bare(as_it_comes))  # MuJoCo as it comes: its stage timers and collision stage on
     with stage_timers_off():  # as pneumanip steps (episode.run), and bare MuJoCo likewise
-        tb, tl = best_of(bare), best_of(layered)
+        tb, tl, tc = best_of(bare), best_of(layered), best_of(bare_in_c)
+        # and with the friction loss the layer wrote at the end (the friction constraint's row MuJoCo then solves)
+        tf = best_of(lambda: bare_in_c(copy.copy(sim.model)))
     return {"bare_steps_per_s": nstep / tb, "layer_steps_per_s": nstep / tl, "ratio": tl / tb,
-            "bare_timed_steps_per_s": nstep / td}
+            "bare_timed_steps_per_s": nstep / td, "bare_c_steps_per_s": nstep / tc, "ratio_c": tl / tc,
+            "bare_c_friction_steps_per_s": nstep / tf}
 
 
 def bench_batch(nsim: int, nstep: int) -> dict:
@@ -207,7 +218,10 @@ def main():
     rows = [("single axis, one simulation, 1 ms: layer + mj_step / bare mj_step", [s["ratio"] for s in sa],
              f"{_range([s['layer_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k against "
              f"{_range([s['bare_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k steps/s (as it comes, timers and "
-             f"collision on {_range([s['bare_timed_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k)")]
+             f"collision on {_range([s['bare_timed_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k)"),
+            ("the same against bare MuJoCo's own loop in C (mj_step nstep)", [s["ratio_c"] for s in sa],
+             f"{_range([s['bare_c_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k steps/s; with the layer's friction "
+             f"loss {_range([s['bare_c_friction_steps_per_s'] / 1e3 for s in sa], '{:.0f}')}k")]
     for k, n in enumerate((1, 64, 1024)):
         b = [r["gantry_batch"][k] for r in rounds]
         rows.append((f"gantry batch N = {n}: layer + controllers / bare Batch.step", [x["ratio"] for x in b],

@@ -16,6 +16,9 @@ MuJoCo's C batch on its own threads (``mjb_apply``, :mod:`pneumanip._mjbatch`),
 each simulation's layer inside its thread. The same function either way, so a
 batch equals its simulations run one at a time, bit for bit. Both paths expose
 the same ``(nsim, ...)`` arrays, so everything above this module is one code path.
+One simulation can go further (:meth:`Simulation.periods`): many control periods
+in one C call, each the controllers' compiled updates and then the loop
+(:mod:`pneumanip._periods`), the same calls as from Python.
 """
 
 import contextlib
