@@ -130,6 +130,7 @@ def bench_batch(nsim: int, nstep: int) -> dict:
 
 def bench_run() -> dict:
     scene = get_scene("gantry")
+    run(scene, duration_s=0.02, trajectory=False)  # its kernels loaded (or, after a source change, compiled)
     r = run(scene, duration_s=2.0, trajectory=False)
     as_it_comes = scene.model(scene.tree())
     data = mujoco.MjData(as_it_comes)
