@@ -12,8 +12,8 @@ from pathlib import Path
 ROOT = Path(__file__).parents[1]
 
 
-def _modules_after(code: str) -> set[str]:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+def _modules_after(code: str, **environ) -> set[str]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT), **environ}
     out = subprocess.run([sys.executable, "-c", code + "\nimport json, sys\nprint(json.dumps(sorted(sys.modules)))"],
                          capture_output=True, text=True, env=env, check=True, timeout=300)
     return set(json.loads(out.stdout.splitlines()[-1]))
@@ -103,3 +103,15 @@ def test_the_compiled_mujoco_loop_works_when_numba_started_before_the_kernel_was
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=env)
     assert out.returncode == 0, out.stderr[-2000:]
     assert abs(float(out.stdout.split()[-1]) - 0.1) < 0.01  # started at 100 mm, 50 ms of a move
+
+
+def test_the_command_loads_no_opengl_binding_unless_the_user_asks_for_one():
+    """``import mujoco`` loads glfw for its offscreen renderer, which no command uses; MUJOCO_GL set is kept."""
+    code = ("import os, sys\n"
+            "os.environ.pop('MUJOCO_GL', None) if os.environ.get('KEEP') != '1' else None\n"
+            "sys.argv = ['pneumanip', 'run', 'gantry', '--duration', '0.01', '--no-progress']\n"
+            "from pneumanip.cli import main\n"
+            "assert main() == 0")
+    mods = _modules_after(code)
+    assert "glfw" not in mods and "mujoco" in mods
+    assert "glfw" in _modules_after(code, KEEP="1", MUJOCO_GL="glfw")  # the user's choice

@@ -7,6 +7,7 @@ warning invalidated it), with a message saying what and when; 130 interrupted
 (Ctrl-C), 143 and 129 stopped by SIGTERM and SIGHUP, handled alike.
 """
 import argparse
+import os
 import sys
 
 from pneumanip.cli import plot
@@ -143,6 +144,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """Entry point of the ``pneumanip`` console script."""
+    if argv is None:  # the command owns its process: no OpenGL binding for MuJoCo's offscreen renderer, which no
+        # command uses (importing mujoco loads glfw for it, 60-100 ms of a 0.6 s run; the live viewer loads its
+        # own); a MUJOCO_GL the user set is kept
+        os.environ.setdefault("MUJOCO_GL", "disable")
     stdout, sys.stdout = sys.stdout, GuardedStdout(sys.stdout)
     try:
         code = _main(argv)
