@@ -335,8 +335,8 @@ class NativeCall:
         return types.Dispatcher(self._dispatcher)
 
     def bind(self, *args) -> tuple:
-        """``(address, row, done_word, args)``: the C function and a row of its own holding ``args``, checked as a
-        call checks them, for compiled code to call (:mod:`pneumanip._periods`); the caller keeps ``args`` alive."""
+        """``(address, row, done_word, args, self)``: the C function and a row of its own holding ``args``, checked
+        as a call checks them, for compiled code to call (:mod:`pneumanip._periods`); the caller keeps them alive."""
         import numpy as np
 
         if len(args) != len(self.kinds):
@@ -350,7 +350,7 @@ class NativeCall:
             else:
                 row[at] = operator.index(a)
             at += _words(kind)
-        return self.address, row, len(row) - 1, args
+        return self.address, row, len(row) - 1, args, self
 
     def _pack(self, i: int, at: int, a, row=None) -> None:
         import numpy as np

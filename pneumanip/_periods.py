@@ -117,7 +117,7 @@ class Periods:
     Args:
       layer: the PneumaticLayer (one simulation), its loop made (``_frame_for``).
       model, data: its MjModel and MjData.
-      calls: every control period's compiled calls in order, ``(address, row, done_word, args)`` each
+      calls: every control period's compiled calls in order, ``(address, row, done_word, args, function)`` each
         (:meth:`pneumanip._native.NativeCall.bind`); held here with their arguments.
       qidx: ``(naxis,)`` the logged axes' addresses in ``qpos``.
       t_log, pos: ``(rows,)`` and ``(rows, 1, naxis)`` float64, C-contiguous: the run's log, held.
@@ -130,8 +130,9 @@ class Periods:
         if not (t_log.flags.c_contiguous and pos.flags.c_contiguous and pos.shape[1] == 1):
             raise ValueError("control_periods logs one simulation into C-contiguous arrays")
         self._keep = (calls, model, data, t_log, pos)
-        self.table = np.array([[a, row.ctypes.data, word] for a, row, word, _ in calls] or np.zeros((0, 3)),
+        self.table = np.array([[a, row.ctypes.data, word] for a, row, word, *_ in calls] or np.zeros((0, 3)),
                               np.int64).reshape(-1)
+        self.functions = [c[4] for c in calls]
         self.qidx = np.ascontiguousarray(qidx, np.int64)
         f = self.frame = np.zeros(NFRAME, np.int64)
         f[PF_NCALL], f[PF_CALLS] = len(calls), self.table.ctypes.data

@@ -92,7 +92,8 @@ class Simulation:
     Args:
       model: the MjModel; copied, so per-simulation writes never touch it. Where no two of its geoms can
         collide (:func:`contacts_possible`), the copy's collision stage is off (``mjDSBL_CONTACT``): it
-        would find nothing, at a fifth of bench.xml's ``mj_step``; the same bits.
+        would find nothing, at 5-7 % of ``mj_step``; the same bits. Decided here: geoms made to collide
+        afterwards (``sim.model.geom_contype``) need a new Simulation.
       drives: the pneumatic drives, bound to actuators by name.
       nsim: number of simulations.
       nthread: threads of the batch (0: all cores); unused for one simulation.
@@ -220,7 +221,7 @@ class Simulation:
 
         if self.batch is not None:
             raise ConfigError("compiled control periods step one simulation; a batch steps period by period")
-        self.layer._frame_for(1, self.qpos)  # the layer's loop and its frame, made once
+        self.layer._frame_for(1, self.qpos if self.layer.joint_mode else self.alen)  # the loop and its frame, made once
         return Periods(self.layer, self.model, self.data, calls, qidx, t_log, pos)
 
     def periods_to_check(self, every: int) -> int:
@@ -238,19 +239,21 @@ class Simulation:
         for _ in range(done):  # as step() counts, one period at a time (the same sums)
             self._clock += every * self.dt
             self._since_check += every
-        if done and (self._since_check >= self.check_every or self.time < self._clock - 0.5 * self.dt):
-            try:
-                self.check_warnings()
-            except SimulationDiverged as exc:
-                return done - 1, exc
+        # a period that did not complete raised before step()'s checks (the completed ones had none due: the
+        # chunk ends at the next check, and at a MuJoCo reset, which completes its period)
         if status == 2:  # the layer stopped: its error, as steps_with_mujoco raises it
             try:
                 layer._check(lambda i: float(self.data.time))
             except SimulationDiverged as exc:
                 return done, exc
-        if status == 1:
-            return done, RuntimeError(f"control period's call {which} raised an exception inside its compiled code "
-                                      "(numba printed it above)")
+        if status == 1:  # as NativeCall raises it
+            return done, RuntimeError(f"{periods.functions[which].__name__} raised an exception inside its compiled "
+                                      "code (numba printed it above)")
+        if done and (self._since_check >= self.check_every or self.time < self._clock - 0.5 * self.dt):
+            try:
+                self.check_warnings()
+            except SimulationDiverged as exc:
+                return done - 1, exc
         return done, None
 
     def warnings(self) -> np.ndarray:

@@ -111,6 +111,59 @@ def test_a_failure_inside_the_compiled_periods_stops_the_run_where_the_python_lo
     assert np.all(np.isfinite(fast.position)) and fast.t[-1] <= 0.252
 
 
+@njit(cache=True, any_layout=True)
+def _boom(count, at):
+    count[0] += 1
+    if count[0] >= at:
+        raise ValueError("boom")
+
+
+class _Boom(_Saboteur):
+    def __init__(self, sim, at, what):
+        self.sim, self.args = sim, (np.zeros(1, np.int64), at)
+
+    def update(self, t):
+        _boom(*self.args)
+
+    def native_calls(self):
+        return bind(_boom, *self.args)
+
+
+class _Exploding(_Sabotaged):
+    def build_controllers(self, name, config, sim, seeds):
+        return {**Gantry.build_controllers(self, name, config, sim, seeds), "boom": _Boom(sim, self.at, 0)}
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # numba prints the exception
+def test_an_exception_in_a_compiled_update_is_raised_as_the_python_loop_raises_it(monkeypatch):
+    calls = _spy(monkeypatch)
+    with pytest.raises(RuntimeError) as fast:
+        run(_Exploding(40, 0), duration_s=0.1)
+    assert calls
+    monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
+    with pytest.raises(RuntimeError) as slow:
+        run(_Exploding(40, 0), duration_s=0.1)
+    assert str(fast.value) == str(slow.value) and "_boom raised an exception" in str(fast.value)
+
+
+def test_a_controllers_own_pressure_sensors_are_as_noisy_as_ones_given_to_it():
+    """The servo fits the default PressureSensor (500 Pa of noise) where the scene gives none: the run equals
+    the one with that sensor given (the oracle), so the noise is drawn."""
+    from pneumanip.actuators.sensors import PressureSensor
+
+    class Given(Gantry):
+        def sensors(self, config, axis):
+            return super().sensors(config, axis)[0], PressureSensor()
+
+    class NoneGiven(Gantry):
+        def sensors(self, config, axis):
+            return super().sensors(config, axis)[0], None
+
+    given, none = (run(s(), controller="servo", duration_s=0.3, trajectory=True) for s in (Given, NoneGiven))
+    np.testing.assert_array_equal(given.position, none.position)
+    assert PressureSensor().noise_pa > 0
+
+
 def test_a_batch_and_a_recorded_run_step_period_by_period(monkeypatch):
     """What the compiled periods cannot do (many simulations: MuJoCo's batch per period; a recorder called each
     period) runs from Python as before."""
@@ -143,9 +196,9 @@ def test_bind_packs_the_row_a_call_packs():
     call = compiled(sensors.gaussian)
     if not isinstance(call, NativeCall):
         pytest.skip("gaussian is not compiled ahead in this process")
-    address, row, word, args = call.bind(seeds, 7, 1, out)
+    address, row, word, args, function = call.bind(seeds, 7, 1, out)
     call(seeds, 7, 1, out)
-    assert address == call.address and row is not call._row and word == len(row) - 1
+    assert address == call.address and row is not call._row and word == len(row) - 1 and function is call
     np.testing.assert_array_equal(row[:-2], call._row[:-2])
     with pytest.raises(TypeError, match="argument 3 is float32"):
         call.bind(seeds, 7, 1, out.astype(np.float32))

@@ -59,12 +59,19 @@ class AxisIO:
         self.noise = np.zeros((sim.nsim, 3))
         self._count = np.zeros(1, np.int64)  # the periods sampled: the noise's counter (a cell, so compiled code
         # counts too: native_calls)
-        self._noisy = int(bool(encoder.noise_m or (pressure is not None and pressure.noise_pa)))
 
     @property
     def counter(self) -> int:
         """The periods sampled so far: the noise draw's counter (:func:`~pneumanip.actuators.sensors.gaussian`)."""
         return int(self._count[0])
+
+    @counter.setter
+    def counter(self, value: int) -> None:
+        self._count[0] = value
+
+    def _noisy(self) -> int:
+        """1 if any sensor is noisy, as the sensors are now (a controller may fit its own pressure sensors)."""
+        return int(bool(self.encoder.noise_m or (self.pressure is not None and self.pressure.noise_pa)))
 
     @property
     def drive(self) -> PneumaticDrive:
@@ -90,11 +97,12 @@ class AxisIO:
 
     def sample(self) -> None:
         """Draw this period's sensor noise, if any sensor is noisy."""
-        _sample(self.seeds, self._count, self.channel, self.noise, self._noisy)
+        _sample(self.seeds, self._count, self.channel, self.noise, self._noisy())
 
     def native_calls(self) -> list | None:
-        """:meth:`sample` as the compiled call it makes (:meth:`Controller.native_calls`), or None."""
-        return bind(_sample, self.seeds, self._count, self.channel, self.noise, self._noisy)
+        """:meth:`sample` as the compiled call it makes (:meth:`Controller.native_calls`), or None; valid while the
+        sensors stay as they are."""
+        return bind(_sample, self.seeds, self._count, self.channel, self.noise, self._noisy())
 
     def position(self) -> np.ndarray:
         """``(nsim,)`` encoder reading: whole counts times the resolution."""
