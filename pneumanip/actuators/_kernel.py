@@ -89,9 +89,9 @@ _FN = {"cache": True, "error_model": "numpy"}
 """How the step's functions compile: numba's cache, and IEEE division (a zero divisor gives inf or nan, which the
 step's check of the chambers reports) rather than Python's ZeroDivisionError, tested at every division. Its big
 pieces (:func:`_simulation`, :func:`flow_substep`, :func:`_window`, :func:`.orifice.iso_edge`) are inlined into
-one function (``inline="always"``), and :func:`step` into the compiled loop: numba passes an array as its fields,
-and a call of ``step``, ``_simulation`` or ``flow_substep`` spilled some eighty words; the single axis' step with
-``mj_step`` is 20 % faster, the same bits, and compiles in twice the time."""
+one function (``inline="always"``), and ``_simulation`` into the compiled loop: numba passes an array as its
+fields, and a call of ``step``, ``_simulation`` or ``flow_substep`` spilled some eighty words; the single axis' step
+with ``mj_step`` is 20 % faster, the same bits."""
 
 
 @njit(**_FN)
@@ -528,7 +528,7 @@ _STEP_ARRAYS = ("float64[:, :, ::1], float64[:, :, ::1], float64[:, :, ::1], flo
 _STEP_SIGNATURE = f"int64({_STEP_ARRAYS}, float64, float64, int64, int64)"
 
 
-@njit(_STEP_SIGNATURE, **_FN, inline="always")  # into the compiled loop: 0.2 us a step less, the same bits
+@njit(_STEP_SIGNATURE, **_FN)
 def step(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub, scheme):
     """One MuJoCo step of every drive; returns 0, or 1 + the flat index of a failed drive.
 
@@ -647,7 +647,9 @@ def steps_with_mujoco(model, data, sim, frame_address):
     time = carray(_f64_at(data + fr[FR_D_TIME]), (1,))
     nsub, scheme = fr[FR_NSUB], fr[FR_SCHEME]
     for k in range(fr[FR_NSTEP]):
-        bad = step(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, time[0], dt, nsub, scheme)
+        # step()'s one simulation, inlined (0.2 us a step less than a call, the same bits; and step's own version, for
+        # Python's calls, is not compiled for this loop)
+        bad = _simulation(0, P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, time[0], dt, nsub, scheme)
         if bad:
             bad_out[sim] = bad + sim * ndrive
             done_out[sim] = k
