@@ -115,3 +115,14 @@ def test_the_command_loads_no_opengl_binding_unless_the_user_asks_for_one():
     mods = _modules_after(code)
     assert "glfw" not in mods and "mujoco" in mods
     assert "glfw" in _modules_after(code, KEEP="1", MUJOCO_GL="glfw")  # the user's choice
+
+
+def test_a_mujoco_gl_mujoco_refuses_is_one_line_and_exit_2():
+    """The oracle: importing mujoco itself refuses the value (with a traceback); the command says so in one line."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "bogus"}
+    assert subprocess.run([sys.executable, "-c", "import mujoco"], env=env, capture_output=True).returncode != 0
+    out = subprocess.run([sys.executable, "-m", "pneumanip", "run", "gantry", "--duration", "0.01", "--no-progress"],
+                         env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 2 and out.stderr.count("\n") == 1 and "MUJOCO_GL='bogus'" in out.stderr
+    env["MUJOCO_GL"] = "EGL"  # any case, as mujoco reads it
+    assert subprocess.run([sys.executable, "-m", "pneumanip", "scenes"], env=env, capture_output=True).returncode == 0

@@ -8,6 +8,7 @@ warning invalidated it), with a message saying what and when; 130 interrupted
 """
 import argparse
 import os
+import platform
 import sys
 
 from pneumanip.cli import plot
@@ -156,9 +157,23 @@ def main(argv=None) -> int:
     return finish(code, console=argv is None)
 
 
+# the values importing mujoco accepts for MUJOCO_GL (mujoco/rendering/classic/gl_context.py; any other raises there)
+_MUJOCO_GL = {"disable", "disabled", "off", "false", "0", "enable", "enabled", "on", "true", "1", "glfw", "",
+              *{"Linux": ("glx", "egl", "osmesa"), "Windows": ("wgl",), "Darwin": ("cgl",)}.get(platform.system(), ())}
+
+
+def _check_mujoco_gl() -> None:
+    value = os.environ.get("MUJOCO_GL")
+    if value is not None and value.lower().strip() not in _MUJOCO_GL:
+        allowed = ", ".join(sorted(_MUJOCO_GL - {""}))
+        raise ConfigError(f"MUJOCO_GL={value!r} is not one MuJoCo accepts (allowed: {allowed}; unset, pneumanip "
+                          "disables MuJoCo's offscreen renderer, which no command uses)")
+
+
 def _main(argv) -> int:
     try:
         with stop_signals():  # SIGTERM and SIGHUP handled as Ctrl-C
+            _check_mujoco_gl()
             argv = list(sys.argv[1:] if argv is None else argv)
             args = build_parser().parse_args(argv)
             args.argv = argv
