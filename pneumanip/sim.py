@@ -234,6 +234,8 @@ class Simulation:
         ``(done, error)``, the periods completed as :meth:`step` would count them and the exception it would
         have raised after them (or None). Call it for no more periods than until the next warnings check
         (``check_every`` steps): then each check falls where :meth:`step` makes it, and so does its error."""
+        from pneumanip._periods import CALL_RAISED, LAYER_FAILED
+
         layer = self.layer
         layer._frame_for(every, self.qpos if layer.joint_mode else self.alen)
         done, status, which = periods.run(n, every, row)
@@ -242,12 +244,12 @@ class Simulation:
             self._since_check += every
         # a period that did not complete raised before step()'s checks (the completed ones had none due: the
         # chunk ends at the next check, and at a MuJoCo reset, which completes its period)
-        if status == 2:  # the layer stopped: its error, as steps_with_mujoco raises it
+        if status == LAYER_FAILED:  # the layer stopped: its error, as steps_with_mujoco raises it
             try:
                 layer._check(lambda i: float(self.data.time))
             except SimulationDiverged as exc:
                 return done, exc
-        if status == 1:  # as NativeCall raises it
+        if status == CALL_RAISED:  # as NativeCall raises it
             return done, RuntimeError(f"{periods.functions[which].__name__} raised an exception inside its compiled "
                                       "code (numba printed it above)")
         if done and (self._since_check >= self.check_every or self.time < self._clock - 0.5 * self.dt):

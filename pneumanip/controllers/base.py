@@ -139,6 +139,12 @@ def bind(function, *args) -> list | None:
     return [function.bind(*args)] if isinstance(function, NativeCall) else None
 
 
+def chain(*calls: list | None) -> list | None:
+    """The compiled calls of a period, in order (each a :func:`bind` or an ``AxisIO.native_calls``), or None where
+    any of them is None: a controller's :meth:`Controller.native_calls`."""
+    return None if any(c is None for c in calls) else [call for c in calls for call in c]
+
+
 def valve_table(valve: ProportionalValve) -> np.ndarray:
     """The valve's numbers a compiled controller needs: z1..z4, null, full scale, levels."""
     return np.array([*valve.zones_ma, valve.null_ma, valve.full_scale_ma, float(valve.levels)])

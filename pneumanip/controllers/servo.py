@@ -26,7 +26,7 @@ import numpy as np
 from pneumanip import _validate as v
 from pneumanip._jit import njit
 from pneumanip.actuators.sensors import PressureSensor, quantise
-from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, demand_to_code, valve_table
+from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, chain, demand_to_code, valve_table
 
 
 @dataclasses.dataclass(frozen=True)
@@ -149,8 +149,7 @@ class Servo(Controller):
                 self.target, self.st, self.u, self.g, self.vt, io.sim.layer.cmd)
 
     def native_calls(self) -> list | None:
-        calls = [self.io.native_calls(), bind(_update, *self._args())]
-        return None if None in calls else calls[0] + calls[1]
+        return chain(self.io.native_calls(), bind(_update, *self._args()))
 
     def signals(self) -> dict[str, np.ndarray]:
         return {"demand_ma": self.u, "velocity_m_s": self.st[:, 1]}

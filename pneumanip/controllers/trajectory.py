@@ -45,7 +45,7 @@ from pneumanip._jit import njit
 from pneumanip.actuators.air import P_ATM, R_AIR, RHO_ISO6358, T_ISO6358
 from pneumanip.actuators.orifice import iso_psi
 from pneumanip.actuators.sensors import PressureSensor, quantise
-from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, demand_to_code, valve_table
+from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, chain, demand_to_code, valve_table
 
 
 @dataclasses.dataclass(frozen=True)
@@ -502,8 +502,7 @@ class Trajectory(Controller):
                 io.sim.layer.cmd, self.out)
 
     def native_calls(self) -> list | None:
-        calls = [self.io.native_calls(), bind(_update, *self._args())]
-        return None if None in calls else calls[0] + calls[1]
+        return chain(self.io.native_calls(), bind(_update, *self._args()))
 
     def signals(self) -> dict[str, np.ndarray]:
         return {"demand_ma": self.out[:, 0], "velocity_m_s": self.out[:, 1], "mass_kg": self.out[:, 2]}

@@ -24,7 +24,7 @@ import numpy as np
 from pneumanip import _validate as v
 from pneumanip._jit import njit
 from pneumanip.actuators.sensors import quantise
-from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, demand_to_code, valve_table
+from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, chain, demand_to_code, valve_table
 
 
 @dataclasses.dataclass(frozen=True)
@@ -123,8 +123,7 @@ class TwoPhase(Controller):
                 self.phase2, self.integral, self.u, self.g, self.vt, io.sim.layer.cmd, io.j)
 
     def native_calls(self) -> list | None:
-        calls = [self.io.native_calls(), bind(_update, *self._args())]
-        return None if None in calls else calls[0] + calls[1]
+        return chain(self.io.native_calls(), bind(_update, *self._args()))
 
     def signals(self) -> dict[str, np.ndarray]:
         """Per-simulation signals for logging: phase (1 or 2) and demand (mA)."""
