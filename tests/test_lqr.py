@@ -78,7 +78,7 @@ def test_arm_both_methods_match_scipy_care(arm):
     P_ref = scipy.linalg.solve_continuous_are(A, B, Q_ARM, np.array([[RHO]]))
     assert rel(riccati_eigenvector(A, B, Q_ARM, RHO), P_ref) < 1e-9
     assert rel(riccati_seed_delta(A, B, Q_ARM, RHO), P_ref) < 1e-9  # the seed's construction as printed
-    for method in ("control", "eigenvector"):
+    for method in ("schur", "control", "eigenvector"):
         design = lqr(A, B, Q_ARM, RHO, method=method)
         assert isinstance(design, LQRDesign) and design.method == method
         assert rel(design.P, P_ref) < 1e-9
@@ -148,7 +148,7 @@ def test_random_systems_match_scipy_care():
 
 
 @pytest.mark.parametrize("q, r", [(1.0, 1.0), (4.0, 0.25), (1e-6, 3.0)])
-@pytest.mark.parametrize("method", ["control", "eigenvector"])
+@pytest.mark.parametrize("method", ["schur", "control", "eigenvector"])
 def test_scalar_integrator_closed_form(q, r, method):
     design = lqr([[0.0]], [[1.0]], [[q]], [[r]], method=method)
     assert design.P[0, 0] == pytest.approx(np.sqrt(q * r), rel=1e-12)
@@ -215,6 +215,25 @@ def test_scaled_lqr_matches_the_seed_method_where_the_raw_solver_does_not():
     assert rel(design.K, seed.K) < 1e-9 and rel(design.P, seed.P) < 1e-9
     np.testing.assert_allclose(np.sort_complex(design.poles), np.sort_complex(seed.poles), rtol=1e-9)
     assert rel(lqr(A, B, Q, R, method="control").K, seed.K) > 1e-6  # why the scaling is there
+
+
+def test_the_schur_method_is_python_controls_lqr_bit_for_bit_without_slycot():
+    """The design the arm uses calls scipy directly, as python-control does without slycot (its import costs 1-2 s)."""
+    pytest.importorskip("control")
+    try:
+        import slycot  # noqa: F401
+        pytest.skip("slycot is installed: python-control solves with sb02md, another method")
+    except ImportError:
+        pass
+    rng = np.random.default_rng(3)
+    problems = [(*seed_model(4.115e-5, 4.549e5), np.diag([0.0, 1.0, 3e-13]), np.array([[3e-16]]))]
+    for _ in range(12):
+        A, B, M = rng.normal(size=(3, 3)), rng.normal(size=(3, 2)), rng.normal(size=(3, 3))
+        problems.append((A, B, M @ M.T, np.diag(rng.uniform(0.5, 2.0, 2))))
+    for problem in problems:
+        ours, theirs = lqr(*problem, method="schur"), lqr(*problem, method="control")
+        for name in ("K", "P", "poles"):
+            np.testing.assert_array_equal(getattr(ours, name), getattr(theirs, name), err_msg=name)
 
 
 @pytest.mark.parametrize("k, T", [(4.0, 0.5), (1.0, 2.0)])
@@ -288,7 +307,7 @@ def test_stable_uncontrollable_mode_is_fine():
     [
         (
             lambda: lqr(A2, B2, np.eye(2), 1.0, method="newton"),
-            "lqr.method must be one of 'control', 'eigenvector', got 'newton'",
+            "lqr.method must be one of 'schur', 'control', 'eigenvector', got 'newton'",
         ),
         (
             lambda: seed_coefficients(**{**ARM, "mass_kg": -3.0}),

@@ -81,6 +81,15 @@ def test_a_gantry_run_imports_no_python_control_or_scipy_signal():
     assert "pneumanip.actuators._kernel" in mods  # it did run
 
 
+def test_a_tsiclon_run_imports_no_python_control_or_matplotlib():
+    mods = _modules_after("from pneumanip.episode import run\n"
+                          "from pneumanip.registry import get_scene\n"
+                          "r = run(get_scene('tsiclon'), duration_s=0.01, trajectory=False)\n"
+                          "assert r.error is None and r.steps > 0, r.error")
+    assert _prefixed(mods, "control", "matplotlib", "scipy.signal") == []
+    assert "pneumanip.controllers.arm" in mods  # it did run
+
+
 def test_a_lazy_kernel_is_numbas_own_after_its_first_call():
     """pneumanip._jit: the dispatcher that runs is numba's, with its py_func, and gives the Python function's result."""
     import numba

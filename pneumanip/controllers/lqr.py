@@ -16,8 +16,8 @@ The regulator minimises ``I = int_0^inf (x' Q x + u' R u) dt`` (seed eq. (4), wi
 Two solvers: :func:`riccati_eigenvector` (the seed's eigenvector method, eqs. (9)-(17), with
 the invariant subspace spanned by ordered Schur vectors; :func:`riccati_seed_delta` is the
 seed's polynomial construction as printed; both in :mod:`pneumanip.controllers.riccati` and
-re-exported here) and :func:`lqr` (python-control), which
-:func:`scaled_lqr` calls on the balanced problem; and :func:`integral_poles`, the closed loop
+re-exported here) and :func:`lqr` (scipy's Schur-vector solver, or python-control's ``lqr``),
+which :func:`scaled_lqr` calls on the balanced problem; and :func:`integral_poles`, the closed loop
 with an integral of one state added.
 """
 
@@ -128,7 +128,7 @@ class LQRDesign:
       P: stabilising solution of the Riccati equation (n x n); the optimal cost from
         ``x0`` is ``x0' P x0``.
       poles: eigenvalues of ``A - B K`` (n,), complex.
-      method: the solver used, ``"control"`` or ``"eigenvector"``.
+      method: the solver used, ``"schur"``, ``"control"`` or ``"eigenvector"``.
     """
 
     K: np.ndarray
@@ -163,7 +163,7 @@ def seed_gain(P, B, R) -> np.ndarray:
     return np.linalg.solve(R, B.T @ P)
 
 
-def lqr(A, B, Q, R, *, method: Literal["control", "eigenvector"] = "control") -> LQRDesign:
+def lqr(A, B, Q, R, *, method: Literal["schur", "control", "eigenvector"] = "schur") -> LQRDesign:
     """Continuous-time LQR design ``u = -K x``.
 
     Minimises ``int_0^inf (x' Q x + u' R u) dt`` subject to ``x' = A x + B u``;
@@ -174,8 +174,10 @@ def lqr(A, B, Q, R, *, method: Literal["control", "eigenvector"] = "control") ->
       B: input matrix (n x m); a 1-D array of length n is one column.
       Q: state weight (n x n), symmetric positive semidefinite.
       R: input weight (m x m), symmetric positive definite; a scalar when m = 1.
-      method: ``"control"`` (python-control's ``lqr``) or ``"eigenvector"``
-        (:func:`riccati_eigenvector`, the seed's method).
+      method: ``"schur"`` (``scipy.linalg.solve_continuous_are``: the ordered Schur vectors of
+        the extended pencil, Arnold and Laub), ``"control"`` (python-control's ``lqr``: the same
+        calls without slycot, slycot's ``sb02md`` with it; importing python-control takes 1-2 s,
+        matplotlib with it) or ``"eigenvector"`` (:func:`riccati_eigenvector`, the seed's method).
 
     Returns:
       The design: ``K`` (m x n), ``P`` (n x n), closed-loop ``poles`` (n,).
@@ -183,7 +185,7 @@ def lqr(A, B, Q, R, *, method: Literal["control", "eigenvector"] = "control") ->
     Raises:
       ConfigError: as :func:`riccati_eigenvector`, or an unknown ``method``.
     """
-    _validate.one_of("lqr", "method", method, ("control", "eigenvector"))
+    _validate.one_of("lqr", "method", method, ("schur", "control", "eigenvector"))
     A, B, Q, R = _validated(A, B, Q, R)
     if method == "eigenvector":
         P = riccati_eigenvector(A, B, Q, R)
@@ -191,9 +193,16 @@ def lqr(A, B, Q, R, *, method: Literal["control", "eigenvector"] = "control") ->
         poles = np.linalg.eigvals(A - B @ K)
     else:
         _balanced_hamiltonian(A, B, Q, R)  # raises if no stabilising solution exists
-        import control  # python-control imports matplotlib when it is installed: only when asked for
+        if method == "schur":
+            import scipy.linalg  # here, not at import: the gantry's controllers never need it
 
-        K, P, poles = control.lqr(A, B, Q, R)
+            P = scipy.linalg.solve_continuous_are(A, B, Q, R)
+            K = np.linalg.solve(R, B.T @ P)
+            poles = np.linalg.eig(A - B @ K)[0]  # as python-control: eig, not eigvals (LAPACK's other path)
+        else:
+            import control  # python-control imports matplotlib when it is installed: only when asked for
+
+            K, P, poles = control.lqr(A, B, Q, R)
         K, P = np.asarray(K, dtype=float), 0.5 * (np.asarray(P) + np.asarray(P).T)
     return LQRDesign(K=K, P=P, poles=np.asarray(poles, dtype=complex), method=method)
 
@@ -220,7 +229,7 @@ def state_scaling(A, B, Q, R) -> np.ndarray:
     """Powers of two ``t`` (n,) that balance the Hamiltonian of ``(A, B, Q, R)`` in ``x = diag(t) z``.
 
     The arm's states span ten decades (rad and Pa): scipy's Schur-based Riccati solver, which
-    python-control calls, is not invariant to the states' units; on the raw nominal arm problem
+    python-control calls too, is not invariant to the states' units; on the raw nominal arm problem
     its gains are off by 2e-4 (its Riccati residual is 1e-2 of the equation's terms, the seed
     method's 3e-14); on the balanced problem they agree with the seed method's to 1e-9 or
     better. Powers of two keep the scaling exact.
@@ -231,7 +240,7 @@ def state_scaling(A, B, Q, R) -> np.ndarray:
 
 
 def scaled_lqr(A, B, Q, R) -> LQRDesign:
-    """python-control's LQR (:func:`lqr`) on the balanced problem.
+    """The Schur-vector LQR (:func:`lqr`, ``method="schur"``) on the balanced problem.
 
     With ``x = T z`` (``T = diag(t)``, :func:`state_scaling`): ``(T^-1 A T, T^-1 B, T Q T, R)``
     is solved, and ``K = K_z T^-1``, ``P = T^-1 P_z T^-1``; the poles are the same.
@@ -241,8 +250,8 @@ def scaled_lqr(A, B, Q, R) -> LQRDesign:
     """
     A, B, Q, R = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, Q, R))
     t = state_scaling(A, B, Q, R)
-    d = lqr(A * t[None, :] / t[:, None], B / t[:, None], Q * np.outer(t, t), R, method="control")
-    return LQRDesign(K=d.K / t[None, :], P=d.P / np.outer(t, t), poles=d.poles.copy(), method="control")
+    d = lqr(A * t[None, :] / t[:, None], B / t[:, None], Q * np.outer(t, t), R, method="schur")
+    return LQRDesign(K=d.K / t[None, :], P=d.P / np.outer(t, t), poles=d.poles.copy(), method="schur")
 
 
 def integral_poles(A: np.ndarray, B: np.ndarray, K: np.ndarray, integral_time_s: float,
