@@ -102,7 +102,7 @@ class ArmLQRParams:
         quotient (``lqr``, ``lqr-nonlinear``): assumed 40 Hz, 40 times the closed loop's
         bandwidth; one count per ms is 0.38 rad/s, so the quotient needs filtering.
       check_rtol: largest relative difference allowed between the seed-method gains and
-        python-control's; a larger one raises.
+        the Schur-vector solver's (scipy's, which python-control calls); a larger one raises.
     """
 
     r2: float = 1.0
@@ -287,7 +287,7 @@ def nonlinear_design(lin: Linearisation, params: ArmLQRParams) -> LQRDesign:
     ``p_A - p_B`` by ``r3`` (``r3 [[1, -1], [-1, 1]]`` on the pressures);
     the input is the opening, whose weight ``rho b^2`` (``b`` = :attr:`Linearisation.rate_gain_pa_s`)
     prices the rate it makes as the seed prices ``u``. The pressures' common mode is not weighed:
-    the valve's leakage makes it stable. Solved by python-control on the balanced problem
+    the valve's leakage makes it stable. Solved by scipy's Schur-vector solver on the balanced problem
     (:func:`~pneumanip.controllers.lqr.scaled_lqr`).
 
     Raises:

@@ -22,7 +22,7 @@ literally, both chambers of a cylinder, would halve ``a31``).
 **Design** (:func:`seed_design`). ``u = -K x`` minimises ``int (r2 e^2 + r3 p^2 + rho u^2) dt``
 (seed eq. (4), ``Q = diag(0, r2, r3)``, ``R = rho``), ``K = rho^-1 B' P`` with ``P`` from the
 seed's eigenvector method (:func:`~pneumanip.controllers.lqr.riccati_eigenvector`), checked
-against python-control's solver (on the balanced problem,
+against scipy's Schur-vector solver, the one python-control calls (on the balanced problem,
 :func:`~pneumanip.controllers.lqr.scaled_lqr`).
 """
 
@@ -214,7 +214,7 @@ def seed_design(model: ArmModel, params: ArmLQRParams) -> LQRDesign:
 
     Raises:
       ConfigError: the weights or model admit no stabilising design, or the seed-method gains
-        differ from python-control's by more than ``params.check_rtol``.
+        differ from the Schur-vector solver's by more than ``params.check_rtol``.
     """
     A, B = seed_model(*model.coefficients)
     Q, R = np.diag([0.0, params.r2, params.r3]), np.array([[params.rho]])
@@ -224,7 +224,7 @@ def seed_design(model: ArmModel, params: ArmLQRParams) -> LQRDesign:
     diff = _rel(Kg, check.K)
     if diff > params.check_rtol:
         raise ConfigError(
-            f"seed-method gains {Kg.ravel()} differ from python-control's {check.K.ravel()} by "
+            f"seed-method gains {Kg.ravel()} differ from the Schur-vector solver's {check.K.ravel()} by "
             f"{diff:.3g} (relative), more than check_rtol = {params.check_rtol:g}"
         )
     return LQRDesign(K=Kg, P=P, poles=np.linalg.eigvals(A - B @ Kg), method="eigenvector")
