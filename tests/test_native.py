@@ -55,7 +55,7 @@ def test_a_loaded_run_equals_the_compiled_one_bit_for_bit_and_imports_no_numba(t
     assert {"pneumanip.actuators._kernel.steps_with_mujoco", "pneumanip.controllers.twophase._update",
             "pneumanip.controllers.servo._update", "pneumanip.controllers.base._sample",
             "pneumanip._periods.control_periods",
-            "pneumanip.controllers.trajectory._update", "pneumanip.controllers.trajectory._rate_full"
+            "pneumanip.controllers.trajectory._update", "pneumanip.actuators.flow_inverse.rate_at"
             } <= set(loaded["loaded"])
     for controller in ("two-phase", "servo", "trajectory"):
         assert compiled[controller] == loaded[controller]
@@ -121,21 +121,22 @@ def test_a_loaded_python_call_equals_numbas_dispatcher_bit_for_bit():
 
 
 def test_a_loaded_function_returns_what_numbas_dispatcher_does_and_compiled_code_still_calls_it():
-    """The trajectory's full-opening rate: a number back through the row; a numba function calling it."""
+    """The flow law's rate (the trajectory's planning calls it): a number back through the row; a numba function
+    calling it."""
     import numba
 
-    from pneumanip.controllers import trajectory
+    from pneumanip.actuators import flow_inverse as fi
 
     rng = np.random.default_rng(3)
-    P = np.abs(rng.normal(size=trajectory.NPLANT)) + 0.1
-    P[trajectory.P_S], P[trajectory.P_E], P[trajectory.T_S] = 7e5, 1e5, 293.15
+    P = np.abs(rng.normal(size=fi.NPLANT)) + 0.1
+    P[fi.P_S], P[fi.P_E], P[fi.T_S] = 7e5, 1e5, 293.15
     args = (1.0, 3e5, 2.5e5, 1e-4, 2e-4, P)
-    native, reference = trajectory._rate_full(*args), numba.njit(trajectory._rate_full.py_func)(*args)
+    native, reference = fi.rate_at(*args), numba.njit(fi.rate_at.py_func)(*args)
     assert type(native) is float and native == reference and native != 0.0
 
     @numba.njit
     def twice(P):  # compiled code calling the (possibly native) function: numba's own dispatcher of it
-        return 2.0 * trajectory._rate_full(1.0, 3e5, 2.5e5, 1e-4, 2e-4, P)
+        return 2.0 * fi.rate_at(1.0, 3e5, 2.5e5, 1e-4, 2e-4, P)
 
     assert twice(P) == 2.0 * reference
 

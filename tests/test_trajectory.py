@@ -100,31 +100,38 @@ def test_mass_estimate_follows_the_payload():
     assert np.all(np.abs(est / masses - 1.0) <= 0.2), est
 
 
-def test_flow_inversion_matches_flowlaw():
+def test_flow_inversion_inverts_the_gantrys_flow_law():
+    """The compiled law the trajectory calls: its opening makes the demanded rate (oracle: the forward law),
+    and the plant table is the drive's (FlowLaw reads the same row)."""
     d = gantry_drives()["x"]
     law = FlowLaw(d, 1.0)
     rng = np.random.default_rng(0)
     # imported here, not at the top: pytest's collection probes a module's names, and probing a lazy
     # kernel (pneumanip._jit.Lazy) readies numba before the layer's kernel module is imported, which then
     # compiles steps_with_mujoco before bind_mujoco (LLVM: 'Symbol not found: mj_step')
-    from pneumanip.controllers.trajectory import NPLANT, _opening, plant_table
+    from pneumanip.actuators.flow_inverse import NPLANT, opening_at, rate_at
+    from pneumanip.controllers.trajectory import plant_table
 
-    class _IO:  # the two attributes plant_table reads
+    class _IO:  # the attribute plant_table reads
         drives = (d,)
-
-        class sim:
-            nsim = 1
 
     P = plant_table(_IO)[0]
     assert P.shape == (NPLANT,)
+    np.testing.assert_array_equal(P, law.P[0])
+    inverted = 0
     for _ in range(200):
         pa, pb = rng.uniform(1.2e5, 6.8e5, 2)
         x = rng.uniform(0.0, 1.2)
-        va, vb = law.volumes(x)
+        va, vb = (float(v) for v in law.volumes(x))
         u = rng.uniform(-3e6, 3e6)
-        want, sat = law.opening(u, pa, pb, x)
-        got = _opening(u, pa, pb, float(va), float(vb), P)
-        assert got == pytest.approx(float(want), abs=1e-9)
+        s, saturated = opening_at(u, pa, pb, va, vb, P)
+        assert -1.0 <= s <= 1.0
+        if saturated:
+            assert abs(s) == 1.0 and abs(u) >= abs(rate_at(s, pa, pb, va, vb, P))
+        elif s != 0.0:
+            assert rate_at(s, pa, pb, va, vb, P) == pytest.approx(u, rel=1e-9, abs=1e-3)
+            inverted += 1
+    assert inverted > 100
 
 
 @pytest.mark.parametrize("distance, jerk, accel, speed", [(0.125, 80.0, 3.0, 0.8), (0.025, 80.0, 3.0, 0.8),

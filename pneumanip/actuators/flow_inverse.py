@@ -18,6 +18,10 @@ exponent (``k = 1.4`` adiabatic, else the polytropic ``n``).
 
 The volumes are the drive's own, :meth:`~pneumanip.actuators.drive.PneumaticDrive.chamber_volumes`,
 at the piston position the joint coordinate gives (:func:`volumes_at_joint`).
+
+The formulas are compiled once, per simulation on a row of numbers (:func:`plant_row`:
+:func:`opening_at`, :func:`rate_at`, :func:`chamber_rates_at`), for the controllers' compiled
+updates; :class:`FlowLaw` runs the same functions over arrays.
 """
 
 from __future__ import annotations
@@ -27,9 +31,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from pneumanip.actuators.air import R_AIR
+from pneumanip._jit import njit
+from pneumanip.actuators.air import R_AIR, RHO_ISO6358, T_ISO6358
 from pneumanip.actuators.drive import PneumaticDrive
-from pneumanip.actuators.orifice import iso6358_mass_flow
+from pneumanip.actuators.orifice import iso_psi
 from pneumanip.actuators.valves import ProportionalValve
 from pneumanip.errors import ConfigError
 
@@ -49,13 +54,127 @@ def volumes_at_joint(drive: PneumaticDrive, gear: float, q) -> tuple[np.ndarray,
     return drive.chamber_volumes(x)
 
 
-def _series(c, inv2):
-    """Edge in series with a line: ``(c^-2 + inv2)^-1/2``, written to be exact at c = 0."""
-    return c / np.sqrt(1.0 + inv2 * c * c)
-
-
 def _inv2(c: float) -> float:
     return 0.0 if math.isinf(c) else 1.0 / c**2
+
+
+# --- the flow law compiled, one simulation's row of numbers -----------------------------------
+P_S, P_E, T_S, GRT, C_MAX, C_LEAK, INV2_A, INV2_B, B_ISO, M_ISO, R_LAM = range(11)
+NPLANT = 11
+
+
+def plant_row(drive: PneumaticDrive) -> np.ndarray:
+    """``(NPLANT,)`` what the flow law reads of ``drive``: supply, exhaust, temperature, ``gamma R T``, the
+    valve's conductances and ISO 6358 parameters, the lines' ``C_tube^-2``."""
+    va = drive.valve
+    return np.array([drive.supply_pa, drive.exhaust_pa, drive.supply_temperature_k,
+                     drive.thermo.gamma * R_AIR * drive.supply_temperature_k, va.conductance, va.leak_conductance,
+                     _inv2(drive.tube_a.conductance), _inv2(drive.tube_b.conductance), va.critical_ratio,
+                     va.subsonic_index, va.laminar_ratio])
+
+
+@njit(cache=True)
+def _phi(p_u, p_d, T, b, m, r_lam):
+    """ISO 6358 mass flow per unit sonic conductance, kg/s per m^3/(s Pa)."""
+    if p_u <= 0.0:
+        return 0.0
+    psi, _ = iso_psi(p_d / p_u, b, m, r_lam)
+    return RHO_ISO6358 * math.sqrt(T_ISO6358 / T) * p_u * psi
+
+
+@njit(cache=True)
+def _series(c, inv2):
+    """Edge in series with a line: ``(c^-2 + inv2)^-1/2``, written to be exact at c = 0."""
+    return c / math.sqrt(1.0 + inv2 * c * c)
+
+
+@njit(cache=True)
+def _flows(s, pa, pb, P):
+    """Mass flows (kg/s) into A and B at opening ``s``."""
+    ps, pe, T, cm, cl = P[P_S], P[P_E], P[T_S], P[C_MAX], P[C_LEAK]
+    i2a, i2b, b, m, rl = P[INV2_A], P[INV2_B], P[B_ISO], P[M_ISO], P[R_LAM]
+    up, dn = max(s, 0.0), max(-s, 0.0)
+    qa = _series(cm * up + cl, i2a) * _phi(ps, pa, T, b, m, rl) - _series(cm * dn + cl, i2a) * _phi(pa, pe, T, b, m, rl)
+    qb = _series(cm * dn + cl, i2b) * _phi(ps, pb, T, b, m, rl) - _series(cm * up + cl, i2b) * _phi(pb, pe, T, b, m, rl)
+    return qa, qb
+
+
+@njit(cache=True)
+def chamber_rates_at(s, pa, pb, va, vb, P):
+    """Rates of ``p_A`` and ``p_B`` (Pa/s) the flows make at opening ``s``, volumes ``va``, ``vb``."""
+    qa, qb = _flows(s, pa, pb, P)
+    return P[GRT] * qa / va, P[GRT] * qb / vb
+
+
+@njit(cache=True, any_layout=True)  # planning calls it from Python (compiled ahead), updates from compiled code
+def rate_at(s, pa, pb, va, vb, P):
+    """Pressure-difference rate (Pa/s) the flows make at opening ``s``."""
+    qa, qb = _flows(s, pa, pb, P)
+    return P[GRT] * (qa / va - qb / vb)
+
+
+@njit(cache=True)
+def opening_at(u, pa, pb, va, vb, P):
+    """``(s, saturated)``: the opening in [-1, 1] that makes the rate ``u`` (Pa/s), and whether ``u`` is past
+    full opening (:meth:`FlowLaw.opening`)."""
+    ps, pe, T, grt, cm, cl = P[P_S], P[P_E], P[T_S], P[GRT], P[C_MAX], P[C_LEAK]
+    i2a, i2b, b, m, rl = P[INV2_A], P[INV2_B], P[B_ISO], P[M_ISO], P[R_LAM]
+    lk_a, lk_b = _series(cl, i2a), _series(cl, i2b)
+    ps_a, ps_b = _phi(ps, pa, T, b, m, rl), _phi(ps, pb, T, b, m, rl)
+    pe_a, pe_b = _phi(pa, pe, T, b, m, rl), _phi(pb, pe, T, b, m, rl)
+    # s >= 0: P->A and B->E open, A->E and P->B leak; s < 0: P->B and A->E open, P->A and B->E leak
+    ga_p, gb_p = grt * ps_a / va, grt * pe_b / vb
+    l_p = -grt * (lk_a * pe_a / va + lk_b * ps_b / vb)
+    ga_n, gb_n = grt * pe_a / va, grt * ps_b / vb
+    l_n = grt * (lk_a * ps_a / va + lk_b * pe_b / vb)
+    r0 = (ga_p * lk_a + gb_p * lk_b) + l_p  # the rate at s = 0
+    if u >= r0:
+        ga, gb, want, sign = ga_p, gb_p, u - l_p, 1.0
+    else:
+        ga, gb, want, sign = ga_n, gb_n, l_n - u, -1.0
+    # written so a pressure that is not a number gives an opening that is not one (no comparison hides it)
+    g = ga + gb
+    if g < 1e-300:  # no flow possible: what is wanted is met (closed) or cannot be (full opening)
+        g = 1e-300
+    i2 = (ga * i2a + gb * i2b) / g  # exact when the lines are equal
+    cs = want / g
+    if cs < 0.0:
+        cs = 0.0
+    d = 1.0 - i2 * cs * cs
+    c = cs / math.sqrt(d if d > 1e-300 else 1e-300) if d > 0.0 else math.inf
+    if i2a != i2b:  # refined by Newton's method (the rate is monotone in c)
+        c_full = 10.0 * (cm + cl)
+        if c > c_full:
+            c = c_full
+        for _ in range(3):
+            fa, fb = 1.0 + i2a * c * c, 1.0 + i2b * c * c
+            f = ga * c / math.sqrt(fa) + gb * c / math.sqrt(fb) - want
+            df = ga / fa**1.5 + gb / fb**1.5
+            c = c - f / (df if df > 1e-300 else 1e-300)
+            if c < 0.0:
+                c = 0.0
+    mag = (c - cl) / cm
+    saturated = mag >= 1.0
+    if mag < 0.0:
+        mag = 0.0
+    elif mag > 1.0:
+        mag = 1.0
+    return sign * mag, saturated
+
+
+@njit(cache=True, any_layout=True)  # FlowLaw's methods call it from Python: compiled ahead
+def _over(what, a, b_, c, va, vb, rows, P, out0, out1):
+    """:func:`opening_at` (``what`` 0: out0 the opening, out1 1.0 where saturated), :func:`rate_at` (1) or
+    :func:`chamber_rates_at` (2) of each element, with row ``rows[k]`` of ``P``."""
+    for k in range(a.shape[0]):
+        row = P[rows[k]]
+        if what == 0:
+            out0[k], sat = opening_at(a[k], b_[k], c[k], va[k], vb[k], row)
+            out1[k] = 1.0 if sat else 0.0
+        elif what == 1:
+            out0[k] = rate_at(a[k], b_[k], c[k], va[k], vb[k], row)
+        else:
+            out0[k], out1[k] = chamber_rates_at(a[k], b_[k], c[k], va[k], vb[k], row)
 
 
 def _geometry(d: PneumaticDrive):
@@ -115,7 +234,7 @@ class FlowLaw:
             if not isinstance(d.valve, ProportionalValve):
                 raise ConfigError(f"drive {d.name!r}: the arm's LQR needs a ProportionalValve, "
                                   f"got {type(d.valve).__name__} (FlowLaw inverts a proportional valve's flow)")
-        self.drives, self.lever_m, self.nsim = drives, float(lever_m), len(drives)
+        self.drives, self.lever_m, self.nsim, self._per_sim = drives, float(lever_m), len(drives), per_sim
 
         def values(f):
             return np.array([f(d) for d in drives], dtype=float) if per_sim else float(f(drives[0]))
@@ -132,15 +251,23 @@ class FlowLaw:
         self.T = values(lambda d: d.supply_temperature_k)
         self.gamma = values(lambda d: d.thermo.gamma)
         self.gRT = self.gamma * R_AIR * self.T
+        self.P = np.array([plant_row(d) for d in drives])  # what the compiled law reads, a row per drive
         # the volumes: one drive's formula per distinct geometry (usually one for the whole batch)
         geometry: dict = {}
         for i, d in enumerate(drives):
             geometry.setdefault(_geometry(d), (d, []))[1].append(i)
         self._volume_groups = [(d, np.array(idx)) for d, idx in geometry.values()]
 
-    def _phi(self, p_u, p_d):
-        """ISO 6358 mass flow per unit sonic conductance, kg/s per m^3/(s Pa)."""
-        return iso6358_mass_flow(p_u, p_d, self.T, 1.0, self.b, self.m, self.r_lam)
+    def _each(self, what: int, a, pa, pb, angle_rad) -> tuple[np.ndarray, np.ndarray]:
+        """The compiled law (``_over``'s ``what``) of every element, the inputs broadcast with the drives' rows."""
+        va, vb = self.volumes(angle_rad)
+        rows = np.arange(self.nsim) if self._per_sim else np.zeros((), np.int64)
+        arrays = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (a, pa, pb, va, vb)), rows)
+        flat = [np.array(x).ravel() for x in arrays]  # copies: broadcast views are not to be written
+        out0, out1 = np.empty(flat[0].size), np.empty(flat[0].size)
+        _over(what, *flat, self.P, out0, out1)
+        shape = arrays[0].shape
+        return out0.reshape(shape), out1.reshape(shape)
 
     def volumes(self, angle_rad) -> tuple[np.ndarray, np.ndarray]:
         """``(V_A, V_B)`` at ``angle_rad``, m^3 (:func:`volumes_at_joint`); ``(nsim,)`` for several geometries."""
@@ -157,20 +284,11 @@ class FlowLaw:
 
     def chamber_rates(self, s, pa, pb, angle_rad) -> tuple[np.ndarray, np.ndarray]:
         """Rates of ``p_A`` and ``p_B`` (Pa/s) the flows make at opening ``s``; all ``(nsim,)``."""
-        s = np.asarray(s, dtype=float)
-        va, vb = self.volumes(angle_rad)
-        up, dn = np.maximum(s, 0.0), np.maximum(-s, 0.0)
-        cm, cl = self.c_max, self.c_leak
-        qa = (_series(cm * up + cl, self.inv2_a) * self._phi(self.p_s, pa)
-              - _series(cm * dn + cl, self.inv2_a) * self._phi(pa, self.p_e))
-        qb = (_series(cm * dn + cl, self.inv2_b) * self._phi(self.p_s, pb)
-              - _series(cm * up + cl, self.inv2_b) * self._phi(pb, self.p_e))
-        return self.gRT * qa / va, self.gRT * qb / vb
+        return self._each(2, s, pa, pb, angle_rad)
 
     def rate(self, s, pa, pb, angle_rad) -> np.ndarray:
         """Pressure-difference rate (Pa/s) the flows make at opening ``s``; all ``(nsim,)``."""
-        ra, rb = self.chamber_rates(s, pa, pb, angle_rad)
-        return ra - rb
+        return self._each(1, s, pa, pb, angle_rad)[0]
 
     def opening(self, u, pa, pb, angle_rad) -> tuple[np.ndarray, np.ndarray]:
         """Opening ``s`` in [-1, 1] that makes the rate ``u`` (Pa/s) at these pressures.
@@ -178,48 +296,11 @@ class FlowLaw:
         For ``s >= 0`` the rate is ``G_A C_ser,A(c) + G_B C_ser,B(c) + L`` with ``c = C_max s +
         C_leak`` (``G`` the active edges' rate per unit conductance, ``L`` the leaking edges');
         solved for ``c`` in closed form when both lines are equal, refined by Newton's method
-        where they are not (the rate is monotone in ``c``); the mirror image for ``s < 0``.
+        where they are not (the rate is monotone in ``c``); the mirror image for ``s < 0``
+        (:func:`opening_at`).
 
         Returns:
           ``(s, saturated)``: ``(nsim,)`` openings and whether the demand exceeded full opening.
         """
-        u = np.asarray(u, dtype=float)
-        va, vb = self.volumes(angle_rad)
-        cl = self.c_leak
-        lk_a, lk_b = _series(cl, self.inv2_a), _series(cl, self.inv2_b)
-        ps_a, ps_b = self._phi(self.p_s, pa), self._phi(self.p_s, pb)
-        pe_a, pe_b = self._phi(pa, self.p_e), self._phi(pb, self.p_e)
-        # s >= 0: P->A and B->E open, A->E and P->B leak
-        ga_p, gb_p = self.gRT * ps_a / va, self.gRT * pe_b / vb
-        l_p = -self.gRT * (lk_a * pe_a / va + lk_b * ps_b / vb)
-        # s < 0: P->B and A->E open (rate -(...)), P->A and B->E leak
-        ga_n, gb_n = self.gRT * pe_a / va, self.gRT * ps_b / vb
-        l_n = self.gRT * (lk_a * ps_a / va + lk_b * pe_b / vb)
-        r0 = (ga_p * lk_a + gb_p * lk_b) + l_p  # the rate at s = 0
-        pos = u >= r0
-        ga = np.where(pos, ga_p, ga_n)
-        gb = np.where(pos, gb_p, gb_n)
-        want = np.where(pos, u - l_p, l_n - u)  # = ga C_ser,A(c) + gb C_ser,B(c)
-        g = np.maximum(ga + gb, 1e-300)
-        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):  # g -> 0: no flow possible
-            i2 = (ga * self.inv2_a + gb * self.inv2_b) / g  # exact when the lines are equal
-            cs = np.clip(want / g, 0.0, None)
-        c_full = self.c_max + cl
-        with np.errstate(invalid="ignore", divide="ignore"):
-            c = np.where(1.0 - i2 * cs * cs > 0.0, cs / np.sqrt(np.maximum(1.0 - i2 * cs * cs, 1e-300)), np.inf)
-        unequal = np.not_equal(self.inv2_a, self.inv2_b)
-        if np.any(unequal):
-            cn = np.minimum(c, 10.0 * c_full)
-            # the steps may run off where no flow is possible (g -> 0, as in the closed form);
-            # where the lines are equal they are computed but not used
-            with np.errstate(over="ignore", invalid="ignore"):
-                for _ in range(3):
-                    fa, fb = 1.0 + self.inv2_a * cn * cn, 1.0 + self.inv2_b * cn * cn
-                    f = ga * cn / np.sqrt(fa) + gb * cn / np.sqrt(fb) - want
-                    df = ga / fa**1.5 + gb / fb**1.5
-                    cn = np.maximum(cn - f / np.maximum(df, 1e-300), 0.0)
-            c = np.where(unequal, cn, c)  # the closed form is exact where the lines are equal
-        mag = (c - cl) / self.c_max
-        saturated = mag >= 1.0
-        mag = np.clip(mag, 0.0, 1.0)
-        return np.where(pos, mag, -mag), saturated
+        s, saturated = self._each(0, u, pa, pb, angle_rad)
+        return s, saturated != 0.0

@@ -15,7 +15,7 @@ against the seal friction, and whose speed limit is the line's. Every control pe
     q*      = F*' / A + gamma A v^ (p_A / V_A + p_B / V_B)    (the chamber equation inverted:
                                                                the flow part of (p_A - p_B)')
     s       = the opening whose valve-plus-line flow makes q* at the measured p_A, p_B and the
-              measured supply (ISO 6358 edges in series with the lines, as FlowLaw)
+              measured supply (ISO 6358 edges in series with the lines: flow_inverse.opening_at)
 
 ``I`` integrates the position error near the target (after the reference, while the carriage
 sticks, at least at a fixed rate) and is set back at breakaway to the Coulomb friction the
@@ -42,8 +42,8 @@ import numpy as np
 
 from pneumanip import _validate as v
 from pneumanip._jit import njit
-from pneumanip.actuators.air import P_ATM, R_AIR, RHO_ISO6358, T_ISO6358
-from pneumanip.actuators.orifice import iso_psi
+from pneumanip.actuators.air import P_ATM
+from pneumanip.actuators.flow_inverse import P_S, opening_at, plant_row, rate_at
 from pneumanip.actuators.sensors import PressureSensor, quantise
 from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, chain, demand_to_code, valve_table
 
@@ -141,68 +141,6 @@ class TrajectoryParams:
             v.positive(n, name, getattr(self, name))
         v.in_range(n, "breakaway_cut", self.breakaway_cut, 0.0, 1.0)
         v.in_range(n, "prior_mass_kg", self.prior_mass_kg, self.mass_min_kg, self.mass_max_kg)
-
-
-# --- the valve-plus-line flow law, per simulation (FlowLaw's formulas, compiled) -----------------
-# plant table columns
-P_S, P_E, T_S, GRT, C_MAX, C_LEAK, INV2_A, INV2_B, B_ISO, M_ISO, R_LAM = range(11)
-NPLANT = 11
-
-
-@njit(cache=True)
-def _phi(p_u, p_d, T, b, m, r_lam):
-    """ISO 6358 mass flow per unit conductance, kg/s per m^3/(s Pa) (as FlowLaw's ``_phi``)."""
-    if p_u <= 0.0:
-        return 0.0
-    psi, _ = iso_psi(p_d / p_u, b, m, r_lam)
-    return RHO_ISO6358 * math.sqrt(T_ISO6358 / T) * p_u * psi
-
-
-@njit(cache=True)
-def _ser(c, inv2):
-    return c / math.sqrt(1.0 + inv2 * c * c)
-
-
-@njit(cache=True)
-def _opening(u, pa, pb, va, vb, P):
-    """Opening in [-1, 1] whose flows make the pressure-difference rate ``u`` (Pa/s): FlowLaw.opening
-    in closed form (exact for equal lines; the lines' mean weighted by the edges where they differ)."""
-    ps, pe, T, grt, cm, cl = P[P_S], P[P_E], P[T_S], P[GRT], P[C_MAX], P[C_LEAK]
-    i2a, i2b, b, m, rl = P[INV2_A], P[INV2_B], P[B_ISO], P[M_ISO], P[R_LAM]
-    lk_a, lk_b = _ser(cl, i2a), _ser(cl, i2b)
-    ps_a, ps_b = _phi(ps, pa, T, b, m, rl), _phi(ps, pb, T, b, m, rl)
-    pe_a, pe_b = _phi(pa, pe, T, b, m, rl), _phi(pb, pe, T, b, m, rl)
-    ga_p, gb_p = grt * ps_a / va, grt * pe_b / vb
-    l_p = -grt * (lk_a * pe_a / va + lk_b * ps_b / vb)
-    ga_n, gb_n = grt * pe_a / va, grt * ps_b / vb
-    l_n = grt * (lk_a * ps_a / va + lk_b * pe_b / vb)
-    r0 = ga_p * lk_a + gb_p * lk_b + l_p
-    if u >= r0:
-        ga, gb, want, sign = ga_p, gb_p, u - l_p, 1.0
-    else:
-        ga, gb, want, sign = ga_n, gb_n, l_n - u, -1.0
-    g = ga + gb
-    if g <= 1e-300:
-        return sign
-    i2 = (ga * i2a + gb * i2b) / g
-    cs = max(want / g, 0.0)
-    d = 1.0 - i2 * cs * cs
-    if d <= 0.0:
-        return sign
-    c = cs / math.sqrt(d)
-    mag = min(max((c - cl) / cm, 0.0), 1.0)
-    return sign * mag
-
-
-@njit(cache=True, any_layout=True)  # planning calls it from Python (compiled ahead), _update from compiled code
-def _rate_full(sign, pa, pb, va, vb, P):
-    """Pressure-difference rate (Pa/s) at full opening ``sign`` (+1 towards A)."""
-    ps, pe, T, grt, cm, cl = P[P_S], P[P_E], P[T_S], P[GRT], P[C_MAX], P[C_LEAK]
-    i2a, i2b, b, m, rl = P[INV2_A], P[INV2_B], P[B_ISO], P[M_ISO], P[R_LAM]
-    up, dn = max(sign, 0.0), max(-sign, 0.0)
-    qa = _ser(cm * up + cl, i2a) * _phi(ps, pa, T, b, m, rl) - _ser(cm * dn + cl, i2a) * _phi(pa, pe, T, b, m, rl)
-    qb = _ser(cm * dn + cl, i2b) * _phi(ps, pb, T, b, m, rl) - _ser(cm * up + cl, i2b) * _phi(pb, pe, T, b, m, rl)
-    return grt * (qa / va - qb / vb)
 
 
 # --- the reference ------------------------------------------------------------------------------
@@ -385,7 +323,7 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, g
             xp = min(max(x, 0.0), stroke)
             va, vb = va0 + area * xp, vb0 + area * (stroke - xp)
             q = fdot / area + gamma * area * s[VH] * (pa / va + pb / vb)
-            u = _opening(q, pa, pb, va, vb, P[i]) * span
+            u = opening_at(q, pa, pb, va, vb, P[i])[0] * span
         out[i, 0] = u
         out[i, 1] = s[VH]
         out[i, 2] = s[MHAT]
@@ -394,14 +332,7 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, g
 
 def plant_table(io: AxisIO) -> np.ndarray:
     """``(nsim, NPLANT)`` each simulation's valve, line and supply numbers (the supply as measured)."""
-    P = np.zeros((io.sim.nsim, NPLANT))
-    for i, d in enumerate(io.drives):
-        va = d.valve
-        inv2 = [0.0 if math.isinf(t.conductance) else 1.0 / t.conductance**2 for t in (d.tube_a, d.tube_b)]
-        P[i] = [d.supply_pa, d.exhaust_pa, d.supply_temperature_k, d.thermo.gamma * R_AIR * d.supply_temperature_k,
-                va.conductance, va.leak_conductance, inv2[0], inv2[1], va.critical_ratio, va.subsonic_index,
-                va.laminar_ratio]
-    return P
+    return np.array([plant_row(d) for d in io.drives])
 
 
 class Trajectory(Controller):
@@ -438,7 +369,7 @@ class Trajectory(Controller):
         pm = 0.5 * (self.P[i, P_S] + P_ATM)
         xp = min(max(x, 0.0), self.geo[3])
         va, vb = self.geo[1] + self.area * xp, self.geo[2] + self.area * (self.geo[3] - xp)
-        return self.area * _rate_full(1.0, pm, pm, va, vb, self.P[i])
+        return self.area * rate_at(1.0, pm, pm, va, vb, self.P[i])
 
     def plan(self, start: float, target: float, i: int) -> np.ndarray:
         """The reference ``(n, 4)`` of simulation ``i`` from ``start`` to ``target``."""
