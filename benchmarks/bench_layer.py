@@ -174,6 +174,7 @@ def process_seconds(args: list[str], repeat: int) -> float:
 
 def bench_processes(repeat: int) -> dict:
     return {"run_gantry_s": process_seconds(["-m", "pneumanip", "run", "gantry", "--no-progress"], repeat),
+            "run_tsiclon_s": process_seconds(["-m", "pneumanip", "run", "tsiclon", "--no-progress"], repeat),
             "scenes_s": process_seconds(["-m", "pneumanip", "scenes"], repeat),
             "import_mujoco_s": process_seconds(["-c", "import mujoco"], repeat),
             "python_s": process_seconds(["-c", "pass"], repeat)}
@@ -234,6 +235,8 @@ def main():
                  f"friction loss {_range([r['bare_with_friction_realtime_factor'] for r in rounds], '{:.0f}')}x; "
                  f"MuJoCo as it comes {_range([r['bare_timed_realtime_factor'] for r in rounds], '{:.0f}')}x"))
     rows.append(("pneumanip run gantry, whole process (warm), s", [r["run_gantry_s"] for r in rounds],
+                 f"python -c 'import mujoco' {_range([r['import_mujoco_s'] for r in rounds])} s"))
+    rows.append(("pneumanip run tsiclon (lqr), whole process (warm), s", [r["run_tsiclon_s"] for r in rounds],
                  f"python -c 'import mujoco' {_range([r['import_mujoco_s'] for r in rounds])} s"))
     rows.append(("pneumanip scenes, whole process, s", [r["scenes_s"] for r in rounds],
                  f"python -c pass {_range([r['python_s'] for r in rounds])} s"))

@@ -17,14 +17,15 @@ import pytest
 
 ROOT = Path(__file__).parents[1]
 
-# one gantry run of each controller whose run path is compiled ahead; prints its end state's bits and what loaded
+# a run of each controller whose run path is compiled ahead; prints its end state's bits and what loaded
 _RUN = """
 import json, sys
 from pneumanip import _native
 from pneumanip.episode import run
 from pneumanip.registry import get_scene
 out = {}
-for scene, controller in (("gantry", "two-phase"), ("gantry", "servo"), ("gantry", "trajectory")):
+for scene, controller in (("gantry", "two-phase"), ("gantry", "servo"), ("gantry", "trajectory"),
+                          ("tsiclon", "lqr"), ("tsiclon", "lqr-observer")):
     r = run(get_scene(scene), controller=controller, duration_s=0.3, trajectory=False)
     assert r.error is None, r.error
     out[controller] = [float(v).hex() for m in r.metrics.values() for v in (m[0].final, m[0].overshoot)]
@@ -55,9 +56,11 @@ def test_a_loaded_run_equals_the_compiled_one_bit_for_bit_and_imports_no_numba(t
     assert {"pneumanip.actuators._kernel.steps_with_mujoco", "pneumanip.controllers.twophase._update",
             "pneumanip.controllers.servo._update", "pneumanip.controllers.base._sample",
             "pneumanip._periods.control_periods",
-            "pneumanip.controllers.trajectory._update", "pneumanip.actuators.flow_inverse.rate_at"
+            "pneumanip.controllers.trajectory._update", "pneumanip.actuators.flow_inverse.rate_at",
+            "pneumanip.controllers.arm_law.lqr_update", "pneumanip.controllers.arm_law.lqr_law_rows",
+            "pneumanip.actuators.flow_inverse._over", "pneumanip.controllers.base._read_encoder"
             } <= set(loaded["loaded"])
-    for controller in ("two-phase", "servo", "trajectory"):
+    for controller in ("two-phase", "servo", "trajectory", "lqr", "lqr-observer"):
         assert compiled[controller] == loaded[controller]
 
 

@@ -11,6 +11,7 @@ import pytest
 from pneumanip._jit import njit
 from pneumanip.controllers.base import Controller, bind
 from pneumanip.episode import Episode, run
+from pneumanip.registry import get_scene
 from pneumanip.scenes.gantry import Gantry
 from pneumanip.sim import Simulation
 
@@ -40,19 +41,27 @@ def _spy(monkeypatch):
     return calls
 
 
-@pytest.mark.parametrize("controller", ["two-phase", "servo", "trajectory"])
-def test_compiled_periods_give_the_python_loops_bits(controller, monkeypatch):
+@pytest.mark.parametrize("scene, controller", [("gantry", "two-phase"), ("gantry", "servo"), ("gantry", "trajectory"),
+                                               ("tsiclon", "lqr"), ("tsiclon", "lqr-nonlinear")])
+def test_compiled_periods_give_the_python_loops_bits(scene, controller, monkeypatch):
     fractions = []
     kw = {"controller": controller, "duration_s": 1.0, "trajectory": True}
     calls = _spy(monkeypatch)
-    fast = run(Gantry(), progress=fractions.append, **kw)
+    fast = run(get_scene(scene), progress=fractions.append, **kw)
     assert sum(calls) == 999 and max(calls) == 10  # all but the first period, up to each warnings check
     monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
     slow_fractions = []
-    slow = run(Gantry(), progress=slow_fractions.append, **kw)
+    slow = run(get_scene(scene), progress=slow_fractions.append, **kw)
     _equal(fast, slow)
     assert fractions == slow_fractions and len(fractions) == 100
-    assert np.ptp(fast.position[:, 0, 0]) > 0.1  # it moved
+    assert np.ptp(fast.position[:, 0, 0]) > (0.1 if scene == "gantry" else 0.4)  # it moved (m; the arm 30 deg, rad)
+
+
+def test_the_encoder_only_arm_controller_steps_period_by_period(monkeypatch):
+    """Its Kalman filter runs in Python, so it offers no compiled calls: the Python loop, as before."""
+    calls = _spy(monkeypatch)
+    r = run(get_scene("tsiclon"), controller="lqr-observer", duration_s=0.2, trajectory=False)
+    assert r.error is None and calls == []
 
 
 def test_a_run_longer_than_a_block_folds_its_metrics_alike(monkeypatch):

@@ -53,8 +53,9 @@ from pneumanip import _validate as v
 from pneumanip.actuators.air import K_AIR
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.controllers.arm_base import ArmController
+from pneumanip.controllers.arm_law import lqr_law_rows, lqr_update, nonlinear_update
 from pneumanip.controllers.arm_model import ArmModel, arm_model, seed_design
-from pneumanip.controllers.base import AxisIO, ControllerSpec
+from pneumanip.controllers.base import AxisIO, ControllerSpec, bind, chain
 from pneumanip.controllers.lqr import LQRDesign, scaled_lqr
 from pneumanip.errors import ConfigError
 
@@ -240,27 +241,27 @@ class ArmLQR(ArmController):
             self.observer.reset(groups, self.start, mean)
 
     def update(self, t: float) -> None:
-        """One control period: read the sensors, write the DAC code."""
+        """One control period: read the sensors, write the DAC code (:mod:`~pneumanip.controllers.arm_law`)."""
         io = self.io
         io.sample()
-        phi = io.position()
-        e = phi - self.target
         if self.estimator == "measured":
-            pr = io.pressures()
-            pa, pb = pr[:, 0], pr[:, 1]
-            p = pa - pb
-            self.v += self.alpha * ((phi - self.x_prev) / self.period_s - self.v)
-            self.x_prev = phi
-        else:
-            self.v, p, pa, pb = self.observer.update(phi, self.u, self.s)
-        self._integrate(e)
-        x = np.column_stack([self.v, e + self.w, p])
-        u = -np.einsum("ij,ij->i", self.K, x)
-        s, sat = self.flow.opening(u, pa, pb, phi)
-        self.s, self.saturated = s, sat
-        # the observer is told the rate the valve can make, not an unreachable demand
-        self.u = np.where(sat, self.flow.rate(s, pa, pb, phi), u)
-        io.write(self._code(s))
+            lqr_update(*self._args())
+            return
+        phi = io.position()
+        self.v, p, pa, pb = self.observer.update(phi, self.u, self.s)
+        lqr_law_rows(phi, self.target, p, pa, pb, self.v, self.w, self.s, self.saturated, self.u, self.K, self.g,
+                     self.flow.P, self.geo, self.vt, io.sim.layer.cmd, io.j)
+
+    def _args(self) -> tuple:
+        io = self.io
+        return (io.sim.qpos, io.qi, io.encoder.resolution_m, io.noise, io.encoder.noise_m, io.p_a, io.p_b,
+                io.pressure.resolution_pa, io.pressure.noise_pa, self.target, self.x_prev, self.v, self.w, self.s,
+                self.saturated, self.u, self.K, self.g, self.flow.P, self.geo, self.vt, io.sim.layer.cmd, io.j)
+
+    def native_calls(self) -> list | None:
+        if self.estimator != "measured":
+            return None  # the Kalman filter runs in Python
+        return chain(self.io.native_calls(), bind(lqr_update, *self._args()))
 
     def signals(self):
         """Per-simulation signals for logging (with the velocity estimate)."""
@@ -341,24 +342,22 @@ class ArmNonlinearLQR(ArmController):
             self.p0[idx] = self._designs[key].lin.x0[2:]
 
     def update(self, t: float) -> None:
-        """One control period: read the sensors, write the DAC code."""
+        """One control period: read the sensors, write the DAC code (:mod:`~pneumanip.controllers.arm_law`)."""
+        self.io.sample()
+        nonlinear_update(*self._args())
+
+    def _args(self) -> tuple:
         io = self.io
-        io.sample()
-        phi = io.position()
-        e = phi - self.target
-        pr = io.pressures() - self.p0
-        self.v += self.alpha * ((phi - self.x_prev) / self.period_s - self.v)
-        self.x_prev = phi
-        self._integrate(e)
-        x = np.column_stack([self.v, e + self.w, pr[:, 0], pr[:, 1]])
-        s = -np.einsum("ij,ij->i", self.K, x)
-        self.saturated = np.abs(s) >= 1.0
-        self.s = np.clip(s, -1.0, 1.0)
-        io.write(self._code(self.s))
+        return (io.sim.qpos, io.qi, io.encoder.resolution_m, io.noise, io.encoder.noise_m, io.p_a, io.p_b,
+                io.pressure.resolution_pa, io.pressure.noise_pa, self.p0, self.target, self.x_prev, self.v, self.w,
+                self.s, self.saturated, self.K, self.g, self.vt, io.sim.layer.cmd, io.j)
+
+    def native_calls(self) -> list | None:
+        return chain(self.io.native_calls(), bind(nonlinear_update, *self._args()))
 
     def signals(self):
         """Per-simulation signals for logging."""
-        return {"opening": self.s, "integral_rad": self.w, "saturated": self.saturated.astype(float),
+        return {"opening": self.s, "integral_rad": self.w, "saturated": self.saturated.copy(),
                 "velocity_rad_s": self.v}
 
 

@@ -10,7 +10,6 @@ batch of its drive alone.
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -18,8 +17,9 @@ import numpy as np
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.flow_inverse import FlowLaw
 from pneumanip.actuators.friction import Friction
+from pneumanip.controllers.arm_law import geometry_row, law_numbers
 from pneumanip.controllers.arm_model import actuator_gear
-from pneumanip.controllers.base import AxisIO, Controller
+from pneumanip.controllers.base import AxisIO, Controller, valve_table
 
 if TYPE_CHECKING:
     from pneumanip.controllers.arm import ArmLQRParams
@@ -59,8 +59,10 @@ class ArmController(Controller):
         self.drives = io.drives
         self.lever_m = actuator_gear(self.sim.model, self.drives[0])
         self.flow = FlowLaw.from_drives(self.drives, self.lever_m)
-        valves, ids = _unique(d.valve for d in self.drives)
-        self._valves = [(vl, np.nonzero(ids == k)[0]) for k, vl in enumerate(valves)]
+        # what the compiled laws read (pneumanip.controllers.arm_law): a row per simulation
+        self.g = law_numbers(params, self.period_s, self.lever_m)
+        self.geo = np.array([geometry_row(d) for d in self.drives])
+        self.vt = np.array([valve_table(d.valve) for d in self.drives])
         drives, drive_ids = _unique(self.drives)
         self._design_drives, design_ids = _unique(design_drive(d) for d in drives)
         self._design_ids = design_ids[drive_ids]  # (nsim,) each simulation's design drive
@@ -79,11 +81,10 @@ class ArmController(Controller):
         self.w = np.zeros(n)
         self.u = np.zeros(n)
         self.s = np.zeros(n)
-        self.saturated = np.zeros(n, bool)
+        self.saturated = np.zeros(n)  # 1.0 where the last period's demand was past full opening
         # the encoder's filtered difference (used by every estimator for the velocity or as a fallback)
         self.v = np.zeros(n)
         self.x_prev = self.start.copy()
-        self.alpha = 1.0 - math.exp(-2 * math.pi * self.params.velocity_filter_hz * self.period_s)
         self.groups = self._groups(self.target)
         self.K = np.zeros((n, self.nk))
         for idx, key in self.groups:
@@ -95,33 +96,7 @@ class ArmController(Controller):
         """The design for target ``angle_rad`` with ``drive`` (a :func:`design_drive`)."""
         raise NotImplementedError
 
-    def _code(self, s: np.ndarray) -> np.ndarray:
-        """``(nsim,)`` DAC codes of openings ``s``: currents in each valve's linear zones (closed zone jumped)."""
-        if len(self._valves) == 1:
-            vl = self._valves[0][0]
-            return vl.code(vl.current_for_opening(s))
-        code = np.empty_like(s)
-        for vl, idx in self._valves:
-            code[idx] = vl.code(vl.current_for_opening(s[idx]))
-        return code
-
-    def _integrate(self, e: np.ndarray) -> None:
-        """Advance ``w`` by ``e dt / T_i`` inside the window, unless that pushes into saturation."""
-        p = self.params
-        if not p.integral:
-            return
-        dw = e * self.period_s / p.integral_time_s
-        # w enters as e does: its push on the demand is -K_e dw (K_e > 0); freeze it while the
-        # valve is saturated and the push would drive it further
-        push = -dw * np.sign(self.s)
-        grow = ((np.abs(e) <= p.integral_window_rad) & (np.abs(e) > p.hold_band_rad)
-                & (np.abs(self.v) <= p.integral_speed_rad_s) & ~(self.saturated & (push > 0)))
-        self.w = np.where(grow, np.clip(self.w + dw, -p.integral_limit_rad, p.integral_limit_rad), self.w)
-        # arrived: the integral has done its work (broken the arm free); clear it, so that the
-        # pressure it holds is released and the seal friction stops the arm inside the band
-        self.w = np.where(np.abs(e) <= p.hold_band_rad, 0.0, self.w)
-
     def signals(self) -> dict[str, np.ndarray]:
         """Per-simulation signals for logging."""
         return {"demand_pa_s": self.u, "opening": self.s, "integral_rad": self.w,
-                "saturated": self.saturated.astype(float)}
+                "saturated": self.saturated.copy()}

@@ -106,13 +106,15 @@ class AxisIO:
 
     def position(self) -> np.ndarray:
         """``(nsim,)`` encoder reading: whole counts times the resolution."""
-        x = self.sim.qpos[:, self.qi] + self.encoder.noise_m * self.noise[:, 0]
-        return quantise(x, self.encoder.resolution_m)
+        out = np.empty(self.sim.nsim)
+        _read_encoder(self.sim.qpos, self.qi, self.encoder.resolution_m, self.encoder.noise_m, self.noise, out)
+        return out
 
     def pressures(self) -> np.ndarray:
         """``(nsim, 2)`` chamber pressure readings (A, B), Pa absolute."""
-        p = np.column_stack([self.p_a, self.p_b]) + self.pressure.noise_pa * self.noise[:, 1:3]
-        return quantise(p, self.pressure.resolution_pa)
+        out = np.empty((self.sim.nsim, 2))
+        _read_pressures(self.p_a, self.p_b, self.pressure.resolution_pa, self.pressure.noise_pa, self.noise, out)
+        return out
 
     def write(self, cmd: np.ndarray) -> None:
         """Set this axis' valve command for every simulation."""
@@ -124,6 +126,19 @@ def _sample(seeds, count, channel, noise, noisy):
     count[0] += 1
     if noisy:
         gaussian(seeds, count[0], channel, noise)
+
+
+@njit(cache=True, any_layout=True)  # compiled ahead: a controller that reads its sensors from Python imports no numba
+def _read_encoder(qpos, qi, res, sigma, noise, out):
+    for i in range(qpos.shape[0]):
+        out[i] = quantise(qpos[i, qi] + sigma * noise[i, 0], res)
+
+
+@njit(cache=True, any_layout=True)
+def _read_pressures(p_a, p_b, res, sigma, noise, out):
+    for i in range(p_a.shape[0]):
+        out[i, 0] = quantise(p_a[i] + sigma * noise[i, 1], res)
+        out[i, 1] = quantise(p_b[i] + sigma * noise[i, 2], res)
 
 
 def bind(function, *args) -> list | None:

@@ -1,0 +1,63 @@
+"""The arm controllers' compiled law (pneumanip.controllers.arm_law), piece by piece.
+
+Oracles: the valve's own current map and DAC (``ProportionalValve.current_for_opening``, ``.code``), the
+drive's chamber volumes (``FlowLaw.volumes``, ``PneumaticDrive.chamber_volumes``), and the integral action's
+rule as ArmLQRParams documents it (closed-form cases). The whole law's runs: tests/test_tsiclon.py (metrics)
+and tests/test_periods.py (compiled periods against the Python loop).
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from pneumanip.actuators.flow_inverse import FlowLaw
+from pneumanip.controllers import arm_law
+from pneumanip.controllers.arm import ArmLQRParams
+from pneumanip.controllers.base import valve_table
+from pneumanip.registry import get_scene
+
+DRIVE = get_scene("tsiclon").default_config()["drives"]["arm"]
+LEVER = 0.03
+
+
+def test_dac_code_is_the_valves_current_map_and_dac():
+    valve = DRIVE.valve
+    vt = valve_table(valve)
+    s = np.concatenate([np.linspace(-1.2, 1.2, 2001), [0.0, -0.0, 1.0, -1.0, 1e-9, -1e-9]])
+    want = valve.code(valve.current_for_opening(s))
+    got = np.array([arm_law.dac_code(x, vt) for x in s])
+    np.testing.assert_array_equal(got, want)
+
+
+def test_volumes_are_the_drives_chamber_volumes_clipped_to_the_stroke():
+    law = FlowLaw(DRIVE, LEVER)
+    geo = arm_law.geometry_row(DRIVE)
+    stroke_angle = DRIVE.cylinder.stroke_m / LEVER
+    for phi in np.linspace(-0.5, stroke_angle + 0.5, 101):
+        va, vb = law.volumes(phi)
+        assert arm_law._volumes(phi, LEVER, geo) == (float(va), float(vb))
+
+
+P = ArmLQRParams()
+G = arm_law.law_numbers(P, 1e-3, LEVER)
+STEP = 1e-3 / P.integral_time_s  # dw / e
+
+
+@pytest.mark.parametrize("e, v, w, s_prev, saturated, want", [
+    (math.radians(1.0), 0.0, 0.0, 0.0, 0.0, math.radians(1.0) * STEP),  # in the window, still: integrates
+    (math.radians(4.0), 0.0, 0.01, 0.0, 0.0, 0.01),  # outside the window: held
+    (math.radians(1.0), 0.2, 0.01, 0.0, 0.0, 0.01),  # moving faster than integral_speed: held
+    (math.radians(0.01), 0.0, 0.01, 0.0, 0.0, 0.0),  # inside the hold band: cleared
+    (math.radians(1.0), 0.0, 0.01, -0.5, 1.0, 0.01),  # saturated and the push (-dw sign(s) > 0) drives it further
+    (math.radians(1.0), 0.0, 0.01, 0.5, 1.0, 0.01 + math.radians(1.0) * STEP),  # saturated, pushing back: integrates
+    (math.radians(1.0), 0.0, math.radians(5.0), 0.0, 0.0, math.radians(5.0)),  # at the clamp
+    (-math.radians(1.0), 0.0, -math.radians(5.0) + 1e-6, 0.0, 0.0, -math.radians(5.0)),  # onto the clamp
+])
+def test_the_integral_follows_its_rule(e, v, w, s_prev, saturated, want):
+    assert arm_law._integrate(e, v, w, s_prev, saturated, G) == pytest.approx(want, rel=1e-12, abs=1e-15)
+
+
+def test_no_integral_action_leaves_w_alone():
+    g = arm_law.law_numbers(ArmLQRParams(integral_time_s=0.0), 1e-3, LEVER)
+    assert arm_law._integrate(math.radians(0.01), 0.0, 0.02, 0.0, 0.0, g) == 0.02  # not even cleared: the seed's law
