@@ -16,6 +16,8 @@ dataclasses' docstrings.
 
 from __future__ import annotations
 
+import copy
+import functools
 import math
 from typing import TYPE_CHECKING
 
@@ -141,11 +143,7 @@ class Tsiclon(Scene):
         payload = float(config["payload_kg"])
         if not np.isfinite(payload) or not 0.0 < payload <= 10.0:
             raise ConfigError(f"payload_kg must be in (0, 10] kg, got {payload:g}")
-        import mujoco
-
-        spec = mujoco.MjSpec.from_file(str(mjcf.path("tsiclon", self.model_file)))
-        spec.geom("payload").mass = payload
-        return spec.compile()
+        return copy.copy(_with_payload(str(mjcf.path("tsiclon", self.model_file)), payload))
 
     def make_controllers(self, name, config, sim, seeds):
         a = self.axes[0]
@@ -153,6 +151,17 @@ class Tsiclon(Scene):
         io = AxisIO(sim, a.drive, a.joint, config["encoder"], config["pressure_sensor"] if spec.pressure else None,
                     seeds, channel=0, axis=a.name)
         return {a.name: spec.make(io, config, self.control_period_s)}
+
+
+@functools.lru_cache(maxsize=8)
+def _with_payload(path: str, payload_kg: float) -> mujoco.MjModel:
+    """The MJCF at ``path`` with the payload's geom mass, compiled once per process (a run asks twice: its
+    timestep, its simulation); callers take a copy."""
+    import mujoco
+
+    spec = mujoco.MjSpec.from_file(path)
+    spec.geom("payload").mass = payload_kg
+    return spec.compile()
 
 
 register_scene(Tsiclon)
