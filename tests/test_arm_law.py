@@ -61,3 +61,13 @@ def test_the_integral_follows_its_rule(e, v, w, s_prev, saturated, want):
 def test_no_integral_action_leaves_w_alone():
     g = arm_law.law_numbers(ArmLQRParams(integral_time_s=0.0), 1e-3, LEVER)
     assert arm_law._integrate(math.radians(0.01), 0.0, 0.02, 0.0, 0.0, g) == 0.02  # not even cleared: the seed's law
+
+
+def test_sensor_numbers_are_floats_whatever_they_were_given_as():
+    """The compiled reads are compiled for the number types of their first call: an int there would make
+    every later float call fail, so the sensors keep floats."""
+    from pneumanip.actuators.sensors import Encoder, PressureSensor
+
+    enc, ps = Encoder(resolution_m=1e-5, noise_m=0), PressureSensor(resolution_pa=244, noise_pa=0)
+    assert all(type(x) is float for x in (enc.resolution_m, enc.noise_m, ps.resolution_pa, ps.noise_pa))
+    assert enc == Encoder(resolution_m=1e-5, noise_m=0.0) and ps == PressureSensor(resolution_pa=244.0, noise_pa=0.0)

@@ -267,6 +267,32 @@ def test_flow_law_inversion_round_trip():
     assert np.all(np.abs(s[sat]) == 1.0) and np.all(np.abs(r[sat]) <= np.abs(u[sat]))
 
 
+def test_flow_law_is_a_number_wherever_its_inputs_are_and_nan_where_they_are_not():
+    """Unequal lines take Newton's refinement, which runs off where a chamber is past the supply or below the
+    exhaust (a flow backwards: the rate is not monotone there); the closed form stands then. Oracle: where
+    the lines' refinement is not needed (equal lines) the same inputs give finite openings too."""
+    base = SCENE.default_config()["drives"]["arm"]
+    rng = np.random.default_rng(11)
+    n = 20000
+    pa, pb = rng.uniform(0.5e5, 8.5e5, n), rng.uniform(0.5e5, 8.5e5, n)  # past supply and exhaust on both sides
+    phi, u = rng.uniform(-1.4, 1.4, n), rng.uniform(-3e7, 3e7, n)
+    outside = (np.minimum(pa, pb) < base.exhaust_pa) | (np.maximum(pa, pb) > base.supply_pa)
+    for drive in (base, base.replace(tube_b=Tube(length_m=3.0))):
+        s, sat = FlowLaw(drive, 0.03).opening(u, pa, pb, phi)
+        assert np.all(np.isfinite(s)) and np.all(np.abs(s) <= 1.0)
+        # saturated: full opening, or closed where opening would move the rate away from the demand (an edge
+        # flowing backwards, so a chamber past the supply or below the exhaust)
+        corner = sat & (np.abs(s) < 1.0)
+        assert np.all(s[corner] == 0.0) and np.all(outside[corner])
+    law = FlowLaw(base.replace(tube_b=Tube(length_m=3.0)), 0.03)
+    for args in ((np.nan, 3e5, 2e5, 0.1), (1e5, np.nan, 2e5, 0.1), (1e5, 3e5, np.nan, 0.1), (1e5, 3e5, 2e5, np.nan)):
+        s, sat = law.opening(*args)
+        assert np.isnan(s) and not sat, args  # not a full opening the controller would then command
+    s, sat = law.opening(1e5, 3e5, 2e5, 0.1)  # numbers in, numbers out (as numpy's own functions give)
+    assert isinstance(s, np.floating) and isinstance(sat, np.bool_) and isinstance(law.rate(s, 3e5, 2e5, 0.1),
+                                                                                    np.floating)
+
+
 def test_nonlinear_design_is_the_seed_design_in_other_units(linearised):
     # oracle: the seed's design; the full model differs from the seed's by the adiabatic
     # exponent, the leakage, and the volumes at the target, and LQR is robust to all three

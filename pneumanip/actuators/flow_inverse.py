@@ -117,6 +117,8 @@ def rate_at(s, pa, pb, va, vb, P):
 def opening_at(u, pa, pb, va, vb, P):
     """``(s, saturated)``: the opening in [-1, 1] that makes the rate ``u`` (Pa/s), and whether ``u`` is past
     full opening (:meth:`FlowLaw.opening`)."""
+    if not (u == u and pa == pa and pb == pb and va == va and vb == vb):
+        return math.nan, False  # an input that is not a number: neither is the opening (no comparison hides it)
     ps, pe, T, grt, cm, cl = P[P_S], P[P_E], P[T_S], P[GRT], P[C_MAX], P[C_LEAK]
     i2a, i2b, b, m, rl = P[INV2_A], P[INV2_B], P[B_ISO], P[M_ISO], P[R_LAM]
     lk_a, lk_b = _series(cl, i2a), _series(cl, i2b)
@@ -132,18 +134,20 @@ def opening_at(u, pa, pb, va, vb, P):
         ga, gb, want, sign = ga_p, gb_p, u - l_p, 1.0
     else:
         ga, gb, want, sign = ga_n, gb_n, l_n - u, -1.0
-    # written so a pressure that is not a number gives an opening that is not one (no comparison hides it)
     g = ga + gb
-    if g < 1e-300:  # no flow possible: what is wanted is met (closed) or cannot be (full opening)
-        g = 1e-300
+    if not g > 1e-300:
+        # opening moves the rate away from the demand or not at all (a chamber past the supply or below the
+        # exhaust, so an edge flows backwards, or no pressure difference across the edges): closed, and
+        # saturated if the demand is past what the leaks make
+        return 0.0 * sign, want > 0.0
     i2 = (ga * i2a + gb * i2b) / g  # exact when the lines are equal
     cs = want / g
     if cs < 0.0:
         cs = 0.0
     d = 1.0 - i2 * cs * cs
     c = cs / math.sqrt(d if d > 1e-300 else 1e-300) if d > 0.0 else math.inf
-    if i2a != i2b:  # refined by Newton's method (the rate is monotone in c)
-        c_full = 10.0 * (cm + cl)
+    if i2a != i2b:  # refined by Newton's method (the rate is monotone in c while both flows run forward)
+        closed_form, c_full = c, 10.0 * (cm + cl)
         if c > c_full:
             c = c_full
         for _ in range(3):
@@ -153,6 +157,8 @@ def opening_at(u, pa, pb, va, vb, P):
             c = c - f / (df if df > 1e-300 else 1e-300)
             if c < 0.0:
                 c = 0.0
+        if c != c:  # a chamber past the supply or below the exhaust (a flow backwards): Newton ran off
+            c = closed_form
     mag = (c - cl) / cm
     saturated = mag >= 1.0
     if mag < 0.0:
@@ -207,7 +213,8 @@ class FlowLaw:
       T: supply temperature, K.
       gamma: the chambers' exponent.
       gRT: ``gamma R T``, J/kg.
-      (each a float, or ``(nsim,)`` from :meth:`from_drives`)
+      (each a float, or ``(nsim,)`` from :meth:`from_drives`: the drives' numbers, for reading)
+      P: ``(ndrive, NPLANT)`` what the compiled law reads, a :func:`plant_row` per drive.
 
     Raises:
       ConfigError: the drive's valve is not a :class:`ProportionalValve`.
@@ -267,7 +274,7 @@ class FlowLaw:
         out0, out1 = np.empty(flat[0].size), np.empty(flat[0].size)
         _over(what, *flat, self.P, out0, out1)
         shape = arrays[0].shape
-        return out0.reshape(shape), out1.reshape(shape)
+        return out0.reshape(shape)[()], out1.reshape(shape)[()]  # numbers for numbers, as numpy gives
 
     def volumes(self, angle_rad) -> tuple[np.ndarray, np.ndarray]:
         """``(V_A, V_B)`` at ``angle_rad``, m^3 (:func:`volumes_at_joint`); ``(nsim,)`` for several geometries."""

@@ -35,9 +35,10 @@ class Encoder:
     resolution_m: float = 20e-6
     noise_m: float = 0.0
 
-    def __post_init__(self):
-        v.in_range("Encoder", "resolution_m", self.resolution_m, 0.0, 0.1, lo_open=True)
-        v.nonnegative("Encoder", "noise_m", self.noise_m)
+    def __post_init__(self):  # kept as floats: compiled code is compiled for the number types it is first given
+        object.__setattr__(self, "resolution_m", v.in_range("Encoder", "resolution_m", self.resolution_m, 0.0, 0.1,
+                                                            lo_open=True))
+        object.__setattr__(self, "noise_m", v.nonnegative("Encoder", "noise_m", self.noise_m))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,9 +54,9 @@ class PressureSensor:
     resolution_pa: float = 1e6 / 4096
     noise_pa: float = 500.0
 
-    def __post_init__(self):
-        v.positive("PressureSensor", "resolution_pa", self.resolution_pa)
-        v.nonnegative("PressureSensor", "noise_pa", self.noise_pa)
+    def __post_init__(self):  # kept as floats, as the encoder's
+        object.__setattr__(self, "resolution_pa", v.positive("PressureSensor", "resolution_pa", self.resolution_pa))
+        object.__setattr__(self, "noise_pa", v.nonnegative("PressureSensor", "noise_pa", self.noise_pa))
 
 
 @njit(cache=True)

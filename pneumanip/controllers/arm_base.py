@@ -1,11 +1,12 @@
-"""What the arm controllers share: designs per target and drive, the integral action, the valve output.
+"""What the arm controllers share: designs per target and drive, and the numbers their compiled law reads.
 
 The simulations of a batch may carry different drives (``io.drives``, e.g. a sweep of the
 supply pressure). An :class:`ArmController` takes each simulation's flow law
 (:meth:`~pneumanip.actuators.flow_inverse.FlowLaw.from_drives`) and valve, and makes one design
 per target and drive, shared by the simulations whose drives are equal in all a design reads
 (:func:`design_drive`: everything but the dry friction). So a simulation runs as it would in a
-batch of its drive alone.
+batch of its drive alone. The law itself, the integral action and the valve output included, is
+:mod:`pneumanip.controllers.arm_law`.
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ def _unique(items) -> tuple[list, np.ndarray]:
 
 
 class ArmController(Controller):
-    """What the arm controllers share: the per-target and per-drive designs, integral and valve output.
+    """What the arm controllers share: the per-target and per-drive designs, the compiled law's numbers.
 
     A subclass sets ``nk`` (its gain's length) and :meth:`design_at`, whose result has the gain
     ``K``; :meth:`reset` designs for every new ``(target, drive)`` and fills ``K`` ``(nsim, nk)``.
