@@ -20,6 +20,11 @@ for what in "first run" "warm" "warm" "warm"; do
   env -u PYTHONPATH XDG_CACHE_HOME="$W/cache" "$W/venv/bin/python" -m pneumanip run gantry --no-progress >/dev/null 2>&1
   echo "pneumanip run gantry, $what: $(echo "$(date +%s.%N) - $start" | bc) s"
 done
+for what in "first run" "warm"; do
+  start=$(date +%s.%N)
+  env -u PYTHONPATH XDG_CACHE_HOME="$W/cache" "$W/venv/bin/python" -m pneumanip run tsiclon --no-progress >/dev/null 2>&1
+  echo "pneumanip run tsiclon, $what: $(echo "$(date +%s.%N) - $start" | bc) s"
+done
 start=$(date +%s.%N)
 env -u PYTHONPATH XDG_CACHE_HOME="$W/cache" "$W/venv/bin/python" -m pneumanip scenes >/dev/null
 echo "pneumanip scenes: $(echo "$(date +%s.%N) - $start" | bc) s"
@@ -29,6 +34,7 @@ import sys
 from pneumanip import _native
 from pneumanip.episode import run
 from pneumanip.registry import get_scene
-run(get_scene('gantry'), duration_s=0.01)
-print('a run in a fresh process: numba imported:', 'numba' in sys.modules, '; kernels loaded from:',
+for scene in ('gantry', 'tsiclon'):
+    run(get_scene(scene), duration_s=0.01)
+print('a gantry and a tsiclon run in a fresh process: numba imported:', 'numba' in sys.modules, '; kernels loaded from:',
       sorted({p.parent.name + '/' for p in _native.loaded.values()}))"
