@@ -342,7 +342,7 @@ class _StandInIO:
     """What :class:`~pneumanip.controllers.servo.Servo` reads of its :class:`AxisIO`, on the hand-written
     plant: the measured position and pressures, the noise sequence (AxisIO's own ``sample``), the command."""
 
-    sample = AxisIO.sample
+    sample, _noisy = AxisIO.sample, AxisIO._noisy
 
     def __init__(self, drive, encoder, pressure, seed):
         self._drive = drive
@@ -351,7 +351,7 @@ class _StandInIO:
         self.sim = types.SimpleNamespace(qpos=np.zeros((1, 1)), layer=types.SimpleNamespace(cmd=np.zeros((1, 1))))
         self.p_a, self.p_b = np.zeros(1), np.zeros(1)
         self.seeds = np.array([seed], dtype=np.uint64)
-        self.channel, self.noise, self.counter = 0, np.zeros((1, 3)), 0
+        self.channel, self.noise, self._count = 0, np.zeros((1, 3)), np.zeros(1, np.int64)  # AxisIO's counter cell
 
     def shared(self, what, value):
         return value(self._drive)
