@@ -297,6 +297,8 @@ class NativeCall:
         # is printed by numba and returns early, which leaves the word 0: raised here instead of lost)
         self._row = np.zeros(sum(map(_words, kinds)) + 2, np.int64)
         self._held = [None] * len(kinds)
+        # an array argument's dtype (native byte order: a swapped one compares unequal) and dimension
+        self._arrays = [(np.dtype(k.split("[")[0]), int(k.split("[")[1][:-1])) if "[" in k else None for k in kinds]
         self._shapes = [None] * len(kinds)  # an array reshaped in place is packed again
         self._lock = threading.Lock()  # one row per function: two threads' calls take turns
         argv = ctypes.c_void_p(self._row.ctypes.data)
@@ -355,13 +357,16 @@ class NativeCall:
     def _pack(self, i: int, at: int, a, row=None) -> None:
         import numpy as np
 
-        want = self.kinds[i]
-        if type(a) is not np.ndarray or f"{a.dtype.name}[{a.ndim}]" != want or not (
-                a.dtype.isnative and a.flags.writeable and a.flags.aligned):
+        dtype, n = self._arrays[i]  # the dtype compared as an object: its name costs 2.6 us to look up
+        if type(a) is not np.ndarray or a.dtype != dtype or a.ndim != n or not (a.flags.writeable and a.flags.aligned):
             got = f"{a.dtype.name}[{a.ndim}]" if isinstance(a, np.ndarray) else type(a).__name__
-            raise TypeError(f"{self.__name__}: argument {i} is {got}; it was compiled for a writeable {want}")
-        n, w = a.ndim, self._row if row is None else row
-        w[at], w[at + 1:at + 1 + n], w[at + 1 + n:at + 1 + 2 * n] = a.ctypes.data, a.shape, a.strides
+            raise TypeError(f"{self.__name__}: argument {i} is {got}; it was compiled for a writeable {self.kinds[i]}")
+        try:  # a C-contiguous array's address through its buffer: 0.3 us, where a.ctypes.data costs 1.4 us
+            address = ctypes.addressof(ctypes.c_char.from_buffer(a))
+        except (TypeError, ValueError, BufferError):  # strided or empty
+            address = a.ctypes.data
+        w = self._row if row is None else row
+        w[at], w[at + 1:at + 1 + n], w[at + 1 + n:at + 1 + 2 * n] = address, a.shape, a.strides
         if row is None:
             self._held[i], self._shapes[i] = a, a.shape
 

@@ -144,6 +144,39 @@ def test_a_loaded_function_returns_what_numbas_dispatcher_does_and_compiled_code
     assert twice(P) == 2.0 * reference
 
 
+def test_a_native_call_passes_strided_transposed_and_empty_arrays_as_numba_does():
+    """An array's address comes through its buffer where it is C-contiguous, else from numpy; oracle: numba's
+    own dispatcher of the same function on the same arrays."""
+    import numba
+
+    from pneumanip import _jit
+    from pneumanip.actuators import sensors
+
+    seeds = np.arange(6, dtype=np.uint64)
+    sensors.gaussian(seeds, 1, 0, np.zeros((6, 3)))  # compiled (or loaded) for these kinds
+    if not isinstance(_jit.compiled(sensors.gaussian), _jit_native_call()):
+        pytest.skip("gaussian runs through numba here (not compiled ahead)")
+    reference = numba.njit(sensors.gaussian.py_func)
+    for make in (lambda: np.zeros((6, 3)), lambda: np.zeros((12, 3))[::2], lambda: np.zeros((3, 6)).T,
+                 lambda: np.zeros((6, 6))[:, 1:4], lambda: np.zeros((0, 3))):
+        ours, theirs = make(), make()
+        n = ours.shape[0]
+        sensors.gaussian(seeds[:n], 5, 1, ours)
+        reference(seeds[:n], 5, 1, theirs)
+        np.testing.assert_array_equal(ours, theirs)
+        assert n == 0 or np.all(ours != 0.0)
+    frozen = np.zeros((6, 3))
+    frozen.flags.writeable = False
+    with pytest.raises(TypeError, match="writeable float64\\[2\\]"):
+        sensors.gaussian(seeds, 5, 1, frozen)
+
+
+def _jit_native_call():
+    from pneumanip._native import NativeCall
+
+    return NativeCall
+
+
 def test_a_native_call_refuses_other_kinds_of_arguments():
     from pneumanip import _native
 

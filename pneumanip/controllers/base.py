@@ -57,6 +57,7 @@ class AxisIO:
         self.seeds = np.asarray(seeds, dtype=np.uint64)
         self.channel = channel
         self.noise = np.zeros((sim.nsim, 3))
+        self._x, self._p = np.zeros(sim.nsim), np.zeros((sim.nsim, 2))  # the readings' buffers
         self._count = np.zeros(1, np.int64)  # the periods sampled: the noise's counter (a cell, so compiled code
         # counts too: native_calls)
 
@@ -106,15 +107,13 @@ class AxisIO:
 
     def position(self) -> np.ndarray:
         """``(nsim,)`` encoder reading: whole counts times the resolution."""
-        out = np.empty(self.sim.nsim)
-        _read_encoder(self.sim.qpos, self.qi, self.encoder.resolution_m, self.encoder.noise_m, self.noise, out)
-        return out
+        _read_encoder(self.sim.qpos, self.qi, self.encoder.resolution_m, self.encoder.noise_m, self.noise, self._x)
+        return self._x.copy()  # the same array to the compiled call each time (its words kept), a copy out
 
     def pressures(self) -> np.ndarray:
         """``(nsim, 2)`` chamber pressure readings (A, B), Pa absolute."""
-        out = np.empty((self.sim.nsim, 2))
-        _read_pressures(self.p_a, self.p_b, self.pressure.resolution_pa, self.pressure.noise_pa, self.noise, out)
-        return out
+        _read_pressures(self.p_a, self.p_b, self.pressure.resolution_pa, self.pressure.noise_pa, self.noise, self._p)
+        return self._p.copy()
 
     def write(self, cmd: np.ndarray) -> None:
         """Set this axis' valve command for every simulation."""
