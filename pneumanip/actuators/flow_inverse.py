@@ -32,9 +32,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from pneumanip._jit import njit
-from pneumanip.actuators.air import R_AIR, RHO_ISO6358, T_ISO6358
+from pneumanip.actuators.air import R_AIR
 from pneumanip.actuators.drive import PneumaticDrive
-from pneumanip.actuators.orifice import iso_psi
+from pneumanip.actuators.orifice import _iso_flow
 from pneumanip.actuators.valves import ProportionalValve
 from pneumanip.errors import ConfigError
 
@@ -76,10 +76,7 @@ def plant_row(drive: PneumaticDrive) -> np.ndarray:
 @njit(cache=True)
 def _phi(p_u, p_d, T, b, m, r_lam):
     """ISO 6358 mass flow per unit sonic conductance, kg/s per m^3/(s Pa)."""
-    if p_u <= 0.0:
-        return 0.0
-    psi, _ = iso_psi(p_d / p_u, b, m, r_lam)
-    return RHO_ISO6358 * math.sqrt(T_ISO6358 / T) * p_u * psi
+    return _iso_flow(p_u, p_d, T, 1.0, b, m, r_lam)
 
 
 @njit(cache=True)
