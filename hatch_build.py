@@ -1,6 +1,6 @@
 """The wheel's build hook: pneumanip's kernels compiled ahead and shipped in the wheel (``pneumanip/_ahead``).
 
-A fresh install's first run then loads their machine code (:mod:`pneumanip._native`) instead of
+A fresh install's first run then loads their machine code (:mod:`pneumanip._native.objects`) instead of
 waiting for numba to compile it. The hook runs ``pneumanip compile`` from the source tree in a
 subprocess of the building Python, with numba compiling for the generic CPU of the build
 machine's architecture (``NUMBA_CPU_NAME=generic``: no instruction its oldest CPUs lack) into

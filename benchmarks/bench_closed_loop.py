@@ -65,8 +65,8 @@ from pneumanip.actuators.air import K_AIR, P_ATM, R_AIR  # noqa: E402
 from pneumanip.actuators.friction import NMAP  # noqa: E402
 from pneumanip.controllers.base import AxisIO  # noqa: E402
 from pneumanip.controllers.servo import Servo  # noqa: E402
-from pneumanip.episode import run, start_episode  # noqa: E402
-from pneumanip.registry import get_scene  # noqa: E402
+from pneumanip.episode.loop import run, start_episode  # noqa: E402
+from pneumanip.scenes import get_scene  # noqa: E402
 
 TOL_M = 0.05e-3
 """Equal accuracy: positions at the control instants within 0.05 mm of the reference."""

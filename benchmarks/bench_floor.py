@@ -1,6 +1,6 @@
 """Each gantry controller's settling time as a ratio to the floor, on the gantry README table's moves.
 
-The floor is ``pneumanip limit`` (pneumanip/limit.py): the fastest open-loop valve sequence found
+The floor is ``pneumanip limit`` (pneumanip/analysis/fastest.py): the fastest open-loop valve sequence found
 that arrives and stays within the 0.3 mm band, on the nominal plant (46 kg, 6 bar, seed 0). Each
 controller runs the same move for 3 s (as docs/gantry_moves.py, which makes the README table);
 its settling time into the band over the floor's is the ratio (1 is the floor itself, "-" where
@@ -15,9 +15,9 @@ import argparse
 import json
 import time
 
-from pneumanip.episode import run
-from pneumanip.limit import find_limit
-from pneumanip.registry import get_scene
+from pneumanip.analysis.fastest import find_limit
+from pneumanip.episode.loop import run
+from pneumanip.scenes import get_scene
 
 MOVES = [(0.1, 0.225), (0.2, 0.225), (0.225, 0.2), (0.05, 1.05), (1.05, 0.05), (0.6, 0.85), (0.9, 0.4), (0.3, 0.35)]
 """The gantry README table's moves, (start, target) in m."""

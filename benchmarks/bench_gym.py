@@ -16,9 +16,9 @@ import time
 import mujoco
 import numpy as np
 
-from pneumanip.episode import run
+from pneumanip.episode.loop import run
 from pneumanip.gym import PneumaticAxisEnv
-from pneumanip.registry import get_scene
+from pneumanip.scenes import get_scene
 
 
 class _Log:

@@ -15,9 +15,9 @@ The rows of issue 17, each over ``--repeat`` rounds (a range, since the machine 
    interpreter starting and importing mujoco;
 5. with ``--sweep``: 1000 gantry moves of 2 s (Monte Carlo, servo, benchmarks/bench_sweep.py).
 
-Both sides step with MuJoCo's stage timers off (``pneumanip.sim.stage_timers_off``, as ``episode.run``
+Both sides step with MuJoCo's stage timers off (``pneumanip.sim.simulation.stage_timers_off``, as ``episode.run``
 steps) and, where no geoms can collide, its collision stage off (as a ``Simulation`` steps its copy,
-:func:`pneumanip.sim.contacts_possible`): the ratios compare the same MuJoCo work. Bare MuJoCo as it comes
+:func:`pneumanip.sim.simulation.contacts_possible`): the ratios compare the same MuJoCo work. Bare MuJoCo as it comes
 (timers and collision stage on) is shown beside them.
 
 Run: ``.venv/bin/python benchmarks/bench_layer.py [--quick] [--repeat 3] [--sweep] [--json out.json]``;
@@ -37,10 +37,10 @@ from _made import write_results  # benchmarks/_made.py: how the results were mad
 from mujoco import batch as mjbatch
 
 from pneumanip import mjcf
-from pneumanip.episode import run, start_episode
-from pneumanip.registry import get_scene
+from pneumanip.episode.loop import run, start_episode
+from pneumanip.scenes import get_scene
 from pneumanip.scenes.gantry import gantry_drives
-from pneumanip.sim import Simulation, contacts_possible, stage_timers_off
+from pneumanip.sim.simulation import Simulation, contacts_possible, stage_timers_off
 
 
 def as_pneumanip_steps(model: mujoco.MjModel) -> mujoco.MjModel:
@@ -181,7 +181,7 @@ def bench_processes(repeat: int) -> dict:
 
 
 def bench_sweep() -> dict:
-    from pneumanip import sweep as sw
+    from pneumanip.sweep import runner as sw
 
     scene = get_scene("gantry")
     vary = {p: sw.Distribution.parse(d) for p, d in scene.variations.items()}

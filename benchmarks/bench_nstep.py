@@ -1,7 +1,7 @@
 """One simulation: the layer and ``mj_step`` in one compiled loop against a Python loop of them.
 
 Python's loop costs about 1.4 us of numba argument dispatch per layer call plus the ``mj_step``
-binding's own overhead. :meth:`pneumanip.sim.Simulation.step` runs one compiled loop
+binding's own overhead. :meth:`pneumanip.sim.simulation.Simulation.step` runs one compiled loop
 (``PneumaticLayer.steps_with_mujoco``: the layer's step and MuJoCo's C ``mj_step``, declared to
 numba by name, a C function called through ctypes, the same one a batch runs in its threads) per
 call, so Python runs once per control period. Side by side in one process
@@ -28,7 +28,7 @@ import numpy as np
 
 from pneumanip import mjcf
 from pneumanip.scenes.gantry import gantry_drives
-from pneumanip.sim import Simulation
+from pneumanip.sim.simulation import Simulation
 
 _LIB = ctypes.CDLL(str(next(Path(mujoco.__file__).parent.glob("libmujoco.so*"))))
 _mj_step = _LIB.mj_step

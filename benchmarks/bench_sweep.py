@@ -10,8 +10,8 @@ import argparse
 import json
 import time
 
-from pneumanip import sweep as sw
-from pneumanip.registry import get_scene
+from pneumanip.scenes import get_scene
+from pneumanip.sweep import runner as sw
 
 
 def main():

@@ -17,9 +17,9 @@ import time
 
 import mujoco
 
-from pneumanip.episode import run
-from pneumanip.registry import get_scene
-from pneumanip.viewer import FRAME_HZ, LiveViewer
+from pneumanip.episode.live import FRAME_HZ, LiveViewer
+from pneumanip.episode.loop import run
+from pneumanip.scenes import get_scene
 
 
 def per_call_s(f, n: int) -> float:

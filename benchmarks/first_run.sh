@@ -31,8 +31,8 @@ echo "pneumanip scenes: $(echo "$(date +%s.%N) - $start" | bc) s"
 echo "numba cache: $(find "$W/cache" -name '*.nbi' | wc -l) index files in $W/cache/numba (none in the read-only package)"
 env -u PYTHONPATH XDG_CACHE_HOME="$W/cache" "$W/venv/bin/python" -c "
 import sys
-from pneumanip import _native
-from pneumanip.episode import run
+from pneumanip._native import objects as _native
+from pneumanip.episode.loop import run
 from pneumanip.registry import get_scene
 for scene in ('gantry', 'tsiclon'):
     run(get_scene(scene), duration_s=0.01)

@@ -18,7 +18,7 @@ from pneumanip.actuators.cylinders import origa_p210  # noqa: E402
 from pneumanip.actuators.drive import PneumaticDrive  # noqa: E402
 from pneumanip.actuators.friction import origa_p210_friction  # noqa: E402
 from pneumanip.actuators.valves import ProportionalValve  # noqa: E402
-from pneumanip.sim import Simulation  # noqa: E402
+from pneumanip.sim.simulation import Simulation  # noqa: E402
 
 
 def move(dt: float, **friction) -> dict:

@@ -12,7 +12,7 @@ from pneumanip.actuators.friction import Friction
 from pneumanip.actuators.sensors import Encoder, PressureSensor
 from pneumanip.actuators.tubes import Tube
 from pneumanip.actuators.valves import OnOffValve, ProportionalValve
-from pneumanip.config import field_docs
+from pneumanip.params.config import field_docs
 
 CLASSES = (PneumaticDrive, Cylinder, ProportionalValve, OnOffValve, Tube, Friction, Thermodynamics, Encoder,
            PressureSensor)

@@ -9,8 +9,8 @@ on this honestly modelled plant it does not reach the seed's figures (pneumanip/
 
 import argparse
 
-from pneumanip.episode import run
-from pneumanip.registry import get_scene
+from pneumanip.episode.loop import run
+from pneumanip.scenes import get_scene
 
 BEST = "trajectory"
 

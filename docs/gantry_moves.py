@@ -1,6 +1,6 @@
 """The gantry README's table of moves: the limit, and the two-phase, servo and trajectory controllers.
 
-3 s runs, seed 0, nominal plant; the floor is ``pneumanip limit`` (pneumanip/limit.py), the
+3 s runs, seed 0, nominal plant; the floor is ``pneumanip limit`` (pneumanip/analysis/fastest.py), the
 fastest open-loop valve sequence found that arrives and stays within 0.3 mm, and each
 controller's settling time is also given as a ratio to it. Prints a Markdown table (paste into
 pneumanip/mjcf/gantry/README.md).
@@ -8,9 +8,9 @@ pneumanip/mjcf/gantry/README.md).
     .venv/bin/python docs/gantry_moves.py
 """
 
-from pneumanip.episode import run
-from pneumanip.limit import find_limit
-from pneumanip.registry import get_scene
+from pneumanip.analysis.fastest import find_limit
+from pneumanip.episode.loop import run
+from pneumanip.scenes import get_scene
 
 MOVES = [(0.1, 0.225), (0.2, 0.225), (0.225, 0.2), (0.05, 1.05), (1.05, 0.05), (0.6, 0.85), (0.9, 0.4), (0.3, 0.35)]
 CONTROLLERS = ("two-phase", "servo", "trajectory")

@@ -16,10 +16,10 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from pneumanip.episode import run
+from pneumanip.episode.loop import run
 from pneumanip.plots import error_ticks, fmt_error
 from pneumanip.recording import RerunRecorder, read_scalars
-from pneumanip.registry import get_scene
+from pneumanip.scenes import get_scene
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DURATION_S = 3.0

@@ -13,11 +13,11 @@ import tempfile
 
 import mujoco
 
-from pneumanip.episode import run
+from pneumanip.episode.loop import run
 from pneumanip.recording import RerunRecorder
 from pneumanip.recording.geometry import geom_colour
 from pneumanip.recording.viewer import HeadlessViewer, machine_fraction, renderer_missing
-from pneumanip.registry import get_scene
+from pneumanip.scenes import get_scene
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 

@@ -35,3 +35,13 @@ class SimulationDiverged(PneumanipError, RuntimeError):
 class OutputError(PneumanipError, OSError):
     """An output (a recording, a trace, a results file) could not be written: disk full, a size limit,
     a device that refuses writes. The message names the output and the reason."""
+
+
+def short_repr(value, limit: int = 80) -> str:
+    """``repr(value)``, cut to ``limit`` characters and a few levels (a value nested thousands deep too)."""
+    import reprlib
+
+    r = reprlib.Repr()
+    r.maxlevel, r.maxstring, r.maxother, r.maxlist, r.maxdict = 3, limit, limit, 6, 6
+    text = r.repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."

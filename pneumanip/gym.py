@@ -4,7 +4,7 @@
 scene=..., axis=...)``; the ``module:`` prefix imports this module, which registers the id) runs the
 scene as ``pneumanip run`` does, with the controller of one axis replaced by the agent. Each
 :meth:`~PneumaticAxisEnv.step` is one control period of the scene (1 ms for every built-in scene),
-stepped by :meth:`pneumanip.episode.Episode.control_period`, the call :func:`pneumanip.episode.run`
+stepped by :meth:`pneumanip.episode.loop.Episode.control_period`, the call :func:`pneumanip.episode.loop.run`
 makes: the scene's other controllers at the period's start (the gantry's point-to-point axes, a
 sequencer), the agent's valve command after them (it replaces theirs for its axis), then MuJoCo's
 steps with the pneumatic layer under those commands. Same seed, same parameters and the same
@@ -20,7 +20,7 @@ import numpy as np
 from pneumanip.actuators.air import mass_to_normal_litres
 from pneumanip.actuators.valves import PROPORTIONAL
 from pneumanip.controllers.base import AxisIO, Controller
-from pneumanip.episode import check_duration, start_episode
+from pneumanip.episode.loop import check_duration, start_episode
 from pneumanip.errors import ArgumentTypeError, ConfigError, SimulationDiverged
 from pneumanip.scenes.base import Scene
 
@@ -133,8 +133,8 @@ class PneumaticAxisEnv(gymnasium.Env):
                  target_range: tuple | None = None, band: float | None = None,
                  settle_time_s: float | None = SETTLE_TIME_S, range_fails: bool | None = None, air_weight: float = 0.0,
                  render_mode: str | None = None):
-        from pneumanip import _validate as v
-        from pneumanip.registry import get_scene
+        from pneumanip.params import checks as v
+        from pneumanip.scenes import get_scene
 
         f = "PneumaticAxisEnv"
         if isinstance(scene, str):
@@ -209,7 +209,7 @@ class PneumaticAxisEnv(gymnasium.Env):
     # ------------------------------------------------------------------
     def _value(self, what: str, value) -> float:
         """``value`` (SI, or text with units) as a number in the axis' unit."""
-        from pneumanip.units import axis_dimension, parse_value
+        from pneumanip.params.units import axis_dimension, parse_value
 
         if isinstance(value, str):
             return parse_value(value, what=what, dimension=axis_dimension(self.axis.unit))

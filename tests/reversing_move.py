@@ -3,7 +3,7 @@
 The issue's move (46 kg on the Origa P210, the default valve with its dither, hysteresis and
 leakage, the default 1 m lines and heat-exchanging chambers, nominal friction): full towards A for
 0.3 s, closed, half towards B (700 mA) for 0.4 s, closed, 2 s in all, from x = 0.6 m, sampled on a
-1 ms grid. :func:`simulate` runs it through :class:`~pneumanip.sim.Simulation`; :func:`oracle` is the
+1 ms grid. :func:`simulate` runs it through :class:`~pneumanip.sim.simulation.Simulation`; :func:`oracle` is the
 same axis written out by hand and integrated by solve_ivp, the oracle of tests/test_step_accuracy.py
 and benchmarks/step_accuracy.py: the same equations as the layer's (valve edges with leakage in
 series with the lines, each port seeing the spool through its line's delay, chambers with heat
@@ -27,7 +27,7 @@ from pneumanip.actuators.cylinders import origa_p210
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.friction import origa_p210_friction
 from pneumanip.actuators.valves import ProportionalValve
-from pneumanip.sim import Simulation
+from pneumanip.sim.simulation import Simulation
 
 GRID_S = 1e-3
 """The move is sampled at the multiples of 1 ms, which every step it is run at divides."""

@@ -7,11 +7,11 @@ import re
 import numpy as np
 import pytest
 
-from pneumanip import sweep as sw
-from pneumanip.episode import run
+from pneumanip.analysis.tuning import tune
+from pneumanip.episode.loop import run
 from pneumanip.errors import ArgumentTypeError, ConfigError
-from pneumanip.registry import get_scene
-from pneumanip.tuning import tune
+from pneumanip.scenes import get_scene
+from pneumanip.sweep import runner as sw
 
 G = get_scene("gantry")
 D = sw.Distribution.parse("uniform:23:60")

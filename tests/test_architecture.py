@@ -1,20 +1,24 @@
-"""The package's floors point one way: a module imports only modules on its own floor or below.
+"""The package's layers point one way, and no modules import each other in a circle.
 
-Floors, bottom up (``tests/test_architecture.py`` is the one list of them)::
+Layers, bottom up (:data:`LAYERS` is the one list of them)::
 
-    errors, _validate, units, config, metrics,         plain helpers
-    plausibility, mjcf, _mjbatch                        _mjbatch: MuJoCo's C batch with mjb_apply
-    actuators                                           the pneumatic drives and the layer
-    sim                                                 the layer stepped with MuJoCo
-    controllers, linearisation                          what reads sensors and writes valve commands
-    registry                                            names -> scenes and controllers (entry points)
-    scenes                                              model + drives + controllers + task
-    episode                                             the loop that runs a scene
-    sweep, results, sweepdata, summary, recording,      many runs, their file, frame and statistics; a run to rerun,
-    trace, viewer, gym                                  live; one axis as a Gymnasium environment
-    tuning, cluster, limit, sensitivity, identification, statespace, plots   searches, sweeps on Ray, the floor,
-                                                        fits, an axis as a control.StateSpace, figures
-    cli                                                 the command line
+    errors, _files, _roots, _version        plain helpers
+    params                                  the parameter tree, units, checks
+    _native                                 numba applied lazily, compiled objects, MuJoCo's C batch
+    mjcf                                    the shipped models
+    actuators                               the pneumatic drives and the layer
+    sim                                     the layer stepped with MuJoCo; periods in C; linearisation
+    controllers.*                           what reads sensors and writes valve commands
+    registry                                what is registered (entry points)
+    controllers (its face), scenes          the controllers' and scenes' lookups; model + drives + task
+    episode                                 the loop that runs a scene, its metrics, trace, live viewer
+    recording                               a run to rerun
+    sweep, gym                              many runs and their files; one axis as a Gymnasium environment
+    identification, analysis, plots         fits, searches, sensitivity, state space, figures
+    cli, __main__, pneumanip (its face)     the command line; the package's front door
+
+Every import counts: at module level or inside a function, ``importlib.import_module`` of a literal, and
+the names a package's face hands on lazily (its ``_FACE``).
 """
 
 import ast
@@ -23,69 +27,149 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).parents[1] / "pneumanip"
-FLOORS = [
-    {"errors", "_validate", "_jit", "_files", "_native", "_native_build", "_roots", "_mjbatch", "units", "config", "metrics", "plausibility", "mjcf", "__init__"},
-    {"actuators"},
-    {"sim", "_periods"},
-    {"controllers", "linearisation"},
+LAYERS = [
+    {"errors", "_files", "_roots", "_version"},
+    {"params", "params.*"},
+    {"_native", "_native.*"},
+    {"mjcf"},
+    {"actuators", "actuators.*"},
+    {"sim", "sim.*"},
+    {"controllers.*"},
     {"registry"},
-    {"scenes"},
-    {"episode"},
-    {"sweep", "results", "sweepdata", "summary", "recording", "trace", "viewer", "gym"},
-    {"tuning", "cluster", "sensitivity", "excitation", "identification", "identification_plot", "limit", "statespace",
-     "plots"},
-    {"cli", "__main__"},
+    {"controllers", "scenes", "scenes.*"},
+    {"episode", "episode.*"},
+    {"recording", "recording.*"},
+    {"sweep", "sweep.*", "gym"},
+    {"identification", "identification.*", "analysis", "analysis.*", "plots", "plots.*"},
+    {"cli", "cli.*", "__main__", ""},
 ]
 
 
-def _floor(top: str) -> int:
-    for k, names in enumerate(FLOORS):
-        if top in names:
-            return k
-    raise AssertionError(f"module pneumanip.{top} has no floor in tests/test_architecture.py")
+def _name(path: Path) -> str:
+    """``pneumanip/sim/periods.py`` -> ``sim.periods``; a package's face by its package (``sim``; the root: "")."""
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
 
 
-def _imports(path: Path, *, module_level: bool = False):
-    """Every ``pneumanip.X`` a module imports, at module level or inside functions (``module_level``: only
-    the module's own statements)."""
+MODULES = {_name(p): p for p in sorted(ROOT.rglob("*.py"))}
+
+
+def _resolve(dotted: str) -> str | None:
+    """The module of ours that ``pneumanip.<dotted>`` names (the longest prefix that is one), or None."""
+    parts = dotted.split(".")
+    while parts:
+        if ".".join(parts) in MODULES:
+            return ".".join(parts)
+        parts.pop()
+    return "" if dotted == "" else None
+
+
+def imports(name: str) -> set[str]:
+    """Every module of ours that module ``name`` imports, anywhere in it."""
+    path = MODULES[name]
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
     tree = ast.parse(path.read_text())
-    for node in (tree.body if module_level else ast.walk(tree)):
-        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("pneumanip"):
-            parts = node.module.split(".")
-            if len(parts) == 1:  # from pneumanip import x
-                for a in node.names:
-                    yield a.name
+    for node in ast.walk(tree):
+        targets = []
+        if isinstance(node, ast.ImportFrom):
+            if node.level:  # relative: from the package this module is in
+                base = package.split(".") if package else []
+                base = base[: len(base) - (node.level - 1)]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            elif node.module and (node.module == "pneumanip" or node.module.startswith("pneumanip.")):
+                mod = node.module.removeprefix("pneumanip").removeprefix(".")
             else:
-                yield parts[1]
+                continue
+            for a in node.names:  # a submodule named in the list is imported itself
+                sub = f"{mod}.{a.name}" if mod else a.name
+                targets.append(sub if sub in MODULES else mod)
         elif isinstance(node, ast.Import):
-            for a in node.names:
-                if a.name.startswith("pneumanip."):
-                    yield a.name.split(".")[1]
+            targets += [a.name.removeprefix("pneumanip").removeprefix(".") for a in node.names
+                        if a.name == "pneumanip" or a.name.startswith("pneumanip.")]
+        elif (isinstance(node, ast.Call) and getattr(node.func, "attr", getattr(node.func, "id", "")) == "import_module"
+              and node.args and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str)
+              and node.args[0].value.startswith("pneumanip")):
+            targets.append(node.args[0].value.removeprefix("pneumanip").removeprefix("."))
+        elif isinstance(node, ast.Assign) and any(getattr(t, "id", "") == "_FACE" for t in node.targets):
+            targets += [f"{package}.{v.value}" for v in node.value.values]
+        for t in targets:
+            if (r := _resolve(t)) is not None and r != name:
+                found.add(r)
+    return found
 
 
-MODULES = sorted(p for p in ROOT.rglob("*.py"))
+GRAPH = {name: imports(name) for name in MODULES}
 
 
-@pytest.mark.parametrize("path", MODULES, ids=[str(p.relative_to(ROOT)) for p in MODULES])
-def test_imports_point_down(path):
-    rel = path.relative_to(ROOT)
-    top = rel.parts[0].removesuffix(".py")
-    own = _floor(top)
-    # the package's own __init__ runs before any of its modules, so at module level it imports floor 0 only;
-    # its functions (pneumanip.linearise) are the front door and import what they serve when called
-    for target in _imports(path, module_level=rel == Path("__init__.py")):
-        if target == "__version__":
-            continue
-        assert _floor(target) <= own, f"pneumanip/{rel} (floor {own}) imports pneumanip.{target} (floor {_floor(target)})"
+def layer(name: str) -> int:
+    for k, names in enumerate(LAYERS):
+        if name in names or any(n.endswith(".*") and name.startswith(n[:-1]) for n in names):
+            return k
+    raise AssertionError(f"module pneumanip.{name} has no layer in tests/test_architecture.py")
+
+
+@pytest.mark.parametrize("name", sorted(MODULES), ids=lambda n: n or "pneumanip")
+def test_imports_point_down(name):
+    own = layer(name)
+    up = sorted(t for t in GRAPH[name] if layer(t) > own)
+    assert up == [], f"pneumanip.{name} (layer {own}) imports " + ", ".join(f"{t} (layer {layer(t)})" for t in up)
+
+
+def _circle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One circle of ``graph`` as a path (its first module again at the end), or None."""
+    state: dict[str, int] = {}  # 1: on the path, 2: done
+    path: list[str] = []
+
+    def visit(n):
+        state[n] = 1
+        path.append(n)
+        for m in sorted(graph[n]):
+            if state.get(m) == 1:
+                return path[path.index(m):] + [m]
+            if m not in state and (c := visit(m)):
+                return c
+        state[n] = 2
+        path.pop()
+        return None
+
+    for n in sorted(graph):
+        if n not in state and (c := visit(n)):
+            return c
+    return None
+
+
+def test_no_modules_import_each_other_in_a_circle():
+    c = _circle(GRAPH)
+    assert c is None, "circle: " + " -> ".join(f"pneumanip.{n}" if n else "pneumanip" for n in c)
+
+
+def test_the_circle_finder_finds_a_circle_and_accepts_a_tree():
+    assert _circle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == ["a", "b", "c", "a"]
+    assert _circle({"a": {"b", "c"}, "b": {"c"}, "c": set()}) is None
+
+
+def test_every_kind_of_import_is_an_edge():
+    """A lazy import, an ``import_module`` literal and a face's lazy names are edges like a module-level import."""
+    assert "registry" in GRAPH["scenes"] and "scenes.file" in GRAPH["scenes"]  # module level; inside get_scene
+    assert "episode.loop" in GRAPH["episode"]  # the face's _FACE
+    assert "analysis.statespace" in GRAPH[""]  # pneumanip.linearise imports it when called
+
+
+def test_at_most_twelve_modules_stand_directly_under_the_package():
+    top = sorted(p.name for p in ROOT.glob("*.py"))
+    assert len(top) <= 12, top
 
 
 def test_the_kernel_is_private_to_actuators():
-    users = [p.relative_to(ROOT) for p in MODULES if "_kernel" in p.read_text() and p.parent.name != "actuators"]
+    users = [n for n, p in MODULES.items() if "_kernel" in p.read_text() and not n.startswith("actuators.")]
     assert users == []
 
 
-@pytest.mark.parametrize("path", MODULES, ids=[str(p.relative_to(ROOT)) for p in MODULES])
-def test_no_module_is_over_400_lines_without_saying_why(path):
-    text = path.read_text()
+@pytest.mark.parametrize("name", sorted(MODULES), ids=lambda n: n or "pneumanip")
+def test_no_module_is_over_400_lines_without_saying_why(name):
+    text = MODULES[name].read_text()
     n = text.count("\n")
-    assert n <= 400 or "over 400 lines because" in text, f"pneumanip/{path.relative_to(ROOT)}: {n} lines"
+    assert n <= 400 or "over 400 lines because" in text, f"pneumanip.{name}: {n} lines"

@@ -1,4 +1,4 @@
-"""The arm controllers' compiled law (pneumanip.controllers.arm_law), piece by piece.
+"""The arm controllers' compiled law (pneumanip.controllers.arm.law), piece by piece.
 
 Oracles: the valve's own current map and DAC (``ProportionalValve.current_for_opening``, ``.code``), the
 drive's chamber volumes (``FlowLaw.volumes``, ``PneumaticDrive.chamber_volumes``), and the integral action's
@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from pneumanip.actuators.flow_inverse import FlowLaw
-from pneumanip.controllers import arm_law
-from pneumanip.controllers.arm import ArmLQRParams
+from pneumanip.controllers.arm import law as arm_law
+from pneumanip.controllers.arm.params import ArmLQRParams
 from pneumanip.controllers.base import valve_table
-from pneumanip.registry import get_scene
+from pneumanip.scenes import get_scene
 
 DRIVE = get_scene("tsiclon").default_config()["drives"]["arm"]
 LEVER = 0.03

@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from pneumanip import sweep as sw
-from pneumanip.episode import run
+from pneumanip.episode.loop import run
 from pneumanip.errors import ConfigError
-from pneumanip.registry import get_scene
+from pneumanip.scenes import get_scene
+from pneumanip.sweep import runner as sw
 
 
 def test_batch_equals_runs_one_by_one_bit_for_bit():

@@ -14,11 +14,11 @@ import pytest
 import rerun.blueprint as rrb
 
 from pneumanip import mjcf
-from pneumanip.episode import run
+from pneumanip.episode.loop import run
 from pneumanip.recording import RerunRecorder, read_entity_paths
 from pneumanip.recording.blueprint import ERROR_RANGE_BANDS
 from pneumanip.recording.geometry import FLOOR_MARGIN, floor_under, framing_camera, geom_primitive, machine_bounds
-from pneumanip.registry import get_scene
+from pneumanip.scenes import get_scene
 
 LABEL = re.compile(r"^[\w-]+( [\w=+\-,.±()]+)*( \((mm|deg|bar abs|mA|NL, DIN 1343|[a-zA-Z/]+)\))?(, band ±[0-9.]+ (mm|deg))?$")
 """The one label style: ``<subject> <quantity> (<unit>)``, e.g. ``x error (mm), band ±0.3 mm``."""

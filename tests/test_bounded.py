@@ -1,6 +1,6 @@
 """Memory bounded by design, and long work announced with an estimate before it starts.
 
-Oracles: the metrics of the whole kept trajectory (pneumanip.metrics.move_metrics) for the metrics
+Oracles: the metrics of the whole kept trajectory (pneumanip.episode.metrics.move_metrics) for the metrics
 computed block by block; tracemalloc for what a run holds; the wall clock for the estimate.
 """
 
@@ -14,13 +14,13 @@ import numpy as np
 import pytest
 from conftest import pneumanip_command
 
-import pneumanip.episode as episode
-from pneumanip import sweep as sw
+import pneumanip.episode.loop as episode
 from pneumanip.cli.common import Progress
-from pneumanip.episode import run
+from pneumanip.episode.loop import run
+from pneumanip.episode.metrics import move_metrics
 from pneumanip.errors import ConfigError
-from pneumanip.metrics import move_metrics
-from pneumanip.registry import get_scene
+from pneumanip.scenes import get_scene
+from pneumanip.sweep import runner as sw
 
 
 @pytest.mark.parametrize("name, controller, duration, nsim", [

@@ -8,9 +8,9 @@ import sys
 import pytest
 
 from pneumanip.cli import main
-from pneumanip.episode import run
-from pneumanip.registry import get_scene
-from pneumanip.sweep import read_results
+from pneumanip.episode.loop import run
+from pneumanip.scenes import get_scene
+from pneumanip.sweep.runner import read_results
 
 
 def test_json_equals_the_python_api(capsys):

@@ -6,10 +6,10 @@ import sys
 
 import pytest
 
-from pneumanip import sweep as sw
-from pneumanip.cluster import INSTALL_HINT, _run_chunk_task, _versions, ray_executor, shutdown
 from pneumanip.errors import ConfigError
-from pneumanip.registry import get_scene
+from pneumanip.scenes import get_scene
+from pneumanip.sweep import runner as sw
+from pneumanip.sweep.cluster import INSTALL_HINT, _run_chunk_task, _versions, ray_executor, shutdown
 
 N, CHUNK, DURATION_S = 8, 2, 0.3
 

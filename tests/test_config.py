@@ -4,8 +4,8 @@ import pytest
 
 from pneumanip.actuators.cylinders import origa_p210
 from pneumanip.actuators.drive import PneumaticDrive
-from pneumanip.config import get_path, leaf_paths, set_path
 from pneumanip.errors import ConfigError
+from pneumanip.params.config import get_path, leaf_paths, set_path
 
 TREE = {"drives": {"x": PneumaticDrive("x", "x", origa_p210())}, "duration": 2.0}
 
@@ -35,7 +35,7 @@ def test_units_convert_decimal_prefixes_exactly():
     """Oracle: the decimal value typed; 350 mm is 0.35 m to the last bit, as the API's 0.35."""
     import math
 
-    from pneumanip.units import parse_value
+    from pneumanip.params.units import parse_value
 
     assert parse_value("350mm") == 0.35
     assert parse_value("123.4mm") == 0.1234

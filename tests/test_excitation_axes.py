@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from pneumanip.cli import main
-from pneumanip.episode import run
-from pneumanip.excitation import MARGIN, balance, excitation, load_force
-from pneumanip.identification import identify, read_data
-from pneumanip.registry import get_scene
-from pneumanip.trace import TraceWriter
+from pneumanip.episode.loop import run
+from pneumanip.episode.trace import TraceWriter
+from pneumanip.identification.excitation import MARGIN, balance, excitation, load_force
+from pneumanip.identification.fit import identify, read_data
+from pneumanip.scenes import get_scene
 
 EXAMPLES = Path(__file__).parents[1] / "examples"
 SCENES = {"transfer": str(EXAMPLES / "transfer" / "transfer.toml"), "lift": str(EXAMPLES / "lift" / "lift.toml")}

@@ -13,7 +13,7 @@ from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.friction import origa_p210_friction
 from pneumanip.actuators.valves import ProportionalValve
 from pneumanip.errors import ConfigError
-from pneumanip.sim import Simulation
+from pneumanip.sim.simulation import Simulation
 
 
 def _sim(dt=1e-3, x0=0.6, **friction):

@@ -10,8 +10,8 @@ true. The metrics themselves are checked against closed forms in test_metrics.
 import numpy as np
 import pytest
 
-from pneumanip.episode import run
-from pneumanip.registry import get_scene
+from pneumanip.episode.loop import run
+from pneumanip.scenes import get_scene
 
 SEED_BAND = 0.3e-3
 SERVO_BAND = 0.05e-3

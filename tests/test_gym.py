@@ -1,6 +1,6 @@
 """pneumanip.gym: Gymnasium's own checker, the env against pneumanip's episode loop, seeds, bad input.
 
-The oracle of the stepping is :func:`pneumanip.episode.run`: the valve commands a registered
+The oracle of the stepping is :func:`pneumanip.episode.loop.run`: the valve commands a registered
 controller wrote in a run, replayed through the env as its actions, must give that run's
 trajectory bit for bit.
 """
@@ -17,10 +17,10 @@ gymnasium = pytest.importorskip("gymnasium")
 
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
-from pneumanip.episode import run  # noqa: E402
+from pneumanip.episode.loop import run  # noqa: E402
 from pneumanip.errors import ConfigError  # noqa: E402
 from pneumanip.gym import ENV_ID, PneumaticAxisEnv  # noqa: E402
-from pneumanip.registry import get_scene  # noqa: E402
+from pneumanip.scenes import get_scene  # noqa: E402
 
 TRANSFER = "examples/transfer/transfer.toml"
 # Gymnasium's checker recommends a [-1, 1] Box for actions; the env's action is the valve's current in mA on
@@ -238,7 +238,7 @@ def test_bad_actions_are_refused():
 def test_pneumanip_does_not_import_gymnasium_and_the_env_names_the_extra():
     """One fresh interpreter: the package, its loop, sweeps, CLI and every scene without gymnasium; then
     pneumanip.gym with gymnasium missing names the extra."""
-    code = ("import sys; import pneumanip, pneumanip.episode, pneumanip.sweep, pneumanip.cli, pneumanip.registry as r; "
+    code = ("import sys; import pneumanip, pneumanip.episode.loop, pneumanip.sweep.runner, pneumanip.cli, pneumanip.scenes as r; "
             "r.scene_names(); print('gymnasium' in sys.modules); sys.modules['gymnasium'] = None\n"
             "try:\n    import pneumanip.gym\nexcept ModuleNotFoundError as exc:\n    print(exc)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -12,9 +12,9 @@ from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.friction import Friction
 from pneumanip.actuators.valves import ProportionalValve
 from pneumanip.cli import main
-from pneumanip.episode import run
-from pneumanip.registry import get_scene, scene_names
-from pneumanip.sim import Simulation
+from pneumanip.episode.loop import run
+from pneumanip.scenes import get_scene, scene_names
+from pneumanip.sim.simulation import Simulation
 
 
 class _Inject:
@@ -60,10 +60,10 @@ def test_divergence_stops_the_run_saying_where_and_when():
 
 
 def test_cli_exits_1_on_divergence(monkeypatch, capsys):
-    import pneumanip.episode as episode
+    import pneumanip.episode.loop as episode
 
     real_run = episode.run
-    monkeypatch.setattr("pneumanip.episode.run", lambda *a, **k: real_run(*a, **{**k, "recorder": _Inject(0.1, _nan)}))
+    monkeypatch.setattr("pneumanip.episode.loop.run", lambda *a, **k: real_run(*a, **{**k, "recorder": _Inject(0.1, _nan)}))
     code = main(["run", "gantry", "--duration", "0.5", "--no-progress"])
     err = capsys.readouterr().err
     assert code == 1 and "simulation failed" in err and "t = 0.10" in err
@@ -73,10 +73,10 @@ def test_ctrl_c_exits_130_and_says_so(monkeypatch, capsys):
     def interrupt(sim):
         raise KeyboardInterrupt
 
-    import pneumanip.episode as episode
+    import pneumanip.episode.loop as episode
 
     real_run = episode.run
-    monkeypatch.setattr("pneumanip.episode.run", lambda *a, **k: real_run(*a, **{**k, "recorder": _Inject(0.05, interrupt)}))
+    monkeypatch.setattr("pneumanip.episode.loop.run", lambda *a, **k: real_run(*a, **{**k, "recorder": _Inject(0.05, interrupt)}))
     assert main(["run", "gantry", "--duration", "0.5", "--no-progress"]) == 130
     assert "interrupted" in capsys.readouterr().err
 
@@ -154,8 +154,8 @@ def test_smoke_every_scene_steps_1s_under_random_valve_commands(name):
 
 def test_a_diverged_simulation_in_a_sweep_is_a_failed_result_and_the_sweep_goes_on(monkeypatch):
     """One planned run breaks (its state is poisoned at t = 0.1 s); the others finish as usual."""
-    import pneumanip.episode as episode
-    from pneumanip import sweep as sw
+    import pneumanip.episode.loop as episode
+    from pneumanip.sweep import runner as sw
 
     scene = get_scene("gantry")
     vary = {p: sw.Distribution.parse(d) for p, d in get_scene("gantry").variations.items()}
@@ -192,7 +192,7 @@ def test_a_diverged_simulation_in_a_sweep_is_a_failed_result_and_the_sweep_goes_
 
 def test_ctrl_c_in_a_sweep_keeps_the_finished_runs_and_exits_130(tmp_path, monkeypatch, capsys):
 
-    from pneumanip import sweep as sw
+    from pneumanip.sweep import runner as sw
 
     monkeypatch.setattr(sw, "run_chunk", _interrupt_after(1, sw.run_chunk))
     out = tmp_path / "runs.jsonl"
@@ -205,7 +205,7 @@ def test_ctrl_c_in_a_sweep_keeps_the_finished_runs_and_exits_130(tmp_path, monke
 def test_ctrl_c_in_tune_writes_the_best_so_far_and_exits_130(tmp_path, monkeypatch, capsys):
     import json
 
-    import pneumanip.tuning as tuning
+    import pneumanip.analysis.tuning as tuning
 
     monkeypatch.setattr(tuning, "run", _interrupt_after(3, tuning.run))
     out = tmp_path / "best.json"
@@ -220,7 +220,7 @@ def test_ctrl_c_in_tune_writes_the_best_so_far_and_exits_130(tmp_path, monkeypat
 def test_ctrl_c_after_the_search_keeps_its_result(tmp_path, monkeypatch, capsys):
     import json
 
-    import pneumanip.tuning as tuning
+    import pneumanip.analysis.tuning as tuning
 
     # the 10 evaluations of --budget 10 finish; the report's runs are interrupted
     monkeypatch.setattr(tuning, "run", _interrupt_after(10, tuning.run))

@@ -10,7 +10,7 @@ from pneumanip.actuators.air import K_AIR, R_AIR, T_ROOM
 from pneumanip.actuators.chamber import Thermodynamics
 from pneumanip.actuators.cylinders import origa_p210
 from pneumanip.actuators.drive import PneumaticDrive
-from pneumanip.sim import Simulation
+from pneumanip.sim.simulation import Simulation
 
 
 @pytest.mark.parametrize("x0", [0.2, 0.9])

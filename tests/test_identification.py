@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from pneumanip.cli import main
-from pneumanip.episode import run
-from pneumanip.identification import identify, read_data
-from pneumanip.registry import get_scene
-from pneumanip.trace import TraceWriter
+from pneumanip.episode.loop import run
+from pneumanip.episode.trace import TraceWriter
+from pneumanip.identification.fit import identify, read_data
+from pneumanip.scenes import get_scene
 
 SCENE = get_scene("gantry")
 F_S, F_C = 3.5 * 9.80665, 0.7 * 3.5 * 9.80665

@@ -16,7 +16,7 @@ from pneumanip.actuators.cylinders import Cylinder, origa_p210
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.friction import origa_p210_friction
 from pneumanip.actuators.tubes import Tube
-from pneumanip.sim import Simulation
+from pneumanip.sim.simulation import Simulation
 
 
 def volumes(drive, x):

@@ -10,10 +10,10 @@ import json
 import numpy as np
 import pytest
 
+from pneumanip.analysis.fastest import commands, find_limit
 from pneumanip.cli import main
-from pneumanip.episode import run
-from pneumanip.limit import commands, find_limit
-from pneumanip.registry import get_scene
+from pneumanip.episode.loop import run
+from pneumanip.scenes import get_scene
 from pneumanip.scenes.gantry import gantry_drives
 
 
@@ -64,7 +64,7 @@ def test_cli_bad_input_one_line_exit_2(argv, message, capsys):
 def test_second_reopening_replays_as_the_search_simulates_it(tmp_path):
     """The sequence with its second re-opening after a closed gap, as the search simulates it
     (``simulate``) and as a commands file replayed by the ``replay`` controller: the same path."""
-    from pneumanip.limit import Limit, simulate
+    from pneumanip.analysis.fastest import Limit, simulate
 
     p = np.array([0.12, 0.08, 0.3, 0.02, -0.2, 0.015, 0.1])
     t, x = simulate(get_scene("gantry"), 0.2, 0.3, p[None, :], 0.6)

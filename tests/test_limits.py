@@ -14,7 +14,7 @@ from pneumanip.actuators.friction import Friction
 from pneumanip.actuators.tubes import Tube
 from pneumanip.actuators.valves import OnOffValve, ProportionalValve
 from pneumanip.errors import ConfigError
-from pneumanip.sim import Simulation
+from pneumanip.sim.simulation import Simulation
 
 SPRING = """
 <mujoco>

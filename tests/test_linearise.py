@@ -14,7 +14,7 @@ from pneumanip.actuators.cylinders import origa_p210
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.flow_inverse import FlowLaw, volumes_at_joint
 from pneumanip.errors import ConfigError
-from pneumanip.linearisation import DELTA_S, linearise
+from pneumanip.sim.linearisation import DELTA_S, linearise
 
 MASS_KG = 46.0
 X_M = 0.6

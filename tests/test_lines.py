@@ -214,7 +214,7 @@ def test_bad_values_name_the_field_the_value_and_the_range(kwargs, message):
 
 def test_the_friction_factor_can_be_fixed_from_the_command_line():
     """0 means the smooth tube's at the flow's own Re; a sweep or --set can fix it like any number."""
-    from pneumanip.config import set_path
+    from pneumanip.params.config import set_path
 
     fixed = set_path(Tube(), "friction_factor", "0.025")
     assert fixed.friction_factor == 0.025

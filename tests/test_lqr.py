@@ -16,7 +16,7 @@ import scipy.integrate
 import scipy.linalg
 from conftest import SEED_ARM as ARM  # noqa: E402
 
-from pneumanip.controllers.lqr import (
+from pneumanip.controllers.arm.design import (
     LQRDesign,
     dominant_pole,
     integral_poles,

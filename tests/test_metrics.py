@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from pneumanip.metrics import move_metrics, settling_time
+from pneumanip.episode.metrics import move_metrics, settling_time
 
 
 def test_settling_of_an_exponential_is_tau_ln_of_move_over_band():

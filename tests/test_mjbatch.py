@@ -1,4 +1,4 @@
-"""MuJoCo's C batch bound with ctypes (pneumanip._mjbatch) against mujoco.batch.Batch, the binding MuJoCo ships
+"""MuJoCo's C batch bound with ctypes (pneumanip._native.mjbatch) against mujoco.batch.Batch, the binding MuJoCo ships
 of the same C batch: the oracle for every call the simulator makes of it."""
 
 import ctypes
@@ -9,9 +9,9 @@ import pytest
 from mujoco import batch as mjbatch
 
 from pneumanip import mjcf
-from pneumanip._mjbatch import CBatch, field_offsets
+from pneumanip._native.mjbatch import CBatch, field_offsets
 from pneumanip.errors import ConfigError
-from pneumanip.registry import get_scene
+from pneumanip.scenes import get_scene
 
 XML = """
 <mujoco>
@@ -95,9 +95,9 @@ def test_a_python_physics_callback_is_refused_in_one_line():
 
 
 def test_stage_timers_off_changes_no_physics_and_leaves_a_users_clock_alone():
-    """pneumanip.sim.stage_timers_off: MuJoCo's stage timers read zero inside, the state is the same bit for bit
+    """pneumanip.sim.simulation.stage_timers_off: MuJoCo's stage timers read zero inside, the state is the same bit for bit
     (oracle: the same steps with MuJoCo's own clock), and a clock the user set is neither replaced nor unset."""
-    from pneumanip.sim import stage_timers_off
+    from pneumanip.sim.simulation import stage_timers_off
 
     model = mjcf.load("bench", "bench.xml")
     timed, untimed = mujoco.MjData(model), mujoco.MjData(model)

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from pneumanip import mjcf
-from pneumanip.episode import run
+from pneumanip.episode.loop import run
 from pneumanip.scenes.gantry import Gantry, gantry_drives
 from pneumanip.scenes.pick import GantryPick
-from pneumanip.sim import Simulation, contacts_possible
+from pneumanip.sim.simulation import Simulation, contacts_possible
 
 
 class _FullGantry(Gantry):

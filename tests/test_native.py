@@ -1,4 +1,4 @@
-"""Compiled ahead (pneumanip._native): what a later process loads without numba is what numba compiled.
+"""Compiled ahead (pneumanip._native.objects): what a later process loads without numba is what numba compiled.
 
 Oracles: the same run in a process that compiles with numba and in one that loads the objects (bit for bit,
 and the loading one never imports numba); numba's own dispatcher against the loaded function on the same
@@ -20,9 +20,9 @@ ROOT = Path(__file__).parents[1]
 # a run of each controller whose run path is compiled ahead; prints its end state's bits and what loaded
 _RUN = """
 import json, sys
-from pneumanip import _native
-from pneumanip.episode import run
-from pneumanip.registry import get_scene
+from pneumanip._native import objects as _native
+from pneumanip.episode.loop import run
+from pneumanip.scenes import get_scene
 out = {}
 for scene, controller in (("gantry", "two-phase"), ("gantry", "servo"), ("gantry", "trajectory"),
                           ("tsiclon", "lqr"), ("tsiclon", "lqr-observer")):
@@ -55,9 +55,9 @@ def test_a_loaded_run_equals_the_compiled_one_bit_for_bit_and_imports_no_numba(t
     assert not loaded["numba"]  # the second loaded everything, numba never imported
     assert {"pneumanip.actuators._kernel.steps_with_mujoco", "pneumanip.controllers.twophase._update",
             "pneumanip.controllers.servo._update", "pneumanip.controllers.base._sample",
-            "pneumanip._periods.control_periods",
+            "pneumanip.sim.periods.control_periods",
             "pneumanip.controllers.trajectory._update", "pneumanip.actuators.flow_inverse.rate_at",
-            "pneumanip.controllers.arm_law.lqr_update", "pneumanip.controllers.arm_law.lqr_law_rows",
+            "pneumanip.controllers.arm.law.lqr_update", "pneumanip.controllers.arm.law.lqr_law_rows",
             "pneumanip.actuators.flow_inverse._over", "pneumanip.controllers.base._read_encoder"
             } <= set(loaded["loaded"])
     for controller in ("two-phase", "servo", "trajectory", "lqr", "lqr-observer"):
@@ -103,7 +103,8 @@ def test_a_loaded_python_call_equals_numbas_dispatcher_bit_for_bit():
     """The servo's update through its native call and through numba's own dispatcher, on equal inputs."""
     import numba
 
-    from pneumanip import _jit, _native
+    from pneumanip._native import jit as _jit
+    from pneumanip._native import objects as _native
     from pneumanip.actuators import sensors
 
     rng = np.random.default_rng(7)
@@ -149,7 +150,7 @@ def test_a_native_call_passes_strided_transposed_and_empty_arrays_as_numba_does(
     own dispatcher of the same function on the same arrays."""
     import numba
 
-    from pneumanip import _jit
+    from pneumanip._native import jit as _jit
     from pneumanip.actuators import sensors
 
     seeds = np.arange(6, dtype=np.uint64)
@@ -172,13 +173,13 @@ def test_a_native_call_passes_strided_transposed_and_empty_arrays_as_numba_does(
 
 
 def _jit_native_call():
-    from pneumanip._native import NativeCall
+    from pneumanip._native.objects import NativeCall
 
     return NativeCall
 
 
 def test_a_native_call_refuses_other_kinds_of_arguments():
-    from pneumanip import _native
+    from pneumanip._native import objects as _native
 
     kinds = _native.call_types((np.zeros((2, 3)), 1, 0.5, np.zeros(4, np.uint64)))
     assert kinds == ("float64[2]", "int64", "float64", "uint64[1]")
@@ -200,7 +201,7 @@ def test_a_native_call_refuses_other_kinds_of_arguments():
 
 
 def test_the_digest_changes_with_the_package_sources_and_the_signature(monkeypatch):
-    from pneumanip import _native
+    from pneumanip._native import objects as _native
 
     base = _native.digest("f", "void(intp)")
     assert _native.digest("f", "void(int64)") != base
@@ -214,7 +215,7 @@ def test_a_function_keeps_its_newest_objects_only(tmp_path):
     it is old; other functions' objects are not touched."""
     import time
 
-    from pneumanip import _native_build
+    from pneumanip._native import build as _native_build
 
     folder = tmp_path / "native"
     folder.mkdir()
@@ -241,7 +242,7 @@ def test_pneumanip_compile_runs_every_scene_under_each_controller_and_keeps_the_
                          env=env, timeout=900)
     assert out.returncode == 0, out.stderr[-2000:]
     info = json.loads(out.stdout)
-    from pneumanip.registry import get_scene, scene_names
+    from pneumanip.scenes import get_scene, scene_names
 
     want = [f"{n}/{c}" for n in scene_names() for c in get_scene(n).controllers if c != "replay"]
     assert info["runs"] == want
@@ -253,15 +254,15 @@ def test_compiling_ahead_reads_nothing_from_numbas_own_cache(tmp_path):
     """numba's cache keys on a function's own file, so a callee edited in another file would load stale: while
     objects are built, no numba function may load from it (numba's cache is warm here, ours empty)."""
     code = ("import json, numba.core.caching as caching\n"
-            "from pneumanip import _jit\n"
+            "from pneumanip._native import dispatchers\n"
             "loads = []\n"
             "real = caching.Cache.load_overload\n"
             "def load(self, sig, target):\n"
             "    got = real(self, sig, target)\n"
-            "    loads.append((self._name, _jit._fresh, got is not None))\n"
+            "    loads.append((self._name, dispatchers._fresh, got is not None))\n"
             "    return got\n"
             "caching.Cache.load_overload = load\n"
-            "from pneumanip.episode import run\nfrom pneumanip.registry import get_scene\n"
+            "from pneumanip.episode.loop import run\nfrom pneumanip.scenes import get_scene\n"
             "for c in ('servo', 'trajectory'):\n"
             "    assert run(get_scene('gantry'), controller=c, duration_s=0.01).error is None\n"
             "print(json.dumps(loads))")
@@ -278,7 +279,7 @@ def test_compiling_ahead_reads_nothing_from_numbas_own_cache(tmp_path):
 def test_threads_that_load_the_objects_at_once_get_the_same_runs(two_runs):
     """Four threads start gantry runs at once in a fresh process (its objects in the cache): one loads them
     (LLVM's linker is not thread-safe), every run equals the others, bit for bit."""
-    code = ("import json, sys, threading\nfrom pneumanip.episode import run\nfrom pneumanip.registry import get_scene\n"
+    code = ("import json, sys, threading\nfrom pneumanip.episode.loop import run\nfrom pneumanip.scenes import get_scene\n"
             "out = {}\nscene = get_scene('gantry')\n"
             "def one(k):\n"
             "    r = run(scene, controller='servo', duration_s=0.2)\n"
@@ -297,7 +298,7 @@ def test_threads_that_load_the_objects_at_once_get_the_same_runs(two_runs):
 # a module of compiled functions outside the package, each a case of what a loaded object must not get wrong
 _CASES = '''
 import numpy as np
-from pneumanip._jit import njit
+from pneumanip._native.jit import njit
 
 @njit(cache=True, any_layout=True)
 def checked(x, n):
@@ -324,7 +325,7 @@ _USE_CASES = """
 import json, sys
 import numpy as np
 import cases
-from pneumanip import _native
+from pneumanip._native import objects as _native
 out = {}
 for f in (cases.checked, cases.checked_with_value):
     try:
@@ -374,9 +375,9 @@ def test_an_object_is_not_kept_when_a_callee_came_from_numbas_cache(tmp_path):
     loop built then runs, but is not kept; a process that loaded nothing first keeps it."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "PNEUMANIP_CACHE_DIR": str(tmp_path / "cache"),
            "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
-    first = ("from pneumanip import _jit\nfrom pneumanip.actuators import _kernel as K\n"
+    first = ("from pneumanip._native import jit as _jit\nfrom pneumanip.actuators import _kernel as K\n"
              "_jit.compiled(K.step)\n")  # numba's cache now holds the layer's step
-    run = ("from pneumanip.episode import run\nfrom pneumanip.registry import get_scene\n"
+    run = ("from pneumanip.episode.loop import run\nfrom pneumanip.scenes import get_scene\n"
            "print(run(get_scene('gantry'), controller='servo', duration_s=0.05).metrics['x'][0].final.hex())\n")
     outs = []
     for code in (first, first + run, run):
@@ -390,7 +391,7 @@ def test_an_object_is_not_kept_when_a_callee_came_from_numbas_cache(tmp_path):
 
 
 def test_the_digest_follows_numbas_settings_and_a_functions_own_file(monkeypatch, tmp_path):
-    from pneumanip import _native
+    from pneumanip._native import objects as _native
 
     base = _native.digest("f", "void(intp)")
     monkeypatch.setenv("NUMBA_BOUNDSCHECK", "1")

@@ -15,10 +15,10 @@ from conftest import SEED_ARM as ARM  # noqa: E402
 
 from pneumanip.actuators.air import K_AIR
 from pneumanip.actuators.flow_inverse import FlowLaw
-from pneumanip.controllers.arm import ArmObserverParams
-from pneumanip.controllers.arm_model import arm_model
-from pneumanip.controllers.lqr import seed_coefficients, seed_model
-from pneumanip.controllers.observers import ArmObserver, KalmanFilter, Luenberger, seed_filter, zoh
+from pneumanip.controllers.arm.design import seed_coefficients, seed_model
+from pneumanip.controllers.arm.model import arm_model
+from pneumanip.controllers.arm.observers import ArmObserver, KalmanFilter, Luenberger, seed_filter, zoh
+from pneumanip.controllers.arm.params import ArmObserverParams
 from pneumanip.errors import ConfigError
 from pneumanip.scenes.tsiclon import MOVE_RAD, Tsiclon
 

@@ -15,8 +15,8 @@ import time
 import pytest
 from conftest import cli, one_line, pneumanip_command
 
-from pneumanip.registry import get_scene
-from pneumanip.tuning import tune
+from pneumanip.analysis.tuning import tune
+from pneumanip.scenes import get_scene
 
 TUNE = ["tune", "gantry", "--controller", "servo", "--robust", "1", "--duration", "0.05", "--no-progress"]
 
@@ -111,7 +111,7 @@ def test_a_recording_that_fills_the_disk_midway_keeps_the_runs_metrics(tmp_path)
 
 
 def test_a_sweep_that_fills_the_disk_keeps_its_finished_runs_and_resumes(tmp_path):
-    from pneumanip import sweep as sw
+    from pneumanip.sweep import runner as sw
 
     out = tmp_path / "runs.jsonl"
     args = ["sweep", "gantry", "--n", "5", "--chunk", "1", "--duration", "0.05", "--out", str(out), "--no-progress"]
@@ -270,7 +270,7 @@ def test_a_huge_parameter_file_is_refused_unread(tmp_path, capsys):
 
 
 def test_a_validation_error_inside_tune_is_not_wrapped_by_scipy(monkeypatch):
-    import pneumanip.tuning as tuning
+    import pneumanip.analysis.tuning as tuning
     from pneumanip.errors import ConfigError
 
     def refuse(*a, **k):

@@ -96,8 +96,8 @@ def test_the_wheel_ships_the_kernels_compiled_ahead_and_a_fresh_install_runs_the
     import sysconfig
 
     Path(site, "zz_deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")  # this environment's packages
-    code = ("import json, sys\nfrom pneumanip import _native\nfrom pneumanip.episode import run\n"
-            "from pneumanip.registry import get_scene\n"
+    code = ("import json, sys\nfrom pneumanip._native import objects as _native\nfrom pneumanip.episode.loop import run\n"
+            "from pneumanip.scenes import get_scene\n"
             "r = run(get_scene('gantry'), duration_s=0.5)\n"
             "print(json.dumps({'x': float(r.metrics['x'][0].final).hex(), 'numba': 'numba' in sys.modules,"
             " 'from': sorted({p.parent.name for p in _native.loaded.values()}), 'at': _native.__file__}))")
@@ -108,7 +108,7 @@ def test_the_wheel_ships_the_kernels_compiled_ahead_and_a_fresh_install_runs_the
     assert out.returncode == 0, out.stderr[-2000:]
     installed = json.loads(out.stdout.splitlines()[-1])
     assert installed["at"].startswith(site) and installed["from"] == ["_ahead"] and not installed["numba"]
-    from pneumanip.episode import run
-    from pneumanip.registry import get_scene
+    from pneumanip.episode.loop import run
+    from pneumanip.scenes import get_scene
 
     assert installed["x"] == float(run(get_scene("gantry"), duration_s=0.5).metrics["x"][0].final).hex()

@@ -8,12 +8,12 @@ provoked from inside the compiled periods by a saboteur controller whose update 
 import numpy as np
 import pytest
 
-from pneumanip._jit import njit
+from pneumanip._native.jit import njit
 from pneumanip.controllers.base import Controller, bind
-from pneumanip.episode import Episode, run
-from pneumanip.registry import get_scene
+from pneumanip.episode.loop import Episode, run
+from pneumanip.scenes import get_scene
 from pneumanip.scenes.gantry import Gantry
-from pneumanip.sim import Simulation
+from pneumanip.sim.simulation import Simulation
 
 
 def _results(r):
@@ -195,8 +195,8 @@ def test_a_batch_and_a_recorded_run_step_period_by_period(monkeypatch):
 
 def test_bind_packs_the_row_a_call_packs():
     """A bound call's row is the one calling from Python writes (the oracle), in a row of its own."""
-    from pneumanip._jit import compiled
-    from pneumanip._native import NativeCall
+    from pneumanip._native.jit import compiled
+    from pneumanip._native.objects import NativeCall
     from pneumanip.actuators import sensors
 
     out = np.zeros((2, 3))

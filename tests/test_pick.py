@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 
-from pneumanip.episode import run
-from pneumanip.registry import get_scene
+from pneumanip.episode.loop import run
+from pneumanip.scenes import get_scene
 from pneumanip.scenes.pick import PLACE_X, WAYPOINTS
 
 

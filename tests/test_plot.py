@@ -79,8 +79,8 @@ def test_the_default_output_is_the_input_with_png(run_files, tmp_path):
 
 @pytest.mark.parametrize("which", [0, 1], ids=["rrd", "csv"])
 def test_the_step_response_has_its_panels_labelled_and_the_error_at_the_bands_scale(run_files, which):
-    from pneumanip.episode import run
-    from pneumanip.registry import get_scene
+    from pneumanip.episode.loop import run
+    from pneumanip.scenes import get_scene
 
     step = (read_step_rrd, read_step_csv)[which](run_files[which])
     assert (step.axis, step.unit, step.drive, step.target, step.band) == ("x", "m", "x", 0.225, 0.3e-3)

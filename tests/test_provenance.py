@@ -14,10 +14,10 @@ import pytest
 from conftest import cli, one_line, pneumanip_command
 
 from pneumanip import __version__
-from pneumanip import sweep as sw
 from pneumanip.cli import main
-from pneumanip.config import get_path
-from pneumanip.registry import get_scene
+from pneumanip.params.config import get_path
+from pneumanip.scenes import get_scene
+from pneumanip.sweep import runner as sw
 
 BASE = ["sweep", "gantry", "--n", "2", "--duration", "0.05", "--seed", "3", "--chunk", "1",
         "--vary", "friction_scale=uniform:0.5:1.5", "--no-progress"]
@@ -105,7 +105,7 @@ def test_resume_refuses_another_experiment_naming_it(made, change, message, tmp_
 
 def test_another_mujoco_or_pneumanip_is_refused(made, monkeypatch, capsys):
     out, before = made
-    import pneumanip.results as results
+    import pneumanip.sweep.results as results
 
     real = results._versions
     monkeypatch.setattr(results, "_versions", lambda: {**real(), "mujoco": "0.0.1"})

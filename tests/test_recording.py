@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pneumanip.config import get_path, leaf_paths
-from pneumanip.episode import run
+from pneumanip.episode.loop import run
 from pneumanip.errors import ConfigError, SimulationDiverged
+from pneumanip.params.config import get_path, leaf_paths
 from pneumanip.recording import (
     RerunRecorder,
     read_entity_paths,
@@ -340,7 +340,7 @@ def test_ctrl_c_in_a_real_process_leaves_a_valid_file(tmp_path):
     script = (
         "import sys\n"
         "from pneumanip.recording import RerunRecorder\n"
-        "from pneumanip.episode import run\n"
+        "from pneumanip.episode.loop import run\n"
         "from pneumanip.scenes.gantry import Gantry\n"
         "said = []\n"
         "def progress(f):\n"
@@ -437,7 +437,7 @@ def test_the_package_does_not_import_rerun_unless_recording():
     code = (
         "import sys\n"
         "import pneumanip, pneumanip.scenes.gantry\n"
-        "from pneumanip.episode import run\n"
+        "from pneumanip.episode.loop import run\n"
         "run(pneumanip.scenes.gantry.Gantry(), duration_s=0.01)\n"
         "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rerun', 'rerun_bindings')))\n"
     )

@@ -19,7 +19,7 @@ import pytest
 
 from pneumanip.recording import read_entity_paths, read_static
 from pneumanip.recording.geometry import machine_bounds
-from pneumanip.registry import get_scene
+from pneumanip.scenes import get_scene
 
 OBJ_VERTICES = np.array([[0, 0, 0], [4, 0, 0], [0, 2, 0], [0, 0, 1]], float)  # asymmetric: MuJoCo rotates it
 OBJ_FACES = [(1, 3, 2), (1, 2, 4), (1, 4, 3), (2, 3, 4)]  # 1-based, outward

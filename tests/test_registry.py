@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pneumanip import registry
-from pneumanip import sweep as sw
+from pneumanip import registry, scenes
 from pneumanip.cli import main
-from pneumanip.episode import run
-from pneumanip.registry import get_scene, scene_names
+from pneumanip.episode.loop import run
+from pneumanip.scenes import get_scene, scene_names
+from pneumanip.sweep import runner as sw
 
 sys.path.insert(0, str(Path(__file__).parent))  # the example plugin package beside this file
 
@@ -64,7 +64,7 @@ def test_a_plugin_controller_drives_a_builtin_scene_and_is_validated(plugin, cap
 
 
 def test_a_plugin_controller_brings_its_tuning_space(plugin):
-    from pneumanip.tuning import search_space
+    from pneumanip.analysis.tuning import search_space
 
     assert search_space(get_scene("gantry"), "my-ctrl") == {"my-ctrl.gain_ma_per_m": (100.0, 10000.0, True)}
 
@@ -82,11 +82,11 @@ def test_the_listing_in_a_process_that_looked_scenes_up_is_what_they_give():
     """Once scenes are registered in the process the listing is looked up (the kept one: tests/test_startup.py)."""
     registry.reload_plugins()
     assert not registry._from_plugins
-    assert registry.scene_listing() == [registry.listing(get_scene(n)) for n in scene_names()]
+    assert scenes.scene_listing() == [scenes.listing(get_scene(n)) for n in scene_names()]
 
 
 def test_the_listing_has_a_plugin_scene_and_the_builtin_scenes_its_controller_fits(plugin):
-    listed = {s["name"]: s for s in registry.scene_listing()}
+    listed = {s["name"]: s for s in scenes.scene_listing()}
     assert sorted(listed) == ["gantry", "gantry-pick", "lift", "tsiclon"]
     assert listed["lift"]["axes"] == [{"name": "lift", "unit": "m"}] and "my-ctrl" in listed["lift"]["controllers"]
     assert "my-ctrl" in listed["gantry"]["controllers"] and "my-ctrl" not in listed["tsiclon"]["controllers"]
@@ -95,9 +95,9 @@ def test_the_listing_has_a_plugin_scene_and_the_builtin_scenes_its_controller_fi
 def test_the_listing_has_a_scene_registered_in_process_before_any_lookup():
     # a fresh process: nothing registered yet, the built-in scene modules not imported
     code = ("from example_plugin import Lift\n"
-            "from pneumanip import registry\n"
+            "from pneumanip import registry, scenes\n"
             "registry.register_scene(Lift)\n"
-            "print(' '.join(s['name'] for s in registry.scene_listing()))")
+            "print(' '.join(s['name'] for s in scenes.scene_listing()))")
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parents[1]), str(Path(__file__).parent)])}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True, timeout=300)
     assert out.stdout.split() == ["gantry", "gantry-pick", "lift", "tsiclon"]

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from pneumanip.cli import main
-from pneumanip.registry import get_scene
+from pneumanip.scenes import get_scene
 
 
 def _read(path):

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from pneumanip.controllers.lqr import riccati_eigenvector, riccati_seed_delta, seed_gain
+from pneumanip.controllers.arm.design import riccati_eigenvector, riccati_seed_delta, seed_gain
 from pneumanip.errors import ConfigError
 
 

@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 
 from pneumanip.cli import main
-from pneumanip.config import get_path
-from pneumanip.registry import get_scene
+from pneumanip.params.config import get_path
+from pneumanip.scenes import get_scene
 
 ROOT = Path(__file__).parents[1]
 

@@ -15,8 +15,8 @@ from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.friction import Friction
 from pneumanip.actuators.valves import ProportionalValve
 from pneumanip.cli import main
-from pneumanip.episode import run
-from pneumanip.registry import get_scene
+from pneumanip.episode.loop import run
+from pneumanip.scenes import get_scene
 
 EXAMPLE = Path(__file__).parents[1] / "examples" / "transfer" / "transfer.toml"
 

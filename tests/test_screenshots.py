@@ -11,7 +11,7 @@ import pytest
 
 from pneumanip.cli import main
 from pneumanip.recording.geometry import geom_colour
-from pneumanip.registry import get_scene
+from pneumanip.scenes import get_scene
 
 pytest.importorskip("PIL", reason="reading screenshots needs Pillow (with matplotlib, the plot extra)")
 from pneumanip.recording.viewer import HeadlessViewer, drawn_pixels, machine_fraction, renderer_missing  # noqa: E402

@@ -6,10 +6,10 @@ import math
 import pytest
 
 from pneumanip.actuators import _kernel as K
+from pneumanip.analysis.sensitivity import ASSUMPTIONS, sensitivity
 from pneumanip.cli import main
-from pneumanip.episode import run
-from pneumanip.registry import get_scene
-from pneumanip.sensitivity import ASSUMPTIONS, sensitivity
+from pneumanip.episode.loop import run
+from pneumanip.scenes import get_scene
 
 
 def test_each_end_is_the_run_with_that_value_set():

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 from conftest import cli, one_line, pneumanip_command
 
-from pneumanip import sweep as sw
+from pneumanip.sweep import runner as sw
 
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 

@@ -47,13 +47,14 @@ def test_listing_scenes_imports_no_kernel_numba_mujoco_numpy_or_scene(tmp_path):
         runs.append((json.loads(lines[0]), set(json.loads(lines[-1]))))
     assert "pneumanip.scenes.gantry" in runs[0][1]  # the first looked them up
     assert _prefixed(runs[1][1], "numba", "mujoco", "numpy", "scipy", "control", "pneumanip.actuators",
-                     "pneumanip.controllers", "pneumanip.scenes", "pneumanip.sim") == []
+                     "pneumanip.controllers", "pneumanip.scenes.base", "pneumanip.sim.simulation") == []
     # both listed them as the scenes themselves give them (looked up here, in this process)
     from pneumanip import registry
+    from pneumanip.scenes import get_scene, listing, scene_names
 
     registry.reload_plugins()
     assert not registry._from_plugins
-    want = [registry.listing(registry.get_scene(n)) for n in registry.scene_names()]
+    want = [listing(get_scene(n)) for n in scene_names()]
     assert runs[0][0] == runs[1][0] == runs[2][0] == {"scenes": want}
     # the third run wrote its listing again and kept the four newest: its own and the three newest older ones
     assert sorted(p.name for p in tmp_path.glob("listing-*.json") if "old" in p.name) == [
@@ -72,29 +73,29 @@ def test_the_package_and_the_command_line_import_no_metadata_or_numpy_until_aske
 
 
 def test_a_gantry_run_imports_no_python_control_or_scipy_signal():
-    mods = _modules_after("from pneumanip.episode import run\n"
-                          "from pneumanip.registry import get_scene\n"
+    mods = _modules_after("from pneumanip.episode.loop import run\n"
+                          "from pneumanip.scenes import get_scene\n"
                           "for c in ('two-phase', 'servo', 'trajectory'):\n"
                           "    r = run(get_scene('gantry'), controller=c, duration_s=0.01, trajectory=False)\n"
                           "    assert r.error is None and r.steps > 0, r.error")
-    assert _prefixed(mods, "control", "scipy.signal", "pneumanip.controllers.observers", "pneumanip.linearise") == []
+    assert _prefixed(mods, "control", "scipy.signal", "pneumanip.controllers.arm.observers", "pneumanip.linearise") == []
     assert "pneumanip.actuators._kernel" in mods  # it did run
 
 
 def test_a_tsiclon_run_imports_no_python_control_or_matplotlib():
-    mods = _modules_after("from pneumanip.episode import run\n"
-                          "from pneumanip.registry import get_scene\n"
+    mods = _modules_after("from pneumanip.episode.loop import run\n"
+                          "from pneumanip.scenes import get_scene\n"
                           "r = run(get_scene('tsiclon'), duration_s=0.01, trajectory=False)\n"
                           "assert r.error is None and r.steps > 0, r.error")
     assert _prefixed(mods, "control", "matplotlib", "scipy.signal") == []
-    assert "pneumanip.controllers.arm" in mods  # it did run
+    assert "pneumanip.controllers.arm.regulator" in mods  # it did run
 
 
 def test_a_lazy_kernel_is_numbas_own_after_its_first_call():
-    """pneumanip._jit: the dispatcher that runs is numba's, with its py_func, and gives the Python function's result."""
+    """pneumanip._native.jit: the dispatcher that runs is numba's, with its py_func, and gives the Python function's result."""
     import numba
 
-    from pneumanip import _jit
+    from pneumanip._native import jit as _jit
     from pneumanip.actuators import sensors
 
     assert sensors.quantise.py_func(0.123456, 0.01) == _jit.compiled(sensors.quantise)(0.123456, 0.01)
@@ -104,8 +105,8 @@ def test_a_lazy_kernel_is_numbas_own_after_its_first_call():
 def test_the_compiled_mujoco_loop_works_when_numba_started_before_the_kernel_was_imported():
     # a test module (or user code) that touches a lazy kernel first starts numba; the single-simulation loop
     # that calls MuJoCo's C mj_step must still bind MuJoCo before numba compiles or loads it
-    code = ("import pneumanip._jit as J; J.ready()\n"
-            "from pneumanip.episode import run; from pneumanip.scenes.gantry import Gantry\n"
+    code = ("import pneumanip._native.jit as J; J.ready()\n"
+            "from pneumanip.episode.loop import run; from pneumanip.scenes.gantry import Gantry\n"
             "r = run(Gantry(), controller='servo', duration_s=0.05)\n"
             "print(r.metrics['x'][0].final)")
     env = {**os.environ, "PYTHONPATH": str(ROOT)}

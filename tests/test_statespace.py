@@ -22,13 +22,13 @@ import pneumanip
 from pneumanip.actuators.air import K_AIR, R_AIR
 from pneumanip.actuators.flow_inverse import FlowLaw, volumes_at_joint
 from pneumanip.actuators.friction import Friction
+from pneumanip.analysis.statespace import as_json, assignments, linearise_axis, operating_point
 from pneumanip.cli import main
 from pneumanip.errors import ArgumentTypeError, ConfigError
-from pneumanip.linearisation import DELTA, DELTA_S
-from pneumanip.linearisation import linearise as linearise_drive
-from pneumanip.registry import get_scene
-from pneumanip.sim import Simulation
-from pneumanip.statespace import as_json, assignments, linearise_axis, operating_point
+from pneumanip.scenes import get_scene
+from pneumanip.sim.linearisation import DELTA, DELTA_S
+from pneumanip.sim.linearisation import linearise as linearise_drive
+from pneumanip.sim.simulation import Simulation
 
 X_M = 0.3
 IDEAL = {"drives.x.friction.viscous_n_s_m": 0, "drives.x.valve.leakage_lpm": 0}

@@ -1,4 +1,4 @@
-"""A sweep's runs as a flat table: ``pneumanip.sweep.load`` and ``pneumanip sweep --out runs.parquet``.
+"""A sweep's runs as a flat table: ``pneumanip.sweep.runner.load`` and ``pneumanip sweep --out runs.parquet``.
 
 Oracles: the JSON lines parsed by hand (values, row count), the sweep's plan drawn again (the varied
 columns), pyarrow's own reading of the Parquet file, and a sweep resumed from half its runs against the
@@ -15,12 +15,12 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from pneumanip import sweep as sw
 from pneumanip.cli import main
 from pneumanip.errors import ConfigError
 from pneumanip.plots.read import read_sweep
-from pneumanip.registry import get_scene
-from pneumanip.sweepdata import columns, frame
+from pneumanip.scenes import get_scene
+from pneumanip.sweep import runner as sw
+from pneumanip.sweep.table import columns, frame
 
 N = 6
 VARY = {"payload_kg": "uniform:23kg:60kg", "drives.x.supply_gauge_pa": "uniform:5bar:7bar"}
@@ -127,7 +127,7 @@ def test_load_without_pandas_names_the_extra(swept, monkeypatch):
 def test_out_of_order_runs_stream_in_row_groups_and_load_by_index(tmp_path, monkeypatch):
     """A Ray sweep's file (runs out of order, one lost and run again) converted two runs at a time equals the
     in-memory table of the same records."""
-    import pneumanip.sweepdata as sd
+    import pneumanip.sweep.table as sd
 
     def rec(i, **kw):
         return {"index": i, "seed": 10 + i, "params": {"payload_kg": 20.0 + i}, "failed": False,

@@ -1,6 +1,6 @@
 """The trajectory controller on the gantry's X axis, against issue 14's targets.
 
-Oracle: the specification (issue 14) measured with :mod:`pneumanip.metrics` on the current
+Oracle: the specification (issue 14) measured with :mod:`pneumanip.episode.metrics` on the current
 plant: the seed's 125 mm move settled to 0.3 mm in at most 0.5 s (nominal); on every move of
 the gantry README table at most 1 mm overshoot and 0.05 mm steady-state error; with payload
 23-60 kg and supply 5-7 bar the 125 mm move settled in at most 0.8 s; air no more than the
@@ -17,8 +17,8 @@ import pytest
 
 from pneumanip.actuators.flow_inverse import FlowLaw
 from pneumanip.controllers.trajectory import double_s, sample_profile
-from pneumanip.episode import run
-from pneumanip.registry import get_scene
+from pneumanip.episode.loop import run
+from pneumanip.scenes import get_scene
 from pneumanip.scenes.gantry import gantry_drives
 
 SEED_BAND = 0.3e-3
@@ -107,7 +107,7 @@ def test_flow_inversion_inverts_the_gantrys_flow_law():
     law = FlowLaw(d, 1.0)
     rng = np.random.default_rng(0)
     # imported here, not at the top: pytest's collection probes a module's names, and probing a lazy
-    # kernel (pneumanip._jit.Lazy) readies numba before the layer's kernel module is imported, which then
+    # kernel (pneumanip._native.jit.Lazy) readies numba before the layer's kernel module is imported, which then
     # compiles steps_with_mujoco before bind_mujoco (LLVM: 'Symbol not found: mj_step')
     from pneumanip.actuators.flow_inverse import NPLANT, opening_at, rate_at
     from pneumanip.controllers.trajectory import plant_table
@@ -150,7 +150,7 @@ def test_double_s_reaches_the_distance_within_its_limits(distance, jerk, accel, 
 
 
 def _monte_carlo(n):
-    from pneumanip import sweep as sw
+    from pneumanip.sweep import runner as sw
 
     sc = get_scene("gantry")
     vary = {p: sw.Distribution.parse(d) for p, d in sc.variations.items()}
@@ -192,7 +192,7 @@ def test_minus_500mm_within_1_3_times_the_floor():
     sequence ``pneumanip limit`` finds on the same plant, searched here afresh (refinement budget 5,
     about 25 s on 2 cores; it found 0.7452 s, budget 20 0.7445 s). Measured: trajectory 0.910 s, ratio
     1.22 (1.30 with the former 0.8 m/s speed limit: the move cruised at 62 % of the floor's 1.29 m/s)."""
-    from pneumanip.limit import find_limit
+    from pneumanip.analysis.fastest import find_limit
 
     lim = find_limit(get_scene("gantry"), 0.9, 0.4, refine=5)
     assert lim.time_s is not None and lim.steady_state_error <= SEED_BAND, lim.describe()

@@ -24,16 +24,17 @@ from pneumanip.actuators.flow_inverse import FlowLaw
 from pneumanip.actuators.friction import Friction
 from pneumanip.actuators.tubes import Tube
 from pneumanip.actuators.valves import OnOffValve
-from pneumanip.controllers.arm import ArmLQR, ArmLQRParams, ArmNonlinearLQR, nonlinear_design
-from pneumanip.controllers.arm_model import arm_model, seed_design, side_volumes
+from pneumanip.controllers.arm.design import dominant_pole, seed_model
+from pneumanip.controllers.arm.model import arm_model, seed_design, side_volumes
+from pneumanip.controllers.arm.params import ArmLQRParams
+from pneumanip.controllers.arm.regulator import ArmLQR, ArmNonlinearLQR, nonlinear_design
 from pneumanip.controllers.base import AxisIO
-from pneumanip.controllers.lqr import dominant_pole, seed_model
-from pneumanip.episode import run
+from pneumanip.episode.loop import run
 from pneumanip.errors import ConfigError
-from pneumanip.linearisation import linearise
-from pneumanip.registry import get_scene
+from pneumanip.scenes import get_scene
 from pneumanip.scenes.tsiclon import MOVE_RAD, NOMINAL_PAYLOAD_KG, Tsiclon
-from pneumanip.sim import Simulation
+from pneumanip.sim.linearisation import linearise
+from pneumanip.sim.simulation import Simulation
 
 SCENE = Tsiclon()
 NSIM = 6

@@ -8,7 +8,7 @@ import pytest
 from conftest import cli, one_line
 
 from pneumanip.cli import main
-from pneumanip.units import BARE, field_dimension, parse_value
+from pneumanip.params.units import BARE, field_dimension, parse_value
 
 REFUSED = [
     (["run", "gantry", "--target", "x=30deg"], r"--target x is a length, but 'deg' measures an angle; give it in m, mm, cm, um, in, inch \(a bare number is m\)"),

@@ -8,7 +8,7 @@ from pneumanip.actuators.cylinders import origa_p210
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.tubes import Tube
 from pneumanip.actuators.valves import ProportionalValve
-from pneumanip.sim import Simulation
+from pneumanip.sim.simulation import Simulation
 
 
 def test_a_din_1343_rating_is_denser_air_than_anr():

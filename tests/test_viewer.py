@@ -26,9 +26,9 @@ import pytest
 from conftest import slide_model
 
 from pneumanip.cli import main
-from pneumanip.episode import run
-from pneumanip.registry import get_scene
-from pneumanip.viewer import FRAME_HZ, LiveViewer
+from pneumanip.episode.live import FRAME_HZ, LiveViewer
+from pneumanip.episode.loop import run
+from pneumanip.scenes import get_scene
 
 ROOT = Path(__file__).parents[1]
 

@@ -7,8 +7,8 @@ import numpy as np
 from conftest import cli
 
 from pneumanip.cli import main
-from pneumanip.episode import run
-from pneumanip.registry import get_scene
+from pneumanip.episode.loop import run
+from pneumanip.scenes import get_scene
 
 
 def _warnings(capsys) -> tuple[list[str], dict]:

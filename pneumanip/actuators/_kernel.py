@@ -11,7 +11,7 @@ a function the step calls, kept in another module, can change without the cached
 recompiled (a flow substep split out into its own file did, and a single simulation and a batch,
 compiled at different times, then differed in the last bits). So the step's own functions live
 here. The compiled loop a run uses (:func:`steps_with_mujoco`) is compiled ahead from every source
-afresh, never from numba's cache (:mod:`pneumanip._native`, ``_jit._compiling_ahead``); only the
+afresh, never from numba's cache (:mod:`pneumanip._native.objects`, ``dispatchers.compiling_ahead``); only the
 layer's Python :meth:`~.layer.PneumaticLayer.step` (linearisation, tests) still loads :func:`step`
 from numba's cache, which needs ``__pycache__``'s numba files removed when :func:`.orifice.iso_edge`,
 the one function it calls elsewhere, is edited.
@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from pneumanip._jit import njit
+from pneumanip._native.jit import njit
 from pneumanip.actuators.air import K_AIR, P_ATM, R_AIR
 from pneumanip.actuators.friction import NMAP as NMAP_K
 from pneumanip.actuators.orifice import iso_edge
@@ -598,7 +598,7 @@ def bind_mujoco() -> None:
 
 
 # the frame steps_with_mujoco reads (int64[NFRAME]): the layer's arrays by address, sizes, the step, the offsets
-# of the mjData and mjModel fields it uses (pneumanip._mjbatch.field_offsets), and its results' arrays
+# of the mjData and mjModel fields it uses (pneumanip._native.mjbatch.field_offsets), and its results' arrays
 (
     FR_P, FR_S, FR_MAP, FR_BUF, FR_CMD, FR_IDX, FR_DT, FR_BAD, FR_DONE,
     FR_NSIM, FR_NDRIVE, FR_NBUF, FR_NQ, FR_NV, FR_NU, FR_NTENDON,
@@ -666,7 +666,7 @@ def loop_frame(P, S, MAP, BUF, cmd, idx, dt_cell, bad, done, model, nsub: int, j
                 offsets: dict) -> np.ndarray:
     """The frame :func:`steps_with_mujoco` reads: the addresses of the layer's arrays (C-contiguous, kept
     alive by the caller), ``dt_cell`` (``(1,)``: the step), the ``(nsim,)`` int64 ``bad`` and ``done`` it
-    writes, the model's sizes and ``offsets`` of the ``mjData``/``mjModel`` fields (``pneumanip._mjbatch``).
+    writes, the model's sizes and ``offsets`` of the ``mjData``/``mjModel`` fields (``pneumanip._native.mjbatch``).
     ``FR_NSTEP`` and ``FR_SCHEME`` are the caller's to set before each call."""
     arrays = {FR_P: P, FR_S: S, FR_MAP: MAP, FR_BUF: BUF, FR_CMD: cmd, FR_IDX: idx, FR_DT: dt_cell, FR_BAD: bad,
               FR_DONE: done}

@@ -49,8 +49,8 @@ and the air left behind by outflow expands isentropically (tests/test_layer.py).
 
 import dataclasses
 
-from pneumanip import _validate as v
 from pneumanip.actuators.air import K_AIR, T_ROOM
+from pneumanip.params import checks as v
 
 ENERGY = 0
 """Kernel code of the energy balance (``heat-exchange`` and ``adiabatic``)."""

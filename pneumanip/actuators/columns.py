@@ -13,12 +13,12 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from pneumanip._validate import did_you_mean
 from pneumanip.actuators import _kernel as K
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.orifice import T_ISO6358
 from pneumanip.actuators.valves import PROPORTIONAL
 from pneumanip.errors import ConfigError
+from pneumanip.params.checks import did_you_mean
 
 # The kernel's parameter columns, each with the dataclass field (or derived value) it holds:
 # ``(name, column, value(drive, binding))``. :func:`pack` reads this table and nothing else, so a

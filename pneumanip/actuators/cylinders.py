@@ -14,7 +14,7 @@ cylinder). The end stops themselves are the MuJoCo joint's range.
 import dataclasses
 import math
 
-from pneumanip import _validate as v
+from pneumanip.params import checks as v
 
 
 @dataclasses.dataclass(frozen=True)

@@ -14,13 +14,13 @@ the cylinder is mounted::
 
 import dataclasses
 
-from pneumanip import _validate as v
 from pneumanip.actuators.air import P_ATM, T_ROOM
 from pneumanip.actuators.chamber import Thermodynamics
 from pneumanip.actuators.cylinders import Cylinder
 from pneumanip.actuators.friction import Friction
 from pneumanip.actuators.tubes import Tube
 from pneumanip.actuators.valves import OnOffValve, ProportionalValve
+from pneumanip.params import checks as v
 
 
 @dataclasses.dataclass(frozen=True)

@@ -31,7 +31,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from pneumanip._jit import njit
+from pneumanip._native.jit import njit
 from pneumanip.actuators.air import R_AIR
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.orifice import _iso_flow

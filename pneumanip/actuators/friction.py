@@ -16,7 +16,7 @@ slides at exactly the envelope's value otherwise. A force law ``-F sign(v)``
 would need a regularisation (``tanh(v/eps)``) that makes the carriage creep at
 rest and is stiff at a 1 ms step. The viscous part ``B v`` is a plain force
 added to the drive's. The envelope is written before MuJoCo builds the step's
-constraints (see :mod:`pneumanip.sim`), from the velocity at the step's start
+constraints (see :mod:`pneumanip.sim.simulation`), from the velocity at the step's start
 (extrapolated from MuJoCo's ``qvel``, which is the velocity of the step just
 taken, half a step earlier). The constraint opposes the velocity at the step's
 end over all of the step; when the velocity is about to cross zero inside the
@@ -39,7 +39,7 @@ import dataclasses
 
 import numpy as np
 
-from pneumanip import _validate as v
+from pneumanip.params import checks as v
 
 NMAP = 16
 """Knots of the friction map along the stroke."""

@@ -1,7 +1,7 @@
 """The layer that couples pneumatic drives to MuJoCo actuators each step.
 
 Per MuJoCo step of length ``dt``, at the state of time ``t`` and before MuJoCo
-steps to ``t + dt`` (see :mod:`pneumanip.sim`), :meth:`PneumaticLayer.step`:
+steps to ``t + dt`` (see :mod:`pneumanip.sim.simulation`), :meth:`PneumaticLayer.step`:
 
 1. integrates every chamber from the previous step to ``t`` in ``nsubstep``
    substeps, with the piston volumes following the previous position to this
@@ -53,8 +53,7 @@ budget. Every state is an ``(nsim, ndrive)`` array; one simulation is ``nsim = 1
 import mujoco
 import numpy as np
 
-from pneumanip import _jit
-from pneumanip._validate import did_you_mean
+from pneumanip._native import jit as _jit
 from pneumanip.actuators import _kernel as K
 from pneumanip.actuators.air import R_AIR
 from pneumanip.actuators.columns import PARAM_COLUMNS, STATE_COLUMNS, STRUCTURAL, Binding, actuator_of, pack
@@ -62,6 +61,7 @@ from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.friction import NMAP
 from pneumanip.actuators.valves import PROPORTIONAL
 from pneumanip.errors import ConfigError, SimulationDiverged
+from pneumanip.params.checks import did_you_mean
 
 
 def _per_sim(drives, nsim: int) -> list[list[PneumaticDrive]]:
@@ -195,7 +195,7 @@ class PneumaticLayer:
     def _stiffen_friction(self, per_sim) -> None:
         """Set the friction constraint of every joint or tendon a drive's dry friction acts on: its time
         constant (``Friction.solref_time_s``; 0: two timesteps) and impedance (``stiction_impedance``),
-        in the model, which is the caller's copy (:class:`~pneumanip.sim.Simulation` makes one)."""
+        in the model, which is the caller's copy (:class:`~pneumanip.sim.simulation.Simulation` makes one)."""
         for j, d in enumerate(per_sim[0]):
             if self.fkind[j] not in (K.FRICTION_DOF, K.FRICTION_TENDON):
                 continue
@@ -288,7 +288,7 @@ class PneumaticLayer:
         if self._fresh:
             self.set_masses_from_pressures(pos)
         if self._step is None:
-            self._step = _jit.compiled(K.step)  # numba's dispatcher itself, not the lazy stand-in (pneumanip._jit)
+            self._step = _jit.compiled(K.step)  # numba's dispatcher itself, not the lazy stand-in (_native.jit)
         bad = self._step(self._P, self._S, self._MAP, self._BUF, self.cmd, pos, vel, ctrl, fdof, ften, self.idx,
                          float(t), self.dt, self.nsubstep, self.scheme)
         if bad:
@@ -305,8 +305,8 @@ class PneumaticLayer:
             self._check(lambda i: float(data.time))
 
     def steps_in_batch(self, batch, nstep: int, pos) -> None:
-        """:meth:`steps_with_mujoco` on every simulation of ``batch`` (a :class:`pneumanip._mjbatch.CBatch` expanding
-        the friction losses the step writes) in its threads, the same bits; raises for the first that failed."""
+        """:meth:`steps_with_mujoco` on every simulation of ``batch`` (a ``CBatch`` expanding the friction losses
+        the step writes) in its threads, the same bits; raises for the first that failed."""
         if batch.nsim != self.nsim:
             raise ConfigError(f"the batch has {batch.nsim} simulations, the layer {self.nsim}")
         frame, self._done[:] = self._frame_for(nstep, pos), -1
@@ -317,7 +317,7 @@ class PneumaticLayer:
     def _frame_for(self, nstep: int, pos) -> np.ndarray:
         """The frame the compiled loop reads for ``nstep`` steps (made once: its arrays stay in place)."""
         if self._frame is None:
-            from pneumanip._mjbatch import field_offsets
+            from pneumanip._native.mjbatch import field_offsets
 
             self._frame = K.loop_frame(self._P, self._S, self._MAP, self._BUF, self.cmd, self.idx, self._dt_cell,
                                         self._bad, self._done, self.model, self.nsubstep, self.joint_mode,

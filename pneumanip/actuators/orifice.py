@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from pneumanip._jit import njit, vectorize
+from pneumanip._native.jit import njit, vectorize
 from pneumanip.actuators.air import K_AIR, P_ATM, R_AIR, RHO_ISO6358, T_ISO6358
 
 R_LAMINAR = 0.999

@@ -18,8 +18,8 @@ import math
 
 import numpy as np
 
-from pneumanip import _validate as v
-from pneumanip._jit import njit
+from pneumanip._native.jit import njit
+from pneumanip.params import checks as v
 
 
 @dataclasses.dataclass(frozen=True)

@@ -53,8 +53,8 @@ import functools
 import math
 from typing import NamedTuple
 
-from pneumanip import _validate as v
 from pneumanip.actuators.air import K_AIR, P_ATM, R_AIR, RHO_ISO6358, T_ISO6358, T_ROOM
+from pneumanip.params import checks as v
 
 SUTHERLAND_MU_REF = 1.716e-5
 """Viscosity of air at :data:`SUTHERLAND_T_REF`, Pa s (White, Viscous Fluid Flow, Table 1-2)."""

@@ -37,7 +37,6 @@ import math
 
 import numpy as np
 
-from pneumanip import _validate as v
 from pneumanip.actuators.air import P_ATM
 from pneumanip.actuators.orifice import (
     R_LAMINAR,
@@ -45,6 +44,7 @@ from pneumanip.actuators.orifice import (
     leak_conductance,
     sonic_conductance_from_nominal_flow,
 )
+from pneumanip.params import checks as v
 
 PROPORTIONAL = 0
 ON_OFF = 1

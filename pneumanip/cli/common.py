@@ -152,8 +152,8 @@ def _once(name: str, seen: dict, item: str, what: str) -> None:
 
 
 def parse_overrides(args, scene) -> dict:
-    from pneumanip.config import get_path
-    from pneumanip.units import parse_assignment
+    from pneumanip.params.config import get_path
+    from pneumanip.params.units import parse_assignment
 
     out = {}
     if getattr(args, "params", None):
@@ -189,7 +189,7 @@ def parse_overrides(args, scene) -> dict:
 
 
 def positions(items, scene, what) -> dict:
-    from pneumanip.units import axis_dimension, parse_assignment, parse_value
+    from pneumanip.params.units import axis_dimension, parse_assignment, parse_value
 
     out, seen = {}, {}
     for item in items:
@@ -202,7 +202,7 @@ def positions(items, scene, what) -> dict:
 
 
 def parse_duration(args):
-    from pneumanip.units import parse_value
+    from pneumanip.params.units import parse_value
 
     if args.duration is None:
         return None

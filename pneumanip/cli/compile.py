@@ -3,7 +3,7 @@
 Each built-in scene runs two control periods under each of its controllers (but ``replay``, which
 needs a file), one simulation and a batch of two: every compiled function a run calls is then
 compiled, or found compiled, and its machine code kept in pneumanip's cache
-(:mod:`pneumanip._native`), which later processes load without importing numba. The wheel build
+(:mod:`pneumanip._native.objects`), which later processes load without importing numba. The wheel build
 runs it for a generic CPU of the build machine's kind and ships the objects (``hatch_build.py``).
 """
 
@@ -22,9 +22,9 @@ def add_compile_parser(sub) -> None:
 def compile_all() -> dict:
     """Run every built-in scene briefly under each controller, one simulation and two; what was compiled or
     loaded, where, and how long it took."""
-    from pneumanip import _native
-    from pneumanip.episode import run
-    from pneumanip.registry import get_scene, scene_names
+    from pneumanip._native import objects as _native
+    from pneumanip.episode.loop import run
+    from pneumanip.scenes import get_scene, scene_names
 
     start = time.perf_counter()
     runs = []

@@ -9,9 +9,9 @@ from pneumanip.errors import ConfigError
 
 
 def cmd_excite(args) -> int:
-    from pneumanip.excitation import check, excitation
-    from pneumanip.identification import default_fit
-    from pneumanip.registry import get_scene
+    from pneumanip.identification.excitation import check, excitation
+    from pneumanip.identification.fit import default_fit
+    from pneumanip.scenes import get_scene
 
     scene = get_scene(args.scene)
     axis = args.axis or scene.main_axis
@@ -41,8 +41,8 @@ def cmd_excite(args) -> int:
 
 
 def cmd_identify(args) -> int:
-    from pneumanip.identification import identify, read_data
-    from pneumanip.registry import get_scene
+    from pneumanip.identification.fit import identify, read_data
+    from pneumanip.scenes import get_scene
 
     scene = get_scene(args.scene)
     overrides = parse_overrides(args, scene)
@@ -65,11 +65,11 @@ def cmd_identify(args) -> int:
             json.dump(doc, f, indent=1)
         os.replace(tmp, args.out)
     if args.plot:
-        from pneumanip.identification_plot import plot_fit
+        from pneumanip.identification.plot import plot_fit
 
         plot_fit(fit, data, args.plot)
     if args.rrd:
-        from pneumanip.identification_plot import record_fit
+        from pneumanip.identification.plot import record_fit
 
         record_fit(fit, data, args.rrd)
     if args.json:

@@ -1,4 +1,4 @@
-"""``pneumanip limit``: the minimum-time open-loop valve sequence of a move (pneumanip/limit.py)."""
+"""``pneumanip limit``: the minimum-time open-loop valve sequence of a move (pneumanip/analysis/fastest.py)."""
 
 import json
 
@@ -20,8 +20,8 @@ def add_limit_parser(sub) -> None:
 
 
 def cmd_limit(args) -> int:
-    from pneumanip.limit import find_limit
-    from pneumanip.registry import get_scene
+    from pneumanip.analysis.fastest import find_limit
+    from pneumanip.scenes import get_scene
 
     scene = get_scene(args.scene)
     overrides = parse_overrides(args, scene)

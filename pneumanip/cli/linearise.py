@@ -1,5 +1,5 @@
 """``pneumanip linearise``: an axis of a scene as a state-space model, ``A, B, C, D`` and the poles
-(pneumanip/statespace.py)."""
+(pneumanip/analysis/statespace.py)."""
 
 import json
 
@@ -18,8 +18,8 @@ def add_linearise_parser(sub) -> None:
 
 
 def cmd_linearise(args) -> int:
-    from pneumanip.registry import get_scene
-    from pneumanip.statespace import as_json, assignments, describe, linearise_axis, operating_point
+    from pneumanip.analysis.statespace import as_json, assignments, describe, linearise_axis, operating_point
+    from pneumanip.scenes import get_scene
 
     scene = get_scene(args.scene)
     axis = scene.axis(args.axis).name if args.axis is not None else scene.main_axis

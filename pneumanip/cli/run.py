@@ -26,7 +26,7 @@ def _viewer(args):
         raise ConfigError(f"--speed {args.speed} paces the live viewer: it takes --viewer")
     if not args.viewer:
         return None
-    from pneumanip.viewer import LiveViewer, check_display, check_speed
+    from pneumanip.episode.live import LiveViewer, check_display, check_speed
 
     speed = check_speed(1.0 if args.speed is None else args.speed)
     check_display()
@@ -34,8 +34,8 @@ def _viewer(args):
 
 
 def cmd_run(args) -> int:
-    from pneumanip.episode import run
-    from pneumanip.registry import get_scene
+    from pneumanip.episode.loop import run
+    from pneumanip.scenes import get_scene
 
     scene = get_scene(args.scene)
     if args.commands:
@@ -68,7 +68,7 @@ def cmd_run(args) -> int:
 
         recorder = NamedOutput(RerunRecorder(args.rrd, spawn=args.spawn), f"--rrd {args.rrd}", args.rrd)
     if args.trace:
-        from pneumanip.trace import Recorders, TraceWriter
+        from pneumanip.episode.trace import Recorders, TraceWriter
 
         trace = NamedOutput(TraceWriter(args.trace, provenance=provenance(args)), f"--trace {args.trace}", args.trace)
         recorder = Recorders(recorder, trace)

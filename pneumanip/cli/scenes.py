@@ -17,7 +17,7 @@ def add_scenes_parser(sub) -> None:
 
 
 def cmd_scenes(args) -> int:
-    from pneumanip.registry import get_scene, scene_listing
+    from pneumanip.scenes import get_scene, scene_listing
 
     if args.output is not None and args.export is None:
         raise ConfigError("-o/--output names the file --export writes: it takes --export NAME")

@@ -17,8 +17,8 @@ def _cell(m: dict, key: str, unit: str) -> str:
 
 
 def cmd_sensitivity(args) -> int:
-    from pneumanip.registry import get_scene
-    from pneumanip.sensitivity import sensitivity
+    from pneumanip.analysis.sensitivity import sensitivity
+    from pneumanip.scenes import get_scene
 
     scene = get_scene(args.scene)
     res = sensitivity(scene, controller=args.controller, duration_s=parse_duration(args), seed=args.seed,

@@ -26,9 +26,9 @@ from pneumanip.errors import ConfigError, OutputError
 
 
 def cmd_sweep(args) -> int:
-    from pneumanip import sweep as sw
-    from pneumanip.registry import get_scene
-    from pneumanip.units import field_dimension, parse_assignment
+    from pneumanip.params.units import field_dimension, parse_assignment
+    from pneumanip.scenes import get_scene
+    from pneumanip.sweep import runner as sw
 
     scene = get_scene(args.scene)
     overrides = parse_overrides(args, scene)
@@ -94,7 +94,7 @@ def out_paths(out: str, *, resume: bool) -> tuple[str, str | None]:
 
 def write_parquet(args) -> bool:
     """Write ``args.parquet`` from the finished JSON lines; False (said on stderr) if it could not be written."""
-    from pneumanip.sweepdata import write_parquet as write
+    from pneumanip.sweep.table import write_parquet as write
 
     try:
         write(args.parquet, args.out)
@@ -109,7 +109,7 @@ def _sweep(args, scene, runs, summary, results_file, overrides, duration) -> int
     todo = runs.without(results_file.done) if results_file is not None else runs
     executor = None
     if args.executor == "ray":
-        from pneumanip.cluster import ray_executor, shutdown
+        from pneumanip.sweep.cluster import ray_executor, shutdown
 
         try:
             executor = ray_executor(args.address)
@@ -132,7 +132,7 @@ WORTH_MEASURING_SIM_S = 1000.0
 
 def _announce_sweep(args, scene, todo, overrides, duration, executor) -> None:
     """Say before it starts how long a long sweep will take, measured on a short batch of its first runs."""
-    from pneumanip import sweep as sw
+    from pneumanip.sweep import runner as sw
 
     sim_s = len(todo) * (duration or scene.duration_s)
     if sim_s < WORTH_MEASURING_SIM_S:
@@ -151,7 +151,7 @@ def _announce_sweep(args, scene, todo, overrides, duration, executor) -> None:
 
 
 def _run_sweep(args, scene, todo, summary, results_file, overrides, duration, executor) -> int:
-    from pneumanip import sweep as sw
+    from pneumanip.sweep import runner as sw
 
     _announce_sweep(args, scene, todo, overrides, duration, executor)
     progress = Progress(not args.no_progress, f"sweep {args.scene}")
@@ -227,8 +227,8 @@ def _finite(value):
 
 def _announce_tune(args, scene, duration) -> None:
     """Say before it starts how long a long search will take (its evaluations and the final report)."""
-    from pneumanip import sweep as sw
-    from pneumanip.tuning import ROBUST_CHUNK, search_space
+    from pneumanip.analysis.tuning import ROBUST_CHUNK, search_space
+    from pneumanip.sweep import runner as sw
 
     search_space(scene, args.controller)  # an unknown controller is refused first
     if args.budget < 10 or args.robust < 1 or (args.budget + 2) * args.robust * (duration or scene.duration_s) \
@@ -244,9 +244,9 @@ def _announce_tune(args, scene, duration) -> None:
 
 
 def cmd_tune(args) -> int:
-    from pneumanip.registry import get_scene
-    from pneumanip.tuning import check_band, tune
-    from pneumanip.units import axis_dimension, parse_value
+    from pneumanip.analysis.tuning import check_band, tune
+    from pneumanip.params.units import axis_dimension, parse_value
+    from pneumanip.scenes import get_scene
 
     scene = get_scene(args.scene)
     duration = parse_duration(args)

@@ -1,2 +1,79 @@
 """Controllers: the seed's LQR (eigenvector method) and two-phase controller, a stronger servo,
-point-to-point control of end-stop axes, observers, and tuning on the simulator."""
+point-to-point control of end-stop axes, observers, and tuning on the simulator.
+
+The lookups here load pneumanip's own controllers (and then any a package registers,
+:mod:`pneumanip.registry`) the first time a name is asked for.
+"""
+
+import threading
+
+from pneumanip import registry
+from pneumanip.errors import ConfigError
+from pneumanip.params.checks import did_you_mean
+
+_loaded = False
+_loading = threading.RLock()  # threads that look names up at once wait for one to register them
+
+
+def load_builtin_controllers() -> None:
+    """Register pneumanip's own controllers (once per process), then the entry points' (once, or again after
+    :func:`pneumanip.registry.reload_plugins`)."""
+    global _loaded
+    with _loading:
+        if not _loaded:
+            from pneumanip.controllers import replay, servo, trajectory, twophase
+            from pneumanip.controllers.arm import regulator
+
+            for m in (twophase, servo, trajectory, regulator, replay):
+                for spec in getattr(m, "SPECS", None) or (m.SPEC,):
+                    registry.register_controller(spec)
+            _loaded = True
+        registry.load_plugins(registry.CONTROLLERS)
+
+
+def controller_names() -> list[str]:
+    """Every registered controller's name, sorted."""
+    load_builtin_controllers()
+    return sorted(registry.controllers)
+
+
+def get_controller(name: str):
+    """The :class:`~pneumanip.controllers.base.ControllerSpec` called ``name``."""
+    load_builtin_controllers()
+    if name not in registry.controllers:
+        raise ConfigError(f"unknown controller {name!r} (controllers: {', '.join(controller_names())})"
+                          f"{did_you_mean(name, registry.controllers)}")
+    return registry.controllers[name]
+
+
+def fits(spec, scene) -> bool:
+    """Whether controller ``spec`` can drive ``scene``'s main axis."""
+    from pneumanip.actuators.valves import PROPORTIONAL  # with numpy: not needed to list the built-in scenes
+
+    axis = scene.axis(scene.main_axis)
+    drive = scene.default_config()["drives"][axis.drive]
+    kind = "proportional" if drive.valve.kind == PROPORTIONAL else "on-off"
+    return (spec.valve in (None, kind) and spec.unit in (None, axis.unit)
+            and (spec.scenes is None or scene.name in spec.scenes))
+
+
+def controller_specs_for(scene) -> list:
+    """The specs of the registered controllers that fit ``scene``."""
+    load_builtin_controllers()
+    return [registry.controllers[n] for n in controllers_for(scene)]
+
+
+def controllers_for(scene) -> tuple[str, ...]:
+    """The registered controllers that fit ``scene``: the scene's default first, then by name, those that
+    drive the whole scene (``replay``) last."""
+    load_builtin_controllers()
+    names = [n for n in sorted(registry.controllers, key=lambda n: (registry.controllers[n].whole_scene, n))
+             if fits(registry.controllers[n], scene)]
+    if scene.default_controller in names:
+        names.remove(scene.default_controller)
+        names.insert(0, scene.default_controller)
+    return tuple(names)
+
+
+__all__ = ["controller_names", "controller_specs_for", "controllers_for", "fits", "get_controller",
+           "load_builtin_controllers"]

@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from pneumanip._jit import njit
+from pneumanip._native.jit import njit
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.sensors import Encoder, PressureSensor, gaussian, quantise
 from pneumanip.actuators.valves import ProportionalValve
@@ -141,10 +141,11 @@ def _read_pressures(p_a, p_b, res, sigma, noise, out):
 
 
 def bind(function, *args) -> list | None:
-    """``[function.bind(*args)]`` where ``function`` is compiled ahead (a :class:`~pneumanip._native.NativeCall`,
-    which it is once called from Python), else None: a controller's :meth:`Controller.native_calls`."""
-    from pneumanip._jit import compiled
-    from pneumanip._native import NativeCall
+    """``[function.bind(*args)]`` where ``function`` is compiled ahead (a
+    :class:`~pneumanip._native.objects.NativeCall`, which it is once called from Python), else None: a
+    controller's :meth:`Controller.native_calls`."""
+    from pneumanip._native.jit import compiled
+    from pneumanip._native.objects import NativeCall
 
     try:
         function = compiled(function)  # a lazy function: what it became
@@ -213,7 +214,7 @@ class Controller(abc.ABC):
 
     def native_calls(self) -> list | None:
         """What :meth:`update` does, as the compiled calls it makes, in order (each ``NativeCall.bind``'s
-        tuple), for the episode to make them without Python (:mod:`pneumanip._periods`); None (the default)
+        tuple), for the episode to make them without Python (:mod:`pneumanip.sim.periods`); None (the default)
         where ``update`` does more, or its functions are not compiled ahead. Valid until the next
         :meth:`reset` or :meth:`retarget` (their arrays may be replaced)."""
         return None

@@ -13,7 +13,7 @@ One controller serves a group of such axes, so the group costs one call.
 
 import numpy as np
 
-from pneumanip._jit import njit
+from pneumanip._native.jit import njit
 from pneumanip.actuators.sensors import quantise
 from pneumanip.controllers.base import AxisIO, Controller, bind
 

@@ -14,10 +14,10 @@ import math
 
 import numpy as np
 
-from pneumanip import _validate as v
 from pneumanip.actuators.valves import PROPORTIONAL
 from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec
 from pneumanip.errors import ConfigError
+from pneumanip.params import checks as v
 
 
 @dataclasses.dataclass(frozen=True)

@@ -40,12 +40,12 @@ import math
 
 import numpy as np
 
-from pneumanip import _validate as v
-from pneumanip._jit import njit
+from pneumanip._native.jit import njit
 from pneumanip.actuators.air import P_ATM
 from pneumanip.actuators.flow_inverse import P_S, opening_at, plant_row, rate_at
 from pneumanip.actuators.sensors import PressureSensor, quantise
 from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, chain, demand_to_code, valve_table
+from pneumanip.params import checks as v
 
 
 @dataclasses.dataclass(frozen=True)

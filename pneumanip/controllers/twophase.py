@@ -21,10 +21,10 @@ import dataclasses
 
 import numpy as np
 
-from pneumanip import _validate as v
-from pneumanip._jit import njit
+from pneumanip._native.jit import njit
 from pneumanip.actuators.sensors import quantise
 from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, chain, demand_to_code, valve_table
+from pneumanip.params import checks as v
 
 
 @dataclasses.dataclass(frozen=True)

@@ -40,8 +40,8 @@ def _compiled(robot: str, file: str, without: tuple[str, ...]) -> mujoco.MjModel
 
 def leave_out(spec, names, where: str) -> None:
     """Delete bodies (with everything they carry) or world geoms ``names`` from ``spec`` (an ``MjSpec``)."""
-    from pneumanip._validate import did_you_mean
     from pneumanip.errors import ConfigError
+    from pneumanip.params.checks import did_you_mean
 
     for name in names:
         element = spec.body(name) or spec.geom(name)

@@ -1,6 +1,6 @@
 """Figures of runs and sweeps (``pneumanip plot``), drawn with matplotlib without a display (Agg).
 
-A run, from its recording (``.rrd``) or its trace (``.csv``, :mod:`pneumanip.trace`): the step
+A run, from its recording (``.rrd``) or its trace (``.csv``, :mod:`pneumanip.episode.trace`): the step
 response of one axis, four panels on one time axis: position and target; the error
 ``target - position`` at its own scale (um or deg, linear inside a few settling bands and
 logarithmic beyond, so a 170 mm overshoot and a 20 um steady state read on one axis) with the band
@@ -10,7 +10,7 @@ command of an on/off valve.
 A sweep, from its results (``.jsonl``, one run a line as ``pneumanip sweep --out`` writes them, or a
 ``.parquet``: the flat table ``pneumanip sweep --out runs.parquet`` writes, or the same records
 nested): per axis, histograms of the steady-state error and of the settling time with the band and
-the p50, p95 and p99 marked; the percentiles are :func:`pneumanip.sweep.percentiles`, the numbers
+the p50, p95 and p99 marked; the percentiles are :func:`pneumanip.sweep.runner.percentiles`, the numbers
 ``pneumanip sweep`` prints.
 
 The data stay SI until drawn; the figure's size in pixels is fixed (:data:`STEP_SIZE_PX`,

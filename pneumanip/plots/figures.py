@@ -64,7 +64,7 @@ def _figure(width_px: int, height_px: int):
 
 def step_figure(step: Step):
     """The step response of ``step`` (a matplotlib Figure of :data:`STEP_SIZE_PX`)."""
-    from pneumanip.metrics import move_metrics
+    from pneumanip.episode.metrics import move_metrics
 
     fig = _figure(*STEP_SIZE_PX)
     ax_pos, ax_err, ax_p, ax_v = fig.subplots(4, 1, sharex=True, height_ratios=[3, 3, 2, 2])
@@ -122,7 +122,7 @@ def step_figure(step: Step):
 
 def sweep_figure(runs: list[dict], scene, axes: list[str] | None = None, source: str = ""):
     """Histograms of the steady-state error and the settling time per axis (default: the scene's main axis)."""
-    from pneumanip.sweep import percentiles
+    from pneumanip.sweep.runner import percentiles
 
     names = axes or [scene.main_axis]
     known = {a.name: a for a in scene.axes}

@@ -46,7 +46,7 @@ def _as_list(value) -> list:
 
 
 def _main_axis(scene: str | None, names: list[str]) -> str:
-    from pneumanip.registry import get_scene
+    from pneumanip.scenes import get_scene
 
     try:
         main = get_scene(scene).main_axis if scene else None
@@ -165,7 +165,7 @@ def read_sweep(path) -> list[dict]:
             rows = pq.read_table(path).to_pylist()
         except Exception as exc:  # pyarrow raises its own types for a missing or bad file
             raise ConfigError(f"plot {path}: cannot read it as parquet ({str(exc).splitlines()[0]})") from None
-        from pneumanip.sweepdata import records_from_rows
+        from pneumanip.sweep.table import records_from_rows
 
         runs = records_from_rows(rows)  # a sweep's flat table (--out runs.parquet), or nested records
     else:
@@ -190,7 +190,7 @@ def read_sweep(path) -> list[dict]:
 
 def sweep_scene(runs: list[dict], scene: str | None = None):
     """The scene a sweep ran (its axes' units and bands): ``scene``, or the one registered scene with its axes."""
-    from pneumanip.registry import get_scene, scene_names
+    from pneumanip.scenes import get_scene, scene_names
 
     if scene is not None:
         return get_scene(scene)

@@ -2,7 +2,7 @@
 
 The only part of pneumanip that imports rerun; nothing imports it unless a recorder is
 asked for. :class:`RerunRecorder` (:mod:`.recorder`) is the ``recorder`` of
-:func:`pneumanip.episode.run`; :mod:`.series` says what is logged, :mod:`.geometry` draws the
+:func:`pneumanip.episode.loop.run`; :mod:`.series` says what is logged, :mod:`.geometry` draws the
 model's geoms and frames the camera, :mod:`.blueprint` lays out the panels, :mod:`.reading` reads
 a recording back, :mod:`.viewer` renders one in rerun's viewer headless (``make screenshots``).
 

@@ -1,4 +1,4 @@
-"""The recorder :func:`pneumanip.episode.run` calls: ``start(...)`` once, ``log(...)`` after every control period,
+"""The recorder :func:`pneumanip.episode.loop.run` calls: ``start(...)`` once, ``log(...)`` after every control period,
 ``close()`` in a ``finally``.
 
 Samples are buffered for at most :data:`SEND_PERIOD_S` of simulated time or :data:`SEND_WALL_S` of wall time
@@ -73,7 +73,7 @@ def _warn(message: str) -> None:
 
 
 class RerunRecorder:
-    """Records a run of :func:`pneumanip.episode.run` to rerun.
+    """Records a run of :func:`pneumanip.episode.loop.run` to rerun.
 
     One simulation of a batch is recorded (``sim_index``). Geometry, poses, axis, drive, controller and air
     signals go to the entities listed in the package docstring (:mod:`pneumanip.recording`), on ``sim_time``.
@@ -169,7 +169,7 @@ class RerunRecorder:
 
         Args:
           scene: the :class:`~pneumanip.scenes.base.Scene` (its ``name``).
-          sim: the :class:`~pneumanip.sim.Simulation`, reset to the start.
+          sim: the :class:`~pneumanip.sim.simulation.Simulation`, reset to the start.
           config: the run's parameter tree.
           controller: the controller's name.
           seed: the run's seed.

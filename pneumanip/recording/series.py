@@ -13,7 +13,7 @@ import json
 import numpy as np
 import rerun as rr
 
-from pneumanip.config import get_path, leaf_paths
+from pneumanip.params.config import get_path, leaf_paths
 from pneumanip.recording._names import (
     display_unit,
     entity_path,

@@ -2,10 +2,10 @@
 
 A scene owns a parameter tree (``default_config``: frozen dataclasses and dicts, each leaf
 validated, overridable by dotted path) and builds, from one validated tree per simulation,
-the :class:`~pneumanip.sim.Simulation` and its controllers. The drives' values reach the
+the :class:`~pneumanip.sim.simulation.Simulation` and its controllers. The drives' values reach the
 layer through :meth:`Scene.drives` only; fields that live in the MJCF (a body mass) through
 :meth:`Scene.apply_model` only, in the spirit of ``mujoco.sysid``'s parameter and modifier.
-The episode loop that runs a scene is :mod:`pneumanip.episode`.
+The episode loop that runs a scene is :mod:`pneumanip.episode.loop`.
 """
 
 from __future__ import annotations
@@ -17,16 +17,16 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pneumanip._validate import did_you_mean
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.sensors import Encoder, PressureSensor
-from pneumanip.config import get_path, leaf_paths, set_paths
 from pneumanip.errors import ConfigError
+from pneumanip.params.checks import did_you_mean
+from pneumanip.params.config import get_path, leaf_paths, set_paths
 
 if TYPE_CHECKING:  # mujoco and the kernel load when a model is built, not when scenes are listed or configured
     import mujoco
 
-    from pneumanip.sim import Simulation
+    from pneumanip.sim.simulation import Simulation
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,7 +120,7 @@ class Scene(abc.ABC):
     @property
     def controllers(self) -> tuple[str, ...]:
         """Names of the registered controllers that fit this scene's main axis."""
-        from pneumanip.registry import controllers_for
+        from pneumanip.controllers import controllers_for
 
         return controllers_for(self)
 
@@ -164,7 +164,7 @@ class Scene(abc.ABC):
 
     def build(self, configs: list[dict], *, seeds: np.ndarray, nthread: int = 0) -> Simulation:
         """The Simulation of one validated tree per simulation (see :func:`per_sim_configs`)."""
-        from pneumanip.sim import Simulation
+        from pneumanip.sim.simulation import Simulation
 
         model = self.model(configs[0])
         model.opt.timestep = self.timestep(configs[0])
@@ -176,7 +176,7 @@ class Scene(abc.ABC):
     def tree(self) -> dict:
         """The scene's parameter tree: :meth:`default_config` and, under its name, the parameter
         defaults of every registered controller that fits the scene and brings its own."""
-        from pneumanip.registry import controller_specs_for
+        from pneumanip.controllers import controller_specs_for
 
         cfg = self.default_config()
         cfg.setdefault("timestep_s", self._mjcf_timestep(cfg))
@@ -188,8 +188,8 @@ class Scene(abc.ABC):
     def build_controllers(self, name: str, config: dict, sim: Simulation, seeds: np.ndarray) -> dict:
         """The controllers of a run with controller ``name``: the scene's own (:meth:`make_controllers`),
         or, for a controller that drives the whole scene (``replay``), that one on every axis."""
+        from pneumanip.controllers import get_controller
         from pneumanip.controllers.base import AxisIO
-        from pneumanip.registry import get_controller
 
         spec = get_controller(name)
         if not spec.whole_scene:
@@ -216,7 +216,7 @@ class Scene(abc.ABC):
     def per_sim_configs(self, config: dict, vary: dict[str, np.ndarray] | None, nsim: int) -> list[dict]:
         """One validated tree per simulation: ``config`` with simulation i's value of each varied path.
 
-        Every tree is built by :func:`~pneumanip.config.set_paths`, the route ``--set`` takes,
+        Every tree is built by :func:`~pneumanip.params.config.set_paths`, the route ``--set`` takes,
         so a varied value acts exactly as the same value set for one run.
         """
         if not vary:
@@ -278,8 +278,8 @@ class Scene(abc.ABC):
 
 def check_scene(func: str, value) -> Scene:
     """``value`` if it is a Scene, else ArgumentTypeError naming ``func`` (a name gets a hint)."""
-    from pneumanip._validate import _got
     from pneumanip.errors import ArgumentTypeError
+    from pneumanip.params.checks import _got
 
     if isinstance(value, Scene):
         return value

@@ -2,8 +2,8 @@
 
 :func:`describe` gives one JSON-ready dict: the scene's axes (joint, unit, range, band, sensor
 resolutions), drives (actuator, cylinder, valve kind), controllers (the default marked) and every
-leaf of its parameter tree (:func:`pneumanip.config.leaf_items`) with its default as ``--set``
-takes it (engineering units, :func:`pneumanip.units.format_value`) and its meaning and source
+leaf of its parameter tree (:func:`pneumanip.params.config.leaf_items`) with its default as ``--set``
+takes it (engineering units, :func:`pneumanip.params.units.format_value`) and its meaning and source
 (the owning dataclass's ``Attributes:``, or the scene's :attr:`~.Scene.parameter_docs`).
 :func:`describe_text` is the same for a terminal.
 """
@@ -11,9 +11,9 @@ takes it (engineering units, :func:`pneumanip.units.format_value`) and its meani
 import dataclasses
 import math
 
-from pneumanip.config import field_docs, leaf_items
+from pneumanip.params.config import field_docs, leaf_items
+from pneumanip.params.units import BARE, field_dimension, format_value
 from pneumanip.scenes.base import Scene
-from pneumanip.units import BARE, field_dimension, format_value
 
 DOC_CHARS = 160
 """A parameter's meaning is cut to this many characters on a terminal (``--json`` gives it whole)."""
@@ -76,7 +76,7 @@ def parameters(scene: Scene, config: dict) -> list[dict]:
 
 def describe(scene: Scene) -> dict:
     """The scene as one JSON-ready dict (module docstring)."""
-    from pneumanip.registry import get_controller
+    from pneumanip.controllers import get_controller
 
     config = scene.tree()
     starts, targets = scene.default_task()

@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from pneumanip.config import get_path, leaf_items, leaf_paths
 from pneumanip.errors import ConfigError
+from pneumanip.params.config import get_path, leaf_items, leaf_paths
+from pneumanip.params.units import BARE, axis_dimension, field_dimension, format_value, parse_value
 from pneumanip.scenes.base import Scene
 from pneumanip.scenes.describe import valve_kind
-from pneumanip.units import BARE, axis_dimension, field_dimension, format_value, parse_value
 
 MODEL_FIELDS = ("body_mass", "body_inertia", "body_pos", "geom_size", "geom_friction", "jnt_range", "dof_armature",
                 "dof_damping", "actuator_gear", "actuator_gainprm", "actuator_biasprm", "actuator_ctrllimited",

@@ -45,17 +45,17 @@ from pathlib import Path
 import mujoco
 
 from pneumanip import mjcf
-from pneumanip._validate import did_you_mean
 from pneumanip.actuators.cylinders import Cylinder
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.sensors import Encoder, PressureSensor
 from pneumanip.actuators.valves import OnOffValve, ProportionalValve
-from pneumanip.config import set_paths
 from pneumanip.controllers.base import AxisIO
 from pneumanip.controllers.pointtopoint import PointToPoint
 from pneumanip.errors import ConfigError
+from pneumanip.params.checks import did_you_mean
+from pneumanip.params.config import set_paths
+from pneumanip.params.units import parse_value
 from pneumanip.scenes.base import Axis, Scene
-from pneumanip.units import parse_value
 
 VALVES = {"proportional": ProportionalValve, "on-off": OnOffValve, "on-off-2": lambda: OnOffValve(positions=2)}
 TOP = ("name", "description", "model", "without", "timestep_s", "drives", "axes", "task", "set")
@@ -271,7 +271,7 @@ class FileScene(Scene):
             raise ConfigError(f"{self.model_path}: MuJoCo cannot compile it: {str(exc).splitlines()[0]}") from None
 
     def make_controllers(self, name, config, sim, seeds):
-        from pneumanip.registry import get_controller
+        from pneumanip.controllers import get_controller
 
         spec = get_controller(name)
         period = self.control_period_s

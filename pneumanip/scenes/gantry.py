@@ -22,13 +22,14 @@ from pneumanip.actuators.friction import Friction, origa_p210_friction
 from pneumanip.actuators.sensors import Encoder, PressureSensor
 from pneumanip.actuators.tubes import Tube
 from pneumanip.actuators.valves import OnOffValve, ProportionalValve
+from pneumanip.controllers import get_controller
 from pneumanip.controllers.base import AxisIO
 from pneumanip.controllers.pointtopoint import PointToPoint
 from pneumanip.controllers.servo import ServoParams
 from pneumanip.controllers.trajectory import TrajectoryParams
 from pneumanip.controllers.twophase import TwoPhaseParams
 from pneumanip.errors import ConfigError
-from pneumanip.registry import get_controller, register_scene
+from pneumanip.registry import register_scene
 from pneumanip.scenes.base import Axis, Scene
 
 if TYPE_CHECKING:  # mujoco loads when a model is built, not when scenes are listed or configured

@@ -30,10 +30,11 @@ from pneumanip.actuators.friction import Friction
 from pneumanip.actuators.sensors import Encoder, PressureSensor
 from pneumanip.actuators.tubes import Tube
 from pneumanip.actuators.valves import ProportionalValve
-from pneumanip.controllers.arm import ArmLQRParams, ArmObserverParams
+from pneumanip.controllers import get_controller
+from pneumanip.controllers.arm.params import ArmLQRParams, ArmObserverParams
 from pneumanip.controllers.base import AxisIO
 from pneumanip.errors import ConfigError
-from pneumanip.registry import get_controller, register_scene
+from pneumanip.registry import register_scene
 from pneumanip.scenes.base import Axis, Scene
 
 if TYPE_CHECKING:  # mujoco loads when a model is built, not when scenes are listed or configured

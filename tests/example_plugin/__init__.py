@@ -14,11 +14,11 @@ import dataclasses
 import mujoco
 import numpy as np
 
-from pneumanip import _validate as v
 from pneumanip.actuators.cylinders import Cylinder
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.sensors import Encoder, PressureSensor
 from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, opening_to_code
+from pneumanip.params import checks as v
 from pneumanip.scenes.base import Axis, Scene
 
 LIFT_XML = """
@@ -104,7 +104,7 @@ class Lift(Scene):
         return mujoco.MjModel.from_xml_string(LIFT_XML)
 
     def make_controllers(self, name, config, sim, seeds):
-        from pneumanip.registry import get_controller
+        from pneumanip.controllers import get_controller
 
         spec = get_controller(name)
         a = self.axes[0]

@@ -1,0 +1,100 @@
+"""Trajectory export: one CSV row per control period, the format a rig's log is brought in.
+
+Columns: ``t_s``; per axis ``<axis>`` (its position, SI: m or rad) and ``<axis>_cmd`` (the
+valve command applied from that instant: a DAC code, or -1/0/1); per drive ``<drive>_p_a_pa``,
+``<drive>_p_b_pa`` (absolute) and, for a proportional valve, ``<drive>_current_ma`` (the
+solenoid current, dither included). Lines starting with ``#`` say how the file was made, then
+what the run was (``# run: scene=gantry controller=servo seed=0``) and, per axis, its unit, drive,
+target and settling band (``# axis x: unit=m drive=x target=0.225 band=0.0003``, SI), which
+``pneumanip plot`` reads. Rows are written as the run goes (bounded memory); an interrupted run
+keeps every finished row.
+"""
+
+import math
+
+import numpy as np
+
+from pneumanip.actuators.valves import PROPORTIONAL
+
+
+class TraceWriter:
+    """A recorder for :func:`pneumanip.episode.loop.run` that writes simulation ``sim_index``'s trace to ``path``.
+
+    Args:
+      path: the CSV file (written anew).
+      provenance: ``#`` lines at the top (how the file was made), without the ``#``.
+      sim_index: which simulation of a batch.
+    """
+
+    def __init__(self, path: str, *, provenance: list[str] = (), sim_index: int = 0):
+        self.path, self.provenance, self.i = path, list(provenance), sim_index
+        self._f = None
+
+    def start(self, *, scene, sim, axes, target=None, controller=None, seed=None, **_):
+        layer = self.layer = sim.layer
+        self.sim = sim
+        self.axes = axes
+        self.qidx = [sim.qpos_index(a.joint) for a in axes]
+        self.jdrive = [layer.index(a.drive) for a in axes]
+        self.prop = [n for n, d in zip(layer.names, layer.drives, strict=True) if d.valve.kind == PROPORTIONAL]
+        head = ["t_s"] + [c for a in axes for c in (a.name, f"{a.name}_cmd")]
+        head += [c for d in layer.names for c in (f"{d}_p_a_pa", f"{d}_p_b_pa")]
+        head += [f"{d}_current_ma" for d in self.prop]
+        self._f = open(self.path, "w", buffering=1 << 16)
+        for line in self.provenance:
+            self._f.write(f"# {line}\n")
+        self._f.write(f"# run: scene={scene.name} controller={controller} seed={seed}\n")
+        for k, a in enumerate(axes):
+            r = "" if target is None else f" target={float(target[self.i][k])!r}"
+            self._f.write(f"# axis {a.name}: unit={a.unit} drive={a.drive}{r} band={float(a.band)!r}\n")
+        self._f.write(",".join(head) + "\n")
+        self._row = self._sample(sim.time)
+
+    def _sample(self, t: float) -> list[float]:
+        i, L = self.i, self.layer
+        row = [t] + [float(self.sim.qpos[i, q]) for q in self.qidx]
+        row += [float(L.state(n)[i, L.index(d)]) for d in L.names for n in ("p_a_pa", "p_b_pa")]
+        row += [float(L.state("current_ma")[i, L.index(d)]) for d in self.prop]
+        return row
+
+    def _write(self, row: list[float], cmd: np.ndarray) -> None:
+        na = len(self.axes)
+        cells = [repr(row[0])]
+        for k in range(na):
+            cells += [repr(row[1 + k]), _cmd(cmd[self.jdrive[k]])]
+        cells += [repr(x) for x in row[1 + na:]]
+        self._f.write(",".join(cells) + "\n")
+
+    def log(self, *, sim, t, **_):
+        """Called after each control period: the row of the period's start, with the command applied over it."""
+        self._write(self._row, sim.layer.cmd[self.i])
+        self._row = self._sample(t)
+
+    def close(self):
+        if self._f is not None:
+            self._write(self._row, self.layer.cmd[self.i])  # the last instant, its command held
+            self._f.close()
+            self._f = None
+
+
+def _cmd(c: float) -> str:
+    return str(int(c)) if math.isfinite(c) and c == int(c) else repr(float(c))
+
+
+class Recorders:
+    """Several recorders as one: each gets every call, in order."""
+
+    def __init__(self, *recorders):
+        self.recorders = [r for r in recorders if r is not None]
+
+    def start(self, **kw):
+        for r in self.recorders:
+            r.start(**kw)
+
+    def log(self, **kw):
+        for r in self.recorders:
+            r.log(**kw)
+
+    def close(self):
+        for r in self.recorders:
+            r.close()

@@ -1,0 +1,331 @@
+"""Identification: fit a drive's parameters to a recorded move, by replaying its commands.
+
+The recording is the ``--trace`` CSV format (``t_s``, ``<axis>``, ``<axis>_cmd`` and, where
+recorded, ``<drive>_p_a_pa``, ``<drive>_p_b_pa``; SI units; any sample rate). Its commands are
+replayed open loop on the scene (``--controller replay``) from its first position and
+pressures, and the parameters named are fitted by weighted least squares on the position and
+the two pressures::
+
+    min_theta  sum_i ((x_sim(t_i) - x_i) / sigma_x)^2 + ((p_sim(t_i) - p_i) / sigma_p)^2
+
+``sigma`` the sensors' noise (the encoder's quantisation, the pressure sensor's noise and
+step). scipy's trust-region least squares does it, with the Jacobian by forward differences:
+all its columns are the simulations of one MuJoCo batch, so an iteration costs one batch
+(``mujoco.sysid`` fits MuJoCo model parameters; the pneumatic ones live in pneumanip's own
+layer, outside the MjModel, so it would not see them). Parameters are fitted as
+``log(p / p_initial)`` (positive, scale-free); a Coulomb force fitted with its breakaway as
+their ratio through a logistic, so Coulomb never exceeds breakaway. Standard errors come from
+the Jacobian at the optimum (``s^2 (J'J)^-1``, ``s^2`` the residual variance), and pairs of
+parameters correlated above 0.95 are named: the data cannot tell them apart.
+
+The fitted model is deterministic: the per-run friction draw (``run_scale_sigma``,
+``map_amplitude``) is off, so the mean friction is what is fitted.
+"""
+
+import csv
+import dataclasses
+import math
+import time
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from pneumanip.actuators.air import P_ATM
+from pneumanip.controllers.replay import check_commands
+from pneumanip.episode.loop import run
+from pneumanip.errors import ConfigError
+from pneumanip.params.config import get_path
+from pneumanip.scenes.base import Scene
+
+CORRELATED = 0.95
+UNDETERMINED = 0.1
+"""A parameter whose standard error exceeds this fraction of its value is reported as undetermined."""
+STEP = 1e-2
+"""Forward-difference step in theta: 1 % of a parameter (stick-slip makes smaller steps noisy)."""
+P_SCALE = 1e3
+"""theta's unit for the start pressures, Pa."""
+FIT_DEFAULTS = ("valve.nominal_flow_lpm", "valve.leakage_lpm", "friction.static_n", "friction.coulomb_n",
+                "friction.viscous_n_s_m", "thermo.heat_transfer_w_m2_k", "cylinder.dead_volume_a_m3",
+                "cylinder.dead_volume_b_m3")
+"""The default fit, below ``drives.<drive>.``: valve capacity and leakage, static, Coulomb and viscous
+friction, heat coefficient, dead volumes; and the moved mass (``payload_kg``) where the scene lets
+it vary per simulation."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Data:
+    """A recorded move of one axis: ``t`` ``(n,)`` s, ``x`` ``(n,)`` position, ``p`` ``(n, 2)`` Pa or None."""
+
+    path: str
+    axis: str
+    drive: str
+    t: np.ndarray
+    x: np.ndarray
+    p: np.ndarray | None
+
+
+def read_data(path: str, scene: Scene, axis: str | None = None) -> Data:
+    """Read and check a recording (module docstring); one line naming what is wrong otherwise."""
+    axis = axis or scene.main_axis
+    a = scene.axis(axis)
+    try:
+        with open(path, newline="") as f:
+            rows = [r for r in csv.reader(f) if r and not r[0].lstrip().startswith("#")]
+    except OSError as exc:
+        raise ConfigError(f"--data {path}: cannot read it ({exc.strerror})") from None
+    if len(rows) < 2:
+        raise ConfigError(f"--data {path}: no samples (a header t_s,{axis},{axis}_cmd,... and one row per sample)")
+    head = [h.strip() for h in rows[0]]
+    need = ["t_s", axis, f"{axis}_cmd"]
+    missing = [c for c in need if c not in head]
+    if missing:
+        axes = sorted({h.removesuffix("_cmd") for h in head if h.endswith("_cmd")})
+        raise ConfigError(f"--data {path}: no column {missing[0]!r} for axis {axis!r}"
+                          + (f" (the file has axes: {', '.join(axes)})" if axes else ""))
+    try:
+        data = np.array([[float(x) for x in r] for r in rows[1:]])
+    except ValueError as exc:
+        raise ConfigError(f"--data {path}: a value is not a number ({exc})") from None
+    if data.ndim != 2 or data.shape[1] != len(head):
+        raise ConfigError(f"--data {path}: every row must have the header's {len(head)} values")
+    if not np.all(np.isfinite(data)):
+        i, k = np.argwhere(~np.isfinite(data))[0]
+        raise ConfigError(f"--data {path}: line {i + 2}, column {head[k]!r} is not finite")
+    t = data[:, head.index("t_s")]
+    if np.any(np.diff(t) <= 0):
+        i = int(np.argmax(np.diff(t) <= 0))
+        raise ConfigError(f"--data {path}: time must increase; line {i + 3} has t_s = {t[i + 1]:g} after {t[i]:g}")
+    check_commands(path, axis, data[:, head.index(f"{axis}_cmd")], scene.tree()["drives"][a.drive].valve)
+    cols = [f"{a.drive}_p_a_pa", f"{a.drive}_p_b_pa"]
+    p = data[:, [head.index(c) for c in cols]] if all(c in head for c in cols) else None
+    return Data(path, axis, a.drive, t, data[:, head.index(axis)], p)
+
+
+def default_fit(scene: Scene, axis: str) -> list[str]:
+    """The documented default parameter set for ``axis``' drive (:data:`FIT_DEFAULTS`)."""
+    drive = scene.axis(axis).drive
+    paths = [f"drives.{drive}.{p}" for p in FIT_DEFAULTS]
+    if "payload_kg" in scene.per_sim_paths:
+        paths.append("payload_kg")
+    return paths
+
+
+class _Codec:
+    """theta <-> parameter values: logs of ratios to the initial values; Coulomb as a fraction of breakaway."""
+
+    def __init__(self, paths: list[str], initial: np.ndarray):
+        self.paths, self.p0 = paths, initial
+        self.ratio = {}
+        for k, p in enumerate(paths):
+            if p.endswith("friction.coulomb_n") and p.replace("coulomb_n", "static_n") in paths:
+                self.ratio[k] = paths.index(p.replace("coulomb_n", "static_n"))
+        self.lin = [k for k in range(len(paths)) if initial[k] == 0.0 and k not in self.ratio]
+
+    def encode(self, values: np.ndarray) -> np.ndarray:
+        th = np.zeros(len(values))
+        for k, v in enumerate(values):
+            if k in self.ratio:
+                f = np.clip(v / values[self.ratio[k]], 1e-6, 1 - 1e-6)
+                th[k] = math.log(f / (1 - f))
+            elif k in self.lin:
+                th[k] = v
+            else:
+                th[k] = math.log(v / self.p0[k])
+        return th
+
+    def decode(self, th: np.ndarray) -> np.ndarray:
+        th = np.atleast_2d(th)
+        out = np.empty_like(th)
+        for k in range(th.shape[1]):
+            if k not in self.ratio:
+                out[:, k] = th[:, k] if k in self.lin else self.p0[k] * np.exp(th[:, k])
+        for k, s in self.ratio.items():
+            out[:, k] = out[:, s] / (1.0 + np.exp(-th[:, k]))
+        return out
+
+
+@dataclasses.dataclass
+class Fit:
+    """What :func:`identify` found (see ``as_dict`` for the report's fields)."""
+
+    scene: str
+    axis: str
+    n_samples: int
+    paths: list[str]
+    value: np.ndarray
+    std: np.ndarray
+    initial: np.ndarray
+    rms_position_m: float
+    rms_pressure_pa: float | None
+    rms_position_initial_m: float
+    unidentifiable: list[list[str]]
+    undetermined: list[str]
+    correlation: np.ndarray
+    evaluations: int
+    wall_s: float
+    simulated: dict = dataclasses.field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        return {"scene": self.scene, "axis": self.axis, "n_samples": self.n_samples,
+                "params": {p: {"value": float(v), "std": float(s), "initial": float(i)}
+                           for p, v, s, i in zip(self.paths, self.value, self.std, self.initial, strict=True)},
+                "rms": {"position_m": self.rms_position_m, "pressure_pa": self.rms_pressure_pa,
+                        "position_initial_m": self.rms_position_initial_m},
+                "unidentifiable": self.unidentifiable, "undetermined": self.undetermined,
+                "evaluations": self.evaluations, "wall_s": self.wall_s}
+
+
+def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overrides: dict | None = None,
+             use_pressures: bool = True, max_evaluations: int = 30) -> Fit:
+    """Fit ``paths`` (default :func:`default_fit`) so the scene replaying ``data``'s commands reproduces it.
+
+    Args:
+      overrides: the plant to start from (``--set``/``--params``), besides the fitted parameters.
+      use_pressures: fit the recorded pressures too (when the data have them).
+      max_evaluations: residual evaluations of the search (each Jacobian is one batch on top).
+    """
+    wall0 = time.perf_counter()
+    paths = list(paths or default_fit(scene, data.axis))
+    if len(set(paths)) != len(paths):
+        raise ConfigError(f"--fit names a parameter twice: {paths}")
+    drive = data.drive
+    base = {**(overrides or {}), "replay.commands": data.path,
+            f"drives.{drive}.friction.run_scale_sigma": 0.0, f"drives.{drive}.friction.map_amplitude": 0.0}
+    p_start = None
+    if data.p is not None:  # the start's pressures: fitted too (nuisance), from the first samples' trend
+        p_start = _start_pressures(data)
+        base[f"drives.{drive}.initial_gauge_pa"] = [float(p_start[0] - P_ATM), float(p_start[1] - P_ATM)]
+    cfg = scene.configure(base)  # every value valid before anything runs
+    for p in paths:
+        scene.check_path_varies(cfg, p)
+        if not isinstance(get_path(cfg, p), (int, float)) or isinstance(get_path(cfg, p), bool):
+            raise ConfigError(f"--fit {p}: only numeric parameters can be fitted")
+    use_p = use_pressures and data.p is not None
+    nres = data.t.size * (3 if use_p else 1)
+    if nres <= len(paths):
+        raise ConfigError(f"--data {data.path}: {data.t.size} samples cannot fit {len(paths)} parameters")
+    initial = np.array([float(get_path(cfg, p)) for p in paths])
+    codec = _Codec(paths, initial)
+    npar = len(paths)
+    enc, ps = cfg.get("encoder"), cfg.get("pressure_sensor")
+    sig_x = max(enc.resolution_m / math.sqrt(12), enc.noise_m) if enc else 1e-5
+    sig_p = max(ps.resolution_pa / math.sqrt(12), ps.noise_pa) if ps else 500.0
+    duration = float(data.t[-1]) + 1e-9
+    k_axis = [a.name for a in scene.axes].index(data.axis)
+    evaluations = [0]
+
+    def simulate(values: np.ndarray, start=None) -> tuple[np.ndarray, np.ndarray]:
+        """``(x, p)`` at the data's times for each row of ``values`` and of ``start`` pressures (one batch)."""
+        values = np.atleast_2d(values)
+        n = values.shape[0]
+        rec = _Pressures(drive, None if start is None else np.broadcast_to(start, (n, 2)))
+        r = run(scene, controller="replay", starts={data.axis: float(data.x[0])}, duration_s=duration, nsim=n,
+                seeds=np.zeros(n, np.int64), overrides=base, vary={p: values[:, k] for k, p in enumerate(paths)},
+                recorder=rec)
+        evaluations[0] += n
+        if r.error:
+            at = dict(zip(paths, values[r.failed_sim], strict=True))
+            raise ConfigError(f"identify: the model diverged at {at}: {r.error}")
+        x = np.stack([np.interp(data.t, r.t, r.position[:, i, k_axis]) for i in range(n)])  # (n, nt)
+        pr = np.empty((n, data.t.size, 2))
+        for i in range(n):
+            for c in range(2):
+                pr[i, :, c] = np.interp(data.t, rec.t, rec.p[:, i, c])
+        return x, pr
+
+    def residual(x, p):
+        """``(n, nres)`` weighted residuals of ``n`` simulations."""
+        parts = [(x - data.x) / sig_x]
+        if use_p:
+            parts.append(((p - data.p) / sig_p).reshape(x.shape[0], -1))
+        return np.concatenate(parts, axis=1)
+
+    cache = {}
+
+    def split(th):
+        """theta -> (values (m, npar), start pressures (m, 2) or None)."""
+        th = np.atleast_2d(th)
+        start = None if p_start is None else p_start + P_SCALE * th[:, npar:]
+        return codec.decode(th[:, :npar]), start
+
+    def fun(th):
+        key = th.tobytes()
+        if key not in cache:
+            x, p = simulate(*split(th))
+            cache.clear()
+            cache[key] = residual(x, p)[0]
+        return cache[key]
+
+    def jac(th):
+        r0 = fun(th)
+        thetas = th[None, :] + STEP * np.eye(len(th))
+        x, p = simulate(*split(thetas))
+        return (residual(x, p) - r0[None, :]).T / STEP
+
+    th0 = np.concatenate([codec.encode(initial), np.zeros(0 if p_start is None else 2)])
+    r_init = fun(th0)
+    sol = least_squares(fun, th0, jac=jac, method="trf", x_scale=1.0, max_nfev=max_evaluations, xtol=1e-6,
+                        ftol=1e-8)
+    th = sol.x
+    values, start = split(th)
+    value = values[0]
+    J = jac(th)
+    dof = max(1, nres - th.size)
+    s2 = float(sol.fun @ sol.fun) / dof
+    cov_th = (s2 * np.linalg.pinv(J.T @ J))[:npar, :npar]  # marginal: the start pressures integrated out
+    D = np.empty((npar, npar))  # d value / d theta, numerically (no simulation)
+    for k in range(npar):
+        e = np.zeros(npar)
+        e[k] = 1e-6
+        D[:, k] = (codec.decode(th[:npar] + e)[0] - codec.decode(th[:npar] - e)[0]) / 2e-6
+    cov = D @ cov_th @ D.T
+    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(std, std)
+    pairs = [[paths[i], paths[j]] for i in range(len(paths)) for j in range(i + 1, len(paths))
+             if np.isfinite(corr[i, j]) and abs(corr[i, j]) > CORRELATED]
+    x_fit, p_fit = simulate(value, None if start is None else start[0])
+    x_ini, p_ini = simulate(initial, p_start)
+    return Fit(scene.name, data.axis, int(data.t.size), paths, value, std, initial,
+               rms_position_m=float(np.sqrt(np.mean((x_fit[0] - data.x) ** 2))),
+               rms_pressure_pa=float(np.sqrt(np.mean((p_fit[0] - data.p) ** 2))) if data.p is not None else None,
+               rms_position_initial_m=float(np.sqrt(np.mean((x_ini[0] - data.x) ** 2))),
+               unidentifiable=pairs, correlation=corr,
+               undetermined=[p for p, v, sd in zip(paths, value, std, strict=True)
+                             if sd > UNDETERMINED * abs(v)], evaluations=evaluations[0],
+               wall_s=time.perf_counter() - wall0,
+               simulated={"t": data.t, "x_fit": x_fit[0], "x_initial": x_ini[0], "p_fit": p_fit[0],
+                          "p_initial": p_ini[0], "initial_residual": float(r_init @ r_init)})
+
+
+def _start_pressures(data: Data) -> np.ndarray:
+    """``(2,)`` the pressures at the first sample: the intercept of a line through the first 0.1 s of
+    samples (the noise averaged, a leak's drift kept)."""
+    k = max(2, int(np.searchsorted(data.t, data.t[0] + 0.1)))
+    t = data.t[:k] - data.t[0]
+    return np.array([np.polyfit(t, data.p[:k, c], 1)[1] if k > 2 else data.p[0, c] for c in range(2)])
+
+
+class _Pressures:
+    """A recorder that starts each simulation from its own chamber pressures (``start``, ``(nsim, 2)``
+    absolute, or None for the tree's) and keeps one drive's pressures at every control instant,
+    ``p`` ``(nt, nsim, 2)``. The layer sets the chambers' air from the pressures at the first step."""
+
+    def __init__(self, drive: str, start):
+        self.drive, self.start_p = drive, start
+
+    def start(self, *, sim, **_):
+        if self.start_p is not None:
+            sim.layer.set_state("p_a_pa", self.start_p[:, 0], self.drive)
+            sim.layer.set_state("p_b_pa", self.start_p[:, 1], self.drive)
+        self.t, self.p = [sim.time], [sim.layer.pressures(self.drive).copy()]
+
+    def log(self, *, sim, t, **_):
+        self.t.append(t)
+        self.p.append(sim.layer.pressures(self.drive).copy())
+
+    def close(self):
+        self.t, self.p = np.array(self.t), np.array(self.p)
+
+
+__all__ = ["FIT_DEFAULTS", "Data", "Fit", "default_fit", "identify", "read_data"]

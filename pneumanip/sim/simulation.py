@@ -1,0 +1,279 @@
+"""Stepping MuJoCo and the pneumatic layer together, one or many simulations.
+
+Each step is: the layer (and, every control period, the controllers) at the
+current state, then ``mj_step``, whose constraints are built with the friction
+envelope the layer has just written. Pistons on hinge or slide joints are read
+from ``qpos``/``qvel``, which are current after ``mj_step``; derived fields
+(``xpos``, sensors) are, as with ``mj_step``, those of the step's start. A drive
+on any other transmission (tendon, slider-crank) needs MuJoCo's
+``actuator_length`` at the new state: then each step adds the position and
+velocity stages (in a persistent batch, which keeps them between calls).
+
+The steps of one call (a control period) are one compiled loop of the layer and
+MuJoCo's C ``mj_step`` (:meth:`PneumaticLayer.steps_with_mujoco`): called
+through ctypes with the ``MjData`` of one simulation, and for many run by
+MuJoCo's C batch on its own threads (``mjb_apply``, :mod:`pneumanip._native.mjbatch`),
+each simulation's layer inside its thread. The same function either way, so a
+batch equals its simulations run one at a time, bit for bit. Both paths expose
+the same ``(nsim, ...)`` arrays, so everything above this module is one code path.
+One simulation can go further (:meth:`Simulation.periods`): many control periods
+in one C call, each the controllers' compiled updates and then the loop
+(:mod:`pneumanip.sim.periods`), the same calls as from Python.
+"""
+
+import contextlib
+import copy
+
+import mujoco
+import numpy as np
+
+from pneumanip._native.mjbatch import CBatch
+from pneumanip.actuators.drive import PneumaticDrive
+from pneumanip.actuators.layer import PneumaticLayer
+from pneumanip.errors import ConfigError, SimulationDiverged
+
+_WARNING_NAMES = [mujoco.mjtWarning(i).name for i in range(mujoco.mjtWarning.mjNWARNING.value)]
+# warnings that invalidate a run; the others (e.g. inertia) are reported at load
+_FATAL = [
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADCTRL,
+    mujoco.mjtWarning.mjWARN_CNSTRFULL,
+    mujoco.mjtWarning.mjWARN_CONTACTFULL,
+]
+_FATAL_INDEX = np.array([int(w) for w in _FATAL])
+
+
+_zero_clock = None
+
+
+@contextlib.contextmanager
+def stage_timers_off():
+    """MuJoCo's stage timers off while the block steps: the physics is the same, ``d.timer`` reads zero.
+
+    MuJoCo 4 times every stage of each step with its own clock (``d.timer``), about 30 clock reads per
+    ``mj_step``: 0.75 us of the gantry's 4.7 us and of bench.xml's 2.2 us on this project's machine
+    (benchmarks/bench_layer.py). Here its clock (``mjcb_time``) is a C function returning 0 until the block
+    ends. A clock already set (the user's own) is left as it is; the batch's threads read the same one.
+    """
+    global _zero_clock
+    if mujoco.get_mjcb_time() is not None:
+        yield
+        return
+    if _zero_clock is None:
+        from pneumanip._native import objects as _native
+
+        _zero_clock = _native.from_ir("pneumanip_zero_clock", "define double @pneumanip_zero_clock() {\n"
+                                      "  ret double 0.0\n}\n", "float64()").ctypes
+    mujoco.set_mjcb_time(_zero_clock)
+    try:
+        yield
+    finally:
+        if mujoco.get_mjcb_time() is _zero_clock:  # unless someone set their own clock meanwhile
+            mujoco.set_mjcb_time(None)
+
+
+def contacts_possible(model: mujoco.MjModel) -> bool:
+    """Whether MuJoCo's collision stage can ever find a contact in ``model``: an explicit pair, a flex, or two
+    geoms one of whose ``contype`` shares a bit with the other's ``conaffinity`` (MuJoCo's filter)."""
+    if model.npair or model.nflex:
+        return True
+    ct, ca = model.geom_contype.astype(np.int64), model.geom_conaffinity.astype(np.int64)
+    for bit in range(32):
+        a, b = np.flatnonzero(ct & (1 << bit)), np.flatnonzero(ca & (1 << bit))
+        if a.size and b.size and not (a.size == b.size == 1 and a[0] == b[0]):  # a geom never meets itself
+            return True
+    return False
+
+
+class Simulation:
+    """``nsim`` simulations of ``model`` driven by pneumatic ``drives``.
+
+    Args:
+      model: the MjModel; copied, so per-simulation writes never touch it. Where no two of its geoms can
+        collide (:func:`contacts_possible`), the copy's collision stage is off (``mjDSBL_CONTACT``): it
+        would find nothing, at 5-7 % of ``mj_step``; the same bits. Decided here: geoms made to collide
+        afterwards (``sim.model.geom_contype``) need a new Simulation.
+      drives: the pneumatic drives, bound to actuators by name.
+      nsim: number of simulations.
+      nthread: threads of the batch (0: all cores); unused for one simulation.
+      nsubstep: chamber substeps per MuJoCo step.
+      seeds: ``(nsim,)`` seeds of the per-run variation of the layer (default 0, 1, ...).
+      keyframe: name of the keyframe to start from, or None for the model's defaults.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        drives: list[PneumaticDrive],
+        *,
+        nsim: int = 1,
+        nthread: int = 0,
+        nsubstep: int = 2,
+        seeds=None,
+        keyframe: str | None = "home",
+    ):
+        self.model = copy.copy(model)
+        if not contacts_possible(self.model):
+            self.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+        self.nsim = nsim
+        self.layer = PneumaticLayer(self.model, drives, nsim=nsim, nsubstep=nsubstep, seeds=seeds)
+        self.dt = float(self.model.opt.timestep)
+        # MuJoCo's warning counters are read every check_every steps (and by check_warnings())
+        self.check_every = max(1, int(round(0.01 / self.dt)))
+        self._key = -1
+        if keyframe is not None:
+            self._key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, keyframe)
+            if self._key < 0:
+                keys = [self.model.key(i).name for i in range(self.model.nkey)]
+                raise ConfigError(f"keyframe {keyframe!r} not in the model (keyframes: {keys})")
+        if nsim == 1:
+            self.data = mujoco.MjData(self.model)
+            self.batch = None
+            d, m = self.data, self.model
+            self.qpos, self.qvel = d.qpos[None, :], d.qvel[None, :]
+            self.ctrl = d.ctrl[None, :]
+            self.alen, self.avel = d.actuator_length[None, :], d.actuator_velocity[None, :]
+            self.fdof, self.ften = m.dof_frictionloss[None, :], m.tendon_frictionloss[None, :]
+            self.sensordata = d.sensordata[None, :]
+            self.xpos, self.xquat = d.xpos[None], d.xquat[None]
+        else:
+            self.data = None
+            # pistons on joints are read from qpos/qvel, so the batch need not keep derived fields
+            # current; other transmissions need actuator_length after each step: a persistent batch;
+            # so does island sleeping, whose state (which bodies sleep, for how long) lives in mjData
+            sleep = bool(self.model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP)
+            persistent = not self.layer.joint_mode or sleep
+            b = self.batch = CBatch(self.model, nsim=nsim, nthread=nthread, persistent=persistent)
+            self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
+            self.alen, self.avel = b.bind("actuator_length"), b.bind("actuator_velocity")
+            self.fdof = b.expand("dof_frictionloss")
+            self.ften = b.expand("tendon_frictionloss") if self.model.ntendon else np.zeros((nsim, 0))
+            self.sensordata = b.bind("sensordata")
+            self.xpos, self.xquat = b.bind("xpos"), b.bind("xquat")
+            self._time = b.bind("time")
+        self.reset()
+
+    # --------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulation time, s (every simulation of a batch shares it; a reset one restarts)."""
+        return float(self.data.time) if self.batch is None else float(self._time.min())
+
+    def qpos_index(self, joint: str) -> int:
+        """Address in ``qpos`` of ``joint``'s (first) coordinate."""
+        jid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+        if jid < 0:
+            names = [self.model.joint(i).name for i in range(self.model.njnt)]
+            raise ConfigError(f"joint {joint!r} not in the model (joints: {', '.join(names)})")
+        return int(self.model.jnt_qposadr[jid])
+
+    def expand(self, field: str) -> np.ndarray:
+        """A model field with per-simulation values, ``(nsim, ...)``, live.
+
+        For one simulation this is the (copied) model's own array.
+        """
+        if self.batch is None:
+            return getattr(self.model, field)[None]
+        return self.batch.expand(field)
+
+    def reset(self, qpos: np.ndarray | None = None) -> None:
+        """Back to the keyframe (or ``qpos``, ``(nsim, nq)``), valves at null, chambers initial."""
+        if self.batch is None:
+            if self._key >= 0:
+                mujoco.mj_resetDataKeyframe(self.model, self.data, self._key)
+            else:
+                mujoco.mj_resetData(self.model, self.data)
+            if qpos is not None:
+                self.qpos[:] = qpos
+            mujoco.mj_forward(self.model, self.data)
+        else:
+            stage = mujoco.mjtStage.mjSTAGE_NONE if qpos is not None else mujoco.mjtStage.mjSTAGE_ACC
+            self.batch.reset(keyframe=self._key, stage=stage)
+            if qpos is not None:
+                self.qpos[:] = qpos
+                self.batch.forward()
+        self.layer.reset()
+        self._nwarn = np.zeros((self.nsim, len(_FATAL)), np.int64)
+        self._since_check = 0
+        self._clock = self.time  # what the time should be; MuJoCo's own restarts on a reset
+
+    def step(self, nstep: int = 1) -> None:
+        """Advance every simulation by ``nstep`` MuJoCo steps with the current valve commands."""
+        layer = self.layer
+        pos = self.qpos if layer.joint_mode else self.alen  # for the masses of the first step after a reset
+        if self.batch is None:  # one compiled loop of layer.step and mj_step
+            layer.steps_with_mujoco(self.model, self.data, nstep, pos)
+        else:  # the same loop, in the batch's threads
+            layer.steps_in_batch(self.batch, nstep, pos)
+        self._clock += nstep * self.dt
+        self._since_check += nstep
+        # MuJoCo resets a simulation whose state goes bad (its time restarts): look at once
+        if self._since_check >= self.check_every or self.time < self._clock - 0.5 * self.dt:
+            self.check_warnings()
+
+    def periods(self, calls: list, qidx, t_log: np.ndarray, pos: np.ndarray):
+        """Control periods of this (one) simulation in one C call each chunk: a
+        :class:`pneumanip.sim.periods.Periods` of the period's compiled ``calls`` (the controllers'
+        ``native_calls``), logging ``qpos[qidx]`` and the time into ``t_log``, ``pos``; run with
+        :meth:`run_periods`."""
+        from pneumanip.sim.periods import Periods
+
+        if self.batch is not None:
+            raise ConfigError("compiled control periods step one simulation; a batch steps period by period")
+        self.layer._frame_for(1, self.qpos if self.layer.joint_mode else self.alen)  # the loop and its frame, made once
+        return Periods(self.layer, self.model, self.data, calls, qidx, t_log, pos)
+
+    def periods_to_check(self, every: int) -> int:
+        """Control periods of ``every`` steps until :meth:`step` next reads MuJoCo's warnings (at least 1)."""
+        return max(1, -(-(self.check_every - self._since_check) // every))
+
+    def run_periods(self, periods, every: int, n: int, row: int) -> tuple[int, Exception | None]:
+        """``n`` control periods of ``every`` steps with ``periods`` (:meth:`periods`), logged from ``row + 1``:
+        ``(done, error)``, the periods completed as :meth:`step` would count them and the exception it would
+        have raised after them (or None). Call it for no more periods than until the next warnings check
+        (``check_every`` steps): then each check falls where :meth:`step` makes it, and so does its error."""
+        from pneumanip.sim.periods import CALL_RAISED, LAYER_FAILED
+
+        layer = self.layer
+        layer._frame_for(every, self.qpos if layer.joint_mode else self.alen)
+        done, status, which = periods.run(n, every, row)
+        for _ in range(done):  # as step() counts, one period at a time (the same sums)
+            self._clock += every * self.dt
+            self._since_check += every
+        # a period that did not complete raised before step()'s checks (the completed ones had none due: the
+        # chunk ends at the next check, and at a MuJoCo reset, which completes its period)
+        if status == LAYER_FAILED:  # the layer stopped: its error, as steps_with_mujoco raises it
+            try:
+                layer._check(lambda i: float(self.data.time))
+            except SimulationDiverged as exc:
+                return done, exc
+        if status == CALL_RAISED:  # as NativeCall raises it
+            return done, RuntimeError(f"{periods.functions[which].__name__} raised an exception inside its compiled "
+                                      "code (numba printed it above)")
+        if done and (self._since_check >= self.check_every or self.time < self._clock - 0.5 * self.dt):
+            try:
+                self.check_warnings()
+            except SimulationDiverged as exc:
+                return done - 1, exc
+        return done, None
+
+    def warnings(self) -> np.ndarray:
+        """``(nsim, nfatal)`` counts of the MuJoCo warnings that invalidate a run."""
+        if self.batch is None:  # MjData's warning counts as a live array (5 us less than reading each)
+            return self.data.warning.number[_FATAL_INDEX][None]
+        return self.batch.warning[:, _FATAL_INDEX, 1]  # (lastinfo, number)
+
+    def check_warnings(self) -> None:
+        """Raise :class:`SimulationDiverged` if MuJoCo warned since the last check."""
+        self._since_check = 0
+        now = self.warnings()
+        new = now > self._nwarn
+        if new.any():
+            i, k = np.argwhere(new)[0]
+            self._nwarn = now.copy()
+            raise SimulationDiverged(
+                f"simulation {i}: MuJoCo warning {_FATAL[k].name} by t = {self._clock:.4f} s (MuJoCo reset it)",
+                time=self._clock, sim=int(i), what=_FATAL[k].name,
+            )
