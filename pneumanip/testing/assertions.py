@@ -34,12 +34,16 @@ class RequirementFailed(PneumanipError, AssertionError):
       invocation: the :class:`Invocation` of the run at fault (for a sweep: its worst run).
       axis: the axis asserted on.
       result: the run's ``RunResult`` (None for a sweep's run).
+      band: the settling band asserted, SI (m or rad); None: the axis' own.
+      sim: the simulation of ``result`` at fault.
       sweep_path: the sweep's results file (None for a run, or a sweep given as a list of records).
     """
 
-    def __init__(self, message: str, *, invocation: Invocation, axis: str, result=None, sweep_path=None):
+    def __init__(self, message: str, *, invocation: Invocation, axis: str, result=None, band: float | None = None,
+                 sim: int = 0, sweep_path=None):
         super().__init__(message)
-        self.invocation, self.axis, self.result, self.sweep_path = invocation, axis, result, sweep_path
+        self.invocation, self.axis, self.result, self.band, self.sim = invocation, axis, result, band, sim
+        self.sweep_path = sweep_path
 
 
 def assert_settles(result, axis: str, *, band=None, within=None, overshoot=None, sim: int = 0) -> None:
@@ -105,7 +109,7 @@ def assert_settles(result, axis: str, *, band=None, within=None, overshoot=None,
             f"{result.duration_s:.3f} s simulated): {'; '.join(failed)}")
     body = "\n".join(f"  {label:14s} {value:>12s}  {note}".rstrip() for label, value, note in rows)
     raise RequirementFailed(f"{head}\n{body}\n  reproduce: {inv.command()}", invocation=inv, axis=axis,
-                            result=result)
+                            result=result, band=band_si, sim=sim)
 
 
 def _measure(f: str, result, sim: int, k: int, band: float):

@@ -171,8 +171,9 @@ def fmt(value: float | None, unit: str) -> str:
     return f"{value:.3f} {unit}".rstrip()
 
 
-def quantity(f: str, name: str, value, dimension: str, *, positive: bool = True) -> float:
-    """``value`` (text with units, or an SI number) as SI, checked to be ``dimension`` and positive (or >= 0)."""
+def quantity(f: str, name: str, value, dimension: str, *, positive: bool = True, signed: bool = False) -> float:
+    """``value`` (text with units, or an SI number) as SI, checked to be ``dimension`` and positive (or >= 0, or,
+    ``signed``, any finite value)."""
     from pneumanip.units import parse_value
 
     if isinstance(value, str):
@@ -182,7 +183,7 @@ def quantity(f: str, name: str, value, dimension: str, *, positive: bool = True)
     else:
         raise ArgumentTypeError(f"{f}(): {name} must be a value with a unit (e.g. '0.3mm', '0.5s') or an SI number, "
                                 f"got {type(value).__name__}")
-    if not math.isfinite(si) or si < 0 or (positive and si == 0):
+    if not math.isfinite(si) or (not signed and (si < 0 or (positive and si == 0))):
         raise ConfigError(f"{f}(): {name} must be {'positive' if positive else 'at least 0'}, got {value!r}")
     return si
 
