@@ -63,6 +63,7 @@ def assert_settles(result, axis: str, *, band=None, within=None, overshoot=None,
       RequirementFailed: the run did not settle into the band, settled later, overshot more, or diverged.
       ConfigError: an unknown axis, a value of the wrong quantity or sign, a band the run cannot measure.
     """
+    __tracebackhide__ = True  # pytest shows the test's line, not this function's
     f = "assert_settles"
     if not all(hasattr(result, n) for n in ("axes", "metrics", "target", "error")):
         raise ArgumentTypeError(f"{f}(): result must be a RunResult (from pneumanip.episode.run or the "
@@ -206,6 +207,7 @@ def assert_sweep(results, metric: str, *, percentile: float, below, allow_unsett
     from pneumanip.sweep import METRICS
     from pneumanip.units import axis_dimension
 
+    __tracebackhide__ = True
     f = "assert_sweep"
     data = sweep_data(f, results, scene)
     ok = [r for r in data.records if not r.get("failed")]
@@ -243,8 +245,8 @@ def assert_sweep(results, metric: str, *, percentile: float, below, allow_unsett
         wrong.append(f"{len(failed)} of {len(data.records)} runs failed (allowed {allow_failed})")
     if not wrong:
         return
-    worst = (failed[0] if len(failed) > allow_failed and not ok else
-             unsettled[0] if unsettled else ok[int(np.argmax(values))] if ok else failed[0])
+    worst = (failed[0] if not ok or (len(failed) > allow_failed and value < limit) else
+             unsettled[0] if unsettled and name == "settling_time_s" else ok[int(np.argmax(values))])
     raise _sweep_failure(data, metric, axis, unit, shown, values, limit, worst, wrong, len(failed), len(unsettled))
 
 
