@@ -16,6 +16,7 @@ Layers, bottom up (:data:`LAYERS` is the one list of them)::
     sweep, gym                              many runs and their files; one axis as a Gymnasium environment
     identification, analysis, plots         fits, searches, sensitivity, state space, figures
     cli, __main__, pneumanip (its face)     the command line; the package's front door
+    testing                                 assertions and the pytest plugin for users' own suites
 
 Every import counts: at module level or inside a function, ``importlib.import_module`` of a literal, and
 the names a package's face hands on lazily (its ``_FACE``).
@@ -42,6 +43,7 @@ LAYERS = [
     {"sweep", "sweep.*", "gym"},
     {"identification", "identification.*", "analysis", "analysis.*", "plots", "plots.*"},
     {"cli", "cli.*", "__main__", ""},
+    {"testing", "testing.*"},
 ]
 
 

@@ -103,7 +103,7 @@ def test_a_run_from_run_itself_names_what_it_knows():
     """A RunResult made by ``pneumanip.episode.run`` keeps no overrides: the command says so, and the positions
     that differ from the scene's task are flags."""
     from pneumanip.episode import run
-    from pneumanip.registry import get_scene
+    from pneumanip.scenes import get_scene
 
     result = run(get_scene("gantry"), controller="two-phase", duration_s=0.2, targets={"x": 0.3})
     with pytest.raises(RequirementFailed) as info:

@@ -30,9 +30,9 @@ def _loaded():
     import matplotlib.backends.backend_agg
 
     import pneumanip.cli  # noqa: F401
+    import pneumanip.episode.trace  # noqa: F401
     import pneumanip.plots  # noqa: F401
     import pneumanip.sweep  # noqa: F401
-    import pneumanip.trace  # noqa: F401
     from pneumanip.testing.plugin import run_scene
 
     for controller in ("trajectory", "two-phase"):

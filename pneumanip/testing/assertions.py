@@ -75,7 +75,7 @@ def assert_settles(result, axis: str, *, band=None, within=None, overshoot=None,
         raise ConfigError(f"{f}(): sim must be an integer in [0, {nsim}), got {sim!r}")
     k = names.index(axis)
     unit = result.axes[k].unit
-    from pneumanip.units import axis_dimension
+    from pneumanip.params.units import axis_dimension
 
     dim = axis_dimension(unit)
     m = result.metrics[axis][sim]
@@ -119,7 +119,7 @@ def _measure(f: str, result, sim: int, k: int, band: float):
         measured = result.metrics[result.axes[k].name][sim].settling_band
         raise ConfigError(f"{f}(): band {band!r} is not the band the run measured ({measured!r}) and the run kept no "
                           "trajectory to measure another on; run it with trajectory=True, or bands={axis: band}")
-    from pneumanip.metrics import move_metrics
+    from pneumanip.episode.metrics import move_metrics
 
     return move_metrics(result.t, result.position[:, sim, k], float(result.target[sim, k]), band)
 
@@ -168,7 +168,7 @@ def sweep_data(f: str, results, scene=None) -> SweepRun:
         meta = pq.read_schema(path).metadata or {}
         header = json.loads(meta[b"pneumanip_results"]) if b"pneumanip_results" in meta else None
     else:
-        from pneumanip.sweep import read_results
+        from pneumanip.sweep.results import read_results
 
         header = read_results(str(path))[0]
     if scene is None and header is not None:
@@ -204,8 +204,8 @@ def assert_sweep(results, metric: str, *, percentile: float, below, allow_unsett
     """
     import numpy as np
 
-    from pneumanip.sweep import METRICS
-    from pneumanip.units import axis_dimension
+    from pneumanip.params.units import axis_dimension
+    from pneumanip.sweep.summary import METRICS
 
     __tracebackhide__ = True
     f = "assert_sweep"
@@ -251,7 +251,7 @@ def assert_sweep(results, metric: str, *, percentile: float, below, allow_unsett
 
 
 def _dimension_of(text: str) -> str | None:
-    from pneumanip.units import DIMENSIONS
+    from pneumanip.params.units import DIMENSIONS
 
     word = text.strip().lstrip("0123456789.+-eE ").lower()
     return next((d for d, units in DIMENSIONS.items() if word in units), None)
@@ -271,7 +271,7 @@ def _sweep_failure(data: SweepRun, metric, axis, unit, shown, values, limit, wor
     """The :class:`RequirementFailed` of a sweep: its figures and the worst run's, with the command reproducing it."""
     import numpy as np
 
-    from pneumanip.units import field_dimension, format_value
+    from pneumanip.params.units import field_dimension, format_value
 
     h = data.header or {}
     stats = ", ".join(f"p{q} {fmt(_percentile(values, q), shown)}" for q in (50, 95, 99)) if len(values) else "-"

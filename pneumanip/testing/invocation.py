@@ -40,7 +40,7 @@ class Invocation:
 
     def argv(self) -> tuple[list[str] | None, str]:
         """The ``pneumanip run`` arguments that reproduce the run, and "" ; or None and why there are none."""
-        from pneumanip.units import axis_dimension, field_dimension
+        from pneumanip.params.units import axis_dimension, field_dimension
 
         scene = scene_argument(self.scene)
         if scene is None:
@@ -87,7 +87,7 @@ def scene_argument(scene) -> str | None:
     path = getattr(scene, "path", None)
     if isinstance(path, Path) and path.suffix == ".toml":
         return scene_argument(str(path))
-    from pneumanip.registry import get_scene, scene_names
+    from pneumanip.scenes import get_scene, scene_names
 
     name = getattr(scene, "name", None)
     if name in scene_names() and type(get_scene(name)) is type(scene):
@@ -97,7 +97,7 @@ def scene_argument(scene) -> str | None:
 
 def cli_value(value: float, dimension: str) -> str:
     """``value`` (SI) as the command line reads it back exactly: ``"125mm"``, ``"1.5s"``, else the bare SI number."""
-    from pneumanip.units import format_value, parse_value
+    from pneumanip.params.units import format_value, parse_value
 
     text = format_value(float(value), dimension)
     try:
@@ -119,7 +119,7 @@ def axis_units(scene) -> dict:
 
 def resolve_scene(scene):
     """The Scene of ``scene``: a registered name or a ``.toml`` scene file (str or path), or a Scene itself."""
-    from pneumanip.registry import get_scene
+    from pneumanip.scenes import get_scene
 
     if isinstance(scene, (str, os.PathLike)):
         return get_scene(os.fspath(scene))
@@ -174,7 +174,7 @@ def fmt(value: float | None, unit: str) -> str:
 def quantity(f: str, name: str, value, dimension: str, *, positive: bool = True, signed: bool = False) -> float:
     """``value`` (text with units, or an SI number) as SI, checked to be ``dimension`` and positive (or >= 0, or,
     ``signed``, any finite value)."""
-    from pneumanip.units import parse_value
+    from pneumanip.params.units import parse_value
 
     if isinstance(value, str):
         si = parse_value(value, what=f"{f}(): {name}", dimension=dimension)

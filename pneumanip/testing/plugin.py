@@ -131,8 +131,8 @@ def run_scene(scene, *, duration_s=None, starts: dict | None = None, targets: di
       ``pneumanip.episode.run``'s ``RunResult``.
     """
     from pneumanip.episode import run
+    from pneumanip.params.units import axis_dimension
     from pneumanip.testing.invocation import Invocation, quantity, remember, resolve_scene
-    from pneumanip.units import axis_dimension
 
     f = "pneumanip_run"
     obj = resolve_scene(scene)
@@ -164,10 +164,10 @@ def run_sweep(scene, *, n: int, vary: dict | None = None, seed: int = 0, control
     Returns:
       A :class:`~pneumanip.testing.SweepRun`.
     """
-    from pneumanip import sweep as sw
+    from pneumanip.params.units import field_dimension
+    from pneumanip.sweep import runner as sw
     from pneumanip.testing.assertions import SweepRun
     from pneumanip.testing.invocation import cli_value, quantity, resolve_scene, scene_argument
-    from pneumanip.units import field_dimension
 
     f = "pneumanip_sweep"
     obj = resolve_scene(scene)
@@ -194,8 +194,8 @@ def run_sweep(scene, *, n: int, vary: dict | None = None, seed: int = 0, control
 
 
 def _args(d, path: str) -> str:
+    from pneumanip.params.units import field_dimension
     from pneumanip.testing.invocation import cli_value
-    from pneumanip.units import field_dimension
 
     sep = "," if d.kind == "choice" else ":"
     return sep.join(cli_value(v, field_dimension(path)) for v in d.args)
