@@ -49,16 +49,15 @@ def main(argv=None) -> int:
     if not args.no_extras:
         head += ["flow_a_in_lpm", "flow_a_out_lpm", "supply_gauge_pa"]
         cols += [r["FlowExtrusion"], r["FlowContraction"], r["AirPressure"] * 1e5]
-    s = r["settings"]
+    s = {k: r["settings"].get(k, float("nan")) for k in rec.SETTINGS}
     try:
         with open(args.csv, "w") as f:
             f.write(f"# made by examples/dsnu-stand/convert.py from {Path(args.mat).name}: "
                     f"{rec.SOURCE}\n")
             f.write("# run: scene=dsnu-stand controller=replay seed=0 (a measured record, not a simulation)\n")
-            f.write(f"# settings: load {s.get('Settings.Load', float('nan')):g} kg, throttle valves "
-                    f"{s.get('ThrottleValve1', float('nan')):g} (B side) and {s.get('ThrottleValve2', float('nan')):g}"
-                    f" (A side), small dampers upper {s.get('SmallDamper_upper', float('nan')):g} bottom "
-                    f"{s.get('SmallDamper_bottom', float('nan')):g}, fault code {s.get('FaultCode', float('nan')):.0f}\n")
+            f.write(f"# settings: load {s['Settings.Load']:g} kg, throttle valves {s['ThrottleValve1']:g} "
+                    f"(B side) and {s['ThrottleValve2']:g} (A side), small dampers upper "
+                    f"{s['SmallDamper_upper']:g} bottom {s['SmallDamper_bottom']:g}, fault code {s['FaultCode']:.0f}\n")
             f.write("# axis x: unit=m drive=x band=0.0003\n")
             f.write(",".join(head) + "\n")
             for i in range(r["t"].size):

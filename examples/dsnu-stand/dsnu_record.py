@@ -32,7 +32,7 @@ def fail(msg: str) -> None:
 
 
 def data_dir(arg: str | None = None) -> Path:
-    """The folder holding data11_1_{1,2,3}.mat: ``arg``, else ``$PNEUMANIP_DSNU_DATA``; exits with one line if absent."""
+    """The folder holding data11_1_{1,2,3}.mat: ``arg``, else ``$PNEUMANIP_DSNU_DATA``; one line and exit if absent."""
     d = arg or os.environ.get(ENV)
     if not d:
         fail(f"no data folder: pass it or set {ENV} to the folder holding data11_1_1.mat "
