@@ -1,9 +1,9 @@
 """Speed of pneumanip against bare MuJoCo of the same model, side by side in one process (``make bench``).
 
-The rows of issue 17, each over ``--repeat`` rounds (a range, since the machine is shared):
+The rows of docs/performance.md, each over ``--repeat`` rounds (a range, since the machine is shared):
 
 1. single axis (bench.xml), one simulation at 1 ms: ``Simulation.step`` (layer and ``mj_step`` in
-   one compiled loop) against a Python loop of bare ``mujoco.mj_step`` (how the issue measured it), and
+   one compiled loop) against a Python loop of bare ``mujoco.mj_step`` (the usual way of timing MuJoCo from Python), and
    against MuJoCo's own loop in C (``mj_step(..., nstep=)``: no Python per step on either side), also
    with the friction loss the layer writes;
 2. the gantry scene's model, batches of N = 1, 64, 1024: simulation-steps/s of bare ``Batch.step()``

@@ -1,5 +1,5 @@
 #!/bin/sh
-# First run after a wheel install, read-only, against warm runs (issue 17). Needs root (a read-only bind mount).
+# First run after a wheel install, read-only, against warm runs. Needs root (a read-only bind mount).
 # Usage: benchmarks/first_run.sh [PYTHON]   (PYTHON: an interpreter with pneumanip's dependencies; default python3)
 # The wheel (built in this environment, so it ships the kernels compiled ahead: hatch_build.py) goes into a fresh venv whose only other site directory is PYTHON's (a .pth line), its package
 # directory is mounted read-only, and numba then caches in the user cache dir ($XDG_CACHE_HOME/numba), emptied first.

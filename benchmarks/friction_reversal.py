@@ -1,6 +1,6 @@
 """Friction at reversals: does MuJoCo's friction constraint ever push along the motion?
 
-The issue's open-loop move of the gantry's X drive (46 kg): full towards A for 0.3 s, closed,
+The reversing open-loop move of the gantry's X drive (46 kg): full towards A for 0.3 s, closed,
 half towards B for 0.4 s, closed, 2 s in all. Prints the largest power the friction constraint
 delivers to the carriage (qfrc_constraint x qvel > 0 is friction pushing the motion) and how
 long it did so, and the final position, at several MuJoCo steps.

@@ -1,6 +1,6 @@
 """Step accuracy of the pneumatic layer: a reversing move against the converged solution, and its error budget.
 
-The issue's open-loop move of the gantry's X drive (46 kg on the Origa P210, the default valve with
+The reversing open-loop move of the gantry's X drive (46 kg on the Origa P210, the default valve with
 its dither, hysteresis and leakage, the default 1 m lines and heat-exchanging chambers, nominal
 friction): full towards A for 0.3 s, closed, half towards B (700 mA) for 0.4 s, closed, 2 s in
 all, from x = 0.6 m. The reference is tests/reversing_move.py's oracle, the same axis written out

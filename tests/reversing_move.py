@@ -1,6 +1,6 @@
 """The reversing open-loop move of the gantry's X drive, run by the simulator and by an oracle.
 
-The issue's move (46 kg on the Origa P210, the default valve with its dither, hysteresis and
+The reversing move (46 kg on the Origa P210, the default valve with its dither, hysteresis and
 leakage, the default 1 m lines and heat-exchanging chambers, nominal friction): full towards A for
 0.3 s, closed, half towards B (700 mA) for 0.4 s, closed, 2 s in all, from x = 0.6 m, sampled on a
 1 ms grid. :func:`simulate` runs it through :class:`~pneumanip.sim.simulation.Simulation`; :func:`oracle` is the

@@ -1,8 +1,8 @@
 """Every benchmark script still runs: each with small arguments, in a process of its own, to its last line.
 
 The benchmarks' figures are not asserted (speed is measured in benchmarks/, never in tests); what is tested
-is that a script the README points to does not break unseen (bench_closed_loop.py did, for a session, when
-AxisIO gained its noise counter's cell). Oracle: the script's exit status and the result it prints or writes.
+is that a script the docs point to does not break unseen (a change to AxisIO, say, that a benchmark's own
+controller loop depends on). Oracle: the script's exit status and the result it prints or writes.
 """
 
 import json

@@ -86,7 +86,7 @@ def test_servo_within_the_seed_band_and_not_slower_than_two_phase(start, target)
 
 
 def test_servo_is_robust_to_payload_supply_and_friction():
-    """Payload 23-60 kg, supply 5-7 bar, friction x0.5-1.5 (the issue's ranges), six seeds, in one batch."""
+    """Payload 23-60 kg, supply 5-7 bar, friction x0.5-1.5 (the scene's variations), six seeds, in one batch."""
     vary = {"payload_kg": np.array([23.0, 60.0, 46.0, 23.0, 60.0, 46.0]),
             "drives.x.supply_gauge_pa": np.array([5e5, 7e5, 6e5, 7e5, 5e5, 6e5]),
             "friction_scale": np.array([0.5, 1.5, 1.0, 1.5, 0.5, 1.0])}

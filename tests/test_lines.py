@@ -170,10 +170,10 @@ def test_a_long_laminar_tube_is_hagen_poiseuille():
 
 
 def test_the_4mm_1m_line_against_a_nozzle():
-    """The issue's estimate, 0.43-0.47 of a nozzle, is Fanno at the old fixed f = 0.025; at the line's own Re.
+    """A Fanno estimate at a fixed f = 0.025 gives 0.43-0.47 of a nozzle; at the line's own Re it passes more.
 
     At the line's own Reynolds number (1.9e5) Blasius gives f = 0.0151, and the line passes 0.527 of an
-    ideal nozzle of its bore with the default fittings (K 0.5), 0.549 without: above the issue's band.
+    ideal nozzle of its bore with the default fittings (K 0.5), 0.549 without: above the fixed-f band.
     The reference point computed by hand (4 mm x 1 m, 7 bar abs, 293 K, no fittings): C 1.37 dm^3/(s bar),
     b 0.29.
     """

@@ -30,8 +30,8 @@ def reversing():
 
 @pytest.mark.slow
 def test_reversing_move_at_1_ms_is_within_50_um_and_1_kpa_of_the_converged_solution(reversing):
-    """The issue's move, default valve, lines and friction: measured 0.0065 mm and 0.030 kPa at 1 ms
-    (the scheme of before: 0.49 mm and 0.65 kPa), the position second order in the step (0.0015 mm
+    """The reversing move, default valve, lines and friction: measured 0.0065 mm and 0.030 kPa at 1 ms,
+    the position second order in the step (0.0015 mm
     at 0.5 ms); the pressure's last 30 Pa fall only 2.3x at half the step with the Fanno lines (4.9x
     with the lumped ones), a first-order remainder far below the 1 kPa target."""
     drive, ref = reversing

@@ -1,6 +1,6 @@
-"""The trajectory controller on the gantry's X axis, against issue 14's targets.
+"""The trajectory controller on the gantry's X axis, against its specification.
 
-Oracle: the specification (issue 14) measured with :mod:`pneumanip.episode.metrics` on the current
+Oracle: the specification measured with :mod:`pneumanip.episode.metrics` on the current
 plant: the seed's 125 mm move settled to 0.3 mm in at most 0.5 s (nominal); on every move of
 the gantry README table at most 1 mm overshoot and 0.05 mm steady-state error; with payload
 23-60 kg and supply 5-7 bar the 125 mm move settled in at most 0.8 s; air no more than the
@@ -162,12 +162,12 @@ def _monte_carlo(n):
 
 
 def test_monte_carlo_with_friction_p95_within_0_05mm_and_none_unsettled():
-    """The issue's Monte Carlo target on 64 runs of the scene's own variations (payload 23-60 kg,
+    """The Monte Carlo target on 64 runs of the scene's own variations (payload 23-60 kg,
     supply 5-7 bar, friction x0.5-1.5; one batch): measured p95 0.027 mm, max 0.029 mm, none unsettled.
-    The issue's 1000 runs are not in the suite (about 3 min on 2 cores, and slow tests run in `make test`):
+    The full 1000 runs are not in the suite (about 3 min on 2 cores, and slow tests run in `make test`):
     `pneumanip sweep gantry --controller trajectory --n 1000` measured p95 0.028 mm, max 0.077 mm, none
-    unsettled, settling p95 0.72 s, max 0.87 s (issue 14, before the controller measured the friction
-    it meets: p95 0.164 mm, 10 unsettled)."""
+    unsettled, settling p95 0.72 s, max 0.87 s (without the controller's measurement of the friction it
+    meets: p95 0.164 mm, 10 unsettled)."""
     e, unsettled = _monte_carlo(64)
     assert np.percentile(e, 95) <= 0.05e-3 and unsettled == 0, (np.percentile(e, 95), unsettled)
 

@@ -6,7 +6,7 @@ along-stroke variation (seeded). The task: the scene's 30 degree move from home.
 ``NSIM`` seeds in one batch (friction scale and map, pressure-sensor noise differ), and every
 seed must meet the figure.
 
-Oracles: the design's own closed-loop pole (decay rate), the issue's specification (settling in
+Oracles: the design's own closed-loop pole (decay rate), the scene's specification (settling in
 the 2 % band within 1 s, 0.1 degree at rest), scipy's Riccati solver (gains), closed forms of the
 chamber and arm physics (linearisation) and the pneumatic layer's own integration (flow law).
 """
@@ -38,8 +38,8 @@ from pneumanip.sim.simulation import Simulation
 
 SCENE = Tsiclon()
 NSIM = 6
-SETTLE_S = 1.0  # the issue: settled in the 2 % band within 1 s (the seed: "response time about 1 s")
-SSE_RAD = math.radians(0.1)  # the issue: 0.1 degree at rest
+SETTLE_S = 1.0  # the specification: settled in the 2 % band within 1 s (the seed: "response time about 1 s")
+SSE_RAD = math.radians(0.1)  # the specification: 0.1 degree at rest
 DECAY_RTOL = 0.2
 
 NOMINAL = ("lqr", NOMINAL_PAYLOAD_KG)
