@@ -3,14 +3,14 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench screenshots clean
+.PHONY: demo test bench docs screenshots clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
 
 $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -e '.[test,cluster,plot,data]'
+	$(BIN)/pip install -q -e '.[test,cluster,plot,data,docs]'
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -23,6 +23,11 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_layer.py --sweep --json bench.json
 	$(BIN)/python benchmarks/bench_floor.py
 
+# the docs as a site, into site/; warnings fail the build
+docs: $(STAMP)
+	$(BIN)/pip install -q -e '.[docs]'
+	$(BIN)/mkdocs build --strict
+
 # the README's pictures: rerun's viewer headless (needs a Vulkan driver: apt-get install mesa-vulkan-drivers)
 # and pneumanip.plots
 screenshots: $(STAMP)
@@ -30,4 +35,4 @@ screenshots: $(STAMP)
 	$(BIN)/python docs/make_recording_plot.py
 
 clean:
-	rm -rf $(VENV) *.rrd .pytest_cache bench.json
+	rm -rf $(VENV) *.rrd .pytest_cache bench.json site

@@ -2,7 +2,10 @@
 README's quickstart runs as written, its links lead to pages that exist, and the site builds without warnings."""
 
 import dataclasses
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -52,3 +55,16 @@ def test_the_readme_quickstart_runs_as_written():
     exec(code, space)
     m = space["m"]
     assert m.settling_time_s is not None and m.steady_state_error < 0.3e-3
+
+
+def test_the_site_builds_without_warnings(tmp_path):
+    """``mkdocs build --strict`` (what ``make docs`` runs): every nav page exists, every link and anchor
+    resolves, and the API pages' docstrings parse."""
+    pytest.importorskip("mkdocs", reason="mkdocs is not installed: pip install -e '.[docs]'")
+    pytest.importorskip("material", reason="mkdocs-material is not installed: pip install -e '.[docs]'")
+    pytest.importorskip("mkdocstrings_handlers.python",
+                        reason="mkdocstrings-python is not installed: pip install -e '.[docs]'")
+    out = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
+                         cwd=ROOT, capture_output=True, text=True, env={**os.environ, "NO_MKDOCS_2_WARNING": "1"})
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "site" / "api" / "episode" / "index.html").read_text().count("RunResult") > 0
