@@ -32,6 +32,10 @@ class SimulationDiverged(PneumanipError, RuntimeError):
         self.what = what
 
 
+class FitFailed(PneumanipError, RuntimeError):
+    """An identification could not be made: the starting model cannot replay the record, or the search failed."""
+
+
 class OutputError(PneumanipError, OSError):
     """An output (a recording, a trace, a results file) could not be written: disk full, a size limit,
     a device that refuses writes. The message names the output and the reason."""

@@ -127,6 +127,26 @@ def test_identify_writes_parameters_that_run_takes(tmp_path, capsys):
     capsys.readouterr()
 
 
+def test_a_record_of_the_axis_at_rest_determines_no_friction_and_says_so(tmp_path, capsys):
+    """Held closed at rest for 50 ms, the record cannot tell the seals' friction or the moved mass: the
+    Jacobian is blind to them (a stuck carriage moves for no friction), so their error is no number and
+    the fit file leaves them to the scene."""
+    cmd = tmp_path / "c.csv"
+    v = SCENE.tree()["drives"]["x"].valve
+    cmd.write_text(f"t_s,x\n0,{int(v.code(v.null_ma))}\n")
+    path = record(tmp_path, "rest", hidden={}, controller="replay", starts={"x": 0.5}, duration_s=0.05,
+                  overrides={"replay.commands": str(cmd)})
+    out = tmp_path / "fit.json"
+    fit = ["--fit", "drives.x.friction.static_n", "--fit", "drives.x.friction.coulomb_n", "--fit", "payload_kg"]
+    assert main(["identify", "gantry", "--data", path, *fit, "--out", str(out), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    for p in ("drives.x.friction.static_n", "drives.x.friction.coulomb_n", "payload_kg"):
+        assert p in rep["undetermined"], (p, rep["params"][p])
+        std = rep["params"][p]["std"]
+        assert std is None or std > 0.1 * abs(rep["params"][p]["value"]), (p, rep["params"][p])
+    assert json.load(open(out))["parameters"] == {}
+
+
 def _bad(tmp_path, text):
     p = tmp_path / "d.csv"
     p.write_text(text)

@@ -1,6 +1,7 @@
 """``pneumanip excite`` and ``pneumanip identify``: an identification run for a real axis."""
 
 import json
+import math
 import os
 import sys
 
@@ -58,8 +59,10 @@ def cmd_identify(args) -> int:
     fit = identify(scene, data, args.fit or None, overrides=overrides)
     out = fit.as_dict()
     if args.out:
-        doc = {"parameters": {p: out["params"][p]["value"] for p in fit.paths}, "report": out,
-               "made_by": provenance(args)}
+        # what the record does not determine (unseen, at a bound, an error above 10 %) keeps the scene's value
+        doc = {"parameters": {p: out["params"][p]["value"] for p in fit.paths
+                              if out["params"][p]["std"] is not None and p not in fit.undetermined},
+               "report": out, "made_by": provenance(args)}
         tmp = f"{args.out}.tmp{os.getpid()}"
         with open(tmp, "w") as f:
             json.dump(doc, f, indent=1)
@@ -79,12 +82,20 @@ def cmd_identify(args) -> int:
           f"{fit.wall_s:.1f} s")
     print(f"{'parameter':45s} {'value':>12s} {'std':>10s} {'initial':>12s}")
     for p, v, s, i in zip(fit.paths, fit.value, fit.std, fit.initial, strict=True):
-        print(f"{p:45s} {v:12.5g} {s:10.2g} {i:12.5g}")
+        sd = f"{s:10.2g}" if math.isfinite(s) else f"{'unseen' if p in fit.unseen else 'at bound':>10s}"
+        print(f"{p:45s} {v:12.5g} {sd} {i:12.5g}")
     rp = "-" if fit.rms_pressure_pa is None else f"{fit.rms_pressure_pa / 1e3:.2f} kPa"
     print(f"residual RMS: position {fit.rms_position_m * 1e3:.3f} mm (initial model "
           f"{fit.rms_position_initial_m * 1e3:.3f} mm), pressures {rp}")
+    print(f"standard errors widened over the residuals' correlation length: {fit.correlation_samples} samples")
     for a, b in fit.unidentifiable:
         print(f"cannot tell apart (correlation > 0.95): {a} and {b}")
+    for p in fit.undetermined:
+        why = "the record does not see it" if p in fit.unseen else "at a bound" if p in fit.at_bound else \
+            "its error is above 10 %"
+        print(f"not determined by the record: {p} ({why}; not written to --out)")
+    for p, side in fit.at_bound.items():
+        print(f"at its {side} bound: {p} (a limit, not an estimate)")
     if args.out:
         print(f"parameters: {args.out} (use: --params {args.out})")
     return EXIT_OK

@@ -15,8 +15,11 @@ all its columns are the simulations of one MuJoCo batch, so an iteration costs o
 layer, outside the MjModel, so it would not see them). Parameters are fitted as
 ``log(p / p_initial)`` (positive, scale-free); a Coulomb force fitted with its breakaway as
 their ratio through a logistic, so Coulomb never exceeds breakaway. Standard errors come from
-the Jacobian at the optimum (``s^2 (J'J)^-1``, ``s^2`` the residual variance), and pairs of
-parameters correlated above 0.95 are named: the data cannot tell them apart.
+the Jacobian and the residuals at the optimum, widened over the residuals' correlation length
+(:func:`~pneumanip.identification.uncertainty.covariance`): a real record never fits exactly, and
+what the model cannot fit is correlated in time. A parameter the record does not see, or one the
+fit pushed to the edge of its range, has no standard error (inf) and is named; pairs of
+parameters correlated above 0.95 are named too: the data cannot tell them apart.
 
 The fitted model is deterministic: the per-run friction draw (``run_scale_sigma``,
 ``map_amplitude``) is off, so the mean friction is what is fitted.
@@ -33,13 +36,21 @@ from scipy.optimize import least_squares
 from pneumanip.actuators.air import P_ATM
 from pneumanip.controllers.replay import check_commands
 from pneumanip.episode.loop import run
-from pneumanip.errors import ConfigError
+from pneumanip.errors import ConfigError, FitFailed
+from pneumanip.identification.uncertainty import covariance
 from pneumanip.params.config import get_path
 from pneumanip.scenes.base import Scene
 
 CORRELATED = 0.95
 UNDETERMINED = 0.1
 """A parameter whose standard error exceeds this fraction of its value is reported as undetermined."""
+UNSEEN = 0.1
+"""A parameter with a component above this in a direction the Jacobian does not see is reported as unseen."""
+AT_BOUND = 1e-3
+"""A positive parameter fitted below this fraction of its initial value (a Coulomb fraction of breakaway
+within this of 0 or 1) has run into its bound."""
+REJECTED = 1e6
+"""The weighted residual of every sample of a trial the model cannot run (out of range, diverged)."""
 STEP = 1e-2
 """Forward-difference step in theta: 1 % of a parameter (stick-slip makes smaller steps noisy)."""
 P_SCALE = 1e3
@@ -133,6 +144,18 @@ class _Codec:
                 th[k] = math.log(v / self.p0[k])
         return th
 
+    def at_bound(self, th: np.ndarray) -> np.ndarray:
+        """``(npar,)`` ``"lower"``/``"upper"`` where ``th`` has run into the edge of its parameter's range (a
+        positive one within :data:`AT_BOUND` of zero, a Coulomb fraction within it of 0 or 1), else ``""``."""
+        out = np.full(th.size, "", dtype=object)
+        for k, v in enumerate(th):
+            if k in self.ratio:
+                f = 1.0 / (1.0 + math.exp(-v))
+                out[k] = "lower" if f < AT_BOUND else "upper" if f > 1.0 - AT_BOUND else ""
+            elif k not in self.lin and v < math.log(AT_BOUND):
+                out[k] = "lower"
+        return out
+
     def decode(self, th: np.ndarray) -> np.ndarray:
         th = np.atleast_2d(th)
         out = np.empty_like(th)
@@ -163,15 +186,23 @@ class Fit:
     correlation: np.ndarray
     evaluations: int
     wall_s: float
+    at_bound: dict = dataclasses.field(default_factory=dict)
+    """Parameter -> ``"lower"`` or ``"upper"``: the fit ran into the edge of its range there; its value is a
+    limit, not an estimate, and its ``std`` is inf."""
+    unseen: list = dataclasses.field(default_factory=list)
+    """Parameters the record does not determine at all (the Jacobian is blind to them); ``std`` inf."""
+    correlation_samples: int = 1
+    """The residuals' correlation length in samples, over which the standard errors are widened."""
     simulated: dict = dataclasses.field(default_factory=dict)
 
     def as_dict(self) -> dict:
         return {"scene": self.scene, "axis": self.axis, "n_samples": self.n_samples,
-                "params": {p: {"value": float(v), "std": float(s), "initial": float(i)}
+                "params": {p: {"value": float(v), "std": float(s) if math.isfinite(s) else None, "initial": float(i)}
                            for p, v, s, i in zip(self.paths, self.value, self.std, self.initial, strict=True)},
                 "rms": {"position_m": self.rms_position_m, "pressure_pa": self.rms_pressure_pa,
                         "position_initial_m": self.rms_position_initial_m},
                 "unidentifiable": self.unidentifiable, "undetermined": self.undetermined,
+                "at_bound": self.at_bound, "unseen": self.unseen, "correlation_samples": self.correlation_samples,
                 "evaluations": self.evaluations, "wall_s": self.wall_s}
 
 
@@ -219,13 +250,16 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         values = np.atleast_2d(values)
         n = values.shape[0]
         rec = _Pressures(drive, None if start is None else np.broadcast_to(start, (n, 2)))
-        r = run(scene, controller="replay", starts={data.axis: float(data.x[0])}, duration_s=duration, nsim=n,
-                seeds=np.zeros(n, np.int64), overrides=base, vary={p: values[:, k] for k, p in enumerate(paths)},
-                recorder=rec)
+        try:
+            r = run(scene, controller="replay", starts={data.axis: float(data.x[0])}, duration_s=duration, nsim=n,
+                    seeds=np.zeros(n, np.int64), overrides=base, vary={p: values[:, k] for k, p in enumerate(paths)},
+                    recorder=rec)
+        except ConfigError as exc:  # a trial value outside its parameter's range
+            raise _Rejected(str(exc)) from None
         evaluations[0] += n
         if r.error:
             at = dict(zip(paths, values[r.failed_sim], strict=True))
-            raise ConfigError(f"identify: the model diverged at {at}: {r.error}")
+            raise _Rejected(f"the model diverged at {at}: {r.error}")
         x = np.stack([np.interp(data.t, r.t, r.position[:, i, k_axis]) for i in range(n)])  # (n, nt)
         pr = np.empty((n, data.t.size, 2))
         for i in range(n):
@@ -248,31 +282,52 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         start = None if p_start is None else p_start + P_SCALE * th[:, npar:]
         return codec.decode(th[:, :npar]), start
 
+    edge: dict[int, str] = {}  # theta index -> "upper"/"lower": a difference step there left the valid range
+
     def fun(th):
         key = th.tobytes()
         if key not in cache:
-            x, p = simulate(*split(th))
+            try:
+                r = residual(*simulate(*split(th)))[0]
+            except _Rejected:  # a step the search must not take: costlier than any the model can run
+                r = np.full(nres, REJECTED)
             cache.clear()
-            cache[key] = residual(x, p)[0]
+            cache[key] = r
         return cache[key]
 
     def jac(th):
         r0 = fun(th)
-        thetas = th[None, :] + STEP * np.eye(len(th))
-        x, p = simulate(*split(thetas))
-        return (residual(x, p) - r0[None, :]).T / STEP
+        try:
+            x, p = simulate(*split(th[None, :] + STEP * np.eye(len(th))))
+            edge.clear()
+            return (residual(x, p) - r0[None, :]).T / STEP
+        except _Rejected:  # at the edge of a parameter's range: step the other way there, column by column
+            pass
+        edge.clear()
+        J = np.zeros((nres, len(th)))
+        for k in range(len(th)):
+            for sign in (1.0, -1.0):
+                try:
+                    J[:, k] = (residual(*simulate(*split(th + sign * STEP * np.eye(len(th))[k])))[0] - r0) / (
+                        sign * STEP)
+                    break
+                except _Rejected:
+                    edge[k] = "upper" if sign > 0 else "lower"
+        return J
 
     th0 = np.concatenate([codec.encode(initial), np.zeros(0 if p_start is None else 2)])
-    r_init = fun(th0)
+    try:
+        r_init = residual(*simulate(*split(th0)))[0]
+    except _Rejected as exc:
+        raise FitFailed(f"identify: the starting model cannot replay {data.path}: {exc}") from None
     sol = least_squares(fun, th0, jac=jac, method="trf", x_scale=1.0, max_nfev=max_evaluations, xtol=1e-6,
                         ftol=1e-8)
     th = sol.x
     values, start = split(th)
     value = values[0]
     J = jac(th)
-    dof = max(1, nres - th.size)
-    s2 = float(sol.fun @ sol.fun) / dof
-    cov_th = (s2 * np.linalg.pinv(J.T @ J))[:npar, :npar]  # marginal: the start pressures integrated out
+    cov_all, unseen, lag = covariance(J, sol.fun, data.t.size)
+    cov_th = cov_all[:npar, :npar]  # marginal: the start pressures integrated out
     D = np.empty((npar, npar))  # d value / d theta, numerically (no simulation)
     for k in range(npar):
         e = np.zeros(npar)
@@ -280,6 +335,14 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         D[:, k] = (codec.decode(th[:npar] + e)[0] - codec.decode(th[:npar] - e)[0]) / 2e-6
     cov = D @ cov_th @ D.T
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    bound = codec.at_bound(th[:npar])
+    for k, side in edge.items():
+        if k < npar and not bound[k]:
+            bound[k] = side
+    blind = np.zeros(npar, bool)
+    if unseen.size:  # a parameter in a direction the record does not see: no error bar can be given
+        blind = np.abs(unseen[:, :npar]).max(axis=0) > UNSEEN
+    std[blind | (bound != "")] = np.inf
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(std, std)
     pairs = [[paths[i], paths[j]] for i in range(len(paths)) for j in range(i + 1, len(paths))
@@ -293,9 +356,15 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
                unidentifiable=pairs, correlation=corr,
                undetermined=[p for p, v, sd in zip(paths, value, std, strict=True)
                              if sd > UNDETERMINED * abs(v)], evaluations=evaluations[0],
+               at_bound={p: b for p, b in zip(paths, bound, strict=True) if b},
+               unseen=[p for p, b in zip(paths, blind, strict=True) if b], correlation_samples=lag,
                wall_s=time.perf_counter() - wall0,
                simulated={"t": data.t, "x_fit": x_fit[0], "x_initial": x_ini[0], "p_fit": p_fit[0],
                           "p_initial": p_ini[0], "initial_residual": float(r_init @ r_init)})
+
+
+class _Rejected(Exception):
+    """A trial the model cannot run: a value outside its parameter's range, or a simulation that diverged."""
 
 
 def _start_pressures(data: Data) -> np.ndarray:

@@ -1,0 +1,43 @@
+"""Standard errors of a least-squares fit whose model cannot reproduce its record exactly."""
+
+import numpy as np
+
+
+def covariance(J: np.ndarray, r: np.ndarray, nt: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """The parameters' covariance from residuals a model cannot fit exactly: Newey and West's sandwich.
+
+    ``J`` ``(nres, nth)`` the weighted residuals' Jacobian and ``r`` ``(nres,)`` the residuals at the optimum,
+    ``nres = nt (1 + nchan)``: the position at the ``nt`` samples, then ``nchan`` pressures per sample. With
+    ``g_t`` the score of sample ``t`` (its rows of ``J`` times its residuals)::
+
+        cov = (J'J)^+ S (J'J)^+,   S = sum_{|l| <= L} (1 - |l| / (L + 1)) sum_t g_t g_{t+l}'
+
+    which is ``s^2 (J'J)^-1`` for white residuals and wider where they are correlated, as a model error makes
+    them. ``L`` (returned) is the residuals' correlation length: the first lag at which their autocorrelation,
+    channel by channel, falls to zero. Directions of ``theta`` the Jacobian does not see (singular values below
+    ``1e-9`` of the largest) are left out of the inverse and returned as ``unseen`` ``(nunseen, nth)``.
+    Source: W. K. Newey, K. D. West, Econometrica 55 (1987) 703-708.
+    """
+    nth = J.shape[1]
+    nchan = r.size // nt - 1
+    chans = [np.arange(nt)] + [nt + np.arange(nt) * nchan + c for c in range(nchan)]
+    lag = 1
+    for idx in chans:  # the correlation length: the first zero of each channel's autocorrelation
+        e = r[idx] - r[idx].mean()
+        f = np.fft.rfft(e, 2 * nt)
+        acf = np.fft.irfft(f * np.conj(f))[:nt]
+        if acf[0] > 0:
+            zero = np.nonzero(acf <= 0)[0]
+            lag = max(lag, int(zero[0]) if zero.size else nt // 2)
+    lag = min(lag, max(1, nt // 2))
+    g = np.zeros((nt, nth))
+    for idx in chans:
+        g += J[idx] * r[idx, None]
+    S = g.T @ g
+    for k in range(1, lag + 1):
+        G = g[k:].T @ g[:-k]
+        S += (1.0 - k / (lag + 1)) * (G + G.T)
+    U, sv, Vt = np.linalg.svd(J, full_matrices=False)
+    seen = sv > 1e-9 * sv[0] if sv.size and sv[0] > 0 else np.zeros(sv.size, bool)
+    inv = (Vt[seen].T / sv[seen] ** 2) @ Vt[seen]  # (J'J)^+ on the seen directions
+    return inv @ S @ inv, Vt[~seen], lag

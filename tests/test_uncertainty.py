@@ -1,0 +1,84 @@
+"""Standard errors of a fit whose residuals are correlated, as a model error makes them.
+
+Oracles: the spread of the least-squares estimates over many records of a linear model with AR(1)
+noise (a Monte Carlo, against which the white-noise formula is several times too narrow), and the
+white-noise formula itself where the noise is white.
+"""
+
+import numpy as np
+import pytest
+
+from pneumanip.identification.uncertainty import covariance
+
+
+def _fit(t, y, sigma):
+    """Weighted least squares of ``y = a + b t``: (theta, J, r) at the optimum, the position channel alone."""
+    J = np.stack([np.ones_like(t), t], axis=1) / sigma
+    theta, *_ = np.linalg.lstsq(J, y / sigma, rcond=None)
+    return theta, J, J @ theta - y / sigma
+
+
+def _ar1(rng, n, phi, scale):
+    e = rng.normal(0.0, scale * np.sqrt(1 - phi**2), n)
+    out = np.empty(n)
+    out[0] = rng.normal(0.0, scale)
+    for k in range(1, n):
+        out[k] = phi * out[k - 1] + e[k]
+    return out
+
+
+def test_correlated_residuals_widen_the_errors_to_the_estimates_true_spread():
+    rng = np.random.default_rng(7)
+    n, phi = 2000, 0.98  # a correlation time of about 50 samples
+    t = np.linspace(0.0, 1.0, n)
+    slopes, reported, white = [], [], []
+    for _ in range(300):
+        y = 1.0 + 2.0 * t + _ar1(rng, n, phi, 0.1)
+        theta, J, r = _fit(t, y, 0.1)
+        cov, unseen, lag = covariance(J, r, n)
+        slopes.append(theta[1])
+        reported.append(np.sqrt(cov[1, 1]))
+        s2 = r @ r / (n - 2)
+        white.append(np.sqrt(s2 * np.linalg.inv(J.T @ J)[1, 1]))
+        assert unseen.shape == (0, 2) and lag > 10
+    spread = np.std(slopes)
+    assert np.median(white) < spread / 4  # the white-noise error bar is far too narrow
+    assert np.median(reported) == pytest.approx(spread, rel=0.35)  # the sandwich's is about the truth
+
+
+def test_white_residuals_give_the_white_noise_formula():
+    rng = np.random.default_rng(3)
+    n = 5000
+    t = np.linspace(0.0, 1.0, n)
+    y = 1.0 + 2.0 * t + rng.normal(0.0, 0.1, n)
+    theta, J, r = _fit(t, y, 0.1)
+    cov, _, lag = covariance(J, r, n)
+    s2 = r @ r / (n - 2)
+    assert lag <= 3
+    np.testing.assert_allclose(np.sqrt(np.diag(cov)), np.sqrt(np.diag(s2 * np.linalg.inv(J.T @ J))), rtol=0.1)
+
+
+def test_a_direction_the_record_does_not_see_is_returned_not_given_a_zero_error():
+    rng = np.random.default_rng(1)
+    n = 500
+    t = np.linspace(0.0, 1.0, n)
+    J = np.stack([np.ones(n), t, np.zeros(n)], axis=1)  # the third parameter moves nothing
+    r = rng.normal(0.0, 1.0, n)
+    cov, unseen, _ = covariance(J, r, n)
+    assert unseen.shape == (1, 3) and abs(unseen[0, 2]) == pytest.approx(1.0)
+    assert cov[2, 2] == 0.0  # left out of the inverse: the caller reports it as unseen (std inf)
+
+
+def test_pressure_channels_interleaved_by_sample_count_once_per_sample():
+    """A record of position and two pressures: the scores are summed per sample across the channels."""
+    rng = np.random.default_rng(2)
+    n = 3000
+    t = np.linspace(0.0, 1.0, n)
+    Jx = np.stack([np.ones(n), t], axis=1)
+    Jp = np.repeat(Jx, 2, axis=0)  # (2n, 2): rows (t0, c0), (t0, c1), (t1, c0), ...
+    J = np.concatenate([Jx, Jp])
+    r = rng.normal(0.0, 1.0, 3 * n)
+    cov, _, lag = covariance(J, r, n)
+    white = (r @ r / (3 * n - 2)) * np.linalg.inv(J.T @ J)
+    assert lag <= 3
+    np.testing.assert_allclose(np.sqrt(np.diag(cov)), np.sqrt(np.diag(white)), rtol=0.15)
