@@ -39,15 +39,26 @@ def _compiled(robot: str, file: str, without: tuple[str, ...]) -> mujoco.MjModel
 
 
 def leave_out(spec, names, where: str) -> None:
-    """Delete bodies (with everything they carry) or world geoms ``names`` from ``spec`` (an ``MjSpec``)."""
+    """Delete bodies (with everything they carry) or world geoms ``names`` from ``spec`` (an ``MjSpec``).
+
+    Every name is checked before MuJoCo deletes anything: the world body, and a name that is neither a body
+    nor a geom of the model, are refused (ConfigError)."""
     from pneumanip.errors import ConfigError
     from pneumanip.params.checks import did_you_mean
 
+    elements = []
     for name in names:
+        if name == "world" or name == spec.worldbody.name:
+            raise ConfigError(f"{where}: without cannot leave out the world body {name!r} (allowed: the names of "
+                              "bodies below it or of world geoms)")
         element = spec.body(name) or spec.geom(name)
         if element is None:
             known = [b.name for b in spec.bodies if b.name] + [g.name for g in spec.geoms if g.name]
             raise ConfigError(f"{where}: no body or geom {name!r} to leave out{did_you_mean(name, known)}")
+        if list(names).count(name) > 1:
+            raise ConfigError(f"{where}: without names {name!r} more than once (allowed: each name once)")
+        elements.append(element)
+    for element in elements:
         spec.delete(element)
 
 

@@ -1,0 +1,48 @@
+"""Bad input a fault pass found: each is refused with one line naming the field, the value and what is allowed."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from pneumanip.cli import main
+
+EXAMPLE = Path(__file__).parents[1] / "examples" / "transfer"
+ROOT = Path(__file__).parents[1]
+
+
+def _scene(tmp_path, text: str = "", *, replace: tuple[str, str] | None = None) -> Path:
+    """The transfer example's scene file beside its MJCF in ``tmp_path``, with ``text`` after ``model = ...``
+    and ``replace`` (old, new) applied."""
+    (tmp_path / "transfer.xml").write_text((EXAMPLE / "transfer.xml").read_text())
+    src = (EXAMPLE / "transfer.toml").read_text()
+    src = src.replace('model = "transfer.xml"\n', f'model = "transfer.xml"\n{text}\n')
+    if replace:
+        assert replace[0] in src
+        src = src.replace(*replace)
+    path = tmp_path / "scene.toml"
+    path.write_text(src)
+    return path
+
+
+def _cli(*args, cwd=None) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run([sys.executable, "-m", "pneumanip", *map(str, args)], capture_output=True, text=True,
+                          env=env, cwd=cwd, timeout=300)
+
+
+@pytest.mark.parametrize("command", [["scenes", "--describe"], ["run"]])
+def test_without_the_world_body_is_refused_before_mujoco_is_touched(tmp_path, command):
+    path = _scene(tmp_path, 'without = ["world"]')
+    r = _cli(*command, path)
+    assert r.returncode == 2, r.stderr
+    assert "without cannot leave out the world body 'world'" in r.stderr
+    assert "MuJoCo" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_without_a_name_twice_is_refused(tmp_path, capsys):
+    path = _scene(tmp_path, 'without = ["column", "column"]')
+    assert main(["scenes", "--describe", str(path)]) == 2
+    assert "without names 'column' more than once" in capsys.readouterr().err
