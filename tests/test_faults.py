@@ -1,6 +1,7 @@
 """Bad input a fault pass found: each is refused with one line naming the field, the value and what is allowed."""
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -46,3 +47,20 @@ def test_without_a_name_twice_is_refused(tmp_path, capsys):
     path = _scene(tmp_path, 'without = ["column", "column"]')
     assert main(["scenes", "--describe", str(path)]) == 2
     assert "without names 'column' more than once" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--set", "drives.x.cylinder.stroke_m=1mm"], r"start x=0.1 m puts drive 'x''s piston at 0.1 m, outside "
+                                                  r"drives.x.cylinder.stroke_m = 0.001 m"),
+    (["--set", "drives.x.cylinder.stroke_m=0.5", "--target", "x=1000mm"],
+     r"target x=1 m puts drive 'x''s piston at 1 m, outside drives.x.cylinder.stroke_m = 0.5 m"),
+])
+def test_a_stroke_set_shorter_than_the_travel_is_refused(capsys, args, message):
+    assert main(["run", "gantry", "--no-progress", "--duration", "0.01", *args]) == 2
+    err = capsys.readouterr().err
+    assert re.search(message, err) and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_stroke_set_that_holds_the_move_runs(capsys):
+    assert main(["run", "gantry", "--no-progress", "--duration", "0.01", "--set", "drives.x.cylinder.stroke_m=0.5",
+                 "--target", "x=400mm"]) == 0

@@ -183,6 +183,7 @@ def start_episode(scene: Scene, configs: list[dict], config: dict, controller: s
     """
     nsim = len(configs)
     sim = scene.build(configs, seeds=seeds, nthread=nthread)
+    scene.check_stroke(sim.model, configs, starts, targets)
     ctrls = scene.build_controllers(controller, config, sim, seeds)
     axes = scene.axes
     qidx = np.array([sim.qpos_index(a.joint) for a in axes])

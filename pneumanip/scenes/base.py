@@ -276,6 +276,39 @@ class Scene(abc.ABC):
                 )
 
 
+    def check_stroke(self, model: mujoco.MjModel, configs: list[dict], starts: dict, targets: dict) -> None:
+        """Raise unless every start and target puts its drive's piston inside the cylinder's stroke, in every
+        tree of ``configs`` (a stroke set by ``--set``, a scene file or a sweep alike).
+
+        The piston is at ``gear * q - length_at_zero_m`` for a drive whose actuator acts on the axis' joint;
+        an axis driven through another transmission (a tendon, a site) is not checked here."""
+        import mujoco
+
+        for a in self.axes:
+            jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, a.joint)
+            for what, values in (("start", starts), ("target", targets)):
+                if a.name not in values:
+                    continue
+                q = np.asarray(values[a.name], dtype=float)
+                for k, cfg in enumerate(configs):
+                    d = cfg["drives"][a.drive]
+                    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, d.actuator)
+                    if aid < 0 or jid < 0 or model.actuator_trntype[aid] != mujoco.mjtTrn.mjTRN_JOINT \
+                            or model.actuator_trnid[aid, 0] != jid:
+                        continue
+                    qk = q if q.ndim == 0 else q[k]
+                    x = float(model.actuator_gear[aid, 0]) * float(qk) - d.length_at_zero_m
+                    stroke = d.cylinder.stroke_m
+                    tol = 1e-9 * max(stroke, 1e-3)
+                    if not -tol <= x <= stroke + tol:
+                        sim = f" (simulation {k})" if len(configs) > 1 and q.ndim else ""
+                        raise ConfigError(
+                            f"{what} {a.name}={float(qk):g} {a.unit}{sim} puts drive {d.name!r}'s piston at {x:g} m, "
+                            f"outside drives.{a.drive}.cylinder.stroke_m = {stroke:g} m (allowed: a {what} whose "
+                            f"piston position is within 0..{stroke:g} m; set a longer stroke, the drive's "
+                            "length_at_zero_m or another " + what + ")")
+
+
 def check_scene(func: str, value) -> Scene:
     """``value`` if it is a Scene, else ArgumentTypeError naming ``func`` (a name gets a hint)."""
     from pneumanip.errors import ArgumentTypeError
