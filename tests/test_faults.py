@@ -64,3 +64,26 @@ def test_a_stroke_set_shorter_than_the_travel_is_refused(capsys, args, message):
 def test_a_stroke_set_that_holds_the_move_runs(capsys):
     assert main(["run", "gantry", "--no-progress", "--duration", "0.01", "--set", "drives.x.cylinder.stroke_m=0.5",
                  "--target", "x=400mm"]) == 0
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ('band = "0.3mm"', "band = nan", r"axes.slide.band must be a finite number \(a length: .*\), got nan"),
+    ('band = "0.3mm"', "band = inf", r"axes.slide.band must be a finite number \(a length: .*\), got inf"),
+    ('band = "0.3mm"', "band = true", r"axes.slide.band must be a number \(a length: .*\), got true"),
+    ('band = "0.3mm"', 'band = "0.1deg"', r"axes.slide.band is a length, but 'deg' measures an angle; give it in m, "
+                                          r"mm, .*got '0.1deg'"),
+    ('duration_s = "2s"', 'duration_s = "2mm"', r"task.duration_s is a time, but 'mm' measures a length; give it in "
+                                                r"s, ms .*got '2mm'"),
+    ('range = ["10mm", "290mm"]', 'range = ["10mm", nan]', r"axes.slide.range must be a finite number"),
+    ('range = ["10mm", "290mm"]', 'range = "10mm"', r"range must be \[low, high\], got '10mm'"),
+    ('target = { slide = "200mm" }', 'target = { slide = "20deg" }', r"task.target.slide is a length, but 'deg'"),
+    ('target = { slide = "200mm" }', "target = { slide = false }", r"task.target.slide must be a number .*got false"),
+    ('stroke_m = "300mm"', 'stroke_m = "300ms"', r"drives.slide.cylinder.stroke_m is a length, but 'ms' measures"),
+    ('resolution_m = "20um"', "resolution_m = inf", r"axes.slide.encoder.resolution_m must be a finite number"),
+    ('supply_gauge_pa = "6bar"', "supply_gauge_pa = nan", r"drives.slide.supply_gauge_pa must be finite"),
+])
+def test_every_number_of_a_scene_file_is_checked_as_set_checks_it(tmp_path, capsys, old, new, message):
+    path = _scene(tmp_path, replace=(old, new))
+    assert main(["run", str(path), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert re.search(message, err) and len(err.strip().splitlines()) == 1, err

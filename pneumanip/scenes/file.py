@@ -51,10 +51,10 @@ from pneumanip.actuators.sensors import Encoder, PressureSensor
 from pneumanip.actuators.valves import OnOffValve, ProportionalValve
 from pneumanip.controllers.base import AxisIO
 from pneumanip.controllers.pointtopoint import PointToPoint
-from pneumanip.errors import ConfigError
+from pneumanip.errors import ConfigError, short_repr
 from pneumanip.params.checks import did_you_mean
 from pneumanip.params.config import set_paths
-from pneumanip.params.units import parse_value
+from pneumanip.params.units import BARE, DIMENSIONS, _article, axis_dimension, field_dimension, parse_value
 from pneumanip.scenes.base import Axis, Scene
 
 VALVES = {"proportional": ProportionalValve, "on-off": OnOffValve, "on-off-2": lambda: OnOffValve(positions=2)}
@@ -77,8 +77,31 @@ def _flat(d: dict, prefix: str = "") -> dict:
     return out
 
 
-def _num(value, what: str) -> float:
-    return parse_value(value, what=what) if isinstance(value, str) else float(value)
+def _num(value, what: str, dimension: str) -> float:
+    """SI float of a scene file's number ``value`` (TOML number or text with a unit), checked as ``--set`` checks
+    it: finite, not a boolean, and of quantity ``dimension`` (a key of ``DIMENSIONS`` or ``BARE``)."""
+    if isinstance(value, str):
+        try:
+            return parse_value(value, what=what, dimension=dimension)
+        except ConfigError as exc:
+            text = short_repr(value)
+            raise ConfigError(str(exc) if text in str(exc) else f"{exc}, got {text}") from None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        got = str(value).lower() if isinstance(value, bool) else short_repr(value)
+        raise ConfigError(f"{what} must be a number{_allowed(dimension)}, got {got}")
+    try:
+        f = float(value)
+    except OverflowError:  # an integer of hundreds of digits
+        raise ConfigError(f"{what} must be finite, got an integer of {len(str(value))} digits") from None
+    if not math.isfinite(f):
+        raise ConfigError(f"{what} must be a finite number{_allowed(dimension)}, got {short_repr(value)}")
+    return f
+
+
+def _allowed(dimension: str) -> str:
+    if dimension == BARE:
+        return " (a bare number)"
+    return f" ({_article(dimension)}: a bare number in SI or text with a unit, {', '.join(DIMENSIONS[dimension])})"
 
 
 def _keys(d: dict, allowed, where: str) -> None:
@@ -119,13 +142,15 @@ class FileScene(Scene):
         task = doc["task"]
         _keys(task, TASK_KEYS, f"{path} [task]")
         self.default_controller = str(task.get("controller", "servo"))
-        self.duration_s = _num(task.get("duration_s", 2.0), "task.duration_s")
-        self._starts = {k: _num(v, f"task.start.{k}") for k, v in task.get("start", {}).items()}
-        self._targets = {k: _num(v, f"task.target.{k}") for k, v in task.get("target", {}).items()}
-        for k in {**self._starts, **self._targets}:
+        self.duration_s = _num(task.get("duration_s", 2.0), "task.duration_s", "time")
+        for k in {**task.get("start", {}), **task.get("target", {})}:
             self.axis(k)
+        self._starts = {k: _num(v, f"task.start.{k}", axis_dimension(self.axis(k).unit))
+                        for k, v in task.get("start", {}).items()}
+        self._targets = {k: _num(v, f"task.target.{k}", axis_dimension(self.axis(k).unit))
+                         for k, v in task.get("target", {}).items()}
         self._set = _flat(doc.get("set", {}))
-        self._file_timestep = _num(doc["timestep_s"], "timestep_s") if "timestep_s" in doc else None
+        self._file_timestep = _num(doc["timestep_s"], "timestep_s", "time") if "timestep_s" in doc else None
         m = self.model(self.default_config())
         self.keyframe = "home" if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home") >= 0 else None
         dt = self._file_timestep or float(m.opt.timestep)
@@ -156,9 +181,9 @@ class FileScene(Scene):
                 raise ConfigError(f"{where}: valve kind {kind!r} is not one of {', '.join(VALVES)}"
                                   f"{did_you_mean(kind, VALVES)}")
             if "gear" in d:
-                gears[str(d["actuator"])] = _num(d.pop("gear"), f"drives.{name}.gear")
+                gears[str(d["actuator"])] = _num(d.pop("gear"), f"drives.{name}.gear", BARE)
             actuator = str(d.pop("actuator"))
-            size = {k: _num(cyl[k], f"drives.{name}.cylinder.{k}") for k in ("bore_m", "stroke_m")}
+            size = {k: _num(cyl[k], f"drives.{name}.cylinder.{k}", "length") for k in ("bore_m", "stroke_m")}
             base = PneumaticDrive(name, actuator, Cylinder(**size), valve=VALVES[kind]())
             rest = {f"cylinder.{k}": v for k, v in cyl.items() if k not in ("bore_m", "stroke_m")}
             rest.update({f"valve.{k}": v for k, v in _flat(valve).items()})
@@ -187,8 +212,12 @@ class FileScene(Scene):
                 int(m.jnt_type[jid]))
             if unit is None:
                 raise ConfigError(f"{where}: joint {joint!r} must be a slide or hinge joint")
-            lo, hi = (_num(v, f"axes.{name}.range") for v in a.get("range", m.jnt_range[jid]))
-            band = _num(a.get("band", 0.3e-3 if unit == "m" else math.radians(0.1)), f"axes.{name}.band")
+            dim = axis_dimension(unit)
+            rng = a.get("range", [float(v) for v in m.jnt_range[jid]])
+            if not isinstance(rng, list) or len(rng) != 2:
+                raise ConfigError(f"{where}: range must be [low, high], got {short_repr(rng)}")
+            lo, hi = (_num(v, f"axes.{name}.range", dim) for v in rng)
+            band = _num(a.get("band", 0.3e-3 if unit == "m" else math.radians(0.1)), f"axes.{name}.band", dim)
             if not lo < hi or band <= 0:
                 raise ConfigError(f"{where}: range must be [low, high] with low < high and band > 0")
             d = self._drives[drive]
@@ -200,9 +229,9 @@ class FileScene(Scene):
                                   f"outside the cylinder's stroke 0..{d.cylinder.stroke_m:g} m (set the drive's "
                                   "length_at_zero_m, its gear or the range)")
             self._sensors = getattr(self, "_sensors", {})
-            self._sensors[name] = (Encoder(**{k: _num(v, f"axes.{name}.encoder.{k}")
+            self._sensors[name] = (Encoder(**{k: _num(v, f"axes.{name}.encoder.{k}", field_dimension(k))
                                               for k, v in a.get("encoder", {}).items()}),
-                                   PressureSensor(**{k: _num(v, f"axes.{name}.pressure_sensor.{k}")
+                                   PressureSensor(**{k: _num(v, f"axes.{name}.pressure_sensor.{k}", field_dimension(k))
                                                      for k, v in a.get("pressure_sensor", {}).items()}))
             axes.append(Axis(name, joint, drive, unit, lo, hi, band))
         if not axes:
