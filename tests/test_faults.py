@@ -87,3 +87,19 @@ def test_every_number_of_a_scene_file_is_checked_as_set_checks_it(tmp_path, caps
     assert main(["run", str(path), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert re.search(message, err) and len(err.strip().splitlines()) == 1, err
+
+
+@pytest.mark.parametrize("name", ["a,b", "a=b", "a.b", "a\\tb", ""])
+def test_an_axis_name_a_trace_or_a_path_cannot_carry_is_refused_at_load(tmp_path, capsys, name):
+    path = _scene(tmp_path, replace=("[axes.slide]\njoint", f'[axes."{name}"]\njoint'))
+    assert main(["run", str(path), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "axis name" in err and "is not allowed (allowed: a non-empty name without ',', '=', '.' or control" in err
+
+
+def test_a_drive_name_with_a_dot_gets_the_name_check_not_an_unknown_parameter(tmp_path, capsys):
+    path = _scene(tmp_path, replace=("[drives.slide]", '[drives."d.x"]'))
+    assert main(["scenes", "--describe", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "[drives.d.x]: drive name 'd.x' is not allowed" in err and "unknown parameter" not in err, err
+

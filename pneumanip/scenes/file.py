@@ -104,6 +104,14 @@ def _allowed(dimension: str) -> str:
     return f" ({_article(dimension)}: a bare number in SI or text with a unit, {', '.join(DIMENSIONS[dimension])})"
 
 
+def _check_name(name: str, kind: str, where: str) -> None:
+    """Raise unless ``name`` can name an axis or drive: a parameter path segment and a trace column both."""
+    bad = [c for c in name if c in ",=." or ord(c) < 32 or ord(c) == 127]
+    if not name or bad:
+        raise ConfigError(f"{where}: {kind} name {name!r} is not allowed (allowed: a non-empty name without ',', "
+                          "'=', '.' or control characters)")
+
+
 def _keys(d: dict, allowed, where: str) -> None:
     for k in d:
         if k not in allowed:
@@ -170,6 +178,7 @@ class FileScene(Scene):
         for name, d in doc["drives"].items():
             d = dict(d)
             where = f"{self.path} [drives.{name}]"
+            _check_name(name, "drive", where)
             if "actuator" not in d or "cylinder" not in d:
                 raise ConfigError(f"{where}: needs actuator and cylinder (bore_m, stroke_m)")
             cyl = d.pop("cylinder")
@@ -198,6 +207,7 @@ class FileScene(Scene):
         axes = []
         for name, a in doc["axes"].items():
             where = f"{self.path} [axes.{name}]"
+            _check_name(name, "axis", where)
             _keys(a, AXIS_KEYS, where)
             joint = str(a.get("joint", name))
             if joint not in joints:
