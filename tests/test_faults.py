@@ -103,3 +103,10 @@ def test_a_drive_name_with_a_dot_gets_the_name_check_not_an_unknown_parameter(tm
     err = capsys.readouterr().err
     assert "[drives.d.x]: drive name 'd.x' is not allowed" in err and "unknown parameter" not in err, err
 
+
+def test_plot_refuses_a_trace_whose_header_and_rows_differ_in_width(tmp_path, capsys):
+    trace = tmp_path / "trace.csv"
+    trace.write_text("t_s,a,b,a,b_cmd\n0,0.1,0.2,1\n0.001,0.1,0.2,1\n")
+    assert main(["plot", str(trace), "-o", str(tmp_path / "t.png")]) == 2
+    assert "its header names 5 columns but data row 1 has 4" in capsys.readouterr().err
+    assert not (tmp_path / "t.png").exists()

@@ -129,6 +129,10 @@ def read_step_csv(path, axis: str | None = None) -> Step:
     names = [h for h in head[1:] if f"{h}_cmd" in head] or [h for h in head[1:] if not h.endswith(("_pa", "_ma"))][:1]
     if not names:
         raise ConfigError(f"plot {path}: no axis column")
+    for n, r in enumerate(rows[1:], start=1):
+        if len(r) != len(head):
+            raise ConfigError(f"plot {path}: not a trace: its header names {len(head)} columns but data row {n} has "
+                              f"{len(r)} (allowed: a header and rows of one width)")
     try:
         data = np.array(rows[1:], dtype=float)
     except ValueError:
