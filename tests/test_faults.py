@@ -110,3 +110,22 @@ def test_plot_refuses_a_trace_whose_header_and_rows_differ_in_width(tmp_path, ca
     assert main(["plot", str(trace), "-o", str(tmp_path / "t.png")]) == 2
     assert "its header names 5 columns but data row 1 has 4" in capsys.readouterr().err
     assert not (tmp_path / "t.png").exists()
+
+
+@pytest.mark.parametrize(("trace", "rrd"), [("X", "X"), ("./X", "X"), ("X", "sub/../X")])
+def test_two_outputs_naming_one_file_are_refused_before_the_run(tmp_path, trace, rrd):
+    (tmp_path / "sub").mkdir()
+    r = _cli("run", "gantry", "--duration", "0.01", "--no-progress", "--trace", trace, "--rrd", rrd, cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert f"--rrd {rrd} and --trace {trace} name one file" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "X").exists()
+
+
+@pytest.mark.parametrize("argv", [["run", "gantry", "--rrd", "a.rrd", "--rrd", "b.rrd"],
+                                  ["run", "gantry", "--trace", "a.csv", "--trace", "b.csv"],
+                                  ["plot", "t.csv", "-o", "a.png", "--out", "b.png"]])
+def test_an_output_option_given_twice_is_refused(capsys, argv):
+    assert main(argv) == 2
+    flag = argv[-2]
+    first, second = argv[-3], argv[-1]
+    assert f"{flag} is given twice ({first}, {second}); give one file" in capsys.readouterr().err

@@ -17,6 +17,7 @@ from pneumanip.cli.common import (
     EXIT_PIPE,
     EXIT_USAGE,
     GuardedStdout,
+    OutputFile,
     Parser,
     StdoutError,
     check_arguments,
@@ -78,9 +79,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run a scene headless and print its metrics")
     common(r)
-    r.add_argument("--rrd", metavar="FILE", help="write a rerun recording")
+    r.add_argument("--rrd", action=OutputFile, metavar="FILE", help="write a rerun recording")
     r.add_argument("--spawn", action="store_true", help="open a rerun viewer")
-    r.add_argument("--trace", metavar="FILE.csv", help="write the trajectory, one row per control period")
+    r.add_argument("--trace", action=OutputFile, metavar="FILE.csv",
+                   help="write the trajectory, one row per control period")
     r.add_argument("--commands", metavar="FILE.csv", help="valve commands to replay (--controller replay)")
     r.add_argument("--viewer", action="store_true", help="watch it in MuJoCo's viewer (space pauses)")
     r.add_argument("--speed", metavar="X", help="with --viewer: simulated time at X times real time (default 1)")
@@ -89,8 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
     common(s)
     s.add_argument("--n", type=int_arg, required=True)
     s.add_argument("--vary", action="append", default=[], metavar="PATH=DIST")
-    s.add_argument("--out", metavar="FILE", help="JSON lines of every run, written as runs finish (FILE.parquet: "
-                   "also Parquet, at the end, from FILE.jsonl beside it)")
+    s.add_argument("--out", action=OutputFile, metavar="FILE",
+                   help="JSON lines of every run, written as runs finish (FILE.parquet: "
+                        "also Parquet, at the end, from FILE.jsonl beside it)")
     s.add_argument("--resume", action="store_true", help="run only the runs missing from --out")
     s.add_argument("--chunk", type=int_arg, default=64, help="simulations stepped together")
     s.add_argument("--executor", choices=("local", "ray"), default="local")
@@ -102,7 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
     x = sub.add_parser("excite", help="write an identification run's excitation (valve commands)")
     x.add_argument("scene")
     x.add_argument("--axis", help="the axis to excite (default: the scene's main axis)")
-    x.add_argument("--out", default="commands.csv", metavar="FILE.csv")
+    x.add_argument("--out", action=OutputFile, default="commands.csv", metavar="FILE.csv")
     x.add_argument("--scale", type=float, default=1.0, help="stretch every segment in time")
     x.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", help="the plant it is checked on")
     x.add_argument("--params", metavar="FILE")
@@ -116,9 +119,9 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--fit", action="append", default=[], metavar="PATH", help="a parameter to fit (repeat)")
     i.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
     i.add_argument("--params", metavar="FILE")
-    i.add_argument("--out", metavar="FILE.json", help="the fitted parameters, for --params")
-    i.add_argument("--plot", metavar="FILE.png")
-    i.add_argument("--rrd", metavar="FILE.rrd")
+    i.add_argument("--out", action=OutputFile, metavar="FILE.json", help="the fitted parameters, for --params")
+    i.add_argument("--plot", action=OutputFile, metavar="FILE.png")
+    i.add_argument("--rrd", action=OutputFile, metavar="FILE.rrd")
     i.add_argument("--seed", type=seed_arg, default=0)
     i.add_argument("--json", action="store_true")
     i.add_argument("--no-progress", action="store_true")
@@ -135,7 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=seed_arg, default=0)
     t.add_argument("--duration")
     t.add_argument("--band", help="settling and steady-state band, e.g. 0.05mm (default: the axis')")
-    t.add_argument("--out", metavar="FILE", help="write the best parameters (JSON, for --params)")
+    t.add_argument("--out", action=OutputFile, metavar="FILE", help="write the best parameters (JSON, for --params)")
     t.add_argument("--json", action="store_true")
     t.add_argument("--no-progress", action="store_true")
 

@@ -4,7 +4,7 @@ import json
 import os
 import sys
 
-from pneumanip.cli.common import EXIT_OK, check_writable, parse_overrides, provenance
+from pneumanip.cli.common import EXIT_OK, check_distinct, check_writable, parse_overrides, provenance
 from pneumanip.errors import ConfigError
 
 
@@ -47,9 +47,10 @@ def cmd_identify(args) -> int:
     scene = get_scene(args.scene)
     overrides = parse_overrides(args, scene)
     data = read_data(args.data, scene, args.axis)
-    for path in (args.out, args.plot, args.rrd):
+    check_distinct({"--out": args.out, "--plot": args.plot, "--rrd": args.rrd})
+    for what, path in (("--out", args.out), ("--plot", args.plot), ("--rrd", args.rrd)):
         if path:
-            check_writable(path, "--out")
+            check_writable(path, what)
     if args.plot:
         try:
             import matplotlib  # noqa: F401

@@ -1,6 +1,7 @@
 """Outputs that may fail: files checked before anything runs, recorders whose failures name their
 option, atomic writes, and a stdout that is closed or full."""
 
+import argparse
 import contextlib
 import os
 import sys
@@ -44,6 +45,36 @@ def check_writable(path: str, what: str, *, regular: bool = False) -> None:
             raise ConfigError(f"{what} {path}: directory {d} is not writable")
     elif not os.access(d, os.W_OK):
         raise ConfigError(f"{what} {path}: directory {d} is not writable")
+
+
+class OutputFile(argparse.Action):
+    """An argparse action for an output file's option: the file once; a second one is refused (the last would
+    win silently)."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, **kwargs)
+        self.given: str | None = None
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if self.given is not None:
+            raise ConfigError(f"{option_string} is given twice ({self.given}, {values}); give one file (allowed: "
+                              "each output option once)")
+        self.given = values
+        setattr(namespace, self.dest, values)
+
+
+def check_distinct(outputs: dict[str, str | None]) -> None:
+    """Refuse two output options (option -> path; None: not given) that name one file, however written
+    (``X`` and ``./X``, a symbolic link): the later would overwrite the earlier."""
+    seen: dict[str, str] = {}
+    for what, path in outputs.items():
+        if not path or path == os.devnull:
+            continue
+        key = os.path.realpath(path)
+        if key in seen:
+            raise ConfigError(f"{seen[key]} and {what} {path} name one file ({key}): one would overwrite the "
+                              "other (allowed: a file of its own for each output)")
+        seen[key] = f"{what} {path}"
 
 
 class NamedOutput:

@@ -1,12 +1,13 @@
 """``pneumanip plot``: a run's step response or a sweep's histograms, to a PNG (pneumanip.plots)."""
 
-from pneumanip.cli.common import EXIT_OK, check_writable
+from pneumanip.cli.common import EXIT_OK, OutputFile, check_writable
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("plot", help="draw a run (RUN.rrd, TRACE.csv) or a sweep (RUNS.jsonl, RUNS.parquet)")
     p.add_argument("input", metavar="FILE", help="a recording (.rrd), a trace (.csv) or a sweep's results (.jsonl)")
-    p.add_argument("-o", "--out", metavar="FILE.png", help="the picture (default: FILE with the suffix .png)")
+    p.add_argument("-o", "--out", action=OutputFile, metavar="FILE.png",
+                   help="the picture (default: FILE with the suffix .png)")
     p.add_argument("--axis", help="the axis to draw (default: the scene's main axis)")
     p.add_argument("--scene", help="the scene a sweep ran (default: the one whose axes the results name)")
 

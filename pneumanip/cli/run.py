@@ -9,6 +9,7 @@ from pneumanip.cli.common import (
     EXIT_OK,
     NamedOutput,
     Progress,
+    check_distinct,
     check_writable,
     fmt,
     parse_duration,
@@ -58,6 +59,7 @@ def cmd_run(args) -> int:
         read_commands(path, {a.name: a for a in scene.axes})
     viewer = _viewer(args)
     recorder = None
+    check_distinct({"--rrd": args.rrd, "--trace": args.trace})
     if args.rrd:
         check_writable(args.rrd, "--rrd")
     if args.trace:
