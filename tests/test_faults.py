@@ -1,0 +1,131 @@
+"""Bad input a fault pass found: each is refused with one line naming the field, the value and what is allowed."""
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from pneumanip.cli import main
+
+EXAMPLE = Path(__file__).parents[1] / "examples" / "transfer"
+ROOT = Path(__file__).parents[1]
+
+
+def _scene(tmp_path, text: str = "", *, replace: tuple[str, str] | None = None) -> Path:
+    """The transfer example's scene file beside its MJCF in ``tmp_path``, with ``text`` after ``model = ...``
+    and ``replace`` (old, new) applied."""
+    (tmp_path / "transfer.xml").write_text((EXAMPLE / "transfer.xml").read_text())
+    src = (EXAMPLE / "transfer.toml").read_text()
+    src = src.replace('model = "transfer.xml"\n', f'model = "transfer.xml"\n{text}\n')
+    if replace:
+        assert replace[0] in src
+        src = src.replace(*replace)
+    path = tmp_path / "scene.toml"
+    path.write_text(src)
+    return path
+
+
+def _cli(*args, cwd=None) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run([sys.executable, "-m", "pneumanip", *map(str, args)], capture_output=True, text=True,
+                          env=env, cwd=cwd, timeout=300)
+
+
+@pytest.mark.parametrize("command", [["scenes", "--describe"], ["run"]])
+def test_without_the_world_body_is_refused_before_mujoco_is_touched(tmp_path, command):
+    path = _scene(tmp_path, 'without = ["world"]')
+    r = _cli(*command, path)
+    assert r.returncode == 2, r.stderr
+    assert "without cannot leave out the world body 'world'" in r.stderr
+    assert "MuJoCo" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_without_a_name_twice_is_refused(tmp_path, capsys):
+    path = _scene(tmp_path, 'without = ["column", "column"]')
+    assert main(["scenes", "--describe", str(path)]) == 2
+    assert "without names 'column' more than once" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--set", "drives.x.cylinder.stroke_m=1mm"], r"start x=0.1 m puts drive 'x''s piston at 0.1 m, outside "
+                                                  r"drives.x.cylinder.stroke_m = 0.001 m"),
+    (["--set", "drives.x.cylinder.stroke_m=0.5", "--target", "x=1000mm"],
+     r"target x=1 m puts drive 'x''s piston at 1 m, outside drives.x.cylinder.stroke_m = 0.5 m"),
+])
+def test_a_stroke_set_shorter_than_the_travel_is_refused(capsys, args, message):
+    assert main(["run", "gantry", "--no-progress", "--duration", "0.01", *args]) == 2
+    err = capsys.readouterr().err
+    assert re.search(message, err) and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_stroke_set_that_holds_the_move_runs(capsys):
+    assert main(["run", "gantry", "--no-progress", "--duration", "0.01", "--set", "drives.x.cylinder.stroke_m=0.5",
+                 "--target", "x=400mm"]) == 0
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ('band = "0.3mm"', "band = nan", r"axes.slide.band must be a finite number \(a length: .*\), got nan"),
+    ('band = "0.3mm"', "band = inf", r"axes.slide.band must be a finite number \(a length: .*\), got inf"),
+    ('band = "0.3mm"', "band = true", r"axes.slide.band must be a number \(a length: .*\), got true"),
+    ('band = "0.3mm"', 'band = "0.1deg"', r"axes.slide.band is a length, but 'deg' measures an angle; give it in m, "
+                                          r"mm, .*got '0.1deg'"),
+    ('duration_s = "2s"', 'duration_s = "2mm"', r"task.duration_s is a time, but 'mm' measures a length; give it in "
+                                                r"s, ms .*got '2mm'"),
+    ('range = ["10mm", "290mm"]', 'range = ["10mm", nan]', r"axes.slide.range must be a finite number"),
+    ('range = ["10mm", "290mm"]', 'range = "10mm"', r"range must be \[low, high\], got '10mm'"),
+    ('target = { slide = "200mm" }', 'target = { slide = "20deg" }', r"task.target.slide is a length, but 'deg'"),
+    ('target = { slide = "200mm" }', "target = { slide = false }", r"task.target.slide must be a number .*got false"),
+    ('stroke_m = "300mm"', 'stroke_m = "300ms"', r"drives.slide.cylinder.stroke_m is a length, but 'ms' measures"),
+    ('resolution_m = "20um"', "resolution_m = inf", r"axes.slide.encoder.resolution_m must be a finite number"),
+    ('supply_gauge_pa = "6bar"', "supply_gauge_pa = nan", r"drives.slide.supply_gauge_pa must be finite"),
+])
+def test_every_number_of_a_scene_file_is_checked_as_set_checks_it(tmp_path, capsys, old, new, message):
+    path = _scene(tmp_path, replace=(old, new))
+    assert main(["run", str(path), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert re.search(message, err) and len(err.strip().splitlines()) == 1, err
+
+
+@pytest.mark.parametrize("name", ["a,b", "a=b", "a.b", "a\\tb", ""])
+def test_an_axis_name_a_trace_or_a_path_cannot_carry_is_refused_at_load(tmp_path, capsys, name):
+    path = _scene(tmp_path, replace=("[axes.slide]\njoint", f'[axes."{name}"]\njoint'))
+    assert main(["run", str(path), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "axis name" in err and "is not allowed (allowed: a non-empty name without ',', '=', '.' or control" in err
+
+
+def test_a_drive_name_with_a_dot_gets_the_name_check_not_an_unknown_parameter(tmp_path, capsys):
+    path = _scene(tmp_path, replace=("[drives.slide]", '[drives."d.x"]'))
+    assert main(["scenes", "--describe", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "[drives.d.x]: drive name 'd.x' is not allowed" in err and "unknown parameter" not in err, err
+
+
+def test_plot_refuses_a_trace_whose_header_and_rows_differ_in_width(tmp_path, capsys):
+    trace = tmp_path / "trace.csv"
+    trace.write_text("t_s,a,b,a,b_cmd\n0,0.1,0.2,1\n0.001,0.1,0.2,1\n")
+    assert main(["plot", str(trace), "-o", str(tmp_path / "t.png")]) == 2
+    assert "its header names 5 columns but data row 1 has 4" in capsys.readouterr().err
+    assert not (tmp_path / "t.png").exists()
+
+
+@pytest.mark.parametrize(("trace", "rrd"), [("X", "X"), ("./X", "X"), ("X", "sub/../X")])
+def test_two_outputs_naming_one_file_are_refused_before_the_run(tmp_path, trace, rrd):
+    (tmp_path / "sub").mkdir()
+    r = _cli("run", "gantry", "--duration", "0.01", "--no-progress", "--trace", trace, "--rrd", rrd, cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert f"--rrd {rrd} and --trace {trace} name one file" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "X").exists()
+
+
+@pytest.mark.parametrize("argv", [["run", "gantry", "--rrd", "a.rrd", "--rrd", "b.rrd"],
+                                  ["run", "gantry", "--trace", "a.csv", "--trace", "b.csv"],
+                                  ["plot", "t.csv", "-o", "a.png", "--out", "b.png"]])
+def test_an_output_option_given_twice_is_refused(capsys, argv):
+    assert main(argv) == 2
+    flag = argv[-2]
+    first, second = argv[-3], argv[-1]
+    assert f"{flag} is given twice ({first}, {second}); give one file" in capsys.readouterr().err
