@@ -17,6 +17,7 @@ from pneumanip._native.objects import (
     _target,
     _words,
     digest,
+    object_folder,
     own_source,
 )
 
@@ -35,7 +36,9 @@ def save(qualname: str, signature: str, libraries: tuple[str, ...], cfunc, retur
 
     if stale_callees():
         return None  # a callee came from numba's cache before this build, whose own file may have changed since
-    path = _object_path(qualname, digest(qualname, signature, libraries, source=source))
+    if (folder := object_folder()) is None:
+        return None  # not a folder of the user's own: nothing is kept where another could replace it
+    path = _object_path(qualname, digest(qualname, signature, libraries, source=source), folder)
     import llvmlite
     import numba
 

@@ -40,6 +40,8 @@ import sys
 import threading
 from pathlib import Path
 
+from pneumanip._files import cache_dir, object_folder  # noqa: F401  (the cache, reached from here too)
+
 FORMAT = 1  # this module's way of writing objects; a change here changes every digest
 _PACKAGE = Path(__file__).parents[1]  # the package: every digest holds its sources
 _engine = None  # llvmlite's JIT linker, holding every loaded object's code for the life of the process
@@ -57,13 +59,6 @@ class NativeFunction:
 
     def __repr__(self) -> str:
         return f"<native {self.__name__} at {self.address:#x} from {self.path}>"
-
-
-def cache_dir() -> Path:
-    """Where objects are kept: ``PNEUMANIP_CACHE_DIR``, ``$XDG_CACHE_HOME/pneumanip`` or ``~/.cache/pneumanip``."""
-    if os.environ.get("PNEUMANIP_CACHE_DIR"):
-        return Path(os.environ["PNEUMANIP_CACHE_DIR"])
-    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "pneumanip"
 
 
 def package_sources() -> bytes:
@@ -156,8 +151,8 @@ def _numba_settings() -> list[str]:
 SHIPPED = _PACKAGE / "_ahead"  # a wheel's objects for the generic CPU (hatch_build.py), read-only
 
 
-def _object_path(qualname: str, key: str, folder: Path | None = None) -> Path:
-    return (folder or cache_dir() / "native") / f"{qualname}-{key}.o"
+def _object_path(qualname: str, key: str, folder: Path) -> Path:
+    return folder / f"{qualname}-{key}.o"
 
 
 def _ctype(signature: str):
@@ -211,8 +206,10 @@ def load(qualname: str, signature: str, libraries: tuple[str, ...], c_signature:
     """The function from its object in the user cache, else from the objects a wheel shipped (for the generic
     CPU), or None where neither has one that loads. ``c_signature``: its C signature where ``signature`` (what
     the digest takes) is another."""
-    for path in (_object_path(qualname, digest(qualname, signature, libraries, source=source)),
-                 _object_path(qualname, digest(qualname, signature, libraries, True, source), SHIPPED)):
+    folder = object_folder()
+    paths = [] if folder is None else [_object_path(qualname, digest(qualname, signature, libraries, source=source),
+                                                    folder)]
+    for path in (*paths, _object_path(qualname, digest(qualname, signature, libraries, True, source), SHIPPED)):
         if (found := _load_object(path, libraries)) is not None:
             note, address = found
             loaded[qualname] = path
@@ -222,9 +219,11 @@ def load(qualname: str, signature: str, libraries: tuple[str, ...], c_signature:
 
 def _load_object(path: Path, libraries: tuple[str, ...]) -> tuple[dict, int] | None:
     """The note and the function's address of the object at ``path``, or None (none, damaged or foreign)."""
+    from pneumanip._files import trusted
+
     meta = path.with_suffix(".json")
-    if not (path.is_file() and meta.is_file()):
-        return None
+    if not (path.is_file() and meta.is_file() and trusted(path) and trusted(meta) and trusted(path.parent)):
+        return None  # missing, or another user's (or writable by others): never linked into this process
     try:
         note = json.loads(meta.read_text())
         obj = path.read_bytes()

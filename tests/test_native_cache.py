@@ -1,0 +1,111 @@
+"""The user cache of compiled kernels is private: its folders 0700, nothing linked that another user could write.
+
+Oracles: the folders' modes and owners as the file system reports them; a planted object of garbage, with a
+note made to match it, that would crash the process if it were linked; the runs' own bits with and without
+the cache.
+"""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from pneumanip._files import PRIVATE, private_folder, trusted
+
+ROOT = Path(__file__).parents[1]
+OTHER = 54321  # a uid of nobody on this machine
+_RUN = """
+import json
+from pneumanip._native import objects as _native
+from pneumanip.episode.loop import run
+from pneumanip.scenes import get_scene
+r = run(get_scene("gantry"), controller="servo", duration_s=0.2, trajectory=False)
+assert r.error is None, r.error
+print(json.dumps({"x": float(r.metrics["x"][0].final).hex(), "loaded": sorted(_native.loaded)}))
+"""
+root_only = pytest.mark.skipif(os.getuid() != 0, reason="giving a file to another user needs root")
+
+
+def _run(cache: Path) -> tuple[dict, str]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PNEUMANIP_CACHE_DIR": str(cache)}
+    out = subprocess.run([sys.executable, "-c", _RUN], capture_output=True, text=True, env=env, timeout=900)
+    assert out.returncode == 0, (out.returncode, out.stderr[-3000:])
+    return json.loads(out.stdout.splitlines()[-1]), out.stderr
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    """A cache a run filled, and that run's result."""
+    folder = tmp_path_factory.mktemp("cache") / "pneumanip"
+    return folder, _run(folder)[0]
+
+
+def test_the_folders_a_run_makes_are_private(cache):
+    folder, _ = cache
+    for f in (folder, folder / "native"):
+        assert f.stat().st_mode & 0o777 == PRIVATE, oct(f.stat().st_mode)
+    assert list((folder / "native").glob("*.o"))
+
+
+def test_a_folder_of_ones_own_left_open_is_closed_and_a_new_chain_is_made_private(tmp_path):
+    open_one = tmp_path / "open"
+    open_one.mkdir()
+    os.chmod(open_one, 0o777)
+    assert private_folder(open_one) and open_one.stat().st_mode & 0o777 == PRIVATE
+    chain = tmp_path / "a" / "b" / "c"
+    assert private_folder(chain)
+    for f in (tmp_path / "a", tmp_path / "a" / "b", chain):
+        assert f.stat().st_mode & 0o777 == PRIVATE
+
+
+@root_only
+def test_another_users_folder_or_file_is_not_trusted(tmp_path):
+    theirs = tmp_path / "theirs"
+    theirs.mkdir(mode=0o755)
+    os.chown(theirs, OTHER, OTHER)
+    assert not private_folder(theirs) and not trusted(theirs)
+    f = tmp_path / "f"
+    f.write_bytes(b"x")
+    os.chmod(f, 0o644)
+    assert trusted(f)
+    os.chmod(f, 0o666)
+    assert not trusted(f)  # writable by others
+
+
+@root_only
+def test_a_planted_object_is_never_linked_and_the_run_is_the_same(cache, tmp_path):
+    """Another user replaces the servo's compiled update with garbage and writes a note whose SHA-256 matches:
+    linked, it would crash the process. It is ignored, compiled again, and the run gives the same bits."""
+    import hashlib
+
+    folder, first = cache
+    copy = tmp_path / "pneumanip"
+    shutil.copytree(folder, copy)
+    obj = next((copy / "native").glob("pneumanip.controllers.servo._update-*.o"))
+    garbage = b"\x7fELF" + os.urandom(4096)
+    obj.write_bytes(garbage)
+    note = json.loads(obj.with_suffix(".json").read_text())
+    note["sha256"] = hashlib.sha256(garbage).hexdigest()
+    obj.with_suffix(".json").write_text(json.dumps(note))
+    for f in (obj, obj.with_suffix(".json")):
+        os.chown(f, OTHER, OTHER)
+    got, err = _run(copy)  # a crash fails here
+    assert got["x"] == first["x"]
+    assert "pneumanip.controllers.servo._update" not in got["loaded"]  # compiled again, not loaded
+
+
+@root_only
+def test_a_cache_of_another_user_is_not_used_and_says_so_once(cache, tmp_path):
+    folder, first = cache
+    theirs = tmp_path / "shared"
+    shutil.copytree(folder, theirs)
+    for f in (theirs, *theirs.rglob("*")):
+        os.chown(f, OTHER, OTHER)
+    got, err = _run(theirs)
+    assert got["x"] == first["x"] and got["loaded"] == []  # nothing of theirs was run
+    warnings = [line for line in err.splitlines() if "is not this user's own" in line]
+    assert len(warnings) == 1 and warnings[0].startswith("pneumanip: warning: the cache "), err[-2000:]
