@@ -127,6 +127,26 @@ def test_identify_writes_parameters_that_run_takes(tmp_path, capsys):
     capsys.readouterr()
 
 
+def test_a_coarse_log_fits_as_a_fine_one_given_the_commands_the_rig_was_sent(tmp_path, capsys):
+    """The hidden mass from a log at 50 Hz: with the commands file the replay switches the valve when the rig
+    did; without it, at the sample instants only, which the command line warns of."""
+    cmd = tmp_path / "c.csv"
+    v = SCENE.tree()["drives"]["x"].valve
+    cmd.write_text(f"t_s,x\n0,{int(v.code(200.0))}\n0.1512,{int(v.code(v.null_ma))}\n")
+    path = record(tmp_path, "fine", hidden={"payload_kg": 50.0}, controller="replay", starts={"x": 0.5},
+                  duration_s=0.8, overrides={"replay.commands": str(cmd)})
+    lines = open(path).read().splitlines()
+    coarse = tmp_path / "coarse.csv"
+    coarse.write_text("\n".join([lines[0], *lines[1::20]]) + "\n")  # every 20th sample: 50 Hz
+    got = {}
+    for label, extra in (("commands", ["--commands", str(cmd)]), ("sampled", [])):
+        assert main(["identify", "gantry", "--data", str(coarse), "--fit", "payload_kg", "--json", *extra]) == 0
+        out = capsys.readouterr()
+        got[label] = json.loads(out.out)["params"]["payload_kg"]["value"]
+        assert ("coarser than the 1 ms control period" in out.err) == (label == "sampled"), out.err
+    assert got["commands"] == pytest.approx(50.0, rel=0.01), got
+
+
 def test_a_record_of_the_axis_at_rest_determines_no_friction_and_says_so(tmp_path, capsys):
     """Held closed at rest for 50 ms, the record cannot tell the seals' friction or the moved mass: the
     Jacobian is blind to them (a stuck carriage moves for no friction), so their error is no number and

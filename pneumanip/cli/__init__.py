@@ -115,6 +115,8 @@ def build_parser() -> argparse.ArgumentParser:
     i = sub.add_parser("identify", help="fit a drive's parameters to a recorded move (a --trace CSV)")
     i.add_argument("scene")
     i.add_argument("--data", required=True, metavar="FILE.csv")
+    i.add_argument("--commands", metavar="FILE.csv",
+                   help="the valve commands the rig was sent (default: the record's sampled command column)")
     i.add_argument("--axis")
     i.add_argument("--fit", action="append", default=[], metavar="PATH", help="a parameter to fit (repeat)")
     i.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")

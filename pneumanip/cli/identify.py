@@ -42,6 +42,8 @@ def cmd_excite(args) -> int:
 
 
 def cmd_identify(args) -> int:
+    import numpy as np
+
     from pneumanip.identification.fit import identify, read_data
     from pneumanip.scenes import get_scene
 
@@ -57,7 +59,17 @@ def cmd_identify(args) -> int:
             import matplotlib  # noqa: F401
         except ImportError:
             raise ConfigError("--plot needs matplotlib: pip install 'pneumanip[plot]'") from None
-    fit = identify(scene, data, args.fit or None, overrides=overrides)
+    if args.commands:
+        from pneumanip.controllers.replay import read_commands
+
+        read_commands(args.commands, {a.name: a for a in scene.axes})  # one line on a bad file, before the fit
+    else:
+        dt = float(np.median(np.diff(data.t))) if data.t.size > 1 else 0.0
+        if dt > 1.5 * scene.control_period_s:
+            print(f"pneumanip: warning: --data {args.data} is sampled every {dt * 1e3:.3g} ms, coarser than the "
+                  f"{scene.control_period_s * 1e3:g} ms control period: its command changes are replayed at the "
+                  "sample instants; give the commands the rig was sent with --commands", file=sys.stderr)
+    fit = identify(scene, data, args.fit or None, overrides=overrides, commands=args.commands)
     out = fit.as_dict()
     if args.out:
         # what the record does not determine (unseen, at a bound, an error above 10 %) keeps the scene's value

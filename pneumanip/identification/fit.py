@@ -186,13 +186,9 @@ class Fit:
     correlation: np.ndarray
     evaluations: int
     wall_s: float
-    at_bound: dict = dataclasses.field(default_factory=dict)
-    """Parameter -> ``"lower"`` or ``"upper"``: the fit ran into the edge of its range there; its value is a
-    limit, not an estimate, and its ``std`` is inf."""
-    unseen: list = dataclasses.field(default_factory=list)
-    """Parameters the record does not determine at all (the Jacobian is blind to them); ``std`` inf."""
-    correlation_samples: int = 1
-    """The residuals' correlation length in samples, over which the standard errors are widened."""
+    at_bound: dict = dataclasses.field(default_factory=dict)  # path -> "lower"/"upper": a limit, std inf
+    unseen: list = dataclasses.field(default_factory=list)  # the Jacobian is blind to them: std inf
+    correlation_samples: int = 1  # the residuals' correlation length, over which the errors are widened
     simulated: dict = dataclasses.field(default_factory=dict)
 
     def as_dict(self) -> dict:
@@ -207,20 +203,22 @@ class Fit:
 
 
 def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overrides: dict | None = None,
-             use_pressures: bool = True, max_evaluations: int = 30) -> Fit:
+             use_pressures: bool = True, max_evaluations: int = 30, commands: str | None = None) -> Fit:
     """Fit ``paths`` (default :func:`default_fit`) so the scene replaying ``data``'s commands reproduces it.
 
     Args:
       overrides: the plant to start from (``--set``/``--params``), besides the fitted parameters.
       use_pressures: fit the recorded pressures too (when the data have them).
       max_evaluations: residual evaluations of the search (each Jacobian is one batch on top).
+      commands: the commands file the rig was sent (``--commands``), replayed at its own instants; without
+        it, the record's sampled command column, whose changes are known to the sample instants only.
     """
     wall0 = time.perf_counter()
     paths = list(paths or default_fit(scene, data.axis))
     if len(set(paths)) != len(paths):
         raise ConfigError(f"--fit names a parameter twice: {paths}")
     drive = data.drive
-    base = {**(overrides or {}), "replay.commands": data.path,
+    base = {**(overrides or {}), "replay.commands": commands or data.path,
             f"drives.{drive}.friction.run_scale_sigma": 0.0, f"drives.{drive}.friction.map_amplitude": 0.0}
     p_start = None
     if data.p is not None:  # the start's pressures: fitted too (nuisance), from the first samples' trend
