@@ -15,6 +15,7 @@ valve kind and unit match the scene's main axis (and its ``scenes``, if it names
 dataclass joins the scene's tree under its name, so ``--set my-ctrl.gain=...`` and ``tune`` reach it.
 """
 
+import sys
 from collections.abc import Callable
 from importlib import metadata
 
@@ -60,25 +61,33 @@ def load_plugins(group: str) -> None:
     _read.add(group)
     for ep in metadata.entry_points(group=group):
         try:
-            obj = ep.load()
-        except Exception as exc:  # a broken third-party package is named, not a traceback
-            raise ConfigError(f"entry point {ep.name!r} ({ep.value}) of group {group!r} failed to load: "
-                              f"{type(exc).__name__}: {exc}") from None
-        if group == SCENES:
-            name = obj().name
-            if name in scenes:
-                raise ConfigError(f"entry point {ep.name!r} ({ep.value}): scene {name!r} is already registered")
-            scenes[name] = obj
-        else:
-            from pneumanip.controllers.base import ControllerSpec
-
-            spec = obj if isinstance(obj, ControllerSpec) else obj()
-            if getattr(spec, "name", None) in controllers:
-                raise ConfigError(f"entry point {ep.name!r} ({ep.value}): controller {spec.name!r} is "
-                                  "already registered")
-            register_controller(spec)
-            name = spec.name
+            name = _register(group, ep)
+        except (Exception, SystemExit) as exc:  # a broken package is named and left out; the rest work
+            why = f"{type(exc).__name__}: {exc}" if not isinstance(exc, ConfigError) else str(exc)
+            sys.stderr.write(f"pneumanip: warning: entry point {ep.name!r} ({ep.value}) of group {group!r} is "
+                             f"left out: {why}\n")
+            continue
         _from_plugins.add((group, name))
+
+
+def _register(group: str, ep) -> str:
+    """Register what entry point ``ep`` of ``group`` names; its scene's or controller's name."""
+    obj = ep.load()
+    if not callable(obj) and group == SCENES:
+        raise ConfigError(f"it names {type(obj).__name__} {obj!r}, not a Scene class or factory")
+    if group == SCENES:
+        name = obj().name
+        if name in scenes:
+            raise ConfigError(f"scene {name!r} is already registered")
+        scenes[name] = obj
+        return name
+    from pneumanip.controllers.base import ControllerSpec
+
+    spec = obj if isinstance(obj, ControllerSpec) else obj() if callable(obj) else obj
+    if getattr(spec, "name", None) in controllers:
+        raise ConfigError(f"controller {spec.name!r} is already registered")
+    register_controller(spec)
+    return spec.name
 
 
 def reload_plugins() -> None:

@@ -201,3 +201,13 @@ def test_resume_reruns_a_last_run_whose_line_lost_only_its_newline(tmp_path, cap
     out.write_text(out.read_text().rstrip("\n"))
     assert main(args + ["--resume"]) == 0
     assert sorted(r["index"] for r in read_results(str(out))[1]) == [0, 1, 2]
+
+
+def test_a_closed_stdout_is_one_line_and_exit_1():
+    """``pneumanip scenes >&-``: the process starts without a stdout; it says so, no traceback."""
+    import subprocess
+    import sys
+
+    out = subprocess.run(f"{sys.executable} -m pneumanip scenes >&-", shell=True, capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 1 and out.stderr.strip() == "pneumanip: cannot write to stdout (it is closed)", out.stderr

@@ -69,13 +69,45 @@ def test_a_plugin_controller_brings_its_tuning_space(plugin):
     assert search_space(get_scene("gantry"), "my-ctrl") == {"my-ctrl.gain_ma_per_m": (100.0, 10000.0, True)}
 
 
-def test_a_plugin_may_not_take_a_builtin_name(monkeypatch):
+def test_a_plugin_may_not_take_a_builtin_name(monkeypatch, capsys):
     ep = metadata.EntryPoint("servo", "pneumanip.controllers.servo:SPEC", "pneumanip.controllers")
     monkeypatch.setattr(metadata, "entry_points", lambda **kw: [ep] if kw.get("group") == "pneumanip.controllers" else [])
-    with pytest.raises(Exception, match="controller 'servo' is already registered"):
-        registry.reload_plugins()
+    registry.reload_plugins()
+    err = capsys.readouterr().err
+    assert "entry point 'servo'" in err and "controller 'servo' is already registered" in err
+    from pneumanip.controllers.servo import SPEC
+
+    assert registry.controllers["servo"] is SPEC  # the built-in stays
     monkeypatch.undo()
     registry.reload_plugins()
+
+
+BROKEN = [  # (entry point value, what the warning says); the module files are written by the test
+    ("broken_plugin_raises:Scene", "RuntimeError: boom"),
+    ("no_such_module_xyz:Scene", "ModuleNotFoundError"),
+    ("broken_plugin_value:VALUE", "not a Scene class or factory"),
+    ("broken_plugin_exits:Scene", "SystemExit: 3"),
+]
+
+
+@pytest.mark.parametrize("value, why", BROKEN, ids=["raises", "missing", "not-callable", "exits"])
+def test_a_broken_plugin_is_named_in_one_warning_and_the_builtins_still_run(tmp_path, value, why):
+    """A third-party package that fails to load does not stop a built-in command: a subprocess as a user runs."""
+    (tmp_path / "broken_plugin_raises.py").write_text("raise RuntimeError('boom')\n")
+    (tmp_path / "broken_plugin_value.py").write_text("VALUE = 5\n")
+    (tmp_path / "broken_plugin_exits.py").write_text("import sys\nsys.exit(3)\n")
+    code = ("import sys\nfrom importlib import metadata\n"
+            f"ep = metadata.EntryPoint('bad', {value!r}, 'pneumanip.scenes')\n"
+            "real = metadata.entry_points\n"
+            "metadata.entry_points = lambda **kw: [ep] if kw.get('group') == 'pneumanip.scenes' else real(**kw)\n"
+            "from pneumanip.cli import main\n"
+            "sys.exit(main(['run', 'gantry', '--duration', '10ms', '--json']))\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parents[1]), str(tmp_path)])}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert json.loads(out.stdout)["scene"] == "gantry"
+    warnings = [line for line in out.stderr.splitlines() if "entry point 'bad'" in line]
+    assert len(warnings) == 1 and why in warnings[0] and warnings[0].startswith("pneumanip: warning: "), out.stderr
 
 
 def test_the_listing_in_a_process_that_looked_scenes_up_is_what_they_give():

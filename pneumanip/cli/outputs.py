@@ -3,6 +3,7 @@ option, atomic writes, and a stdout that is closed or full."""
 
 import argparse
 import contextlib
+import errno
 import os
 import sys
 
@@ -166,6 +167,8 @@ class GuardedStdout:
         self._stream = stream
 
     def _guard(self, method: str, *args):
+        if self._stream is None:  # the process was started with stdout closed (`pneumanip ... >&-`)
+            raise StdoutError(errno.EBADF, "it is closed")
         try:
             return getattr(self._stream, method)(*args)
         except BrokenPipeError:
@@ -196,7 +199,8 @@ def finish(code: int, *, console: bool = False) -> int:
     141, a full or failing stdout one line and 1. ``console``: the process ends here; if a recording
     could not be closed (rerun cannot release a failed file), end it at once."""
     try:
-        sys.stdout.flush()
+        if sys.stdout is not None:  # None: started with stdout closed, said by the first write
+            sys.stdout.flush()
     except BrokenPipeError:
         _stdout_to_devnull()
         code = code or EXIT_PIPE
