@@ -17,7 +17,8 @@ sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))
 from test_identification import HIDDEN, SCENE, record  # noqa: E402
 
 from pneumanip.identification.excitation import excitation  # noqa: E402
-from pneumanip.identification.fit import identify, read_data  # noqa: E402
+from pneumanip.identification.fit import identify
+from pneumanip.identification.record import read_data  # noqa: E402
 
 if __name__ == "__main__":
     tmp = Path(tempfile.mkdtemp())

@@ -15,7 +15,8 @@ from pneumanip.cli import main
 from pneumanip.episode.loop import run
 from pneumanip.episode.trace import TraceWriter
 from pneumanip.identification.excitation import MARGIN, balance, excitation, load_force
-from pneumanip.identification.fit import identify, read_data
+from pneumanip.identification.fit import identify
+from pneumanip.identification.record import read_data
 from pneumanip.scenes import get_scene
 
 EXAMPLES = Path(__file__).parents[1] / "examples"

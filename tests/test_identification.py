@@ -14,7 +14,8 @@ import pytest
 from pneumanip.cli import main
 from pneumanip.episode.loop import run
 from pneumanip.episode.trace import TraceWriter
-from pneumanip.identification.fit import identify, read_data
+from pneumanip.identification.fit import identify
+from pneumanip.identification.record import read_data
 from pneumanip.scenes import get_scene
 
 SCENE = get_scene("gantry")
@@ -147,6 +148,26 @@ def test_a_coarse_log_fits_as_a_fine_one_given_the_commands_the_rig_was_sent(tmp
     assert got["commands"] == pytest.approx(50.0, rel=0.01), got
 
 
+def test_a_record_whose_clock_starts_late_is_fitted_from_its_first_sample(tmp_path, capsys):
+    """A rig's log whose clock reads 3000 s at its first sample fits as the same log from 0, and as quickly."""
+    cmd = tmp_path / "c.csv"
+    v = SCENE.tree()["drives"]["x"].valve
+    cmd.write_text(f"t_s,x\n0,{int(v.code(200.0))}\n0.15,{int(v.code(v.null_ma))}\n")
+    path = record(tmp_path, "log", hidden={"payload_kg": 50.0}, controller="replay", starts={"x": 0.5},
+                  duration_s=0.4, overrides={"replay.commands": str(cmd)})
+    lines = open(path).read().splitlines()
+    late = tmp_path / "late.csv"
+    late.write_text("\n".join([lines[0]] + [",".join([repr(float(r.split(",")[0]) + 3000.0), *r.split(",")[1:]])
+                                             for r in lines[1:]]) + "\n")
+    got = []
+    for f in (path, late):
+        assert main(["identify", "gantry", "--data", str(f), "--fit", "payload_kg", "--json"]) == 0
+        got.append(json.loads(capsys.readouterr().out))
+    assert got[1]["params"]["payload_kg"]["value"] == pytest.approx(got[0]["params"]["payload_kg"]["value"], rel=1e-6)
+    assert got[1]["params"]["payload_kg"]["value"] == pytest.approx(50.0, rel=0.01)
+    assert got[1]["wall_s"] < 5 * got[0]["wall_s"] + 5
+
+
 def test_a_record_of_the_axis_at_rest_determines_no_friction_and_says_so(tmp_path, capsys):
     """Held closed at rest for 50 ms, the record cannot tell the seals' friction or the moved mass: the
     Jacobian is blind to them (a stuck carriage moves for no friction), so their error is no number and
@@ -174,6 +195,9 @@ def _bad(tmp_path, text):
 
 
 BAD = [
+    ("t_s,x,x_cmd\n0,0.1,2048\n0.001,0.1\n", r"data row 2 has 2 values; the header names 3"),
+    ("t_s,x,x_cmd,x_p_a_pa,x_p_b_pa\n0,0.1,2048,2e5,-3\n0.001,0.1,2048,2e5,2e5\n",
+     r"data row 1, column 'x_p_b_pa' is -3 Pa: pressures are absolute, in Pa"),
     ("t_s,x,x_cmd\n", r"no samples"),
     ("t_s,y,y_cmd\n0,0.1,0\n0.001,0.1,0\n", r"no column 'x' for axis 'x' \(the file has axes: y\)"),
     ("t_s,x\n0,0.1\n0.001,0.1\n", r"no column 'x_cmd' for axis 'x'"),

@@ -44,7 +44,8 @@ def cmd_excite(args) -> int:
 def cmd_identify(args) -> int:
     import numpy as np
 
-    from pneumanip.identification.fit import identify, read_data
+    from pneumanip.identification.fit import identify
+    from pneumanip.identification.record import read_data
     from pneumanip.scenes import get_scene
 
     scene = get_scene(args.scene)

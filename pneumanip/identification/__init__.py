@@ -4,10 +4,10 @@ the fit (:mod:`~pneumanip.identification.fit`) and its picture (:mod:`~pneumanip
 
 _FACE = {
     "Excitation": "excitation",
-    "Data": "fit",
+    "Data": "record",
     "Fit": "fit",
     "identify": "fit",
-    "read_data": "fit",
+    "read_data": "record",
 }
 
 

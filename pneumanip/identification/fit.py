@@ -25,18 +25,18 @@ The fitted model is deterministic: the per-run friction draw (``run_scale_sigma`
 ``map_amplitude``) is off, so the mean friction is what is fitted.
 """
 
-import csv
 import dataclasses
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import least_squares
 
 from pneumanip.actuators.air import P_ATM
-from pneumanip.controllers.replay import check_commands
 from pneumanip.episode.loop import run
 from pneumanip.errors import ConfigError, FitFailed
+from pneumanip.identification.record import Data
 from pneumanip.identification.uncertainty import covariance
 from pneumanip.params.config import get_path
 from pneumanip.scenes.base import Scene
@@ -61,55 +61,6 @@ FIT_DEFAULTS = ("valve.nominal_flow_lpm", "valve.leakage_lpm", "friction.static_
 """The default fit, below ``drives.<drive>.``: valve capacity and leakage, static, Coulomb and viscous
 friction, heat coefficient, dead volumes; and the moved mass (``payload_kg``) where the scene lets
 it vary per simulation."""
-
-
-@dataclasses.dataclass(frozen=True)
-class Data:
-    """A recorded move of one axis: ``t`` ``(n,)`` s, ``x`` ``(n,)`` position, ``p`` ``(n, 2)`` Pa or None."""
-
-    path: str
-    axis: str
-    drive: str
-    t: np.ndarray
-    x: np.ndarray
-    p: np.ndarray | None
-
-
-def read_data(path: str, scene: Scene, axis: str | None = None) -> Data:
-    """Read and check a recording (module docstring); one line naming what is wrong otherwise."""
-    axis = axis or scene.main_axis
-    a = scene.axis(axis)
-    try:
-        with open(path, newline="") as f:
-            rows = [r for r in csv.reader(f) if r and not r[0].lstrip().startswith("#")]
-    except OSError as exc:
-        raise ConfigError(f"--data {path}: cannot read it ({exc.strerror})") from None
-    if len(rows) < 2:
-        raise ConfigError(f"--data {path}: no samples (a header t_s,{axis},{axis}_cmd,... and one row per sample)")
-    head = [h.strip() for h in rows[0]]
-    need = ["t_s", axis, f"{axis}_cmd"]
-    missing = [c for c in need if c not in head]
-    if missing:
-        axes = sorted({h.removesuffix("_cmd") for h in head if h.endswith("_cmd")})
-        raise ConfigError(f"--data {path}: no column {missing[0]!r} for axis {axis!r}"
-                          + (f" (the file has axes: {', '.join(axes)})" if axes else ""))
-    try:
-        data = np.array([[float(x) for x in r] for r in rows[1:]])
-    except ValueError as exc:
-        raise ConfigError(f"--data {path}: a value is not a number ({exc})") from None
-    if data.ndim != 2 or data.shape[1] != len(head):
-        raise ConfigError(f"--data {path}: every row must have the header's {len(head)} values")
-    if not np.all(np.isfinite(data)):
-        i, k = np.argwhere(~np.isfinite(data))[0]
-        raise ConfigError(f"--data {path}: line {i + 2}, column {head[k]!r} is not finite")
-    t = data[:, head.index("t_s")]
-    if np.any(np.diff(t) <= 0):
-        i = int(np.argmax(np.diff(t) <= 0))
-        raise ConfigError(f"--data {path}: time must increase; line {i + 3} has t_s = {t[i + 1]:g} after {t[i]:g}")
-    check_commands(path, axis, data[:, head.index(f"{axis}_cmd")], scene.tree()["drives"][a.drive].valve)
-    cols = [f"{a.drive}_p_a_pa", f"{a.drive}_p_b_pa"]
-    p = data[:, [head.index(c) for c in cols]] if all(c in head for c in cols) else None
-    return Data(path, axis, a.drive, t, data[:, head.index(axis)], p)
 
 
 def default_fit(scene: Scene, axis: str) -> list[str]:
@@ -218,7 +169,13 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
     if len(set(paths)) != len(paths):
         raise ConfigError(f"--fit names a parameter twice: {paths}")
     drive = data.drive
-    base = {**(overrides or {}), "replay.commands": commands or data.path,
+    if commands is None:  # the record's own command column, on its clock from 0
+        import tempfile
+
+        tmp = tempfile.TemporaryDirectory(prefix="pneumanip-identify-")
+        commands = str(Path(tmp.name) / "commands.csv")
+        data.write_commands(commands)
+    base = {**(overrides or {}), "replay.commands": commands,
             f"drives.{drive}.friction.run_scale_sigma": 0.0, f"drives.{drive}.friction.map_amplitude": 0.0}
     p_start = None
     if data.p is not None:  # the start's pressures: fitted too (nuisance), from the first samples' trend
@@ -395,4 +352,4 @@ class _Pressures:
         self.t, self.p = np.array(self.t), np.array(self.p)
 
 
-__all__ = ["FIT_DEFAULTS", "Data", "Fit", "default_fit", "identify", "read_data"]
+__all__ = ["FIT_DEFAULTS", "Fit", "default_fit", "identify"]

@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from pneumanip.identification.fit import Data, Fit
+from pneumanip.identification.fit import Fit
+from pneumanip.identification.record import Data
 
 
 def plot_fit(fit: Fit, data: Data, path: str) -> None:

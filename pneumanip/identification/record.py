@@ -1,0 +1,82 @@
+"""A recorded move of one axis, read and checked: the ``--trace`` CSV format (``t_s``, ``<axis>``,
+``<axis>_cmd`` and, where recorded, ``<drive>_p_a_pa``, ``<drive>_p_b_pa``; SI units; any sample rate)."""
+
+import csv
+import dataclasses
+
+import numpy as np
+
+from pneumanip.controllers.replay import check_commands
+from pneumanip.errors import ConfigError
+from pneumanip.scenes.base import Scene
+
+
+@dataclasses.dataclass(frozen=True)
+class Data:
+    """A recorded move of one axis: ``t`` ``(n,)`` s from its first sample (the record's clock read ``t0``
+    there), ``x`` ``(n,)`` position, ``p`` ``(n, 2)`` Pa or None, ``cmd`` ``(n,)`` the valve command."""
+
+    path: str
+    axis: str
+    drive: str
+    t: np.ndarray
+    x: np.ndarray
+    p: np.ndarray | None
+    cmd: np.ndarray | None = None
+    t0: float = 0.0
+
+    def write_commands(self, path: str) -> None:
+        """The record's command column as a commands file (``--commands``): a row where it changes."""
+        keep = np.concatenate([[True], self.cmd[1:] != self.cmd[:-1]])
+        rows = "".join(f"{float(t)!r},{int(c) if c == int(c) else float(c)!r}\n"
+                       for t, c in zip(self.t[keep], self.cmd[keep], strict=True))
+        with open(path, "w") as f:
+            f.write(f"t_s,{self.axis}\n" + rows)
+
+
+def read_data(path: str, scene: Scene, axis: str | None = None) -> Data:
+    """Read and check a recording (module docstring); one line naming what is wrong otherwise."""
+    axis = axis or scene.main_axis
+    a = scene.axis(axis)
+    try:
+        with open(path, newline="") as f:
+            rows = [r for r in csv.reader(f) if r and not r[0].lstrip().startswith("#")]
+    except OSError as exc:
+        raise ConfigError(f"--data {path}: cannot read it ({exc.strerror})") from None
+    if len(rows) < 2:
+        raise ConfigError(f"--data {path}: no samples (a header t_s,{axis},{axis}_cmd,... and one row per sample)")
+    head = [h.strip() for h in rows[0]]
+    need = ["t_s", axis, f"{axis}_cmd"]
+    missing = [c for c in need if c not in head]
+    if missing:
+        axes = sorted({h.removesuffix("_cmd") for h in head if h.endswith("_cmd")})
+        raise ConfigError(f"--data {path}: no column {missing[0]!r} for axis {axis!r}"
+                          + (f" (the file has axes: {', '.join(axes)})" if axes else ""))
+    for i, r in enumerate(rows[1:]):
+        if len(r) != len(head):
+            raise ConfigError(f"--data {path}: data row {i + 1} has {len(r)} values; the header names {len(head)}")
+    try:
+        data = np.array([[float(x) for x in r] for r in rows[1:]])
+    except ValueError as exc:
+        raise ConfigError(f"--data {path}: a value is not a number ({exc})") from None
+    if data.ndim != 2 or data.shape[1] != len(head):
+        raise ConfigError(f"--data {path}: every row must have the header's {len(head)} values")
+    if not np.all(np.isfinite(data)):
+        i, k = np.argwhere(~np.isfinite(data))[0]
+        raise ConfigError(f"--data {path}: line {i + 2}, column {head[k]!r} is not finite")
+    t = data[:, head.index("t_s")]
+    if np.any(np.diff(t) <= 0):
+        i = int(np.argmax(np.diff(t) <= 0))
+        raise ConfigError(f"--data {path}: time must increase; line {i + 3} has t_s = {t[i + 1]:g} after {t[i]:g}")
+    check_commands(path, axis, data[:, head.index(f"{axis}_cmd")], scene.tree()["drives"][a.drive].valve)
+    cols = [f"{a.drive}_p_a_pa", f"{a.drive}_p_b_pa"]
+    p = data[:, [head.index(c) for c in cols]] if all(c in head for c in cols) else None
+    if p is not None and np.any(p < 0):
+        i, c = np.argwhere(p < 0)[0]
+        raise ConfigError(f"--data {path}: data row {i + 1}, column {cols[c]!r} is {p[i, c]:g} Pa: pressures are "
+                          "absolute, in Pa (allowed: 0 and above)")
+    return Data(path, axis, a.drive, t - t[0], data[:, head.index(axis)], p, data[:, head.index(f"{axis}_cmd")],
+                float(t[0]))
+
+
+__all__ = ["Data", "read_data"]
