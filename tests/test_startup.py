@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).parents[1]
 
 
@@ -136,3 +138,17 @@ def test_a_mujoco_gl_mujoco_refuses_is_one_line_and_exit_2():
     assert out.returncode == 2 and out.stderr.count("\n") == 1 and "MUJOCO_GL='bogus'" in out.stderr
     env["MUJOCO_GL"] = "EGL"  # any case, as mujoco reads it
     assert subprocess.run([sys.executable, "-m", "pneumanip", "scenes"], env=env, capture_output=True).returncode == 0
+
+
+@pytest.mark.parametrize("kept", ["{}", "[]", '[{"name": 5}]', '[{"name": "gantry"}]', '"gantry"'],
+                         ids=["object", "empty", "wrong-type", "missing-keys", "string"])
+def test_a_kept_listing_of_the_wrong_shape_is_listed_again(tmp_path, kept):
+    """Valid JSON that is not a listing this package wrote: ignored, the scenes listed from themselves."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PNEUMANIP_CACHE_DIR": str(tmp_path)}
+    code = "from pneumanip.cli import main\nraise SystemExit(main(['scenes', '--json']))\n"
+    first = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert first.returncode == 0, first.stderr
+    (listing,) = tmp_path.glob("listing-*.json")
+    listing.write_text(kept)
+    again = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert again.returncode == 0 and again.stdout == first.stdout, again.stderr[-2000:]

@@ -57,13 +57,23 @@ def scene_listing() -> list[dict]:
 
     path = _native.cache_dir() / f"listing-{_native.sources_digest()}.json"
     try:
-        return json.loads(path.read_text())
+        kept = json.loads(path.read_text())
+        if _is_listing(kept):
+            return kept
     except (OSError, ValueError):
-        pass
+        pass  # none yet, or not one this package wrote: listed again from the scenes
     scenes = [listing(get_scene(n)) for n in scene_names()]
     if _files.write_atomic(path, json.dumps(scenes).encode()):  # where it cannot, the next lists them again
         _files.keep_newest(sorted(path.parent.glob("listing-*.json")), 4)  # older sources' listings
     return scenes
+
+
+def _is_listing(kept) -> bool:
+    """Whether ``kept`` has the shape :func:`listing` gives every scene: a non-empty list of such objects."""
+    keys = {"name": str, "description": str, "axes": list, "controllers": list, "default_controller": str}
+    return (isinstance(kept, list) and bool(kept) and all(isinstance(s, dict) and all(isinstance(s.get(k), t)
+            for k, t in keys.items()) for s in kept) and all(isinstance(a, dict) and {"name", "unit"} <= set(a)
+                                                             for s in kept for a in s["axes"]))
 
 
 def _check_scene_file(name: str) -> None:
