@@ -379,10 +379,8 @@ def run(
         reports=reports,
         scene=scene.name, controller=controller, seed=seed, duration_s=float(t_log[-1]),
         steps=n_done * every, wall_s=wall, t=t_log if keep else None, position=pos if keep else None,
-        target=target, axes=axes,
-        metrics=metrics, air_nl=air, error=error, failed_sim=failed, output_error=output_error, warnings=warnings,
-        stopped_early=stopped,
-    )
+        target=target, axes=axes, stopped_early=stopped,
+        metrics=metrics, air_nl=air, error=error, failed_sim=failed, output_error=output_error, warnings=warnings)
 
 
 BLOCK = 1024
