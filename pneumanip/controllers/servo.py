@@ -11,9 +11,10 @@ dead-band compensation and a hold band::
     I  += K_i e dt          (only within the integration window |e| <= w,
                              clamped; frozen inside the hold band)
 
-``F_lp`` is the force low-passed at ``f_hp``, so the force feedback damps the
-pneumatic spring without holding the carriage off target against the seal
-friction. Inside the hold band (``|e| <= band``, at rest) the valve is
+``F_lp`` is the force low-passed at ``f_hp``, starting from the force that holds the
+axis at its start (its weight), so the force feedback builds that force at once and
+then damps the pneumatic spring without holding the carriage off target against the
+seal friction. Inside the hold band (``|e| <= band``, at rest) the valve is
 closed: the closed-centre valve traps the air and the seal friction holds
 the carriage, which avoids the stick-slip hunting a pure integrator shows.
 """
@@ -24,8 +25,10 @@ import math
 import numpy as np
 
 from pneumanip._native.jit import njit
+from pneumanip.actuators.air import P_ATM
 from pneumanip.actuators.sensors import PressureSensor, quantise
 from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, chain, demand_to_code, valve_table
+from pneumanip.controllers.plant import AxisPlant, axis_plant
 from pneumanip.params import checks as v
 
 
@@ -33,23 +36,35 @@ from pneumanip.params import checks as v
 class ServoParams:
     """Gains of the position-velocity-force servo.
 
-    Start values from pole placement on the linearised X axis (46 kg, pneumatic
-    stiffness about 1.3 kN/m, force-rate gain about 30 N/s per mA: a triple pole
-    near -20 rad/s gives K_p = 12000, K_v = 1700, K_f = 2), then tuned on the
-    nonlinear plant by ``pneumanip tune gantry --controller servo --budget 250
-    --robust 4 --duration 2.5 --band 0.05mm`` (seed 0; the 125 mm move with
-    payload, supply and friction varied; 320 evaluations, cost 1.85 s against
-    13.6 s for the start values). When the drive model was grounded (the lines by Fanno flow pass
-    56 % more air), the freer axis overshot the long moves by 10-19 mm: the velocity gain was
-    raised from 11700 to 13000 and the integral gain from 5100 to 12000 by a scan on the eight
-    moves of the gantry README (``docs/gantry_moves.py``): no overshoot, every move within
-    0.044 mm, settled in 1.1-2.3 s.
+    A gain left None is designed at each reset from the plant the scene gives
+    (:mod:`~pneumanip.controllers.plant`: moved mass ``M``, gear ``g``, chamber stiffness ``k``,
+    force-rate gain ``K_q``) by pole placement: the closed loop of the plant with
+    ``u = K_p e - K_v v - K_f F`` has the characteristic polynomial::
+
+        s^3 + K_q K_f s^2 + g (K_q K_v + k g) / M s + g K_q K_p / M
+            = (s + p_1) (s^2 + 2 zeta_f w_f s + w_f^2)
+
+    with ``p_1 = position_pole_ratio w_n`` and ``w_f = min(force_pole_ratio w_n, force_pole_max_rad_s)``,
+    so ``K_f = (p_1 + 2 zeta_f w_f) / K_q``, ``K_v = max(0, ((w_f^2 + 2 zeta_f w_f p_1) M / g - k g) / K_q)``,
+    ``K_p = p_1 w_f^2 M / (g K_q)``, and ``K_i = ki_ratio_per_s K_p``. A gain given (``--set``, a scene file's
+    ``[set]``, a scene's own defaults) is used as given.
 
     Attributes:
-      kp_ma_per_m: position gain, mA/m.
-      kv_ma_s_per_m: velocity gain, mA s/m.
-      kf_ma_per_n: force (pressure) gain, mA/N.
-      ki_ma_per_m_s: integral gain, mA/(m s).
+      kp_ma_per_m: position gain, mA/m; None: designed.
+      kv_ma_s_per_m: velocity gain, mA s/m; None: designed.
+      kf_ma_per_n: force (pressure) gain, mA/N; None: designed.
+      ki_ma_per_m_s: integral gain, mA/(m s); None: designed.
+      position_pole_ratio: ``p_1 / w_n``, the design's real pole over the plant's natural frequency
+        ``w_n``; 1.32, the real pole (5.74 rad/s) the gantry's hand-tuned gains (its scene's ``GANTRY_SERVO``)
+        place on its 46 kg plant (``w_n`` 4.34 rad/s).
+      force_pole_ratio: ``w_f / w_n``, the design's complex pair over ``w_n``; 15.4, the gantry's (67 rad/s).
+      force_pole_max_rad_s: the most ``w_f`` may be, rad/s; 67, the gantry's pair: the fastest known to work
+        with this valve, the 40 Hz velocity filter and the 1 kHz loop.
+      force_damping: ``zeta_f``, that pair's damping ratio; 1, by a scan on 12 generated plants
+        (``tests/generated_plants.py``, seed 1): at the gantry's 0.61 five of them overshoot by 2-15 %
+        of the travel (the long, light and gravity-assisted moves that saturate the valve), at 1 none by 1 %.
+      ki_ratio_per_s: ``K_i / K_p`` of the design, 1/s; 1, by the same scan: at 0.3 (the gantry's 0.177 and
+        above) the vertical axes sink against the valve's leak and stop outside their band, at 3 some hunt.
       integral_limit_ma: anti-windup clamp, mA; assumed 80, 40 % of the 200 mA linear zone.
       integral_window_m: integrate only this close to the target, m; the
         integral must not wind up during the fast part of a move.
@@ -58,32 +73,56 @@ class ServoParams:
         an encoder count per control period.
       velocity_filter_hz: cut-off of the velocity estimate's low-pass; assumed 40 Hz, above
         the loop's few hertz and below the 50 Hz dither and the encoder's count noise.
-      force_highpass_hz: corner below which the force feedback lets go; assumed 1 Hz, near
-        the axis' 0.8 Hz pneumatic mode, so the mode is damped but held friction is not fought.
+      force_highpass_hz: corner below which the force feedback lets go, Hz; None: the plant's ``w_n / 2 pi``,
+        so the pneumatic mode is damped but held friction and weight are not fought.
     """
 
-    kp_ma_per_m: float = 67800.0
-    kv_ma_s_per_m: float = 13000.0
-    kf_ma_per_n: float = 5.0
-    ki_ma_per_m_s: float = 12000.0
+    kp_ma_per_m: float | None = None
+    kv_ma_s_per_m: float | None = None
+    kf_ma_per_n: float | None = None
+    ki_ma_per_m_s: float | None = None
+    position_pole_ratio: float = 1.32
+    force_pole_ratio: float = 15.4
+    force_pole_max_rad_s: float = 67.0
+    force_damping: float = 1.0
+    ki_ratio_per_s: float = 1.0
     integral_limit_ma: float = 80.0
     integral_window_m: float = 0.35e-3
     hold_band_m: float = 20e-6
     hold_speed_m_s: float = 2e-3
     velocity_filter_hz: float = 40.0
-    force_highpass_hz: float = 1.0
+    force_highpass_hz: float | None = None
 
     def __post_init__(self):
         n = type(self).__name__
         for f in dataclasses.fields(self):
-            v.nonnegative(n, f.name, getattr(self, f.name))
-        v.positive(n, "velocity_filter_hz", self.velocity_filter_hz)
+            if getattr(self, f.name) is not None:
+                v.nonnegative(n, f.name, getattr(self, f.name))
+        for name in ("velocity_filter_hz", "position_pole_ratio", "force_pole_ratio", "force_pole_max_rad_s", "force_damping"):
+            v.positive(n, name, getattr(self, name))
+
+
+GAINS = ("kp_ma_per_m", "kv_ma_s_per_m", "kf_ma_per_n", "ki_ma_per_m_s")
+"""What :func:`design_gains` designs where the parameters leave it None."""
+
+
+def design_gains(plant: AxisPlant, p: ServoParams) -> dict[str, float]:
+    """The four gains for ``plant``: those ``p`` gives, the rest by the pole placement of :class:`ServoParams`."""
+    M, g, k, kq = plant.mass_kg, plant.gear, plant.stiffness_n_per_m, plant.force_rate_n_s_per_ma
+    wn = plant.natural_frequency_rad_s
+    p1, wf, zf = p.position_pole_ratio * wn, min(p.force_pole_ratio * wn, p.force_pole_max_rad_s), p.force_damping
+    kp = p1 * wf**2 * M / (g * kq)
+    designed = {"kp_ma_per_m": kp,
+                "kv_ma_s_per_m": max(0.0, ((wf**2 + 2 * zf * wf * p1) * M / g - k * g) / kq),
+                "kf_ma_per_n": (p1 + 2 * zf * wf) / kq,
+                "ki_ma_per_m_s": p.ki_ratio_per_s * (kp if p.kp_ma_per_m is None else p.kp_ma_per_m)}
+    return {name: designed[name] if getattr(p, name) is None else float(getattr(p, name)) for name in GAINS}
 
 
 @njit(cache=True, any_layout=True)  # one version for one simulation's qpos and a batch's
 def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, st, u_out, g, vt, cmd):
-    kp, kv, kf, ki, ilim, win, hband, hspeed, alpha, beta, dt, area_a, area_b = (
-        g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], g[12])
+    kp, kv, kf, ki, ilim, win, hband, hspeed, alpha, beta, dt, area_a, area_b, f_hold = (
+        g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], g[12], g[13])
     enc_sigma, p_res, p_sigma = sens[0], sens[1], sens[2]
     span = vt[1] - vt[0]
     for i in range(qpos.shape[0]):
@@ -93,7 +132,7 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, st, u_out, g, vt, c
         force = area_a * pa - area_b * pb
         s = st[i]  # x_prev, v, integral, f_lp, started
         if s[4] == 0.0:
-            s[0], s[3], s[4] = x, force, 1.0
+            s[0], s[3], s[4] = x, f_hold, 1.0
         s[1] += alpha * ((x - s[0]) / dt - s[1])
         s[0] = x
         s[3] += beta * (force - s[3])
@@ -118,17 +157,37 @@ class Servo(Controller):
         self.axes = (io.axis,)
         if io.pressure is None:
             io.pressure = PressureSensor()
-        c = io.shared("cylinder", lambda d: d.cylinder)
-        p = params
-        alpha = 1.0 - math.exp(-2 * math.pi * p.velocity_filter_hz * period_s)
-        beta = 1.0 - math.exp(-2 * math.pi * p.force_highpass_hz * period_s)
-        self.g = np.array([p.kp_ma_per_m, p.kv_ma_s_per_m, p.kf_ma_per_n, p.ki_ma_per_m_s,
-                           p.integral_limit_ma, p.integral_window_m, p.hold_band_m, p.hold_speed_m_s,
-                           alpha, beta, period_s, c.area_a * c.count, c.area_b * c.count])
+        self.cylinder = io.shared("cylinder", lambda d: d.cylinder)
         self.vt = io.shared("valve zones and DAC", lambda d: valve_table(d.valve))
         self.sens = np.array([io.encoder.noise_m, io.pressure.resolution_pa, io.pressure.noise_pa])
+        self.plant: AxisPlant | None = None
+        self.gains: dict[str, float] = {}
+
+    def _design(self) -> None:
+        """The gains for the plant as the first simulation stands (at its start, on a reset)."""
+        p, c, dt = self.params, self.cylinder, self.period_s
+        self.plant = axis_plant(self.io) if any(getattr(p, n) is None for n in (*GAINS, "force_highpass_hz")) else None
+        self.gains = design_gains(self.plant, p) if self.plant is not None else {n: getattr(p, n) for n in GAINS}
+        alpha = 1.0 - math.exp(-2 * math.pi * p.velocity_filter_hz * dt)
+        f_hp = p.force_highpass_hz
+        if f_hp is None:
+            f_hp = self.plant.natural_frequency_rad_s / (2 * math.pi)
+        self.gains["force_highpass_hz"] = f_hp
+        beta = 1.0 - math.exp(-2 * math.pi * f_hp * dt)
+        gn = self.gains
+        self.g = np.array([gn["kp_ma_per_m"], gn["kv_ma_s_per_m"], gn["kf_ma_per_n"], gn["ki_ma_per_m_s"],
+                           p.integral_limit_ma, p.integral_window_m, p.hold_band_m, p.hold_speed_m_s,
+                           alpha, beta, dt, c.area_a * c.count, c.area_b * c.count, self._holding_force()])
+
+    def _holding_force(self) -> float:
+        """The chambers' force ``A_A p_A - A_B p_B`` that holds the axis at its start (its weight through the
+        gear, and the atmosphere on the rod's area), N: where the force feedback's low-pass starts."""
+        plant = self.plant if self.plant is not None else axis_plant(self.io)
+        c = self.cylinder
+        return plant.bias_n / plant.gear + P_ATM * c.count * (c.area_a - c.area_b)
 
     def reset(self, start: np.ndarray, target: np.ndarray) -> None:
+        self._design()
         self.target = np.array(target, dtype=float)
         n = self.target.shape[0]
         self.st = np.zeros((n, 5))
@@ -153,6 +212,13 @@ class Servo(Controller):
 
     def signals(self) -> dict[str, np.ndarray]:
         return {"demand_ma": self.u, "velocity_m_s": self.st[:, 1]}
+
+    def report(self, sim: int = 0) -> dict:
+        """The gains the run used (and the plant they were designed for, where any was)."""
+        out = {"gains": dict(self.gains)}
+        if self.plant is not None:
+            out["plant"] = self.plant.as_dict()
+        return out
 
 
 SPEC = ControllerSpec(

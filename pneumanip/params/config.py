@@ -122,6 +122,14 @@ def _coerce(old, value, path: str):
     raise ConfigError(f"{path} cannot be set from the command line (it is a {type(old).__name__})")
 
 
+def _optional_number(obj, name: str) -> bool:
+    """Whether field ``name`` of dataclass ``obj`` is declared ``float | None``."""
+    if not dataclasses.is_dataclass(obj):
+        return False
+    kind = {f.name: f.type for f in dataclasses.fields(obj)}.get(name)
+    return kind in ("float | None", float | None)
+
+
 def set_path(root, path: str, value):
     """A copy of ``root`` with the leaf at ``path`` set to ``value`` (validated)."""
     return set_paths(root, {path: value})
@@ -145,6 +153,8 @@ def set_paths(root, changes: dict):
                 old = kids[parts[0]]
                 if _children(old):
                     raise ConfigError(f"{path} is a group, not a value; e.g. {leaf_paths(old, path + '.')[0]}")
+                if old is None and _optional_number(obj, parts[0]) and not isinstance(value, (tuple, list)):
+                    old = 0.0  # a number that defaults to None (e.g. a gain designed from the plant): set as one
                 direct[parts[0]] = _coerce(old, value, path)
             else:
                 nested.setdefault(parts[0], []).append((parts[1:], value, path))

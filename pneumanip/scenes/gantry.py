@@ -64,6 +64,18 @@ def gantry_drives() -> dict[str, PneumaticDrive]:
     return {d.name: d for d in (x, y, z, rot, grip)}
 
 
+GANTRY_SERVO = dict(kp_ma_per_m=67800.0, kv_ma_s_per_m=13000.0, kf_ma_per_n=5.0, ki_ma_per_m_s=12000.0,
+                    force_highpass_hz=1.0)
+"""The servo's hand-tuned gains on X. Start values from pole placement on the linearised axis (46 kg,
+pneumatic stiffness about 1.3 kN/m, force-rate gain about 30 N/s per mA: a triple pole near -20 rad/s gives
+K_p = 12000, K_v = 1700, K_f = 2), then tuned on the nonlinear plant by ``pneumanip tune gantry --controller
+servo --budget 250 --robust 4 --duration 2.5 --band 0.05mm`` (seed 0; the 125 mm move with payload, supply
+and friction varied), and the velocity and integral gains raised to 13000 and 12000 by a scan on the eight
+moves of the gantry README (``docs/gantry_moves.py``): no overshoot, every move within 0.044 mm, settled in
+1.1-2.3 s; the force high-pass at 1 Hz, near X's 0.7 Hz pneumatic mode. The servo's design rule (:class:`ServoParams`)
+takes its real pole and its pair's frequency from these gains on X's plant."""
+
+
 def _carriage(model: mujoco.MjModel) -> tuple[int, float, float]:
     """The X carriage's body id, its own mass and the mass it carries (subtree), kg, as compiled."""
     import mujoco
@@ -139,7 +151,7 @@ class Gantry(Scene):
             "encoder": Encoder(),
             "pressure_sensor": PressureSensor(),
             "two-phase": TwoPhaseParams(),
-            "servo": ServoParams(),
+            "servo": ServoParams(**GANTRY_SERVO),
             "trajectory": TrajectoryParams(),
         }
 

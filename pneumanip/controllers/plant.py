@@ -1,0 +1,120 @@
+"""The plant a slide controller designs its gains for, read from the scene at the start of a move.
+
+One slide axis, linearised with the piston at mid-stroke, both chambers at the mean of supply and
+atmosphere and the valve near null (``u`` the valve demand in mA of opening, ``q`` the joint
+coordinate, ``g`` the actuator's gear, ``F`` the piston force)::
+
+    M q''  = g F - f_bias                   M = the joint-space mass matrix' diagonal at q (mj_fullM)
+    F'     = K_q u - k g q'                 f_bias = qfrc_bias at rest (gravity)
+    k      = gamma p_m (A_A^2 / V_A + A_B^2 / V_B)
+    K_q    = (A_A p_A' - A_B p_B') / u      (the valve's flow, with the lines, through the chambers)
+    w_n    = sqrt(k g^2 / M)                (the pneumatic natural frequency)
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+
+import numpy as np
+
+from pneumanip.actuators.air import P_ATM
+from pneumanip.actuators.flow_inverse import chamber_rates_at, plant_row
+from pneumanip.errors import ConfigError
+
+RATE_OPENING = 0.1
+"""Opening at which ``K_q`` is taken as the secant from null; assumed 0.1, a small-signal opening above the
+leak (the line's conductance in series makes the flow less than linear at larger openings)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class AxisPlant:
+    """One slide axis as its controller's design sees it (module docstring).
+
+    Attributes:
+      mass_kg: ``M``, the moved inertia along the joint, kg (everything the joint carries).
+      bias_n: ``f_bias``, the joint force that holds it at rest (gravity), N.
+      gear: ``g``, the actuator's gear.
+      area_a_m2, area_b_m2: the piston areas (every cylinder of the drive), m^2.
+      stiffness_n_per_m: ``k``, the chambers' stiffness at mid-stroke, N/m.
+      force_rate_n_s_per_ma: ``K_q``, N/s per mA of valve demand.
+      span_ma: the demand that opens the valve fully, mA.
+      supply_pa: the supply, Pa absolute.
+      coulomb_n, static_n, viscous_n_s_m: the drive's friction (its scale applied).
+    """
+
+    mass_kg: float
+    bias_n: float
+    gear: float
+    area_a_m2: float
+    area_b_m2: float
+    stiffness_n_per_m: float
+    force_rate_n_s_per_ma: float
+    span_ma: float
+    supply_pa: float
+    coulomb_n: float
+    static_n: float
+    viscous_n_s_m: float
+
+    @property
+    def natural_frequency_rad_s(self) -> float:
+        """``w_n = sqrt(k g^2 / M)``, rad/s."""
+        return math.sqrt(self.stiffness_n_per_m * self.gear**2 / self.mass_kg)
+
+    def as_dict(self) -> dict:
+        """The plant's numbers with the natural frequency (JSON-able)."""
+        return {**dataclasses.asdict(self), "natural_frequency_rad_s": self.natural_frequency_rad_s}
+
+
+def drive_plant(drive, mass_kg: float, bias_n: float = 0.0, gear: float = 1.0) -> AxisPlant:
+    """The :class:`AxisPlant` of ``drive`` moving ``mass_kg`` against ``bias_n`` through ``gear``."""
+    if not (mass_kg > 0.0 and math.isfinite(mass_kg)):
+        raise ConfigError(f"drive {drive.name!r}: the moved mass must be > 0 kg to design gains, got {mass_kg:g}")
+    if not gear > 0.0:
+        raise ConfigError(f"drive {drive.name!r}: gains are designed for a positive gear, got {gear:g}")
+    c = drive.cylinder
+    aa, ab = c.area_a * c.count, c.area_b * c.count
+    va, vb = drive.chamber_volumes(0.5 * c.stroke_m)
+    pm = 0.5 * (drive.supply_pa + P_ATM)
+    gamma = drive.thermo.gamma
+    k = gamma * pm * (aa**2 / va + ab**2 / vb)
+    vt = drive.valve
+    span = vt.zones_ma[1] - vt.zones_ma[0]
+    P = plant_row(drive)
+    ra1, rb1 = chamber_rates_at(RATE_OPENING, pm, pm, va, vb, P)
+    ra0, rb0 = chamber_rates_at(0.0, pm, pm, va, vb, P)
+    kq = (aa * (ra1 - ra0) - ab * (rb1 - rb0)) / (RATE_OPENING * span)
+    f = drive.friction
+    return AxisPlant(mass_kg=float(mass_kg), bias_n=float(bias_n), gear=float(gear), area_a_m2=aa, area_b_m2=ab,
+                     stiffness_n_per_m=k, force_rate_n_s_per_ma=float(kq), span_ma=float(span),
+                     supply_pa=drive.supply_pa, coulomb_n=f.coulomb_n * f.scale, static_n=f.static_n * f.scale,
+                     viscous_n_s_m=f.viscous_n_s_m)
+
+
+def axis_plant(io) -> AxisPlant:
+    """The :class:`AxisPlant` of the axis behind ``io`` (an AxisIO) as its first simulation stands now.
+
+    ``M`` and ``f_bias`` come from MuJoCo at the first simulation's ``qpos`` with its body masses
+    (``mj_forward`` on a copy of the model: the joint-space mass matrix' diagonal entry of the joint's
+    dof and ``qfrc_bias`` there); the rest from the drive.
+    """
+    import mujoco
+
+    sim = io.sim
+    model = copy.copy(sim.model)
+    model.body_mass[:] = sim.expand("body_mass")[0]
+    data = mujoco.MjData(model)
+    data.qpos[:] = sim.qpos[0]
+    mujoco.mj_forward(model, data)
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, io.joint)
+    dof = int(model.jnt_dofadr[jid])
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    drive = io.drive
+    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.actuator)
+    gear = float(model.actuator_gear[aid, 0]) if aid >= 0 else 1.0
+    return drive_plant(drive, float(M[dof, dof]), float(data.qfrc_bias[dof]), gear)
+
+
+__all__ = ["AxisPlant", "axis_plant", "drive_plant"]
