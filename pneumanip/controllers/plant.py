@@ -93,7 +93,8 @@ def drive_plant(drive, mass_kg: float, bias_n: float = 0.0, gear: float = 1.0) -
 
 
 def axis_plant(io) -> AxisPlant:
-    """The :class:`AxisPlant` of the axis behind ``io`` (an AxisIO) as its first simulation stands now.
+    """The :class:`AxisPlant` of the axis behind ``io`` (an AxisIO) as its first simulation stands now (a batch
+    whose drives or masses differ gets the gains of its first simulation).
 
     ``M`` and ``f_bias`` come from MuJoCo at the first simulation's ``qpos`` with its body masses
     (``mj_forward`` on a copy of the model: the joint-space mass matrix' diagonal entry of the joint's
@@ -111,7 +112,7 @@ def axis_plant(io) -> AxisPlant:
     dof = int(model.jnt_dofadr[jid])
     M = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, M)
-    drive = io.drive
+    drive = io.drives[0]
     aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.actuator)
     gear = float(model.actuator_gear[aid, 0]) if aid >= 0 else 1.0
     return drive_plant(drive, float(M[dof, dof]), float(data.qfrc_bias[dof]), gear)
