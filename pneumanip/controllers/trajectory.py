@@ -45,6 +45,7 @@ from pneumanip.actuators.air import P_ATM
 from pneumanip.actuators.flow_inverse import P_S, opening_at, plant_row, rate_at
 from pneumanip.actuators.sensors import PressureSensor, quantise
 from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, chain, demand_to_code, valve_table
+from pneumanip.controllers.plant import AxisPlant, axis_plant
 from pneumanip.params import checks as v
 
 
@@ -53,10 +54,10 @@ class TrajectoryParams:
     """Parameters of the trajectory controller.
 
     Attributes:
-      prior_mass_kg: the mass the reference is planned for and the estimate starts from; 46 kg,
-        the seed's moved mass.
-      mass_min_kg, mass_max_kg: the estimate's clamp; assumed 15 and 200 kg, the scene's range
-        (the carried assembly to its largest payload) with a margin below.
+      prior_mass_kg: the mass the reference is planned for and the estimate starts from, kg; None: the
+        plant's moved mass at the start (:func:`~pneumanip.controllers.plant.axis_plant`).
+      mass_min_kg, mass_max_kg: the estimate's clamp, kg; None: a third of and four times the plant's moved
+        mass (assumed, the gantry's 15-200 kg about its 46 kg: its carried assembly to its largest payload).
       mass_prior_weight: weight of the prior in the least-squares estimate, in (m/s)^2 periods;
         assumed 2, the weight of 8 ms of the acceleration phase at 0.5 m/s.
       jerk_fraction: fraction of the chambers' force rate at full opening (at mid-pressure, at the
@@ -78,16 +79,17 @@ class TrajectoryParams:
       damping: its damping ratio ``zeta``; assumed 1, no overshoot of the error dynamics.
       force_time_constant_s: ``tau_F`` of the inner force loop, s; tuned, a few times the
         valve's 1.7 ms spool lag and the lines' delay.
-      coulomb_n: Coulomb friction fed forward while the reference moves, N; 24 N, the drive's
-        nominal (0.7 of the seed's 34.3 N breakaway); the integral's set-back at breakaway uses the
-        measured one instead (module docstring), which starts from this.
-      static_n: breakaway force the observer lets the stiction hold, N; 34.3 N, the seed.
-      viscous_n_s_m: viscous friction fed forward, N s/m; 60, the drive's nominal.
+      coulomb_n: Coulomb friction fed forward while the reference moves, N; None: the drive's (its scale
+        applied); the integral's set-back at breakaway uses the measured one instead (module docstring),
+        which starts from this.
+      static_n: breakaway force the observer lets the stiction hold, N; None: the drive's.
+      viscous_n_s_m: viscous friction fed forward, N s/m; None: the drive's.
       observer_hz: bandwidth of the position-speed observer, Hz; assumed 25, below the encoder's
         count noise at 1 kHz and above the loop.
-      ki_n_per_m_s: integral gain on the position error near the target, N/(m s); tuned.
+      ki_n_per_m_s: integral gain on the position error near the target, N/(m s); None: 1e6 N/(m s) per 46 kg
+        of moved mass (the gantry's, tuned), so the integral's rate per unit of error is the same acceleration.
       integral_window_m: integrate only this close to the target, m; tuned.
-      integral_limit_n: clamp of the integral, N; assumed 60, about twice the nominal breakaway;
+      integral_limit_n: clamp of the integral, N; None: twice the breakaway (assumed; the gantry's 60 N);
         raised to twice the measured Coulomb friction or twice the force at the last breakaway
         where either is larger (friction x1.5 puts the breakaway near 60 N).
       breakaway_cut: factor the integral is multiplied by when the carriage breaks away near the
@@ -99,19 +101,19 @@ class TrajectoryParams:
         servo). While the encoder shows no count for 5 periods the estimated speed is also bounded by
         one count over that time (the stiction can hold more than ``static_n``).
       stuck_rate_n_s: the least rate of the integral while the carriage sticks after the reference,
-        N/s (``ki e`` alone needs seconds to reach the breakaway a few counts off); assumed 300, one
-        nominal breakaway in about 0.1 s. On the first 200 runs of the 1000-run Monte Carlo: without
-        the set-back below it takes p95 from 0.101 to 0.030 mm; with it, it changes little (p95
-        0.027 mm, max 0.060 mm; 0.028 and 0.038 mm at 0).
+        N/s (``ki e`` alone needs seconds to reach the breakaway a few counts off); None: 8.74/s times the
+        breakaway, one breakaway in about 0.1 s (the gantry's 300 N/s, assumed, for its 34.3 N). On the first
+        200 runs of the gantry's 1000-run Monte Carlo: without the set-back below it takes p95 from 0.101 to
+        0.030 mm; with it, it changes little (p95 0.027 mm, max 0.060 mm; 0.028 and 0.038 mm at 0).
       breakaway_coulomb: at a breakaway near the target the integral is set to this times the
         Coulomb friction measured on the last slide (module docstring), bounded by ``breakaway_cut``
         times itself and itself; 1, so the carriage then slides on the position loop alone (same 200
         runs: max 0.146 mm and settling up to 1.42 s at 0, max 0.060 mm and 0.77 s at 1).
     """
 
-    prior_mass_kg: float = 46.0
-    mass_min_kg: float = 15.0
-    mass_max_kg: float = 200.0
+    prior_mass_kg: float | None = None
+    mass_min_kg: float | None = None
+    mass_max_kg: float | None = None
     mass_prior_weight: float = 2.0
     jerk_fraction: float = 0.5
     accel_fraction: float = 0.5
@@ -119,28 +121,51 @@ class TrajectoryParams:
     bandwidth_hz: float = 5.0
     damping: float = 1.0
     force_time_constant_s: float = 0.01
-    coulomb_n: float = 0.7 * 3.5 * 9.80665
-    static_n: float = 3.5 * 9.80665
-    viscous_n_s_m: float = 60.0
+    coulomb_n: float | None = None
+    static_n: float | None = None
+    viscous_n_s_m: float | None = None
     observer_hz: float = 25.0
-    ki_n_per_m_s: float = 1e6
+    ki_n_per_m_s: float | None = None
     integral_window_m: float = 1e-3
-    integral_limit_n: float = 60.0
+    integral_limit_n: float | None = None
     breakaway_cut: float = 0.5
     hold_band_m: float = 20e-6
     hold_speed_m_s: float = 2e-3
-    stuck_rate_n_s: float = 300.0
+    stuck_rate_n_s: float | None = None
     breakaway_coulomb: float = 1.0
 
     def __post_init__(self):
         n = type(self).__name__
         for f in dataclasses.fields(self):
-            v.nonnegative(n, f.name, getattr(self, f.name))
+            if getattr(self, f.name) is not None:
+                v.nonnegative(n, f.name, getattr(self, f.name))
         for name in ("prior_mass_kg", "mass_min_kg", "jerk_fraction", "accel_fraction", "speed_max_m_s",
                      "bandwidth_hz", "force_time_constant_s", "observer_hz"):
-            v.positive(n, name, getattr(self, name))
+            if getattr(self, name) is not None:
+                v.positive(n, name, getattr(self, name))
         v.in_range(n, "breakaway_cut", self.breakaway_cut, 0.0, 1.0)
-        v.in_range(n, "prior_mass_kg", self.prior_mass_kg, self.mass_min_kg, self.mass_max_kg)
+        if None not in (self.prior_mass_kg, self.mass_min_kg, self.mass_max_kg):
+            v.in_range(n, "prior_mass_kg", self.prior_mass_kg, self.mass_min_kg, self.mass_max_kg)
+
+
+PLANT_PRIORS = ("prior_mass_kg", "mass_min_kg", "mass_max_kg", "coulomb_n", "static_n", "viscous_n_s_m",
+                "integral_limit_n", "ki_n_per_m_s", "stuck_rate_n_s")
+"""What :func:`plant_priors` takes from the plant where the parameters leave it None."""
+
+
+def plant_priors(plant: AxisPlant | None, p: TrajectoryParams) -> dict[str, float]:
+    """The priors for ``plant``: those ``p`` gives, the rest from the plant (:class:`TrajectoryParams`)."""
+    given = {name: getattr(p, name) for name in PLANT_PRIORS}
+    if plant is None:
+        return {k: float(x) for k, x in given.items()}
+    m = given["prior_mass_kg"] if given["prior_mass_kg"] is not None else plant.mass_kg
+    fs = given["static_n"] if given["static_n"] is not None else plant.static_n
+    derived = {"prior_mass_kg": m, "mass_min_kg": m / 3.0, "mass_max_kg": 4.0 * m, "coulomb_n": plant.coulomb_n,
+               "static_n": fs, "viscous_n_s_m": plant.viscous_n_s_m, "integral_limit_n": 2.0 * fs,
+               "ki_n_per_m_s": 1e6 / 46.0 * m, "stuck_rate_n_s": 300.0 / (3.5 * 9.80665) * fs}
+    out = {k: float(derived[k] if x is None else x) for k, x in given.items()}
+    out["prior_mass_kg"] = min(max(out["prior_mass_kg"], out["mass_min_kg"]), out["mass_max_kg"])
+    return out
 
 
 # --- the reference ------------------------------------------------------------------------------
@@ -222,10 +247,10 @@ NSTATE = 25
 @njit(cache=True, any_layout=True)  # one version for one simulation's qpos and a batch's
 def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, geo, g, vt, cmd, out):
     (wn, zeta, tau_f, fc, fs, bv, lo1, lo2, ki, win, ilim, cut, hband, hspeed, dt, m0w, mlo, mhi,
-     alpha, hold_periods, m0, beta, rstuck, seg_min, kc) = (
+     alpha, hold_periods, m0, beta, rstuck, seg_min, kc, fg) = (
         g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], g[12], g[13], g[14], g[15],
-        g[16], g[17], g[18], g[19], g[20], g[21], g[22], g[23], g[24])
-    area, va0, vb0, stroke, gamma = geo[0], geo[1], geo[2], geo[3], geo[4]
+        g[16], g[17], g[18], g[19], g[20], g[21], g[22], g[23], g[24], g[25])
+    area, va0, vb0, stroke, gamma, gear, x_zero = geo[0], geo[1], geo[2], geo[3], geo[4], geo[5], geo[6]
     enc_sigma, p_res, p_sigma = sens[0], sens[1], sens[2]
     span = vt[1] - vt[0]
     for i in range(qpos.shape[0]):
@@ -252,10 +277,11 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, g
         m = s[MHAT]
         # observer: predict with the measured force less the friction model, correct by the encoder
         vh = s[VH]
+        fd = force - fg  # the force the load leaves (fg holds it at rest: its weight)
         if abs(vh) > hspeed:
-            fnet = force - fc * math.copysign(1.0, vh) - bv * vh
+            fnet = fd - fc * math.copysign(1.0, vh) - bv * vh
         else:
-            fnet = force - min(max(force, -fs), fs)
+            fnet = fd - min(max(fd, -fs), fs)
         eo = x - s[XH]
         s[XH] += vh * dt + lo1 * eo
         s[VH] += fnet / m * dt + lo2 * eo
@@ -266,7 +292,7 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, g
         vraw = (x - s[XPREV]) / dt
         s[VF] += alpha * (vraw - s[VF])
         ff = fc * math.copysign(1.0, s[VF]) + bv * s[VF] if abs(s[VF]) > hspeed else 0.0
-        s[YINT] += (force - ff) * dt
+        s[YINT] += (force - fg - ff) * dt
         s[YF] += alpha * (s[YINT] - s[YF])
         if moving and ar * vr > 0.0 and abs(s[VF]) > 0.05:
             s[SXX] += s[VF] * s[VF]
@@ -276,14 +302,14 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, g
         s[TAU] += s[LAM]
         # the slide's momentum balance: integrals of F and sign(v) since it broke away, kept at each count
         if s[SEG] == 1.0:
-            s[SFI] += force * dt
+            s[SFI] += (force - fg) * dt
             s[SSI] += s[SDIR] * dt
         # stuck: the encoder unchanged for hold_periods periods
         if x == s[XPREV]:
             s[STILL] += 1.0
         else:
             if s[WAS_STUCK] == 1.0 or s[SEG] == 0.0:  # breakaway: the force it took, a new slide
-                s[FBH] = abs(force)
+                s[FBH] = abs(force - fg)
                 s[SEG], s[SX0], s[SFI], s[SSI] = 1.0, s[XPREV], 0.0, 0.0
             if s[WAS_STUCK] == 1.0 and not moving:  # breakaway near the target: the integral back to the
                 # sliding friction met (at least cut times itself, at most itself)
@@ -316,11 +342,11 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, g
         if hold:
             u = 0.0
         else:
-            fw = m * (ar + wn * wn * (xr - s[XH]) + 2.0 * zeta * wn * (vr - s[VH])) + s[INTEG]
+            fw = m * (ar + wn * wn * (xr - s[XH]) + 2.0 * zeta * wn * (vr - s[VH])) + s[INTEG] + fg
             if moving and vr != 0.0:
                 fw += fc * math.copysign(1.0, vr) + bv * vr
             fdot = m * jr + (fw - force) / tau_f
-            xp = min(max(x, 0.0), stroke)
+            xp = min(max(gear * x - x_zero, 0.0), stroke)
             va, vb = va0 + area * xp, vb0 + area * (stroke - xp)
             q = fdot / area + gamma * area * s[VH] * (pa / va + pb / vb)
             u = opening_at(q, pa, pb, va, vb, P[i])[0] * span
@@ -346,37 +372,44 @@ class Trajectory(Controller):
         c = io.shared("cylinder", lambda d: d.cylinder)
         va0, vb0 = io.shared("dead volumes", lambda d: d.dead_volumes())
         gamma = io.shared("chamber exponent", lambda d: d.thermo.gamma)
+        x_zero = io.shared("length at zero", lambda d: d.length_at_zero_m)
         self.area = c.area_a * c.count
-        self.geo = np.array([self.area, va0, vb0, c.stroke_m, gamma])
+        self.geo = np.array([self.area, va0, vb0, c.stroke_m, gamma, 1.0, x_zero])
         self.P = plant_table(io)
         self.vt = io.shared("valve zones and DAC", lambda d: valve_table(d.valve))
         self.sens = np.array([io.encoder.noise_m, io.pressure.resolution_pa, io.pressure.noise_pa])
-        self._gains(params)
+        self.plant: AxisPlant | None = None
+        self.priors: dict[str, float] = {}
 
     def _gains(self, p: TrajectoryParams) -> None:
+        """The priors and gains for the plant as the first simulation stands (at its start, on a reset)."""
+        self.plant = axis_plant(self.io)
+        self.geo[5] = self.plant.gear
+        self.priors = pr = plant_priors(self.plant, p)
         dt = self.period_s
         wn = 2 * math.pi * p.bandwidth_hz
         wo = 2 * math.pi * p.observer_hz
         alpha = 1.0 - math.exp(-2 * math.pi * 40.0 * dt)
-        self.g = np.array([wn, p.damping, p.force_time_constant_s, p.coulomb_n, p.static_n, p.viscous_n_s_m,
-                           2 * wo * dt, wo * wo * dt, p.ki_n_per_m_s, p.integral_window_m, p.integral_limit_n,
-                           p.breakaway_cut, p.hold_band_m, p.hold_speed_m_s, dt, p.mass_prior_weight,
-                           p.mass_min_kg, p.mass_max_kg, alpha, 5.0, p.prior_mass_kg,
-                           1.0 - math.exp(-dt / 0.02), p.stuck_rate_n_s, 1e-3, p.breakaway_coulomb])
+        self.g = np.array([wn, p.damping, p.force_time_constant_s, pr["coulomb_n"], pr["static_n"],
+                           pr["viscous_n_s_m"], 2 * wo * dt, wo * wo * dt, pr["ki_n_per_m_s"], p.integral_window_m,
+                           pr["integral_limit_n"], p.breakaway_cut, p.hold_band_m, p.hold_speed_m_s, dt,
+                           p.mass_prior_weight, pr["mass_min_kg"], pr["mass_max_kg"], alpha, 5.0, pr["prior_mass_kg"],
+                           1.0 - math.exp(-dt / 0.02), pr["stuck_rate_n_s"], 1e-3, p.breakaway_coulomb,
+                           self.plant.bias_n / self.plant.gear])
 
     def force_rate_full(self, x: float, i: int) -> float:
         """The force rate (N/s) full opening makes at rest at ``x`` with both chambers at mid-pressure."""
         pm = 0.5 * (self.P[i, P_S] + P_ATM)
-        xp = min(max(x, 0.0), self.geo[3])
+        xp = min(max(self.geo[5] * x - self.geo[6], 0.0), self.geo[3])
         va, vb = self.geo[1] + self.area * xp, self.geo[2] + self.area * (self.geo[3] - xp)
         return self.area * rate_at(1.0, pm, pm, va, vb, self.P[i])
 
     def plan(self, start: float, target: float, i: int) -> np.ndarray:
         """The reference ``(n, 4)`` of simulation ``i`` from ``start`` to ``target``."""
-        p = self.params
-        m = p.prior_mass_kg
+        p, pr = self.params, self.priors
+        m = pr["prior_mass_kg"]
         jerk = p.jerk_fraction * min(self.force_rate_full(start, i), self.force_rate_full(target, i)) / m
-        f_avail = self.area * (self.P[i, P_S] - P_ATM) - p.coulomb_n
+        f_avail = self.area * (self.P[i, P_S] - P_ATM) - pr["coulomb_n"] - abs(self.g[25])
         accel = p.accel_fraction * max(f_avail, 1.0) / m
         d = target - start
         segs = double_s(abs(d), jerk, accel, p.speed_max_m_s)
@@ -390,10 +423,11 @@ class Trajectory(Controller):
     def reset(self, start: np.ndarray, target: np.ndarray) -> None:
         self.start = np.array(start, dtype=float)
         self.target = np.array(target, dtype=float)
+        self._gains(self.params)
         n = self.target.shape[0]
         self.st = np.zeros((n, NSTATE))
-        self.st[:, MHAT] = self.params.prior_mass_kg
-        self.st[:, FCH] = self.params.coulomb_n
+        self.st[:, MHAT] = self.priors["prior_mass_kg"]
+        self.st[:, FCH] = self.priors["coulomb_n"]
         self.out = np.zeros((n, 3))
         self.ref, self.nref = np.zeros((n, 1, 4)), np.ones(n, dtype=np.int64)
         self._replan(np.arange(n), self.start)
@@ -439,8 +473,13 @@ class Trajectory(Controller):
         return {"demand_ma": self.out[:, 0], "velocity_m_s": self.out[:, 1], "mass_kg": self.out[:, 2]}
 
     def report(self, sim: int = 0) -> dict:
+        """The estimates at the end, the priors and gains the run used and the plant they came from."""
+        p = self.params
+        gains = {**self.priors, "bandwidth_hz": p.bandwidth_hz, "damping": p.damping,
+                 "force_time_constant_s": p.force_time_constant_s,
+                 "gravity_n": float(self.g[25])}
         return {"mass_estimate_kg": float(self.st[sim, MHAT]), "coulomb_estimate_n": float(self.st[sim, FCH]),
-                "breakaway_n": float(self.st[sim, FBH])}
+                "breakaway_n": float(self.st[sim, FBH]), "gains": gains, "plant": self.plant.as_dict()}
 
 
 SPEC = ControllerSpec(

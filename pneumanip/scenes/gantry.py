@@ -76,6 +76,17 @@ moves of the gantry README (``docs/gantry_moves.py``): no overshoot, every move 
 takes its real pole and its pair's frequency from these gains on X's plant."""
 
 
+GANTRY_TRAJECTORY = dict(prior_mass_kg=SEED_MOVING_MASS_KG, mass_min_kg=15.0, mass_max_kg=200.0,
+                         coulomb_n=0.7 * 3.5 * 9.80665, static_n=3.5 * 9.80665, viscous_n_s_m=60.0,
+                         integral_limit_n=60.0, ki_n_per_m_s=1e6, stuck_rate_n_s=300.0)
+"""The trajectory controller's priors on X, as it was tuned with them: the seed's 46 kg; a mass clamp of
+15-200 kg, the scene's payload range (the carried assembly to its largest payload) with a margin below;
+X's nominal friction (:func:`~pneumanip.actuators.friction.origa_p210_friction`: 34.3 N breakaway, 24 N
+Coulomb, 60 N s/m) fixed rather than read from a run's friction scale; an integral clamp of 60 N, about
+twice the breakaway; its integral gain 1e6 N/(m s) (tuned) and least rate while stuck 300 N/s (one breakaway in
+about 0.1 s)."""
+
+
 def _carriage(model: mujoco.MjModel) -> tuple[int, float, float]:
     """The X carriage's body id, its own mass and the mass it carries (subtree), kg, as compiled."""
     import mujoco
@@ -152,7 +163,7 @@ class Gantry(Scene):
             "pressure_sensor": PressureSensor(),
             "two-phase": TwoPhaseParams(),
             "servo": ServoParams(**GANTRY_SERVO),
-            "trajectory": TrajectoryParams(),
+            "trajectory": TrajectoryParams(**GANTRY_TRAJECTORY),
         }
 
     def default_task(self):
