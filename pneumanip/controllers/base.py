@@ -250,6 +250,8 @@ class ControllerSpec:
         axis' AxisIO), instead of the main axis beside the scene's own controllers.
       tuning: its default search space for ``tune``, path -> (low, high, log-scaled), or None
         (a scene's own space for it comes first).
+      gains: ``gains(plant, params) -> dict``, the gains it would run with on an
+        :class:`~pneumanip.controllers.plant.AxisPlant` (``scenes --describe``), or None.
     """
 
     name: str
@@ -262,6 +264,7 @@ class ControllerSpec:
     scenes: tuple[str, ...] | None = None
     tuning: dict | None = None
     whole_scene: bool = False
+    gains: Callable | None = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name or "." in self.name:

@@ -92,30 +92,53 @@ def drive_plant(drive, mass_kg: float, bias_n: float = 0.0, gear: float = 1.0) -
                      viscous_n_s_m=f.viscous_n_s_m)
 
 
-def axis_plant(io) -> AxisPlant:
-    """The :class:`AxisPlant` of the axis behind ``io`` (an AxisIO) as its first simulation stands now (a batch
-    whose drives or masses differ gets the gains of its first simulation).
-
-    ``M`` and ``f_bias`` come from MuJoCo at the first simulation's ``qpos`` with its body masses
-    (``mj_forward`` on a copy of the model: the joint-space mass matrix' diagonal entry of the joint's
-    dof and ``qfrc_bias`` there); the rest from the drive.
-    """
+def model_plant(model, drive, joint: str, qpos=None) -> AxisPlant:
+    """The :class:`AxisPlant` of ``drive`` on ``joint`` of ``model`` at ``qpos`` (``(nq,)``; None: the model's
+    ``qpos0``): ``M`` the joint-space mass matrix' diagonal entry of the joint's dof (``mj_fullM``), ``f_bias``
+    the joint's ``qfrc_bias`` at rest, after ``mj_forward``."""
     import mujoco
 
-    sim = io.sim
-    model = copy.copy(sim.model)
-    model.body_mass[:] = sim.expand("body_mass")[0]
     data = mujoco.MjData(model)
-    data.qpos[:] = sim.qpos[0]
+    if qpos is not None:
+        data.qpos[:] = qpos
     mujoco.mj_forward(model, data)
-    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, io.joint)
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+    if jid < 0:
+        raise ConfigError(f"joint {joint!r} not in the model")
     dof = int(model.jnt_dofadr[jid])
     M = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, M)
-    drive = io.drives[0]
     aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.actuator)
     gear = float(model.actuator_gear[aid, 0]) if aid >= 0 else 1.0
     return drive_plant(drive, float(M[dof, dof]), float(data.qfrc_bias[dof]), gear)
 
 
-__all__ = ["AxisPlant", "axis_plant", "drive_plant"]
+def axis_plant(io) -> AxisPlant:
+    """The :class:`AxisPlant` of the axis behind ``io`` (an AxisIO) as its first simulation stands now (a batch
+    whose drives or masses differ gets the gains of its first simulation): :func:`model_plant` at its
+    ``qpos`` with its body masses."""
+    sim = io.sim
+    model = copy.copy(sim.model)
+    model.body_mass[:] = sim.expand("body_mass")[0]
+    return model_plant(model, io.drives[0], io.joint, sim.qpos[0])
+
+
+def scene_plant(scene, config: dict, axis: str | None = None) -> AxisPlant:
+    """The :class:`AxisPlant` of ``scene``'s axis ``axis`` (default: its main axis) at the start of its task,
+    for ``config``: the compiled model at its keyframe, the axis' joint at its start."""
+    import mujoco
+
+    a = scene.axis(axis or scene.main_axis)
+    model = scene.model(config)
+    data = mujoco.MjData(model)
+    key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, scene.keyframe) if scene.keyframe else -1
+    if key >= 0:
+        mujoco.mj_resetDataKeyframe(model, data, key)
+    qpos = data.qpos.copy()
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, a.joint)
+    qpos[model.jnt_qposadr[jid]] = scene.default_task()[0][a.name]
+    drive = next(d for d in scene.drives(config) if d.name == a.drive)
+    return model_plant(model, drive, a.joint, qpos)
+
+
+__all__ = ["AxisPlant", "axis_plant", "drive_plant", "model_plant", "scene_plant"]

@@ -224,4 +224,7 @@ class Servo(Controller):
 SPEC = ControllerSpec(
     "servo", "position, velocity and chamber-force feedback with a windowed integral (beyond the seed)",
     lambda io, config, period_s: Servo(config["servo"], io, period_s),
-    params=ServoParams, valve="proportional", unit="m", pressure=True)
+    params=ServoParams, valve="proportional", unit="m", pressure=True,
+    gains=lambda plant, params: {**design_gains(plant, params), "force_highpass_hz": (
+        params.force_highpass_hz if params.force_highpass_hz is not None
+        else plant.natural_frequency_rad_s / (2 * math.pi))})

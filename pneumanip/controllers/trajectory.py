@@ -485,4 +485,5 @@ class Trajectory(Controller):
 SPEC = ControllerSpec(
     "trajectory", "jerk-limited reference, force loop on the chamber pressures, flow inversion, online mass",
     lambda io, config, period_s: Trajectory(config["trajectory"], io, period_s),
-    params=TrajectoryParams, valve="proportional", unit="m", pressure=True)
+    params=TrajectoryParams, valve="proportional", unit="m", pressure=True,
+    gains=lambda plant, params: {**plant_priors(plant, params), "gravity_n": plant.bias_n / plant.gear})

@@ -1,8 +1,8 @@
 """What a user needs to write ``--set``, ``--vary`` and a scene file's keys: a scene described.
 
 :func:`describe` gives one JSON-ready dict: the scene's axes (joint, unit, range, band, sensor
-resolutions), drives (actuator, cylinder, valve kind), controllers (the default marked) and every
-leaf of its parameter tree (:func:`pneumanip.params.config.leaf_items`) with its default as ``--set``
+resolutions), drives (actuator, cylinder, valve kind), controllers (the default marked; with the gains a
+run would use on the main axis, where the controller designs them) and every leaf of its parameter tree (:func:`pneumanip.params.config.leaf_items`) with its default as ``--set``
 takes it (engineering units, :func:`pneumanip.params.units.format_value`) and its meaning and source
 (the owning dataclass's ``Attributes:``, or the scene's :attr:`~.Scene.parameter_docs`).
 :func:`describe_text` is the same for a terminal.
@@ -104,6 +104,15 @@ def describe(scene: Scene) -> dict:
                                f"{valve_kind(d.valve)} valve, {format_value(d.supply_gauge_pa, 'pressure')} supply"})
     controllers = [{"name": n, "description": get_controller(n).description, "default": n == scene.default_controller}
                    for n in scene.controllers]
+    plant = None
+    for c in controllers:  # the gains a run would use on the main axis, as its start gives the plant
+        spec = get_controller(c["name"])
+        if spec.gains is not None and c["name"] in config:
+            if plant is None:
+                from pneumanip.controllers.plant import scene_plant
+
+                plant = scene_plant(scene, config)
+            c["gains"] = {k: float(v) for k, v in spec.gains(plant, config[c["name"]]).items()}
     path = getattr(scene, "path", None)
     return {
         "name": scene.name, "description": scene.description,
@@ -125,7 +134,10 @@ def describe_text(info: dict) -> str:
         lines.append(f"  {a['text']}{task}")
     lines += ["", "drives:"] + [f"  {d['text']}" for d in info["drives"]]
     lines += ["", "controllers (--controller):"]
-    lines += [f"  {c['name']}{' (default)' if c['default'] else ''}: {c['description']}" for c in info["controllers"]]
+    for c in info["controllers"]:
+        lines.append(f"  {c['name']}{' (default)' if c['default'] else ''}: {c['description']}")
+        if c.get("gains"):
+            lines.append("    gains: " + ", ".join(f"{k} {v:.4g}" for k, v in c["gains"].items()))
     if info["variations"]:
         lines += ["", "a sweep's default variations (--vary PATH=DIST):"]
         lines += [f"  {p}={d}" for p, d in info["variations"].items()]

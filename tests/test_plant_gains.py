@@ -1,0 +1,146 @@
+"""Gains from the plant: the servo's pole placement and the trajectory controller's priors, read from the scene.
+
+Oracles: the design rule's polynomial expanded by numpy against the closed loop's; the chamber stiffness and
+force-rate gain against the finite-difference linearisation of the layer and MuJoCo; the moved mass and
+weight against the bodies' masses; positioning measured on generated plants (``generated_plants.py``).
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from generated_plants import draw_many, write
+from pneumanip.actuators.cylinders import Cylinder
+from pneumanip.actuators.drive import PneumaticDrive
+from pneumanip.actuators.friction import Friction
+from pneumanip.cli import main
+from pneumanip.controllers.plant import drive_plant
+from pneumanip.controllers.servo import ServoParams, design_gains
+from pneumanip.controllers.trajectory import TrajectoryParams, plant_priors
+from pneumanip.episode.loop import run
+from pneumanip.errors import ConfigError
+from pneumanip.params.config import set_paths
+from pneumanip.scenes import get_scene
+from pneumanip.sim.linearisation import linearise
+
+DRIVE = PneumaticDrive("x", "x", Cylinder(bore_m=0.032, stroke_m=0.5, rod_m=0.012),
+                       friction=Friction(static_n=24.0, coulomb_n=17.0, viscous_n_s_m=25.0))
+
+
+def test_servo_gains_place_the_design_poles_on_the_linear_plant():
+    """``s^3 + K_q K_f s^2 + g (K_q K_v + k g) / M s + g K_q K_p / M`` has the roots the rule names."""
+    plant = drive_plant(DRIVE, mass_kg=8.0, bias_n=0.0, gear=1.0)
+    p = ServoParams()
+    gn = design_gains(plant, p)
+    M, k, kq = plant.mass_kg, plant.stiffness_n_per_m, plant.force_rate_n_s_per_ma
+    closed = [1.0, kq * gn["kf_ma_per_n"], (kq * gn["kv_ma_s_per_m"] + k) / M, kq * gn["kp_ma_per_m"] / M]
+    wn = math.sqrt(k / M)
+    p1, wf, z = p.position_pole_ratio * wn, min(p.force_pole_ratio * wn, p.force_pole_max_rad_s), p.force_damping
+    np.testing.assert_allclose(closed, np.poly([-p1, complex(-z * wf, wf * math.sqrt(max(0.0, 1 - z * z))),
+                                                complex(-z * wf, -wf * math.sqrt(max(0.0, 1 - z * z)))]).real,
+                               rtol=1e-12)
+    assert gn["ki_ma_per_m_s"] == pytest.approx(p.ki_ratio_per_s * gn["kp_ma_per_m"], rel=1e-12)
+
+
+def test_the_plants_stiffness_and_force_rate_are_the_linearised_layers():
+    """``k`` and ``K_q`` against the finite differences of a MuJoCo step with the layer (mid-stroke, mid-pressure)."""
+    from conftest import slide_model
+
+    plant = drive_plant(DRIVE, mass_kg=8.0)
+    lin = linearise(slide_model(stroke=0.5, mass=8.0, x0=0.25), DRIVE, "x", position=0.25)
+    aa, ab = plant.area_a_m2, plant.area_b_m2
+    k_lin = -(aa * lin.A[2, 0] - ab * lin.A[3, 0])  # dF'/dq' of the chambers
+    kq_lin = (aa * lin.B[2, 0] - ab * lin.B[3, 0]) / plant.span_ma  # dF'/du per mA of demand
+    assert plant.stiffness_n_per_m == pytest.approx(k_lin, rel=0.02)
+    assert plant.force_rate_n_s_per_ma == pytest.approx(kq_lin, rel=0.15)  # a secant to 0.1 opening, the lines
+
+
+def test_a_gain_set_by_hand_wins_and_the_rest_are_designed():
+    plant = drive_plant(DRIVE, mass_kg=8.0)
+    gn = design_gains(plant, ServoParams(kp_ma_per_m=1234.0))
+    assert gn["kp_ma_per_m"] == 1234.0 and gn["ki_ma_per_m_s"] == pytest.approx(1234.0 * ServoParams().ki_ratio_per_s)
+    assert gn["kv_ma_s_per_m"] == design_gains(plant, ServoParams())["kv_ma_s_per_m"]
+    tree = set_paths({"servo": ServoParams()}, {"servo.kf_ma_per_n": "2.5", "servo.kv_ma_s_per_m": 300})
+    assert (tree["servo"].kf_ma_per_n, tree["servo"].kv_ma_s_per_m, tree["servo"].kp_ma_per_m) == (2.5, 300.0, None)
+    with pytest.raises(ConfigError, match=r"servo.kp_ma_per_m must be a number, got True"):
+        set_paths({"servo": ServoParams()}, {"servo.kp_ma_per_m": True})
+    with pytest.raises(ConfigError, match=r"ServoParams.kp_ma_per_m must be in \[0, inf\], got -1"):
+        ServoParams(kp_ma_per_m=-1.0)
+
+
+def test_trajectory_priors_are_the_plants_unless_given():
+    plant = drive_plant(DRIVE, mass_kg=8.0, bias_n=78.5)
+    pr = plant_priors(plant, TrajectoryParams())
+    assert (pr["prior_mass_kg"], pr["mass_min_kg"], pr["mass_max_kg"]) == pytest.approx((8.0, 8.0 / 3, 32.0))
+    assert (pr["coulomb_n"], pr["static_n"], pr["viscous_n_s_m"], pr["integral_limit_n"]) == (17.0, 24.0, 25.0, 48.0)
+    assert pr["ki_n_per_m_s"] == pytest.approx(1e6 * 8.0 / 46.0)
+    assert plant_priors(plant, TrajectoryParams(coulomb_n=5.0, prior_mass_kg=9.0))["coulomb_n"] == 5.0
+
+
+@pytest.mark.parametrize("vertical", [False, True])
+def test_the_moved_mass_and_weight_are_read_from_mujoco(tmp_path, vertical, capsys):
+    """A 4 kg carriage carrying a 1 kg arm on a free hinge: ``M`` the 5 kg both make, ``f_bias`` their weight."""
+    axis = "0 0 1" if vertical else "1 0 0"
+    (tmp_path / "m.xml").write_text(f"""<mujoco><option timestep="0.001" gravity="0 0 -9.81"/><worldbody>
+      <body name="c"><joint name="s" type="slide" axis="{axis}" range="0 0.3"/>
+        <geom type="box" size="0.03 0.03 0.02" mass="4" contype="0" conaffinity="0"/>
+        <body name="arm" pos="0 0.1 0"><joint name="h" type="hinge" axis="0 1 0" damping="1"/>
+          <geom type="box" size="0.01 0.01 0.05" pos="0 0 0.05" mass="1" contype="0" conaffinity="0"/></body>
+      </body></worldbody><actuator><motor name="s" joint="s"/></actuator>
+      <keyframe><key name="home" qpos="0.1 0"/></keyframe></mujoco>""")
+    (tmp_path / "m.toml").write_text("""name = "m"\nmodel = "m.xml"\n[drives.s]\nactuator = "s"
+cylinder = { bore_m = "25mm", stroke_m = "300mm" }\n[axes.s]\nrange = ["0mm", "300mm"]\n
+[task]\nstart = { s = "100mm" }\ntarget = { s = "150mm" }\nduration_s = "0.05s"\n""")
+    assert main(["run", str(tmp_path / "m.toml"), "--json", "--no-progress"]) == 0
+    plant = json.loads(capsys.readouterr().out)["s"]["plant"]
+    assert plant["mass_kg"] == pytest.approx(5.0, rel=1e-9)
+    assert plant["bias_n"] == pytest.approx(5.0 * 9.81 if vertical else 0.0, abs=1e-9)
+
+
+# --- positioning on generated plants --------------------------------------------------------------
+
+SEED = 1
+"""The plants of the quick test: the first eight ``draw_many(1, n)`` gives."""
+UNMET = {
+    2: "measured: 15 mm bore, rod, vertical 5.7 kg, 146 mm stroke: stops 0.358 mm past the target (band 0.3 mm); "
+       "the valve's leak lets it sink while the hold band's closed valve traps the air",
+    4: "measured: 11 mm bore, vertical 2.1 kg, 435 mm stroke: stops 0.452 mm past the target (band 0.3 mm), as 2",
+    5: "measured: 26 mm bore, vertical 10.9 kg, a 193 mm move down: overshoots 16.5 mm (8.5 % of the travel); "
+       "the weight and the full valve drive it faster than the step set-point's loop can brake",
+    7: "measured: 38 mm bore, vertical 21.2 kg, 1530 mm stroke: 0.507 mm off (band 0.3 mm) after 2.7 s, still "
+       "creeping in",
+}
+
+
+def _settles(plant, tmp_path, controller=None):
+    sc = get_scene(str(write(plant, tmp_path)))
+    r = run(sc, controller=controller)
+    a = r.summary()["axes"]["axis"]
+    assert r.error is None
+    return a["steady_state_error"], a["overshoot"], a["settling_band"]
+
+
+def _case(i, plant, unmet):
+    marks = [pytest.mark.xfail(strict=True, reason=unmet[i])] if i in unmet else []
+    return pytest.param(plant, marks=marks, id=f"{i}-{plant.label()}")
+
+
+@pytest.mark.parametrize("plant", [_case(i, p, UNMET) for i, p in enumerate(draw_many(SEED, 8))])
+def test_the_default_controller_with_no_gains_settles_a_generated_plant(plant, tmp_path):
+    """Into the band, overshoot at most 1 % of the travel, within 1.5 s and 1 s per metre of travel."""
+    err, overshoot, band = _settles(plant, tmp_path)
+    assert err <= band and overshoot <= 0.01 * plant.travel_m, (err, overshoot)
+
+
+SLOW_SEED = 2
+SLOW_UNMET: dict[int, str] = {}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("plant", [_case(i, p, SLOW_UNMET) for i, p in enumerate(draw_many(SLOW_SEED, 24))])
+def test_the_default_controller_settles_a_larger_grid(plant, tmp_path):
+    """As the quick test, on 24 more plants."""
+    err, overshoot, band = _settles(plant, tmp_path)
+    assert err <= band and overshoot <= 0.01 * plant.travel_m, (err, overshoot)
