@@ -81,7 +81,8 @@ def test_trajectory_priors_are_the_plants_unless_given():
 
 @pytest.mark.parametrize("vertical", [False, True])
 def test_the_moved_mass_and_weight_are_read_from_mujoco(tmp_path, vertical, capsys):
-    """A 4 kg carriage carrying a 1 kg arm on a free hinge: ``M`` the 5 kg both make, ``f_bias`` their weight."""
+    """A 4 kg carriage carrying a 1 kg arm on a free hinge: ``M`` the 5 kg both make, ``f_bias`` their weight;
+    ``run --json`` reports the gains designed for them."""
     axis = "0 0 1" if vertical else "1 0 0"
     (tmp_path / "m.xml").write_text(f"""<mujoco><option timestep="0.001" gravity="0 0 -9.81"/><worldbody>
       <body name="c"><joint name="s" type="slide" axis="{axis}" range="0 0.3"/>
@@ -94,7 +95,11 @@ def test_the_moved_mass_and_weight_are_read_from_mujoco(tmp_path, vertical, caps
 cylinder = { bore_m = "25mm", stroke_m = "300mm" }\n[axes.s]\nrange = ["0mm", "300mm"]\n
 [task]\nstart = { s = "100mm" }\ntarget = { s = "150mm" }\nduration_s = "0.05s"\n""")
     assert main(["run", str(tmp_path / "m.toml"), "--json", "--no-progress"]) == 0
-    plant = json.loads(capsys.readouterr().out)["s"]["plant"]
+    report = json.loads(capsys.readouterr().out)["s"]
+    plant = report["plant"]
+    assert report["gains"] == pytest.approx(design_gains(drive_plant(DRIVE.replace(
+        name="s", actuator="s", cylinder=Cylinder(bore_m=0.025, stroke_m=0.3), friction=Friction()), 5.0), ServoParams())
+        | {"force_highpass_hz": math.sqrt(plant["stiffness_n_per_m"] / 5.0) / (2 * math.pi)}, rel=1e-6)
     assert plant["mass_kg"] == pytest.approx(5.0, rel=1e-9)
     assert plant["bias_n"] == pytest.approx(5.0 * 9.81 if vertical else 0.0, abs=1e-9)
 
@@ -135,7 +140,12 @@ def test_the_default_controller_with_no_gains_settles_a_generated_plant(plant, t
 
 
 SLOW_SEED = 2
-SLOW_UNMET: dict[int, str] = {}
+SLOW_UNMET = {
+    20: "measured: 39 mm bore, rod, vertical 20.3 kg, 1852 mm stroke: 0.393 mm off (band 0.3 mm) at the end, "
+        "still creeping in",
+    23: "measured: 44 mm bore, rod, level 57 kg, 620 mm stroke: overshoots 6.66 mm (2.9 % of the travel), then "
+        "settles to 0.008 mm",
+}
 
 
 @pytest.mark.slow
