@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from pneumanip.actuators.air import P_ATM
-from pneumanip.actuators.flow_inverse import chamber_rates_at, plant_row
+from pneumanip.actuators.flow_inverse import plant_row, rate_at
 from pneumanip.errors import ConfigError
 
 RATE_OPENING = 0.1
@@ -82,9 +82,11 @@ def drive_plant(drive, mass_kg: float, bias_n: float = 0.0, gear: float = 1.0) -
     vt = drive.valve
     span = vt.zones_ma[1] - vt.zones_ma[0]
     P = plant_row(drive)
-    ra1, rb1 = chamber_rates_at(RATE_OPENING, pm, pm, va, vb, P)
-    ra0, rb0 = chamber_rates_at(0.0, pm, pm, va, vb, P)
-    kq = (aa * (ra1 - ra0) - ab * (rb1 - rb0)) / (RATE_OPENING * span)
+    # each chamber's rate alone: rate_at gives gamma R T (q_A / V_A - q_B / V_B), the other volume infinite
+    def force_rate(s):
+        return aa * rate_at(s, pm, pm, va, math.inf, P) + ab * rate_at(s, pm, pm, math.inf, vb, P)
+
+    kq = (force_rate(RATE_OPENING) - force_rate(0.0)) / (RATE_OPENING * span)
     f = drive.friction
     return AxisPlant(mass_kg=float(mass_kg), bias_n=float(bias_n), gear=float(gear), area_a_m2=aa, area_b_m2=ab,
                      stiffness_n_per_m=k, force_rate_n_s_per_ma=float(kq), span_ma=float(span),
