@@ -119,3 +119,37 @@ def test_the_flow_substep_stays_physical_on_stiff_small_chambers():
             m += ds + de
             assert 0.2 * P_ATM < p < 1.4e6 and m > 0.0, (V, cs, ce, hA, thermo, p0, T0, h, p, m)
 
+
+
+def _blocked_port(dt: float, scheme: int = K.SCHEME_ALL, t_end: float = 0.3) -> np.ndarray:
+    """The gantry's X drive with its valve closed from 3.5 bar (A) and 4.5 bar (B) absolute, the carriage at rest:
+    its position on the 1 ms grid at step ``dt``."""
+    from conftest import slide_model
+
+    from pneumanip.scenes.gantry import gantry_drives
+    from pneumanip.sim.simulation import Simulation
+
+    drive = gantry_drives()["x"].replace(initial_gauge_pa=(3.5e5 - P_ATM, 4.5e5 - P_ATM))
+    sim = Simulation(slide_model(dt=dt, x0=0.6, mass=46.0), [drive])
+    sim.layer.scheme = scheme
+    per = int(round(1e-3 / dt))
+    x = [sim.qpos[0, 0]]
+    for _ in range(int(round(t_end / 1e-3))):
+        sim.step(per)
+        x.append(sim.qpos[0, 0])
+    return np.array(x)
+
+
+@pytest.mark.slow
+def test_a_run_starting_under_a_net_force_is_second_order_in_the_step():
+    """A blocked-port oscillation starts with 100 kPa across the piston (49 N on the 46 kg): against the same run
+    at 0.02 ms (the oracle: the converged solution), the error falls about 4x per halving of the step and is
+    far below 0.01 mm at 1 ms (measured 0.00018 mm, 0.00005 at 0.5 ms, 0.00001 at 0.25 ms). Without the first
+    step's half kick the start is first order: 0.052 mm at 1 ms, halving with the step."""
+    ref = _blocked_port(2e-5)
+    assert np.ptp(ref) > 0.01  # a real oscillation: 18 mm of travel
+    err = {dt: np.max(np.abs(_blocked_port(dt) - ref)) for dt in (1e-3, 5e-4, 2.5e-4)}
+    assert err[1e-3] < 1e-5
+    assert err[1e-3] / err[5e-4] > 3.0 and err[5e-4] / err[2.5e-4] > 3.0
+    without = np.max(np.abs(_blocked_port(1e-3, K.SCHEME_ALL & ~K.HALF_KICK) - ref))
+    assert without > 20 * err[1e-3]  # what the half kick removes

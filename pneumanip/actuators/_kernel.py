@@ -78,7 +78,10 @@ VEL_EXTRAP = 32
 """Velocity-dependent forces (viscous, Stribeck envelope) at the velocity extrapolated to the step's start."""
 REVERSAL = 64
 """A dry-friction reversal inside the coming step: its friction impulse split at the zero crossing."""
-SCHEME_ALL = SPOOL_EXACT | DELAY_INTERP | STRANG | DITHER_MID | FLOW2 | VEL_EXTRAP | REVERSAL
+HALF_KICK = 256
+"""The first step after a reset a half kick (``v(dt/2) = v(0) + a(0) dt/2``), so the leapfrog starts at second
+order; without it MuJoCo's first step sets ``qvel = v(0) + a(0) dt``, which the next steps read as ``v(dt/2)``."""
+SCHEME_ALL = SPOOL_EXACT | DELAY_INTERP | STRANG | DITHER_MID | FLOW2 | VEL_EXTRAP | REVERSAL | HALF_KICK
 MEAN_FORCE = 128
 """For the error budget only, not in :data:`SCHEME_ALL`: the pneumatic force extrapolated to the step's
 middle, the mean force a predictor-corrector of the chamber states would apply."""
@@ -548,7 +551,7 @@ def step(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub, sche
 
 
 # MuJoCo's C functions and raw-memory access for compiled code, bound by bind_mujoco() before the loop below compiles
-_mj_step = _mj_fwd_position = _mj_fwd_velocity = None
+_mj_step = _mj_fwd_position = _mj_fwd_velocity = _mj_integrate_pos = None
 _f64_at = _i64_at = _f64_pointer_at = carray = None
 
 
@@ -562,11 +565,11 @@ def mujoco_library() -> tuple[str]:
 
 
 def bind_mujoco() -> None:
-    """Make MuJoCo's C ``mj_step``, ``mj_fwdPosition`` and ``mj_fwdVelocity`` callable from compiled code
+    """Make MuJoCo's C ``mj_step``, ``mj_fwdPosition``, ``mj_fwdVelocity`` and ``mj_integratePos`` callable from compiled code
     (its library's symbols loaded into numba's JIT and each declared by name, not by address, so the compiled
     loop can be cached), and define the three reads of raw memory :func:`steps_with_mujoco` needs: an address as
     a ``float64*`` or ``int64*``, and the ``float64*`` stored at an address (a pointer field of ``mjData``)."""
-    global _mj_step, _mj_fwd_position, _mj_fwd_velocity, _f64_at, _i64_at, _f64_pointer_at, carray
+    global _mj_step, _mj_fwd_position, _mj_fwd_velocity, _mj_integrate_pos, _f64_at, _i64_at, _f64_pointer_at, carray
     if _mj_step is not None:
         return
     import llvmlite.binding as llvm
@@ -577,6 +580,8 @@ def bind_mujoco() -> None:
     _mj_step = types.ExternalFunction("mj_step", types.void(types.intp, types.intp))
     _mj_fwd_position = types.ExternalFunction("mj_fwdPosition", types.void(types.intp, types.intp))
     _mj_fwd_velocity = types.ExternalFunction("mj_fwdVelocity", types.void(types.intp, types.intp))
+    _mj_integrate_pos = types.ExternalFunction("mj_integratePos",
+                                               types.void(types.intp, types.intp, types.intp, types.float64))
 
     def cast_to(target, load_first):
         @intrinsic
@@ -604,10 +609,12 @@ def bind_mujoco() -> None:
     FR_NSIM, FR_NDRIVE, FR_NBUF, FR_NQ, FR_NV, FR_NU, FR_NTENDON,
     FR_NSTEP, FR_NSUB, FR_SCHEME, FR_JOINT_MODE,
     FR_D_TIME, FR_D_QPOS, FR_D_QVEL, FR_D_CTRL, FR_D_ALEN, FR_D_AVEL, FR_M_FDOF, FR_M_FTEN,
-    FR_FAILED,
+    FR_FAILED, FR_KICK, FR_SCRATCH,
     NFRAME,
-) = range(30)
-# FR_FAILED: set to 1 by any simulation that failed (each writes the same value), cleared by the caller
+) = range(32)
+# FR_FAILED: set to 1 by any simulation that failed (each writes the same value), cleared by the caller.
+# FR_KICK: (nsim,) int64, 1 where the next step is the first after a reset (cleared by it); FR_SCRATCH: (nsim, nv)
+# float64, the loop's own
 
 
 @njit("void(intp, intp, int32, intp)", cfunc=True, cache=True, before=bind_mujoco, libraries=mujoco_library)
@@ -646,6 +653,11 @@ def steps_with_mujoco(model, data, sim, frame_address):
     ften = carray(_f64_pointer_at(model + fr[FR_M_FTEN]), (1, fr[FR_NTENDON]))
     time = carray(_f64_at(data + fr[FR_D_TIME]), (1,))
     nsub, scheme = fr[FR_NSUB], fr[FR_SCHEME]
+    kick = carray(_i64_at(fr[FR_KICK]), (nsim,))
+    nv = fr[FR_NV]
+    qvel = carray(_f64_pointer_at(data + fr[FR_D_QVEL]), (nv,))
+    half = fr[FR_SCRATCH] + 8 * sim * nv  # the half kick's correction, (nv,)
+    dv = carray(_f64_at(half), (nv,))
     for k in range(fr[FR_NSTEP]):
         # step()'s one simulation, inlined (0.2 us a step less than a call, the same bits; and step's own version, for
         # Python's calls, is not compiled for this loop)
@@ -655,21 +667,35 @@ def steps_with_mujoco(model, data, sim, frame_address):
             done_out[sim] = k
             fr[FR_FAILED] = 1
             return
+        first = kick[sim] != 0 and (scheme & HALF_KICK) != 0
+        kick[sim] = 0
+        if first:
+            for d in range(nv):
+                dv[d] = qvel[d]
         _mj_step(model, data)
+        if first:  # v(dt/2) = v(0) + dt a(0) / 2, x(dt) = x(0) + dt v(dt/2): half of MuJoCo's kick taken back
+            for d in range(nv):
+                dv[d] = 0.5 * (dv[d] - qvel[d])
+                qvel[d] += dv[d]
+            _mj_integrate_pos(model, carray(_i64_at(data + fr[FR_D_QPOS]), (1,))[0], half, dt)
         if not joint_mode:
             _mj_fwd_position(model, data)
             _mj_fwd_velocity(model, data)
+        if first:  # the velocity history: v(-dt/2) = 2 v(0) - v(dt/2), for the extrapolation to v(dt)
+            for j in range(ndrive):
+                S[0, j, VPREV] = 2.0 * S[0, j, VPREV] - P[0, j, GEAR] * vel[0, idx[j, I_VEL]]
     done_out[sim] = fr[FR_NSTEP]
 
 
-def loop_frame(P, S, MAP, BUF, cmd, idx, dt_cell, bad, done, model, nsub: int, joint_mode: bool,
+def loop_frame(P, S, MAP, BUF, cmd, idx, dt_cell, bad, done, kick, scratch, model, nsub: int, joint_mode: bool,
                 offsets: dict) -> np.ndarray:
     """The frame :func:`steps_with_mujoco` reads: the addresses of the layer's arrays (C-contiguous, kept
     alive by the caller), ``dt_cell`` (``(1,)``: the step), the ``(nsim,)`` int64 ``bad`` and ``done`` it
-    writes, the model's sizes and ``offsets`` of the ``mjData``/``mjModel`` fields (``pneumanip._native.mjbatch``).
+    writes, the ``(nsim,)`` int64 ``kick`` (1: the next step is a first, :data:`HALF_KICK`) and its ``(nsim, nv)``
+    float64 ``scratch``, the model's sizes and ``offsets`` of the ``mjData``/``mjModel`` fields (``pneumanip._native.mjbatch``).
     ``FR_NSTEP`` and ``FR_SCHEME`` are the caller's to set before each call."""
     arrays = {FR_P: P, FR_S: S, FR_MAP: MAP, FR_BUF: BUF, FR_CMD: cmd, FR_IDX: idx, FR_DT: dt_cell, FR_BAD: bad,
-              FR_DONE: done}
+              FR_DONE: done, FR_KICK: kick, FR_SCRATCH: scratch}
     frame = np.zeros(NFRAME, np.int64)
     for k, a in arrays.items():
         if not a.flags.c_contiguous:

@@ -33,6 +33,9 @@ the step does instead is give the force at ``t`` second-order accurate inputs:
   middle;
 * lines: the delay is fractional: each port's opening is the spool record
   integrated across step boundaries ``L / c`` back, not rounded to steps;
+* start: the first step after a reset is half a kick, ``v(dt/2) = v(0) + a(0) dt / 2`` (MuJoCo's step
+  takes a whole one; the loop takes half of it back, in ``qvel`` and ``qpos``), so that a run starting
+  under a net force is second order too (``_kernel.HALF_KICK``; not with the RK4 integrator);
 * velocity: ``qvel`` is ``v(t - dt/2)``; the viscous force and the Stribeck
   envelope take ``v(t) = (3 v(t - dt/2) - v(t - 3dt/2)) / 2``;
 * dry-friction reversals: when the velocity will cross zero inside the coming
@@ -190,6 +193,7 @@ class PneumaticLayer:
         self._loop = _jit.compiled(K.steps_with_mujoco)  # a C function: one simulation's and a batch's
         self._frame, self._dt_cell = None, np.array([self.dt])  # what it reads, made at its first call
         self._bad, self._done = np.zeros(nsim, np.int64), np.zeros(nsim, np.int64)
+        self._kick, self._scratch = np.zeros(nsim, np.int64), np.zeros((nsim, max(model.nv, 1)))
         self.reset()
 
     def _stiffen_friction(self, per_sim) -> None:
@@ -259,6 +263,8 @@ class PneumaticLayer:
                 else:
                     self.cmd[i, j] = 0.0
         self._fresh = self.ndrive > 0  # masses are set from the first step's positions
+        # the first step a half kick (_kernel.HALF_KICK); RK4's qvel is the velocity at the step's end, no leapfrog's
+        self._kick[:] = self.ndrive > 0 and self.model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
 
     def set_masses_from_pressures(self, pos: np.ndarray) -> None:
         """Each chamber's mass from its pressure at the supply temperature and its volume at ``pos`` (as
@@ -320,7 +326,7 @@ class PneumaticLayer:
             from pneumanip._native.mjbatch import field_offsets
 
             self._frame = K.loop_frame(self._P, self._S, self._MAP, self._BUF, self.cmd, self.idx, self._dt_cell,
-                                        self._bad, self._done, self.model, self.nsubstep, self.joint_mode,
+                                        self._bad, self._done, self._kick, self._scratch, self.model, self.nsubstep, self.joint_mode,
                                         field_offsets())
             self._frame_address, self._c_loop = self._frame.ctypes.data, self._loop.ctypes
         if self._fresh:
