@@ -100,3 +100,32 @@ def test_the_timestep_is_a_parameter_and_the_control_period_stays(capsys):
     assert abs(out["0.25ms"]["axes"]["x"]["final"] - out["1ms"]["axes"]["x"]["final"]) < 1e-3
     assert main(["run", "gantry", "--set", "timestep_s=0.3ms"]) == 2
     assert "timestep_s must divide the control period (0.001 s) into whole steps" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_a_traces_pressures_are_at_its_rows_time(tmp_path, capsys):
+    """A reversing move (full towards A, closed, 700 mA towards B, closed) traced at the 1 ms step and at 0.1 ms
+    (the oracle: the converged run, sampled at the same instants): each row's pressures agree to 0.2 kPa
+    (measured 0.04 kPa), where the pressures of a step earlier beside the same positions, as a row read
+    at the step's start would have them, are kPa off (measured 5.9 kPa); the currents agree to the dither's
+    rounding."""
+    v = get_scene("gantry").tree()["drives"]["x"].valve
+    cmd = tmp_path / "cmd.csv"
+    cmd.write_text(f"t_s,x\n0,{int(v.code(0.0))}\n0.3,{int(v.code(v.null_ma))}\n0.5,{int(v.code(700.0))}\n"
+                   f"0.9,{int(v.code(v.null_ma))}\n")
+    traces = {}
+    for dt in (1e-3, 1e-4):
+        path = tmp_path / f"{dt:g}.csv"
+        assert main(["run", "gantry", "--commands", str(cmd), "--duration", "1.0", "--trace", str(path),
+                     "--no-progress", "--set", f"timestep_s={dt}", "--start", "x=0.6"]) == 0
+        traces[dt] = _read(path)
+    capsys.readouterr()
+    head, a = traces[1e-3]
+    _, b = traces[1e-4]
+    assert a.shape == b.shape and np.ptp(b[:, head.index("x")]) > 0.3  # a real move
+    np.testing.assert_allclose(a[:, 0], b[:, 0], atol=1e-9)
+    p = [head.index(c) for c in ("x_p_a_pa", "x_p_b_pa")]
+    assert np.max(np.abs(a[:, p] - b[:, p])) < 200.0
+    assert np.max(np.abs(a[:-1, p] - b[1:, p])) > 2000.0  # what a step's misalignment costs
+    i = head.index("x_current_ma")
+    np.testing.assert_allclose(a[:, i], b[:, i], atol=1e-6)

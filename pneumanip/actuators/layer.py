@@ -300,6 +300,25 @@ class PneumaticLayer:
         if bad:
             self._diverged(bad, t)
 
+    def state_at(self, t: float, pos, vel) -> np.ndarray:
+        """Every drive's state at the time ``t`` of ``pos, vel`` (as for :meth:`step`), a copy.
+
+        After a step the layer's chambers are at the step's start, a step behind MuJoCo's ``qpos``; this brings a
+        copy of them to ``pos`` as the next step will (the same integration, which the next command does not
+        enter), so its pressures and ``x_m`` are at ``t``. ``(nsim, ndrive, nstate)``; columns as
+        :data:`STATE_COLUMNS`; its valve states are the next step's under the present command.
+        """
+        S = self._S.copy()
+        if self._fresh:  # nothing integrated yet: the chambers are at the reset's instant
+            return S
+        if self._step is None:
+            self._step = _jit.compiled(K.step)
+        pos, vel = np.asarray(pos, float), np.asarray(vel, float)
+        ctrl, fdof, ften = (np.zeros((self.nsim, n)) for n in (self.model.nu, self.model.nv, self.model.ntendon))
+        self._step(self._P, S, self._MAP, self._BUF.copy(), self.cmd.copy(), pos, vel, ctrl, fdof, ften, self.idx,
+                   float(t), self.dt, self.nsubstep, self.scheme)
+        return S
+
     def steps_with_mujoco(self, model: mujoco.MjModel, data: mujoco.MjData, nstep: int, pos) -> None:
         """``nstep`` times :meth:`step` then ``mj_step`` (without ``joint_mode`` also its position and velocity
         stages) on one simulation, one compiled loop via ctypes; ``model`` the layer's, ``pos`` as for :meth:`step`."""

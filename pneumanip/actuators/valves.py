@@ -154,6 +154,10 @@ class ProportionalValve:
         """Current (mA) the driver makes of ``code``, before dither."""
         return np.asarray(code, dtype=float) * self.full_scale_ma / self.levels
 
+    def current_at(self, code, t: float):
+        """Current (mA) the driver makes of ``code`` at time ``t`` (s), the dither included."""
+        return self.current_of_code(code) + self.dither_amplitude_ma * np.sin(2.0 * np.pi * self.dither_hz * t)
+
     def opening(self, current_ma):
         """Spool opening in ``[-1, 1]`` the zones give for a steady ``current_ma``."""
         return zone_opening(np.asarray(current_ma, dtype=float), *self.zones_ma)

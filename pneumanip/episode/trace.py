@@ -3,7 +3,8 @@
 Columns: ``t_s``; per axis ``<axis>`` (its position, SI: m or rad) and ``<axis>_cmd`` (the
 valve command applied from that instant: a DAC code, or -1/0/1); per drive ``<drive>_p_a_pa``,
 ``<drive>_p_b_pa`` (absolute) and, for a proportional valve, ``<drive>_current_ma`` (the
-solenoid current, dither included). Lines starting with ``#`` say how the file was made, then
+solenoid current, dither included, under the row's command). Every column of a row is at the row's
+time: the chambers are brought to the positions' instant (:meth:`PneumaticLayer.state_at`). Lines starting with ``#`` say how the file was made, then
 what the run was (``# run: scene=gantry controller=servo seed=0``) and, per axis, its unit, drive,
 target and settling band (``# axis x: unit=m drive=x target=0.225 band=0.0003``, SI), which
 ``pneumanip plot`` reads. Rows are written as the run goes (bounded memory); an interrupted run
@@ -14,6 +15,7 @@ import math
 
 import numpy as np
 
+from pneumanip.actuators.columns import STATE_COLUMNS
 from pneumanip.actuators.valves import PROPORTIONAL
 
 
@@ -37,6 +39,7 @@ class TraceWriter:
         self.qidx = [sim.qpos_index(a.joint) for a in axes]
         self.jdrive = [layer.index(a.drive) for a in axes]
         self.prop = [n for n, d in zip(layer.names, layer.drives, strict=True) if d.valve.kind == PROPORTIONAL]
+        self.jprop = [layer.index(n) for n in self.prop]
         head = ["t_s"] + [c for a in axes for c in (a.name, f"{a.name}_cmd")]
         head += [c for d in layer.names for c in (f"{d}_p_a_pa", f"{d}_p_b_pa")]
         head += [f"{d}_current_ma" for d in self.prop]
@@ -51,18 +54,25 @@ class TraceWriter:
         self._row = self._sample(sim.time)
 
     def _sample(self, t: float) -> list[float]:
-        i, L = self.i, self.layer
-        row = [t] + [float(self.sim.qpos[i, q]) for q in self.qidx]
-        row += [float(L.state(n)[i, L.index(d)]) for d in L.names for n in ("p_a_pa", "p_b_pa")]
-        row += [float(L.state("current_ma")[i, L.index(d)]) for d in self.prop]
+        """Time, positions and chamber pressures at ``t``, the simulation's present instant."""
+        i, L, sim = self.i, self.layer, self.sim
+        pos, vel = (sim.qpos, sim.qvel) if L.joint_mode else (sim.alen, sim.avel)
+        S = L.state_at(t, pos, vel)[i]
+        row = [t] + [float(sim.qpos[i, q]) for q in self.qidx]
+        row += [float(S[j, STATE_COLUMNS[n]]) for j in range(L.ndrive) for n in ("p_a_pa", "p_b_pa")]
         return row
 
     def _write(self, row: list[float], cmd: np.ndarray) -> None:
+        """``row`` with the command applied from its time and the solenoid currents that command makes then."""
         na = len(self.axes)
         cells = [repr(row[0])]
         for k in range(na):
             cells += [repr(row[1 + k]), _cmd(cmd[self.jdrive[k]])]
         cells += [repr(x) for x in row[1 + na:]]
+        for j in self.jprop:
+            v = self.layer.drives_per_sim[self.i][j].valve
+            code = np.clip(np.floor(cmd[j] + 0.5), 0, v.levels)  # as the layer reads the command
+            cells.append(repr(float(v.current_at(code, row[0]))))
         self._f.write(",".join(cells) + "\n")
 
     def log(self, *, sim, t, **_):
