@@ -551,7 +551,7 @@ def step(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub, sche
 
 
 # MuJoCo's C functions and raw-memory access for compiled code, bound by bind_mujoco() before the loop below compiles
-_mj_step = _mj_fwd_position = _mj_fwd_velocity = _mj_integrate_pos = None
+_mj_step = _mj_fwd_position = _mj_fwd_velocity = _mj_integrate_pos = _mj_solve_m = None
 _f64_at = _i64_at = _f64_pointer_at = carray = None
 
 
@@ -565,11 +565,11 @@ def mujoco_library() -> tuple[str]:
 
 
 def bind_mujoco() -> None:
-    """Make MuJoCo's C ``mj_step``, ``mj_fwdPosition``, ``mj_fwdVelocity`` and ``mj_integratePos`` callable from compiled code
+    """Make MuJoCo's C ``mj_step``, ``mj_fwdPosition``, ``mj_fwdVelocity``, ``mj_integratePos`` and ``mj_solveM`` callable from compiled code
     (its library's symbols loaded into numba's JIT and each declared by name, not by address, so the compiled
     loop can be cached), and define the three reads of raw memory :func:`steps_with_mujoco` needs: an address as
     a ``float64*`` or ``int64*``, and the ``float64*`` stored at an address (a pointer field of ``mjData``)."""
-    global _mj_step, _mj_fwd_position, _mj_fwd_velocity, _mj_integrate_pos, _f64_at, _i64_at, _f64_pointer_at, carray
+    global _mj_step, _mj_fwd_position, _mj_fwd_velocity, _mj_integrate_pos, _mj_solve_m, _f64_at, _i64_at, _f64_pointer_at, carray
     if _mj_step is not None:
         return
     import llvmlite.binding as llvm
@@ -582,6 +582,8 @@ def bind_mujoco() -> None:
     _mj_fwd_velocity = types.ExternalFunction("mj_fwdVelocity", types.void(types.intp, types.intp))
     _mj_integrate_pos = types.ExternalFunction("mj_integratePos",
                                                types.void(types.intp, types.intp, types.intp, types.float64))
+    _mj_solve_m = types.ExternalFunction("mj_solveM",
+                                         types.void(types.intp, types.intp, types.intp, types.intp, types.int32))
 
     def cast_to(target, load_first):
         @intrinsic
@@ -609,12 +611,13 @@ def bind_mujoco() -> None:
     FR_NSIM, FR_NDRIVE, FR_NBUF, FR_NQ, FR_NV, FR_NU, FR_NTENDON,
     FR_NSTEP, FR_NSUB, FR_SCHEME, FR_JOINT_MODE,
     FR_D_TIME, FR_D_QPOS, FR_D_QVEL, FR_D_CTRL, FR_D_ALEN, FR_D_AVEL, FR_M_FDOF, FR_M_FTEN,
-    FR_FAILED, FR_KICK, FR_SCRATCH,
+    FR_FAILED, FR_KICK, FR_SCRATCH, FR_STOPS,
     NFRAME,
-) = range(32)
+) = range(33)
 # FR_FAILED: set to 1 by any simulation that failed (each writes the same value), cleared by the caller.
 # FR_KICK: (nsim,) int64, 1 where the next step is the first after a reset (cleared by it); FR_SCRATCH: (nsim, nv)
-# float64, the loop's own
+# float64, the loop's own; FR_STOPS: (nsim, ndrive, NSTOP) float64, each drive's joint's end stops (:func:`_end_stops`)
+ST_LO, ST_HI, ST_RIGID, ST_X, ST_R, NSTOP = range(6)
 
 
 @njit("void(intp, intp, int32, intp)", cfunc=True, cache=True, before=bind_mujoco, libraries=mujoco_library)
@@ -658,6 +661,7 @@ def steps_with_mujoco(model, data, sim, frame_address):
     qvel = carray(_f64_pointer_at(data + fr[FR_D_QVEL]), (nv,))
     half = fr[FR_SCRATCH] + 8 * sim * nv  # the half kick's correction, (nv,)
     dv = carray(_f64_at(half), (nv,))
+    stops = carray(_f64_at(fr[FR_STOPS] + 8 * sim * ndrive * NSTOP), (ndrive, NSTOP))
     for k in range(fr[FR_NSTEP]):
         # step()'s one simulation, inlined (0.2 us a step less than a call, the same bits; and step's own version, for
         # Python's calls, is not compiled for this loop)
@@ -672,6 +676,9 @@ def steps_with_mujoco(model, data, sim, frame_address):
         if first:
             for d in range(nv):
                 dv[d] = qvel[d]
+        if joint_mode:
+            for j in range(ndrive):
+                stops[j, ST_X] = pos[0, idx[j, I_POS]]
         _mj_step(model, data)
         if first:  # v(dt/2) = v(0) + dt a(0) / 2, x(dt) = x(0) + dt v(dt/2): half of MuJoCo's kick taken back
             for d in range(nv):
@@ -684,18 +691,83 @@ def steps_with_mujoco(model, data, sim, frame_address):
         if first:  # the velocity history: v(-dt/2) = 2 v(0) - v(dt/2), for the extrapolation to v(dt)
             for j in range(ndrive):
                 S[0, j, VPREV] = 2.0 * S[0, j, VPREV] - P[0, j, GEAR] * vel[0, idx[j, I_VEL]]
+        if joint_mode:
+            _end_stops(model, data, P, S, stops, idx, pos, qvel, half, dv, dt)
     done_out[sim] = fr[FR_NSTEP]
 
 
-def loop_frame(P, S, MAP, BUF, cmd, idx, dt_cell, bad, done, kick, scratch, model, nsub: int, joint_mode: bool,
+@njit(**_FN, inline="always")
+def _end_stops(model, data, P, S, stops, idx, qpos, qvel, scratch, col, dt):
+    """Rigid, perfectly inelastic end stops on the drives' joints, after ``mj_step`` (``stops``: ``(ndrive,
+    NSTOP)``, the joint's range, whether it is a stop, its ``qpos`` before the step and the pending rest of
+    an impact's step).
+
+    A joint past its range hit the stop a fraction ``theta`` into the step's drift: it ends the step at rest at
+    the stop, ``r = (1 - theta) dt`` after the impact. The next step starts it from rest under that step's
+    forces (MuJoCo's dry friction holding it, or not), ``qvel = a dt``; when that pushes it off, the impact's
+    rest ``r`` is added: ``qvel = a (r + dt/2)``, ``x = stop + a r^2/2 + dt qvel``, the motion from rest at the
+    impact's instant. Velocities change by impulses along the joint's dof, ``qvel += lambda M^-1 e_d`` (``M``
+    factorised at the step's start; ``col`` the ``(nv,)`` scratch at address ``scratch``); other dofs keep the
+    step's positions (exact where their inertia is decoupled from the joint's).
+    """
+    nv = col.shape[0]
+    for j in range(stops.shape[0]):
+        if stops[j, ST_RIGID] == 0.0:
+            continue
+        q, d = idx[j, I_POS], idx[j, I_VEL]
+        lo, hi = stops[j, ST_LO], stops[j, ST_HI]
+        r = stops[j, ST_R]
+        stops[j, ST_R] = -1.0
+        x = qpos[0, q]
+        if r >= 0.0 and lo <= x <= hi:  # pushed off the stop by this step's forces: from the impact's instant
+            edge = lo if stops[j, ST_X] <= lo else hi
+            a = qvel[d] / dt
+            _unit_response(model, data, scratch, col, d)
+            target = a * (r + 0.5 * dt)
+            qpos[0, q] = edge + 0.5 * a * r * r + dt * target
+            lam = (target - qvel[d]) / col[d]
+            for k in range(nv):
+                qvel[k] += lam * col[k]
+            for i in range(stops.shape[0]):  # its velocity history as if it had left the stop smoothly
+                if idx[i, I_VEL] == d:
+                    S[0, i, VPREV] = P[0, i, GEAR] * a * (r - 0.5 * dt)
+            continue
+        if lo <= x <= hi:
+            continue
+        edge, away = (lo, 1.0) if x < lo else (hi, -1.0)
+        x0 = stops[j, ST_X]
+        theta = (edge - x0) / (x - x0) if (x0 - edge) * away > 0.0 else 0.0
+        qpos[0, q] = edge
+        if qvel[d] != 0.0:
+            _unit_response(model, data, scratch, col, d)
+            lam = -qvel[d] / col[d]
+            for k in range(nv):
+                qvel[k] += lam * col[k]
+            qvel[d] = 0.0
+        stops[j, ST_R] = (1.0 - min(max(theta, 0.0), 1.0)) * dt
+        for i in range(stops.shape[0]):  # every drive on this joint: at rest
+            if idx[i, I_VEL] == d:
+                S[0, i, VPREV] = 0.0
+
+
+@njit(**_FN, inline="always")
+def _unit_response(model, data, scratch, col, d):
+    """``col = M^-1 e_d``: the velocities a unit impulse along dof ``d`` gives (``col`` the array at ``scratch``)."""
+    for k in range(col.shape[0]):
+        col[k] = 0.0
+    col[d] = 1.0
+    _mj_solve_m(model, data, scratch, scratch, np.int32(1))
+
+
+def loop_frame(P, S, MAP, BUF, cmd, idx, dt_cell, bad, done, kick, scratch, stops, model, nsub: int, joint_mode: bool,
                 offsets: dict) -> np.ndarray:
     """The frame :func:`steps_with_mujoco` reads: the addresses of the layer's arrays (C-contiguous, kept
     alive by the caller), ``dt_cell`` (``(1,)``: the step), the ``(nsim,)`` int64 ``bad`` and ``done`` it
     writes, the ``(nsim,)`` int64 ``kick`` (1: the next step is a first, :data:`HALF_KICK`) and its ``(nsim, nv)``
-    float64 ``scratch``, the model's sizes and ``offsets`` of the ``mjData``/``mjModel`` fields (``pneumanip._native.mjbatch``).
+    float64 ``scratch``, the ``(nsim, ndrive, NSTOP)`` float64 ``stops``, the model's sizes and ``offsets`` of the ``mjData``/``mjModel`` fields (``pneumanip._native.mjbatch``).
     ``FR_NSTEP`` and ``FR_SCHEME`` are the caller's to set before each call."""
     arrays = {FR_P: P, FR_S: S, FR_MAP: MAP, FR_BUF: BUF, FR_CMD: cmd, FR_IDX: idx, FR_DT: dt_cell, FR_BAD: bad,
-              FR_DONE: done, FR_KICK: kick, FR_SCRATCH: scratch}
+              FR_DONE: done, FR_KICK: kick, FR_SCRATCH: scratch, FR_STOPS: stops}
     frame = np.zeros(NFRAME, np.int64)
     for k, a in arrays.items():
         if not a.flags.c_contiguous:

@@ -44,6 +44,9 @@ the step does instead is give the force at ``t`` second-order accurate inputs:
   (``theta`` the fraction of the step before the crossing) in ``ctrl``; where the
   carriage sticks instead, the constraint takes that up, so sticking is kept.
 
+After ``mj_step`` a drive's joint past its range is stopped there, rigidly and without rebound
+(:meth:`PneumaticLayer._take_end_stops`), so an impact ends the same at any step.
+
 On the reversing move of the gantry's X drive (tests/test_step_accuracy.py,
 benchmarks/step_accuracy.py) this takes the error against the converged
 solution at 1 ms from 0.49 mm and 0.65 kPa to 0.011 mm and 0.02 kPa, second
@@ -160,6 +163,7 @@ class PneumaticLayer:
         jid = model.actuator_trnid[self.act, 0] if self.ndrive else np.zeros(0, int)
         self.joint_mode = bool(np.all(trn == mujoco.mjtTrn.mjTRN_JOINT)) and bool(
             np.all(np.isin(model.jnt_type[jid], (mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE))))
+        self._stops = self._take_end_stops(jid)
         self._P = np.zeros((nsim, self.ndrive, K.NPAR))
         self._MAP = np.ones((nsim, self.ndrive, NMAP))
         bindings = [Binding(self.dt, float(model.actuator_gear[a, 0]), self.joint_mode, nsubstep) for a in self.act]
@@ -195,6 +199,26 @@ class PneumaticLayer:
         self._bad, self._done = np.zeros(nsim, np.int64), np.zeros(nsim, np.int64)
         self._kick, self._scratch = np.zeros(nsim, np.int64), np.zeros((nsim, max(model.nv, 1)))
         self.reset()
+
+    def _take_end_stops(self, jid: np.ndarray) -> np.ndarray:
+        """``(nsim, ndrive, NSTOP)``: each drive's joint's range and 1 where the loop makes it a rigid,
+        perfectly inelastic stop (``_kernel._end_stops``, which keeps its own columns there): every limited hinge or slide joint a drive acts on,
+        whose MuJoCo limit is switched off in the model (the caller's copy) so that only the loop's stop acts.
+
+        A soft limit (``solreflimit``) is a spring and damper of a few milliseconds, resolved in a handful of
+        steps at 1 ms and in hundreds at 0.02 ms, so an impact ended the same run millimetres apart at the two
+        steps; the rigid stop puts the carriage at rest at the stop at any step. Its restitution, 0, is assumed:
+        the critically damped bumper it replaces returned nothing either, and no rebound is documented for the
+        cylinders' end cushioning.
+        """
+        stops = np.zeros((self.nsim, self.ndrive, K.NSTOP))
+        if not self.joint_mode:
+            return stops
+        for j, k in enumerate(jid):
+            if self.model.jnt_limited[k]:
+                stops[:, j, [K.ST_LO, K.ST_HI, K.ST_RIGID]] = (*self.model.jnt_range[k], 1.0)
+                self.model.jnt_limited[k] = 0
+        return stops
 
     def _stiffen_friction(self, per_sim) -> None:
         """Set the friction constraint of every joint or tendon a drive's dry friction acts on: its time
@@ -246,6 +270,7 @@ class PneumaticLayer:
         S = self._S
         S[:] = K.empty_state(self.nsim, self.ndrive)
         self._BUF[:] = 0.0
+        self._stops[:, :, K.ST_R] = -1.0  # no impact pending
         for i, ds in enumerate(self.drives_per_sim):
             for j, d in enumerate(ds):
                 pa, pb = d.initial_pressures()
@@ -345,7 +370,8 @@ class PneumaticLayer:
             from pneumanip._native.mjbatch import field_offsets
 
             self._frame = K.loop_frame(self._P, self._S, self._MAP, self._BUF, self.cmd, self.idx, self._dt_cell,
-                                        self._bad, self._done, self._kick, self._scratch, self.model, self.nsubstep, self.joint_mode,
+                                        self._bad, self._done, self._kick, self._scratch, self._stops,
+                                        self.model, self.nsubstep, self.joint_mode,
                                         field_offsets())
             self._frame_address, self._c_loop = self._frame.ctypes.data, self._loop.ctypes
         if self._fresh:
