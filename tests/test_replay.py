@@ -129,3 +129,31 @@ def test_a_traces_pressures_are_at_its_rows_time(tmp_path, capsys):
     assert np.max(np.abs(a[:-1, p] - b[1:, p])) > 2000.0  # what a step's misalignment costs
     i = head.index("x_current_ma")
     np.testing.assert_allclose(a[:, i], b[:, i], atol=1e-6)
+
+
+@pytest.mark.slow
+def test_an_impact_on_the_end_stop_ends_the_same_at_any_step(tmp_path, capsys):
+    """From x = 0.3 m fully open towards 0 for 0.3 s, closed, half open the other way (400 mA), closed: the
+    carriage reaches the stop at about 0.9 m/s and the compressed chamber pushes it off again. Against the same
+    replay at 0.02 ms (the oracle: the converged run), the 1 ms step stays within 0.05 mm after the impact
+    (measured 0.033 mm; 0.003 mm at 0.5 ms; with the soft MJCF limit it was 3.9 mm), as it is before it
+    (0.005 mm), and neither passes the stop."""
+    v = get_scene("gantry").tree()["drives"]["x"].valve
+    cmd = tmp_path / "cmd.csv"
+    cmd.write_text(f"t_s,x\n0,{int(v.code(1000.0))}\n0.3,{int(v.code(v.null_ma))}\n0.5,{int(v.code(400.0))}\n"
+                   f"0.9,{int(v.code(v.null_ma))}\n")
+    x = {}
+    for dt in (1e-3, 2e-5):
+        path = tmp_path / f"{dt:g}.csv"
+        assert main(["run", "gantry", "--commands", str(cmd), "--duration", "1.2", "--trace", str(path),
+                     "--no-progress", "--set", f"timestep_s={dt}", "--start", "x=0.3"]) == 0
+        head, a = _read(path)
+        x[dt] = a[:, head.index("x")]
+    capsys.readouterr()
+    ref = x[2e-5]
+    hit = int(np.argmax(ref <= 0.0))
+    assert 0 < hit and ref[hit] == 0.0 and (ref[hit - 11] - ref[hit - 1]) / 0.01 > 0.5  # at the stop, fast
+    assert ref.max() > 0.2  # and off it again
+    assert x[1e-3].min() >= 0.0 and ref.min() >= 0.0
+    err = np.abs(x[1e-3] - ref)
+    assert err[:hit - 1].max() < 0.01e-3 and err[hit - 1:].max() < 0.05e-3
