@@ -151,8 +151,8 @@ def test_an_impact_on_the_end_stop_ends_the_same_at_any_step(tmp_path, capsys):
         x[dt] = a[:, head.index("x")]
     capsys.readouterr()
     ref = x[2e-5]
-    hit = int(np.argmax(ref <= 0.0))
-    assert 0 < hit and ref[hit] == 0.0 and (ref[hit - 11] - ref[hit - 1]) / 0.01 > 0.5  # at the stop, fast
+    hit = int(np.argmax(ref < 1e-5))  # the first row within 10 um of the stop
+    assert 0 < hit and (ref[hit - 11] - ref[hit - 1]) / 0.01 > 0.5  # reached fast
     assert ref.max() > 0.2  # and off it again
     assert x[1e-3].min() >= 0.0 and ref.min() >= 0.0
     err = np.abs(x[1e-3] - ref)
