@@ -6,7 +6,8 @@
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.001"/>
   <default>
-    <!-- end stops: rubber bumpers, assumed 4 ms time constant (2 x the step is the stiffest stable).
+    <!-- end stops: rubber bumpers, assumed 4 ms time constant (2 x the step is the stiffest stable), where no drive
+         acts (the pneumatic layer makes a driven joint's range a rigid, inelastic stop).
          solimpfriction near 1 makes the frictionloss constraint hard: a carriage held just
          below breakaway creeps about 2 um in 70 ms, the order of real seals pre-sliding
          displacement; the default (0.9) creeps ten times as far. -->

@@ -19,7 +19,8 @@
 
   <default>
     <default class="gantry">
-      <!-- end stops: rubber bumpers, assumed 4 ms time constant (2 x the step is the stiffest stable);
+      <!-- end stops: rubber bumpers, assumed 4 ms time constant (2 x the step is the stiffest stable), on the joints
+           no drive acts on (the pneumatic layer makes the driven joints' ranges rigid, inelastic stops);
            frictionloss 0: the pneumatic layer writes it every step -->
       <!-- solimpfriction near 1: hard stiction (a drive held just below breakaway creeps
            microns, like real seals pre-sliding; the default 0.9 creeps ten times as far) -->

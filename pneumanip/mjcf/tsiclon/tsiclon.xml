@@ -20,7 +20,8 @@
 
   <default>
     <default class="tsiclon">
-      <!-- end stops: rubber bumpers, assumed 4 ms time constant (2 x the step is the stiffest stable);
+      <!-- end stops: rubber bumpers, assumed 4 ms time constant (2 x the step is the stiffest stable), where no drive
+           acts (the pneumatic layer makes a driven joint's range a rigid, inelastic stop);
            frictionloss 0: the pneumatic layer writes it every step -->
       <!-- solimpfriction near 1: hard stiction (a drive held just below breakaway creeps
            microns, like real seals pre-sliding; the default 0.9 creeps ten times as far) -->
