@@ -291,6 +291,11 @@ class PneumaticLayer:
         # the first step a half kick (_kernel.HALF_KICK); RK4's qvel is the velocity at the step's end, no leapfrog's
         self._kick[:] = self.ndrive > 0 and self.model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
 
+    def resume(self) -> None:
+        """Take the next step as one within a run, not a reset's first: MuJoCo's whole kick, ``qvel`` read as
+        the velocity half a step back (for a state written mid-run, e.g. a linearisation's)."""
+        self._kick[:] = 0
+
     def set_masses_from_pressures(self, pos: np.ndarray) -> None:
         """Each chamber's mass from its pressure at the supply temperature and its volume at ``pos`` (as
         :meth:`step` takes it), now, as the first step after a reset would: masses written later are kept."""

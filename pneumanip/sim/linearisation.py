@@ -165,6 +165,7 @@ def linearise(model: mujoco.MjModel, drive: PneumaticDrive, joint: str, *, posit
     if masses:
         layer.set_state("m_a_kg", X[:, 4], name)
         layer.set_state("m_b_kg", X[:, 5], name)
+    layer.resume()  # the map of a step within a run, not of a run's first (its half kick)
     sim.step(1)
     mech = np.column_stack([sim.qvel[:, dof], sim.qpos[:, qadr]])
     layer.set_state("spool_seen_a", S, name)  # the opening both ports see
