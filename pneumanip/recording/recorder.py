@@ -26,7 +26,6 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from pneumanip.actuators.air import mass_to_normal_litres
-from pneumanip.actuators.columns import STATE_COLUMNS
 from pneumanip.actuators.valves import PROPORTIONAL
 from pneumanip.errors import ConfigError
 from pneumanip.recording._flush import flush_file
@@ -309,10 +308,8 @@ class RerunRecorder:
         np.subtract(self._target, pos, out=row[2 * na : 3 * na])
         row[3 * na : 4 * na] = sim.qvel[i, self._dof]
         k = 4 * na
-        # the chambers at t, the positions' instant (the layer's own are a step behind)
-        now = layer.state_at(t, *((sim.qpos, sim.qvel) if layer.joint_mode else (sim.alen, sim.avel)))[i]
-        row[k : k + nd] = now[:, STATE_COLUMNS["p_a_pa"]]
-        row[k + nd : k + 2 * nd] = now[:, STATE_COLUMNS["p_b_pa"]]
+        row[k : k + nd] = layer.state("p_a_pa")[i]
+        row[k + nd : k + 2 * nd] = layer.state("p_b_pa")[i]
         k += 2 * nd
         row[k : k + npr] = layer.state("current_ma")[i, self._prop]
         row[k + npr : k + 2 * npr] = layer.cmd[i, self._prop]
@@ -325,7 +322,7 @@ class RerunRecorder:
                 n = len(names)
                 row[k : k + n] = np.ravel(values[sig][i]) if n > 1 else values[sig][i]
                 k += n
-        row[k] = now[:, STATE_COLUMNS["supply_mass_kg"]].sum()  # kg here; normal litres when sent
+        row[k] = layer.state("supply_mass_kg")[i].sum()  # kg here; normal litres when sent
 
     def _kinematics(self, sim) -> mujoco.MjData:
         """Body poses at the recorded simulation's current ``qpos``.
