@@ -73,8 +73,8 @@ class PneumaticAxisEnv(gymnasium.Env):
       yourself.
     - ``target``: the episode's set-point, the axis' unit.
 
-    Bounds: ``position`` in the axis' range widened by its width on either side (MuJoCo's soft end
-    stops let it out by millimetres; a servo axis' episode fails, below, once out by its band), the
+    Bounds: ``position`` in the axis' range widened by its width on either side (a soft end stop
+    lets it out by millimetres; a servo axis' episode fails, below, at a stop or once out by its band), the
     pressures in ``[0, 10 p_supply]`` (beyond it the layer stops the run as diverged), the target in
     the range; a reading is clipped to them (only a pressure reading's noise near vacuum could be).
 
@@ -94,8 +94,8 @@ class PneumaticAxisEnv(gymnasium.Env):
     ending it early never pays.
 
     Terminated: settled, ``|x - target| <= band`` for ``settle_time_s`` on end (``info["settled"]``);
-    or failed: the axis leaves its range by more than its band (``[lo - band, hi + band]``: an
-    end stop struck where the range is the joint's; ``info["out_of_range"]``), if ``range_fails``,
+    or failed: the axis leaves its range by more than its band (``[lo - band, hi + band]``) or is at
+    a rigid end stop (struck, or pushed against it; ``info["out_of_range"]``), if ``range_fails``,
     or the simulation diverges (MuJoCo's or the layer's check, ``info["error"]`` says what and when;
     the observation is then the last good one).
     Truncated: ``duration_s`` of simulated time reached.
@@ -306,7 +306,9 @@ class PneumaticAxisEnv(gymnasium.Env):
         else:
             error = error or f"the axis position is {x} at t = {ep.sim.time:.4f} s"
             reward = 0.0
-        out = error is None and self.range_fails and not (a.lo - self.band <= x <= a.hi + self.band)
+        stop = ep.sim.layer.end_stop(a.drive) or (-math.inf, math.inf)
+        out = error is None and self.range_fails and not (a.lo - self.band <= x <= a.hi + self.band
+                                                          and stop[0] < x < stop[1])
         self._inside = self._inside + 1 if e <= self.band else 0
         settled = error is None and self._inside >= self._settle_n
         failed = error is not None or out

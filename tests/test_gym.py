@@ -151,7 +151,8 @@ def test_settling_ends_the_episode_when_the_trajectory_has_stayed_in_the_band():
 
 def test_leaving_the_range_fails_the_episode_with_the_remaining_steps_penalty():
     """400 mA opens the valve towards A: the carriage runs into the far end stop; the episode fails the
-    first step past ``hi + band`` and the reward adds ``-(hi - lo)`` for every step left."""
+    first step it is there (the rigid stop holds it at ``hi``, the joint's range) and the reward adds
+    ``-(hi - lo)`` for every step left."""
     env = PneumaticAxisEnv("gantry", "x", settle_time_s=None)
     a = env.axis
     env.reset(seed=0)
@@ -164,7 +165,7 @@ def test_leaving_the_range_fails_the_episode_with_the_remaining_steps_penalty():
         assert a.lo - a.band <= info["position"] <= a.hi + a.band
         assert r == -abs(info["error"])
         total += r
-    assert terminated and info["out_of_range"] and info["position"] > a.hi + a.band
+    assert terminated and info["out_of_range"] and info["position"] == a.hi == 1.2  # the joint's range (gantry.xml)
     assert r == pytest.approx(-abs(info["error"]) - (a.hi - a.lo) * (env.nstep - k), rel=1e-12)
 
 

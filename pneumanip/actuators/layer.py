@@ -92,6 +92,8 @@ class PneumaticLayer:
       seeds: ``(nsim,)`` seeds of the per-run friction variation, one per
         simulation (default ``0, 1, ...``), so a batch equals the same runs
         one at a time.
+      rigid_stops: the drives' joints' ranges as rigid, inelastic end stops (:meth:`_take_end_stops`);
+        False keeps the model's own (soft) limits.
 
     The kernel's arrays are private: read :meth:`state` and :meth:`param` by name; valve
     commands go to :attr:`cmd`, ``(nsim x ndrive)``: DAC codes for proportional valves,
@@ -107,6 +109,7 @@ class PneumaticLayer:
         nsim: int = 1,
         nsubstep: int = 2,
         seeds=None,
+        rigid_stops: bool = True,
     ):
         if not isinstance(nsim, int) or nsim < 1:
             raise ConfigError(f"nsim must be an integer >= 1, got {nsim!r}")
@@ -163,7 +166,7 @@ class PneumaticLayer:
         jid = model.actuator_trnid[self.act, 0] if self.ndrive else np.zeros(0, int)
         self.joint_mode = bool(np.all(trn == mujoco.mjtTrn.mjTRN_JOINT)) and bool(
             np.all(np.isin(model.jnt_type[jid], (mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE))))
-        self._stops = self._take_end_stops(jid)
+        self._stops = self._take_end_stops(jid, rigid_stops)
         self._P = np.zeros((nsim, self.ndrive, K.NPAR))
         self._MAP = np.ones((nsim, self.ndrive, NMAP))
         bindings = [Binding(self.dt, float(model.actuator_gear[a, 0]), self.joint_mode, nsubstep) for a in self.act]
@@ -200,19 +203,20 @@ class PneumaticLayer:
         self._kick, self._scratch = np.zeros(nsim, np.int64), np.zeros((nsim, max(model.nv, 1)))
         self.reset()
 
-    def _take_end_stops(self, jid: np.ndarray) -> np.ndarray:
+    def _take_end_stops(self, jid: np.ndarray, rigid_stops: bool) -> np.ndarray:
         """``(nsim, ndrive, NSTOP)``: each drive's joint's range and 1 where the loop makes it a rigid,
-        perfectly inelastic stop (``_kernel._end_stops``, which keeps its own columns there): every limited hinge or slide joint a drive acts on,
-        whose MuJoCo limit is switched off in the model (the caller's copy) so that only the loop's stop acts.
+        perfectly inelastic stop (``_kernel._end_stops``, which keeps its own columns there): every limited hinge
+        or slide joint a drive acts on, whose MuJoCo limit is switched off in the model (the caller's copy) so
+        that only the loop's stop acts; none with ``rigid_stops`` False.
 
         A soft limit (``solreflimit``) is a spring and damper of a few milliseconds, resolved in a handful of
-        steps at 1 ms and in hundreds at 0.02 ms, so an impact ended the same run millimetres apart at the two
-        steps; the rigid stop puts the carriage at rest at the stop at any step. Its restitution, 0, is assumed:
-        the critically damped bumper it replaces returned nothing either, and no rebound is documented for the
-        cylinders' end cushioning.
+        steps at 1 ms and in hundreds at 0.02 ms, so the same impact ends millimetres apart at the two steps;
+        the rigid stop puts the carriage at rest at the stop at any step. Its restitution, 0, is assumed: a
+        critically damped bumper returns nothing either, and no rebound is documented for the cylinders' end
+        cushioning.
         """
         stops = np.zeros((self.nsim, self.ndrive, K.NSTOP))
-        if not self.joint_mode:
+        if not (self.joint_mode and rigid_stops):
             return stops
         for j, k in enumerate(jid):
             if self.model.jnt_limited[k]:
@@ -290,6 +294,13 @@ class PneumaticLayer:
         self._fresh = self.ndrive > 0  # masses are set from the first step's positions
         # the first step a half kick (_kernel.HALF_KICK); RK4's qvel is the velocity at the step's end, no leapfrog's
         self._kick[:] = self.ndrive > 0 and self.model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
+
+    def end_stop(self, drive: str) -> tuple[float, float] | None:
+        """The rigid end stops (lower, upper) of ``drive``'s joint in its ``qpos`` unit, or None where it has none."""
+        j = self.index(drive)
+        if not self._stops[0, j, K.ST_RIGID]:
+            return None
+        return float(self._stops[0, j, K.ST_LO]), float(self._stops[0, j, K.ST_HI])
 
     def resume(self) -> None:
         """Take the next step as one within a run, not a reset's first: MuJoCo's whole kick, ``qvel`` read as

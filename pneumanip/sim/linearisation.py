@@ -134,7 +134,9 @@ def linearise(model: mujoco.MjModel, drive: PneumaticDrive, joint: str, *, posit
     x0 = np.array([0.0, q0, float(pa0), float(pb0)])
     n, m = (6, 1) if masses else (4, 1)
     nsim = 1 + 2 * (n + m)
-    sim = Simulation(model, [smooth], nsim=nsim, nthread=1, seeds=np.zeros(nsim, np.int64), keyframe=None)
+    # at an end stop the model's soft limit, a spring: the rigid stop has no linear map
+    sim = Simulation(model, [smooth], nsim=nsim, nthread=1, seeds=np.zeros(nsim, np.int64), keyframe=None,
+                     rigid_stops=False)
     layer, name = sim.layer, drive.name
     Q = np.tile(base, (nsim, 1))
     if masses:  # the operating point's masses, from its pressures (as a run's first step sets them)

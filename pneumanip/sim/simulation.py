@@ -101,6 +101,7 @@ class Simulation:
       nsubstep: chamber substeps per MuJoCo step.
       seeds: ``(nsim,)`` seeds of the per-run variation of the layer (default 0, 1, ...).
       keyframe: name of the keyframe to start from, or None for the model's defaults.
+      rigid_stops: the drives' joints' ranges as the layer's rigid end stops, or (False) MuJoCo's limits.
     """
 
     def __init__(
@@ -113,12 +114,14 @@ class Simulation:
         nsubstep: int = 2,
         seeds=None,
         keyframe: str | None = "home",
+        rigid_stops: bool = True,
     ):
         self.model = copy.copy(model)
         if not contacts_possible(self.model):
             self.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
         self.nsim = nsim
-        self.layer = PneumaticLayer(self.model, drives, nsim=nsim, nsubstep=nsubstep, seeds=seeds)
+        self.layer = PneumaticLayer(self.model, drives, nsim=nsim, nsubstep=nsubstep, seeds=seeds,
+                                    rigid_stops=rigid_stops)
         self.dt = float(self.model.opt.timestep)
         # MuJoCo's warning counters are read every check_every steps (and by check_warnings())
         self.check_every = max(1, int(round(0.01 / self.dt)))
