@@ -565,11 +565,13 @@ def mujoco_library() -> tuple[str]:
 
 
 def bind_mujoco() -> None:
-    """Make MuJoCo's C ``mj_step``, ``mj_fwdPosition``, ``mj_fwdVelocity``, ``mj_integratePos`` and ``mj_solveM`` callable from compiled code
+    """Make MuJoCo's C ``mj_step``, ``mj_fwdPosition``, ``mj_fwdVelocity``, ``mj_integratePos`` and ``mj_solveM``
+    callable from compiled code
     (its library's symbols loaded into numba's JIT and each declared by name, not by address, so the compiled
     loop can be cached), and define the three reads of raw memory :func:`steps_with_mujoco` needs: an address as
     a ``float64*`` or ``int64*``, and the ``float64*`` stored at an address (a pointer field of ``mjData``)."""
-    global _mj_step, _mj_fwd_position, _mj_fwd_velocity, _mj_integrate_pos, _mj_solve_m, _f64_at, _i64_at, _f64_pointer_at, carray
+    global _mj_step, _mj_fwd_position, _mj_fwd_velocity, _mj_integrate_pos, _mj_solve_m
+    global _f64_at, _i64_at, _f64_pointer_at, carray
     if _mj_step is not None:
         return
     import llvmlite.binding as llvm
@@ -764,7 +766,8 @@ def loop_frame(P, S, MAP, BUF, cmd, idx, dt_cell, bad, done, kick, scratch, stop
     """The frame :func:`steps_with_mujoco` reads: the addresses of the layer's arrays (C-contiguous, kept
     alive by the caller), ``dt_cell`` (``(1,)``: the step), the ``(nsim,)`` int64 ``bad`` and ``done`` it
     writes, the ``(nsim,)`` int64 ``kick`` (1: the next step is a first, :data:`HALF_KICK`) and its ``(nsim, nv)``
-    float64 ``scratch``, the ``(nsim, ndrive, NSTOP)`` float64 ``stops``, the model's sizes and ``offsets`` of the ``mjData``/``mjModel`` fields (``pneumanip._native.mjbatch``).
+    float64 ``scratch``, the ``(nsim, ndrive, NSTOP)`` float64 ``stops``, the model's sizes and ``offsets`` of the
+    ``mjData``/``mjModel`` fields (``pneumanip._native.mjbatch``).
     ``FR_NSTEP`` and ``FR_SCHEME`` are the caller's to set before each call."""
     arrays = {FR_P: P, FR_S: S, FR_MAP: MAP, FR_BUF: BUF, FR_CMD: cmd, FR_IDX: idx, FR_DT: dt_cell, FR_BAD: bad,
               FR_DONE: done, FR_KICK: kick, FR_SCRATCH: scratch, FR_STOPS: stops}

@@ -196,7 +196,7 @@ def linearise_axis(scene, axis: str, *, at=None, set=None, what: str = "at") -> 
     place = operating_point(scene, assignments("linearise", what, at), what=what)
     starts, _ = scene.default_task()
     place.setdefault(ax.name, float(starts[ax.name]))
-    sim = scene.build([cfg], seeds=np.zeros(1, dtype=np.int64), nthread=1)
+    sim = scene.build([cfg], seeds=np.zeros(1, dtype=np.int64), nthread=1, rigid_stops=False)  # the soft limits
     qpos = sim.qpos[0].copy()
     for name, value in place.items():
         qpos[sim.qpos_index(scene.axis(name).joint)] = value

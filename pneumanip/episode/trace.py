@@ -4,7 +4,8 @@ Columns: ``t_s``; per axis ``<axis>`` (its position, SI: m or rad) and ``<axis>_
 valve command applied from that instant: a DAC code, or -1/0/1); per drive ``<drive>_p_a_pa``,
 ``<drive>_p_b_pa`` (absolute) and, for a proportional valve, ``<drive>_current_ma`` (the
 solenoid current, dither included, under the row's command). Every column of a row is at the row's
-time: the chambers are brought to the positions' instant (:meth:`PneumaticLayer.state_at`). Lines starting with ``#`` say how the file was made, then
+time: the chambers are brought to the positions' instant (:meth:`PneumaticLayer.state_at`).
+Lines starting with ``#`` say how the file was made, then
 what the run was (``# run: scene=gantry controller=servo seed=0``) and, per axis, its unit, drive,
 target and settling band (``# axis x: unit=m drive=x target=0.225 band=0.0003``, SI), which
 ``pneumanip plot`` reads. Rows are written as the run goes (bounded memory); an interrupted run
