@@ -54,6 +54,10 @@ order in ``dt``, with the drive still bound to a plain MJCF ``<motor>`` and the
 model's integrator untouched. :attr:`PneumaticLayer.scheme` switches the
 corrections off one by one (``_kernel.SCHEME_ALL`` flags) for that error
 budget. Every state is an ``(nsim, ndrive)`` array; one simulation is ``nsim = 1``.
+
+This module is over 400 lines because the layer is one class whose parts share its arrays: the set-up
+of the model's constraints on the drives' joints (dry friction, end stops), the compiled loop's frame,
+the start's and the present's states, and the named views.
 """
 
 import mujoco
