@@ -211,7 +211,8 @@ class PneumaticLayer:
         """``(nsim, ndrive, NSTOP)``: each drive's joint's range and 1 where the loop makes it a rigid,
         perfectly inelastic stop (``_kernel._end_stops``, which keeps its own columns there): every limited hinge
         or slide joint a drive acts on, whose MuJoCo limit is switched off in the model (the caller's copy) so
-        that only the loop's stop acts; none with ``rigid_stops`` False.
+        that only the loop's stop acts; none with ``rigid_stops`` False. A joint an equality couples to another
+        (the gantry's jaws) keeps MuJoCo's limit: the stop's impulse would not reach the coupled joint.
 
         A soft limit (``solreflimit``) is a spring and damper of a few milliseconds, resolved in a handful of
         steps at 1 ms and in hundreds at 0.02 ms, so the same impact ends millimetres apart at the two steps;
@@ -222,8 +223,11 @@ class PneumaticLayer:
         stops = np.zeros((self.nsim, self.ndrive, K.NSTOP))
         if not (self.joint_mode and rigid_stops):
             return stops
+        m = self.model
+        joint_eq = m.eq_type == mujoco.mjtEq.mjEQ_JOINT
+        coupled = set(m.eq_obj1id[joint_eq].tolist()) | set(m.eq_obj2id[joint_eq].tolist())
         for j, k in enumerate(jid):
-            if self.model.jnt_limited[k]:
+            if m.jnt_limited[k] and k not in coupled:
                 stops[:, j, [K.ST_LO, K.ST_HI, K.ST_RIGID]] = (*self.model.jnt_range[k], 1.0)
                 self.model.jnt_limited[k] = 0
         return stops

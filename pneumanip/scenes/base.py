@@ -77,6 +77,8 @@ class Scene(abc.ABC):
     per_sim_paths: tuple[str, ...] = ("friction_scale",)
     keyframe: str | None = "home"
     """The MJCF keyframe runs start from (None: the model's defaults)."""
+    rigid_stops: bool = True
+    """Whether the drives' joints' ranges are the layer's rigid end stops (False: the MJCF's soft limits)."""
     batch_fixed: dict[str, str] = {}
     """Paths that must be alike in a batch, with the reason (e.g. a controller designed on the model)."""
     parameter_docs: dict[str, str] = {
@@ -171,7 +173,8 @@ class Scene(abc.ABC):
         model = self.model(configs[0])
         model.opt.timestep = self.timestep(configs[0])
         sim = Simulation(model, [self.drives(c) for c in configs], nsim=len(configs),
-                         nthread=nthread, seeds=seeds, keyframe=self.keyframe, rigid_stops=rigid_stops)
+                         nthread=nthread, seeds=seeds, keyframe=self.keyframe,
+                         rigid_stops=rigid_stops and self.rigid_stops)
         self.apply_model(sim, configs)
         return sim
 

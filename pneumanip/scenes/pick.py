@@ -110,6 +110,9 @@ class GantryPick(Gantry):
     description = "five-axis pick and place of a brick along the X stroke (servo on X, end stops elsewhere)"
     default_controller = "servo"
     duration_s = 9.0
+    # the MJCF's soft limits: on the rigid Z stop the grip waypoint is not reached (the jaws stall 1.2 mm from
+    # closed, not on the brick), where the soft stop lets Z about 1 mm further down
+    rigid_stops = False
     export_refusal = ("its task is a program (a sequencer stepping all five axes through the pick-and-place "
                       "waypoints), and a scene file's task is one start and one target per axis")
     unused = ()  # the brick and the table it rests on are the task
