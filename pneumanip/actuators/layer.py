@@ -33,6 +33,9 @@ the step does instead is give the force at ``t`` second-order accurate inputs:
   middle;
 * lines: the delay is fractional: each port's opening is the spool record
   integrated across step boundaries ``L / c`` back, not rounded to steps;
+* start: the first step after a reset is half a kick, ``v(dt/2) = v(0) + a(0) dt / 2`` (MuJoCo's step
+  takes a whole one; the loop takes half of it back, in ``qvel`` and ``qpos``), so that a run starting
+  under a net force is second order too (``_kernel.HALF_KICK``; not with the RK4 integrator);
 * velocity: ``qvel`` is ``v(t - dt/2)``; the viscous force and the Stribeck
   envelope take ``v(t) = (3 v(t - dt/2) - v(t - 3dt/2)) / 2``;
 * dry-friction reversals: when the velocity will cross zero inside the coming
@@ -41,6 +44,9 @@ the step does instead is give the force at ``t`` second-order accurate inputs:
   (``theta`` the fraction of the step before the crossing) in ``ctrl``; where the
   carriage sticks instead, the constraint takes that up, so sticking is kept.
 
+After ``mj_step`` a drive's joint past its range is stopped there, rigidly and without rebound
+(:meth:`PneumaticLayer._take_end_stops`), so an impact ends the same at any step.
+
 On the reversing move of the gantry's X drive (tests/test_step_accuracy.py,
 benchmarks/step_accuracy.py) this takes the error against the converged
 solution at 1 ms from 0.49 mm and 0.65 kPa to 0.011 mm and 0.02 kPa, second
@@ -48,6 +54,10 @@ order in ``dt``, with the drive still bound to a plain MJCF ``<motor>`` and the
 model's integrator untouched. :attr:`PneumaticLayer.scheme` switches the
 corrections off one by one (``_kernel.SCHEME_ALL`` flags) for that error
 budget. Every state is an ``(nsim, ndrive)`` array; one simulation is ``nsim = 1``.
+
+This module is over 400 lines because the layer is one class whose parts share its arrays: the set-up
+of the model's constraints on the drives' joints (dry friction, end stops), the compiled loop's frame,
+the start's and the present's states, and the named views.
 """
 
 import mujoco
@@ -86,6 +96,8 @@ class PneumaticLayer:
       seeds: ``(nsim,)`` seeds of the per-run friction variation, one per
         simulation (default ``0, 1, ...``), so a batch equals the same runs
         one at a time.
+      rigid_stops: the drives' joints' ranges as rigid, inelastic end stops (:meth:`_take_end_stops`);
+        False keeps the model's own (soft) limits.
 
     The kernel's arrays are private: read :meth:`state` and :meth:`param` by name; valve
     commands go to :attr:`cmd`, ``(nsim x ndrive)``: DAC codes for proportional valves,
@@ -101,6 +113,7 @@ class PneumaticLayer:
         nsim: int = 1,
         nsubstep: int = 2,
         seeds=None,
+        rigid_stops: bool = True,
     ):
         if not isinstance(nsim, int) or nsim < 1:
             raise ConfigError(f"nsim must be an integer >= 1, got {nsim!r}")
@@ -157,6 +170,7 @@ class PneumaticLayer:
         jid = model.actuator_trnid[self.act, 0] if self.ndrive else np.zeros(0, int)
         self.joint_mode = bool(np.all(trn == mujoco.mjtTrn.mjTRN_JOINT)) and bool(
             np.all(np.isin(model.jnt_type[jid], (mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE))))
+        self._stops = self._take_end_stops(jid, rigid_stops)
         self._P = np.zeros((nsim, self.ndrive, K.NPAR))
         self._MAP = np.ones((nsim, self.ndrive, NMAP))
         bindings = [Binding(self.dt, float(model.actuator_gear[a, 0]), self.joint_mode, nsubstep) for a in self.act]
@@ -190,7 +204,33 @@ class PneumaticLayer:
         self._loop = _jit.compiled(K.steps_with_mujoco)  # a C function: one simulation's and a batch's
         self._frame, self._dt_cell = None, np.array([self.dt])  # what it reads, made at its first call
         self._bad, self._done = np.zeros(nsim, np.int64), np.zeros(nsim, np.int64)
+        self._kick, self._scratch = np.zeros(nsim, np.int64), np.zeros((nsim, max(model.nv, 1)))
         self.reset()
+
+    def _take_end_stops(self, jid: np.ndarray, rigid_stops: bool) -> np.ndarray:
+        """``(nsim, ndrive, NSTOP)``: each drive's joint's range and 1 where the loop makes it a rigid,
+        perfectly inelastic stop (``_kernel._end_stops``, which keeps its own columns there): every limited hinge
+        or slide joint a drive acts on, whose MuJoCo limit is switched off in the model (the caller's copy) so
+        that only the loop's stop acts; none with ``rigid_stops`` False. A joint an equality couples to another
+        (the gantry's jaws) keeps MuJoCo's limit: the stop's impulse would not reach the coupled joint.
+
+        A soft limit (``solreflimit``) is a spring and damper of a few milliseconds, resolved in a handful of
+        steps at 1 ms and in hundreds at 0.02 ms, so the same impact ends millimetres apart at the two steps;
+        the rigid stop puts the carriage at rest at the stop at any step. Its restitution, 0, is assumed: a
+        critically damped bumper returns nothing either, and no rebound is documented for the cylinders' end
+        cushioning.
+        """
+        stops = np.zeros((self.nsim, self.ndrive, K.NSTOP))
+        if not (self.joint_mode and rigid_stops):
+            return stops
+        m = self.model
+        joint_eq = m.eq_type == mujoco.mjtEq.mjEQ_JOINT
+        coupled = set(m.eq_obj1id[joint_eq].tolist()) | set(m.eq_obj2id[joint_eq].tolist())
+        for j, k in enumerate(jid):
+            if m.jnt_limited[k] and k not in coupled:
+                stops[:, j, [K.ST_LO, K.ST_HI, K.ST_RIGID]] = (*self.model.jnt_range[k], 1.0)
+                self.model.jnt_limited[k] = 0
+        return stops
 
     def _stiffen_friction(self, per_sim) -> None:
         """Set the friction constraint of every joint or tendon a drive's dry friction acts on: its time
@@ -242,6 +282,7 @@ class PneumaticLayer:
         S = self._S
         S[:] = K.empty_state(self.nsim, self.ndrive)
         self._BUF[:] = 0.0
+        self._stops[:, :, K.ST_R] = -1.0  # no impact pending
         for i, ds in enumerate(self.drives_per_sim):
             for j, d in enumerate(ds):
                 pa, pb = d.initial_pressures()
@@ -259,6 +300,20 @@ class PneumaticLayer:
                 else:
                     self.cmd[i, j] = 0.0
         self._fresh = self.ndrive > 0  # masses are set from the first step's positions
+        # the first step a half kick (_kernel.HALF_KICK); RK4's qvel is the velocity at the step's end, no leapfrog's
+        self._kick[:] = self.ndrive > 0 and self.model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
+
+    def end_stop(self, drive: str) -> tuple[float, float] | None:
+        """The rigid end stops (lower, upper) of ``drive``'s joint in its ``qpos`` unit, or None where it has none."""
+        j = self.index(drive)
+        if not self._stops[0, j, K.ST_RIGID]:
+            return None
+        return float(self._stops[0, j, K.ST_LO]), float(self._stops[0, j, K.ST_HI])
+
+    def resume(self) -> None:
+        """Take the next step as one within a run, not a reset's first: MuJoCo's whole kick, ``qvel`` read as
+        the velocity half a step back (for a state written mid-run, e.g. a linearisation's)."""
+        self._kick[:] = 0
 
     def set_masses_from_pressures(self, pos: np.ndarray) -> None:
         """Each chamber's mass from its pressure at the supply temperature and its volume at ``pos`` (as
@@ -294,6 +349,25 @@ class PneumaticLayer:
         if bad:
             self._diverged(bad, t)
 
+    def state_at(self, t: float, pos, vel) -> np.ndarray:
+        """Every drive's state at the time ``t`` of ``pos, vel`` (as for :meth:`step`), a copy.
+
+        After a step the layer's chambers are at the step's start, a step behind MuJoCo's ``qpos``; this brings a
+        copy of them to ``pos`` as the next step will (the same integration, which the next command does not
+        enter), so its pressures and ``x_m`` are at ``t``. ``(nsim, ndrive, nstate)``; columns as
+        :data:`STATE_COLUMNS`; its valve states are the next step's under the present command.
+        """
+        S = self._S.copy()
+        if self._fresh:  # nothing integrated yet: the chambers are at the reset's instant
+            return S
+        if self._step is None:
+            self._step = _jit.compiled(K.step)
+        pos, vel = np.asarray(pos, float), np.asarray(vel, float)
+        ctrl, fdof, ften = (np.zeros((self.nsim, n)) for n in (self.model.nu, self.model.nv, self.model.ntendon))
+        self._step(self._P, S, self._MAP, self._BUF.copy(), self.cmd.copy(), pos, vel, ctrl, fdof, ften, self.idx,
+                   float(t), self.dt, self.nsubstep, self.scheme)
+        return S
+
     def steps_with_mujoco(self, model: mujoco.MjModel, data: mujoco.MjData, nstep: int, pos) -> None:
         """``nstep`` times :meth:`step` then ``mj_step`` (without ``joint_mode`` also its position and velocity
         stages) on one simulation, one compiled loop via ctypes; ``model`` the layer's, ``pos`` as for :meth:`step`."""
@@ -320,7 +394,8 @@ class PneumaticLayer:
             from pneumanip._native.mjbatch import field_offsets
 
             self._frame = K.loop_frame(self._P, self._S, self._MAP, self._BUF, self.cmd, self.idx, self._dt_cell,
-                                        self._bad, self._done, self.model, self.nsubstep, self.joint_mode,
+                                        self._bad, self._done, self._kick, self._scratch, self._stops,
+                                        self.model, self.nsubstep, self.joint_mode,
                                         field_offsets())
             self._frame_address, self._c_loop = self._frame.ctypes.data, self._loop.ctypes
         if self._fresh:
