@@ -9,6 +9,7 @@ import sys
 import threading
 import time
 
+from pneumanip._csv import MAX_FILE_BYTES
 from pneumanip.cli.outputs import (  # noqa: F401  (the commands reach them from here)
     EXIT_PIPE,
     GuardedStdout,
@@ -23,7 +24,7 @@ from pneumanip.cli.outputs import (  # noqa: F401  (the commands reach them from
 from pneumanip.errors import ConfigError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
-MAX_PARAMS_BYTES = 16 << 20
+MAX_PARAMS_BYTES = MAX_FILE_BYTES
 
 STOP_SIGNALS = ("SIGTERM", "SIGHUP")
 """Signals that stop a command as Ctrl-C does: ``timeout``, container stops, systemd, batch schedulers,

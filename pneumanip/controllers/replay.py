@@ -8,12 +8,13 @@ A run's ``--trace`` file is read the same way (its ``<axis>_cmd`` columns), so a
 the simulator's or a rig's, replays as it was commanded.
 """
 
-import csv
+import array
 import dataclasses
 import math
 
 import numpy as np
 
+from pneumanip._csv import number, quote, rows
 from pneumanip.actuators.valves import PROPORTIONAL
 from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec
 from pneumanip.errors import ConfigError
@@ -41,22 +42,26 @@ def read_commands(path: str, axes: dict[str, AxisIO] | dict[str, object]) -> tup
     """``(t, {axis: commands})`` from a commands or trace file; ``axes`` names the axes that may appear.
 
     A column ``<axis>`` or ``<axis>_cmd`` is that axis' command (a trace's ``<axis>`` is its position
-    and is not read when ``<axis>_cmd`` is there).
+    and is not read when ``<axis>_cmd`` is there). The file is read as a stream into an array of
+    floats, and refused past :data:`~pneumanip._csv.MAX_FILE_BYTES`.
 
     Raises:
-      ConfigError: naming the file, line and column: no ``t_s``, an unknown axis, a value that is not
-      a number, time not increasing.
+      ConfigError: naming the file, line and column: no ``t_s``, an unknown axis or one given twice, a value
+      that is not an ASCII number, time not increasing, no command row.
     """
-    try:
-        with open(path, newline="") as f:
-            rows = [r for r in csv.reader(f) if r and not r[0].lstrip().startswith("#")]
-    except OSError as exc:
-        raise ConfigError(f"--commands {path}: cannot read it ({exc.strerror})") from None
-    if not rows:
-        raise ConfigError(f"--commands {path}: empty; expected a header t_s,<axis>,...")
-    head = [h.strip() for h in rows[0]]
+    flag = "--commands"
+    stream = rows(path, flag)
+    first = next(stream, None)
+    if first is None:
+        raise ConfigError(f"{flag} {path}: empty; expected a header t_s,<axis>,...")
+    head = [h.strip() for h in first[1]]
     if head[0] != "t_s":
-        raise ConfigError(f"--commands {path}: the first column must be t_s, got {head[0]!r}")
+        raise ConfigError(f"{flag} {path}: the first column must be t_s, got {quote(head[0])}")
+    seen = set()
+    for h in head:
+        if h in seen:
+            raise ConfigError(f"{flag} {path}: column {quote(h)} is given twice; give each column once")
+        seen.add(h)
     cols = {}
     for k, h in enumerate(head[1:], start=1):
         name = h.removesuffix("_cmd")
@@ -64,26 +69,32 @@ def read_commands(path: str, axes: dict[str, AxisIO] | dict[str, object]) -> tup
             continue  # a trace's pressures and currents: data, not commands
         if h.endswith("_cmd") or f"{h}_cmd" not in head:
             if name not in axes:
-                raise ConfigError(f"--commands {path}: column {h!r} names no axis (axes: {', '.join(axes)})")
+                raise ConfigError(f"{flag} {path}: column {quote(h)} names no axis (axes: {', '.join(axes)})")
+            if name in cols:
+                raise ConfigError(f"{flag} {path}: axis {name!r} has two columns ({name!r} and {name + '_cmd'!r}); "
+                                  "give it one")
             cols[name] = k
     if not cols:
-        raise ConfigError(f"--commands {path}: no axis column (axes: {', '.join(axes)})")
-    data = np.empty((len(rows) - 1, len(head)))
-    for i, r in enumerate(rows[1:], start=2):
+        raise ConfigError(f"{flag} {path}: no axis column (axes: {', '.join(axes)})")
+    values = array.array("d")
+    for i, r in stream:
         if len(r) != len(head):
-            raise ConfigError(f"--commands {path}: line {i} has {len(r)} values, the header {len(head)}")
+            raise ConfigError(f"{flag} {path}: line {i} has {len(r)} values, the header {len(head)}")
         for k, text in enumerate(r):
             try:
-                data[i - 2, k] = float(text)
+                values.append(number(text))
             except ValueError:
-                raise ConfigError(f"--commands {path}: line {i}, column {head[k]!r}: {text!r} "
-                                  "is not a number") from None
+                raise ConfigError(f"{flag} {path}: line {i}, column {quote(head[k])}: {quote(text)} "
+                                  "is not a number (ASCII digits, a point, an exponent)") from None
+    if not values:
+        raise ConfigError(f"{flag} {path}: no commands, only a header; add rows t_s,<command>,...")
+    data = np.frombuffer(values, dtype=float).reshape(-1, len(head))
     t = data[:, 0]
     if not np.all(np.isfinite(data)):
-        raise ConfigError(f"--commands {path}: every value must be finite")
+        raise ConfigError(f"{flag} {path}: every value must be finite")
     if t.size and (np.any(np.diff(t) <= 0) or t[0] < 0):
-        raise ConfigError(f"--commands {path}: t_s must start at >= 0 and increase from row to row")
-    return t, {name: data[:, k] for name, k in cols.items()}
+        raise ConfigError(f"{flag} {path}: t_s must start at >= 0 and increase from row to row")
+    return t, {name: data[:, k].copy() for name, k in cols.items()}
 
 
 def check_commands(path: str, axis: str, c: np.ndarray, valve) -> None:

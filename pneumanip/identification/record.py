@@ -1,11 +1,12 @@
 """A recorded move of one axis, read and checked: the ``--trace`` CSV format (``t_s``, ``<axis>``,
 ``<axis>_cmd`` and, where recorded, ``<drive>_p_a_pa``, ``<drive>_p_b_pa``; SI units; any sample rate)."""
 
-import csv
+import array
 import dataclasses
 
 import numpy as np
 
+from pneumanip._csv import number, quote, rows
 from pneumanip.controllers.replay import check_commands
 from pneumanip.errors import ConfigError
 from pneumanip.scenes.base import Scene
@@ -38,32 +39,31 @@ def read_data(path: str, scene: Scene, axis: str | None = None) -> Data:
     """Read and check a recording (module docstring); one line naming what is wrong otherwise."""
     axis = axis or scene.main_axis
     a = scene.axis(axis)
-    try:
-        with open(path, newline="") as f:
-            rows = [r for r in csv.reader(f) if r and not r[0].lstrip().startswith("#")]
-    except OSError as exc:
-        raise ConfigError(f"--data {path}: cannot read it ({exc.strerror})") from None
-    if len(rows) < 2:
-        raise ConfigError(f"--data {path}: no samples (a header t_s,{axis},{axis}_cmd,... and one row per sample)")
-    head = [h.strip() for h in rows[0]]
+    stream = rows(path, "--data")
+    first = next(stream, None)
+    head = [h.strip() for h in first[1]] if first else []
     need = ["t_s", axis, f"{axis}_cmd"]
     missing = [c for c in need if c not in head]
-    if missing:
+    if first and missing:
         axes = sorted({h.removesuffix("_cmd") for h in head if h.endswith("_cmd")})
         raise ConfigError(f"--data {path}: no column {missing[0]!r} for axis {axis!r}"
-                          + (f" (the file has axes: {', '.join(axes)})" if axes else ""))
-    for i, r in enumerate(rows[1:]):
+                          + (f" (the file has axes: {', '.join(quote(a)[1:-1] for a in axes[:20])})" if axes else ""))
+    values = array.array("d")
+    for n, (i, r) in enumerate(stream, start=1):
         if len(r) != len(head):
-            raise ConfigError(f"--data {path}: data row {i + 1} has {len(r)} values; the header names {len(head)}")
-    try:
-        data = np.array([[float(x) for x in r] for r in rows[1:]])
-    except ValueError as exc:
-        raise ConfigError(f"--data {path}: a value is not a number ({exc})") from None
-    if data.ndim != 2 or data.shape[1] != len(head):
-        raise ConfigError(f"--data {path}: every row must have the header's {len(head)} values")
+            raise ConfigError(f"--data {path}: data row {n} has {len(r)} values; the header names {len(head)}")
+        for k, text in enumerate(r):
+            try:
+                values.append(number(text))
+            except ValueError:
+                raise ConfigError(f"--data {path}: line {i}, column {quote(head[k])}: {quote(text)} is not a number "
+                                  "(ASCII digits, a point, an exponent)") from None
+    if not values:
+        raise ConfigError(f"--data {path}: no samples (a header t_s,{axis},{axis}_cmd,... and one row per sample)")
+    data = np.frombuffer(values, dtype=float).reshape(-1, len(head))
     if not np.all(np.isfinite(data)):
         i, k = np.argwhere(~np.isfinite(data))[0]
-        raise ConfigError(f"--data {path}: line {i + 2}, column {head[k]!r} is not finite")
+        raise ConfigError(f"--data {path}: line {i + 2}, column {quote(head[k])} is not finite")
     t = data[:, head.index("t_s")]
     if np.any(np.diff(t) <= 0):
         i = int(np.argmax(np.diff(t) <= 0))

@@ -1,0 +1,130 @@
+"""Bad input a second fault pass found: each is refused before the run with one line naming the parameter,
+the value and what is allowed, exit 2."""
+
+import os
+import re
+import resource
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from pneumanip.cli import main
+
+ROOT = Path(__file__).parents[1]
+EXAMPLE = ROOT / "examples" / "transfer"
+GIB = 1 << 30
+
+
+def _limited():
+    resource.setrlimit(resource.RLIMIT_AS, (2 * GIB, 2 * GIB))
+
+
+def _cli(*args, cwd=None, timeout=120) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run([sys.executable, "-m", "pneumanip", *map(str, args)], capture_output=True, text=True,
+                          env=env, cwd=cwd, timeout=timeout, preexec_fn=_limited)
+
+
+def _one_line(err: str, pattern: str) -> None:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and re.search(pattern, lines[0]), err
+
+
+def _scene(tmp_path, text: str = "", *, replace: tuple[str, str] | None = None) -> Path:
+    """The transfer example's scene file beside its MJCF in ``tmp_path``, with ``text`` after ``model = ...``
+    and ``replace`` (old, new) applied."""
+    (tmp_path / "transfer.xml").write_text((EXAMPLE / "transfer.xml").read_text())
+    src = (EXAMPLE / "transfer.toml").read_text()
+    src = src.replace('model = "transfer.xml"\n', f'model = "transfer.xml"\n{text}\n')
+    if replace:
+        assert replace[0] in src, replace[0]
+        src = src.replace(*replace)
+    path = tmp_path / "scene.toml"
+    path.write_text(src)
+    return path
+
+
+# --- 1. a commands or data file is read as a bounded stream ---------------------------------------------
+
+@pytest.mark.parametrize("command", [["run", "gantry", "--commands", "/dev/zero"],
+                                     ["identify", "gantry", "--data", "/dev/zero"]])
+def test_an_endless_file_is_refused_at_the_size_limit_within_the_memory_limit(command):
+    r = _cli(*command, "--no-progress" if command[0] == "run" else "--json", timeout=60)
+    assert r.returncode == 2, r.stderr
+    _one_line(r.stderr, r"/dev/zero: larger than 16 MiB")
+
+
+def test_a_large_commands_file_is_refused_without_reading_it_whole(tmp_path, capsys):
+    path = tmp_path / "c.csv"
+    with open(path, "w") as f:
+        f.write("t_s,x\n")
+        f.write("".join(f"{i * 1e-3:.3f},2048\n" for i in range(1_600_000)))
+    assert main(["run", "gantry", "--commands", str(path), "--no-progress"]) == 2
+    _one_line(capsys.readouterr().err, r"--commands .*: larger than 16 MiB")
+
+
+# --- 2. a message quotes at most the offending field, cut ------------------------------------------------
+
+SECRET = "root:$6$abcdefghijklmnopqrstuvwxyz0123456789ABCDEFGHIJKLMNOP:19000:0:99999:7:::"
+
+
+@pytest.mark.parametrize("flag", ["--commands", "--data"])
+def test_a_file_that_is_not_csv_is_not_quoted_whole(tmp_path, capsys, flag):
+    path = tmp_path / "shadow"
+    path.write_text(SECRET + "\ndaemon:*:19000:0:99999:7:::\n")
+    command = ["run", "gantry", "--no-progress"] if flag == "--commands" else ["identify", "gantry"]
+    assert main([*command, flag, str(path)]) == 2
+    err = capsys.readouterr().err
+    assert SECRET not in err and "NOP" not in err and "daemon" not in err, err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_a_long_value_is_quoted_cut(tmp_path, capsys):
+    path = tmp_path / "c.csv"
+    path.write_text(f"t_s,x\n0,{'9' * 30}{SECRET}\n")
+    assert main(["run", "gantry", "--commands", str(path), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    _one_line(err, r"line 2, column 'x': '9{30}root:\$6\$ab'\.\.\. is not a number")
+    assert "NOP" not in err
+
+
+# --- 4. encodings -------------------------------------------------------------------------------------
+
+def test_a_commands_file_saved_by_excel_with_a_bom_runs(tmp_path, capsys):
+    path = tmp_path / "c.csv"
+    path.write_bytes(b"\xef\xbb\xbft_s,x\r\n0,2048\r\n0.01,2000\r\n")
+    assert main(["run", "gantry", "--commands", str(path), "--duration", "0.02", "--no-progress", "--json"]) == 0
+
+
+@pytest.mark.parametrize("flag", ["--commands", "--data"])
+def test_a_file_that_is_not_utf8_is_one_line(tmp_path, capsys, flag):
+    path = tmp_path / "c.csv"
+    path.write_bytes(b"t_s,x,x_cmd\n0,0.1,2048\n# \xff\xfe latin-1 \xe9\n")
+    command = ["run", "gantry", "--no-progress"] if flag == "--commands" else ["identify", "gantry"]
+    assert main([*command, flag, str(path)]) == 2
+    _one_line(capsys.readouterr().err, rf"{flag} .*: not UTF-8 text \(byte 25 is 0xff\); save it as UTF-8 CSV")
+
+
+# --- 6. commands files ----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("t_s,x\n", r"no commands, only a header"),
+    ("t_s,x\n# a comment\n\n", r"no commands, only a header"),
+    ("t_s,x,x\n0,2048,2000\n", r"column 'x' is given twice; give each column once"),
+    ("t_s,x,x_cmd\n0,0.1,2048\n", None),
+    ("t_s,x\n0,1_000\n", r"line 2, column 'x': '1_000' is not a number \(ASCII digits"),
+    ("t_s,x\n0,\u0662\u0660\u0664\u0668\n", r"line 2, column 'x': '\u0662\u0660\u0664\u0668' is not a number"),
+    ("t_s,x\n\u0660,2048\n", r"line 2, column 't_s': '\u0660' is not a number"),
+])
+def test_bad_commands_files(tmp_path, capsys, text, message):
+    path = tmp_path / "c.csv"
+    path.write_text(text, encoding="utf-8")
+    rc = main(["run", "gantry", "--commands", str(path), "--duration", "0.01", "--no-progress", "--json"])
+    err = capsys.readouterr().err
+    if message is None:  # a trace's position column beside its command column is not a second column
+        assert rc == 0, err
+        return
+    assert rc == 2
+    _one_line(err, message)
