@@ -128,3 +128,84 @@ def test_bad_commands_files(tmp_path, capsys, text, message):
         return
     assert rc == 2
     _one_line(err, message)
+
+
+# --- 3. a model MuJoCo cannot read ----------------------------------------------------------------------
+
+NESTED = ("<mujoco><worldbody>" + "".join(f'<body name="b{i}">' for i in range(20000)) + '<geom size="0.1"/>'
+          + "</body>" * 20000 + "</worldbody></mujoco>")
+
+
+@pytest.mark.parametrize(("xml", "message"), [
+    ("hello, not MJCF\n", r"bad.xml: MuJoCo cannot read it as MJCF: XML parse error"),
+    ('<mujoco><include file="bad.xml"/><worldbody/></mujoco>', r"MuJoCo cannot read it as MJCF: .*already included"),
+    ('<mujoco><asset><mesh name="m" file="../../../x.stl"/></asset><worldbody/></mujoco>',
+     r"MuJoCo cannot read it as MJCF: .*x\.stl"),
+    (NESTED, r"MuJoCo cannot read it as MJCF: .*nesting is too deep"),
+])
+@pytest.mark.parametrize("command", [["scenes", "--describe"], ["run", "--duration", "0.01", "--no-progress"]])
+def test_a_model_that_mujoco_cannot_read_is_one_line(tmp_path, capsys, xml, message, command):
+    path = _scene(tmp_path, replace=('model = "transfer.xml"', 'model = "bad.xml"'))
+    (tmp_path / "bad.xml").write_text(xml)
+    assert main([command[0], *command[1:], str(path)]) == 2
+    _one_line(capsys.readouterr().err, message)
+
+
+# --- 4. wrong types in a scene file ---------------------------------------------------------------------
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ('model = "transfer.xml"', "model = 5", r"model must be the path of an MJCF file .*got 5"),
+    ("[drives.slide]", "[set.dummy]", r"drives must be a table \(\[drives.<name>\] .*got 5"),
+    ("[axes.slide]", "[set.dummy]", r"axes must be a table .*got 5"),
+    ("[task]", "[set.dummy]", r"task must be a table .*got 5"),
+    ('range = ["10mm", "290mm"]', 'range = ["10mm", "200mm", "290mm"]', r"range must be \[low, high\], got"),
+    ('encoder = { resolution_m = "20um" }', 'encoder = "20um"', r"encoder must be a table .*got '20um'"),
+    ('start = { slide = "50mm" }', 'start = "50mm"', r"task.start must be a table .*got '50mm'"),
+    ('valve = { kind = "proportional" }', 'valve = "proportional"', r"valve must be a table .*got 'proportional'"),
+    ('valve = { kind = "proportional" }', "valve = { kind = 3 }", r"valve kind 3 is not one of proportional"),
+    ('joint = "slide"', "joint = 7", r"joint must be the name of an MJCF joint, got 7"),
+    ('actuator = "slide"', "actuator = 7", r"actuator must be the name of an MJCF actuator, got 7"),
+])
+def test_a_wrong_type_in_a_scene_file_is_one_line(tmp_path, capsys, old, new, message):
+    """A table replaced by a number: its header moved under [set], the number given at the top."""
+    top = f"{old[1:].split('.')[0].rstrip(']')} = 5" if old.startswith("[") else ""
+    path = _scene(tmp_path, top, replace=(old, new))
+    assert main(["scenes", "--describe", str(path)]) == 2
+    _one_line(capsys.readouterr().err, message)
+
+
+def test_a_scene_file_that_is_not_utf8_is_one_line_and_one_with_a_bom_reads(tmp_path, capsys):
+    path = _scene(tmp_path)
+    path.write_bytes(path.read_bytes().replace(b"a horizontal", b"a horizont\xe4l"))
+    assert main(["scenes", "--describe", str(path)]) == 2
+    _one_line(capsys.readouterr().err, r"scene.toml: not UTF-8 text \(byte \d+ is 0xe4\); save it as UTF-8")
+    path.write_bytes(b"\xef\xbb\xbf" + _scene(tmp_path).read_bytes())
+    assert main(["scenes", "--describe", str(path)]) == 0
+
+
+# --- 5. scene files: gear, drives, axes, ranges, controllers --------------------------------------------
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ('actuator = "slide" ', 'actuator = "slide"\ngear = nan ', r"drives.slide.gear must be a finite number .*got nan"),
+    ('actuator = "slide" ', 'actuator = "slide"\ngear = 0 ', r"drives.slide.gear must be a finite non-zero number"),
+    ('range = ["10mm", "290mm"]', 'range = ["10mm", "310mm"]',
+     r"\[axes.slide\]: range 0.01..0.31 m goes beyond joint 'slide''s limits in transfer.xml \(allowed: within "
+     r"0..0.3 m\)"),
+])
+def test_scene_file_values_that_cannot_work_are_refused(tmp_path, capsys, old, new, message):
+    path = _scene(tmp_path, replace=(old, new))
+    assert main(["scenes", "--describe", str(path)]) == 2
+    _one_line(capsys.readouterr().err, message)
+
+
+def test_two_drives_on_one_actuator_and_two_axes_on_one_joint_are_refused(tmp_path, capsys):
+    drive = ('\n[drives.second]\nactuator = "slide"\ncylinder = { bore_m = "25mm", stroke_m = "300mm" }\n')
+    path = _scene(tmp_path, replace=("\n[axes.slide]", drive + "\n[axes.slide]"))
+    assert main(["scenes", "--describe", str(path)]) == 2
+    _one_line(capsys.readouterr().err, r"\[drives.second\]: actuator 'slide' is already drive 'slide''s "
+                                       r"\(allowed: one drive per actuator\)")
+    axis = '\n[axes.again]\njoint = "slide"\ndrive = "slide"\n'
+    path = _scene(tmp_path, replace=("\n[task]", axis + "\n[task]"))
+    assert main(["scenes", "--describe", str(path)]) == 2
+    _one_line(capsys.readouterr().err, r"\[axes.again\]: joint 'slide' is already axis 'slide''s "
+                                       r"\(allowed: one axis per joint\)")

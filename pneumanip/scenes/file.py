@@ -112,6 +112,22 @@ def _check_name(name: str, kind: str, where: str) -> None:
                           "'=', '.' or control characters)")
 
 
+def _table(value, what: str, example: str) -> dict:
+    """``value`` if it is a TOML table, else ConfigError naming ``what`` and showing ``example``."""
+    if not isinstance(value, dict):
+        raise ConfigError(f"{what} must be a table ({example}), got {short_repr(value)}")
+    return value
+
+
+def _mjcf_error(path: Path, exc: BaseException) -> ConfigError:
+    """One line for a model MuJoCo cannot read or compile (a parse error, an include loop, a file outside
+    the folder, nesting too deep)."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    if isinstance(exc, RecursionError):
+        text = "bodies nested too deeply"
+    return ConfigError(f"{path}: MuJoCo cannot read it as MJCF: {text[:200]}")
+
+
 def _keys(d: dict, allowed, where: str) -> None:
     for k in d:
         if k not in allowed:
@@ -126,9 +142,12 @@ class FileScene(Scene):
     def __init__(self, path: str):
         self.path = Path(path)
         try:
-            doc = tomllib.loads(self.path.read_text())
+            doc = tomllib.loads(self.path.read_text(encoding="utf-8-sig"))
         except OSError as exc:
             raise ConfigError(f"{path}: cannot read it ({exc.strerror})") from None
+        except UnicodeDecodeError as exc:
+            raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start} is 0x{exc.object[exc.start]:02x}); "
+                              "save it as UTF-8") from None
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"{path}: not valid TOML ({exc})") from None
         _keys(doc, TOP, str(path))
@@ -137,7 +156,16 @@ class FileScene(Scene):
                 raise ConfigError(f"{path}: missing {k!r}")
         self.name = str(doc["name"])
         self.description = str(doc.get("description", f"a scene from {self.path.name}"))
+        if not isinstance(doc["model"], str) or not doc["model"].strip():
+            raise ConfigError(f"{path}: model must be the path of an MJCF file (model = \"robot.xml\"), "
+                              f"got {short_repr(doc['model'])}")
         self.model_path = (self.path.parent / doc["model"]).resolve()
+        _table(doc["drives"], f"{path}: drives", "[drives.<name>] with actuator, cylinder, valve")
+        _table(doc["axes"], f"{path}: axes", "[axes.<name>] with joint, drive, range")
+        _table(doc["task"], f"{path}: task", "[task] with start, target, controller, duration_s")
+        _table(doc.get("set", {}), f"{path}: set", "[set] of \"path\" = value")
+        for k in ("start", "target"):
+            _table(doc["task"].get(k, {}), f"{path}: task.{k}", f"{k} = {{ <axis> = value }}")
         _keys(doc["task"], TASK_KEYS, f"{path} [task]")
         without = doc.get("without", [])
         if not isinstance(without, list) or not all(isinstance(n, str) for n in without):
@@ -174,23 +202,35 @@ class FileScene(Scene):
         return self.model_path
 
     def _read_drives(self, doc):
-        drives, gears = {}, {}
+        drives, gears, actuators = {}, {}, {}
         for name, d in doc["drives"].items():
-            d = dict(d)
             where = f"{self.path} [drives.{name}]"
+            d = dict(_table(d, where, "actuator, cylinder, valve"))
             _check_name(name, "drive", where)
             if "actuator" not in d or "cylinder" not in d:
                 raise ConfigError(f"{where}: needs actuator and cylinder (bore_m, stroke_m)")
             cyl = d.pop("cylinder")
             if not isinstance(cyl, dict) or "bore_m" not in cyl or "stroke_m" not in cyl:
                 raise ConfigError(f"{where}: cylinder needs bore_m and stroke_m")
-            valve = dict(d.pop("valve", {}))
+            if not isinstance(d["actuator"], str):
+                raise ConfigError(f"{where}: actuator must be the name of an MJCF actuator, got "
+                                  f"{short_repr(d['actuator'])}")
+            if d["actuator"] in actuators:
+                other = actuators[d["actuator"]]
+                raise ConfigError(f"{where}: actuator {d['actuator']!r} is already drive {other!r}'s "
+                                  "(allowed: one drive per actuator)")
+            actuators[d["actuator"]] = name
+            valve = dict(_table(d.pop("valve", {}), f"{where}: valve", 'valve = { kind = "proportional" }'))
             kind = valve.pop("kind", "proportional")
-            if kind not in VALVES:
-                raise ConfigError(f"{where}: valve kind {kind!r} is not one of {', '.join(VALVES)}"
-                                  f"{did_you_mean(kind, VALVES)}")
+            if not isinstance(kind, str) or kind not in VALVES:
+                raise ConfigError(f"{where}: valve kind {short_repr(kind)} is not one of {', '.join(VALVES)}"
+                                  f"{did_you_mean(str(kind), VALVES)}")
             if "gear" in d:
-                gears[str(d["actuator"])] = _num(d.pop("gear"), f"drives.{name}.gear", BARE)
+                gear = _num(d.pop("gear"), f"drives.{name}.gear", BARE)
+                if gear == 0:
+                    raise ConfigError(f"drives.{name}.gear must be a finite non-zero number (metres of piston "
+                                      "per unit of joint), got 0")
+                gears[str(d["actuator"])] = gear
             actuator = str(d.pop("actuator"))
             size = {k: _num(cyl[k], f"drives.{name}.cylinder.{k}", "length") for k in ("bore_m", "stroke_m")}
             base = PneumaticDrive(name, actuator, Cylinder(**size), valve=VALVES[kind]())
@@ -202,14 +242,27 @@ class FileScene(Scene):
         return drives, gears
 
     def _read_axes(self, doc) -> tuple[Axis, ...]:
-        m = mujoco.MjModel.from_xml_path(str(self.model_path))  # names only
+        try:
+            m = mujoco.MjModel.from_xml_path(str(self.model_path))  # names only
+        except (ValueError, RecursionError) as exc:
+            raise _mjcf_error(self.model_path, exc) from None
         joints = [m.joint(i).name for i in range(m.njnt)]
-        axes = []
+        axes, used = [], {}
         for name, a in doc["axes"].items():
             where = f"{self.path} [axes.{name}]"
+            _table(a, where, "joint, drive, range, band, encoder")
             _check_name(name, "axis", where)
             _keys(a, AXIS_KEYS, where)
-            joint = str(a.get("joint", name))
+            for k in ("encoder", "pressure_sensor"):
+                _table(a.get(k, {}), f"{where}: {k}", f"{k} = {{ resolution_m = \"20um\" }}" if k == "encoder"
+                       else f"{k} = {{ <field> = value }}")
+            joint = a.get("joint", name)
+            if not isinstance(joint, str):
+                raise ConfigError(f"{where}: joint must be the name of an MJCF joint, got {short_repr(joint)}")
+            if joint in used:
+                raise ConfigError(f"{where}: joint {joint!r} is already axis {used[joint]!r}'s (allowed: one axis "
+                                  "per joint)")
+            used[joint] = name
             if joint not in joints:
                 raise ConfigError(f"{where}: joint {joint!r} not in {self.model_path.name} "
                                   f"(joints: {', '.join(joints)}){did_you_mean(joint, joints)}")
@@ -230,6 +283,10 @@ class FileScene(Scene):
             band = _num(a.get("band", 0.3e-3 if unit == "m" else math.radians(0.1)), f"axes.{name}.band", dim)
             if not lo < hi or band <= 0:
                 raise ConfigError(f"{where}: range must be [low, high] with low < high and band > 0")
+            j_lo, j_hi = (float(v) for v in m.jnt_range[jid])
+            if m.jnt_limited[jid] and (lo < j_lo - 1e-12 or hi > j_hi + 1e-12):
+                raise ConfigError(f"{where}: range {lo:g}..{hi:g} {unit} goes beyond joint {joint!r}'s limits in "
+                                  f"{self.model_path.name} (allowed: within {j_lo:g}..{j_hi:g} {unit})")
             d = self._drives[drive]
             gear = self._gears.get(d.actuator, float(m.actuator(d.actuator).gear[0]) if d.actuator in
                                    [m.actuator(i).name for i in range(m.nu)] else 1.0)
@@ -276,7 +333,10 @@ class FileScene(Scene):
         return starts, targets
 
     def model(self, config) -> mujoco.MjModel:
-        spec = mujoco.MjSpec.from_file(str(self.model_path))
+        try:
+            spec = mujoco.MjSpec.from_file(str(self.model_path))
+        except (ValueError, RecursionError) as exc:
+            raise _mjcf_error(self.model_path, exc) from None
         mjcf.leave_out(spec, self.unused, str(self.path))
         names = [a.name for a in spec.actuators]
         for d in config["drives"].values():
@@ -306,8 +366,9 @@ class FileScene(Scene):
                       f"({', '.join(changed)}) for drive {d.name!r}; the file is unchanged", file=sys.stderr)
         try:
             return spec.compile()
-        except ValueError as exc:
-            raise ConfigError(f"{self.model_path}: MuJoCo cannot compile it: {str(exc).splitlines()[0]}") from None
+        except (ValueError, RecursionError) as exc:
+            raise ConfigError(f"{self.model_path}: MuJoCo cannot compile it: "
+                              f"{(' '.join(str(exc).split()) or type(exc).__name__)[:200]}") from None
 
     def make_controllers(self, name, config, sim, seeds):
         from pneumanip.controllers import get_controller
