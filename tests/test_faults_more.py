@@ -28,7 +28,8 @@ def _cli(*args, cwd=None, timeout=120) -> subprocess.CompletedProcess:
 
 
 def _one_line(err: str, pattern: str) -> None:
-    lines = err.strip().splitlines()
+    """``err`` is one line matching ``pattern``, besides a scene file's note on an actuator converted."""
+    lines = [line for line in err.strip().splitlines() if not line.startswith("pneumanip: note: actuator")]
     assert len(lines) == 1 and re.search(pattern, lines[0]), err
 
 
@@ -209,3 +210,15 @@ def test_two_drives_on_one_actuator_and_two_axes_on_one_joint_are_refused(tmp_pa
     assert main(["scenes", "--describe", str(path)]) == 2
     _one_line(capsys.readouterr().err, r"\[axes.again\]: joint 'slide' is already axis 'slide''s "
                                        r"\(allowed: one axis per joint\)")
+
+
+def test_a_closed_loop_controller_on_an_on_off_main_axis_says_why(tmp_path, capsys):
+    path = _scene(tmp_path, replace=('kind = "proportional"', 'kind = "on-off"'))
+    path.write_text(path.read_text().split("[set]")[0])  # the servo's gains are not parameters of this scene
+    assert main(["run", str(path), "--duration", "0.01", "--no-progress"]) == 2
+    _one_line(capsys.readouterr().err, r"controller 'servo' does not fit scene 'transfer': the main axis 'slide' has "
+                                       r"an on/off valve, and no closed-loop controller fits an on/off axis "
+                                       r"\(controllers that fit: replay\)$")
+    assert main(["run", "gantry", "--controller", "lqr", "--duration", "0.01", "--no-progress"]) == 2
+    _one_line(capsys.readouterr().err, r"controller 'lqr' does not fit scene 'gantry': the main axis 'x' is a linear "
+                                       r"axis \(m\), and 'lqr' drives a rotary axis \(rad\)")

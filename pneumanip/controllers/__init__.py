@@ -57,6 +57,25 @@ def fits(spec, scene) -> bool:
             and (spec.scenes is None or scene.name in spec.scenes))
 
 
+def why_not(spec, scene) -> str:
+    """Why controller ``spec`` does not fit ``scene``'s main axis (:func:`fits` is False): one clause."""
+    from pneumanip.actuators.valves import PROPORTIONAL
+
+    axis = scene.axis(scene.main_axis)
+    kind = "proportional" if scene.default_config()["drives"][axis.drive].valve.kind == PROPORTIONAL else "on-off"
+    if spec.valve not in (None, kind):
+        closed = [n for n in controllers_for(scene) if not registry.controllers[n].whole_scene]
+        if kind == "on-off" and not closed:
+            return (f"the main axis {axis.name!r} has an on/off valve, and no closed-loop controller fits an "
+                    "on/off axis")
+        return f"the main axis {axis.name!r} has a {kind} valve, and {spec.name!r} drives a {spec.valve} one"
+    if spec.unit not in (None, axis.unit):
+        what = {"m": "a linear axis (m)", "rad": "a rotary axis (rad)"}
+        return f"the main axis {axis.name!r} is {what.get(axis.unit, axis.unit)}, and {spec.name!r} drives " \
+               f"{what.get(spec.unit, spec.unit)}"
+    return f"{spec.name!r} is for the scenes {', '.join(spec.scenes)}"
+
+
 def controller_specs_for(scene) -> list:
     """The specs of the registered controllers that fit ``scene``."""
     load_builtin_controllers()
@@ -76,4 +95,4 @@ def controllers_for(scene) -> tuple[str, ...]:
 
 
 __all__ = ["controller_names", "controller_specs_for", "controllers_for", "fits", "get_controller",
-           "load_builtin_controllers"]
+           "load_builtin_controllers", "why_not"]

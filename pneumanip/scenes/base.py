@@ -259,6 +259,13 @@ class Scene(abc.ABC):
         name = name or self.default_controller
         names = self.controllers
         if name not in names:
+            from pneumanip import registry
+            from pneumanip.controllers import why_not
+
+            if name in registry.controllers:
+                raise ConfigError(f"controller {name!r} does not fit scene {self.name!r}: "
+                                  f"{why_not(registry.controllers[name], self)} (controllers that fit: "
+                                  f"{', '.join(names)})")
             raise ConfigError(f"unknown controller {name!r} for scene {self.name!r} "
                               f"(controllers: {', '.join(names)}){did_you_mean(name, names)}")
         return name
