@@ -222,3 +222,32 @@ def test_a_closed_loop_controller_on_an_on_off_main_axis_says_why(tmp_path, caps
     assert main(["run", "gantry", "--controller", "lqr", "--duration", "0.01", "--no-progress"]) == 2
     _one_line(capsys.readouterr().err, r"controller 'lqr' does not fit scene 'gantry': the main axis 'x' is a linear "
                                        r"axis \(m\), and 'lqr' drives a rotary axis \(rad\)")
+
+
+# --- 7. outputs -----------------------------------------------------------------------------------------
+
+def test_a_results_file_of_an_unknown_format_is_refused_by_plot_and_resume(tmp_path, capsys):
+    out = tmp_path / "runs.jsonl"
+    args = ["sweep", "gantry", "--n", "2", "--seed", "1", "--duration", "0.05", "--out", str(out), "--no-progress"]
+    assert main(args) == 0
+    lines = out.read_text().splitlines(keepends=True)
+    out.write_text(lines[0].replace('"pneumanip_results": 1', '"pneumanip_results": 99', 1) + "".join(lines[1:]))
+    capsys.readouterr()
+    assert main([*args, "--resume"]) == 2
+    _one_line(capsys.readouterr().err, r"--resume .*runs.jsonl: results format 99 is not one this pneumanip reads "
+                                       r"\(formats: 1\)")
+    pytest.importorskip("matplotlib")
+    assert main(["plot", str(out), "-o", str(tmp_path / "p.png")]) == 2
+    _one_line(capsys.readouterr().err, r"runs.jsonl: results format 99 is not one this pneumanip reads")
+    assert not (tmp_path / "p.png").exists()
+
+
+def test_an_output_that_is_a_symbolic_link_is_refused(tmp_path, capsys):
+    kept = tmp_path / "kept.txt"
+    kept.write_text("precious\n")
+    link = tmp_path / "trace.csv"
+    link.symlink_to(kept)
+    assert main(["run", "gantry", "--duration", "0.01", "--no-progress", "--trace", str(link)]) == 2
+    _one_line(capsys.readouterr().err, r"--trace .*trace.csv: is a symbolic link \(to .*kept.txt\); an output is not "
+                                       r"written through a link")
+    assert kept.read_text() == "precious\n"

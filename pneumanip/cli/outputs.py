@@ -14,7 +14,8 @@ EXIT_PIPE = 128 + 13  # stdout closed by its reader, as a shell reports a proces
 
 
 def check_writable(path: str, what: str, *, regular: bool = False) -> None:
-    """Refuse, before anything runs, an output ``path`` that cannot be written.
+    """Refuse, before anything runs, an output ``path`` that cannot be written, or is a symbolic link (one
+    outside ``/dev``, whose ``/dev/stdout`` is one): an output is not written through a link.
 
     Args:
       regular: the file is read back or replaced (a results file, tune's output): it must be a
@@ -29,6 +30,9 @@ def check_writable(path: str, what: str, *, regular: bool = False) -> None:
     d = os.path.dirname(os.path.abspath(path)) or "."
     if not os.path.isdir(d):
         raise ConfigError(f"{what} {path}: directory {d} does not exist")
+    if os.path.islink(path) and not os.path.abspath(path).startswith("/dev/"):
+        raise ConfigError(f"{what} {path}: is a symbolic link (to {os.readlink(path)[:80]}); an output is not "
+                          "written through a link: give the file itself or a new name")
     if os.path.lexists(path):
         try:
             mode = os.stat(path).st_mode

@@ -173,6 +173,8 @@ def read_sweep(path) -> list[dict]:
 
         runs = records_from_rows(rows)  # a sweep's flat table (--out runs.parquet), or nested records
     else:
+        from pneumanip.sweep.results import HEADER, check_format
+
         runs = []
         try:
             with open(path) as f:
@@ -181,7 +183,9 @@ def read_sweep(path) -> list[dict]:
                         rec = json.loads(line)
                     except ValueError:
                         continue
-                    if isinstance(rec, dict):
+                    if isinstance(rec, dict) and HEADER in rec:
+                        check_format(rec, f"plot {path}")
+                    elif isinstance(rec, dict):
                         runs.append(rec)
         except (OSError, UnicodeDecodeError) as exc:
             raise ConfigError(f"plot {path}: cannot read it ({getattr(exc, 'strerror', None) or exc})") from None

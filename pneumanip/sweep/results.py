@@ -24,6 +24,8 @@ LOST = "ray task failed"
 HEADER = "pneumanip_results"
 """The key that marks a results file's header record (its first line); its value is the format version."""
 FORMAT = 1
+READS = (1,)
+"""The results formats this version reads."""
 
 
 PINNED = ("pneumanip", "mujoco", "numpy", "numba")
@@ -127,7 +129,15 @@ def header_differences(scene: Scene, theirs: dict, mine: dict) -> list[str]:
     return out
 
 
-def _short(text: str, limit: int = 60) -> str:
+def check_format(header, what: str) -> None:
+    """Raise unless results header ``header`` is of a format in :data:`READS`."""
+    version = header.get(HEADER) if isinstance(header, dict) else None
+    if isinstance(version, bool) or version not in READS:
+        raise ConfigError(f"{what}: results format {_short(json.dumps(version))} is not one this pneumanip "
+                          f"reads (formats: {', '.join(map(str, READS))})")
+
+
+def _short(text: str, limit: int = 40) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
@@ -170,6 +180,7 @@ def _read(f, what: str, *, n: int | None = None, on_header: Callable[[dict | Non
                 header = json.loads(line)
             except ValueError:
                 raise ConfigError(f"{what}: line 1 is a damaged header; start a new --out") from None
+            check_format(header, what)
             seen_header = True
             if on_header:
                 on_header(header)
