@@ -251,3 +251,24 @@ def test_an_output_that_is_a_symbolic_link_is_refused(tmp_path, capsys):
     _one_line(capsys.readouterr().err, r"--trace .*trace.csv: is a symbolic link \(to .*kept.txt\); an output is not "
                                        r"written through a link")
     assert kept.read_text() == "precious\n"
+
+
+# --- 8. warnings and announcements ----------------------------------------------------------------------
+
+def test_a_short_run_that_moved_is_not_told_it_did_not_move(capsys):
+    import json
+
+    assert main(["run", "gantry", "--duration", "0.05", "--no-progress", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert not any("did not move" in w for w in out["warnings"]), out["warnings"]
+    assert any(w.startswith("axis x never settled") for w in out["warnings"]), out["warnings"]
+
+
+def test_a_long_sensitivity_analysis_is_announced(capsys, monkeypatch):
+    import pneumanip.analysis.sensitivity as sensitivity
+
+    monkeypatch.setattr(sensitivity, "sensitivity", lambda *a, **k: {"stopped": "after the announcement"})
+    assert main(["sensitivity", "gantry", "--duration", "3600", "--json"]) == 0
+    err = capsys.readouterr().err
+    _one_line(err, r"^pneumanip: this analysis of \d+ runs of 3600 s will take about .* here \(measured on a first "
+                   r"run\); Ctrl-C stops it")

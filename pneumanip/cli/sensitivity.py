@@ -2,7 +2,7 @@
 
 import json
 
-from pneumanip.cli.common import EXIT_OK, fmt, parse_duration, parse_overrides, positions
+from pneumanip.cli.common import EXIT_OK, announce, fmt, parse_duration, parse_overrides, positions
 
 
 def _cell(m: dict, key: str, unit: str) -> str:
@@ -16,14 +16,33 @@ def _cell(m: dict, key: str, unit: str) -> str:
     return fmt(v, unit)
 
 
+def _announce(args, scene, duration, overrides) -> None:
+    """Say before it starts how long a long analysis will take: one run nominal and two per assumption, timed
+    on a short first run."""
+    from pneumanip.analysis.sensitivity import ASSUMPTIONS
+    from pneumanip.cli.sweep import WORTH_MEASURING_SIM_S
+    from pneumanip.sweep import runner as sw
+
+    n = 1 + 2 * len(ASSUMPTIONS)
+    if n * (duration or scene.duration_s) < WORTH_MEASURING_SIM_S:
+        return
+    seconds = sw.estimate_seconds(scene, [{"params": {}, "seed": args.seed}], controller=args.controller,
+                                  duration_s=duration, overrides=overrides, batches=n)
+    announce(seconds, f"this analysis of {n} runs of {duration or scene.duration_s:g} s",
+             "measured on a first run")
+
+
 def cmd_sensitivity(args) -> int:
     from pneumanip.analysis.sensitivity import sensitivity
     from pneumanip.scenes import get_scene
 
     scene = get_scene(args.scene)
-    res = sensitivity(scene, controller=args.controller, duration_s=parse_duration(args), seed=args.seed,
-                      overrides=parse_overrides(args, scene), starts=positions(args.start, scene, "--start"),
-                      targets=positions(args.target, scene, "--target"))
+    duration, overrides = parse_duration(args), parse_overrides(args, scene)
+    starts, targets = positions(args.start, scene, "--start"), positions(args.target, scene, "--target")
+    scene.check_controller(args.controller)
+    _announce(args, scene, duration, overrides)
+    res = sensitivity(scene, controller=args.controller, duration_s=duration, seed=args.seed, overrides=overrides,
+                      starts=starts, targets=targets)
     if args.json:
         print(json.dumps(res))
         return EXIT_OK

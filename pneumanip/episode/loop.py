@@ -369,7 +369,8 @@ def run(
     air = mass_to_normal_litres(sim.layer.supply_mass())
     extremes.sample(sim.layer)
     warnings = run_warnings(axes, float(t_log[-1]) - acc.t0, acc.moved, start, target, metrics, air, extremes,
-                         configs[0], sim.layer.names)
+                         configs[0], sim.layer.names,
+                         resolutions=[scene.sensors(configs[0], a.name)[0].resolution_m for a in axes])
     reports = {}
     for label, c in ctrls.items():
         rep = [c.report(i) for i in range(nsim)]

@@ -33,8 +33,17 @@ def _fmt(value: float, unit: str) -> str:
     return f"{value * 1e3:.3f} mm" if unit == "m" else f"{np.degrees(value):.3f} deg"
 
 
-def run_warnings(axes, duration, moved, start, target, metrics, air, extremes, config, drives) -> list[list[str]]:
-    """Per simulation: the axes that did not move or never settled, and implausible physical quantities."""
+STILL_COUNTS = 5
+"""An axis that moved less than this many encoder counts from its start did not move."""
+
+
+def run_warnings(axes, duration, moved, start, target, metrics, air, extremes, config, drives,
+                 resolutions=None) -> list[list[str]]:
+    """Per simulation: the axes that did not move or never settled, and implausible physical quantities.
+
+    ``resolutions``: each axis' encoder count (default 20 um); an axis asked to move that moved less than
+    :data:`STILL_COUNTS` counts did not move."""
+    resolutions = [20e-6] * len(axes) if resolutions is None else resolutions
     nsim = target.shape[0]
     out: list[list[str]] = [[] for _ in range(nsim)]
     flow = sum(d.valve.nominal_flow_lpm for d in config["drives"].values())  # normal l/min, all valves
@@ -43,7 +52,7 @@ def run_warnings(axes, duration, moved, start, target, metrics, air, extremes, c
         for k, a in enumerate(axes):
             asked = abs(target[i, k] - start[i, k])
             m = metrics[a.name][i]
-            if asked > a.band and moved[i, k] <= max(a.band, 0.02 * asked):
+            if asked > a.band and moved[i, k] < STILL_COUNTS * resolutions[k]:
                 out[i].append(f"axis {a.name} did not move: asked to go from {_fmt(start[i, k], a.unit)} to "
                               f"{_fmt(target[i, k], a.unit)}, it stayed within {_fmt(moved[i, k], a.unit)} of its "
                               "start (is the supply too low, the friction or the load too high?)")
