@@ -12,15 +12,8 @@ MAX_FILE_BYTES = 16 << 20
 """The largest user file read (``--params``, ``--commands``, ``--data``)."""
 
 CHUNK = 1 << 20
-QUOTE_CHARS = 40
 
 _NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(nan|inf|infinity)", re.ASCII | re.IGNORECASE)
-
-
-def quote(text: str, n: int = QUOTE_CHARS) -> str:
-    """``repr`` of ``text`` cut to ``n`` characters (``...`` after it where cut): a field of a user's file
-    quoted in a message, never more of it."""
-    return repr(text[:n]) + ("..." if len(text) > n else "")
 
 
 def number(text: str) -> float:
@@ -80,4 +73,4 @@ def rows(path: str, flag: str, limit: int = MAX_FILE_BYTES) -> Iterator[tuple[in
                 yield reader.line_num, r
 
 
-__all__ = ["MAX_FILE_BYTES", "number", "quote", "rows"]
+__all__ = ["MAX_FILE_BYTES", "number", "rows"]

@@ -41,6 +41,12 @@ class OutputError(PneumanipError, OSError):
     a device that refuses writes. The message names the output and the reason."""
 
 
+def quote(text: str, n: int = 40) -> str:
+    """``repr`` of ``text`` cut to ``n`` characters (``...`` after it where cut): a field of a user's file
+    quoted in a message, never more of it."""
+    return repr(text[:n]) + ("..." if len(text) > n else "")
+
+
 def short_repr(value, limit: int = 80) -> str:
     """``repr(value)``, cut to ``limit`` characters and a few levels (a value nested thousands deep too)."""
     import reprlib

@@ -91,6 +91,20 @@ def test_a_long_value_is_quoted_cut(tmp_path, capsys):
     assert "NOP" not in err
 
 
+def test_a_long_key_of_a_scene_or_parameter_file_is_quoted_cut(tmp_path, capsys):
+    scene = tmp_path / "s.toml"
+    scene.write_text(f'"{SECRET}" = 1\n')
+    assert main(["scenes", "--describe", str(scene)]) == 2
+    err = capsys.readouterr().err
+    _one_line(err, r"s.toml: unknown key 'root:\$6\$abcdefghijklmnopqrstuvwxyz012345'\.\.\. \(allowed: name")
+    params = tmp_path / "p.json"
+    params.write_text(f'{{"{SECRET}": 1}}')
+    assert main(["run", "gantry", "--params", str(params), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    _one_line(err, r"unknown parameter 'root:\$6\$.*'\.\.\.$")
+    assert "NOP:19000" not in err
+
+
 # --- 4. encodings -------------------------------------------------------------------------------------
 
 def test_a_commands_file_saved_by_excel_with_a_bom_runs(tmp_path, capsys):

@@ -14,10 +14,10 @@ import math
 
 import numpy as np
 
-from pneumanip._csv import number, quote, rows
+from pneumanip._csv import number, rows
 from pneumanip.actuators.valves import PROPORTIONAL
 from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec
-from pneumanip.errors import ConfigError
+from pneumanip.errors import ConfigError, quote
 from pneumanip.params import checks as v
 
 

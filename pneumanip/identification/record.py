@@ -6,9 +6,9 @@ import dataclasses
 
 import numpy as np
 
-from pneumanip._csv import number, quote, rows
+from pneumanip._csv import number, rows
 from pneumanip.controllers.replay import check_commands
-from pneumanip.errors import ConfigError
+from pneumanip.errors import ConfigError, quote
 from pneumanip.scenes.base import Scene
 
 

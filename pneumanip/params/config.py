@@ -12,7 +12,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from pneumanip.errors import ConfigError, short_repr
+from pneumanip.errors import ConfigError, quote, short_repr
 
 
 def _children(obj) -> dict[str, Any]:
@@ -68,7 +68,7 @@ def _unknown(path: str, root) -> ConfigError:
     options = leaf_paths(root)
     close = difflib.get_close_matches(path, options, n=3, cutoff=0.5)
     hint = f"; closest: {', '.join(close)}" if close else ""
-    return ConfigError(f"unknown parameter {path!r}{hint}")
+    return ConfigError(f"unknown parameter {quote(path, 60)}{hint}")
 
 
 def get_path(root, path: str):

@@ -51,7 +51,7 @@ from pneumanip.actuators.sensors import Encoder, PressureSensor
 from pneumanip.actuators.valves import OnOffValve, ProportionalValve
 from pneumanip.controllers.base import AxisIO
 from pneumanip.controllers.pointtopoint import PointToPoint
-from pneumanip.errors import ConfigError, short_repr
+from pneumanip.errors import ConfigError, quote, short_repr
 from pneumanip.params.checks import did_you_mean
 from pneumanip.params.config import set_paths
 from pneumanip.params.units import BARE, DIMENSIONS, _article, axis_dimension, field_dimension, parse_value
@@ -131,7 +131,8 @@ def _mjcf_error(path: Path, exc: BaseException) -> ConfigError:
 def _keys(d: dict, allowed, where: str) -> None:
     for k in d:
         if k not in allowed:
-            raise ConfigError(f"{where}: unknown key {k!r} (allowed: {', '.join(allowed)}){did_you_mean(k, allowed)}")
+            raise ConfigError(f"{where}: unknown key {quote(k)} (allowed: {', '.join(allowed)})"
+                              f"{did_you_mean(k, allowed)}")
 
 
 class FileScene(Scene):
