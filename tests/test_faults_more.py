@@ -61,8 +61,19 @@ def test_a_large_commands_file_is_refused_without_reading_it_whole(tmp_path, cap
     path = tmp_path / "c.csv"
     with open(path, "w") as f:
         f.write("t_s,x\n")
-        f.write("".join(f"{i * 1e-3:.3f},2048\n" for i in range(1_600_000)))
+        f.write("".join(f"{i * 1e-6:.6f},2048\n" for i in range(1_600_000)))  # 1.6 s of rows, 24 MB
     assert main(["run", "gantry", "--commands", str(path), "--no-progress"]) == 2
+    _one_line(capsys.readouterr().err, r"--commands .*: larger than 16 MiB")
+
+
+def test_a_run_reads_a_commands_file_no_further_than_its_duration(tmp_path, capsys):
+    path = tmp_path / "c.csv"
+    with open(path, "w") as f:
+        f.write("t_s,x\n0,2048\n0.02,2100\n1,2048\n")
+        f.write("x" * (20 << 20))  # what follows the row past the run's end is never read
+    assert main(["run", "gantry", "--commands", str(path), "--duration", "0.05", "--no-progress", "--json"]) == 0
+    capsys.readouterr()
+    assert main(["run", "gantry", "--commands", str(path), "--duration", "2", "--no-progress"]) == 2
     _one_line(capsys.readouterr().err, r"--commands .*: larger than 16 MiB")
 
 

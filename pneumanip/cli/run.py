@@ -50,13 +50,14 @@ def cmd_run(args) -> int:
     targets = positions(args.target, scene, "--target")
     duration = parse_duration(args)
     scene.check_controller(args.controller)
-    if args.controller == "replay":  # the file is read, and refused, before anything runs
+    if args.controller == "replay":  # the file is read, and refused, before anything runs, up to the run's end
         from pneumanip.controllers.replay import read_commands
 
-        path = scene.configure(overrides)["replay"].commands
-        if not path:
+        overrides.setdefault("replay.until_s", duration or scene.duration_s)
+        params = scene.configure(overrides)["replay"]
+        if not params.commands:
             raise ConfigError("controller 'replay' needs a commands file: --commands FILE.csv")
-        read_commands(path, {a.name: a for a in scene.axes})
+        read_commands(params.commands, {a.name: a for a in scene.axes}, params.until_s)
     viewer = _viewer(args)
     recorder = None
     check_distinct({"--rrd": args.rrd, "--trace": args.trace})

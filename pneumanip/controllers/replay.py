@@ -25,25 +25,31 @@ from pneumanip.params import checks as v
 class ReplayParams:
     """Attributes:
       commands: path of the commands file (``--commands``).
+      until_s: rows after the first one past this time are not read (``pneumanip run`` sets the run's
+        duration); 0 reads the whole file.
     """
 
     commands: str = ""
+    until_s: float = 0.0
 
     def __post_init__(self):
         if not isinstance(self.commands, str):
             raise v.ConfigError(f"ReplayParams.commands must be a file path, got {self.commands!r}")
+        v.nonnegative("ReplayParams", "until_s", self.until_s)
 
 
 TRACE_ONLY = ("_p_a_pa", "_p_b_pa", "_current_ma")
 """Suffixes of a trace's columns that are measurements, not commands."""
 
 
-def read_commands(path: str, axes: dict[str, AxisIO] | dict[str, object]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def read_commands(path: str, axes: dict[str, AxisIO] | dict[str, object],
+                  until_s: float = 0.0) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """``(t, {axis: commands})`` from a commands or trace file; ``axes`` names the axes that may appear.
 
     A column ``<axis>`` or ``<axis>_cmd`` is that axis' command (a trace's ``<axis>`` is its position
     and is not read when ``<axis>_cmd`` is there). The file is read as a stream into an array of
-    floats, and refused past :data:`~pneumanip._csv.MAX_FILE_BYTES`.
+    floats, refused past :data:`~pneumanip._csv.MAX_FILE_BYTES`, and (``until_s`` > 0) no further than
+    the first row after ``until_s``: a run of that duration never reads the rest.
 
     Raises:
       ConfigError: naming the file, line and column: no ``t_s``, an unknown axis or one given twice, a value
@@ -86,6 +92,8 @@ def read_commands(path: str, axes: dict[str, AxisIO] | dict[str, object]) -> tup
             except ValueError:
                 raise ConfigError(f"{flag} {path}: line {i}, column {quote(head[k])}: {quote(text)} "
                                   "is not a number (ASCII digits, a point, an exponent)") from None
+        if 0 < until_s < values[-len(head)]:
+            break  # a row after the run's end: the rest is not read
     if not values:
         raise ConfigError(f"{flag} {path}: no commands, only a header; add rows t_s,<command>,...")
     data = np.frombuffer(values, dtype=float).reshape(-1, len(head))
@@ -118,7 +126,7 @@ class Replay(Controller):
             raise ConfigError("controller 'replay' needs a commands file: --commands FILE.csv")
         self.ios = ios
         self.axes = tuple(io.axis for io in ios)
-        self.t, cmds = read_commands(params.commands, {io.axis: io for io in ios})
+        self.t, cmds = read_commands(params.commands, {io.axis: io for io in ios}, params.until_s)
         self.cmd = {}
         for io in ios:
             if io.axis in cmds:
