@@ -98,7 +98,8 @@ class ServoParams:
         for f in dataclasses.fields(self):
             if getattr(self, f.name) is not None:
                 v.nonnegative(n, f.name, getattr(self, f.name))
-        for name in ("velocity_filter_hz", "position_pole_ratio", "force_pole_ratio", "force_pole_max_rad_s", "force_damping"):
+        for name in ("velocity_filter_hz", "position_pole_ratio", "force_pole_ratio", "force_pole_max_rad_s",
+                     "force_damping"):
             v.positive(n, name, getattr(self, name))
 
 
