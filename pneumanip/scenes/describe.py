@@ -3,7 +3,8 @@
 :func:`describe` gives one JSON-ready dict: the scene's axes (joint, unit, range, band, sensor
 resolutions), drives (actuator, cylinder, valve kind), controllers (the default marked; with the gains a
 run would use on the main axis, where the controller designs them) and every leaf of its parameter tree
-(:func:`pneumanip.params.config.leaf_items`) with its default as ``--set`` takes it (engineering units, :func:`pneumanip.params.units.format_value`) and its meaning and source
+(:func:`pneumanip.params.config.leaf_items`) with its default as ``--set`` takes it (engineering units,
+:func:`pneumanip.params.units.format_value`) and its meaning and source
 (the owning dataclass's ``Attributes:``, or the scene's :attr:`~.Scene.parameter_docs`).
 :func:`describe_text` is the same for a terminal.
 """
