@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 import pytest
-
 from generated_plants import draw_many, write
+
 from pneumanip.actuators.cylinders import Cylinder
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.friction import Friction
