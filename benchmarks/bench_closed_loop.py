@@ -344,11 +344,13 @@ class _StandInIO:
 
     sample, _noisy = AxisIO.sample, AxisIO._noisy
 
-    def __init__(self, drive, encoder, pressure, seed):
+    def __init__(self, drive, encoder, pressure, seed, sim):
         self._drive = drive
-        self.axis, self.qi, self.j = "x", 0, 0
+        self.axis, self.qi, self.j, self.joint, self.drives = "x", sim.qpos_index("x"), 0, "x", [drive]
         self.encoder, self.pressure = encoder, pressure
-        self.sim = types.SimpleNamespace(qpos=np.zeros((1, 1)), layer=types.SimpleNamespace(cmd=np.zeros((1, 1))))
+        # the model and its start for the controller's design (controllers.plant.axis_plant), the qpos written here
+        self.sim = types.SimpleNamespace(qpos=sim.qpos[:1].copy(), model=sim.model, expand=sim.expand,
+                                         layer=types.SimpleNamespace(cmd=np.zeros((1, 1))))
         self.p_a, self.p_b = np.zeros(1), np.zeros(1)
         self.seeds = np.array([seed], dtype=np.uint64)
         self.channel, self.noise, self._count = 0, np.zeros((1, 3)), np.zeros(1, np.int64)  # AxisIO's counter cell
@@ -376,14 +378,14 @@ def scene_setup(seed=SEED):
     fscale = float(sim.layer.param("friction_scale", "x")[0])  # run scale x the drive's own scale
     enc, ps = scene.sensors(cfg, "x")
     return dict(drive=drive, mass=mass, fscale=fscale, fmap=fmap, x0=starts["x"], target=targets["x"],
-                encoder=enc, pressure=ps, params=cfg["servo"], duration=scene.duration_s)
+                encoder=enc, pressure=ps, params=cfg["servo"], duration=scene.duration_s, sim=sim)
 
 
 def reference_run(setup, method, rtol, seed=SEED):
     """The hand-written closed loop: ``(t, x, wall_s, rhs calls, solve_ivp calls)``, ``x`` at the control
     instants."""
     plant = Plant(setup["drive"], setup["mass"], setup["fscale"], setup["fmap"], setup["x0"])
-    io = _StandInIO(setup["drive"], setup["encoder"], setup["pressure"], seed)
+    io = _StandInIO(setup["drive"], setup["encoder"], setup["pressure"], seed, setup["sim"])
     servo = Servo(setup["params"], io, PERIOD_S)
     servo.reset(np.array([setup["x0"]]), np.array([setup["target"]]))
     n = int(round(setup["duration"] / PERIOD_S))
@@ -391,7 +393,7 @@ def reference_run(setup, method, rtol, seed=SEED):
     xs[0] = plant.y[0]
     t0 = time.perf_counter()
     for k in range(n):
-        io.sim.qpos[0, 0], io.p_a[0], io.p_b[0] = plant.y[0], plant.y[3], plant.y[5]
+        io.sim.qpos[0, io.qi], io.p_a[0], io.p_b[0] = plant.y[0], plant.y[3], plant.y[5]
         servo.update(k * PERIOD_S)
         plant.advance(float(io.sim.layer.cmd[0, 0]), (k + 1) * PERIOD_S, method, rtol)
         xs[k + 1] = plant.y[0]
