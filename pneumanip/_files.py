@@ -85,9 +85,14 @@ def object_folder() -> Path | None:
     folder = cache_dir() / "native"
     if private_folder(cache_dir()) and private_folder(folder):
         return folder
-    if folder not in _warned:
-        _warned.add(folder)
-        sys.stderr.write(f"pneumanip: warning: the cache {folder} is not this user's own or others can write it: "
-                         "its compiled kernels are not used and every run compiles them (about 20 s); set "
-                         "PNEUMANIP_CACHE_DIR to a folder of your own\n")
+    warn_once(folder, f"pneumanip: warning: the cache {folder} is not this user's own or others can write it: its "
+                      "compiled kernels are not used and every run compiles them (about 20 s); set PNEUMANIP_CACHE_DIR "
+                      "to a folder of your own")
     return None
+
+
+def warn_once(key, text: str) -> None:
+    """``text`` on stderr, the first time ``key`` is warned of in this process."""
+    if key not in _warned:
+        _warned.add(key)
+        sys.stderr.write(text + "\n")

@@ -109,3 +109,18 @@ def test_a_cache_of_another_user_is_not_used_and_says_so_once(cache, tmp_path):
     assert got["x"] == first["x"] and got["loaded"] == []  # nothing of theirs was run
     warnings = [line for line in err.splitlines() if "is not this user's own" in line]
     assert len(warnings) == 1 and warnings[0].startswith("pneumanip: warning: the cache "), err[-2000:]
+
+
+def test_a_cache_that_cannot_be_written_is_said_once(tmp_path):
+    """A full disk (every temporary file refused with ENOSPC): each kernel compiled is not kept, the run goes
+    on and says so once."""
+    folder = tmp_path / "pneumanip"
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PNEUMANIP_CACHE_DIR": str(folder)}
+    code = ("import tempfile\n"
+            "def refuse(*a, **k):\n"
+            "    raise OSError(28, 'No space left on device')\n"
+            "tempfile.mkstemp = refuse\n" + _RUN)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=900)
+    assert out.returncode == 0, out.stderr[-2000:]
+    warnings = [line for line in out.stderr.splitlines() if "cannot be written" in line]
+    assert len(warnings) == 1 and warnings[0].startswith("pneumanip: warning: the cache "), out.stderr[-2000:]

@@ -9,7 +9,7 @@ import json
 import sys
 from pathlib import Path
 
-from pneumanip._files import write_atomic
+from pneumanip._files import warn_once, write_atomic
 from pneumanip._native.objects import (
     NativeCall,
     _object_path,
@@ -50,6 +50,8 @@ def save(qualname: str, signature: str, libraries: tuple[str, ...], cfunc, retur
             "libraries": [Path(lib).name for lib in libraries]}
     # the note first, the object last: a note without its object is never read
     if not (write_atomic(path.with_suffix(".json"), json.dumps(note, indent=1).encode()) and write_atomic(path, obj)):
+        warn_once(folder, f"pneumanip: warning: the cache {folder} cannot be written (read-only or full): "
+                          "compiled kernels are not kept and every run compiles them (about 20 s)")
         return None
     _prune(path.parent, qualname)
     return path

@@ -64,12 +64,22 @@ it vary per simulation."""
 
 
 def default_fit(scene: Scene, axis: str) -> list[str]:
-    """The documented default parameter set for ``axis``' drive (:data:`FIT_DEFAULTS`)."""
+    """The documented default parameter set for ``axis``' drive (:data:`FIT_DEFAULTS`), those its drive has (an
+    on/off valve has no leakage)."""
     drive = scene.axis(axis).drive
-    paths = [f"drives.{drive}.{p}" for p in FIT_DEFAULTS]
+    tree = scene.tree()
+    paths = [f"drives.{drive}.{p}" for p in FIT_DEFAULTS if _has(tree, f"drives.{drive}.{p}")]
     if "payload_kg" in scene.per_sim_paths:
         paths.append("payload_kg")
     return paths
+
+
+def _has(tree: dict, path: str) -> bool:
+    try:
+        get_path(tree, path)
+    except ConfigError:
+        return False
+    return True
 
 
 class _Codec:
