@@ -86,7 +86,7 @@ def pneumanip_run(pneumanip_seed):
 def pneumanip_sweep(request, pneumanip_seed, tmp_path_factory):
     """A factory of sweeps: ``pneumanip_sweep(scene, *, n, vary=None, seed=None, controller=None, duration_s=None,
     overrides=None, chunk=64)`` -> :class:`~pneumanip.testing.SweepRun` (:func:`run_sweep`; seed: the test's).
-    A sweep asked for again with the same arguments in the session is not run again."""
+    A sweep asked for again with the same arguments in the same pytest run is not run again."""
     cache = request.config.stash[_SWEEPS]
 
     def sweep(scene, *, n: int, vary: dict | None = None, seed: int | None = None, controller: str | None = None,
