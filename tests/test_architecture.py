@@ -2,7 +2,7 @@
 
 Layers, bottom up (:data:`LAYERS` is the one list of them)::
 
-    errors, _files, _roots, _version, _csv  plain helpers
+    errors, _files, _roots, _version, _csv, _face   plain helpers
     params                                  the parameter tree, units, checks
     _native                                 numba applied lazily, compiled objects, MuJoCo's C batch
     mjcf                                    the shipped models
@@ -29,7 +29,7 @@ import pytest
 
 ROOT = Path(__file__).parents[1] / "pneumanip"
 LAYERS = [
-    {"errors", "_files", "_roots", "_version", "_csv"},
+    {"errors", "_files", "_roots", "_version", "_csv", "_face"},
     {"params", "params.*"},
     {"_native", "_native.*"},
     {"mjcf"},

@@ -3,20 +3,15 @@
 as a linear state-space model (:mod:`~pneumanip.analysis.statespace`).
 """
 
+from pneumanip._face import lazy
+
 _FACE = {
     "tune": "tuning",
     "find_limit": "fastest",
     "linearise": "statespace",
 }
 
-
-def __getattr__(name: str):
-    # the names load with their module when first asked for: importing the package loads none of them
-    if name in _FACE:
-        import importlib
-
-        return getattr(importlib.import_module(f"pneumanip.analysis.{_FACE[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy(__name__, _FACE)
 
 
-__all__ = ['find_limit', 'linearise', 'tune']
+__all__ = ["find_limit", "linearise", "tune"]

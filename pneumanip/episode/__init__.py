@@ -2,6 +2,8 @@
 (:mod:`~pneumanip.episode.metrics`), the plausibility checks, the trace CSV and the live viewer.
 """
 
+from pneumanip._face import lazy
+
 _FACE = {
     "Episode": "loop",
     "RunResult": "loop",
@@ -9,14 +11,7 @@ _FACE = {
     "MoveMetrics": "metrics",
 }
 
-
-def __getattr__(name: str):
-    # the names load with their module when first asked for: importing the package loads none of them
-    if name in _FACE:
-        import importlib
-
-        return getattr(importlib.import_module(f"pneumanip.episode.{_FACE[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy(__name__, _FACE)
 
 
-__all__ = ['Episode', 'MoveMetrics', 'RunResult', 'run']
+__all__ = ["Episode", "MoveMetrics", "RunResult", "run"]

@@ -2,6 +2,8 @@
 the fit (:mod:`~pneumanip.identification.fit`) and its picture (:mod:`~pneumanip.identification.plot`).
 """
 
+from pneumanip._face import lazy
+
 _FACE = {
     "Excitation": "excitation",
     "Data": "record",
@@ -10,14 +12,7 @@ _FACE = {
     "read_data": "record",
 }
 
-
-def __getattr__(name: str):
-    # the names load with their module when first asked for: importing the package loads none of them
-    if name in _FACE:
-        import importlib
-
-        return getattr(importlib.import_module(f"pneumanip.identification.{_FACE[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy(__name__, _FACE)
 
 
-__all__ = ['Data', 'Excitation', 'Fit', 'identify', 'read_data']
+__all__ = ["Data", "Excitation", "Fit", "identify", "read_data"]

@@ -4,6 +4,8 @@
 (:mod:`~pneumanip.sweep.summary`) and Ray (:mod:`~pneumanip.sweep.cluster`).
 """
 
+from pneumanip._face import lazy
+
 _FACE = {
     "Distribution": "plan",
     "Plan": "plan",
@@ -13,14 +15,7 @@ _FACE = {
     "load": "table",
 }
 
-
-def __getattr__(name: str):
-    # the names load with their module when first asked for: importing the package loads none of them
-    if name in _FACE:
-        import importlib
-
-        return getattr(importlib.import_module(f"pneumanip.sweep.{_FACE[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy(__name__, _FACE)
 
 
-__all__ = ['Distribution', 'Plan', 'Summary', 'load', 'percentiles', 'sweep']
+__all__ = ["Distribution", "Plan", "Summary", "load", "percentiles", "sweep"]

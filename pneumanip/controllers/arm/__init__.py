@@ -5,6 +5,8 @@ observer (:mod:`~pneumanip.controllers.arm.observers`) and the controllers
 (:mod:`~pneumanip.controllers.arm.regulator`).
 """
 
+from pneumanip._face import lazy
+
 _FACE = {
     "ArmLQRParams": "params",
     "ArmObserverParams": "params",
@@ -13,14 +15,7 @@ _FACE = {
     "SPECS": "regulator",
 }
 
-
-def __getattr__(name: str):
-    # the names load with their module when first asked for: importing the package loads none of them
-    if name in _FACE:
-        import importlib
-
-        return getattr(importlib.import_module(f"pneumanip.controllers.arm.{_FACE[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy(__name__, _FACE)
 
 
-__all__ = ['ArmLQR', 'ArmLQRParams', 'ArmNonlinearLQR', 'ArmObserverParams', 'SPECS']
+__all__ = ["ArmLQR", "ArmLQRParams", "ArmNonlinearLQR", "ArmObserverParams", "SPECS"]
