@@ -188,6 +188,15 @@ def test_a_record_of_the_axis_at_rest_determines_no_friction_and_says_so(tmp_pat
     assert json.load(open(out))["parameters"] == {}
 
 
+def test_an_output_naming_the_record_is_refused_and_the_record_kept(tmp_path, capsys):
+    path = _bad(tmp_path, "t_s,x,x_cmd\n0,0.1,2048\n0.001,0.1,2048\n")
+    before = open(path).read()
+    assert main(["identify", "gantry", "--data", path, "--fit", "payload_kg", "--out", path]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--data" in err[0] and "--out" in err[0] and "name one file" in err[0], err
+    assert open(path).read() == before
+
+
 def _bad(tmp_path, text):
     p = tmp_path / "d.csv"
     p.write_text(text)

@@ -51,7 +51,8 @@ def cmd_identify(args) -> int:
     scene = get_scene(args.scene)
     overrides = parse_overrides(args, scene)
     data = read_data(args.data, scene, args.axis)
-    check_distinct({"--out": args.out, "--plot": args.plot, "--rrd": args.rrd})
+    check_distinct({"--out": args.out, "--plot": args.plot, "--rrd": args.rrd},
+                   inputs={"--data": args.data, "--commands": args.commands})
     for what, path in (("--out", args.out), ("--plot", args.plot), ("--rrd", args.rrd)):
         if path:
             check_writable(path, what)

@@ -68,10 +68,11 @@ class OutputFile(argparse.Action):
         setattr(namespace, self.dest, values)
 
 
-def check_distinct(outputs: dict[str, str | None]) -> None:
+def check_distinct(outputs: dict[str, str | None], inputs: dict[str, str | None] | None = None) -> None:
     """Refuse two output options (option -> path; None: not given) that name one file, however written
-    (``X`` and ``./X``, a symbolic link): the later would overwrite the earlier."""
-    seen: dict[str, str] = {}
+    (``X`` and ``./X``, a symbolic link): the later would overwrite the earlier; nor an output that names one
+    of the ``inputs`` (option -> path), which it would overwrite."""
+    seen: dict[str, str] = {os.path.realpath(path): f"{what} {path}" for what, path in (inputs or {}).items() if path}
     for what, path in outputs.items():
         if not path or path == os.devnull:
             continue
