@@ -150,7 +150,7 @@ def flow_substep(p, m, V, h, thermo, n, hA, Tw, p_s, T_s, C_s, p_e, T_e, C_e, b,
     state ``(p, m)`` enters as ``h^2 phi2(J h) r`` and each port's mass as
     ``h q + h^2 phi2 dq/dt``: the exponential Rosenbrock-Euler scheme with its
     second-order correction, exact to ``O(h^3)`` per substep. ``second=False``
-    is the first-order scheme of before (outflow's temperature frozen in
+    is the first-order scheme (``FLOW2`` off: outflow's temperature frozen in
     ``J``, no remainder). ``root_s``, ``root_e``: ``sqrt(T_ISO6358 / T)`` of the
     ports' temperatures where the caller has them (negative: computed here).
     """
@@ -238,7 +238,7 @@ def _zone(i, z1, z2, z3, z4):
 
 @njit(**_FN)
 def _trapezoid(s0, goal, decay):
-    """A step's mean spool by the trapezoid of its ends (the scheme of before, ``SPOOL_EXACT`` off)."""
+    """A step's mean spool by the trapezoid of its ends (``SPOOL_EXACT`` off)."""
     return 0.5 * (s0 + (goal + (s0 - goal) * decay))
 
 

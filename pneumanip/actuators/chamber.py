@@ -18,33 +18,11 @@ chamber's temperature then relaxes to the wall as ``exp(-t / tau)``,
 
     dp/dt = n p (sum_e q_e / m - V'/V)
 
-Scheme, per substep of length ``h`` (the MuJoCo step split in ``nsubstep``):
-the volume change at constant mass, exactly (``p V^k`` constant, or ``p V^n``),
-to the substep's middle volume; the flows at that constant volume; and, after
-the last substep, the compression on to the step's end volume: a symmetric
-(Strang) splitting, second order in ``h`` where compressing first and then
-flowing was first order. The flows by the exponential Euler method on the
-flow term linearised in ``p``::
-
-    p+ = p + f(p) h phi1(J h) + r h^2 phi2(J h),   phi1(z) = (e^z - 1)/z,   J = df/dp
-
-which is exact for a linear flow law and stable for ``J < 0`` at any ``h``, so a
-nearly empty chamber (small dead volume, stiff flow) does not blow up (the
-masses and the remainder below grow with ``h`` times the flow: checked over a
-grid of flows, temperatures and heat exchange for chambers of 10 cm^3 and more,
-a 25 mm cylinder's end with its line, at ``h`` up to 1 ms, tests/test_step_accuracy.py). ``J``
-is the slope along the isentropic path that outflow alone takes (the outflow
-leaves at the chamber's own temperature, and the ISO flow goes as ``T^-1/2``,
-so that slope includes the temperature's fall); ``r = df/dt - J f``, the rate's
-derivative along the state ``(p, m)`` beyond that path (inflow and outflow
-together, heat exchange), completes the second-order term, and is 0 on the
-pure paths (charging, blowing down, the polytropic law). Measured on a fixed
-volume against solve_ivp: the error falls 4x per halved ``h`` in all three
-cases, where blowing down and mixed flow fell 2x before. The mass moved
-through each port in the substep is the integral of its flow to the same
-order along that pressure path, so mass and pressure stay consistent: for
-inflow at ``T_s`` at fixed volume ``dp = k R T_s dm / V`` holds to round-off,
-and the air left behind by outflow expands isentropically (tests/test_layer.py).
+Scheme, per substep of the MuJoCo step: the volume change at constant mass, exactly, to the
+substep's middle volume, the flows at that constant volume by the exponential Euler method with its
+second-order remainder, and after the last substep the compression on to the step's end volume (a
+symmetric splitting, second order in the substep). The derivation and its checks: docs/physics.md,
+"Chambers".
 """
 
 import dataclasses
@@ -69,13 +47,13 @@ class Thermodynamics:
         (the energy balance, no exchange), "isothermal" (``p V = m R T_w``) or "polytropic".
         The chambers of the gantry's X axis swing between about 240 and 360 K on a fast move, and
         their thermal time constant ``m c_v / (h A)`` is of the order of a second, the length of
-        the moves and holds themselves: neither limit holds (pneumanip/actuators/README.md).
+        the moves and holds themselves: neither limit holds (docs/physics.md).
       heat_transfer_w_m2_k: h, the convective coefficient between the air and the walls, W/(m^2 K),
         for "heat-exchange"; assumed 25, the boundary between free (2-25) and forced (25-250)
         convection of gases in Incropera and DeWitt's table of typical coefficients (Fundamentals
         of Heat and Mass Transfer, Table 1.1): the inflow jets and the piston stir the air. No
         measurement on an industrial cylinder was at hand; the values identified in the
-        literature and this one's leverage on the moves: pneumanip/actuators/README.md.
+        literature and this one's leverage on the moves: docs/physics.md.
       polytropic_exponent: n for "polytropic"; 1 isothermal, 1.4 isentropic; assumed 1.2
         by default, the middle value often used for chambers that exchange some heat.
       wall_heat_w_k: a further fixed hA of each chamber with its wall, W/K, for the energy balance

@@ -5,55 +5,21 @@ steps to ``t + dt`` (see :mod:`pneumanip.sim.simulation`), :meth:`PneumaticLayer
 
 1. integrates every chamber from the previous step to ``t`` in ``nsubstep``
    substeps, with the piston volumes following the previous position to this
-   one linearly (MuJoCo's own path over the step) and each port seeing the
-   spool through its line's delay (below); each substep compresses to its
-   middle volume, lets the ports flow, and the step ends with the compression
-   to ``t``'s volume (a symmetric splitting), the flow by a second-order
-   exponential scheme (:mod:`.chamber`);
+   one linearly and each port seeing the spool through its line's delay
+   (:mod:`.chamber`);
 2. writes ``F(p_A, p_B) - B v(t)`` into the actuator's ``ctrl`` and the dry
    friction envelope at ``v(t)`` into the joint's or tendon's ``frictionloss``;
 3. moves each valve (DAC, dither, hysteresis, spool lag) under the new
    command, which acts over the coming step, and records the spool's start and
    goal for the step.
 
-Why the force is the one of the pressures at ``t``: MuJoCo's Euler step is
-semi-implicit (``v+ = v + dt a(t)``, then ``x+ = x + dt v+``), which read with
-``qvel`` as the velocity of the step just taken (``v(t - dt/2)``) is the
-leapfrog scheme: second order in position if the acceleration is the one *at*
-``t``. A mean force over ``[t, t + dt]`` (a predictor-corrector of the
-chamber states) shifts it by half a step and makes the step first order again;
-an implicit pneumatic stiffness would too, and MuJoCo's implicit integrators
-take only velocity derivatives (``M - dt dF/dv``) anyway, not ``dF/dx``. What
-the step does instead is give the force at ``t`` second-order accurate inputs:
-
-* chambers: the splitting and flow above, second order in ``dt / nsubstep``;
-* spool: integrated exactly over each substep for the first-order lag under
-  the step's goal (the lag's mean, not a trapezoid of the step), the play of
-  the hysteresis fed with the dithered current at the step's start and
-  middle;
-* lines: the delay is fractional: each port's opening is the spool record
-  integrated across step boundaries ``L / c`` back, not rounded to steps;
-* start: the first step after a reset is half a kick, ``v(dt/2) = v(0) + a(0) dt / 2`` (MuJoCo's step
-  takes a whole one; the loop takes half of it back, in ``qvel`` and ``qpos``), so that a run starting
-  under a net force is second order too (``_kernel.HALF_KICK``; not with the RK4 integrator);
-* velocity: ``qvel`` is ``v(t - dt/2)``; the viscous force and the Stribeck
-  envelope take ``v(t) = (3 v(t - dt/2) - v(t - 3dt/2)) / 2``;
-* dry-friction reversals: when the velocity will cross zero inside the coming
-  step (from the last step's deceleration), MuJoCo's friction constraint, which
-  opposes the step's end velocity over all of it, is corrected by ``-2 theta F``
-  (``theta`` the fraction of the step before the crossing) in ``ctrl``; where the
-  carriage sticks instead, the constraint takes that up, so sticking is kept.
-
-After ``mj_step`` a drive's joint past its range is stopped there, rigidly and without rebound
-(:meth:`PneumaticLayer._take_end_stops`), so an impact ends the same at any step.
-
-On the reversing move of the gantry's X drive (tests/test_step_accuracy.py,
-benchmarks/step_accuracy.py) this takes the error against the converged
-solution at 1 ms from 0.49 mm and 0.65 kPa to 0.011 mm and 0.02 kPa, second
-order in ``dt``, with the drive still bound to a plain MJCF ``<motor>`` and the
-model's integrator untouched. :attr:`PneumaticLayer.scheme` switches the
-corrections off one by one (``_kernel.SCHEME_ALL`` flags) for that error
-budget. Every state is an ``(nsim, ndrive)`` array; one simulation is ``nsim = 1``.
+The force is the one of the pressures at ``t``, so that with MuJoCo's semi-implicit Euler step the
+coupling is the leapfrog scheme, second order in ``dt``; every input of that force is second order
+or exact, each a flag of :attr:`PneumaticLayer.scheme` (``_kernel.SCHEME_ALL``), and the first step
+after a reset is half a kick. After ``mj_step`` a drive's joint past its range is stopped there,
+rigidly and without rebound (:meth:`PneumaticLayer._take_end_stops`). The derivation, the error
+budget and the measurements: docs/physics.md, "The step". Every state is an ``(nsim, ndrive)``
+array; one simulation is ``nsim = 1``.
 
 This module is over 400 lines because the layer is one class whose parts share its arrays: the set-up
 of the model's constraints on the drives' joints (dry friction, end stops), the compiled loop's frame,

@@ -39,11 +39,11 @@ at ``Re ~ 1.9e5``, where the Prandtl-Karman smooth-tube law gives a 4 % larger `
 and a 1.5 % smaller ``C``.
 
 It combines with the valve's edge as ``C^-2 = C_valve^-2 + C_line^-2`` with the
-valve's ``b`` (the kernel's series rule; pneumanip/actuators/README.md, "Lines").
+valve's ``b`` (the kernel's series rule; docs/physics.md, "Lines").
 Wave dynamics beyond the pure delay are left out. The delay acts on what each port
 sees of the spool, exactly: the layer keeps each step's spool record (start and
 goal of its first-order lag) and integrates it across step boundaries ``L / c``
-back, a fractional number of steps (it was rounded to whole MuJoCo steps: 0.085
+back, a fractional number of steps (rounded to whole MuJoCo steps it would be 0.085
 ms off for the 1 m line at 1 ms), so lines of different lengths give each
 chamber its own delay.
 """
@@ -237,7 +237,7 @@ class Tube:
     def critical_ratio(self) -> float:
         """ISO 6358 critical pressure ratio ``b = p*/p0`` of the line (Fanno flow), whether or not enabled.
 
-        The kernel's series rule keeps the valve's ``b`` (pneumanip/actuators/README.md, "Lines").
+        The kernel's series rule keeps the valve's ``b`` (docs/physics.md, "Lines").
         """
         return self.flow.critical_ratio
 
