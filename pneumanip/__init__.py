@@ -12,27 +12,21 @@ Subpackages, bottom up: :mod:`~pneumanip.params` (the parameter tree, units, che
 from pneumanip.errors import ConfigError, PneumanipError, SimulationDiverged
 
 
-def __getattr__(name: str) -> str:
-    # __version__ is looked up when first asked for: importlib.metadata alone costs a command that never
-    # prints the version (pneumanip --help, pneumanip scenes) tens of milliseconds
+def __getattr__(name: str):
+    # looked up when first asked for: importlib.metadata alone costs a command that never prints the version
+    # (pneumanip --help, pneumanip scenes) tens of milliseconds, and MuJoCo and python-control come with
+    # linearise, not with the package
     if name == "__version__":
         from pneumanip._version import version as _version
 
-        globals()["__version__"] = version = _version()
-        return version
+        globals()["__version__"] = value = _version()
+        return value
+    if name == "linearise":  # pneumanip.analysis.statespace.linearise
+        from pneumanip.analysis.statespace import linearise as value
+
+        globals()["linearise"] = value
+        return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def linearise(scene, axis: str, *, at=None, set=None):
-    """``axis`` of ``scene`` linearised at ``at`` (MuJoCo + layer, finite differences): a ``control.StateSpace``.
-
-    ``pneumanip.linearise("gantry", "x", at="x=600mm", set={"payload_kg": "60kg"})``; the arguments,
-    states and signals are :func:`pneumanip.analysis.statespace.linearise`'s. MuJoCo and python-control are
-    imported when it is called, not with the package.
-    """
-    from pneumanip.analysis.statespace import linearise as _linearise
-
-    return _linearise(scene, axis, at=at, set=set)
 
 
 __all__ = ["ConfigError", "PneumanipError", "SimulationDiverged", "__version__", "linearise"]

@@ -14,7 +14,7 @@ from pneumanip.actuators.cylinders import origa_p210
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.flow_inverse import FlowLaw, volumes_at_joint
 from pneumanip.errors import ConfigError
-from pneumanip.sim.linearisation import DELTA_S, linearise
+from pneumanip.sim.linearisation import DELTA_S, linearise_drive
 
 MASS_KG = 46.0
 X_M = 0.6
@@ -24,7 +24,7 @@ X_M = 0.6
 def slide():
     drive = PneumaticDrive("x", "x", origa_p210())
     model = slide_model(mass=MASS_KG, x0=X_M)
-    return model, drive, linearise(model, drive, "x", position=X_M)
+    return model, drive, linearise_drive(model, drive, "x", position=X_M)
 
 
 def test_slide_linearisation_matches_the_closed_forms(slide):
@@ -51,9 +51,9 @@ def test_slide_linearisation_input_matches_the_flow_law(slide):
 def test_position_and_angle_are_one_argument(slide):
     model, drive, _ = slide
     with pytest.raises(ConfigError, match=r"give the operating point as position or angle_rad \(one of them\)"):
-        linearise(model, drive, "x", position=X_M, angle_rad=X_M)
+        linearise_drive(model, drive, "x", position=X_M, angle_rad=X_M)
     with pytest.raises(ConfigError, match=r"give the operating point as position or angle_rad"):
-        linearise(model, drive, "x")
+        linearise_drive(model, drive, "x")
 
 
 @pytest.mark.parametrize(
@@ -68,4 +68,4 @@ def test_bad_arguments_raise(slide, kwargs, message):
     model, drive, _ = slide
     joint = kwargs.pop("joint", "x")
     with pytest.raises(ConfigError, match=message):
-        linearise(model, drive, joint, position=X_M, **kwargs)
+        linearise_drive(model, drive, joint, position=X_M, **kwargs)

@@ -23,7 +23,7 @@ from pneumanip.episode.loop import run
 from pneumanip.errors import ConfigError
 from pneumanip.params.config import set_paths
 from pneumanip.scenes import get_scene
-from pneumanip.sim.linearisation import linearise
+from pneumanip.sim.linearisation import linearise_drive
 
 DRIVE = PneumaticDrive("x", "x", Cylinder(bore_m=0.032, stroke_m=0.5, rod_m=0.012),
                        friction=Friction(static_n=24.0, coulomb_n=17.0, viscous_n_s_m=25.0))
@@ -49,7 +49,7 @@ def test_the_plants_stiffness_and_force_rate_are_the_linearised_layers():
     from conftest import slide_model
 
     plant = drive_plant(DRIVE, mass_kg=8.0)
-    lin = linearise(slide_model(stroke=0.5, mass=8.0, x0=0.25), DRIVE, "x", position=0.25)
+    lin = linearise_drive(slide_model(stroke=0.5, mass=8.0, x0=0.25), DRIVE, "x", position=0.25)
     aa, ab = plant.area_a_m2, plant.area_b_m2
     k_lin = -(aa * lin.A[2, 0] - ab * lin.A[3, 0])  # dF'/dq' of the chambers
     kq_lin = (aa * lin.B[2, 0] - ab * lin.B[3, 0]) / plant.span_ma  # dF'/du per mA of demand

@@ -26,8 +26,7 @@ from pneumanip.analysis.statespace import as_json, assignments, linearise_axis, 
 from pneumanip.cli import main
 from pneumanip.errors import ArgumentTypeError, ConfigError
 from pneumanip.scenes import get_scene
-from pneumanip.sim.linearisation import DELTA, DELTA_S
-from pneumanip.sim.linearisation import linearise as linearise_drive
+from pneumanip.sim.linearisation import DELTA, DELTA_S, linearise_drive
 from pneumanip.sim.simulation import Simulation
 
 X_M = 0.3

@@ -33,7 +33,7 @@ from pneumanip.episode.loop import run
 from pneumanip.errors import ConfigError
 from pneumanip.scenes import get_scene
 from pneumanip.scenes.tsiclon import MOVE_RAD, NOMINAL_PAYLOAD_KG, Tsiclon
-from pneumanip.sim.linearisation import linearise
+from pneumanip.sim.linearisation import linearise_drive
 from pneumanip.sim.simulation import Simulation
 
 SCENE = Tsiclon()
@@ -202,7 +202,7 @@ def test_seed_coefficients_of_the_arm():
 def linearised():
     cfg = SCENE.default_config()
     model = SCENE.model(cfg)
-    return model, cfg["drives"]["arm"], linearise(model, cfg["drives"]["arm"], "arm", angle_rad=MOVE_RAD)
+    return model, cfg["drives"]["arm"], linearise_drive(model, cfg["drives"]["arm"], "arm", angle_rad=MOVE_RAD)
 
 
 def test_linearisation_matches_the_closed_forms(linearised):

@@ -4,7 +4,7 @@
 :class:`~pneumanip.scenes.base.Scene`), its overrides (``--set`` paths) and an operating point given
 as the command line gives it (``{"x": "600mm"}`` or ``"x=600mm"``), builds the scene's plant for one
 simulation (payload, timestep, every override) and linearises the axis' drive there with
-:func:`pneumanip.sim.linearisation.linearise`::
+:func:`pneumanip.sim.linearisation.linearise_drive`::
 
     x' = A (x - x0) + B (u - u0)        y = C (x - x0) + D (u - u0)
 
@@ -34,8 +34,7 @@ import numpy as np
 from pneumanip.actuators.valves import PROPORTIONAL
 from pneumanip.errors import ArgumentTypeError, ConfigError
 from pneumanip.scenes.base import Axis, Scene
-from pneumanip.sim.linearisation import Linearisation
-from pneumanip.sim.linearisation import linearise as linearise_drive
+from pneumanip.sim.linearisation import Linearisation, linearise_drive
 
 ENERGY_BALANCE = ("heat-exchange", "adiabatic")
 """The chamber models whose temperature is free (:class:`~pneumanip.actuators.chamber.Thermodynamics`): their

@@ -8,10 +8,10 @@ from pneumanip._face import lazy
 _FACE = {
     "Simulation": "simulation",
     "Linearisation": "linearisation",
-    "linearise": "linearisation",
+    "linearise_drive": "linearisation",
 }
 
 __getattr__ = lazy(__name__, _FACE)
 
 
-__all__ = ["Linearisation", "Simulation", "linearise"]
+__all__ = ["Linearisation", "Simulation", "linearise_drive"]

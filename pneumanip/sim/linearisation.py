@@ -76,7 +76,7 @@ def _one_dof_joint(model: mujoco.MjModel, joint: str) -> tuple[int, int]:
     return int(model.jnt_qposadr[jid]), int(model.jnt_dofadr[jid])
 
 
-def linearise(model: mujoco.MjModel, drive: PneumaticDrive, joint: str, *, position: float | None = None,
+def linearise_drive(model: mujoco.MjModel, drive: PneumaticDrive, joint: str, *, position: float | None = None,
               angle_rad: float | None = None, pressures_pa: tuple[float, float] | None = None,
               opening: float = 0.0, qpos: np.ndarray | None = None, delta=DELTA,
               delta_s: float = DELTA_S, masses: bool = False) -> Linearisation:

@@ -31,7 +31,7 @@ frozen (anti-windup).
 ``phi_dot`` and ``p`` from the angle (:class:`ArmLQR` and
 :class:`~pneumanip.controllers.arm.observers.ArmObserver` explain what it needs beyond the seed).
 
-**Beyond the seed** (:func:`~pneumanip.sim.linearisation.linearise`, :func:`nonlinear_design`,
+**Beyond the seed** (:func:`~pneumanip.sim.linearisation.linearise_drive`, :func:`nonlinear_design`,
 :class:`ArmNonlinearLQR`): a design on the finite-difference linearisation of the whole
 nonlinear plant, MuJoCo arm and pneumatic layer, with states ``[phi_dot, phi, p_A, p_B]`` and
 the spool opening as input.
@@ -218,9 +218,9 @@ class ArmNonlinearLQR(ArmController):
         self.nk = 4
 
     def design_at(self, angle_rad: float, drive: PneumaticDrive):
-        from pneumanip.sim.linearisation import linearise
+        from pneumanip.sim.linearisation import linearise_drive
 
-        lin = linearise(self.sim.model, drive, self.joint, angle_rad=angle_rad)
+        lin = linearise_drive(self.sim.model, drive, self.joint, angle_rad=angle_rad)
         design = nonlinear_design(lin, self.params)
         return _NonlinearDesign(lin=lin, design=design, K=design.K)
 
