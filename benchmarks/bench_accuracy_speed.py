@@ -1,6 +1,6 @@
 """One X-axis move: the MuJoCo-coupled layer against a hand-written solve_ivp, at equal accuracy.
 
-The reference is the tests' oracle (tests/test_layer.py: the same equations written out by hand)
+The reference is the tests' oracle (tests/actuators/test_layer.py: the same equations written out by hand)
 integrated by Radau at rtol 1e-10. Each method then runs at the coarsest setting that stays
 within one encoder count (0.02 mm) of it over the 2 s move: the layer at a 0.1 ms step, solve_ivp
 at the loosest tolerance that passes. Prints both wall times and their ratio.
@@ -15,6 +15,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests", "actuators"))
 
 import test_layer as T  # noqa: E402
 from conftest import quiet_valve, slide_model  # noqa: E402

@@ -6,7 +6,7 @@ draw of seed 0, once through ``episode.run`` (MuJoCo's 1 ms step, the scene's de
 a hand-written plant integrated by ``scipy.integrate.solve_ivp``, restarted at every 1 ms control
 period under the command the controller computed from the encoder-quantised position.
 
-The hand-written plant is tests/reversing_move.py's oracle of the same drive (chambers with heat
+The hand-written plant is tests/oracles/reversing_move.py's oracle of the same drive (chambers with heat
 exchange, ISO 6358 valve edges with leakage in series with the lines, each port seeing the spool a
 line delay late, Stribeck dry friction as a hybrid system with solve_ivp events, the continuous
 dither through the play), taken period by period: the play and the spool's lag in closed form
@@ -57,8 +57,8 @@ from scipy.optimize import brentq
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 
-import reversing_move as RM  # noqa: E402
 from _made import write_results  # benchmarks/_made.py: how the results were made
+from oracles import reversing_move as RM  # noqa: E402
 
 from pneumanip.actuators import orifice  # noqa: E402
 from pneumanip.actuators.air import K_AIR, P_ATM, R_AIR  # noqa: E402
@@ -77,7 +77,7 @@ SEED = 0
 # ---------------------------------------------------------------- the valve, one control period at a time
 
 class Valve:
-    """The tests' proportional valve (tests/reversing_move.py: ``play_of_time``, ``spool_of_time``), advanced
+    """The tests' proportional valve (tests/oracles/reversing_move.py: ``play_of_time``, ``spool_of_time``), advanced
     one control period at a time: DAC current plus the continuous dither, the play in closed form between
     the dither's extremes, the spool's first-order lag in closed form on every piece inside one zone."""
 
@@ -205,7 +205,7 @@ def check_valve_against_the_tests() -> float:
 # ---------------------------------------------------------------- the plant, hand-written
 
 class Plant:
-    """tests/reversing_move.py's ``solve_move`` equations of the X axis, restartable at every period.
+    """tests/oracles/reversing_move.py's ``solve_move`` equations of the X axis, restartable at every period.
 
     State ``y = (x, v, m_A, p_A, m_B, p_B)``; the dry friction is a hybrid system (stuck, or sliding
     either way) switched by solve_ivp events; its envelope carries the run's scale and its map along

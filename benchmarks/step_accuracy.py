@@ -3,7 +3,7 @@
 The reversing open-loop move of the gantry's X drive (46 kg on the Origa P210, the default valve with
 its dither, hysteresis and leakage, the default 1 m lines and heat-exchanging chambers, nominal
 friction): full towards A for 0.3 s, closed, half towards B (700 mA) for 0.4 s, closed, 2 s in
-all, from x = 0.6 m. The reference is tests/reversing_move.py's oracle, the same axis written out
+all, from x = 0.6 m. The reference is tests/oracles/reversing_move.py's oracle, the same axis written out
 by hand and integrated by solve_ivp (Radau, rtol 1e-10; dry friction as a hybrid system); the
 simulator itself at 2e-5 and 1e-5 s is shown against it (the converged solution both agree on). Errors are the
 largest over a 1 ms grid, position in mm and pressure (either chamber) in kPa, with the dry friction
@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))
-from reversing_move import errors, oracle, reversing_drive, simulate  # noqa: E402
+from oracles.reversing_move import errors, oracle, reversing_drive, simulate  # noqa: E402
 
 from pneumanip.actuators import _kernel as K  # noqa: E402
 

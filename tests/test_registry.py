@@ -111,7 +111,7 @@ def test_a_broken_plugin_is_named_in_one_warning_and_the_builtins_still_run(tmp_
 
 
 def test_the_listing_in_a_process_that_looked_scenes_up_is_what_they_give():
-    """Once scenes are registered in the process the listing is looked up (the kept one: tests/test_startup.py)."""
+    """Once scenes are registered in the process the listing is looked up (the kept one: tests/cli/test_startup.py)."""
     registry.reload_plugins()
     assert not registry._from_plugins
     assert scenes.scene_listing() == [scenes.listing(get_scene(n)) for n in scene_names()]
@@ -157,7 +157,7 @@ def test_gantry_pick_with_two_phase_is_retargeted_by_the_sequence():
     """The seed's controller takes the sequencer's first waypoint (it used to crash on ``retarget``).
 
     It carries X from 0.1 m towards the brick at 0.8 m, but never into the 0.3 mm band (as on the
-    125 mm move, tests/test_gantry.py), so the sequencer times out on that waypoint and says so.
+    125 mm move, tests/scenes/test_gantry.py), so the sequencer times out on that waypoint and says so.
     """
     from pneumanip.scenes.pick import BRICK_X
 

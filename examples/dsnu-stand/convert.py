@@ -1,7 +1,7 @@
 """One record of the DSNU-20 stand as a pneumanip trace CSV: python convert.py MAT CSV [--no-extras]
 
-The columns are those ``pneumanip identify --data`` reads (pneumanip/identification.py,
-pneumanip/trace.py), for the axis ``x`` of stand.toml:
+The columns are those ``pneumanip identify --data`` reads (pneumanip/identification/record.py,
+pneumanip/episode/trace.py), for the axis ``x`` of stand.toml:
 
   t_s             time, s (the record's row times; 1 kHz)
   x               piston position, m: the encoder (LeverPosition), 0 at the bottom end, + up (extend)

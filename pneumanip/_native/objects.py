@@ -6,7 +6,7 @@ imports scipy.linalg) and the cache's load: about 0.9 s of a 1.5 s run. Here suc
 compiled once by numba, its whole LLVM module (every callee linked in) emitted as one ELF object
 and written to a user cache directory, and every later process loads that object with llvmlite's
 JIT linker alone (0.1 s, numba never imported). The same LLVM module gives the same machine code,
-so a loaded function computes what numba's does, bit for bit (tests/test_native.py). The same goes
+so a loaded function computes what numba's does, bit for bit (tests/native/test_native.py). The same goes
 for a function Python calls with arrays and numbers (a controller's update): :class:`NativeCall`.
 
 An object's name carries a digest of everything its code depends on: every source file of the

@@ -13,7 +13,7 @@ gas, kinetic energy neglected; ``model="heat-exchange"``, the default, and
 ``hA = h A_wall(x) + hA_fixed`` with the wall the air touches (end cap, piston,
 the barrel up to the piston, the line), ``hA = 0`` for "adiabatic". A blocked
 chamber's temperature then relaxes to the wall as ``exp(-t / tau)``,
-``tau = m c_v / (h A)`` (tests/test_heat.py). ``"polytropic"`` (and
+``tau = m c_v / (h A)`` (tests/actuators/test_heat.py). ``"polytropic"`` (and
 ``"isothermal"``, ``n = 1``) use ``p = K (m/V)^n`` instead::
 
     dp/dt = n p (sum_e q_e / m - V'/V)

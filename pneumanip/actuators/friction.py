@@ -64,7 +64,7 @@ class Friction:
         smallest MuJoCo's solver accepts. The constraint acts like a velocity servo with this
         time constant: MuJoCo's default 0.02 s lets it push along the motion for about 10 ms
         before each reversal (measured: benchmarks/friction_reversal.py); at two steps it stops
-        the carriage within the step and never does positive work (tests/test_friction.py).
+        the carriage within the step and never does positive work (tests/actuators/test_friction.py).
       stiction_impedance: MuJoCo's impedance d of that constraint (``solimpfriction`` d0 = d_width
         = d); 0.9999, MuJoCo's largest. The soft constraint lets a carriage held by a net force F
         creep at ``v = (F/M) (1 - d)/d tau/2`` (tau the time constant): at 0.9999 and 2 ms a 46 kg

@@ -34,7 +34,7 @@ a bridge that keeps ``f`` continuous, the usual choice of 1-D pipe models).
 Flow*, Table 1-2: 1.716e-5 Pa s at 273.15 K, S = 110.4 K; 1.81e-5 Pa s at 20 degC).
 Along the line the static temperature falls to ``2 T0/(k+1)`` at the exit; taking
 ``mu`` there instead, point by point, changes ``C`` by 0.3 % on the 4 mm x 1 m line
-(tests/test_lines.py). Blasius is fitted to ``Re`` up to about 1e5; that line runs
+(tests/actuators/test_lines.py). Blasius is fitted to ``Re`` up to about 1e5; that line runs
 at ``Re ~ 1.9e5``, where the Prandtl-Karman smooth-tube law gives a 4 % larger ``f``
 and a 1.5 % smaller ``C``.
 

@@ -19,7 +19,7 @@ simulation (payload, timestep, every override) and linearises the axis' drive th
 
 Without the masses, the heat exchange's relaxation of the temperatures a compression leaves is
 missing: on the gantry's X axis the travel of a 0.3 s step to a 0.25 % opening then comes out 3.1 %
-off the nonlinear plant's, with them 0.13 % (tests/test_statespace.py). What the model leaves out (module
+off the nonlinear plant's, with them 0.13 % (tests/analysis/test_statespace.py). What the model leaves out (module
 :mod:`pneumanip.sim.linearisation`): dry friction (a constraint, not differentiable at rest; the
 viscous part stays), the spool's lag, the lines' transport delay and the other drives' forces.
 """

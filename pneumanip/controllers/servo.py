@@ -61,7 +61,7 @@ class ServoParams:
       force_pole_max_rad_s: the most ``w_f`` may be, rad/s; 67, the gantry's pair: the fastest known to work
         with this valve, the 40 Hz velocity filter and the 1 kHz loop.
       force_damping: ``zeta_f``, that pair's damping ratio; 1, by a scan on 12 generated plants
-        (``tests/generated_plants.py``, seed 1): at the gantry's 0.61 five of them overshoot by 2-15 %
+        (``tests/oracles/generated_plants.py``, seed 1): at the gantry's 0.61 five of them overshoot by 2-15 %
         of the travel (the long, light and gravity-assisted moves that saturate the valve), at 1 none by 1 %.
       ki_ratio_per_s: ``K_i / K_p`` of the design, 1/s; 1, by the same scan: at 0.3 (the gantry's 0.177 and
         above) the vertical axes sink against the valve's leak and stop outside their band, at 3 some hunt.

@@ -25,7 +25,7 @@ each creep's length is chosen per direction on the nominal plant (one batch of c
 The excitation is checked before it is written: replayed on the nominal plant and on every
 default fit parameter at x0.5 and x1.5 (one at a time, all in one batch), the carriage must
 stay inside the stroke with a margin (:func:`check`). Its length, about 15 s, is what the
-fit test needs to recover every default parameter within 5 % (tests/test_identification.py).
+fit test needs to recover every default parameter within 5 % (tests/identification/test_identification.py).
 """
 
 import dataclasses

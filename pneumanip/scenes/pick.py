@@ -116,7 +116,7 @@ class GantryPick(Gantry):
     export_refusal = ("its task is a program (a sequencer stepping all five axes through the pick-and-place "
                       "waypoints), and a scene file's task is one start and one target per axis")
     unused = ()  # the brick and the table it rests on are the task
-    sleep = True  # the brick rests until the jaws close on it and after it is set down (tests/test_model_trim.py)
+    sleep = True  # the brick rests until the jaws close on it and after it is set down (tests/sim/test_model_trim.py)
 
     def default_task(self):
         # the rotary starts on a stop: an on/off valve can only hold mid-stroke where it happens to stop

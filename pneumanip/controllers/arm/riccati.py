@@ -5,7 +5,7 @@ subspace of the seed's matrix (9) (seed section 2, eqs. (9)-(17)):
 :func:`riccati_eigenvector` spans it with ordered Schur vectors (Laub 1979), the solver the
 LQR designs use (:mod:`pneumanip.controllers.arm.design` re-exports it);
 :func:`riccati_seed_delta` is the seed's polynomial construction as printed, kept to document
-and check the seed. Tests with exact solutions: ``tests/test_riccati.py``.
+and check the seed. Tests with exact solutions: ``tests/controllers/test_riccati.py``.
 """
 
 from __future__ import annotations
@@ -190,7 +190,7 @@ def _newton_step(A, S, Q, P, steps: int = 3) -> np.ndarray:
     Iterative refinement with an accurate residual: each step solves for the (small) correction, so its
     error is relative to the correction, and ``P`` converges to the solution of the stored ``A, S, Q``
     to about double precision where plain double arithmetic stops at ``eps`` times the condition
-    number (the near-axis family of tests/test_riccati.py: 1e-9 -> below 1e-20). A step is kept only if
+    number (the near-axis family of tests/controllers/test_riccati.py: 1e-9 -> below 1e-20). A step is kept only if
     the result is finite and lowers :func:`_residual`; where ``np.longdouble`` is double (some
     platforms) it is the plain Newton correction.
     """
@@ -246,7 +246,7 @@ def riccati_seed_delta(A, B, Q, R) -> np.ndarray:
     checking the imaginary part is negligible; the result is symmetrised. ``Delta(Rm)``
     weights the right-half-plane mode ``mu_j`` by ``prod_i |mu_j - lambda_i|``, so accuracy
     falls to roughly ``eps`` times the spread of these weights (1e-6 on a well-conditioned
-    9-state problem whose closed-loop poles span 1/8-32 1/s, ``tests/test_riccati.py``), and with repeated closed-loop
+    9-state problem whose closed-loop poles span 1/8-32 1/s, ``tests/controllers/test_riccati.py``), and with repeated closed-loop
     eigenvalues ``[R1 R2]`` loses rank.
 
     Args, Returns: as :func:`riccati_eigenvector`.

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from generated_plants import draw_many, write
+from oracles.generated_plants import draw_many, write
 
 from pneumanip.actuators.cylinders import Cylinder
 from pneumanip.actuators.drive import PneumaticDrive

@@ -16,7 +16,7 @@ import pytest
 
 from pneumanip._files import PRIVATE, private_folder, trusted
 
-ROOT = Path(__file__).parents[1]
+ROOT = Path(__file__).parents[2]
 OTHER = 54321  # a uid of nobody on this machine
 _RUN = """
 import json

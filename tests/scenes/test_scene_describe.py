@@ -17,7 +17,7 @@ from pneumanip.cli import main
 from pneumanip.params.config import get_path
 from pneumanip.scenes import get_scene
 
-ROOT = Path(__file__).parents[1]
+ROOT = Path(__file__).parents[2]
 
 
 def _json(args, capsys) -> dict:

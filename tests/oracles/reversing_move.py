@@ -4,7 +4,7 @@ The reversing move (46 kg on the Origa P210, the default valve with its dither, 
 leakage, the default 1 m lines and heat-exchanging chambers, nominal friction): full towards A for
 0.3 s, closed, half towards B (700 mA) for 0.4 s, closed, 2 s in all, from x = 0.6 m, sampled on a
 1 ms grid. :func:`simulate` runs it through :class:`~pneumanip.sim.simulation.Simulation`; :func:`oracle` is the
-same axis written out by hand and integrated by solve_ivp, the oracle of tests/test_step_accuracy.py
+same axis written out by hand and integrated by solve_ivp, the oracle of tests/actuators/test_step_accuracy.py
 and benchmarks/step_accuracy.py: the same equations as the layer's (valve edges with leakage in
 series with the lines, each port seeing the spool through its line's delay, chambers with heat
 exchange to the wall, Stribeck dry friction and viscous friction), but none of the layer's numerics: the chambers are an ODE in ``(m, p)``, the dry friction a hybrid

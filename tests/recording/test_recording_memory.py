@@ -11,7 +11,7 @@ import pytest
 
 pytestmark = pytest.mark.slow
 
-_BENCH = Path(__file__).parents[1] / "benchmarks" / "bench_recording_memory.py"
+_BENCH = Path(__file__).parents[2] / "benchmarks" / "bench_recording_memory.py"
 _spec = importlib.util.spec_from_file_location("bench_recording_memory", _BENCH)
 bench = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(bench)

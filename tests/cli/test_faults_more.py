@@ -12,7 +12,7 @@ import pytest
 
 from pneumanip.cli import main
 
-ROOT = Path(__file__).parents[1]
+ROOT = Path(__file__).parents[2]
 EXAMPLE = ROOT / "examples" / "transfer"
 GIB = 1 << 30
 

@@ -77,7 +77,7 @@ def test_closed_valve_poles_are_the_pneumatic_spring(gantry, thermo, kappa):
 
 def test_a_scene_file_axis_with_a_rod_is_the_pneumatic_spring_too():
     """examples/transfer: a 12 kg slide on a 25 mm cylinder with a 10 mm rod (A_B < A_A), from its TOML file."""
-    path = Path(__file__).parents[1] / "examples" / "transfer" / "transfer.toml"
+    path = Path(__file__).parents[2] / "examples" / "transfer" / "transfer.toml"
     scene = get_scene(str(path))
     overrides = {"drives.slide.friction.viscous_n_s_m": 0, "drives.slide.valve.leakage_lpm": 0,
                  "drives.slide.thermo.model": "adiabatic"}

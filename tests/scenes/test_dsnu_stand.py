@@ -14,7 +14,7 @@ import pytest
 
 from pneumanip.cli import main
 
-HERE = Path(__file__).parents[1] / "examples" / "dsnu-stand"
+HERE = Path(__file__).parents[2] / "examples" / "dsnu-stand"
 MEASURED = json.loads((HERE / "measured.json").read_text())
 
 

@@ -442,6 +442,6 @@ def test_the_package_does_not_import_rerun_unless_recording():
         "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rerun', 'rerun_bindings')))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], stdin=subprocess.DEVNULL, capture_output=True, text=True,
-                         timeout=120, env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])})
+                         timeout=120, env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[2])})
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"

@@ -217,7 +217,7 @@ def test_open_loop_move_matches_solve_ivp(dt, tol_mm):
 
     At 0.1 ms the layer stays within one encoder count (0.02 mm) and 1 kPa of
     the oracle; at the scenes' 1 ms, within 0.05 mm and 2.5 kPa (measured: 0.0004 mm, 1.1 Pa; 0.035 mm and
-    79 Pa before the step was made second order, tests/test_step_accuracy.py).
+    79 Pa before the step was made second order, tests/actuators/test_step_accuracy.py).
     """
     friction = origa_p210_friction(run_scale_sigma=0.0, map_amplitude=0.0)
     drive = PneumaticDrive("x", "x", origa_p210(), valve=quiet_valve(), friction=friction,

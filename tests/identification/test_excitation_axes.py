@@ -19,7 +19,7 @@ from pneumanip.identification.fit import identify
 from pneumanip.identification.record import read_data
 from pneumanip.scenes import get_scene
 
-EXAMPLES = Path(__file__).parents[1] / "examples"
+EXAMPLES = Path(__file__).parents[2] / "examples"
 SCENES = {"transfer": str(EXAMPLES / "transfer" / "transfer.toml"), "lift": str(EXAMPLES / "lift" / "lift.toml")}
 DETERMINISTIC = {"friction.run_scale_sigma": 0.0, "friction.map_amplitude": 0.0}
 

@@ -18,7 +18,7 @@ from pneumanip.cli import main
 from pneumanip.episode.loop import run
 from pneumanip.scenes import get_scene
 
-EXAMPLE = Path(__file__).parents[1] / "examples" / "transfer" / "transfer.toml"
+EXAMPLE = Path(__file__).parents[2] / "examples" / "transfer" / "transfer.toml"
 
 
 def test_the_files_drive_is_the_one_written_by_hand_and_its_actuator_a_motor():

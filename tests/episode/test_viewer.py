@@ -30,7 +30,7 @@ from pneumanip.episode.live import FRAME_HZ, LiveViewer
 from pneumanip.episode.loop import run
 from pneumanip.scenes import get_scene
 
-ROOT = Path(__file__).parents[1]
+ROOT = Path(__file__).parents[2]
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -354,7 +354,7 @@ def test_cli_viewer_run_prints_the_same_metrics_as_without_it(display):
         out, err = p.communicate(timeout=300)
     assert p.returncode == 0, err
     seen = json.loads(out)
-    plain = run(get_scene("gantry"), duration_s=0.5).summary()  # the command's JSON is this (tests/test_cli.py)
+    plain = run(get_scene("gantry"), duration_s=0.5).summary()  # the command's JSON is this (tests/cli/test_cli.py)
     for key in ("duration_s", "steps", "air_consumption_nl", "axes", "warnings"):
         assert seen[key] == plain[key], key
     assert "stopped_early" not in seen

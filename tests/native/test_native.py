@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).parents[1]
+ROOT = Path(__file__).parents[2]
 
 # a run of each controller whose run path is compiled ahead; prints its end state's bits and what loaded
 _RUN = """

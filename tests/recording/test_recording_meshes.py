@@ -25,7 +25,7 @@ OBJ_VERTICES = np.array([[0, 0, 0], [4, 0, 0], [0, 2, 0], [0, 0, 1]], float)  # 
 OBJ_FACES = [(1, 3, 2), (1, 2, 4), (1, 4, 3), (2, 3, 4)]  # 1-based, outward
 SCALE = np.array([0.1, 0.2, 0.3])
 GEOM_POS = np.array([-0.2, -0.04, -0.03])
-ROOT = Path(__file__).parents[1]
+ROOT = Path(__file__).parents[2]
 
 XML = """<mujoco model="meshcart">
   <compiler angle="radian" meshdir="."/>

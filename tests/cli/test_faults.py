@@ -10,8 +10,8 @@ import pytest
 
 from pneumanip.cli import main
 
-EXAMPLE = Path(__file__).parents[1] / "examples" / "transfer"
-ROOT = Path(__file__).parents[1]
+EXAMPLE = Path(__file__).parents[2] / "examples" / "transfer"
+ROOT = Path(__file__).parents[2]
 
 
 def _scene(tmp_path, text: str = "", *, replace: tuple[str, str] | None = None) -> Path:

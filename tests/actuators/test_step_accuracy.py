@@ -1,6 +1,6 @@
 """Step accuracy: the layer at MuJoCo's 1 ms step against the converged solution of the same axis.
 
-Oracle: tests/reversing_move.py's solve_ivp integration of the gantry's X axis written out by hand
+Oracle: tests/oracles/reversing_move.py's solve_ivp integration of the gantry's X axis written out by hand
 (chambers, valve with dither and play, lines' delays, Stribeck friction as a hybrid system), which
 the simulator converges to as the step shrinks (checked here at 1e-5 s); and, for the chamber
 scheme alone, solve_ivp on a fixed volume.
@@ -10,7 +10,7 @@ import itertools
 
 import numpy as np
 import pytest
-from reversing_move import errors, oracle, reversing_drive, simulate
+from oracles.reversing_move import errors, oracle, reversing_drive, simulate
 from scipy.integrate import solve_ivp
 
 from pneumanip.actuators import _kernel as K

@@ -17,7 +17,7 @@ import pytest
 
 from pneumanip.cli import main
 
-EXAMPLES = Path(__file__).parents[1] / "examples"
+EXAMPLES = Path(__file__).parents[2] / "examples"
 LIFT = EXAMPLES / "lift" / "lift.toml"
 ARM = EXAMPLES / "arm" / "arm.toml"
 P_ATM = 101325.0

@@ -2,8 +2,8 @@
 
 Oracles: the valve's own current map and DAC (``ProportionalValve.current_for_opening``, ``.code``), the
 drive's chamber volumes (``FlowLaw.volumes``, ``PneumaticDrive.chamber_volumes``), and the integral action's
-rule as ArmLQRParams documents it (closed-form cases). The whole law's runs: tests/test_tsiclon.py (metrics)
-and tests/test_periods.py (compiled periods against the Python loop).
+rule as ArmLQRParams documents it (closed-form cases). The whole law's runs: tests/scenes/test_tsiclon.py (metrics)
+and tests/sim/test_periods.py (compiled periods against the Python loop).
 """
 
 import math
