@@ -1,4 +1,4 @@
-"""How a benchmark's results were made, and writing them: every results file says so (the brief's rule)."""
+"""How a benchmark's results were made, and writing them: every results file says how it was made."""
 
 import importlib.util
 import json

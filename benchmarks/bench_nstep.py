@@ -9,7 +9,7 @@ on the single-axis bench model, us per step:
 
 * bare MuJoCo, a Python loop of ``mujoco.mj_step``;
 * bare MuJoCo, a compiled loop of ``mj_step`` (ctypes): the floor of any coupling;
-* the layer in a Python loop (``layer.step`` then ``mujoco.mj_step``, the path before);
+* the layer in a Python loop (``layer.step`` then ``mujoco.mj_step``, each step a Python call);
 * the layer as ``Simulation.step`` runs it (the compiled loop);
 
 and checks the two layer paths' trajectories are bit for bit equal.
@@ -43,7 +43,7 @@ def bare_loop(nstep, m, d):
 
 
 def python_step(sim: Simulation, nstep: int) -> None:
-    """The path before: a Python loop of the layer's step and the mj_step binding."""
+    """A Python loop of the layer's step and the mj_step binding."""
     m, d, L = sim.model, sim.data, sim.layer
     for _ in range(nstep):
         L.step(d.time, sim.qpos, sim.qvel, sim.ctrl, sim.fdof, sim.ften)

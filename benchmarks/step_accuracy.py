@@ -9,9 +9,9 @@ simulator itself at 2e-5 and 1e-5 s is shown against it (the converged solution 
 largest over a 1 ms grid, position in mm and pressure (either chamber) in kPa, with the dry friction
 and without it (viscous friction kept): the friction-free move isolates the chambers and coupling.
 
-1. per step: the scheme of before (``scheme=0``, the old layer: same positions bit for bit) and of now;
-2. the budget at 1 ms: each correction of :mod:`pneumanip.actuators.layer` alone on the old scheme,
-   and each left out of the new one; and the new one with the mean force over the step (what a
+1. per step: the first-order step (``scheme=0``, every correction off) and the step (``SCHEME_ALL``);
+2. the budget at 1 ms: each correction of :mod:`pneumanip.actuators.layer` alone on the first-order
+   step, and each left out of the step; and the step with the mean force over the step (what a
    predictor-corrector of the chamber states would apply) instead of the force at the step's start.
 
     .venv/bin/python benchmarks/step_accuracy.py [--json]
@@ -40,14 +40,14 @@ def measure() -> dict:
         ref = oracle(drive)
         res = {"travel_mm": float(np.ptp(ref[:, 1]) * 1e3)}
         res["converged"] = {f"{dt * 1e3:g} ms": errors(simulate(dt, drive), ref) for dt in (2e-5, 1e-5)}
-        res["before"] = {f"{dt * 1e3:g} ms": errors(simulate(dt, drive, scheme=0), ref) for dt in STEPS}
-        res["after"] = {f"{dt * 1e3:g} ms": errors(simulate(dt, drive), ref) for dt in STEPS}
+        res["first order"] = {f"{dt * 1e3:g} ms": errors(simulate(dt, drive, scheme=0), ref) for dt in STEPS}
+        res["second order"] = {f"{dt * 1e3:g} ms": errors(simulate(dt, drive), ref) for dt in STEPS}
         dt = STEPS[0]
-        res["alone on before, 1 ms"] = {c: errors(simulate(dt, drive, scheme=getattr(K, c)), ref)
+        res["alone on first order, 1 ms"] = {c: errors(simulate(dt, drive, scheme=getattr(K, c)), ref)
                                         for c in CORRECTIONS}
-        res["left out of after, 1 ms"] = {c: errors(simulate(dt, drive, scheme=K.SCHEME_ALL & ~getattr(K, c)),
+        res["left out of second order, 1 ms"] = {c: errors(simulate(dt, drive, scheme=K.SCHEME_ALL & ~getattr(K, c)),
                                                     ref) for c in CORRECTIONS}
-        res["left out of after, 1 ms"]["(mean force instead)"] = errors(
+        res["left out of second order, 1 ms"]["(mean force instead)"] = errors(
             simulate(dt, drive, scheme=K.SCHEME_ALL | K.MEAN_FORCE), ref)
         out[name] = res
     return out
@@ -63,14 +63,14 @@ def main():
             print(f"{name} (travel {res['travel_mm']:.0f} mm): max |dx| mm / max |dp| kPa against solve_ivp")
             print("  the simulator converged: " + ", ".join(f"{k} {ex:.1e} mm / {ep:.1e} kPa"
                                                          for k, (ex, ep) in res["converged"].items()))
-            print(f"  {'step':>8s} {'before':>18s} {'after':>18s}")
-            for k in res["before"]:
-                (bx, bp), (ax, ap_) = res["before"][k], res["after"][k]
+            print(f"  {'step':>8s} {'first order':>18s} {'second order':>18s}")
+            for k in res["first order"]:
+                (bx, bp), (ax, ap_) = res["first order"][k], res["second order"][k]
                 print(f"  {k:>8s} {bx:8.4f} / {bp:7.3f} {ax:8.4f} / {ap_:7.3f}")
-            print(f"  budget at 1 ms: {'correction':>22s} {'alone on before':>18s} {'left out of after':>18s}")
+            print(f"  budget at 1 ms: {'correction':>22s} {'alone, 1st order':>18s} {'left out, 2nd':>18s}")
             for c in (*CORRECTIONS, "(mean force instead)"):
-                alone = res["alone on before, 1 ms"].get(c)
-                left = res["left out of after, 1 ms"][c]
+                alone = res["alone on first order, 1 ms"].get(c)
+                left = res["left out of second order, 1 ms"][c]
                 cell = f"{alone[0]:8.4f} / {alone[1]:7.3f}" if alone else f"{'-':>18s}"
                 print(f"  {'':>15s} {c:>22s} {cell} {left[0]:8.4f} / {left[1]:7.3f}")
     print(json.dumps(out))
