@@ -42,9 +42,10 @@ class OutputError(PneumanipError, OSError):
 
 
 def quote(text: str, n: int = 40) -> str:
-    """``repr`` of ``text`` cut to ``n`` characters (``...`` after it where cut): a field of a user's file
-    quoted in a message, never more of it."""
-    return repr(text[:n]) + ("..." if len(text) > n else "")
+    """``repr`` of ``text``, a field of a user's file quoted in a message; one longer than ``n`` characters is
+    described by its length (``<81 characters>``), none of it shown: a line of a file that is not CSV (a
+    password file's) is one whole field."""
+    return repr(text) if len(text) <= n else f"<{len(text)} characters>"
 
 
 def short_repr(value, limit: int = 80) -> str:

@@ -77,43 +77,58 @@ def test_a_run_reads_a_commands_file_no_further_than_its_duration(tmp_path, caps
     _one_line(capsys.readouterr().err, r"--commands .*: larger than 16 MiB")
 
 
-# --- 2. a message quotes at most the offending field, cut ------------------------------------------------
+@pytest.mark.parametrize("command", [["sweep", "gantry", "--n", "2"], ["sensitivity", "gantry"]])
+def test_a_sweep_and_a_sensitivity_analysis_read_a_commands_file_no_further_than_their_runs(tmp_path, capsys,
+                                                                                           command):
+    path = tmp_path / "c.csv"
+    path.write_text("t_s,x\n0,2048\n0.02,2100\n1,2048\n1.5,not a number\n")  # the last row is past the runs' end
+    argv = [*command, "--controller", "replay", "--set", f"replay.commands={path}", "--no-progress", "--json"]
+    assert main([*argv, "--duration", "0.05"]) == 0, capsys.readouterr().err
+    capsys.readouterr()
+    assert main([*argv, "--duration", "2"]) == 2  # a run that long reads the row
+    _one_line(capsys.readouterr().err, r"line 5, column 'x': 'not a number' is not a number")
+
+
+# --- 2. a message quotes at most the offending field, and a long one by its length ---------------------------
 
 SECRET = "root:$6$abcdefghijklmnopqrstuvwxyz0123456789ABCDEFGHIJKLMNOP:19000:0:99999:7:::"
 
 
-@pytest.mark.parametrize("flag", ["--commands", "--data"])
-def test_a_file_that_is_not_csv_is_not_quoted_whole(tmp_path, capsys, flag):
+@pytest.mark.parametrize("command", [["run", "gantry", "--no-progress", "--commands"],
+                                     ["run", "gantry", "--no-progress", "--controller", "replay", "--set",
+                                      "replay.commands="],
+                                     ["identify", "gantry", "--data"]])
+def test_a_password_file_given_as_a_csv_shows_none_of_its_hash(tmp_path, capsys, command):
     path = tmp_path / "shadow"
     path.write_text(SECRET + "\ndaemon:*:19000:0:99999:7:::\n")
-    command = ["run", "gantry", "--no-progress"] if flag == "--commands" else ["identify", "gantry"]
-    assert main([*command, flag, str(path)]) == 2
+    argv = [*command[:-1], command[-1] + str(path)] if command[-1].endswith("=") else [*command, str(path)]
+    assert main(argv) == 2
     err = capsys.readouterr().err
-    assert SECRET not in err and "NOP" not in err and "daemon" not in err, err
-    assert len(err.strip().splitlines()) == 1
+    _one_line(err, rf"got <{len(SECRET)} characters>|no column 't_s' for axis 'x'$")
+    assert "$6$" not in err and "abcdef" not in err and "daemon" not in err, err
 
 
-def test_a_long_value_is_quoted_cut(tmp_path, capsys):
+def test_a_long_value_is_described_by_its_length(tmp_path, capsys):
     path = tmp_path / "c.csv"
     path.write_text(f"t_s,x\n0,{'9' * 30}{SECRET}\n")
     assert main(["run", "gantry", "--commands", str(path), "--no-progress"]) == 2
     err = capsys.readouterr().err
-    _one_line(err, r"line 2, column 'x': '9{30}root:\$6\$ab'\.\.\. is not a number")
-    assert "NOP" not in err
+    _one_line(err, rf"line 2, column .x.: <{30 + len(SECRET)} characters> is not a number")
+    assert "abcdef" not in err
 
 
-def test_a_long_key_of_a_scene_or_parameter_file_is_quoted_cut(tmp_path, capsys):
+def test_a_long_key_of_a_scene_or_parameter_file_is_described_by_its_length(tmp_path, capsys):
     scene = tmp_path / "s.toml"
     scene.write_text(f'"{SECRET}" = 1\n')
     assert main(["scenes", "--describe", str(scene)]) == 2
     err = capsys.readouterr().err
-    _one_line(err, r"s.toml: unknown key 'root:\$6\$abcdefghijklmnopqrstuvwxyz012345'\.\.\. \(allowed: name")
+    _one_line(err, rf"s.toml: unknown key <{len(SECRET)} characters> \(allowed: name")
     params = tmp_path / "p.json"
     params.write_text(f'{{"{SECRET}": 1}}')
     assert main(["run", "gantry", "--params", str(params), "--no-progress"]) == 2
     err = capsys.readouterr().err
-    _one_line(err, r"unknown parameter 'root:\$6\$.*'\.\.\.$")
-    assert "NOP:19000" not in err
+    _one_line(err, rf"unknown parameter <{len(SECRET)} characters>$")
+    assert "abcdef" not in err
 
 
 # --- 4. encodings -------------------------------------------------------------------------------------

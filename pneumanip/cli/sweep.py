@@ -46,7 +46,8 @@ def cmd_sweep(args) -> int:
         vary[path] = sw.Distribution.parse(text, what=f"--vary {path}", dimension=field_dimension(path))
     if not args.vary:
         vary = {p: sw.Distribution.parse(d, dimension=field_dimension(p)) for p, d in scene.variations.items()}
-    scene.check_controller(args.controller)
+    if scene.check_controller(args.controller) == "replay":  # its commands file read no further than the runs
+        overrides.setdefault("replay.until_s", duration or scene.duration_s)
     runs = sw.plan(scene, args.n, vary, args.seed, overrides, controller=args.controller)
     if args.resume and not args.out:
         raise ConfigError("--resume needs --out (the file of finished runs)")

@@ -268,6 +268,8 @@ def run(
     duration_s = check_duration(scene.duration_s if duration_s is None else float(duration_s))
     controller = scene.check_controller(controller)
     cfg = set_paths(config if config is not None else scene.tree(), overrides or {})
+    if controller == "replay" and not cfg["replay"].until_s:  # the commands file read no further than the run
+        cfg = set_paths(cfg, {"replay.until_s": duration_s})
     configs = scene.per_sim_configs(cfg, vary, nsim)
     s0, r0 = scene.default_task()
     starts = {**s0, **(starts or {})}
