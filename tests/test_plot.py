@@ -167,6 +167,33 @@ def test_bad_input_is_one_line_and_exit_2_and_nothing_written(run_files, tmp_pat
         assert set(tmp_path.rglob("*")) == before, args  # no picture, no directory
 
 
+@pytest.mark.parametrize(("keep", "rc", "line"), [
+    (0.02, 2, r"^pneumanip: error: plot .*cut.rrd: not a pneumanip recording \(.*\)$"),
+    (0.6, 0, r"^pneumanip: warning: plot .*cut.rrd: the recording has no footer \(cut short, or still being "
+             r"written\): drawn up to its last complete chunk$"),
+])
+def test_a_recording_cut_short_is_said_in_one_line(run_files, tmp_path, keep, rc, line):
+    """The first bytes of a whole recording: too few to hold the run's properties (refused), or most of it
+    (drawn); in a process of its own, where rerun's log lines would reach stderr."""
+    import os
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    data = run_files[0].read_bytes()
+    cut = tmp_path / "cut.rrd"
+    cut.write_bytes(data[:int(len(data) * keep)])
+    env = {k: v for k, v in os.environ.items() if k != "RUST_LOG"}
+    env["PYTHONPATH"] = str(Path(__file__).parents[1])
+    r = subprocess.run([sys.executable, "-m", "pneumanip", "plot", str(cut), "-o", str(tmp_path / "cut.png")],
+                       capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == rc, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and re.search(line, lines[0]), r.stderr
+    assert (tmp_path / "cut.png").exists() == (rc == 0)
+
+
 def test_without_matplotlib_one_line_says_how_to_install_it(run_files, tmp_path, capsys, monkeypatch):
     real = builtins.__import__
 

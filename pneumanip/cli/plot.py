@@ -13,9 +13,12 @@ def add_parser(sub) -> None:
 
 
 def cmd_plot(args) -> int:
+    import os
     from pathlib import Path
 
     from pneumanip.plots import plot, require_matplotlib
+
+    os.environ.setdefault("RUST_LOG", "off")  # rerun's own log lines on a cut-short recording would follow our one
 
     require_matplotlib()
     out = args.out or str(Path(args.input).with_suffix(".png"))

@@ -64,7 +64,25 @@ def _pick(axis: str | None, names: list[str], scene: str | None, source) -> str:
 
 
 def read_step_rrd(path, axis: str | None = None) -> Step:
-    """The step response of ``axis`` (default: the scene's main axis) from a pneumanip recording."""
+    """The step response of ``axis`` (default: the scene's main axis) from a pneumanip recording; one without its
+    footer (a killed run's, or one still being written) up to its last complete chunk, said in one line where
+    rerun would say it in three."""
+    import sys
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        step = _read_step_rrd(path, axis)
+    for w in caught:
+        if "no footer" not in str(w.message):
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+    if any("no footer" in str(w.message) for w in caught):
+        print(f"pneumanip: warning: plot {path}: the recording has no footer (cut short, or still being written): "
+              "drawn up to its last complete chunk", file=sys.stderr)
+    return step
+
+
+def _read_step_rrd(path, axis: str | None) -> Step:
     from pneumanip.recording import read_entity_paths, read_properties, read_scalars
 
     try:
