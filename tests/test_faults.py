@@ -121,6 +121,21 @@ def test_two_outputs_naming_one_file_are_refused_before_the_run(tmp_path, trace,
     assert not (tmp_path / "X").exists()
 
 
+@pytest.mark.parametrize("trace", ["/dev/stdout", "out.txt"])
+@pytest.mark.parametrize("flag", ["--json", "--no-progress"])
+def test_an_output_onto_the_standard_output_is_refused_before_the_run(tmp_path, trace, flag):
+    """``--trace /dev/stdout --json > out.txt``: the trace and the results would mix in one file."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    with open(tmp_path / "out.txt", "w") as out:
+        r = subprocess.run([sys.executable, "-m", "pneumanip", "run", "gantry", "--duration", "0.01", flag,
+                            "--trace", trace], stdout=out, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path,
+                           timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr == (f"pneumanip: error: --trace {trace} is the standard output, where the command prints its "
+                        "results: the two would mix (allowed: a file of its own)\n")
+    assert (tmp_path / "out.txt").read_text() == ""
+
+
 @pytest.mark.parametrize("argv", [["run", "gantry", "--rrd", "a.rrd", "--rrd", "b.rrd"],
                                   ["run", "gantry", "--trace", "a.csv", "--trace", "b.csv"],
                                   ["plot", "t.csv", "-o", "a.png", "--out", "b.png"]])

@@ -71,16 +71,29 @@ class OutputFile(argparse.Action):
 def check_distinct(outputs: dict[str, str | None], inputs: dict[str, str | None] | None = None) -> None:
     """Refuse two output options (option -> path; None: not given) that name one file, however written
     (``X`` and ``./X``, a symbolic link): the later would overwrite the earlier; nor an output that names one
-    of the ``inputs`` (option -> path), which it would overwrite."""
+    of the ``inputs`` (option -> path), which it would overwrite; nor an output that is the standard output
+    (``/dev/stdout``, or the file it is redirected to), where the command prints its results."""
     seen: dict[str, str] = {os.path.realpath(path): f"{what} {path}" for what, path in (inputs or {}).items() if path}
     for what, path in outputs.items():
         if not path or path == os.devnull:
             continue
+        if _is_stdout(path):
+            raise ConfigError(f"{what} {path} is the standard output, where the command prints its results: the two "
+                              "would mix (allowed: a file of its own)")
         key = os.path.realpath(path)
         if key in seen:
             raise ConfigError(f"{seen[key]} and {what} {path} name one file ({key}): one would overwrite the "
                               "other (allowed: a file of its own for each output)")
         seen[key] = f"{what} {path}"
+
+
+def _is_stdout(path: str) -> bool:
+    """Whether ``path`` is the file the standard output writes to."""
+    try:
+        out, st = os.fstat(1), os.stat(path)
+    except (OSError, ValueError):
+        return False  # no standard output, or no such file yet
+    return (out.st_dev, out.st_ino) == (st.st_dev, st.st_ino)
 
 
 class NamedOutput:
