@@ -89,6 +89,46 @@ def test_every_number_of_a_scene_file_is_checked_as_set_checks_it(tmp_path, caps
     assert re.search(message, err) and len(err.strip().splitlines()) == 1, err
 
 
+def _with_model_timestep(folder, timestep: str, text: str = "") -> Path:
+    """:func:`_scene` in ``folder``, its MJCF stepping at ``timestep`` (s)."""
+    folder.mkdir(exist_ok=True)
+    path = _scene(folder, text)
+    xml = path.parent / "transfer.xml"
+    assert '<option timestep="0.001"/>' in xml.read_text()
+    xml.write_text(xml.read_text().replace('<option timestep="0.001"/>', f'<option timestep="{timestep}"/>'))
+    return path
+
+
+def test_a_model_stepping_at_10_ms_is_warned_and_stepped_at_the_control_period(tmp_path):
+    """A published model's 10 ms step: one warning, and the run the same, bit for bit, as the file setting
+    timestep_s = "1ms" on it."""
+    import json
+
+    coarse = _with_model_timestep(tmp_path / "a", "0.01")
+    stated = _with_model_timestep(tmp_path / "b", "0.01", 'timestep_s = "1ms"')
+    r = _cli("run", coarse, "--duration", "0.2", "--no-progress", "--json")
+    assert r.returncode == 0, r.stderr
+    warnings = [line for line in r.stderr.splitlines() if "steps MuJoCo" in line]
+    assert warnings == ["pneumanip: warning: transfer.xml steps MuJoCo at 10 ms, too coarse for chamber dynamics and "
+                        "the 1 ms control period: stepped at 1 ms (timestep_s in scene.toml sets another)"], r.stderr
+    s = _cli("run", stated, "--duration", "0.2", "--no-progress", "--json")
+    assert s.returncode == 0 and "steps MuJoCo" not in s.stderr, s.stderr
+    assert json.loads(r.stdout)["axes"] == json.loads(s.stdout)["axes"]
+
+
+@pytest.mark.parametrize(("timestep", "text", "message"), [
+    ("0.001", 'timestep_s = "10ms"', r"scene.toml: timestep_s must divide the control period \(0.001 s\) into whole "
+                                     r"steps, .* got 0.01$"),
+    ("0.0003", "", r"scene.toml: the model's timestep \(MJCF <option timestep>; timestep_s replaces it\) must "
+                   r"divide the control period \(0.001 s\) into whole steps, .* got 0.0003$"),
+])
+def test_a_timestep_that_cannot_run_is_one_line_naming_where_it_was_set(tmp_path, capsys, timestep, text, message):
+    path = _with_model_timestep(tmp_path, timestep, text)
+    assert main(["run", str(path), "--no-progress"]) == 2
+    lines = [line for line in capsys.readouterr().err.strip().splitlines() if "note: actuator" not in line]
+    assert len(lines) == 1 and re.search(message, lines[0]), lines
+
+
 @pytest.mark.parametrize("name", ["a,b", "a=b", "a.b", "a\\tb", ""])
 def test_an_axis_name_a_trace_or_a_path_cannot_carry_is_refused_at_load(tmp_path, capsys, name):
     path = _scene(tmp_path, replace=("[axes.slide]\njoint", f'[axes."{name}"]\njoint'))

@@ -4,6 +4,8 @@
 overrides, then each simulation's varied values, all through :func:`~pneumanip.params.config.set_paths`),
 the simulation and the controllers from them, steps, calls the controllers every control
 period, records the axes' trajectories and reports :mod:`~pneumanip.episode.metrics` per axis.
+
+It is over 400 lines because :func:`run`'s set-up, loop and outputs and the episode they share sit together.
 """
 
 import contextlib
@@ -267,9 +269,8 @@ def run(
             raise ConfigError(f"run(): bands[{name!r}] must be a positive number, got {b!r}")
     duration_s = check_duration(scene.duration_s if duration_s is None else float(duration_s))
     controller = scene.check_controller(controller)
-    cfg = set_paths(config if config is not None else scene.tree(), overrides or {})
-    if controller == "replay" and not cfg["replay"].until_s:  # the commands file read no further than the run
-        cfg = set_paths(cfg, {"replay.until_s": duration_s})
+    reach = {"replay.until_s": duration_s} if controller == "replay" else {}  # its file read no further than the run
+    cfg = set_paths(config if config is not None else scene.tree(), {**reach, **(overrides or {})})
     configs = scene.per_sim_configs(cfg, vary, nsim)
     s0, r0 = scene.default_task()
     starts = {**s0, **(starts or {})}

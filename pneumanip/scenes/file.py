@@ -38,13 +38,13 @@ the conversion is reported once; the user's file is never changed.
 """
 
 import math
-import sys
 import tomllib
 from pathlib import Path
 
 import mujoco
 
 from pneumanip import mjcf
+from pneumanip._files import warn_once
 from pneumanip.actuators.cylinders import Cylinder
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.sensors import Encoder, PressureSensor
@@ -61,10 +61,6 @@ VALVES = {"proportional": ProportionalValve, "on-off": OnOffValve, "on-off-2": l
 TOP = ("name", "description", "model", "without", "timestep_s", "drives", "axes", "task", "set")
 AXIS_KEYS = ("joint", "drive", "range", "band", "encoder", "pressure_sensor")
 TASK_KEYS = ("start", "target", "controller", "duration_s")
-COARSE_STEP_S = 2e-3
-"""A timestep above this is too coarse for chamber dynamics (warned): the pneumatic spring of a
-small cylinder reaches tens of hertz and the lines' transport delay is a few milliseconds."""
-_reported: set = set()
 
 
 def _flat(d: dict, prefix: str = "") -> dict:
@@ -190,11 +186,16 @@ class FileScene(Scene):
         self._file_timestep = _num(doc["timestep_s"], "timestep_s", "time") if "timestep_s" in doc else None
         m = self.model(self.default_config())
         self.keyframe = "home" if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home") >= 0 else None
-        dt = self._file_timestep or float(m.opt.timestep)
-        if dt > COARSE_STEP_S and (self.name, "dt") not in _reported:
-            _reported.add((self.name, "dt"))
-            print(f"pneumanip: warning: scene {self.name!r} steps MuJoCo at {dt * 1e3:g} ms, coarse for chamber "
-                  f"dynamics; set timestep_s = \"1ms\" in {self.path.name}", file=sys.stderr)
+        dt, period = self._file_timestep or float(m.opt.timestep), self.control_period_s
+        if self._file_timestep is None and dt > period:  # a published model's 10-20 ms: stepped at the period
+            self._file_timestep = period
+            warn_once((self.name, "dt"), f"pneumanip: warning: {self.model_path.name} steps MuJoCo at {dt * 1e3:g} ms, "
+                      f"too coarse for chamber dynamics and the {period * 1e3:g} ms control period: stepped at "
+                      f"{period * 1e3:g} ms (timestep_s in {self.path.name} sets another)")
+        try:
+            self.timestep(self.default_config())  # the file's timestep_s, or the model's, refused before any run
+        except ConfigError as exc:
+            raise ConfigError(f"{self.path}: {exc}") from None
 
     # ------------------------------------------------------------------
     def _load_model(self, doc) -> Path:
@@ -361,10 +362,10 @@ class FileScene(Scene):
                 act.gear[:] = 0.0
                 act.gear[0] = self._gears[d.actuator]
                 changed.append(f"gear {self._gears[d.actuator]:g}")
-            if changed and (self.name, d.actuator) not in _reported:
-                _reported.add((self.name, d.actuator))
-                print(f"pneumanip: note: actuator {d.actuator!r} of {self.model_path.name} converted "
-                      f"({', '.join(changed)}) for drive {d.name!r}; the file is unchanged", file=sys.stderr)
+            if changed:
+                warn_once((self.name, d.actuator), f"pneumanip: note: actuator {d.actuator!r} of "
+                          f"{self.model_path.name} converted ({', '.join(changed)}) for drive {d.name!r}; the file "
+                          "is unchanged")
         try:
             return spec.compile()
         except (ValueError, RecursionError) as exc:
