@@ -1,12 +1,13 @@
 """The user cache of compiled kernels is private: its folders 0700, nothing linked that another user could write.
 
-Oracles: the folders' modes and owners as the file system reports them; a planted object of garbage, with a
-note made to match it, that would crash the process if it were linked; the runs' own bits with and without
-the cache.
+Oracles: the folders' modes and owners as the file system reports them; a planted or damaged object of garbage,
+with a note made to match it, that crashes a process that links it; the runs' own bits with and without the
+cache.
 """
 
 import json
 import os
+import random
 import shutil
 import subprocess
 import sys
@@ -109,6 +110,46 @@ def test_a_cache_of_another_user_is_not_used_and_says_so_once(cache, tmp_path):
     assert got["x"] == first["x"] and got["loaded"] == []  # nothing of theirs was run
     warnings = [line for line in err.splitlines() if "is not this user's own" in line]
     assert len(warnings) == 1 and warnings[0].startswith("pneumanip: warning: the cache "), err[-2000:]
+
+
+GARBAGE = b"\x7fELF" + random.Random(0).randbytes(4096)  # an ELF header and noise: LLVM's linker dies on it
+
+
+def test_the_garbage_crashes_a_process_that_links_it(tmp_path):
+    """The oracle of the test below: linked, the object crashes the process (SIGSEGV, rc -11)."""
+    (tmp_path / "garbage.o").write_bytes(GARBAGE)
+    code = (f"import sys; sys.path.insert(0, {str(ROOT)!r}); from pneumanip._native.objects import _link; "
+            f"_link(open({str(tmp_path / 'garbage.o')!r}, 'rb').read(), 'f', ())")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=120)
+    assert r.returncode < 0, (r.returncode, r.stderr[-2000:])
+
+
+@pytest.mark.slow
+def test_a_damaged_object_of_ones_own_whose_note_was_made_to_match_is_never_linked(cache, tmp_path):
+    """The user's own cache: the servo's compiled update replaced with the garbage above and its note's SHA-256
+    made to match. Its note has no valid stamp: the object is compiled again and replaced, said once, the run's
+    bits the same; the next run loads the new one."""
+    import hashlib
+
+    folder, first = cache
+    copy = tmp_path / "pneumanip"
+    shutil.copytree(folder, copy)
+    obj = next((copy / "native").glob("pneumanip.controllers.servo._update-*.o"))
+    obj.write_bytes(GARBAGE)
+    note = json.loads(obj.with_suffix(".json").read_text())
+    note["sha256"] = hashlib.sha256(GARBAGE).hexdigest()
+    obj.with_suffix(".json").write_text(json.dumps(note))
+    got, err = _run(copy)  # a crash fails here
+    assert got["x"] == first["x"]
+    assert "pneumanip.controllers.servo._update" not in got["loaded"] and got["loaded"]  # the others loaded
+    warnings = [line for line in err.splitlines() if "was not written by this user's pneumanip" in line]
+    assert len(warnings) == 1 and str(obj) in warnings[0], err[-2000:]
+    new = obj.read_bytes()
+    assert new != GARBAGE and hashlib.sha256(new).hexdigest() == json.loads(obj.with_suffix(".json").read_text())[
+        "sha256"]
+    again, err = _run(copy)
+    assert "pneumanip.controllers.servo._update" in again["loaded"] and again["x"] == first["x"]
+    assert "warning" not in err, err[-2000:]
 
 
 def test_a_cache_that_cannot_be_written_is_said_once(tmp_path):

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 from pneumanip._files import warn_once, write_atomic
+from pneumanip._native import stamps
 from pneumanip._native.objects import (
     NativeCall,
     _object_path,
@@ -48,6 +49,8 @@ def save(qualname: str, signature: str, libraries: tuple[str, ...], cfunc, retur
                        f"Python {sys.version.split()[0]}",
             "cpu": " ".join(part for part in _target(False) if part),  # name and features numba compiled for
             "libraries": [Path(lib).name for lib in libraries]}
+    if (mark := stamps.stamp(folder, note["sha256"])) is not None:
+        note["stamp"] = mark  # from numba's own compile in this process: what later processes may link
     # the note first, the object last: a note without its object is never read
     if not (write_atomic(path.with_suffix(".json"), json.dumps(note, indent=1).encode()) and write_atomic(path, obj)):
         warn_once(folder, f"pneumanip: warning: the cache {folder} cannot be written (read-only or full): "

@@ -20,7 +20,8 @@ cache, :data:`SHIPPED` is looked in: the objects a wheel carries, compiled for t
 its platform when it was built (``hatch_build.py``), so a fresh install's first run compiles
 nothing. An object is written to a temporary file and renamed into place, so a killed process
 leaves none half-written; one that does not match the SHA-256 its note records (a damaged file:
-LLVM's linker would crash on it) or does not load is compiled again and replaced.
+LLVM's linker would crash on it) or does not load is compiled again and replaced, and one of the user cache
+is linked only with a stamp this user's pneumanip gave it (:mod:`pneumanip._native.stamps`).
 
 What the object needs at load: the C libraries it calls (``libraries``: MuJoCo's), the C maths
 library (already in the process), the Python C API, and numba's C helpers, which live in two of
@@ -210,16 +211,18 @@ def load(qualname: str, signature: str, libraries: tuple[str, ...], c_signature:
     paths = [] if folder is None else [_object_path(qualname, digest(qualname, signature, libraries, source=source),
                                                     folder)]
     for path in (*paths, _object_path(qualname, digest(qualname, signature, libraries, True, source), SHIPPED)):
-        if (found := _load_object(path, libraries)) is not None:
+        if (found := _load_object(path, libraries, stamped=path.parent != SHIPPED)) is not None:
             note, address = found
             loaded[qualname] = path
             return NativeFunction(qualname, address, _ctype(c_signature or signature), path, note)
     return None
 
 
-def _load_object(path: Path, libraries: tuple[str, ...]) -> tuple[dict, int] | None:
-    """The note and the function's address of the object at ``path``, or None (none, damaged or foreign)."""
+def _load_object(path: Path, libraries: tuple[str, ...], stamped: bool) -> tuple[dict, int] | None:
+    """The note and the function's address of the object at ``path``, or None (none, damaged or foreign).
+    ``stamped``: one of the user cache, linked only with its stamp (:mod:`pneumanip._native.stamps`)."""
     from pneumanip._files import trusted
+    from pneumanip._native import stamps
 
     meta = path.with_suffix(".json")
     if not (path.is_file() and meta.is_file() and trusted(path) and trusted(meta) and trusted(path.parent)):
@@ -229,18 +232,25 @@ def _load_object(path: Path, libraries: tuple[str, ...]) -> tuple[dict, int] | N
         obj = path.read_bytes()
         if hashlib.sha256(obj).hexdigest() != note["sha256"]:
             return None  # LLVM's linker would crash the process on a damaged object, so it never sees one
-        import llvmlite.binding as llvm
-
-        with _lock:
-            engine = _linker()
-            for library in libraries:
-                llvm.load_library_permanently(library)
-            engine.add_object_file(llvm.ObjectFileRef.from_data(obj))
-            engine.finalize_object()
-            address = engine.get_function_address(note["symbol"])
+        if stamped and not stamps.stamped(path, note):
+            return None  # not of this user's pneumanip: its note made to match, or another key's
+        address = _link(obj, note["symbol"], libraries)
     except (OSError, ValueError, KeyError, TypeError, RuntimeError):
         return None  # compiled again (and replaced in the user cache) by the caller
     return (note, address) if address else None
+
+
+def _link(obj: bytes, symbol: str, libraries: tuple[str, ...]) -> int:
+    """The address of ``symbol`` once the object ``obj`` is linked into this process (0 where it is not in it)."""
+    import llvmlite.binding as llvm
+
+    with _lock:
+        engine = _linker()
+        for library in libraries:
+            llvm.load_library_permanently(library)
+        engine.add_object_file(llvm.ObjectFileRef.from_data(obj))
+        engine.finalize_object()
+        return engine.get_function_address(symbol)
 
 
 # A function called from Python with arrays and numbers (a controller's update, ``njit(any_layout=True)``) is
