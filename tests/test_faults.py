@@ -7,44 +7,22 @@ import sys
 from pathlib import Path
 
 import pytest
+from bad_input import ROOT, cli, scene_file
 
 from pneumanip.cli import main
-
-EXAMPLE = Path(__file__).parents[1] / "examples" / "transfer"
-ROOT = Path(__file__).parents[1]
-
-
-def _scene(tmp_path, text: str = "", *, replace: tuple[str, str] | None = None) -> Path:
-    """The transfer example's scene file beside its MJCF in ``tmp_path``, with ``text`` after ``model = ...``
-    and ``replace`` (old, new) applied."""
-    (tmp_path / "transfer.xml").write_text((EXAMPLE / "transfer.xml").read_text())
-    src = (EXAMPLE / "transfer.toml").read_text()
-    src = src.replace('model = "transfer.xml"\n', f'model = "transfer.xml"\n{text}\n')
-    if replace:
-        assert replace[0] in src
-        src = src.replace(*replace)
-    path = tmp_path / "scene.toml"
-    path.write_text(src)
-    return path
-
-
-def _cli(*args, cwd=None) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, "-m", "pneumanip", *map(str, args)], capture_output=True, text=True,
-                          env=env, cwd=cwd, timeout=300)
 
 
 @pytest.mark.parametrize("command", [["scenes", "--describe"], ["run"]])
 def test_without_the_world_body_is_refused_before_mujoco_is_touched(tmp_path, command):
-    path = _scene(tmp_path, 'without = ["world"]')
-    r = _cli(*command, path)
+    path = scene_file(tmp_path, 'without = ["world"]')
+    r = cli(*command, path)
     assert r.returncode == 2, r.stderr
     assert "without cannot leave out the world body 'world'" in r.stderr
     assert "MuJoCo" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
 def test_without_a_name_twice_is_refused(tmp_path, capsys):
-    path = _scene(tmp_path, 'without = ["column", "column"]')
+    path = scene_file(tmp_path, 'without = ["column", "column"]')
     assert main(["scenes", "--describe", str(path)]) == 2
     assert "without names 'column' more than once" in capsys.readouterr().err
 
@@ -83,7 +61,7 @@ def test_a_stroke_set_that_holds_the_move_runs(capsys):
     ('supply_gauge_pa = "6bar"', "supply_gauge_pa = nan", r"drives.slide.supply_gauge_pa must be finite"),
 ])
 def test_every_number_of_a_scene_file_is_checked_as_set_checks_it(tmp_path, capsys, old, new, message):
-    path = _scene(tmp_path, replace=(old, new))
+    path = scene_file(tmp_path, replace=(old, new))
     assert main(["run", str(path), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert re.search(message, err) and len(err.strip().splitlines()) == 1, err
@@ -92,7 +70,7 @@ def test_every_number_of_a_scene_file_is_checked_as_set_checks_it(tmp_path, caps
 def _with_model_timestep(folder, timestep: str, text: str = "") -> Path:
     """:func:`_scene` in ``folder``, its MJCF stepping at ``timestep`` (s)."""
     folder.mkdir(exist_ok=True)
-    path = _scene(folder, text)
+    path = scene_file(folder, text)
     xml = path.parent / "transfer.xml"
     assert '<option timestep="0.001"/>' in xml.read_text()
     xml.write_text(xml.read_text().replace('<option timestep="0.001"/>', f'<option timestep="{timestep}"/>'))
@@ -106,12 +84,12 @@ def test_a_model_stepping_at_10_ms_is_warned_and_stepped_at_the_control_period(t
 
     coarse = _with_model_timestep(tmp_path / "a", "0.01")
     stated = _with_model_timestep(tmp_path / "b", "0.01", 'timestep_s = "1ms"')
-    r = _cli("run", coarse, "--duration", "0.2", "--no-progress", "--json")
+    r = cli("run", coarse, "--duration", "0.2", "--no-progress", "--json")
     assert r.returncode == 0, r.stderr
     warnings = [line for line in r.stderr.splitlines() if "steps MuJoCo" in line]
     assert warnings == ["pneumanip: warning: transfer.xml steps MuJoCo at 10 ms, too coarse for chamber dynamics and "
                         "the 1 ms control period: stepped at 1 ms (timestep_s in scene.toml sets another)"], r.stderr
-    s = _cli("run", stated, "--duration", "0.2", "--no-progress", "--json")
+    s = cli("run", stated, "--duration", "0.2", "--no-progress", "--json")
     assert s.returncode == 0 and "steps MuJoCo" not in s.stderr, s.stderr
     assert json.loads(r.stdout)["axes"] == json.loads(s.stdout)["axes"]
 
@@ -131,14 +109,14 @@ def test_a_timestep_that_cannot_run_is_one_line_naming_where_it_was_set(tmp_path
 
 @pytest.mark.parametrize("name", ["a,b", "a=b", "a.b", "a\\tb", ""])
 def test_an_axis_name_a_trace_or_a_path_cannot_carry_is_refused_at_load(tmp_path, capsys, name):
-    path = _scene(tmp_path, replace=("[axes.slide]\njoint", f'[axes."{name}"]\njoint'))
+    path = scene_file(tmp_path, replace=("[axes.slide]\njoint", f'[axes."{name}"]\njoint'))
     assert main(["run", str(path), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert "axis name" in err and "is not allowed (allowed: a non-empty name without ',', '=', '.' or control" in err
 
 
 def test_a_drive_name_with_a_dot_gets_the_name_check_not_an_unknown_parameter(tmp_path, capsys):
-    path = _scene(tmp_path, replace=("[drives.slide]", '[drives."d.x"]'))
+    path = scene_file(tmp_path, replace=("[drives.slide]", '[drives."d.x"]'))
     assert main(["scenes", "--describe", str(path)]) == 2
     err = capsys.readouterr().err
     assert "[drives.d.x]: drive name 'd.x' is not allowed" in err and "unknown parameter" not in err, err
@@ -155,7 +133,7 @@ def test_plot_refuses_a_trace_whose_header_and_rows_differ_in_width(tmp_path, ca
 @pytest.mark.parametrize(("trace", "rrd"), [("X", "X"), ("./X", "X"), ("X", "sub/../X")])
 def test_two_outputs_naming_one_file_are_refused_before_the_run(tmp_path, trace, rrd):
     (tmp_path / "sub").mkdir()
-    r = _cli("run", "gantry", "--duration", "0.01", "--no-progress", "--trace", trace, "--rrd", rrd, cwd=tmp_path)
+    r = cli("run", "gantry", "--duration", "0.01", "--no-progress", "--trace", trace, "--rrd", rrd, cwd=tmp_path)
     assert r.returncode == 2, r.stderr
     assert f"--rrd {rrd} and --trace {trace} name one file" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "X").exists()

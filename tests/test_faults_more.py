@@ -1,60 +1,19 @@
 """Bad input a second fault pass found: each is refused before the run with one line naming the parameter,
 the value and what is allowed, exit 2."""
 
-import os
-import re
-import resource
-import subprocess
-import sys
-from pathlib import Path
-
 import pytest
+from bad_input import cli, one_line, scene_file
 
 from pneumanip.cli import main
-
-ROOT = Path(__file__).parents[1]
-EXAMPLE = ROOT / "examples" / "transfer"
-GIB = 1 << 30
-
-
-def _limited():
-    resource.setrlimit(resource.RLIMIT_AS, (2 * GIB, 2 * GIB))
-
-
-def _cli(*args, cwd=None, timeout=120) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, "-m", "pneumanip", *map(str, args)], capture_output=True, text=True,
-                          env=env, cwd=cwd, timeout=timeout, preexec_fn=_limited)
-
-
-def _one_line(err: str, pattern: str) -> None:
-    """``err`` is one line matching ``pattern``, besides a scene file's note on an actuator converted."""
-    lines = [line for line in err.strip().splitlines() if not line.startswith("pneumanip: note: actuator")]
-    assert len(lines) == 1 and re.search(pattern, lines[0]), err
-
-
-def _scene(tmp_path, text: str = "", *, replace: tuple[str, str] | None = None) -> Path:
-    """The transfer example's scene file beside its MJCF in ``tmp_path``, with ``text`` after ``model = ...``
-    and ``replace`` (old, new) applied."""
-    (tmp_path / "transfer.xml").write_text((EXAMPLE / "transfer.xml").read_text())
-    src = (EXAMPLE / "transfer.toml").read_text()
-    src = src.replace('model = "transfer.xml"\n', f'model = "transfer.xml"\n{text}\n')
-    if replace:
-        assert replace[0] in src, replace[0]
-        src = src.replace(*replace)
-    path = tmp_path / "scene.toml"
-    path.write_text(src)
-    return path
-
 
 # --- 1. a commands or data file is read as a bounded stream ---------------------------------------------
 
 @pytest.mark.parametrize("command", [["run", "gantry", "--commands", "/dev/zero"],
                                      ["identify", "gantry", "--data", "/dev/zero"]])
 def test_an_endless_file_is_refused_at_the_size_limit_within_the_memory_limit(command):
-    r = _cli(*command, "--no-progress" if command[0] == "run" else "--json", timeout=60)
+    r = cli(*command, "--no-progress" if command[0] == "run" else "--json", timeout=60, memory_gib=2)
     assert r.returncode == 2, r.stderr
-    _one_line(r.stderr, r"/dev/zero: larger than 16 MiB")
+    one_line(r.stderr, r"/dev/zero: larger than 16 MiB")
 
 
 def test_a_large_commands_file_is_refused_without_reading_it_whole(tmp_path, capsys):
@@ -63,7 +22,7 @@ def test_a_large_commands_file_is_refused_without_reading_it_whole(tmp_path, cap
         f.write("t_s,x\n")
         f.write("".join(f"{i * 1e-6:.6f},2048\n" for i in range(1_600_000)))  # 1.6 s of rows, 24 MB
     assert main(["run", "gantry", "--commands", str(path), "--no-progress"]) == 2
-    _one_line(capsys.readouterr().err, r"--commands .*: larger than 16 MiB")
+    one_line(capsys.readouterr().err, r"--commands .*: larger than 16 MiB")
 
 
 def test_a_run_reads_a_commands_file_no_further_than_its_duration(tmp_path, capsys):
@@ -74,7 +33,7 @@ def test_a_run_reads_a_commands_file_no_further_than_its_duration(tmp_path, caps
     assert main(["run", "gantry", "--commands", str(path), "--duration", "0.05", "--no-progress", "--json"]) == 0
     capsys.readouterr()
     assert main(["run", "gantry", "--commands", str(path), "--duration", "2", "--no-progress"]) == 2
-    _one_line(capsys.readouterr().err, r"--commands .*: larger than 16 MiB")
+    one_line(capsys.readouterr().err, r"--commands .*: larger than 16 MiB")
 
 
 @pytest.mark.parametrize("command", [["sweep", "gantry", "--n", "2"], ["sensitivity", "gantry"]])
@@ -86,7 +45,7 @@ def test_a_sweep_and_a_sensitivity_analysis_read_a_commands_file_no_further_than
     assert main([*argv, "--duration", "0.05"]) == 0, capsys.readouterr().err
     capsys.readouterr()
     assert main([*argv, "--duration", "2"]) == 2  # a run that long reads the row
-    _one_line(capsys.readouterr().err, r"line 5, column 'x': 'not a number' is not a number")
+    one_line(capsys.readouterr().err, r"line 5, column 'x': 'not a number' is not a number")
 
 
 # --- 2. a message quotes at most the offending field, and a long one by its length ---------------------------
@@ -104,7 +63,7 @@ def test_a_password_file_given_as_a_csv_shows_none_of_its_hash(tmp_path, capsys,
     argv = [*command[:-1], command[-1] + str(path)] if command[-1].endswith("=") else [*command, str(path)]
     assert main(argv) == 2
     err = capsys.readouterr().err
-    _one_line(err, rf"got <{len(SECRET)} characters>|no column 't_s' for axis 'x'$")
+    one_line(err, rf"got <{len(SECRET)} characters>|no column 't_s' for axis 'x'$")
     assert "$6$" not in err and "abcdef" not in err and "daemon" not in err, err
 
 
@@ -113,7 +72,7 @@ def test_a_long_value_is_described_by_its_length(tmp_path, capsys):
     path.write_text(f"t_s,x\n0,{'9' * 30}{SECRET}\n")
     assert main(["run", "gantry", "--commands", str(path), "--no-progress"]) == 2
     err = capsys.readouterr().err
-    _one_line(err, rf"line 2, column .x.: <{30 + len(SECRET)} characters> is not a number")
+    one_line(err, rf"line 2, column .x.: <{30 + len(SECRET)} characters> is not a number")
     assert "abcdef" not in err
 
 
@@ -122,12 +81,12 @@ def test_a_long_key_of_a_scene_or_parameter_file_is_described_by_its_length(tmp_
     scene.write_text(f'"{SECRET}" = 1\n')
     assert main(["scenes", "--describe", str(scene)]) == 2
     err = capsys.readouterr().err
-    _one_line(err, rf"s.toml: unknown key <{len(SECRET)} characters> \(allowed: name")
+    one_line(err, rf"s.toml: unknown key <{len(SECRET)} characters> \(allowed: name")
     params = tmp_path / "p.json"
     params.write_text(f'{{"{SECRET}": 1}}')
     assert main(["run", "gantry", "--params", str(params), "--no-progress"]) == 2
     err = capsys.readouterr().err
-    _one_line(err, rf"unknown parameter <{len(SECRET)} characters>$")
+    one_line(err, rf"unknown parameter <{len(SECRET)} characters>$")
     assert "abcdef" not in err
 
 
@@ -145,7 +104,7 @@ def test_a_file_that_is_not_utf8_is_one_line(tmp_path, capsys, flag):
     path.write_bytes(b"t_s,x,x_cmd\n0,0.1,2048\n# \xff\xfe latin-1 \xe9\n")
     command = ["run", "gantry", "--no-progress"] if flag == "--commands" else ["identify", "gantry"]
     assert main([*command, flag, str(path)]) == 2
-    _one_line(capsys.readouterr().err, rf"{flag} .*: not UTF-8 text \(byte 25 is 0xff\); save it as UTF-8 CSV")
+    one_line(capsys.readouterr().err, rf"{flag} .*: not UTF-8 text \(byte 25 is 0xff\); save it as UTF-8 CSV")
 
 
 # --- 6. commands files ----------------------------------------------------------------------------------
@@ -168,7 +127,7 @@ def test_bad_commands_files(tmp_path, capsys, text, message):
         assert rc == 0, err
         return
     assert rc == 2
-    _one_line(err, message)
+    one_line(err, message)
 
 
 # --- 3. a model MuJoCo cannot read ----------------------------------------------------------------------
@@ -186,10 +145,10 @@ NESTED = ("<mujoco><worldbody>" + "".join(f'<body name="b{i}">' for i in range(2
 ])
 @pytest.mark.parametrize("command", [["scenes", "--describe"], ["run", "--duration", "0.01", "--no-progress"]])
 def test_a_model_that_mujoco_cannot_read_is_one_line(tmp_path, capsys, xml, message, command):
-    path = _scene(tmp_path, replace=('model = "transfer.xml"', 'model = "bad.xml"'))
+    path = scene_file(tmp_path, replace=('model = "transfer.xml"', 'model = "bad.xml"'))
     (tmp_path / "bad.xml").write_text(xml)
     assert main([command[0], *command[1:], str(path)]) == 2
-    _one_line(capsys.readouterr().err, message)
+    one_line(capsys.readouterr().err, message)
 
 
 # --- 4. wrong types in a scene file ---------------------------------------------------------------------
@@ -210,17 +169,17 @@ def test_a_model_that_mujoco_cannot_read_is_one_line(tmp_path, capsys, xml, mess
 def test_a_wrong_type_in_a_scene_file_is_one_line(tmp_path, capsys, old, new, message):
     """A table replaced by a number: its header moved under [set], the number given at the top."""
     top = f"{old[1:].split('.')[0].rstrip(']')} = 5" if old.startswith("[") else ""
-    path = _scene(tmp_path, top, replace=(old, new))
+    path = scene_file(tmp_path, top, replace=(old, new))
     assert main(["scenes", "--describe", str(path)]) == 2
-    _one_line(capsys.readouterr().err, message)
+    one_line(capsys.readouterr().err, message)
 
 
 def test_a_scene_file_that_is_not_utf8_is_one_line_and_one_with_a_bom_reads(tmp_path, capsys):
-    path = _scene(tmp_path)
+    path = scene_file(tmp_path)
     path.write_bytes(path.read_bytes().replace(b"a horizontal", b"a horizont\xe4l"))
     assert main(["scenes", "--describe", str(path)]) == 2
-    _one_line(capsys.readouterr().err, r"scene.toml: not UTF-8 text \(byte \d+ is 0xe4\); save it as UTF-8")
-    path.write_bytes(b"\xef\xbb\xbf" + _scene(tmp_path).read_bytes())
+    one_line(capsys.readouterr().err, r"scene.toml: not UTF-8 text \(byte \d+ is 0xe4\); save it as UTF-8")
+    path.write_bytes(b"\xef\xbb\xbf" + scene_file(tmp_path).read_bytes())
     assert main(["scenes", "--describe", str(path)]) == 0
 
 
@@ -234,33 +193,33 @@ def test_a_scene_file_that_is_not_utf8_is_one_line_and_one_with_a_bom_reads(tmp_
      r"0..0.3 m\)"),
 ])
 def test_scene_file_values_that_cannot_work_are_refused(tmp_path, capsys, old, new, message):
-    path = _scene(tmp_path, replace=(old, new))
+    path = scene_file(tmp_path, replace=(old, new))
     assert main(["scenes", "--describe", str(path)]) == 2
-    _one_line(capsys.readouterr().err, message)
+    one_line(capsys.readouterr().err, message)
 
 
 def test_two_drives_on_one_actuator_and_two_axes_on_one_joint_are_refused(tmp_path, capsys):
     drive = ('\n[drives.second]\nactuator = "slide"\ncylinder = { bore_m = "25mm", stroke_m = "300mm" }\n')
-    path = _scene(tmp_path, replace=("\n[axes.slide]", drive + "\n[axes.slide]"))
+    path = scene_file(tmp_path, replace=("\n[axes.slide]", drive + "\n[axes.slide]"))
     assert main(["scenes", "--describe", str(path)]) == 2
-    _one_line(capsys.readouterr().err, r"\[drives.second\]: actuator 'slide' is already drive 'slide''s "
+    one_line(capsys.readouterr().err, r"\[drives.second\]: actuator 'slide' is already drive 'slide''s "
                                        r"\(allowed: one drive per actuator\)")
     axis = '\n[axes.again]\njoint = "slide"\ndrive = "slide"\n'
-    path = _scene(tmp_path, replace=("\n[task]", axis + "\n[task]"))
+    path = scene_file(tmp_path, replace=("\n[task]", axis + "\n[task]"))
     assert main(["scenes", "--describe", str(path)]) == 2
-    _one_line(capsys.readouterr().err, r"\[axes.again\]: joint 'slide' is already axis 'slide''s "
+    one_line(capsys.readouterr().err, r"\[axes.again\]: joint 'slide' is already axis 'slide''s "
                                        r"\(allowed: one axis per joint\)")
 
 
 def test_a_closed_loop_controller_on_an_on_off_main_axis_says_why(tmp_path, capsys):
-    path = _scene(tmp_path, replace=('kind = "proportional"', 'kind = "on-off"'))
+    path = scene_file(tmp_path, replace=('kind = "proportional"', 'kind = "on-off"'))
     path.write_text(path.read_text().split("[set]")[0])  # the servo's gains are not parameters of this scene
     assert main(["run", str(path), "--duration", "0.01", "--no-progress"]) == 2
-    _one_line(capsys.readouterr().err, r"controller 'servo' does not fit scene 'transfer': the main axis 'slide' has "
+    one_line(capsys.readouterr().err, r"controller 'servo' does not fit scene 'transfer': the main axis 'slide' has "
                                        r"an on/off valve, and no closed-loop controller fits an on/off axis "
                                        r"\(controllers that fit: replay\)$")
     assert main(["run", "gantry", "--controller", "lqr", "--duration", "0.01", "--no-progress"]) == 2
-    _one_line(capsys.readouterr().err, r"controller 'lqr' does not fit scene 'gantry': the main axis 'x' is a linear "
+    one_line(capsys.readouterr().err, r"controller 'lqr' does not fit scene 'gantry': the main axis 'x' is a linear "
                                        r"axis \(m\), and 'lqr' drives a rotary axis \(rad\)")
 
 
@@ -274,11 +233,11 @@ def test_a_results_file_of_an_unknown_format_is_refused_by_plot_and_resume(tmp_p
     out.write_text(lines[0].replace('"pneumanip_results": 1', '"pneumanip_results": 99', 1) + "".join(lines[1:]))
     capsys.readouterr()
     assert main([*args, "--resume"]) == 2
-    _one_line(capsys.readouterr().err, r"--resume .*runs.jsonl: results format 99 is not one this pneumanip reads "
+    one_line(capsys.readouterr().err, r"--resume .*runs.jsonl: results format 99 is not one this pneumanip reads "
                                        r"\(formats: 1\)")
     pytest.importorskip("matplotlib")
     assert main(["plot", str(out), "-o", str(tmp_path / "p.png")]) == 2
-    _one_line(capsys.readouterr().err, r"runs.jsonl: results format 99 is not one this pneumanip reads")
+    one_line(capsys.readouterr().err, r"runs.jsonl: results format 99 is not one this pneumanip reads")
     assert not (tmp_path / "p.png").exists()
 
 
@@ -288,7 +247,7 @@ def test_an_output_that_is_a_symbolic_link_is_refused(tmp_path, capsys):
     link = tmp_path / "trace.csv"
     link.symlink_to(kept)
     assert main(["run", "gantry", "--duration", "0.01", "--no-progress", "--trace", str(link)]) == 2
-    _one_line(capsys.readouterr().err, r"--trace .*trace.csv: is a symbolic link \(to .*kept.txt\); an output is not "
+    one_line(capsys.readouterr().err, r"--trace .*trace.csv: is a symbolic link \(to .*kept.txt\); an output is not "
                                        r"written through a link")
     assert kept.read_text() == "precious\n"
 
@@ -310,5 +269,5 @@ def test_a_long_sensitivity_analysis_is_announced(capsys, monkeypatch):
     monkeypatch.setattr(sensitivity, "sensitivity", lambda *a, **k: {"stopped": "after the announcement"})
     assert main(["sensitivity", "gantry", "--duration", "3600", "--json"]) == 0
     err = capsys.readouterr().err
-    _one_line(err, r"^pneumanip: this analysis of \d+ runs of 3600 s will take about .* here \(measured on a first "
+    one_line(err, r"^pneumanip: this analysis of \d+ runs of 3600 s will take about .* here \(measured on a first "
                    r"run\); Ctrl-C stops it")
