@@ -173,11 +173,27 @@ def test_a_controllers_own_pressure_sensors_are_as_noisy_as_ones_given_to_it():
     assert PressureSensor().noise_pa > 0
 
 
-def test_a_batch_and_a_recorded_run_step_period_by_period(monkeypatch):
-    """What the compiled periods cannot do (many simulations: MuJoCo's batch per period; a recorder called each
-    period) runs from Python as before."""
+@pytest.mark.parametrize("controller", ["servo", "replay"])
+def test_a_batch_steps_its_periods_compiled_to_the_python_loops_bits(controller, monkeypatch, tmp_path):
+    """Three simulations of different payloads: the servo's periods together (MuJoCo's batch once a period, from
+    C), the replay's each simulation on its own (its periods in the batch's threads); the oracle the same batch
+    period by period from Python."""
+    commands = tmp_path / "c.csv"
+    commands.write_text("t_s,x\n0,2600\n0.1,1500\n0.25,2300\n")
+    kw = {"controller": controller, "duration_s": 0.4, "nsim": 3, "trajectory": True,
+          "vary": {"payload_kg": np.array([10.0, 25.0, 40.0])}, "overrides": {"replay.commands": str(commands)}}
     calls = _spy(monkeypatch)
-    run(Gantry(), duration_s=0.05, nsim=2)
+    fast = run(Gantry(), **kw)
+    assert sum(calls) == 399
+    monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
+    slow = run(Gantry(), **kw)
+    _equal(fast, slow)
+    assert np.ptp(fast.position[:, :, 0], axis=0).min() > 0.01  # every simulation moved
+
+
+def test_a_recorded_run_steps_period_by_period(monkeypatch):
+    """A recorder called each period runs from Python, as before."""
+    calls = _spy(monkeypatch)
 
     class Recorder:
         def start(self, **kw):

@@ -219,6 +219,12 @@ class Controller(abc.ABC):
         :meth:`reset` or :meth:`retarget` (their arrays may be replaced)."""
         return None
 
+    def native_calls_of(self, sim: int) -> list | None:
+        """As :meth:`native_calls`, for simulation ``sim`` of a batch alone: calls that read and write only its
+        rows, so that each simulation can run its periods on its own (:func:`pneumanip.sim.periods.batch_periods`);
+        None (the default) where the update cannot be split so."""
+        return None
+
     def retarget(self, sims: np.ndarray, target) -> None:
         """New set-points for simulations ``sims`` mid-run (``(len(sims),)``, or ``(len(sims), k)``)."""
         raise NotImplementedError(f"{type(self).__name__} cannot be retargeted mid-run")

@@ -15,8 +15,9 @@ import math
 import numpy as np
 
 from pneumanip._csv import number, rows
+from pneumanip._native.jit import njit
 from pneumanip.actuators.valves import PROPORTIONAL
-from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec
+from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind
 from pneumanip.errors import ConfigError, quote
 from pneumanip.params import checks as v
 
@@ -135,18 +136,47 @@ class Replay(Controller):
 
     def reset(self, start, target):
         self.rest = {io.axis: io.sim.layer.cmd[:, io.j].copy() for io in self.ios}
+        nrow = self.t.size
+        self._table = np.stack([self.cmd.get(io.axis, np.zeros(nrow)) for io in self.ios], axis=1)
+        self._has = np.array([io.axis in self.cmd for io in self.ios], np.int64)
+        self._cols = np.array([io.j for io in self.ios], np.int64)
+        self._rest = np.ascontiguousarray(np.stack([self.rest[io.axis] for io in self.ios], axis=1))
+        self._t_cell = np.zeros(1)
 
     def update(self, t):
-        k = int(np.searchsorted(self.t, t + 1e-9, side="right")) - 1  # the last row at or before t
-        for io in self.ios:
-            c = self.cmd.get(io.axis)
-            io.write(self.rest[io.axis] if c is None or k < 0 else c[k])
+        self._t_cell[0] = t
+        _update(self._t_cell, *self._args())
+
+    def _args(self) -> tuple:
+        return self.t, self._table, self._has, self._cols, self._rest, self.ios[0].sim.layer.cmd
+
+    def native_calls(self) -> list | None:
+        return bind(_update, self.ios[0].sim.times(), *self._args())
+
+    def native_calls_of(self, sim: int) -> list | None:
+        i = slice(sim, sim + 1)
+        t, table, has, cols, rest, cmd = self._args()
+        return bind(_update, self.ios[0].sim.times()[i], t, table, has, cols, rest[i], cmd[i])
 
     def signals(self):
         return {}
 
     def report(self, sim=0):
         return {"commands": len(self.t), "until_s": float(self.t[-1]) if self.t.size else math.nan}
+
+
+@njit(cache=True, any_layout=True)  # called from Python and from the compiled control periods: compiled ahead
+def _update(time, t_rows, table, has, cols, rest, cmd):
+    """Every axis' command at the earliest of ``time`` ``(nsim,)``: row ``k`` of ``table`` ``(nrow, naxis)``, the
+    last of ``t_rows`` at or before it, where the axis ``has`` commands, else its ``rest`` ``(nsim, naxis)``;
+    into ``cmd[:, cols[a]]``."""
+    t = time[0]
+    for i in range(1, time.shape[0]):
+        t = min(t, time[i])
+    k = np.searchsorted(t_rows, t + 1e-9, side="right") - 1
+    for a in range(cols.shape[0]):
+        for i in range(cmd.shape[0]):
+            cmd[i, cols[a]] = table[k, a] if has[a] != 0 and k >= 0 else rest[i, a]
 
 
 SPEC = ControllerSpec(

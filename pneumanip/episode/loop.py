@@ -157,15 +157,20 @@ class Episode:
             ctl.update(t)
         self.sim.step(self.every)
 
-    def periods(self, t_log: np.ndarray, pos: np.ndarray):
-        """The control periods compiled (one simulation, :meth:`Simulation.periods`), logging into ``t_log`` and
-        ``pos``; None where a controller's update is more than compiled calls (its ``native_calls``)."""
+    def periods(self, t_log: np.ndarray, pos: np.ndarray, extra=(), xlog=None):
+        """The control periods compiled (:meth:`Simulation.periods`), logging into ``t_log`` and ``pos`` (and
+        ``extra`` into ``xlog``); None where a controller's update is more than compiled calls (its
+        ``native_calls``)."""
+        own = [[ctl.native_calls_of(i) for ctl in self.controllers.values()] for i in range(self.sim.nsim)]
+        if self.sim.nsim > 1 and all(c is not None for cs in own for c in cs):  # each simulation on its own
+            return self.sim.periods([[c for cs in calls for c in cs] for calls in own], self.qidx, t_log, pos,
+                                    extra, xlog)
         calls = []
         for ctl in self.controllers.values():
             if (more := ctl.native_calls()) is None:
                 return None
             calls += more
-        return self.sim.periods(calls, self.qidx, t_log, pos)
+        return self.sim.periods(calls, self.qidx, t_log, pos, extra, xlog)
 
 
 def start_episode(scene: Scene, configs: list[dict], config: dict, controller: str, starts: dict, targets: dict,
@@ -241,7 +246,9 @@ def run(
       config: a ready config (overrides then apply on top of it).
       vary: per-simulation values, path -> ``(nsim,)``: simulation i runs with the tree
         ``--set path=vary[path][i]`` would give (:meth:`Scene.per_sim_configs`).
-      recorder: an object with ``start(...)``, ``log(...)`` and ``close()`` (see ``pneumanip.recording``).
+      recorder: an object with ``start(...)``, ``log(...)`` and ``close()`` (see ``pneumanip.recording``); one
+        with ``native_log(sim, rows)`` too, returning ``(extra, xlog)`` as :class:`~pneumanip.sim.periods.Periods`
+        takes them, is logged from C once the periods are compiled (a kept trajectory's rows), not through ``log``.
         An ``OSError`` from its ``log`` or ``close`` (a full disk) does not end the run: the recorder
         is closed and dropped and ``output_error`` says why; one from ``start`` is raised.
       progress: called with the fraction done, now and then.
@@ -311,9 +318,10 @@ def run(
     try:
         stopped = watch is not None and not watch(sim, sim.time)
         wall0 = _time.perf_counter()  # a viewer's window opening is not the run's time
-        # with nothing to call back each period (one simulation, no recorder or viewer), the periods after the
-        # first run in C, many at a time (pneumanip.sim.periods): the same calls, logged alike
-        compile_periods, periods = nsim == 1 and recorder is None and watch is None, None
+        # with nothing to call back each period (no viewer, no recorder or one that logs from C), the periods
+        # after the first run in C, many at a time (pneumanip.sim.periods): the same calls, logged alike
+        native_log = getattr(recorder, "native_log", None) if keep else None
+        compile_periods, periods = watch is None and (recorder is None or native_log is not None), None
         with timers:
             while not stopped and n_done < ncontrol:
                 room = rows - 1 - row  # periods the block can log before it is folded
@@ -337,7 +345,8 @@ def run(
                 t_log[row] = sim.time
                 pos[row] = sim.qpos[:, qidx]
                 if compile_periods and periods is None:
-                    periods, compile_periods = ep.periods(t_log, pos), False
+                    logs = () if native_log is None else native_log(sim, rows)  # (extra, xlog): Periods'
+                    periods, compile_periods = ep.periods(t_log, pos, *logs), False
                 if recorder is not None:
                     try:
                         recorder.log(sim=sim, t=sim.time, position=pos[row], controllers=ctrls)

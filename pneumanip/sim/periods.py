@@ -11,6 +11,8 @@ same bits. It stops early where Python has work at the period's end: a controlle
 raises as it would have), or MuJoCo reset the simulation (its time went back; Python's checks report it).
 """
 
+import ctypes
+
 import numpy as np
 
 from pneumanip._native.jit import njit
@@ -20,22 +22,32 @@ from pneumanip._native.jit import njit
     PF_N, PF_EVERY, PF_NCALL, PF_CALLS, PF_LOOP, PF_MODEL, PF_DATA, PF_LFRAME, PF_LDONE,
     PF_TIME, PF_QPOS, PF_NQ, PF_NAXIS, PF_QIDX, PF_POS, PF_TLOG, PF_ROW,
     PF_DONE, PF_STATUS, PF_WHICH,
+    PF_BATCH, PF_APPLY, PF_NSIM, PF_STRIDE, PF_NEXTRA, PF_EXTRA, PF_XLOG, PF_NFAILED,
+    PF_D_TIME, PF_D_QPOS, PF_SIM_DONE, PF_SIM_STATUS, PF_SIM_WHICH,
     NFRAME,
-) = range(21)
+) = range(34)
 # PF_CALLS: an int64 table, three words per call: the C function (void(void*)), its argument row, and the index in
 # that row of the word the function sets as it returns. PF_LOOP: the layer's loop (void(intp, intp, int32, intp))
-# with its frame PF_LFRAME (for PF_EVERY steps a call) and the (1,) count of steps it did, PF_LDONE. PF_POS,
-# PF_TLOG: the log (rows x naxis, rows), written from row PF_ROW + 1 on. Out: PF_DONE periods completed; PF_STATUS
-# 0 (all done, or stopped at a reset), 1 (call PF_WHICH did not return: an exception in its compiled code), 2 (the
-# layer's loop failed)
-OK, CALL_RAISED, LAYER_FAILED = 0, 1, 2
+# with its frame PF_LFRAME (for PF_EVERY steps a call) and the (nsim,) count of steps it did, PF_LDONE. PF_POS,
+# PF_TLOG: the log (rows x nsim x naxis, rows), written from row PF_ROW + 1 on. PF_BATCH: MuJoCo's batch
+# (``mjBatch*``) whose simulations the loop steps through PF_APPLY (``mjb_apply``), or 0 for one simulation
+# (PF_MODEL, PF_DATA); PF_TIME and PF_QPOS then address simulation 0's time and qpos, each next simulation's
+# PF_STRIDE bytes on. PF_EXTRA: PF_NEXTRA more doubles logged each period, two words each (simulation 0's address,
+# the bytes to the next one's), into PF_XLOG (rows x nsim x nextra). Out: PF_DONE periods completed; PF_STATUS 0
+# (all done, or stopped at a reset), 1 (call PF_WHICH did not return: an exception in its compiled code), 2 (the
+# layer's loop failed), 3 (the batch reported PF_NFAILED simulations failed in the loop).
+# :func:`batch_periods` reads the same frame, for each simulation on its own: PF_CALLS then holds nsim tables of
+# ncall calls (each simulation's), PF_D_TIME and PF_D_QPOS are the offsets in mjData of its time and of its qpos
+# pointer, and each simulation's PF_DONE, PF_STATUS and PF_WHICH go to the (nsim,) int64 arrays PF_SIM_DONE,
+# PF_SIM_STATUS, PF_SIM_WHICH
+OK, CALL_RAISED, LAYER_FAILED, BATCH_FAILED = 0, 1, 2, 3
 
-_i64_at = _f64_at = _call_row = _call_loop = carray = None
+_i64_at = _f64_at = _call_row = _call_loop = _call_apply = carray = None
 
 
 def _bind() -> None:
-    """The raw-memory reads and the two calls by address :func:`control_periods` needs (before it compiles)."""
-    global _i64_at, _f64_at, _call_row, _call_loop, carray
+    """The raw-memory reads and the calls by address :func:`control_periods` needs (before it compiles)."""
+    global _i64_at, _f64_at, _call_row, _call_loop, _call_apply, carray
     if _call_row is not None:
         return
     from llvmlite import ir
@@ -57,6 +69,10 @@ def _bind() -> None:
         builder.call(builder.inttoptr(values[0], ty.as_pointer()), values[1:])
         return context.get_dummy_value()
 
+    def codegen_call_int(context, builder, signature, values):  # as codegen_call, for a function returning int
+        ty = ir.FunctionType(ir.IntType(32), [context.get_value_type(t) for t in signature.args[1:]])
+        return builder.call(builder.inttoptr(values[0], ty.as_pointer()), values[1:])
+
     @intrinsic
     def call_row(typingctx, function, row):  # void f(void *row)
         return types.void(types.intp, types.intp), codegen_call
@@ -65,24 +81,31 @@ def _bind() -> None:
     def call_loop(typingctx, function, model, data, sim, frame):  # void f(const mjModel*, mjData*, int, void*)
         return types.void(types.intp, types.intp, types.intp, types.int32, types.intp), codegen_call
 
+    @intrinsic
+    def call_apply(typingctx, function, batch, sims, nsims, func, arg, save):  # mjb_apply
+        return types.int32(types.intp, types.intp, types.intp, types.int32, types.intp, types.intp,
+                           types.int32), codegen_call_int
+
     _i64_at, _f64_at = pointer(types.CPointer(types.int64)), pointer(types.CPointer(types.float64))
-    _call_row, _call_loop = call_row, call_loop
+    _call_row, _call_loop, _call_apply = call_row, call_loop, call_apply
 
 
 @njit("void(intp)", cfunc=True, cache=True, before=_bind)
 def control_periods(frame_address):
-    """``PF_N`` control periods of one simulation as the frame at ``frame_address`` describes them (see above)."""
+    """``PF_N`` control periods of one simulation or a batch as the frame at ``frame_address`` describes them
+    (see above)."""
     fr = carray(_i64_at(frame_address), (NFRAME,))
     ncall = fr[PF_NCALL]
     calls = carray(_i64_at(fr[PF_CALLS]), (3 * ncall + 1,))
-    ldone = carray(_i64_at(fr[PF_LDONE]), (1,))
-    time = carray(_f64_at(fr[PF_TIME]), (1,))
-    naxis = fr[PF_NAXIS]
+    nsim, stride, batch = fr[PF_NSIM], fr[PF_STRIDE], fr[PF_BATCH]
+    ldone = carray(_i64_at(fr[PF_LDONE]), (nsim,))
+    naxis, nextra = fr[PF_NAXIS], fr[PF_NEXTRA]
     qidx = carray(_i64_at(fr[PF_QIDX]), (naxis + 1,))
-    qpos = carray(_f64_at(fr[PF_QPOS]), (fr[PF_NQ],))
+    extra = carray(_i64_at(fr[PF_EXTRA]), (2 * nextra + 1,))
     row0 = fr[PF_ROW]
     n = fr[PF_N]
-    pos = carray(_f64_at(fr[PF_POS]), ((row0 + n + 1) * naxis,))
+    pos = carray(_f64_at(fr[PF_POS]), ((row0 + n + 1) * nsim * naxis,))
+    xlog = carray(_f64_at(fr[PF_XLOG]), ((row0 + n + 1) * nsim * nextra + 1,))
     tlog = carray(_f64_at(fr[PF_TLOG]), (row0 + n + 1,))
     fr[PF_STATUS] = OK
     for k in range(n):
@@ -95,62 +118,178 @@ def control_periods(frame_address):
             if done[0] == 0:
                 fr[PF_STATUS], fr[PF_WHICH] = CALL_RAISED, c
                 return
-        t_before = time[0]
-        ldone[0] = -1
-        _call_loop(fr[PF_LOOP], fr[PF_MODEL], fr[PF_DATA], np.int32(0), fr[PF_LFRAME])
-        if ldone[0] != fr[PF_EVERY]:  # a drive failed, or the loop raised
-            fr[PF_STATUS] = LAYER_FAILED
-            return
+        t_before = carray(_f64_at(fr[PF_TIME]), (1,))[0]  # a batch's time: its simulations' earliest
+        for i in range(1, nsim):
+            t_before = min(t_before, carray(_f64_at(fr[PF_TIME] + i * stride), (1,))[0])
+        for i in range(nsim):
+            ldone[i] = -1
+        if batch:
+            failed = _call_apply(fr[PF_APPLY], batch, 0, np.int32(0), fr[PF_LOOP], fr[PF_LFRAME], np.int32(1))
+            if failed:
+                fr[PF_STATUS], fr[PF_NFAILED] = BATCH_FAILED, failed
+                return
+        else:
+            _call_loop(fr[PF_LOOP], fr[PF_MODEL], fr[PF_DATA], np.int32(0), fr[PF_LFRAME])
+        for i in range(nsim):
+            if ldone[i] != fr[PF_EVERY]:  # a drive failed, or the loop raised
+                fr[PF_STATUS] = LAYER_FAILED
+                return
         r = row0 + k + 1
-        tlog[r] = time[0]
-        for a in range(naxis):
-            pos[r * naxis + a] = qpos[qidx[a]]
-        if time[0] < t_before:  # MuJoCo reset the simulation: Python's checks report it
+        t_after = carray(_f64_at(fr[PF_TIME]), (1,))[0]
+        for i in range(1, nsim):
+            t_after = min(t_after, carray(_f64_at(fr[PF_TIME] + i * stride), (1,))[0])
+        tlog[r] = t_after
+        for i in range(nsim):
+            qpos = carray(_f64_at(fr[PF_QPOS] + i * stride), (fr[PF_NQ],))
+            for a in range(naxis):
+                pos[(r * nsim + i) * naxis + a] = qpos[qidx[a]]
+            for e in range(nextra):
+                xlog[(r * nsim + i) * nextra + e] = carray(_f64_at(extra[2 * e] + i * extra[2 * e + 1]), (1,))[0]
+        if t_after < t_before:  # MuJoCo reset a simulation: Python's checks report it
             fr[PF_DONE] = k + 1
             return
     fr[PF_DONE] = n
 
 
+@njit("void(intp, intp, int32, intp)", cfunc=True, cache=True, before=_bind)
+def batch_periods(model, data, sim, frame_address):
+    """``PF_N`` control periods of simulation ``sim`` of a batch, as :func:`control_periods` makes them but with
+    its own calls, on its own: MuJoCo's ``mjfBatchFunc``, which ``mjb_apply`` runs on the batch's threads with the
+    simulation's state in ``data``. Each period's time is written to the simulation's state row (what its calls
+    read) before its calls; the row's whole state is saved after the last period."""
+    fr = carray(_i64_at(frame_address), (NFRAME,))
+    ncall, nsim, stride = fr[PF_NCALL], fr[PF_NSIM], fr[PF_STRIDE]
+    calls = carray(_i64_at(fr[PF_CALLS] + 8 * 3 * ncall * sim), (3 * ncall + 1,))
+    ldone = carray(_i64_at(fr[PF_LDONE]), (nsim,))
+    naxis, nextra = fr[PF_NAXIS], fr[PF_NEXTRA]
+    qidx = carray(_i64_at(fr[PF_QIDX]), (naxis + 1,))
+    extra = carray(_i64_at(fr[PF_EXTRA]), (2 * nextra + 1,))
+    row0, n = fr[PF_ROW], fr[PF_N]
+    pos = carray(_f64_at(fr[PF_POS]), ((row0 + n + 1) * nsim * naxis,))
+    xlog = carray(_f64_at(fr[PF_XLOG]), ((row0 + n + 1) * nsim * nextra + 1,))
+    tlog = carray(_f64_at(fr[PF_TLOG]), (row0 + n + 1,))
+    time = carray(_f64_at(data + fr[PF_D_TIME]), (1,))
+    qpos = carray(_f64_at(carray(_i64_at(data + fr[PF_D_QPOS]), (1,))[0]), (fr[PF_NQ],))
+    row_time = carray(_f64_at(fr[PF_TIME] + sim * stride), (1,))
+    done = carray(_i64_at(fr[PF_SIM_DONE]), (nsim,))
+    status = carray(_i64_at(fr[PF_SIM_STATUS]), (nsim,))
+    which = carray(_i64_at(fr[PF_SIM_WHICH]), (nsim,))
+    status[sim] = OK
+    for k in range(n):
+        done[sim] = k
+        row_time[0] = time[0]
+        for c in range(ncall):
+            row, word = calls[3 * c + 1], calls[3 * c + 2]
+            flag = carray(_i64_at(row + 8 * word), (1,))
+            flag[0] = 0
+            _call_row(calls[3 * c], row)
+            if flag[0] == 0:
+                status[sim], which[sim] = CALL_RAISED, c
+                return
+        t_before = time[0]
+        ldone[sim] = -1
+        _call_loop(fr[PF_LOOP], model, data, sim, fr[PF_LFRAME])
+        if ldone[sim] != fr[PF_EVERY]:  # a drive failed, or the loop raised
+            status[sim] = LAYER_FAILED
+            return
+        r = row0 + k + 1
+        if sim == 0:
+            tlog[r] = time[0]
+        for a in range(naxis):
+            pos[(r * nsim + sim) * naxis + a] = qpos[qidx[a]]
+        for e in range(nextra):
+            xlog[(r * nsim + sim) * nextra + e] = carray(_f64_at(extra[2 * e] + sim * extra[2 * e + 1]), (1,))[0]
+        if time[0] < t_before:  # MuJoCo reset the simulation: Python's checks report it
+            done[sim] = k + 1
+            return
+    done[sim] = n
+
+
 class Periods:
-    """:func:`control_periods` set up for one simulation's run: its calls, the layer's loop, the log.
+    """:func:`control_periods` set up for a run: its calls, the layer's loop, the log.
 
     Args:
-      layer: the PneumaticLayer (one simulation), its loop made (``_frame_for``).
-      model, data: its MjModel and MjData.
+      sim: the :class:`~pneumanip.sim.simulation.Simulation` (one, or a batch), its layer's loop made
+        (``_frame_for``).
       calls: every control period's compiled calls in order, ``(address, row, done_word, args, function)`` each
-        (:meth:`pneumanip._native.objects.NativeCall.bind`); held here with their arguments.
+        (:meth:`pneumanip._native.objects.NativeCall.bind`); held here with their arguments. For a batch, a list
+        of such lists, one per simulation, each making its own simulation's period alone, steps each simulation
+        through its periods on its own (:func:`batch_periods`); one list steps them together, a period at a
+        time (:func:`control_periods`).
       qidx: ``(naxis,)`` the logged axes' addresses in ``qpos``.
-      t_log, pos: ``(rows,)`` and ``(rows, 1, naxis)`` float64, C-contiguous: the run's log, held.
+      t_log, pos: ``(rows,)`` and ``(rows, nsim, naxis)`` float64, C-contiguous: the run's log, held.
+      extra, xlog: more doubles logged each period, ``(address, stride)`` each (simulation 0's address, the bytes
+        to the next simulation's), into ``(rows, nsim, len(extra))`` float64 C-contiguous; held.
     """
 
-    def __init__(self, layer, model, data, calls: list, qidx, t_log: np.ndarray, pos: np.ndarray):
+    def __init__(self, sim, calls: list, qidx, t_log: np.ndarray, pos: np.ndarray, extra=(), xlog=None):
         from pneumanip._native.jit import compiled
-        from pneumanip._native.mjbatch import field_offsets
+        from pneumanip._native.mjbatch import _lib, field_offsets
 
-        if not (t_log.flags.c_contiguous and pos.flags.c_contiguous and pos.shape[1] == 1):
-            raise ValueError("control_periods logs one simulation into C-contiguous arrays")
-        self._keep = (calls, model, data, t_log, pos)
-        self.table = np.array([[a, row.ctypes.data, word] for a, row, word, *_ in calls] or np.zeros((0, 3)),
-                              np.int64).reshape(-1)
-        self.functions = [c[4] for c in calls]
+        nsim = sim.nsim
+        xlog = np.zeros((t_log.shape[0], nsim, 0)) if xlog is None else xlog
+        for a in (t_log, pos, xlog):
+            if not (a.flags.c_contiguous and a.dtype == np.float64 and a.shape[0] == t_log.shape[0]):
+                raise ValueError("control_periods logs into C-contiguous float64 arrays of one number of rows")
+        if pos.shape[1] != nsim or xlog.shape[1:] != (nsim, len(extra)):
+            raise ValueError(f"control_periods logs {nsim} simulations: pos {pos.shape}, xlog {xlog.shape}")
+        layer = sim.layer
+        self.extra = np.array(list(extra) or np.zeros((0, 2)), np.int64).reshape(-1)
+        self._keep = (calls, sim, t_log, pos, xlog)
+        self.per_sim = sim.batch is not None and bool(calls) and isinstance(calls[0], list)
+        tables = calls if self.per_sim else [calls]
+        if self.per_sim and (len(tables) != nsim or len({len(t) for t in tables}) != 1):
+            raise ValueError(f"control_periods: {nsim} simulations need as many lists of calls, of one length")
+        self.table = np.array([[[a, row.ctypes.data, word] for a, row, word, *_ in t] for t in tables]
+                              if tables[0] else np.zeros((0, 3)), np.int64).reshape(-1)
+        self.functions = [c[4] for c in tables[0]]
+        ncall = len(tables[0])
         self.qidx = np.ascontiguousarray(qidx, np.int64)
         f = self.frame = np.zeros(NFRAME, np.int64)
-        f[PF_NCALL], f[PF_CALLS] = len(calls), self.table.ctypes.data
+        f[PF_NCALL], f[PF_CALLS] = ncall, self.table.ctypes.data
         f[PF_LOOP], f[PF_LFRAME], f[PF_LDONE] = layer._loop.address, layer._frame.ctypes.data, layer._done.ctypes.data
-        f[PF_MODEL], f[PF_DATA] = model._address, data._address
-        f[PF_TIME] = data._address + field_offsets()["d.time"]
-        f[PF_QPOS], f[PF_NQ] = data.qpos.ctypes.data, model.nq
+        f[PF_NSIM], f[PF_NQ] = nsim, sim.model.nq
+        if sim.batch is None:
+            f[PF_MODEL], f[PF_DATA] = sim.model._address, sim.data._address
+            f[PF_TIME] = sim.data._address + field_offsets()["d.time"]
+            f[PF_QPOS] = sim.data.qpos.ctypes.data
+        else:
+            b = sim.batch
+            f[PF_BATCH], f[PF_APPLY] = b.address, ctypes.cast(_lib().mjb_apply, ctypes.c_void_p).value
+            f[PF_TIME], f[PF_QPOS] = b.bind("time").ctypes.data, b.bind("qpos").ctypes.data
+            f[PF_STRIDE] = b.state.strides[0]
+            offsets = field_offsets()
+            f[PF_D_TIME], f[PF_D_QPOS] = offsets["d.time"], offsets["d.qpos"]
+            self.sim_out = np.zeros((3, nsim), np.int64)  # each simulation's done, status, which
+            f[PF_SIM_DONE], f[PF_SIM_STATUS], f[PF_SIM_WHICH] = (self.sim_out.ctypes.data + 8 * nsim * k
+                                                                  for k in range(3))
+            self._batch = b
         f[PF_NAXIS], f[PF_QIDX] = self.qidx.size, self.qidx.ctypes.data
+        f[PF_NEXTRA], f[PF_EXTRA], f[PF_XLOG] = len(extra), self.extra.ctypes.data, xlog.ctypes.data
         f[PF_POS], f[PF_TLOG] = pos.ctypes.data, t_log.ctypes.data
         self.rows = t_log.shape[0]
         self._c = compiled(control_periods).ctypes
+        if self.per_sim:
+            self._each = compiled(batch_periods).address
 
     def run(self, n: int, every: int, row: int) -> tuple[int, int, int]:
         """``n`` periods of ``every`` steps (the layer's frame set for them) logged from ``row + 1`` on:
-        ``(done, status, which)`` (see the frame above)."""
+        ``(done, status, which)`` (see the frame above; ``which`` the failed simulations' count for
+        ``BATCH_FAILED``)."""
         if not (0 <= row and row + n < self.rows):
             raise ValueError(f"control_periods: {n} periods from row {row} overrun the log of {self.rows}")
         f = self.frame
         f[PF_N], f[PF_EVERY], f[PF_ROW] = n, every, row
-        self._c(f.ctypes.data)
-        return int(f[PF_DONE]), int(f[PF_STATUS]), int(f[PF_WHICH])
+        if self.per_sim:
+            from pneumanip._native.mjbatch import _lib
+
+            self.sim_out[:] = 0
+            failed = _lib().mjb_apply(self._batch.address, None, 0, self._each, f.ctypes.data, 1)
+            done, status, which = self.sim_out
+            bad = np.flatnonzero(status)
+            f[PF_DONE], f[PF_STATUS] = done.min(), BATCH_FAILED if failed else status[bad[0]] if bad.size else OK
+            f[PF_WHICH], f[PF_NFAILED] = which[bad[0]] if bad.size else 0, failed
+        else:
+            self._c(f.ctypes.data)
+        status = int(f[PF_STATUS])
+        return int(f[PF_DONE]), status, int(f[PF_NFAILED] if status == BATCH_FAILED else f[PF_WHICH])

@@ -16,13 +16,15 @@ MuJoCo's C batch on its own threads (``mjb_apply``, :mod:`pneumanip._native.mjba
 each simulation's layer inside its thread. The same function either way, so a
 batch equals its simulations run one at a time, bit for bit. Both paths expose
 the same ``(nsim, ...)`` arrays, so everything above this module is one code path.
-One simulation can go further (:meth:`Simulation.periods`): many control periods
-in one C call, each the controllers' compiled updates and then the loop
-(:mod:`pneumanip.sim.periods`), the same calls as from Python.
+One simulation or a batch can go further (:meth:`Simulation.periods`): many control
+periods in one C call, each the controllers' compiled updates and then the loop
+(:mod:`pneumanip.sim.periods`; a batch's through ``mjb_apply``), the same calls as
+from Python.
 """
 
 import contextlib
 import copy
+import ctypes
 
 import mujoco
 import numpy as np
@@ -164,6 +166,15 @@ class Simulation:
         """Simulation time, s (every simulation of a batch shares it; a reset one restarts)."""
         return float(self.data.time) if self.batch is None else float(self._time.min())
 
+    def times(self) -> np.ndarray:
+        """``(nsim,)`` each simulation's MuJoCo time, a live view (:attr:`time` is their earliest)."""
+        if self.batch is not None:
+            return self._time
+        from pneumanip._native.mjbatch import field_offsets
+
+        cell = (ctypes.c_double * 1).from_address(self.data._address + field_offsets()["d.time"])
+        return np.frombuffer(cell, np.float64)
+
     def qpos_index(self, joint: str) -> int:
         """Address in ``qpos`` of ``joint``'s (first) coordinate."""
         jid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, joint)
@@ -216,17 +227,15 @@ class Simulation:
         if self._since_check >= self.check_every or self.time < self._clock - 0.5 * self.dt:
             self.check_warnings()
 
-    def periods(self, calls: list, qidx, t_log: np.ndarray, pos: np.ndarray):
-        """Control periods of this (one) simulation in one C call each chunk: a
+    def periods(self, calls: list, qidx, t_log: np.ndarray, pos: np.ndarray, extra=(), xlog=None):
+        """Control periods of this simulation or batch in one C call each chunk: a
         :class:`pneumanip.sim.periods.Periods` of the period's compiled ``calls`` (the controllers'
-        ``native_calls``), logging ``qpos[qidx]`` and the time into ``t_log``, ``pos``; run with
-        :meth:`run_periods`."""
+        ``native_calls``), logging ``qpos[qidx]`` and the time into ``t_log``, ``pos`` (and ``extra`` into
+        ``xlog``, as ``Periods`` says); run with :meth:`run_periods`."""
         from pneumanip.sim.periods import Periods
 
-        if self.batch is not None:
-            raise ConfigError("compiled control periods step one simulation; a batch steps period by period")
         self.layer._frame_for(1, self.qpos if self.layer.joint_mode else self.alen)  # the loop and its frame, made once
-        return Periods(self.layer, self.model, self.data, calls, qidx, t_log, pos)
+        return Periods(self, calls, qidx, t_log, pos, extra, xlog)
 
     def periods_to_check(self, every: int) -> int:
         """Control periods of ``every`` steps until :meth:`step` next reads MuJoCo's warnings (at least 1)."""
@@ -237,7 +246,7 @@ class Simulation:
         ``(done, error)``, the periods completed as :meth:`step` would count them and the exception it would
         have raised after them (or None). Call it for no more periods than until the next warnings check
         (``check_every`` steps): then each check falls where :meth:`step` makes it, and so does its error."""
-        from pneumanip.sim.periods import CALL_RAISED, LAYER_FAILED
+        from pneumanip.sim.periods import BATCH_FAILED, CALL_RAISED, LAYER_FAILED
 
         layer = self.layer
         layer._frame_for(every, self.qpos if layer.joint_mode else self.alen)
@@ -247,9 +256,11 @@ class Simulation:
             self._since_check += every
         # a period that did not complete raised before step()'s checks (the completed ones had none due: the
         # chunk ends at the next check, and at a MuJoCo reset, which completes its period)
-        if status == LAYER_FAILED:  # the layer stopped: its error, as steps_with_mujoco raises it
+        if status in (LAYER_FAILED, BATCH_FAILED):  # the layer stopped: its error, as steps_with_mujoco raises it
             try:
-                layer._check(lambda i: float(self.data.time))
+                if status == BATCH_FAILED:
+                    self.batch._check(which, "the layer's step")
+                layer._check(lambda i: float(self.data.time) if self.batch is None else float(self._time[i]))
             except SimulationDiverged as exc:
                 return done, exc
         if status == CALL_RAISED:  # as NativeCall raises it
