@@ -82,3 +82,24 @@ def test_pressure_channels_interleaved_by_sample_count_once_per_sample():
     white = (r @ r / (3 * n - 2)) * np.linalg.inv(J.T @ J)
     assert lag <= 3
     np.testing.assert_allclose(np.sqrt(np.diag(cov)), np.sqrt(np.diag(white)), rtol=0.15)
+
+
+def test_the_lagged_sums_by_fft_are_the_direct_sums():
+    """The sandwich's middle, ``S``, summed lag by lag (the definition, a second method) for correlated
+    residuals of three channels: the same covariance to rounding."""
+    rng = np.random.default_rng(5)
+    n = 800
+    t = np.linspace(0.0, 1.0, n)
+    Jx = np.stack([np.ones(n), t, t**2], axis=1)
+    J = np.concatenate([Jx, np.repeat(Jx * 0.3, 2, axis=0)])
+    r = np.concatenate([_ar1(rng, n, 0.95, 1.0), _ar1(rng, 2 * n, 0.9, 1.0)])
+    cov, _, lag = covariance(J, r, n)
+    chans = [np.arange(n)] + [n + np.arange(n) * 2 + c for c in range(2)]
+    g = sum(J[idx] * r[idx, None] for idx in chans)
+    S = g.T @ g
+    for k in range(1, lag + 1):
+        G = g[k:].T @ g[:-k]
+        S += (1.0 - k / (lag + 1)) * (G + G.T)
+    inv = np.linalg.inv(J.T @ J)
+    assert lag > 5
+    np.testing.assert_allclose(cov, inv @ S @ inv, rtol=1e-9, atol=1e-12 * np.abs(cov).max())

@@ -1,6 +1,7 @@
 """Standard errors of a least-squares fit whose model cannot reproduce its record exactly."""
 
 import numpy as np
+from scipy.fft import irfft, next_fast_len, rfft
 
 
 def covariance(J: np.ndarray, r: np.ndarray, nt: int) -> tuple[np.ndarray, np.ndarray, int]:
@@ -34,9 +35,12 @@ def covariance(J: np.ndarray, r: np.ndarray, nt: int) -> tuple[np.ndarray, np.nd
     for idx in chans:
         g += J[idx] * r[idx, None]
     S = g.T @ g
-    for k in range(1, lag + 1):
-        G = g[k:].T @ g[:-k]
-        S += (1.0 - k / (lag + 1)) * (G + G.T)
+    if lag:  # the lagged sums sum_t g_t g_{t+l}' for every l at once, by FFT (a loop over l costs l x nt x nth^2)
+        nfft = next_fast_len(2 * nt, real=True)  # zero-padded past 2 nt: no wrap-around
+        F = rfft(np.ascontiguousarray(g.T), nfft, axis=1)
+        C = irfft(F[:, None, :] * np.conj(F[None, :, :]), nfft, axis=2)[:, :, 1:lag + 1]  # sum_t g_{t+l} g_t'
+        G = C @ (1.0 - np.arange(1, lag + 1) / (lag + 1))
+        S += G + G.T
     U, sv, Vt = np.linalg.svd(J, full_matrices=False)
     seen = sv > 1e-9 * sv[0] if sv.size and sv[0] > 0 else np.zeros(sv.size, bool)
     inv = (Vt[seen].T / sv[seen] ** 2) @ Vt[seen]  # (J'J)^+ on the seen directions
