@@ -229,7 +229,7 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         pr = np.empty((n, data.t.size, 2))
         for i in range(n):
             for c in range(2):
-                pr[i, :, c] = np.interp(data.t, rec.t, rec.p[:, i, c])
+                pr[i, :, c] = np.interp(data.t, r.t, rec.p[: r.t.size, i, c])
         return x, pr
 
     def residual(x, p):
@@ -239,7 +239,21 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
             parts.append(((p - data.p) / sig_p).reshape(x.shape[0], -1))
         return np.concatenate(parts, axis=1)
 
-    cache = {}
+    singles: dict[bytes, tuple] = {}  # theta -> its simulation (x, p), or the _Rejected it raised: the last few
+
+    def single(th):
+        """``(x, p)`` of the one simulation at ``th`` (``(1, nt)``, ``(1, nt, 2)``); raises _Rejected."""
+        key = th.tobytes()
+        if key not in singles:
+            try:
+                singles[key] = simulate(*split(th))
+            except _Rejected as exc:
+                singles[key] = exc
+            while len(singles) > 3:
+                del singles[next(iter(singles))]
+        if isinstance(singles[key], _Rejected):
+            raise singles[key]
+        return singles[key]
 
     def split(th):
         """theta -> (values (m, npar), start pressures (m, 2) or None)."""
@@ -250,17 +264,21 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
     edge: dict[int, str] = {}  # theta index -> "upper"/"lower": a difference step there left the valid range
 
     def fun(th):
-        key = th.tobytes()
-        if key not in cache:
-            try:
-                r = residual(*simulate(*split(th)))[0]
-            except _Rejected:  # a step the search must not take: costlier than any the model can run
-                r = np.full(nres, REJECTED)
-            cache.clear()
-            cache[key] = r
-        return cache[key]
+        try:
+            return residual(*single(th))[0]
+        except _Rejected:  # a step the search must not take: costlier than any the model can run
+            return np.full(nres, REJECTED)
+
+    last_jac: dict[bytes, np.ndarray] = {}  # the last Jacobian, by its theta
 
     def jac(th):
+        if th.tobytes() in last_jac:
+            return last_jac[th.tobytes()]
+        last_jac.clear()
+        last_jac[th.tobytes()] = J = columns(th)
+        return J
+
+    def columns(th):
         r0 = fun(th)
         try:
             x, p = simulate(*split(th[None, :] + STEP * np.eye(len(th))))
@@ -282,7 +300,8 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
 
     th0 = np.concatenate([codec.encode(initial), np.zeros(0 if p_start is None else 2)])
     try:
-        r_init = residual(*simulate(*split(th0)))[0]
+        x_ini, p_ini = single(th0)
+        r_init = residual(x_ini, p_ini)[0]
     except _Rejected as exc:
         raise FitFailed(f"identify: the starting model cannot replay {data.path}: {exc}") from None
     sol = least_squares(fun, th0, jac=jac, method="trf", x_scale=1.0, max_nfev=max_evaluations, xtol=1e-6,
@@ -290,7 +309,7 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
     th = sol.x
     values, start = split(th)
     value = values[0]
-    J = jac(th)
+    J = jac(th)  # the search's last, at its solution
     cov_all, unseen, lag = covariance(J, sol.fun, data.t.size)
     cov_th = cov_all[:npar, :npar]  # marginal: the start pressures integrated out
     D = np.empty((npar, npar))  # d value / d theta, numerically (no simulation)
@@ -312,8 +331,7 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         corr = cov / np.outer(std, std)
     pairs = [[paths[i], paths[j]] for i in range(len(paths)) for j in range(i + 1, len(paths))
              if np.isfinite(corr[i, j]) and abs(corr[i, j]) > CORRELATED]
-    x_fit, p_fit = simulate(value, None if start is None else start[0])
-    x_ini, p_ini = simulate(initial, p_start)
+    x_fit, p_fit = single(th)
     return Fit(scene.name, data.axis, int(data.t.size), paths, value, std, initial,
                rms_position_m=float(np.sqrt(np.mean((x_fit[0] - data.x) ** 2))),
                rms_pressure_pa=float(np.sqrt(np.mean((p_fit[0] - data.p) ** 2))) if data.p is not None else None,
@@ -343,7 +361,8 @@ def _start_pressures(data: Data) -> np.ndarray:
 class _Pressures:
     """A recorder that starts each simulation from its own chamber pressures (``start``, ``(nsim, 2)``
     absolute, or None for the tree's) and keeps one drive's pressures at every control instant,
-    ``p`` ``(nt, nsim, 2)``. The layer sets the chambers' air from the pressures at the first step."""
+    ``p`` ``(nt, nsim, 2)``, from C where the run's periods are compiled (``native_log``). The layer sets the
+    chambers' air from the pressures at the first step."""
 
     def __init__(self, drive: str, start):
         self.drive, self.start_p = drive, start
@@ -352,14 +371,25 @@ class _Pressures:
         if self.start_p is not None:
             sim.layer.set_state("p_a_pa", self.start_p[:, 0], self.drive)
             sim.layer.set_state("p_b_pa", self.start_p[:, 1], self.drive)
-        self.t, self.p = [sim.time], [sim.layer.pressures(self.drive).copy()]
+        self.rows, self.p, self.n = [sim.layer.pressures(self.drive).copy()], None, 0
 
-    def log(self, *, sim, t, **_):
-        self.t.append(t)
-        self.p.append(sim.layer.pressures(self.drive).copy())
+    def log(self, *, sim, **_):
+        self.n += 1
+        if self.p is None:
+            self.rows.append(sim.layer.pressures(self.drive).copy())
+        else:
+            self.p[self.n] = sim.layer.pressures(self.drive)
+
+    def native_log(self, sim, rows: int):
+        """``(extra, xlog)`` for :class:`~pneumanip.sim.periods.Periods`: the two pressures into ``p``."""
+        self.p = np.zeros((rows, sim.nsim, 2))
+        self.p[: len(self.rows)] = self.rows
+        cells = [sim.layer.state(name, self.drive) for name in ("p_a_pa", "p_b_pa")]
+        return [(c.ctypes.data, c.strides[0]) for c in cells], self.p
 
     def close(self):
-        self.t, self.p = np.array(self.t), np.array(self.p)
+        if self.p is None:
+            self.p = np.array(self.rows)
 
 
 __all__ = ["FIT_DEFAULTS", "Fit", "default_fit", "identify"]
