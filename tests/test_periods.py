@@ -106,15 +106,18 @@ class _Sabotaged(Gantry):
         return {**super().build_controllers(name, config, sim, seeds), "saboteur": _Saboteur(sim, self.at, self.what)}
 
 
+@pytest.mark.parametrize("nsim", [1, 2])
 @pytest.mark.parametrize("what, says", [(1, "p_A = nan"), (2, "MuJoCo warning mjWARN_BADQ")])
-def test_a_failure_inside_the_compiled_periods_stops_the_run_where_the_python_loop_does(what, says, monkeypatch):
+def test_a_failure_inside_the_compiled_periods_stops_the_run_where_the_python_loop_does(what, says, nsim,
+                                                                                         monkeypatch):
     """A chamber broken in period 251 (the layer stops at once), a joint spun (MuJoCo warns and resets; seen
-    at the next warnings check): the same error, at the same time, with the same samples kept."""
+    at the next warnings check, read in C): the same error, at the same time, with the same samples kept; in
+    one simulation and in the first of a batch."""
     calls = _spy(monkeypatch)
-    fast = run(_Sabotaged(251, what), duration_s=0.5, trajectory=True)
+    fast = run(_Sabotaged(251, what), duration_s=0.5, trajectory=True, nsim=nsim)
     assert calls  # the compiled periods ran
     monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
-    slow = run(_Sabotaged(251, what), duration_s=0.5, trajectory=True)
+    slow = run(_Sabotaged(251, what), duration_s=0.5, trajectory=True, nsim=nsim)
     assert fast.error is not None and says in fast.error and "t = 0.25" in fast.error
     _equal(fast, slow)
     assert np.all(np.isfinite(fast.position)) and fast.t[-1] <= 0.252
@@ -184,7 +187,7 @@ def test_a_batch_steps_its_periods_compiled_to_the_python_loops_bits(controller,
           "vary": {"payload_kg": np.array([10.0, 25.0, 40.0])}, "overrides": {"replay.commands": str(commands)}}
     calls = _spy(monkeypatch)
     fast = run(Gantry(), **kw)
-    assert sum(calls) == 399
+    assert sum(calls) == 399 and max(calls) == 4  # up to each progress tick (the warnings are read in C)
     monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
     slow = run(Gantry(), **kw)
     _equal(fast, slow)

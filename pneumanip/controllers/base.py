@@ -160,6 +160,16 @@ def chain(*calls: list | None) -> list | None:
     return None if any(c is None for c in calls) else [call for c in calls for call in c]
 
 
+def period_calls(controllers: list, nsim: int) -> list | None:
+    """What a control period of ``controllers`` calls, compiled, in order: for a batch whose controllers all split
+    by simulation (:meth:`Controller.native_calls_of`), one list per simulation; else one list
+    (:meth:`Controller.native_calls`); None where any controller's update is more than compiled calls."""
+    own = [[c.native_calls_of(i) for c in controllers] for i in range(nsim)] if nsim > 1 else [[None]]
+    if all(calls is not None for cs in own for calls in cs):
+        return [[call for calls in cs for call in calls] for cs in own]
+    return chain(*(c.native_calls() for c in controllers))
+
+
 def valve_table(valve: ProportionalValve) -> np.ndarray:
     """The valve's numbers a compiled controller needs: z1..z4, null, full scale, levels."""
     return np.array([*valve.zones_ma, valve.null_ma, valve.full_scale_ma, float(valve.levels)])

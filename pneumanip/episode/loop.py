@@ -14,6 +14,7 @@ from collections.abc import Callable
 import numpy as np
 
 from pneumanip.actuators.air import mass_to_normal_litres
+from pneumanip.controllers.base import period_calls
 from pneumanip.episode.metrics import BlockMetrics, MoveMetrics
 from pneumanip.episode.plausibility import PressureExtremes, run_warnings
 from pneumanip.errors import ArgumentTypeError, ConfigError, OutputError, SimulationDiverged
@@ -161,16 +162,8 @@ class Episode:
         """The control periods compiled (:meth:`Simulation.periods`), logging into ``t_log`` and ``pos`` (and
         ``extra`` into ``xlog``); None where a controller's update is more than compiled calls (its
         ``native_calls``)."""
-        own = [[ctl.native_calls_of(i) for ctl in self.controllers.values()] for i in range(self.sim.nsim)]
-        if self.sim.nsim > 1 and all(c is not None for cs in own for c in cs):  # each simulation on its own
-            return self.sim.periods([[c for cs in calls for c in cs] for calls in own], self.qidx, t_log, pos,
-                                    extra, xlog)
-        calls = []
-        for ctl in self.controllers.values():
-            if (more := ctl.native_calls()) is None:
-                return None
-            calls += more
-        return self.sim.periods(calls, self.qidx, t_log, pos, extra, xlog)
+        calls = period_calls(list(self.controllers.values()), self.sim.nsim)
+        return None if calls is None else self.sim.periods(calls, self.qidx, t_log, pos, extra, xlog)
 
 
 def start_episode(scene: Scene, configs: list[dict], config: dict, controller: str, starts: dict, targets: dict,
@@ -246,9 +239,8 @@ def run(
       config: a ready config (overrides then apply on top of it).
       vary: per-simulation values, path -> ``(nsim,)``: simulation i runs with the tree
         ``--set path=vary[path][i]`` would give (:meth:`Scene.per_sim_configs`).
-      recorder: an object with ``start(...)``, ``log(...)`` and ``close()`` (see ``pneumanip.recording``); one
-        with ``native_log(sim, rows)`` too, returning ``(extra, xlog)`` as :class:`~pneumanip.sim.periods.Periods`
-        takes them, is logged from C once the periods are compiled (a kept trajectory's rows), not through ``log``.
+      recorder: an object with ``start(...)``, ``log(...)`` and ``close()`` (see ``pneumanip.recording``); one with
+        ``native_log(sim, rows)`` (``Periods``' ``extra, xlog``) too logs from C once the periods are compiled.
         An ``OSError`` from its ``log`` or ``close`` (a full disk) does not end the run: the recorder
         is closed and dropped and ``output_error`` says why; one from ``start`` is raised.
       progress: called with the fraction done, now and then.
@@ -318,15 +310,14 @@ def run(
     try:
         stopped = watch is not None and not watch(sim, sim.time)
         wall0 = _time.perf_counter()  # a viewer's window opening is not the run's time
-        # with nothing to call back each period (no viewer, no recorder or one that logs from C), the periods
-        # after the first run in C, many at a time (pneumanip.sim.periods): the same calls, logged alike
+        # no viewer, no recorder but one logging from C: after the first period, C runs many (pneumanip.sim.periods)
         native_log = getattr(recorder, "native_log", None) if keep else None
         compile_periods, periods = watch is None and (recorder is None or native_log is not None), None
         with timers:
             while not stopped and n_done < ncontrol:
                 room = rows - 1 - row  # periods the block can log before it is folded
                 if periods is not None and room:
-                    n = min(ncontrol - n_done, room, tick - n_done % tick, sim.periods_to_check(every))
+                    n = min(ncontrol - n_done, room, tick - n_done % tick)
                     k, exc = sim.run_periods(periods, every, n, row)
                     n_done, row = n_done + k, row + k
                     if exc is not None:

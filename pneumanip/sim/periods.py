@@ -13,6 +13,7 @@ raises as it would have), or MuJoCo reset the simulation (its time went back; Py
 
 import ctypes
 
+import mujoco
 import numpy as np
 
 from pneumanip._native.jit import njit
@@ -24,8 +25,9 @@ from pneumanip._native.jit import njit
     PF_DONE, PF_STATUS, PF_WHICH,
     PF_BATCH, PF_APPLY, PF_NSIM, PF_STRIDE, PF_NEXTRA, PF_EXTRA, PF_XLOG, PF_NFAILED,
     PF_D_TIME, PF_D_QPOS, PF_SIM_DONE, PF_SIM_STATUS, PF_SIM_WHICH,
+    PF_CHECK_EVERY, PF_SINCE, PF_WARN, PF_WSTRIDE, PF_NWARN, PF_NFATAL, PF_FATAL, PF_D_WARN,
     NFRAME,
-) = range(34)
+) = range(42)
 # PF_CALLS: an int64 table, three words per call: the C function (void(void*)), its argument row, and the index in
 # that row of the word the function sets as it returns. PF_LOOP: the layer's loop (void(intp, intp, int32, intp))
 # with its frame PF_LFRAME (for PF_EVERY steps a call) and the (nsim,) count of steps it did, PF_LDONE. PF_POS,
@@ -39,15 +41,21 @@ from pneumanip._native.jit import njit
 # :func:`batch_periods` reads the same frame, for each simulation on its own: PF_CALLS then holds nsim tables of
 # ncall calls (each simulation's), PF_D_TIME and PF_D_QPOS are the offsets in mjData of its time and of its qpos
 # pointer, and each simulation's PF_DONE, PF_STATUS and PF_WHICH go to the (nsim,) int64 arrays PF_SIM_DONE,
-# PF_SIM_STATUS, PF_SIM_WHICH
-OK, CALL_RAISED, LAYER_FAILED, BATCH_FAILED = 0, 1, 2, 3
+# PF_SIM_STATUS, PF_SIM_WHICH.
+# MuJoCo's warnings are read where Simulation.step reads them, every PF_CHECK_EVERY steps (PF_SINCE steps since the
+# last check at the start): the counts (int32) of the PF_NFATAL warnings PF_FATAL (int64) at PF_WARN + 8 x warning
+# (+ PF_WSTRIDE x simulation), against those of the last check, PF_NWARN ((nsim, nfatal) int64); a new one stops
+# the loop after its period with status 4, for Python's check to raise. batch_periods reads them in mjData, at
+# PF_D_WARN, against their counts at its start.
+OK, CALL_RAISED, LAYER_FAILED, BATCH_FAILED, WARNED = 0, 1, 2, 3, 4
+_NWARNING = mujoco.mjtWarning.mjNWARNING.value
 
-_i64_at = _f64_at = _call_row = _call_loop = _call_apply = carray = None
+_i64_at = _f64_at = _i32_at = _call_row = _call_loop = _call_apply = carray = None
 
 
 def _bind() -> None:
     """The raw-memory reads and the calls by address :func:`control_periods` needs (before it compiles)."""
-    global _i64_at, _f64_at, _call_row, _call_loop, _call_apply, carray
+    global _i64_at, _f64_at, _i32_at, _call_row, _call_loop, _call_apply, carray
     if _call_row is not None:
         return
     from llvmlite import ir
@@ -87,6 +95,7 @@ def _bind() -> None:
                            types.int32), codegen_call_int
 
     _i64_at, _f64_at = pointer(types.CPointer(types.int64)), pointer(types.CPointer(types.float64))
+    _i32_at = pointer(types.CPointer(types.int32))
     _call_row, _call_loop, _call_apply = call_row, call_loop, call_apply
 
 
@@ -107,6 +116,10 @@ def control_periods(frame_address):
     pos = carray(_f64_at(fr[PF_POS]), ((row0 + n + 1) * nsim * naxis,))
     xlog = carray(_f64_at(fr[PF_XLOG]), ((row0 + n + 1) * nsim * nextra + 1,))
     tlog = carray(_f64_at(fr[PF_TLOG]), (row0 + n + 1,))
+    nfatal = fr[PF_NFATAL]
+    fatal = carray(_i64_at(fr[PF_FATAL]), (nfatal + 1,))
+    nwarn = carray(_i64_at(fr[PF_NWARN]), (nsim * nfatal + 1,))
+    since = fr[PF_SINCE]
     fr[PF_STATUS] = OK
     for k in range(n):
         fr[PF_DONE] = k
@@ -148,6 +161,15 @@ def control_periods(frame_address):
         if t_after < t_before:  # MuJoCo reset a simulation: Python's checks report it
             fr[PF_DONE] = k + 1
             return
+        since += fr[PF_EVERY]
+        if since >= fr[PF_CHECK_EVERY]:  # Simulation.step's check of MuJoCo's warnings
+            since = 0
+            for i in range(nsim):
+                counts = carray(_i32_at(fr[PF_WARN] + i * fr[PF_WSTRIDE]), (2 * _NWARNING,))
+                for w in range(nfatal):
+                    if counts[2 * fatal[w] + 1] > nwarn[i * nfatal + w]:
+                        fr[PF_DONE], fr[PF_STATUS] = k + 1, WARNED
+                        return
     fr[PF_DONE] = n
 
 
@@ -174,6 +196,13 @@ def batch_periods(model, data, sim, frame_address):
     done = carray(_i64_at(fr[PF_SIM_DONE]), (nsim,))
     status = carray(_i64_at(fr[PF_SIM_STATUS]), (nsim,))
     which = carray(_i64_at(fr[PF_SIM_WHICH]), (nsim,))
+    nfatal = fr[PF_NFATAL]
+    fatal = carray(_i64_at(fr[PF_FATAL]), (nfatal + 1,))
+    counts = carray(_i32_at(data + fr[PF_D_WARN]), (2 * _NWARNING,))
+    start = np.empty(nfatal, np.int64)
+    for w in range(nfatal):
+        start[w] = counts[2 * fatal[w] + 1]
+    since = fr[PF_SINCE]
     status[sim] = OK
     for k in range(n):
         done[sim] = k
@@ -202,6 +231,13 @@ def batch_periods(model, data, sim, frame_address):
         if time[0] < t_before:  # MuJoCo reset the simulation: Python's checks report it
             done[sim] = k + 1
             return
+        since += fr[PF_EVERY]
+        if since >= fr[PF_CHECK_EVERY]:
+            since = 0
+            for w in range(nfatal):
+                if counts[2 * fatal[w] + 1] > start[w]:
+                    done[sim], status[sim] = k + 1, WARNED
+                    return
     done[sim] = n
 
 
@@ -222,7 +258,8 @@ class Periods:
         to the next simulation's), into ``(rows, nsim, len(extra))`` float64 C-contiguous; held.
     """
 
-    def __init__(self, sim, calls: list, qidx, t_log: np.ndarray, pos: np.ndarray, extra=(), xlog=None):
+    def __init__(self, sim, calls: list, qidx, t_log: np.ndarray, pos: np.ndarray, extra=(), xlog=None, *,
+                 fatal=()):
         from pneumanip._native.jit import compiled
         from pneumanip._native.mjbatch import _lib, field_offsets
 
@@ -264,6 +301,15 @@ class Periods:
             f[PF_SIM_DONE], f[PF_SIM_STATUS], f[PF_SIM_WHICH] = (self.sim_out.ctypes.data + 8 * nsim * k
                                                                   for k in range(3))
             self._batch = b
+        self.fatal = np.asarray(fatal, np.int64)
+        f[PF_CHECK_EVERY], f[PF_NWARN], f[PF_NFATAL], f[PF_FATAL] = (sim.check_every, sim._nwarn.ctypes.data,
+                                                                     self.fatal.size, self.fatal.ctypes.data)
+        if sim.batch is None:
+            f[PF_WARN] = sim.data.warning.number.ctypes.data - 4  # the counts: each warning's second int32
+        else:
+            t = sim.batch._template
+            f[PF_WARN], f[PF_WSTRIDE] = sim.batch.warning.ctypes.data, sim.batch.warning.strides[0]
+            f[PF_D_WARN] = t.warning.number.ctypes.data - 4 - t._address
         f[PF_NAXIS], f[PF_QIDX] = self.qidx.size, self.qidx.ctypes.data
         f[PF_NEXTRA], f[PF_EXTRA], f[PF_XLOG] = len(extra), self.extra.ctypes.data, xlog.ctypes.data
         f[PF_POS], f[PF_TLOG] = pos.ctypes.data, t_log.ctypes.data
@@ -272,14 +318,15 @@ class Periods:
         if self.per_sim:
             self._each = compiled(batch_periods).address
 
-    def run(self, n: int, every: int, row: int) -> tuple[int, int, int]:
-        """``n`` periods of ``every`` steps (the layer's frame set for them) logged from ``row + 1`` on:
+    def run(self, n: int, every: int, row: int, since: int = 0) -> tuple[int, int, int]:
+        """``n`` periods of ``every`` steps (the layer's frame set for them, ``since`` steps since the last
+        warnings check) logged from ``row + 1`` on:
         ``(done, status, which)`` (see the frame above; ``which`` the failed simulations' count for
         ``BATCH_FAILED``)."""
         if not (0 <= row and row + n < self.rows):
             raise ValueError(f"control_periods: {n} periods from row {row} overrun the log of {self.rows}")
         f = self.frame
-        f[PF_N], f[PF_EVERY], f[PF_ROW] = n, every, row
+        f[PF_N], f[PF_EVERY], f[PF_ROW], f[PF_SINCE] = n, every, row, since
         if self.per_sim:
             from pneumanip._native.mjbatch import _lib
 

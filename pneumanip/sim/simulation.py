@@ -235,27 +235,24 @@ class Simulation:
         from pneumanip.sim.periods import Periods
 
         self.layer._frame_for(1, self.qpos if self.layer.joint_mode else self.alen)  # the loop and its frame, made once
-        return Periods(self, calls, qidx, t_log, pos, extra, xlog)
-
-    def periods_to_check(self, every: int) -> int:
-        """Control periods of ``every`` steps until :meth:`step` next reads MuJoCo's warnings (at least 1)."""
-        return max(1, -(-(self.check_every - self._since_check) // every))
+        return Periods(self, calls, qidx, t_log, pos, extra, xlog, fatal=_FATAL_INDEX)
 
     def run_periods(self, periods, every: int, n: int, row: int) -> tuple[int, Exception | None]:
         """``n`` control periods of ``every`` steps with ``periods`` (:meth:`periods`), logged from ``row + 1``:
         ``(done, error)``, the periods completed as :meth:`step` would count them and the exception it would
-        have raised after them (or None). Call it for no more periods than until the next warnings check
-        (``check_every`` steps): then each check falls where :meth:`step` makes it, and so does its error."""
-        from pneumanip.sim.periods import BATCH_FAILED, CALL_RAISED, LAYER_FAILED
+        have raised after them (or None). MuJoCo's warnings are read in C where :meth:`step` reads them."""
+        from pneumanip.sim.periods import BATCH_FAILED, CALL_RAISED, LAYER_FAILED, WARNED
 
         layer = self.layer
         layer._frame_for(every, self.qpos if layer.joint_mode else self.alen)
-        done, status, which = periods.run(n, every, row)
+        done, status, which = periods.run(n, every, row, self._since_check)
         for _ in range(done):  # as step() counts, one period at a time (the same sums)
             self._clock += every * self.dt
             self._since_check += every
-        # a period that did not complete raised before step()'s checks (the completed ones had none due: the
-        # chunk ends at the next check, and at a MuJoCo reset, which completes its period)
+            if self._since_check >= self.check_every:  # checked in C, none new (but where it stopped: below)
+                self._since_check = 0
+        # a period that did not complete raised before step()'s checks (the completed ones had none new, but a
+        # last one that found one, or where MuJoCo reset a simulation, which completes its period)
         if status in (LAYER_FAILED, BATCH_FAILED):  # the layer stopped: its error, as steps_with_mujoco raises it
             try:
                 if status == BATCH_FAILED:
@@ -266,7 +263,7 @@ class Simulation:
         if status == CALL_RAISED:  # as NativeCall raises it
             return done, RuntimeError(f"{periods.functions[which].__name__} raised an exception inside its compiled "
                                       "code (numba printed it above)")
-        if done and (self._since_check >= self.check_every or self.time < self._clock - 0.5 * self.dt):
+        if done and (status == WARNED or self.time < self._clock - 0.5 * self.dt):
             try:
                 self.check_warnings()
             except SimulationDiverged as exc:
@@ -286,7 +283,7 @@ class Simulation:
         new = now > self._nwarn
         if new.any():
             i, k = np.argwhere(new)[0]
-            self._nwarn = now.copy()
+            self._nwarn[:] = now  # in place: compiled periods read it
             raise SimulationDiverged(
                 f"simulation {i}: MuJoCo warning {_FATAL[k].name} by t = {self._clock:.4f} s (MuJoCo reset it)",
                 time=self._clock, sim=int(i), what=_FATAL[k].name,
