@@ -16,11 +16,31 @@ user-wide cache directory (numba's own fallback; ``NUMBA_CACHE_DIR`` overrides b
 import contextlib
 import functools
 import sys
+import time
 
 from pneumanip._native.dispatchers import cache_option, compiling_ahead, record
 
 _lazies: list["Lazy"] = []
 _ready = False
+loading_s = 0.0
+"""Seconds this process has spent making lazy functions real (loading their objects, compiling): what a timed
+run leaves out of its time (:func:`pneumanip.episode.loop.run`)."""
+_depth = 0
+
+
+@contextlib.contextmanager
+def _loading():
+    """Add the block's wall time to :data:`loading_s` (once, where such blocks nest)."""
+    global loading_s, _depth
+    t0 = time.perf_counter()
+    _depth += 1
+    try:
+        yield
+    finally:
+        _depth -= 1
+        if not _depth:
+            loading_s += time.perf_counter() - t0
+
 class Lazy:
     """A function that numba compiles once it, or any lazy function, is first called; calls it."""
 
@@ -32,10 +52,11 @@ class Lazy:
 
     def __call__(self, *args, **kwargs):
         if self._real is None:
-            if self._kind == "njit-any-layout":
-                self._realise_for(args)
-            else:
-                self._realise()
+            with _loading():
+                if self._kind == "njit-any-layout":
+                    self._realise_for(args)
+                else:
+                    self._realise()
         return self._real(*args, **kwargs)
 
     def _realise_for(self, args) -> None:
@@ -219,6 +240,7 @@ def vectorize(signatures, **options):
 def compiled(func):
     """numba's object for ``func`` (compiling it now if it has a signature), for a hot call from Python."""
     if isinstance(func, Lazy):
-        func._realise()
+        with _loading():
+            func._realise()
         return func._real
     return func

@@ -13,6 +13,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from pneumanip._native import jit as _jit
 from pneumanip.actuators.air import mass_to_normal_litres
 from pneumanip.controllers.base import period_calls
 from pneumanip.episode.metrics import BlockMetrics, MoveMetrics
@@ -301,15 +302,14 @@ def run(
                        axes=axes, target=target, controllers=ctrls)
     error, failed, n_done, output_error, stopped = None, None, 0, None, False
     extremes = PressureExtremes(sim.layer)
-    wall0 = _time.perf_counter()
+    wall0, load0 = _time.perf_counter(), _jit.loading_s
     tick = max(1, ncontrol // 100)
     from pneumanip.sim.simulation import stage_timers_off
 
-    # MuJoCo's stage timers cost a sixth of its step; a live viewer (watch) may show them
     timers = contextlib.nullcontext() if watch is not None else stage_timers_off()
     try:
-        stopped = watch is not None and not watch(sim, sim.time)
-        wall0 = _time.perf_counter()  # a viewer's window opening is not the run's time
+        stopped = watch is not None and not watch(sim, sim.time)  # (timers off unless a viewer may show them)
+        wall0, load0 = _time.perf_counter(), _jit.loading_s  # a viewer's window opening is not the run's time
         # no viewer, no recorder but one logging from C: after the first period, C runs many (pneumanip.sim.periods)
         native_log = getattr(recorder, "native_log", None) if keep else None
         compile_periods, periods = watch is None and (recorder is None or native_log is not None), None
@@ -357,7 +357,7 @@ def run(
     except SimulationDiverged as exc:
         error, failed = str(exc), exc.sim
     finally:
-        wall = _time.perf_counter() - wall0
+        wall = _time.perf_counter() - wall0 - (_jit.loading_s - load0)  # the run's, not its kernels' loading
         if recorder is not None:
             try:
                 recorder.close()

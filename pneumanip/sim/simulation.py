@@ -124,6 +124,9 @@ class Simulation:
         self.nsim = nsim
         self.layer = PneumaticLayer(self.model, drives, nsim=nsim, nsubstep=nsubstep, seeds=seeds,
                                     rigid_stops=rigid_stops)
+        from pneumanip._native.mjbatch import field_offsets
+
+        field_offsets()  # what the compiled loop reads, found once per process, now: not in a run's first step
         self.dt = float(self.model.opt.timestep)
         # MuJoCo's warning counters are read every check_every steps (and by check_warnings())
         self.check_every = max(1, int(round(0.01 / self.dt)))
