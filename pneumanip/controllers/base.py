@@ -160,6 +160,16 @@ def chain(*calls: list | None) -> list | None:
     return None if any(c is None for c in calls) else [call for c in calls for call in c]
 
 
+def period_calls(controllers: list, nsim: int) -> list | None:
+    """What a control period of ``controllers`` calls, compiled, in order: for a batch whose controllers all split
+    by simulation (:meth:`Controller.native_calls_of`), one list per simulation; else one list
+    (:meth:`Controller.native_calls`); None where any controller's update is more than compiled calls."""
+    own = [[c.native_calls_of(i) for c in controllers] for i in range(nsim)] if nsim > 1 else [[None]]
+    if all(calls is not None for cs in own for calls in cs):
+        return [[call for calls in cs for call in calls] for cs in own]
+    return chain(*(c.native_calls() for c in controllers))
+
+
 def valve_table(valve: ProportionalValve) -> np.ndarray:
     """The valve's numbers a compiled controller needs: z1..z4, null, full scale, levels."""
     return np.array([*valve.zones_ma, valve.null_ma, valve.full_scale_ma, float(valve.levels)])
@@ -217,6 +227,12 @@ class Controller(abc.ABC):
         tuple), for the episode to make them without Python (:mod:`pneumanip.sim.periods`); None (the default)
         where ``update`` does more, or its functions are not compiled ahead. Valid until the next
         :meth:`reset` or :meth:`retarget` (their arrays may be replaced)."""
+        return None
+
+    def native_calls_of(self, sim: int) -> list | None:
+        """As :meth:`native_calls`, for simulation ``sim`` of a batch alone: calls that read and write only its
+        rows, so that each simulation can run its periods on its own (:func:`pneumanip.sim.periods.batch_periods`);
+        None (the default) where the update cannot be split so."""
         return None
 
     def retarget(self, sims: np.ndarray, target) -> None:

@@ -15,7 +15,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from pneumanip._native import jit as _jit
 from pneumanip.actuators.air import mass_to_normal_litres
+from pneumanip.controllers.base import period_calls
 from pneumanip.episode.metrics import BlockMetrics, MoveMetrics
 from pneumanip.episode.plausibility import PressureExtremes, run_warnings
 from pneumanip.errors import ArgumentTypeError, ConfigError, OutputError, SimulationDiverged
@@ -159,15 +161,12 @@ class Episode:
             ctl.update(t)
         self.sim.step(self.every)
 
-    def periods(self, t_log: np.ndarray, pos: np.ndarray):
-        """The control periods compiled (one simulation, :meth:`Simulation.periods`), logging into ``t_log`` and
-        ``pos``; None where a controller's update is more than compiled calls (its ``native_calls``)."""
-        calls = []
-        for ctl in self.controllers.values():
-            if (more := ctl.native_calls()) is None:
-                return None
-            calls += more
-        return self.sim.periods(calls, self.qidx, t_log, pos)
+    def periods(self, t_log: np.ndarray, pos: np.ndarray, extra=(), xlog=None):
+        """The control periods compiled (:meth:`Simulation.periods`), logging into ``t_log`` and ``pos`` (and
+        ``extra`` into ``xlog``); None where a controller's update is more than compiled calls (its
+        ``native_calls``)."""
+        calls = period_calls(list(self.controllers.values()), self.sim.nsim)
+        return None if calls is None else self.sim.periods(calls, self.qidx, t_log, pos, extra, xlog)
 
 
 def start_episode(scene: Scene, configs: list[dict], config: dict, controller: str, starts: dict, targets: dict,
@@ -243,7 +242,8 @@ def run(
       config: a ready config (overrides then apply on top of it).
       vary: per-simulation values, path -> ``(nsim,)``: simulation i runs with the tree
         ``--set path=vary[path][i]`` would give (:meth:`Scene.per_sim_configs`).
-      recorder: an object with ``start(...)``, ``log(...)`` and ``close()`` (see ``pneumanip.recording``).
+      recorder: an object with ``start(...)``, ``log(...)`` and ``close()`` (see ``pneumanip.recording``); one with
+        ``native_log(sim, rows)`` (``Periods``' ``extra, xlog``) too logs from C once the periods are compiled.
         An ``OSError`` from its ``log`` or ``close`` (a full disk) does not end the run: the recorder
         is closed and dropped and ``output_error`` says why; one from ``start`` is raised.
       progress: called with the fraction done, now and then.
@@ -305,23 +305,22 @@ def run(
                        axes=axes, target=target, controllers=ctrls)
     error, failed, n_done, output_error, stopped = None, None, 0, None, False
     extremes = PressureExtremes(sim.layer)
-    wall0 = _time.perf_counter()
+    wall0, load0 = _time.perf_counter(), _jit.loading_s
     tick = max(1, ncontrol // 100)
     from pneumanip.sim.simulation import stage_timers_off
 
-    # MuJoCo's stage timers cost a sixth of its step; a live viewer (watch) may show them
     timers = contextlib.nullcontext() if watch is not None else stage_timers_off()
     try:
-        stopped = watch is not None and not watch(sim, sim.time)
-        wall0 = _time.perf_counter()  # a viewer's window opening is not the run's time
-        # with nothing to call back each period (one simulation, no recorder or viewer), the periods after the
-        # first run in C, many at a time (pneumanip.sim.periods): the same calls, logged alike
-        compile_periods, periods = nsim == 1 and recorder is None and watch is None, None
+        stopped = watch is not None and not watch(sim, sim.time)  # (timers off unless a viewer may show them)
+        wall0, load0 = _time.perf_counter(), _jit.loading_s  # a viewer's window opening is not the run's time
+        # no viewer, no recorder but one logging from C: after the first period, C runs many (pneumanip.sim.periods)
+        native_log = getattr(recorder, "native_log", None) if keep else None
+        compile_periods, periods = watch is None and (recorder is None or native_log is not None), None
         with timers:
             while not stopped and n_done < ncontrol:
                 room = rows - 1 - row  # periods the block can log before it is folded
                 if periods is not None and room:
-                    n = min(ncontrol - n_done, room, tick - n_done % tick, sim.periods_to_check(every))
+                    n = min(ncontrol - n_done, room, tick - n_done % tick)
                     k, exc = sim.run_periods(periods, every, n, row)
                     n_done, row = n_done + k, row + k
                     if exc is not None:
@@ -340,7 +339,8 @@ def run(
                 t_log[row] = sim.time
                 pos[row] = sim.qpos[:, qidx]
                 if compile_periods and periods is None:
-                    periods, compile_periods = ep.periods(t_log, pos), False
+                    logs = () if native_log is None else native_log(sim, rows)  # (extra, xlog): Periods'
+                    periods, compile_periods = ep.periods(t_log, pos, *logs), False
                 if recorder is not None:
                     try:
                         recorder.log(sim=sim, t=sim.time, position=pos[row], controllers=ctrls)
@@ -360,7 +360,7 @@ def run(
     except SimulationDiverged as exc:
         error, failed = str(exc), exc.sim
     finally:
-        wall = _time.perf_counter() - wall0
+        wall = _time.perf_counter() - wall0 - (_jit.loading_s - load0)  # the run's, not its kernels' loading
         if recorder is not None:
             try:
                 recorder.close()

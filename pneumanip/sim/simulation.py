@@ -16,13 +16,15 @@ MuJoCo's C batch on its own threads (``mjb_apply``, :mod:`pneumanip._native.mjba
 each simulation's layer inside its thread. The same function either way, so a
 batch equals its simulations run one at a time, bit for bit. Both paths expose
 the same ``(nsim, ...)`` arrays, so everything above this module is one code path.
-One simulation can go further (:meth:`Simulation.periods`): many control periods
-in one C call, each the controllers' compiled updates and then the loop
-(:mod:`pneumanip.sim.periods`), the same calls as from Python.
+One simulation or a batch can go further (:meth:`Simulation.periods`): many control
+periods in one C call, each the controllers' compiled updates and then the loop
+(:mod:`pneumanip.sim.periods`; a batch's through ``mjb_apply``), the same calls as
+from Python.
 """
 
 import contextlib
 import copy
+import ctypes
 
 import mujoco
 import numpy as np
@@ -122,6 +124,9 @@ class Simulation:
         self.nsim = nsim
         self.layer = PneumaticLayer(self.model, drives, nsim=nsim, nsubstep=nsubstep, seeds=seeds,
                                     rigid_stops=rigid_stops)
+        from pneumanip._native.mjbatch import field_offsets
+
+        field_offsets()  # what the compiled loop reads, found once per process, now: not in a run's first step
         self.dt = float(self.model.opt.timestep)
         # MuJoCo's warning counters are read every check_every steps (and by check_warnings())
         self.check_every = max(1, int(round(0.01 / self.dt)))
@@ -163,6 +168,15 @@ class Simulation:
     def time(self) -> float:
         """Simulation time, s (every simulation of a batch shares it; a reset one restarts)."""
         return float(self.data.time) if self.batch is None else float(self._time.min())
+
+    def times(self) -> np.ndarray:
+        """``(nsim,)`` each simulation's MuJoCo time, a live view (:attr:`time` is their earliest)."""
+        if self.batch is not None:
+            return self._time
+        from pneumanip._native.mjbatch import field_offsets
+
+        cell = (ctypes.c_double * 1).from_address(self.data._address + field_offsets()["d.time"])
+        return np.frombuffer(cell, np.float64)
 
     def qpos_index(self, joint: str) -> int:
         """Address in ``qpos`` of ``joint``'s (first) coordinate."""
@@ -216,46 +230,43 @@ class Simulation:
         if self._since_check >= self.check_every or self.time < self._clock - 0.5 * self.dt:
             self.check_warnings()
 
-    def periods(self, calls: list, qidx, t_log: np.ndarray, pos: np.ndarray):
-        """Control periods of this (one) simulation in one C call each chunk: a
+    def periods(self, calls: list, qidx, t_log: np.ndarray, pos: np.ndarray, extra=(), xlog=None):
+        """Control periods of this simulation or batch in one C call each chunk: a
         :class:`pneumanip.sim.periods.Periods` of the period's compiled ``calls`` (the controllers'
-        ``native_calls``), logging ``qpos[qidx]`` and the time into ``t_log``, ``pos``; run with
-        :meth:`run_periods`."""
+        ``native_calls``), logging ``qpos[qidx]`` and the time into ``t_log``, ``pos`` (and ``extra`` into
+        ``xlog``, as ``Periods`` says); run with :meth:`run_periods`."""
         from pneumanip.sim.periods import Periods
 
-        if self.batch is not None:
-            raise ConfigError("compiled control periods step one simulation; a batch steps period by period")
         self.layer._frame_for(1, self.qpos if self.layer.joint_mode else self.alen)  # the loop and its frame, made once
-        return Periods(self.layer, self.model, self.data, calls, qidx, t_log, pos)
-
-    def periods_to_check(self, every: int) -> int:
-        """Control periods of ``every`` steps until :meth:`step` next reads MuJoCo's warnings (at least 1)."""
-        return max(1, -(-(self.check_every - self._since_check) // every))
+        return Periods(self, calls, qidx, t_log, pos, extra, xlog, fatal=_FATAL_INDEX)
 
     def run_periods(self, periods, every: int, n: int, row: int) -> tuple[int, Exception | None]:
         """``n`` control periods of ``every`` steps with ``periods`` (:meth:`periods`), logged from ``row + 1``:
         ``(done, error)``, the periods completed as :meth:`step` would count them and the exception it would
-        have raised after them (or None). Call it for no more periods than until the next warnings check
-        (``check_every`` steps): then each check falls where :meth:`step` makes it, and so does its error."""
-        from pneumanip.sim.periods import CALL_RAISED, LAYER_FAILED
+        have raised after them (or None). MuJoCo's warnings are read in C where :meth:`step` reads them."""
+        from pneumanip.sim.periods import BATCH_FAILED, CALL_RAISED, LAYER_FAILED, WARNED
 
         layer = self.layer
         layer._frame_for(every, self.qpos if layer.joint_mode else self.alen)
-        done, status, which = periods.run(n, every, row)
+        done, status, which = periods.run(n, every, row, self._since_check)
         for _ in range(done):  # as step() counts, one period at a time (the same sums)
             self._clock += every * self.dt
             self._since_check += every
-        # a period that did not complete raised before step()'s checks (the completed ones had none due: the
-        # chunk ends at the next check, and at a MuJoCo reset, which completes its period)
-        if status == LAYER_FAILED:  # the layer stopped: its error, as steps_with_mujoco raises it
+            if self._since_check >= self.check_every:  # checked in C, none new (but where it stopped: below)
+                self._since_check = 0
+        # a period that did not complete raised before step()'s checks (the completed ones had none new, but a
+        # last one that found one, or where MuJoCo reset a simulation, which completes its period)
+        if status in (LAYER_FAILED, BATCH_FAILED):  # the layer stopped: its error, as steps_with_mujoco raises it
             try:
-                layer._check(lambda i: float(self.data.time))
+                if status == BATCH_FAILED:
+                    self.batch._check(which, "the layer's step")
+                layer._check(lambda i: float(self.data.time) if self.batch is None else float(self._time[i]))
             except SimulationDiverged as exc:
                 return done, exc
         if status == CALL_RAISED:  # as NativeCall raises it
             return done, RuntimeError(f"{periods.functions[which].__name__} raised an exception inside its compiled "
                                       "code (numba printed it above)")
-        if done and (self._since_check >= self.check_every or self.time < self._clock - 0.5 * self.dt):
+        if done and (status == WARNED or self.time < self._clock - 0.5 * self.dt):
             try:
                 self.check_warnings()
             except SimulationDiverged as exc:
@@ -275,7 +286,7 @@ class Simulation:
         new = now > self._nwarn
         if new.any():
             i, k = np.argwhere(new)[0]
-            self._nwarn = now.copy()
+            self._nwarn[:] = now  # in place: compiled periods read it
             raise SimulationDiverged(
                 f"simulation {i}: MuJoCo warning {_FATAL[k].name} by t = {self._clock:.4f} s (MuJoCo reset it)",
                 time=self._clock, sim=int(i), what=_FATAL[k].name,

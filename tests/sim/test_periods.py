@@ -106,15 +106,18 @@ class _Sabotaged(Gantry):
         return {**super().build_controllers(name, config, sim, seeds), "saboteur": _Saboteur(sim, self.at, self.what)}
 
 
+@pytest.mark.parametrize("nsim", [1, 2])
 @pytest.mark.parametrize("what, says", [(1, "p_A = nan"), (2, "MuJoCo warning mjWARN_BADQ")])
-def test_a_failure_inside_the_compiled_periods_stops_the_run_where_the_python_loop_does(what, says, monkeypatch):
+def test_a_failure_inside_the_compiled_periods_stops_the_run_where_the_python_loop_does(what, says, nsim,
+                                                                                         monkeypatch):
     """A chamber broken in period 251 (the layer stops at once), a joint spun (MuJoCo warns and resets; seen
-    at the next warnings check): the same error, at the same time, with the same samples kept."""
+    at the next warnings check, read in C): the same error, at the same time, with the same samples kept; in
+    one simulation and in the first of a batch."""
     calls = _spy(monkeypatch)
-    fast = run(_Sabotaged(251, what), duration_s=0.5, trajectory=True)
+    fast = run(_Sabotaged(251, what), duration_s=0.5, trajectory=True, nsim=nsim)
     assert calls  # the compiled periods ran
     monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
-    slow = run(_Sabotaged(251, what), duration_s=0.5, trajectory=True)
+    slow = run(_Sabotaged(251, what), duration_s=0.5, trajectory=True, nsim=nsim)
     assert fast.error is not None and says in fast.error and "t = 0.25" in fast.error
     _equal(fast, slow)
     assert np.all(np.isfinite(fast.position)) and fast.t[-1] <= 0.252
@@ -173,11 +176,27 @@ def test_a_controllers_own_pressure_sensors_are_as_noisy_as_ones_given_to_it():
     assert PressureSensor().noise_pa > 0
 
 
-def test_a_batch_and_a_recorded_run_step_period_by_period(monkeypatch):
-    """What the compiled periods cannot do (many simulations: MuJoCo's batch per period; a recorder called each
-    period) runs from Python as before."""
+@pytest.mark.parametrize("controller", ["servo", "replay"])
+def test_a_batch_steps_its_periods_compiled_to_the_python_loops_bits(controller, monkeypatch, tmp_path):
+    """Three simulations of different payloads: the servo's periods together (MuJoCo's batch once a period, from
+    C), the replay's each simulation on its own (its periods in the batch's threads); the oracle the same batch
+    period by period from Python."""
+    commands = tmp_path / "c.csv"
+    commands.write_text("t_s,x\n0,2600\n0.1,1500\n0.25,2300\n")
+    kw = {"controller": controller, "duration_s": 0.4, "nsim": 3, "trajectory": True,
+          "vary": {"payload_kg": np.array([10.0, 25.0, 40.0])}, "overrides": {"replay.commands": str(commands)}}
     calls = _spy(monkeypatch)
-    run(Gantry(), duration_s=0.05, nsim=2)
+    fast = run(Gantry(), **kw)
+    assert sum(calls) == 399 and max(calls) == 4  # up to each progress tick (the warnings are read in C)
+    monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
+    slow = run(Gantry(), **kw)
+    _equal(fast, slow)
+    assert np.ptp(fast.position[:, :, 0], axis=0).min() > 0.01  # every simulation moved
+
+
+def test_a_recorded_run_steps_period_by_period(monkeypatch):
+    """A recorder called each period runs from Python, as before."""
+    calls = _spy(monkeypatch)
 
     class Recorder:
         def start(self, **kw):
