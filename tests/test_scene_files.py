@@ -109,6 +109,8 @@ BAD = [
     ("FIELD", r"unknown parameter 'drives.slide.supply_gauge'"),
     ("WITHOUT", r"no body or geom 'slid' to leave out.*did you mean 'slide'"),
     ("WITHOUT-TYPE", r"without must be a list of body or geom names, got 'slide'"),
+    ("UNUSED", r"\[drives.spare\]: leaves out actuator and no axis uses it"),
+    ("TAKEN", r"the one on joint 'slide', 'slide', is already the actuator of drive 'slide' \(allowed: one drive per actuator\)"),
 ]
 
 
@@ -122,6 +124,10 @@ def test_a_bad_scene_file_is_one_line_and_exit_2(tmp_path, capsys, text, message
             "FIELD": good.replace('supply_gauge_pa = "6bar"', 'supply_gauge = "6bar"'),
             "WITHOUT": good.replace('model = "transfer.xml"', 'model = "transfer.xml"\nwithout = ["slid"]'),
             "WITHOUT-TYPE": good.replace('model = "transfer.xml"', 'model = "transfer.xml"\nwithout = "slide"'),
+            "UNUSED": good.replace("[axes.slide]", '[drives.spare]\ncylinder = { bore_m = "25mm", stroke_m = "1m" }\n'
+                                   "[axes.slide]"),
+            "TAKEN": good.replace("[axes.slide]", '[drives.spare]\ncylinder = { bore_m = "25mm", stroke_m = "1m" }\n'
+                                  "[axes.slide]").replace('drive = "slide"', 'drive = "spare"'),
             }.get(text, text)
     (tmp_path / "transfer.xml").write_bytes((EXAMPLE.parent / "transfer.xml").read_bytes())
     path = tmp_path / "s.toml"
@@ -129,3 +135,105 @@ def test_a_bad_scene_file_is_one_line_and_exit_2(tmp_path, capsys, text, message
     assert main(["run", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and re.search(message, err[0]), err
+
+
+def _reacher_scene(tmp_path) -> Path:
+    """Gymnasium's reacher, whose two motors are unnamed: its elbow on a 16 mm cylinder through its unnamed motor,
+    its target's slide (no actuator) on a 10 mm one; neither drive names an actuator."""
+    xml = importlib.resources.files("gymnasium") / "envs/mujoco/assets/reacher.xml"
+    path = tmp_path / "reach.toml"
+    path.write_text(f'''
+name = "reach"
+model = "{xml}"
+timestep_s = "1ms"
+
+[drives.elbow]
+gear = 0.05
+cylinder = {{ bore_m = "16mm", stroke_m = "100mm" }}
+length_at_zero_m = "-50mm"
+
+[drives.mark]
+cylinder = {{ bore_m = "10mm", stroke_m = "540mm" }}
+length_at_zero_m = "-270mm"
+
+[axes.elbow]
+joint = "joint1"
+range = ["-1", "1"]
+band = "0.5deg"
+
+[axes.mark]
+joint = "target_x"
+range = ["-0.25m", "0.25m"]
+
+[task]
+target = {{ elbow = "0.5" }}
+duration_s = "2s"
+''')
+    return path
+
+
+def _transmission(m: mujoco.MjModel, actuator: str) -> np.ndarray:
+    """The joint forces MuJoCo's own transmission makes of a unit control on ``actuator`` (nv,)."""
+    d = mujoco.MjData(m)
+    d.ctrl[m.actuator(actuator).id] = 1.0
+    mujoco.mj_forward(m, d)
+    return d.qfrc_actuator.copy()
+
+
+def test_drives_that_name_no_actuator_bind_to_the_unnamed_motor_on_their_joint_or_to_the_joint_alone(tmp_path,
+                                                                                                     capsys):
+    """Oracle: MuJoCo's transmission. A unit force on the drive's actuator is the gear on its joint's dof and
+    nothing on any other; the reacher's other unnamed motor is left as the file has it."""
+    pytest.importorskip("gymnasium")
+    sc = get_scene(str(_reacher_scene(tmp_path)))
+    drives = sc.tree()["drives"]
+    assert (drives["elbow"].actuator, drives["mark"].actuator) == ("joint1", "target_x")
+    m = sc.model(sc.tree())
+    assert m.nu == 3  # the reacher's two motors and one added on target_x
+    for actuator, joint, gear in (("joint1", "joint1", 0.05), ("target_x", "target_x", 1.0)):
+        want = np.zeros(m.nv)
+        want[m.jnt_dofadr[m.joint(joint).id]] = gear
+        assert np.allclose(_transmission(m, actuator), want, rtol=0, atol=1e-12), actuator
+    other = next(i for i in range(m.nu) if m.actuator_trnid[i, 0] == m.joint("joint0").id)
+    assert m.actuator(other).name == "" and m.actuator_gear[other, 0] == 200.0 and m.actuator_ctrllimited[other]
+    err = capsys.readouterr().err
+    assert "drive 'elbow' names no actuator: it drives joint 'joint1' through its unnamed actuator" in err
+    assert "drive 'mark' names no actuator: it drives joint 'target_x' through a motor added on it" in err
+
+
+SLIDE_ALONE = """<mujoco model="bare">
+  <option timestep="0.001"/>
+  <worldbody>
+    <body name="carriage">
+      <joint name="x" type="slide" axis="1 0 0" range="0 0.2"/>
+      <geom type="box" size="0.05 0.05 0.02" mass="2"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def test_a_drive_on_a_model_with_no_actuator_positions_its_joint(tmp_path):
+    """A 2 kg carriage whose MJCF has no actuator at all, on a 16 mm cylinder with the servo's gains from the plant.
+
+    Oracle: the axis' band."""
+    (tmp_path / "bare.xml").write_text(SLIDE_ALONE)
+    (tmp_path / "bare.toml").write_text('''
+name = "bare"
+model = "bare.xml"
+
+[drives.x]
+cylinder = { bore_m = "16mm", stroke_m = "200mm" }
+
+[axes.x]
+range = ["0mm", "200mm"]
+band = "0.3mm"
+
+[task]
+start = { x = "20mm" }
+target = { x = "120mm" }
+duration_s = "2s"
+''')
+    r = run(get_scene(str(tmp_path / "bare.toml")), duration_s=2.0)
+    m = r.metrics["x"][0]
+    assert r.error is None and m.steady_state_error <= 0.3e-3 and m.settling_time_s is not None, m

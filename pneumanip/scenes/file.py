@@ -10,7 +10,7 @@ The file's vocabulary is the parameter tree's: every key below a drive is the do
     timestep_s = "1ms"                      # optional: MuJoCo's step for this scene
 
     [drives.lift]
-    actuator = "lift"                       # the MJCF actuator it drives
+    actuator = "lift"                       # optional: the MJCF actuator it drives (below)
     gear = 1                                # optional: replaces the actuator's gear
     cylinder = { bore_m = "32mm", stroke_m = "300mm", rod_m = "12mm" }
     valve = { kind = "proportional" }       # or "on-off" (5/3), "on-off-2" (5/2); other fields as --set
@@ -34,9 +34,16 @@ The file's vocabulary is the parameter tree's: every key below a drive is the do
 
 An MJCF actuator a drive names is turned into the force actuator the layer needs when the
 model is compiled (``mujoco.MjSpec``: no dynamics, gain 1, no bias, no control limits), and
-the conversion is reported once; the user's file is never changed.
+the conversion is reported once; the user's file is never changed. A drive that leaves out
+``actuator`` binds to the one actuator on its axis' joint (named or not; an unnamed one takes
+the joint's name in the compiled model), or, where the MJCF has none on that joint, to a motor
+added on it.
+
+The module is over 400 lines because a file's every key is checked here, with the error naming it,
+before MuJoCo or the layer sees the model.
 """
 
+import dataclasses
 import math
 import sys
 import tomllib
@@ -173,6 +180,7 @@ class FileScene(Scene):
             raise ConfigError(f"{path}: without must be a list of body or geom names, got {without!r}")
         self.unused = tuple(without)
         self._spec_model = self._load_model(doc)
+        self._bindings: dict[str, tuple[str, int, bool, str]] = {}
         self._drives, self._gears = self._read_drives(doc)
         self.axes = self._read_axes(doc)
         self.main_axis = self.axes[0].name
@@ -203,24 +211,28 @@ class FileScene(Scene):
         return self.model_path
 
     def _read_drives(self, doc):
-        drives, gears, actuators = {}, {}, {}
+        drives, gears, actuators, unbound = {}, {}, {}, set()
         for name, d in doc["drives"].items():
             where = f"{self.path} [drives.{name}]"
             d = dict(_table(d, where, "actuator, cylinder, valve"))
             _check_name(name, "drive", where)
-            if "actuator" not in d or "cylinder" not in d:
-                raise ConfigError(f"{where}: needs actuator and cylinder (bore_m, stroke_m)")
+            if "cylinder" not in d:
+                raise ConfigError(f"{where}: needs cylinder (bore_m, stroke_m)")
+            if "actuator" not in d:
+                unbound.add(name)
+                d["actuator"] = name  # a stand-in until its axis names the joint (_bind)
             cyl = d.pop("cylinder")
             if not isinstance(cyl, dict) or "bore_m" not in cyl or "stroke_m" not in cyl:
                 raise ConfigError(f"{where}: cylinder needs bore_m and stroke_m")
             if not isinstance(d["actuator"], str):
                 raise ConfigError(f"{where}: actuator must be the name of an MJCF actuator, got "
                                   f"{short_repr(d['actuator'])}")
-            if d["actuator"] in actuators:
+            if name not in unbound and d["actuator"] in actuators:
                 other = actuators[d["actuator"]]
                 raise ConfigError(f"{where}: actuator {d['actuator']!r} is already drive {other!r}'s "
                                   "(allowed: one drive per actuator)")
-            actuators[d["actuator"]] = name
+            if name not in unbound:
+                actuators[d["actuator"]] = name
             valve = dict(_table(d.pop("valve", {}), f"{where}: valve", 'valve = { kind = "proportional" }'))
             kind = valve.pop("kind", "proportional")
             if not isinstance(kind, str) or kind not in VALVES:
@@ -231,7 +243,7 @@ class FileScene(Scene):
                 if gear == 0:
                     raise ConfigError(f"drives.{name}.gear must be a finite non-zero number (metres of piston "
                                       "per unit of joint), got 0")
-                gears[str(d["actuator"])] = gear
+                gears[name] = gear
             actuator = str(d.pop("actuator"))
             size = {k: _num(cyl[k], f"drives.{name}.cylinder.{k}", "length") for k in ("bore_m", "stroke_m")}
             base = PneumaticDrive(name, actuator, Cylinder(**size), valve=VALVES[kind]())
@@ -240,6 +252,7 @@ class FileScene(Scene):
             rest.update(_flat(d))
             tree = set_paths({"drives": {name: base}}, {f"drives.{name}.{k}": v for k, v in rest.items()})
             drives[name] = tree["drives"][name]
+        self._unbound = unbound
         return drives, gears
 
     def _read_axes(self, doc) -> tuple[Axis, ...]:
@@ -272,6 +285,8 @@ class FileScene(Scene):
                 raise ConfigError(f"{where}: drive {drive!r} is not one of the file's drives "
                                   f"({', '.join(self._drives)}){did_you_mean(drive, self._drives)}")
             jid = m.joint(joint).id
+            if drive in self._unbound:
+                self._bind(m, drive, joint, where)
             unit = {int(mujoco.mjtJoint.mjJNT_SLIDE): "m", int(mujoco.mjtJoint.mjJNT_HINGE): "rad"}.get(
                 int(m.jnt_type[jid]))
             if unit is None:
@@ -289,8 +304,9 @@ class FileScene(Scene):
                 raise ConfigError(f"{where}: range {lo:g}..{hi:g} {unit} goes beyond joint {joint!r}'s limits in "
                                   f"{self.model_path.name} (allowed: within {j_lo:g}..{j_hi:g} {unit})")
             d = self._drives[drive]
-            gear = self._gears.get(d.actuator, float(m.actuator(d.actuator).gear[0]) if d.actuator in
-                                   [m.actuator(i).name for i in range(m.nu)] else 1.0)
+            aid = self._bindings[drive][1] if drive in self._bindings else \
+                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, d.actuator)
+            gear = self._gears.get(drive, float(m.actuator_gear[aid, 0]) if aid >= 0 else 1.0)
             x_lo, x_hi = sorted((gear * lo - d.length_at_zero_m, gear * hi - d.length_at_zero_m))
             if x_lo < -1e-9 or x_hi > d.cylinder.stroke_m + 1e-9:
                 raise ConfigError(f"{where}: the range {lo:g}..{hi:g} {unit} puts the piston at {x_lo:g}..{x_hi:g} m, "
@@ -304,7 +320,38 @@ class FileScene(Scene):
             axes.append(Axis(name, joint, drive, unit, lo, hi, band))
         if not axes:
             raise ConfigError(f"{self.path}: no [axes]")
+        for name in sorted(self._unbound - set(self._bindings)):
+            raise ConfigError(f"{self.path} [drives.{name}]: leaves out actuator and no axis uses it (allowed: "
+                              "name its MJCF actuator, or name the drive in an axis)")
         return tuple(axes)
+
+    def _bind(self, m: mujoco.MjModel, drive: str, joint: str, where: str) -> None:
+        """Bind drive ``drive``, which names no actuator, to joint ``joint`` of ``m``: to the one actuator acting
+        on it, or to a motor added on it where there is none. The drive takes that actuator's name (an unnamed
+        one, or the added motor, the joint's); ``self._bindings[drive]`` is (joint, the actuator's id in ``m``
+        or -1 for one added, whether ``m`` names it, its name)."""
+        jid = m.joint(joint).id
+        on = [i for i in range(m.nu) if m.actuator_trntype[i] == mujoco.mjtTrn.mjTRN_JOINT
+              and m.actuator_trnid[i, 0] == jid]
+        if len(on) > 1:
+            names = ", ".join(m.actuator(i).name or f"an unnamed one (actuator {i})" for i in on)
+            raise ConfigError(f"{where}: drive {drive!r} names no actuator and joint {joint!r} has {len(on)} "
+                              f"({names}) (allowed: one; name it in [drives.{drive}] with actuator = \"...\")")
+        aid = on[0] if on else -1
+        named = aid >= 0 and bool(m.actuator(aid).name)
+        used = {d.actuator: k for k, d in self._drives.items() if k not in self._unbound}
+        used.update({b[3]: k for k, b in self._bindings.items()})
+        if named:
+            name = m.actuator(aid).name
+            if name in used:
+                raise ConfigError(f"{where}: drive {drive!r} names no actuator and the one on joint {joint!r}, "
+                                  f"{name!r}, is already the actuator of drive {used[name]!r} (allowed: one drive "
+                                  "per actuator)")
+        else:
+            taken = {m.actuator(i).name for i in range(m.nu)} | set(used)
+            name = joint if joint not in taken else f"{joint}_{drive}"
+        self._bindings[drive] = (joint, aid, named, name)
+        self._drives[drive] = dataclasses.replace(self._drives[drive], actuator=name)
 
     # ------------------------------------------------------------------
     def default_config(self) -> dict:
@@ -339,6 +386,7 @@ class FileScene(Scene):
         except (ValueError, RecursionError) as exc:
             raise _mjcf_error(self.model_path, exc) from None
         mjcf.leave_out(spec, self.unused, str(self.path))
+        self._name_bound(spec)
         names = [a.name for a in spec.actuators]
         for d in config["drives"].values():
             if d.actuator not in names:
@@ -357,10 +405,11 @@ class FileScene(Scene):
             act.gainprm[0] = 1.0
             act.biasprm[:] = 0.0
             act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
-            if d.actuator in self._gears:
+            gear = self._gears.get(next((k for k, e in self._drives.items() if e.actuator == d.actuator), None))
+            if gear is not None:
                 act.gear[:] = 0.0
-                act.gear[0] = self._gears[d.actuator]
-                changed.append(f"gear {self._gears[d.actuator]:g}")
+                act.gear[0] = gear
+                changed.append(f"gear {gear:g}")
             if changed and (self.name, d.actuator) not in _reported:
                 _reported.add((self.name, d.actuator))
                 print(f"pneumanip: note: actuator {d.actuator!r} of {self.model_path.name} converted "
@@ -370,6 +419,24 @@ class FileScene(Scene):
         except (ValueError, RecursionError) as exc:
             raise ConfigError(f"{self.model_path}: MuJoCo cannot compile it: "
                               f"{(' '.join(str(exc).split()) or type(exc).__name__)[:200]}") from None
+
+    def _name_bound(self, spec: mujoco.MjSpec) -> None:
+        """Give each drive bound by its joint (:meth:`_bind`) its actuator in ``spec``: the joint's unnamed one
+        takes the drive's actuator name, a joint with none gets a motor of that name."""
+        for drive, (joint, aid, named, name) in self._bindings.items():
+            if named:
+                continue
+            if aid >= 0:
+                act = next(a for a in spec.actuators if not a.name and a.target == joint
+                           and a.trntype == mujoco.mjtTrn.mjTRN_JOINT)
+                act.name = name
+            else:
+                spec.add_actuator(name=name, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+            if (self.name, name, "bound") not in _reported:
+                _reported.add((self.name, name, "bound"))
+                what = "its unnamed actuator" if aid >= 0 else "a motor added on it"
+                print(f"pneumanip: note: drive {drive!r} names no actuator: it drives joint {joint!r} through "
+                      f"{what}, {name!r}", file=sys.stderr)
 
     def make_controllers(self, name, config, sim, seeds):
         from pneumanip.controllers import get_controller
