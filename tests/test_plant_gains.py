@@ -109,13 +109,8 @@ cylinder = { bore_m = "25mm", stroke_m = "300mm" }\n[axes.s]\nrange = ["0mm", "3
 SEED = 1
 """The plants of the quick test: the first eight ``draw_many(1, n)`` gives."""
 UNMET = {
-    2: "measured: 15 mm bore, rod, vertical 5.7 kg, 146 mm stroke: stops 0.358 mm past the target (band 0.3 mm); "
-       "the valve's leak lets it sink while the hold band's closed valve traps the air",
-    4: "measured: 11 mm bore, vertical 2.1 kg, 435 mm stroke: stops 0.452 mm past the target (band 0.3 mm), as 2",
-    5: "measured: 26 mm bore, vertical 10.9 kg, a 193 mm move down: overshoots 16.5 mm (8.5 % of the travel); "
+    5: "measured: 26 mm bore, vertical 10.9 kg, a 193 mm move down: overshoots 27.7 mm (14.4 % of the travel); "
        "the weight and the full valve drive it faster than the step set-point's loop can brake",
-    7: "measured: 38 mm bore, vertical 21.2 kg, 1530 mm stroke: 0.507 mm off (band 0.3 mm) after 2.7 s, still "
-       "creeping in",
 }
 
 

@@ -9,14 +9,17 @@ dead-band compensation and a hold band::
     v^  = low-pass(d x_meas / dt)                    (first order, f_v)
     u   = K_p e - K_v v^ - K_f (F^ - F_lp) + I
     I  += K_i e dt          (only within the integration window |e| <= w,
-                             clamped; frozen inside the hold band)
+                             clamped to u_h +- its limit; frozen inside the hold band)
 
 ``F_lp`` is the force low-passed at ``f_hp``, starting from the force that holds the
 axis at its start (its weight), so the force feedback builds that force at once and
 then damps the pneumatic spring without holding the carriage off target against the
-seal friction. Inside the hold band (``|e| <= band``, at rest) the valve is
-closed: the closed-centre valve traps the air and the seal friction holds
-the carriage, which avoids the stick-slip hunting a pure integrator shows.
+seal friction. The integral starts at ``u_h``, the demand that holds the axis at rest against its
+weight (the plant's ``holding_demand_ma``: the valve's leak alone would equalise the chambers and let
+a load sink), so the position loop needs no error to carry it. Inside the hold band (``|e| <= band``,
+at rest) the valve is set to ``u_h``: the closed-centre valve (0 on a level, rodless axis) traps the
+air and the seal friction holds the carriage, which avoids the stick-slip hunting a pure integrator
+shows.
 """
 
 import dataclasses
@@ -38,8 +41,8 @@ class ServoParams:
 
     A gain left None is designed at each reset from the plant the scene gives
     (:mod:`~pneumanip.controllers.plant`: moved mass ``M``, gear ``g``, chamber stiffness ``k``,
-    force-rate gain ``K_q``) by pole placement: the closed loop of the plant with
-    ``u = K_p e - K_v v - K_f F`` has the characteristic polynomial::
+    force-rate gain ``K_q``, linearised with the piston where the move ends) by pole placement: the
+    closed loop of the plant with ``u = K_p e - K_v v - K_f F`` has the characteristic polynomial::
 
         s^3 + K_q K_f s^2 + g (K_q K_v + k g) / M s + g K_q K_p / M
             = (s + p_1) (s^2 + 2 zeta_f w_f s + w_f^2)
@@ -122,8 +125,8 @@ def design_gains(plant: AxisPlant, p: ServoParams) -> dict[str, float]:
 
 @njit(cache=True, any_layout=True)  # one version for one simulation's qpos and a batch's
 def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, st, u_out, g, vt, cmd):
-    kp, kv, kf, ki, ilim, win, hband, hspeed, alpha, beta, dt, area_a, area_b, f_hold = (
-        g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], g[12], g[13])
+    kp, kv, kf, ki, ilim, win, hband, hspeed, alpha, beta, dt, area_a, area_b, f_hold, u_hold = (
+        g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], g[12], g[13], g[14])
     enc_sigma, p_res, p_sigma = sens[0], sens[1], sens[2]
     span = vt[1] - vt[0]
     for i in range(qpos.shape[0]):
@@ -133,16 +136,16 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, st, u_out, g, vt, c
         force = area_a * pa - area_b * pb
         s = st[i]  # x_prev, v, integral, f_lp, started
         if s[4] == 0.0:
-            s[0], s[3], s[4] = x, f_hold, 1.0
+            s[0], s[2], s[3], s[4] = x, u_hold, f_hold, 1.0
         s[1] += alpha * ((x - s[0]) / dt - s[1])
         s[0] = x
         s[3] += beta * (force - s[3])
         e = target[i] - x
         hold = abs(e) <= hband and abs(s[1]) < hspeed
         if not hold and abs(e) <= win:
-            s[2] = min(max(s[2] + ki * e * dt, -ilim), ilim)
+            s[2] = min(max(s[2] + ki * e * dt, u_hold - ilim), u_hold + ilim)
         if hold:
-            u = 0.0
+            u = u_hold
         else:
             u = kp * e - kv * s[1] - kf * (force - s[3]) + s[2]
             u = min(max(u, -span), span)
@@ -164,10 +167,12 @@ class Servo(Controller):
         self.plant: AxisPlant | None = None
         self.gains: dict[str, float] = {}
 
-    def _design(self) -> None:
-        """The gains for the plant as the first simulation stands (at its start, on a reset)."""
+    def _design(self, target: float) -> None:
+        """The gains for the plant as the first simulation stands (at its start, on a reset), linearised where
+        its move ends (``target``, the joint's)."""
         p, c, dt = self.params, self.cylinder, self.period_s
-        self.plant = axis_plant(self.io) if any(getattr(p, n) is None for n in (*GAINS, "force_highpass_hz")) else None
+        designed = any(getattr(p, n) is None for n in (*GAINS, "force_highpass_hz"))
+        self.plant = axis_plant(self.io, target) if designed else None
         self.gains = design_gains(self.plant, p) if self.plant is not None else {n: getattr(p, n) for n in GAINS}
         alpha = 1.0 - math.exp(-2 * math.pi * p.velocity_filter_hz * dt)
         f_hp = p.force_highpass_hz
@@ -178,7 +183,8 @@ class Servo(Controller):
         gn = self.gains
         self.g = np.array([gn["kp_ma_per_m"], gn["kv_ma_s_per_m"], gn["kf_ma_per_n"], gn["ki_ma_per_m_s"],
                            p.integral_limit_ma, p.integral_window_m, p.hold_band_m, p.hold_speed_m_s,
-                           alpha, beta, dt, c.area_a * c.count, c.area_b * c.count, self._holding_force()])
+                           alpha, beta, dt, c.area_a * c.count, c.area_b * c.count, self._holding_force(),
+                           self._holding_demand()])
 
     def _holding_force(self) -> float:
         """The chambers' force ``A_A p_A - A_B p_B`` that holds the axis at its start (its weight through the
@@ -187,9 +193,13 @@ class Servo(Controller):
         c = self.cylinder
         return plant.bias_n / plant.gear + P_ATM * c.count * (c.area_a - c.area_b)
 
+    def _holding_demand(self) -> float:
+        """``u_h``, mA: the plant's holding demand where the plant was read, else 0 (gains all given)."""
+        return self.plant.holding_demand_ma if self.plant is not None else 0.0
+
     def reset(self, start: np.ndarray, target: np.ndarray) -> None:
-        self._design()
         self.target = np.array(target, dtype=float)
+        self._design(float(self.target.reshape(-1)[0]))
         n = self.target.shape[0]
         self.st = np.zeros((n, 5))
         self.u = np.zeros(n)
@@ -197,7 +207,7 @@ class Servo(Controller):
     def retarget(self, sims, target) -> None:
         """New set-points for simulations ``sims``; the integral starts afresh."""
         self.target[sims] = target
-        self.st[sims, 2] = 0.0
+        self.st[sims, 2] = self.g[14]
 
     def update(self, t: float) -> None:
         self.io.sample()
