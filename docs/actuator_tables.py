@@ -9,13 +9,14 @@ from pneumanip.actuators.chamber import Thermodynamics
 from pneumanip.actuators.cylinders import Cylinder
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.friction import Friction
-from pneumanip.actuators.sensors import Encoder, PressureSensor
+from pneumanip.actuators.plumbing import Cushion, EndDamper, FlowControlValve, Reservoir
+from pneumanip.actuators.sensors import Encoder, FlowSensor, PressureSensor
 from pneumanip.actuators.tubes import Tube
 from pneumanip.actuators.valves import OnOffValve, ProportionalValve
 from pneumanip.params.config import field_docs
 
 CLASSES = (PneumaticDrive, Cylinder, ProportionalValve, OnOffValve, Tube, Friction, Thermodynamics, Encoder,
-           PressureSensor)
+           PressureSensor, FlowControlValve, Cushion, EndDamper, Reservoir, FlowSensor)
 # the unit a field's name carries (longest suffixes first)
 UNITS = (("_m3", "m^3"), ("_m_s", "m/s"), ("_n_s_m", "N s/m"), ("_n_m", "N/m"), ("_w_k", "W/K"),
          ("_lpm", "l/min (ANR)"), ("_pa", "Pa"), ("_ma", "mA"), ("_hz", "Hz"), ("_m", "m"), ("_k", "K"),

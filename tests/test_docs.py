@@ -14,7 +14,8 @@ from pneumanip.actuators.chamber import Thermodynamics
 from pneumanip.actuators.cylinders import Cylinder
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.friction import Friction
-from pneumanip.actuators.sensors import Encoder, PressureSensor
+from pneumanip.actuators.plumbing import Cushion, EndDamper, FlowControlValve, Reservoir
+from pneumanip.actuators.sensors import Encoder, FlowSensor, PressureSensor
 from pneumanip.actuators.tubes import Tube
 from pneumanip.actuators.valves import OnOffValve, ProportionalValve
 
@@ -23,7 +24,8 @@ README = (ROOT / "pneumanip" / "actuators" / "README.md").read_text()
 
 
 @pytest.mark.parametrize("cls", [PneumaticDrive, Cylinder, ProportionalValve, OnOffValve, Tube, Friction,
-                                 Thermodynamics, Encoder, PressureSensor], ids=lambda c: c.__name__)
+                                 Thermodynamics, Encoder, PressureSensor, FlowControlValve, Cushion, EndDamper,
+                                 Reservoir, FlowSensor], ids=lambda c: c.__name__)
 def test_every_default_in_the_readme_is_the_codes(cls):
     section = README.split(f"### `{cls.__name__}`")[1].split("### ")[0]
     for f in dataclasses.fields(cls):

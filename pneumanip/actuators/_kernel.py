@@ -37,13 +37,19 @@ from pneumanip.actuators.orifice import iso_edge
     F_STATIC, F_COULOMB, V_STRIBECK, B_VISC, F_SCALE, F_GEAR, GEAR, SIGMA0, SIGMA1, DELAY_B,
     H_CONV, AWALL_A, AWALL_B, PERIM,
     SPOOL_DECAY, DECAY_DT, ROOT_SUP, ROOT_EXH, WINDOW_DECAY_A, WINDOW_DECAY_B, SUB_DECAY, SUB_N,
+    FCV_A_IN, FCV_A_OUT, FCV_B_IN, FCV_B_OUT, CUSH_A_LEN, CUSH_A_INV2, CUSH_B_LEN, CUSH_B_INV2,
+    DAMP_LO_X, DAMP_LO_C, DAMP_HI_X, DAMP_HI_C, RES_V, RES_C,
     NPAR,
-) = range(59)
+) = range(73)
 # derived, packed with the rest (columns.py) so no step recomputes them: SPOOL_DECAY = exp(-DECAY_DT / TAU_SPOOL),
 # the spool's decay over one step of DECAY_DT (the timestep); ROOT_SUP, ROOT_EXH = sqrt(T_ISO6358 / T) of the
 # supply's and the exhaust's temperature, the ISO 6358 flow's temperature factor of air coming from them;
 # WINDOW_DECAY_A, _B = exp(-v0 / rho) of each port's window (:func:`_window`; v0 the fractional part of its line's
 # delay in steps); SUB_DECAY = exp(-1 / (SUB_N rho)), the spool's decay over one of SUB_N substeps
+# FCV_*: the inverse squared conductances the ports' flow control valves add to their supply (IN) and exhaust
+# (OUT) edges; CUSH_*: each end's cushioning length and inverse squared conductance (0: none); DAMP_*: the end
+# dampers' positions and damping (0: none); RES_V, RES_C: the reservoir's volume (0: none) and its line's
+# conductance (:mod:`.plumbing`)
 
 # columns of the per-drive index table
 I_ACT, I_POS, I_VEL, I_FKIND, I_FID, NIDX = range(6)
@@ -52,12 +58,13 @@ I_ACT, I_POS, I_VEL, I_FKIND, I_FID, NIDX = range(6)
 (
     PA, MA, PB, MB, XPREV, SPOOL, IPLAY, GOAL, PENDING, TIMER,
     SUPPLY_MASS, EXHAUST_MASS, CUM_A, CUM_B, FORCE, CURRENT, BUFPOS, S_EFF, SREF, Z_LUGRE, S_EFF_B,
-    S_BUF_A, S_BUF_B, VPREV,
+    S_BUF_A, S_BUF_B, VPREV, P_RES,
     NSTATE,
-) = range(25)
+) = range(26)
 # DELAY_STEPS and S_EFF are port A's line delay (in steps, fractional) and the mean opening it sees over
 # the coming step; DELAY_B and S_EFF_B port B's. S_BUF_A/B: that mean as the spool record gives it (S_EFF
-# minus it is an override, e.g. a linearisation's, added to every substep's opening)
+# minus it is an override, e.g. a linearisation's, added to every substep's opening). P_RES: the reservoir's
+# pressure (the valve's supply where the drive has one)
 
 # the valve record (BUF[..., k, :]) of each step: the spool at the step's start and its goal over the step
 REC_S0, REC_GOAL = 0, 1
@@ -365,6 +372,12 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
             ia = ib = 0.0
             pa, ma, pb, mb = s[PA], s[MA], s[PB], s[MB]
             cum_a, cum_b, sup, exh = s[CUM_A], s[CUM_B], s[SUPPLY_MASS], s[EXHAUST_MASS]
+            # the edges' series restrictions: line, flow control valve; cushions below, by position
+            inv_pa, inv_ae = p[INV_C2_TA] + p[FCV_A_IN], p[INV_C2_TA] + p[FCV_A_OUT]
+            inv_pb, inv_be = p[INV_C2_TB] + p[FCV_B_IN], p[INV_C2_TB] + p[FCV_B_OUT]
+            cush_a, cush_b = p[CUSH_A_LEN], p[CUSH_B_LEN]
+            res_v = p[RES_V]
+            p_res = s[P_RES] if res_v > 0.0 else p_sup
             for k in range(nsub):
                 if exact or k == 0:
                     u0 = k / nsub if exact else 0.0
@@ -382,10 +395,11 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
                     ia = ia1
                     se = off_a + mean_a
                     se_b = off_b + mean_b
-                    c_pa = _series(cmax * max(se, 0.0) + cl, p[INV_C2_TA])
-                    c_ae = _series(cmax * max(-se, 0.0) + cl, p[INV_C2_TA])
-                    c_pb = _series(cmax * max(-se_b, 0.0) + cl, p[INV_C2_TB])
-                    c_be = _series(cmax * max(se_b, 0.0) + cl, p[INV_C2_TB])
+                    o_ae, o_be = cmax * max(-se, 0.0) + cl, cmax * max(se_b, 0.0) + cl
+                    c_pa = _series(cmax * max(se, 0.0) + cl, inv_pa)
+                    c_ae = _series(o_ae, inv_ae)
+                    c_pb = _series(cmax * max(-se_b, 0.0) + cl, inv_pb)
+                    c_be = _series(o_be, inv_be)
                 if strang:  # the flow at the substep's middle volume: compress there, flow, compress on
                     xk = x_old + (xc - x_old) * (k + 0.5) / nsub
                 else:
@@ -398,14 +412,22 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
                     pb *= (vb_old / vb) ** gam
                 va_old = va
                 vb_old = vb
+                c_ae_k, c_be_k = c_ae, c_be
+                if cush_a > 0.0 and xk < cush_a:  # air leaving an end within its cushion passes the cushion
+                    c_ae_k = _series(o_ae, inv_ae + p[CUSH_A_INV2])
+                if cush_b > 0.0 and xk > stroke - cush_b:
+                    c_be_k = _series(o_be, inv_be + p[CUSH_B_INV2])
                 pa, dsa, dea = flow_substep(
-                    pa, ma, va, h, thermo, npoly, ha, t_wall, p_sup, t_sup, c_pa, p_exh, t_exh, c_ae,
+                    pa, ma, va, h, thermo, npoly, ha, t_wall, p_res, t_sup, c_pa, p_exh, t_exh, c_ae_k,
                     b_crit, m_sub, r_lam, flow2, root_sup, root_exh,
                 )
                 pb, dsb, deb = flow_substep(
-                    pb, mb, vb, h, thermo, npoly, hb, t_wall, p_sup, t_sup, c_pb, p_exh, t_exh, c_be,
+                    pb, mb, vb, h, thermo, npoly, hb, t_wall, p_res, t_sup, c_pb, p_exh, t_exh, c_be_k,
                     b_crit, m_sub, r_lam, flow2, root_sup, root_exh,
                 )
+                if res_v > 0.0:  # the reservoir: refilled from the supply, drawn by both supply edges
+                    q_res = iso_edge(p_sup, t_sup, p_res, t_sup, p[RES_C], b_crit, m_sub, r_lam, root_sup)[0]
+                    p_res += R_AIR * t_sup / res_v * (q_res * h - dsa - dsb)
                 ma += dsa + dea
                 mb += dsb + deb
                 cum_a += dsa + dea
@@ -420,6 +442,8 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
                     pb *= (vb_old / vb) ** gam
             s[PA], s[MA], s[PB], s[MB] = pa, ma, pb, mb
             s[CUM_A], s[CUM_B], s[SUPPLY_MASS], s[EXHAUST_MASS] = cum_a, cum_b, sup, exh
+            if res_v > 0.0:
+                s[P_RES] = p_res
         # 2. force at t, friction envelope for the coming step
         force = cnt * (s[PA] * p[AREA_A] - s[PB] * p[AREA_B] - P_ATM * (p[AREA_A] - p[AREA_B]))
         v_at_t = vel
@@ -432,6 +456,10 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
             f_applied = 1.5 * force - 0.5 * s[FORCE]
         s[FORCE] = force
         ctrl[i, a] = f_applied - p[B_VISC] * v_at_t
+        if p[DAMP_HI_C] > 0.0 and x > p[DAMP_HI_X] and v_at_t > 0.0:  # end dampers, towards their ends only
+            ctrl[i, a] -= p[DAMP_HI_C] * v_at_t
+        if p[DAMP_LO_C] > 0.0 and x < p[DAMP_LO_X] and v_at_t < 0.0:
+            ctrl[i, a] -= p[DAMP_LO_C] * v_at_t
         fk = idx[j, I_FKIND]
         if fk != 0:
             u = xc / stroke * (nmap - 1)

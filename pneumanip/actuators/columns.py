@@ -84,6 +84,21 @@ COLUMNS: tuple[tuple[str, int, Callable], ...] = (
     ("window_decay_b", K.WINDOW_DECAY_B, lambda d, b: _window_decay(d.tube_b.delay_s, d, b)),
     ("substep_decay", K.SUB_DECAY, lambda d, b: math.exp(-1.0 / (b.nsub * (d.valve.spool_time_constant_s / b.dt)))),
     ("substep_count", K.SUB_N, lambda d, b: b.nsub),
+    # the plumbing (:mod:`.plumbing`), each 0 where the drive has none
+    ("flow_control_a_in_inverse_conductance2", K.FCV_A_IN, lambda d, b: d.flow_control_a.inverse_squares()[0]),
+    ("flow_control_a_out_inverse_conductance2", K.FCV_A_OUT, lambda d, b: d.flow_control_a.inverse_squares()[1]),
+    ("flow_control_b_in_inverse_conductance2", K.FCV_B_IN, lambda d, b: d.flow_control_b.inverse_squares()[0]),
+    ("flow_control_b_out_inverse_conductance2", K.FCV_B_OUT, lambda d, b: d.flow_control_b.inverse_squares()[1]),
+    ("cushion_a_length_m", K.CUSH_A_LEN, lambda d, b: d.cushion_a.packed()[0]),
+    ("cushion_a_inverse_conductance2", K.CUSH_A_INV2, lambda d, b: d.cushion_a.packed()[1]),
+    ("cushion_b_length_m", K.CUSH_B_LEN, lambda d, b: d.cushion_b.packed()[0]),
+    ("cushion_b_inverse_conductance2", K.CUSH_B_INV2, lambda d, b: d.cushion_b.packed()[1]),
+    ("damper_lower_start_m", K.DAMP_LO_X, lambda d, b: d.damper_lower.start_m),
+    ("damper_lower_n_s_m", K.DAMP_LO_C, lambda d, b: d.damper_lower.damping_n_s_m * d.damper_lower.enabled),
+    ("damper_upper_start_m", K.DAMP_HI_X, lambda d, b: d.damper_upper.start_m),
+    ("damper_upper_n_s_m", K.DAMP_HI_C, lambda d, b: d.damper_upper.damping_n_s_m * d.damper_upper.enabled),
+    ("reservoir_volume_m3", K.RES_V, lambda d, b: d.reservoir.volume_m3 * d.reservoir.enabled),
+    ("reservoir_conductance_m3_s_pa", K.RES_C, lambda d, b: d.reservoir.conductance),
 )
 PARAM_COLUMNS = {name: col for name, col, _ in COLUMNS}
 STRUCTURAL = ("valve_kind", "positions", "thermo", "line_a_delay_steps", "line_b_delay_steps")
@@ -93,7 +108,7 @@ STATE_COLUMNS = {
     "p_a_pa": K.PA, "p_b_pa": K.PB, "m_a_kg": K.MA, "m_b_kg": K.MB, "x_m": K.XPREV,
     "spool": K.SPOOL, "spool_seen_a": K.S_EFF, "spool_seen_b": K.S_EFF_B, "current_ma": K.CURRENT,
     "force_n": K.FORCE, "supply_mass_kg": K.SUPPLY_MASS, "exhaust_mass_kg": K.EXHAUST_MASS,
-    "inflow_a_kg": K.CUM_A, "inflow_b_kg": K.CUM_B, "lugre_z_m": K.Z_LUGRE,
+    "inflow_a_kg": K.CUM_A, "inflow_b_kg": K.CUM_B, "lugre_z_m": K.Z_LUGRE, "reservoir_pa": K.P_RES,
 }
 """Named views of the layer's state (:meth:`PneumaticLayer.state`)."""
 

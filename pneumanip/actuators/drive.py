@@ -18,6 +18,8 @@ from pneumanip.actuators.air import P_ATM, T_ROOM
 from pneumanip.actuators.chamber import Thermodynamics
 from pneumanip.actuators.cylinders import Cylinder
 from pneumanip.actuators.friction import Friction
+from pneumanip.actuators.plumbing import Cushion, EndDamper, FlowControlValve, Reservoir
+from pneumanip.actuators.sensors import FlowSensor
 from pneumanip.actuators.tubes import Tube
 from pneumanip.actuators.valves import OnOffValve, ProportionalValve
 from pneumanip.params import checks as v
@@ -42,6 +44,13 @@ class PneumaticDrive:
       initial_gauge_pa: chamber gauge pressures (A, B) at the start; None for
         both at half the supply, a closed-centre valve at rest (assumed).
       length_at_zero_m: actuator length at which the piston is at x = 0.
+      flow_control_a, flow_control_b: one-way flow control valves on ports A and B (none by default).
+      cushion_a, cushion_b: pneumatic cushioning of the A end (x = 0) and the B end (x = stroke); none by
+        default.
+      damper_lower, damper_upper: end dampers met below and above their ``start_m``; none by default.
+      reservoir: a reservoir between the supply's regulator and the valve; none by default.
+      flow_sensor_a: a flow sensor in the line to port A (trace columns ``<drive>_flow_a_in_lpm``,
+        ``<drive>_flow_a_out_lpm``); none by default.
     """
 
     name: str
@@ -57,6 +66,14 @@ class PneumaticDrive:
     exhaust_pa: float = P_ATM
     initial_gauge_pa: tuple[float, float] | None = None
     length_at_zero_m: float = 0.0
+    flow_control_a: FlowControlValve = dataclasses.field(default_factory=FlowControlValve)
+    flow_control_b: FlowControlValve = dataclasses.field(default_factory=FlowControlValve)
+    cushion_a: Cushion = dataclasses.field(default_factory=Cushion)
+    cushion_b: Cushion = dataclasses.field(default_factory=Cushion)
+    damper_lower: EndDamper = dataclasses.field(default_factory=EndDamper)
+    damper_upper: EndDamper = dataclasses.field(default_factory=EndDamper)
+    reservoir: Reservoir = dataclasses.field(default_factory=Reservoir)
+    flow_sensor_a: FlowSensor = dataclasses.field(default_factory=FlowSensor)
 
     def __post_init__(self):
         name = f"PneumaticDrive({self.name!r})"
@@ -71,6 +88,14 @@ class PneumaticDrive:
             ("tube_b", Tube),
             ("friction", Friction),
             ("thermo", Thermodynamics),
+            ("flow_control_a", FlowControlValve),
+            ("flow_control_b", FlowControlValve),
+            ("cushion_a", Cushion),
+            ("cushion_b", Cushion),
+            ("damper_lower", EndDamper),
+            ("damper_upper", EndDamper),
+            ("reservoir", Reservoir),
+            ("flow_sensor_a", FlowSensor),
         ):
             if not isinstance(getattr(self, field), kind):
                 raise v.ConfigError(f"{name}.{field} has the wrong type: {type(getattr(self, field)).__name__}")

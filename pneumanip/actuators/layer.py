@@ -287,6 +287,7 @@ class PneumaticLayer:
             for j, d in enumerate(ds):
                 pa, pb = d.initial_pressures()
                 S[i, j, K.PA], S[i, j, K.PB] = pa, pb
+                S[i, j, K.P_RES] = d.supply_pa
                 if d.valve.kind == PROPORTIONAL:
                     self.cmd[i, j] = d.valve.code(d.valve.null_ma)
                     S[i, j, K.IPLAY] = d.valve.null_ma

@@ -1,4 +1,4 @@
-"""Sensors as the controller sees them: an incremental encoder and pressure sensors.
+"""Sensors as the controller sees them: an incremental encoder, pressure sensors and flow sensors.
 
 Encoder (the seed's X axis: 20 um accuracy, section 3.1)::
 
@@ -19,6 +19,7 @@ import math
 import numpy as np
 
 from pneumanip._native.jit import njit
+from pneumanip.actuators.orifice import REFERENCE_DENSITY
 from pneumanip.params import checks as v
 
 
@@ -84,3 +85,42 @@ def gaussian(seeds, counter, channel, out):
             u1 = ((key >> np.uint64(11)) + np.uint64(1)) * (1.0 / 9007199254740993.0)
             u2 = (k2 >> np.uint64(11)) * (1.0 / 9007199254740992.0)
             out[i, c] = math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+
+@dataclasses.dataclass(frozen=True)
+class FlowSensor:
+    """A flow sensor in the line to port A, reading normal l/min.
+
+    It reads the mass flow through the port over each sample as a volume flow in its reference state,
+    ``q = 60000 mdot / rho_ref``, through a first-order lag ``tau dy/dt = q - y`` (a thermal sensor's
+    response), the flow into A and the flow out of A as two channels (each the positive part, as two
+    one-way sensors give them).
+
+    Attributes:
+      enabled: False for none (the default).
+      reference: the reference state of its l/min: "ANR" (ISO 8778: 20 degC, 1 bar, 65 % RH; 1.185
+        kg/m^3) or "DIN 1343" (0 degC, 1.01325 bar; 1.292 kg/m^3). Assumed ANR: the Festo SFAB's
+        data sheet, which would say, is not in the thesis' repository.
+      resolution_lpm: one step; 0.153 l/min, the step of the thesis' records (Festo SFAB-50U).
+      noise_lpm: standard deviation; assumed 0 (the records' noise is of the order of one step).
+      time_constant_s: the lag ``tau``; 0 (none) by default: the SFAB's response time is not in the
+        thesis' repository.
+    """
+
+    enabled: bool = False
+    reference: str = "ANR"
+    resolution_lpm: float = 0.153
+    noise_lpm: float = 0.0
+    time_constant_s: float = 0.0
+
+    def __post_init__(self):
+        if not isinstance(self.enabled, bool):
+            raise v.ConfigError(f"FlowSensor.enabled must be true or false, got {self.enabled!r}")
+        v.one_of("FlowSensor", "reference", self.reference, tuple(REFERENCE_DENSITY))
+        v.positive("FlowSensor", "resolution_lpm", self.resolution_lpm)
+        v.nonnegative("FlowSensor", "noise_lpm", self.noise_lpm)
+        v.in_range("FlowSensor", "time_constant_s", self.time_constant_s, 0.0, 10.0)
+
+    def lpm(self, mass_flow_kg_s):
+        """Mass flow (kg/s) as this sensor's l/min."""
+        return np.asarray(mass_flow_kg_s, dtype=float) * 60e3 / REFERENCE_DENSITY[self.reference]

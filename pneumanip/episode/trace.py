@@ -3,7 +3,10 @@
 Columns: ``t_s``; per axis ``<axis>`` (its position, SI: m or rad) and ``<axis>_cmd`` (the
 valve command applied from that instant: a DAC code, or -1/0/1); per drive ``<drive>_p_a_pa``,
 ``<drive>_p_b_pa`` (absolute) and, for a proportional valve, ``<drive>_current_ma`` (the
-solenoid current, dither included, under the row's command). Every column of a row is at the row's
+solenoid current, dither included, under the row's command); for a drive with a flow sensor in line A
+``<drive>_flow_a_in_lpm`` and ``<drive>_flow_a_out_lpm`` (its normal l/min: the mean over the period up to
+the row's time, through the sensor's lag; each the positive part), and with a reservoir
+``<drive>_supply_gauge_pa`` (the reservoir's gauge pressure). Every other column of a row is at the row's
 time: the chambers are brought to the positions' instant (:meth:`PneumaticLayer.state_at`).
 Lines starting with ``#`` say how the file was made, then
 what the run was (``# run: scene=gantry controller=servo seed=0``) and, per axis, its unit, drive,
@@ -16,6 +19,7 @@ import math
 
 import numpy as np
 
+from pneumanip.actuators.air import P_ATM
 from pneumanip.actuators.columns import STATE_COLUMNS
 from pneumanip.actuators.valves import PROPORTIONAL
 
@@ -43,7 +47,13 @@ class TraceWriter:
         self.jprop = [layer.index(n) for n in self.prop]
         head = ["t_s"] + [c for a in axes for c in (a.name, f"{a.name}_cmd")]
         head += [c for d in layer.names for c in (f"{d}_p_a_pa", f"{d}_p_b_pa")]
+        drives = layer.drives_per_sim[self.i]
+        self.flow = [(j, d) for j, d in enumerate(drives) if d.flow_sensor_a.enabled]
+        self.res = [j for j, d in enumerate(drives) if d.reservoir.enabled]
+        head += [f"{d.name}_flow_a_{k}_lpm" for _, d in self.flow for k in ("in", "out")]
+        head += [f"{layer.names[j]}_supply_gauge_pa" for j in self.res]
         head += [f"{d}_current_ma" for d in self.prop]
+        self._cum = self._lag = None
         self._f = open(self.path, "w", buffering=1 << 16)
         for line in self.provenance:
             self._f.write(f"# {line}\n")
@@ -55,12 +65,24 @@ class TraceWriter:
         self._row = self._sample(sim.time)
 
     def _sample(self, t: float) -> list[float]:
-        """Time, positions and chamber pressures at ``t``, the simulation's present instant."""
+        """Time, positions, chamber pressures, flows and reservoir pressures at ``t``, the simulation's present
+        instant."""
         i, L, sim = self.i, self.layer, self.sim
         pos, vel = (sim.qpos, sim.qvel) if L.joint_mode else (sim.alen, sim.avel)
         S = L.state_at(t, pos, vel)[i]
         row = [t] + [float(sim.qpos[i, q]) for q in self.qidx]
         row += [float(S[j, STATE_COLUMNS[n]]) for j in range(L.ndrive) for n in ("p_a_pa", "p_b_pa")]
+        cum = [(t, float(S[j, STATE_COLUMNS["inflow_a_kg"]])) for j, _ in self.flow]
+        lag = self._lag or [0.0] * len(cum)
+        for k, ((_, d), (t1, m1), (t0, m0)) in enumerate(zip(self.flow, cum, self._cum or cum, strict=True)):
+            fs = d.flow_sensor_a
+            q = float(fs.lpm((m1 - m0) / (t1 - t0))) if t1 > t0 else 0.0
+            # the sensor's lag, exact for a flow held over the period
+            gain = 1.0 - math.exp(-(t1 - t0) / fs.time_constant_s) if fs.time_constant_s > 0 else 1.0
+            lag[k] += gain * (q - lag[k])
+            row += [max(lag[k], 0.0), max(-lag[k], 0.0)]
+        self._cum, self._lag = cum, lag
+        row += [float(S[j, STATE_COLUMNS["reservoir_pa"]]) - P_ATM for j in self.res]
         return row
 
     def _write(self, row: list[float], cmd: np.ndarray) -> None:

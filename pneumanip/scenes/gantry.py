@@ -19,6 +19,7 @@ from pneumanip import mjcf
 from pneumanip.actuators.cylinders import Cylinder, origa_p210
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.friction import Friction, origa_p210_friction
+from pneumanip.actuators.plumbing import origa_p210_cushion
 from pneumanip.actuators.sensors import Encoder, PressureSensor
 from pneumanip.actuators.tubes import Tube
 from pneumanip.actuators.valves import OnOffValve, ProportionalValve
@@ -48,7 +49,8 @@ def _small_friction(bore_m: float) -> Friction:
 
 def gantry_drives() -> dict[str, PneumaticDrive]:
     """The five drives with their documented defaults."""
-    x = PneumaticDrive("x", "x", origa_p210(), valve=ProportionalValve(), friction=origa_p210_friction())
+    x = PneumaticDrive("x", "x", origa_p210(), valve=ProportionalValve(), friction=origa_p210_friction(),
+                       cushion_a=origa_p210_cushion(), cushion_b=origa_p210_cushion())
     short = Tube(length_m=0.5)  # assumed: valves on the carriage, short lines
     y = PneumaticDrive("y", "y", Cylinder(bore_m=0.020, stroke_m=0.3, rod_m=0.008),
                        valve=OnOffValve(), tube_a=short, tube_b=short, friction=_small_friction(0.020))
