@@ -154,7 +154,7 @@ def test_smoke_every_scene_runs_every_controller_it_lists(scene, controller, tmp
 
 
 def test_gantry_pick_with_two_phase_is_retargeted_by_the_sequence():
-    """The seed's controller takes the sequencer's first waypoint (it used to crash on ``retarget``).
+    """The seed's controller takes the sequencer's first waypoint through ``retarget``.
 
     It carries X from 0.1 m towards the brick at 0.8 m, but never into the 0.3 mm band (as on the
     125 mm move, tests/scenes/test_gantry.py), so the sequencer times out on that waypoint and says so.

@@ -191,7 +191,7 @@ def test_minus_500mm_within_1_3_times_the_floor():
     """The -500 mm move (900 -> 400 mm) settles within 1.3 times the floor: the fastest open-loop valve
     sequence ``pneumanip limit`` finds on the same plant, searched here afresh (refinement budget 5,
     about 25 s on 2 cores; it found 0.7452 s, budget 20 0.7445 s). Measured: trajectory 0.910 s, ratio
-    1.22 (1.30 with the former 0.8 m/s speed limit: the move cruised at 62 % of the floor's 1.29 m/s)."""
+    1.22 (1.30 with a 0.8 m/s speed limit: the move then cruises at 62 % of the floor's 1.29 m/s)."""
     from pneumanip.analysis.fastest import find_limit
 
     lim = find_limit(get_scene("gantry"), 0.9, 0.4, refine=5)
