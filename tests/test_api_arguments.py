@@ -30,7 +30,7 @@ TYPE = [
     (lambda: run(G, overrides=[("payload_kg", 40)]), r"run\(\): overrides must be a dict or None, got list"),
     (lambda: run(G, overrides={1: 2}), r"run\(\): a key of overrides must be text, got int 1"),
     (lambda: run(G, seeds=[1.5], nsim=1), r"run\(\): seeds must be 1 integers \(one per simulation\)"),
-    (lambda: run(G, recorder=object()), r"run\(\): recorder must have start\(\), log\(\) and close\(\) methods, got object"),
+    (lambda: run(G, recorder=object()), r"run\(\): recorder must have start\(\), log\(\) and close\(\) methods \(a pneumanip\.episode\.recorder\.Recorder\), got object"),
     (lambda: run(G, progress=5), r"run\(\): progress must be callable or None, got int 5"),
     (lambda: sw.plan("gantry", 4, {}, 0), r"plan\(\): scene must be a Scene"),
     (lambda: sw.plan(G, 2.0, {}, 0), r"plan\(\): n must be an integer, got float 2.0"),

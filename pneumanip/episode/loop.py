@@ -20,6 +20,7 @@ from pneumanip.actuators.air import mass_to_normal_litres
 from pneumanip.controllers.base import period_calls
 from pneumanip.episode.metrics import BlockMetrics, MoveMetrics
 from pneumanip.episode.plausibility import PressureExtremes, run_warnings
+from pneumanip.episode.recorder import is_recorder
 from pneumanip.errors import ArgumentTypeError, ConfigError, OutputError, SimulationDiverged
 from pneumanip.params.config import set_paths
 from pneumanip.scenes.base import Scene, check_scene
@@ -117,9 +118,9 @@ def _check_run_arguments(scene, duration_s, starts, targets, controller, seed, o
                                     f"{type(seeds).__name__} of shape {a.shape} and dtype {a.dtype}")
         if a.size and (a.min() < 0):
             raise ConfigError(f"run(): seeds must be >= 0, got {int(a.min())}")
-    if recorder is not None and not all(callable(getattr(recorder, m, None)) for m in ("start", "log", "close")):
-        raise ArgumentTypeError(f"run(): recorder must have start(), log() and close() methods, got "
-                                f"{type(recorder).__name__}")
+    if recorder is not None and not is_recorder(recorder):
+        raise ArgumentTypeError(f"run(): recorder must have start(), log() and close() methods (a "
+                                f"pneumanip.episode.recorder.Recorder), got {type(recorder).__name__}")
     v.arg_callable(f, "progress", progress)
     v.arg_callable(f, "watch", watch)
 
@@ -242,7 +243,7 @@ def run(
       config: a ready config (overrides then apply on top of it).
       vary: per-simulation values, path -> ``(nsim,)``: simulation i runs with the tree
         ``--set path=vary[path][i]`` would give (:meth:`Scene.per_sim_configs`).
-      recorder: an object with ``start(...)``, ``log(...)`` and ``close()`` (see ``pneumanip.recording``); one with
+      recorder: a :class:`~pneumanip.episode.recorder.Recorder` (``pneumanip.recording.RerunRecorder``); one with
         ``native_log(sim, rows)`` (``Periods``' ``extra, xlog``) too logs from C once the periods are compiled.
         An ``OSError`` from its ``log`` or ``close`` (a full disk) does not end the run: the recorder
         is closed and dropped and ``output_error`` says why; one from ``start`` is raised.

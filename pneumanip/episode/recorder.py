@@ -44,3 +44,13 @@ class Recorder(Protocol):
 
     def close(self) -> None:
         """Finish the recording; safe to call twice. Raises ``OSError`` when its output could not be written."""
+
+
+METHODS = ("start", "log", "close")
+"""The methods of :class:`Recorder`, each of which a recorder must have, callable."""
+
+
+def is_recorder(obj) -> bool:
+    """Whether ``obj`` has every method of :class:`Recorder` (``isinstance`` would accept attributes that are not
+    callable)."""
+    return all(callable(getattr(obj, m, None)) for m in METHODS)
