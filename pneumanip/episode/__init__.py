@@ -6,7 +6,7 @@ from pneumanip._face import lazy
 
 _FACE = {
     "Episode": "loop",
-    "RunResult": "loop",
+    "RunResult": "result",
     "run": "loop",
     "MoveMetrics": "metrics",
 }

@@ -1,11 +1,14 @@
-"""The episode loop: a scene's simulations stepped under their controllers, and what a run produced.
+"""The episode loop: a scene's simulations stepped under their controllers.
 
-:func:`run` builds one validated parameter tree per simulation (the scene's defaults, the
-overrides, then each simulation's varied values, all through :func:`~pneumanip.params.config.set_paths`),
-the simulation and the controllers from them, steps, calls the controllers every control
-period, records the axes' trajectories and reports :mod:`~pneumanip.episode.metrics` per axis.
+:func:`run` is four steps, each a function here: :func:`_resolve` fills in the scene's defaults and builds
+one validated parameter tree per simulation (the scene's defaults, the overrides, then each simulation's
+varied values, all through :func:`~pneumanip.params.config.set_paths`); :func:`start_episode` builds the
+simulation and the controllers and places them at the start; :func:`_loop` steps them, calling the
+controllers every control period (from C where nothing needs Python each period) and the recorder and
+viewer where there are any; :func:`_result` turns the :class:`Samples` into each axis'
+:mod:`~pneumanip.episode.metrics`, the warnings and the :class:`~pneumanip.episode.result.RunResult`.
 
-It is over 400 lines because :func:`run`'s set-up, loop and outputs and the episode they share sit together.
+It is over 400 lines because the four steps and the episode and samples they share sit together.
 """
 
 import contextlib
@@ -21,71 +24,12 @@ from pneumanip.controllers.base import period_calls
 from pneumanip.episode.metrics import BlockMetrics, MoveMetrics
 from pneumanip.episode.plausibility import PressureExtremes, run_warnings
 from pneumanip.episode.recorder import is_recorder
+from pneumanip.episode.result import RunResult
 from pneumanip.errors import ArgumentTypeError, ConfigError, OutputError, SimulationDiverged
 from pneumanip.params.config import set_paths
 from pneumanip.scenes.base import Scene, check_scene
 
 MAX_DURATION_S = 3600.0
-
-
-@dataclasses.dataclass
-class RunResult:
-    """What a run produced.
-
-    Attributes:
-      t: ``(nsample,)`` sample times, s (the control instants); None for a run with ``trajectory=False``.
-      position: ``(nsample, nsim, naxis)`` true axis positions (m or rad); None likewise.
-      target: ``(nsim, naxis)`` targets.
-      metrics: ``metrics[axis][sim]`` the move's :class:`MoveMetrics`.
-      air_nl: ``(nsim,)`` air drawn from the supply, normal litres (DIN 1343).
-      error: the divergence message, or None; the arrays hold what ran before it.
-    """
-
-    scene: str
-    controller: str
-    seed: int
-    duration_s: float
-    steps: int
-    wall_s: float
-    t: np.ndarray | None
-    position: np.ndarray | None
-    target: np.ndarray
-    axes: tuple
-    metrics: dict
-    air_nl: np.ndarray
-    error: str | None = None
-    failed_sim: int | None = None
-    reports: dict = dataclasses.field(default_factory=dict)
-    output_error: str | None = None
-    """Why the recorder stopped writing (a full disk, say), or None: the run went on without it."""
-    warnings: list = dataclasses.field(default_factory=list)
-    """``warnings[sim]``: what the run could not do as asked (an axis that did not move or never settled,
-    a physical quantity outside its plausible range), each a sentence starting with what it is about."""
-    stopped_early: bool = False
-    """The ``watch`` hook stopped the run before its duration (a live viewer's window was closed): the
-    metrics are those of what ran, up to ``duration_s``."""
-
-    @property
-    def realtime_factor(self) -> float:
-        return self.duration_s * self.target.shape[0] / self.wall_s if self.wall_s > 0 else float("inf")
-
-    def summary(self, sim: int = 0) -> dict:
-        """The run's metrics as the CLI's ``--json`` object (SI units)."""
-        return {
-            "scene": self.scene,
-            "seed": self.seed,
-            "controller": self.controller,
-            "duration_s": self.duration_s,
-            "steps": self.steps,
-            "wall_s": self.wall_s,
-            "realtime_factor": self.realtime_factor,
-            "air_consumption_nl": float(self.air_nl[sim]),
-            "axes": {a.name: self.metrics[a.name][sim].as_dict(a.unit) for a in self.axes},
-            **{k: v[sim] for k, v in self.reports.items()},
-            "warnings": list(self.warnings[sim]) if self.warnings else [],
-            **({"error": self.error} if self.error else {}),
-            **({"stopped_early": True} if self.stopped_early else {}),
-        }
 
 
 def _check_run_arguments(scene, duration_s, starts, targets, controller, seed, overrides, nsim, nthread, seeds,
@@ -262,6 +206,39 @@ def run(
     """
     _check_run_arguments(scene, duration_s, starts, targets, controller, seed, overrides, nsim, nthread, seeds,
                          config, vary, recorder, progress, watch)
+    ask = _resolve(scene, duration_s, starts, targets, controller, seed, overrides, nsim, seeds, config, vary,
+                   trajectory, bands)
+    ep = start_episode(scene, ask.configs, ask.config, ask.controller, ask.starts, ask.targets, ask.seeds,
+                       nthread=nthread)
+    samples = Samples(scene, ep, ask)
+    if recorder is not None:
+        recorder.start(scene=scene, sim=ep.sim, config=ask.config, controller=ask.controller, seed=seed,
+                       axes=scene.axes, target=ep.target, controllers=ep.controllers)
+    outcome = _loop(ep, samples, recorder, progress, watch)
+    return _result(scene, ask, ep, samples, outcome)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Asked:
+    """What :func:`run` was asked, resolved: the scene's defaults filled in, every tree validated."""
+
+    duration_s: float
+    controller: str
+    seed: int
+    config: dict
+    """The batch's tree, which the controllers are built from."""
+    configs: list
+    """One validated tree per simulation."""
+    starts: dict
+    targets: dict
+    seeds: np.ndarray
+    trajectory: bool | None
+    bands: dict
+
+
+def _resolve(scene, duration_s, starts, targets, controller, seed, overrides, nsim, seeds, config, vary, trajectory,
+             bands) -> _Asked:
+    """:func:`run`'s arguments with the scene's defaults, checked against the scene before anything is built."""
     if trajectory is not None and not isinstance(trajectory, bool):
         raise ArgumentTypeError(f"run(): trajectory must be True, False or None, got {type(trajectory).__name__}")
     for name, b in (bands or {}).items():
@@ -280,112 +257,163 @@ def run(
     scene.check_positions(targets, "target")
     if seeds is None:
         seeds = seed + np.arange(nsim)
-    seeds = np.asarray(seeds, dtype=np.int64)
+    return _Asked(duration_s, controller, seed, cfg, configs, starts, targets, np.asarray(seeds, dtype=np.int64),
+                  trajectory, dict(bands or {}))
 
-    ep = start_episode(scene, configs, cfg, controller, starts, targets, seeds, nthread=nthread)
-    sim, ctrls, axes, qidx, start, target, every = ep.sim, ep.controllers, scene.axes, ep.qidx, ep.start, ep.target, \
-        ep.every
-    ncontrol = int(round(duration_s / (sim.dt * every)))
-    if ncontrol < 1:
-        raise ConfigError(f"duration must be at least one control period ({sim.dt * every:g} s), got {duration_s:g} s")
-    nbytes = (ncontrol + 1) * (nsim * len(axes) + 1) * 8
-    if trajectory is None and nbytes > MAX_TRAJECTORY_BYTES:
-        raise ConfigError(f"run(): keeping the trajectory ({ncontrol + 1:,} samples x {nsim} simulations x {len(axes)} "
-                          f"axes) would take {nbytes / 2**30:.1f} GiB; pass trajectory=False (the metrics are computed "
-                          "as the run goes), or fewer simulations or a shorter duration")
-    keep = trajectory is not False
-    rows = ncontrol + 1 if keep else min(ncontrol, BLOCK) + 1
-    t_log = np.zeros(rows)
-    pos = np.zeros((rows, nsim, len(axes)))
-    pos[0] = sim.qpos[:, qidx]
-    band = np.array([(bands or {}).get(a.name, a.band) for a in axes], dtype=float)
-    acc = BlockMetrics(pos[0], target, start, band, t_log[0])
-    row = 0
-    if recorder is not None:
-        recorder.start(scene=scene, sim=sim, config=cfg, controller=controller, seed=seed,
-                       axes=axes, target=target, controllers=ctrls)
-    error, failed, n_done, output_error, stopped = None, None, 0, None, False
-    extremes = PressureExtremes(sim.layer)
-    wall0, load0 = _time.perf_counter(), _jit.loading_s
+
+class Samples:
+    """A run's samples at the control instants: all of them, or (``trajectory=False``) a block at a time,
+    folded into the metrics as it fills (:class:`~pneumanip.episode.metrics.BlockMetrics`).
+
+    Attributes:
+      t: ``(rows,)`` sample times, s; ``pos``: ``(rows, nsim, naxis)`` axis positions; ``row``: the last
+        sample written. Row 0 holds the start (or, after a fold, the block's first sample).
+      keep: every sample is kept.
+      ncontrol: control periods the run has.
+    """
+
+    def __init__(self, scene: Scene, ep: Episode, ask: _Asked):
+        sim, axes, nsim = ep.sim, scene.axes, ep.sim.nsim
+        self.ncontrol = ncontrol = int(round(ask.duration_s / (sim.dt * ep.every)))
+        if ncontrol < 1:
+            raise ConfigError(f"duration must be at least one control period ({sim.dt * ep.every:g} s), got "
+                              f"{ask.duration_s:g} s")
+        nbytes = (ncontrol + 1) * (nsim * len(axes) + 1) * 8
+        if ask.trajectory is None and nbytes > MAX_TRAJECTORY_BYTES:
+            raise ConfigError(f"run(): keeping the trajectory ({ncontrol + 1:,} samples x {nsim} simulations x "
+                              f"{len(axes)} axes) would take {nbytes / 2**30:.1f} GiB; pass trajectory=False (the "
+                              "metrics are computed as the run goes), or fewer simulations or a shorter duration")
+        self.keep = ask.trajectory is not False
+        self.rows = ncontrol + 1 if self.keep else min(ncontrol, BLOCK) + 1
+        self.t = np.zeros(self.rows)
+        self.pos = np.zeros((self.rows, nsim, len(axes)))
+        self.pos[0] = sim.qpos[:, ep.qidx]
+        band = np.array([ask.bands.get(a.name, a.band) for a in axes], dtype=float)
+        self.metrics = BlockMetrics(self.pos[0], ep.target, ep.start, band, self.t[0])
+        self.row = 0
+
+    @property
+    def room(self) -> int:
+        """Samples the block takes before it is folded."""
+        return self.rows - 1 - self.row
+
+    def take(self, sim, qidx) -> None:
+        """The state after a control period run from Python (a full block is folded first)."""
+        if self.row == self.rows - 1:  # its last sample stays, as the next block's first
+            self.metrics.fold(self.t, self.pos)
+            self.t[0], self.pos[0], self.row = self.t[self.row], self.pos[self.row], 0
+        self.row += 1
+        self.t[self.row] = sim.time
+        self.pos[self.row] = sim.qpos[:, qidx]
+
+    def finish(self) -> tuple[np.ndarray, np.ndarray]:
+        """The samples written, folded into the metrics: ``(t, pos)``."""
+        t, pos = self.t[: self.row + 1], self.pos[: self.row + 1]
+        self.metrics.fold(t, pos)
+        return t, pos
+
+
+@dataclasses.dataclass
+class _Outcome:
+    """How the loop ended."""
+
+    periods: int
+    wall_s: float
+    extremes: PressureExtremes
+    stopped: bool = False
+    error: str | None = None
+    failed_sim: int | None = None
+    output_error: str | None = None
+
+
+def _loop(ep: Episode, samples: Samples, recorder, progress, watch) -> _Outcome:
+    """Step ``ep`` for ``samples.ncontrol`` control periods: from C where nothing needs Python each period (no
+    viewer, no recorder or one that logs from C), else period by period, logging, recording and watching."""
+    sim, ncontrol = ep.sim, samples.ncontrol
+    out = _Outcome(0, 0.0, PressureExtremes(sim.layer))
     tick = max(1, ncontrol // 100)
     from pneumanip.sim.simulation import stage_timers_off
 
+    def ticked():
+        if out.periods % tick == 0:
+            out.extremes.sample(sim.layer)
+            if progress is not None:
+                progress(out.periods / ncontrol)
+
+    # MuJoCo's stage timers cost a sixth of its step; a live viewer (watch) may show them
     timers = contextlib.nullcontext() if watch is not None else stage_timers_off()
+    wall0, load0 = _time.perf_counter(), _jit.loading_s
     try:
-        stopped = watch is not None and not watch(sim, sim.time)  # (timers off unless a viewer may show them)
+        out.stopped = watch is not None and not watch(sim, sim.time)
         wall0, load0 = _time.perf_counter(), _jit.loading_s  # a viewer's window opening is not the run's time
         # no viewer, no recorder but one logging from C: after the first period, C runs many (pneumanip.sim.periods)
-        native_log = getattr(recorder, "native_log", None) if keep else None
+        native_log = getattr(recorder, "native_log", None) if samples.keep else None
         compile_periods, periods = watch is None and (recorder is None or native_log is not None), None
         with timers:
-            while not stopped and n_done < ncontrol:
-                room = rows - 1 - row  # periods the block can log before it is folded
-                if periods is not None and room:
-                    n = min(ncontrol - n_done, room, tick - n_done % tick)
-                    k, exc = sim.run_periods(periods, every, n, row)
-                    n_done, row = n_done + k, row + k
+            while not out.stopped and out.periods < ncontrol:
+                if periods is not None and samples.room:
+                    n = min(ncontrol - out.periods, samples.room, tick - out.periods % tick)
+                    k, exc = sim.run_periods(periods, ep.every, n, samples.row)
+                    out.periods, samples.row = out.periods + k, samples.row + k
                     if exc is not None:
                         raise exc
-                    if n_done % tick == 0:
-                        extremes.sample(sim.layer)
-                        if progress is not None:
-                            progress(n_done / ncontrol)
+                    ticked()
                     continue
                 ep.control_period()
-                n_done += 1
-                if row == rows - 1:  # the block is full: fold it into the metrics, its last sample the first
-                    acc.fold(t_log, pos)
-                    t_log[0], pos[0], row = t_log[row], pos[row], 0
-                row += 1
-                t_log[row] = sim.time
-                pos[row] = sim.qpos[:, qidx]
+                out.periods += 1
+                samples.take(sim, ep.qidx)
                 if compile_periods and periods is None:
-                    logs = () if native_log is None else native_log(sim, rows)  # (extra, xlog): Periods'
-                    periods, compile_periods = ep.periods(t_log, pos, *logs), False
+                    logs = () if native_log is None else native_log(sim, samples.rows)  # (extra, xlog): Periods'
+                    periods, compile_periods = ep.periods(samples.t, samples.pos, *logs), False
                 if recorder is not None:
                     try:
-                        recorder.log(sim=sim, t=sim.time, position=pos[row], controllers=ctrls)
+                        recorder.log(sim=sim, t=sim.time, position=samples.pos[samples.row],
+                                     controllers=ep.controllers)
                     except OSError as exc:  # the output failed, not the run: go on without it
-                        output_error = _output_error(exc)
+                        out.output_error = _output_error(exc)
                         with contextlib.suppress(Exception):
                             recorder.close()
                         recorder = None
-                if n_done % tick == 0:
-                    extremes.sample(sim.layer)
-                    if progress is not None:
-                        progress(n_done / ncontrol)
+                ticked()
                 if watch is not None and not watch(sim, sim.time):
-                    stopped = True
+                    out.stopped = True
                     break
         sim.check_warnings()
     except SimulationDiverged as exc:
-        error, failed = str(exc), exc.sim
+        out.error, out.failed_sim = str(exc), exc.sim
     finally:
-        wall = _time.perf_counter() - wall0 - (_jit.loading_s - load0)  # the run's, not its kernels' loading
+        out.wall_s = _time.perf_counter() - wall0 - (_jit.loading_s - load0)  # the run's, not its kernels' loading
         if recorder is not None:
             try:
                 recorder.close()
             except OSError as exc:
-                output_error = output_error or _output_error(exc)
-    t_log, pos = t_log[: row + 1], pos[: row + 1]
-    acc.fold(t_log, pos)
+                out.output_error = out.output_error or _output_error(exc)
+    return out
+
+
+def _result(scene: Scene, ask: _Asked, ep: Episode, samples: Samples, out: _Outcome) -> RunResult:
+    """The :class:`RunResult`: each axis' metrics, the air drawn, the warnings and the controllers' reports."""
+    sim, axes, nsim = ep.sim, scene.axes, ep.sim.nsim
+    t, pos = samples.finish()
+    acc = samples.metrics
     metrics = {a.name: [acc.metrics(i, k) for i in range(nsim)] for k, a in enumerate(axes)}
     air = mass_to_normal_litres(sim.layer.supply_mass())
-    extremes.sample(sim.layer)
-    warnings = run_warnings(axes, float(t_log[-1]) - acc.t0, acc.moved, start, target, metrics, air, extremes,
-                         configs[0], sim.layer.names,
-                         resolutions=[scene.sensors(configs[0], a.name)[0].resolution_m for a in axes])
+    out.extremes.sample(sim.layer)
+    warnings = run_warnings(axes, float(t[-1]) - acc.t0, acc.moved, ep.start, ep.target, metrics, air, out.extremes,
+                            ask.configs[0], sim.layer.names,
+                            resolutions=[scene.sensors(ask.configs[0], a.name)[0].resolution_m for a in axes])
     reports = {}
-    for label, c in ctrls.items():
+    for label, c in ep.controllers.items():
         rep = [c.report(i) for i in range(nsim)]
         if any(rep):
             reports[label] = rep
     return RunResult(
         reports=reports,
-        scene=scene.name, controller=controller, seed=seed, duration_s=float(t_log[-1]),
-        steps=n_done * every, wall_s=wall, t=t_log if keep else None, position=pos if keep else None,
-        target=target, axes=axes, stopped_early=stopped,
-        metrics=metrics, air_nl=air, error=error, failed_sim=failed, output_error=output_error, warnings=warnings)
+        scene=scene.name, controller=ask.controller, seed=ask.seed, duration_s=float(t[-1]),
+        steps=out.periods * ep.every, wall_s=out.wall_s, t=t if samples.keep else None,
+        position=pos if samples.keep else None, target=ep.target, axes=axes, stopped_early=out.stopped,
+        metrics=metrics, air_nl=air, error=out.error, failed_sim=out.failed_sim, output_error=out.output_error,
+        warnings=warnings)
 
 
 BLOCK = 1024
@@ -401,4 +429,4 @@ def _output_error(exc: OSError) -> str:
     return f"cannot write{where} ({exc.strerror or exc})"
 
 
-__all__ = ["Episode", "MoveMetrics", "RunResult", "check_duration", "run", "start_episode"]
+__all__ = ["Episode", "MoveMetrics", "RunResult", "Samples", "check_duration", "run", "start_episode"]
