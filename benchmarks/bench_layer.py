@@ -13,14 +13,18 @@ The rows of docs/performance.md, each over ``--repeat`` rounds (a range, since t
    with the friction loss the layer writes (five friction constraints the solver then carries);
 4. whole processes, warm caches: ``pneumanip run gantry`` and ``pneumanip scenes``, against the
    interpreter starting and importing mujoco;
-5. with ``--sweep``: 1000 gantry moves of 2 s (Monte Carlo, servo, benchmarks/bench_sweep.py).
+5. with ``--sweep``: 1000 gantry moves of 2 s (Monte Carlo, servo, benchmarks/bench_sweep.py);
+6. one warm 2 s gantry run under the servo against bare ``mj_step(nstep=2000)``, and 256 such runs as one batch,
+   set-up included, against bare ``Batch.step`` of the same model (its batch made and stepped 2000 times);
+7. with ``--identify``: ``identify`` on a 20 s gantry excitation (benchmarks/bench_identify.py), against bare
+   ``mj_step`` for as many steps as its simulations took, on one thread.
 
 Both sides step with MuJoCo's stage timers off (``pneumanip.sim.simulation.stage_timers_off``, as ``episode.run``
 steps) and, where no geoms can collide, its collision stage off (as a ``Simulation`` steps its copy,
 :func:`pneumanip.sim.simulation.contacts_possible`): the ratios compare the same MuJoCo work. Bare MuJoCo as it comes
 (timers and collision stage on) is shown beside them.
 
-Run: ``.venv/bin/python benchmarks/bench_layer.py [--quick] [--repeat 3] [--sweep] [--json out.json]``;
+Run: ``.venv/bin/python benchmarks/bench_layer.py [--quick] [--repeat 3] [--sweep] [--identify] [--json out.json]``;
 prints a table and one JSON object.
 """
 
@@ -160,6 +164,72 @@ def bench_run() -> dict:
             "bare_with_friction_realtime_factor": friction, "bare_timed_realtime_factor": timed}
 
 
+def bench_warm_run() -> dict:
+    """One warm 2 s gantry run under the servo (its kernels loaded, as in a sweep, tune or gym loop): the whole
+    ``run()`` call and the run's own time (``wall_s``) against bare ``mj_step(nstep=2000)`` of the same model,
+    alternating, best of five."""
+    scene = get_scene("gantry")
+    run(scene, controller="servo", duration_s=0.05, trajectory=False)
+    model = as_pneumanip_steps(scene.model(scene.tree()))
+    data = mujoco.MjData(model)
+    bare, call, wall = np.inf, np.inf, np.inf
+    for _ in range(5):
+        mujoco.mj_resetData(model, data)
+        with stage_timers_off():
+            t = time.perf_counter()
+            mujoco.mj_step(model, data, nstep=2000)
+            bare = min(bare, time.perf_counter() - t)
+        t = time.perf_counter()
+        r = run(scene, controller="servo", duration_s=2.0, trajectory=False)
+        call, wall = min(call, time.perf_counter() - t), min(wall, r.wall_s)
+    return {"warm_run_s": wall, "warm_run_call_s": call, "warm_bare_s": bare}
+
+
+def bench_sweep_batch(nsim: int = 256) -> dict:
+    """``nsim`` 2 s gantry runs under the servo as one batch (``run(nsim=)``, set-up included) against bare
+    ``Batch.step`` of the same model (the batch made, then 2000 steps), alternating, best of three."""
+    scene = get_scene("gantry")
+    run(scene, controller="servo", duration_s=0.05, nsim=2, trajectory=False)
+    model = as_pneumanip_steps(scene.model(scene.tree()))
+    bare, full = np.inf, np.inf
+    for _ in range(3):
+        with stage_timers_off():
+            t = time.perf_counter()
+            b = mjbatch.Batch(model, nsim=nsim, nthread=0)
+            b.step(nstep=2000)
+            bare = min(bare, time.perf_counter() - t)
+        t = time.perf_counter()
+        run(scene, controller="servo", duration_s=2.0, nsim=nsim, trajectory=False)
+        full = min(full, time.perf_counter() - t)
+    return {"sweep_nsim": nsim, "sweep_s": full, "sweep_bare_s": bare}
+
+
+def bench_identify() -> dict:
+    """``identify`` from the defaults on a 20 s excitation of the gantry's X axis (benchmarks/bench_identify.py's
+    data), against bare ``mj_step(nstep=)`` of the same model for as many steps as its simulations took."""
+    import tempfile
+    from pathlib import Path
+
+    from bench_identify import make_record
+
+    from pneumanip.identification.fit import identify
+    from pneumanip.identification.record import read_data
+
+    scene = get_scene("gantry")
+    data = read_data(make_record(Path(tempfile.mkdtemp()), 20.0), scene, "x")
+    t = time.perf_counter()
+    fit = identify(scene, data)
+    wall = time.perf_counter() - t
+    model = as_pneumanip_steps(scene.model(scene.tree()))
+    d = mujoco.MjData(model)
+    with stage_timers_off():
+        t = time.perf_counter()
+        mujoco.mj_step(model, d, nstep=data.t.size)
+        per_run = time.perf_counter() - t
+    return {"identify_s": wall, "identify_duration_s": float(data.t[-1]), "identify_simulations": fit.evaluations,
+            "identify_bare_one_thread_s": per_run * fit.evaluations}
+
+
 def process_seconds(args: list[str], repeat: int) -> float:
     """Median wall time of a whole process (the cache is warm: one run first, not counted)."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONWARNINGS"}
@@ -196,6 +266,8 @@ def one_round(quick: bool, sweep: bool) -> dict:
     out = {"single_axis": bench_single(5000 if quick else 50000)}
     out["gantry_batch"] = [bench_batch(n, s) for n, s in ((1, 2000), (64, 300), (1024, 40 if quick else 100))]
     out.update(bench_run())
+    out.update(bench_warm_run())
+    out.update(bench_sweep_batch())
     out.update(bench_processes(2 if quick else 3))
     if sweep:
         out.update(bench_sweep())
@@ -212,6 +284,7 @@ def main():
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--sweep", action="store_true", help="also time 1000 gantry moves of 2 s")
+    ap.add_argument("--identify", action="store_true", help="also time identify on a 20 s excitation (once)")
     ap.add_argument("--json", metavar="FILE", help="write the rounds as JSON")
     a = ap.parse_args()
     rounds = [one_round(a.quick, a.sweep) for _ in range(a.repeat)]
@@ -234,6 +307,14 @@ def main():
                  f"bare MuJoCo {_range([r['bare_realtime_factor'] for r in rounds], '{:.0f}')}x, with the layer's "
                  f"friction loss {_range([r['bare_with_friction_realtime_factor'] for r in rounds], '{:.0f}')}x; "
                  f"MuJoCo as it comes {_range([r['bare_timed_realtime_factor'] for r in rounds], '{:.0f}')}x"))
+    rows.append(("one warm 2 s gantry run, servo: the run / bare mj_step(nstep=2000)",
+                 [r["warm_run_s"] / r["warm_bare_s"] for r in rounds],
+                 f"{_range([2.0 / r['warm_run_s'] for r in rounds], '{:.0f}')}x real time; the whole run() call "
+                 f"{_range([r['warm_run_call_s'] / r['warm_bare_s'] for r in rounds], '{:.1f}')}x; bare "
+                 f"{_range([2.0 / r['warm_bare_s'] for r in rounds], '{:.0f}')}x real time"))
+    rows.append((f"{rounds[0]['sweep_nsim']} gantry runs of 2 s, servo, one batch, set-up included / bare Batch.step",
+                 [r["sweep_s"] / r["sweep_bare_s"] for r in rounds],
+                 f"{_range([r['sweep_s'] for r in rounds])} s against {_range([r['sweep_bare_s'] for r in rounds])} s"))
     rows.append(("pneumanip run gantry, whole process (warm), s", [r["run_gantry_s"] for r in rounds],
                  f"python -c 'import mujoco' {_range([r['import_mujoco_s'] for r in rounds])} s"))
     rows.append(("pneumanip run tsiclon (lqr), whole process (warm), s", [r["run_tsiclon_s"] for r in rounds],
@@ -243,6 +324,12 @@ def main():
     if a.sweep:
         rows.append(("1000 gantry moves of 2 s (servo, chunks of 250), s", [r["monte_carlo_1000_s"] for r in rounds],
                      ""))
+    if a.identify:
+        f = rounds[0]["identify"] = bench_identify()  # once: it takes a minute
+        rows.append((f"identify, {f['identify_duration_s']:.0f} s gantry excitation, default fit, s", [f["identify_s"]],
+                     f"{f['identify_simulations']} simulations; bare mj_step for as many steps on one thread "
+                     f"{f['identify_bare_one_thread_s']:.1f} s "
+                     f"({f['identify_s'] / f['identify_bare_one_thread_s']:.2f}x)"))
     print(f"{a.repeat} rounds, load average {load:.1f} on {os.cpu_count()} cores")
     print(f"{'what':72s} {'measured':>12s}  beside it")
     for what, values, beside in rows:
