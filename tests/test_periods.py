@@ -230,3 +230,24 @@ def test_bind_packs_the_row_a_call_packs():
     np.testing.assert_array_equal(row[:-2], call._row[:-2])
     with pytest.raises(TypeError, match="argument 3 is float32"):
         call.bind(seeds, 7, 1, out.astype(np.float32))
+
+
+def test_a_recorder_logging_from_c_logs_what_its_log_would(monkeypatch, tmp_path):
+    """identify's recorder of one drive's pressures (``native_log``): logged from C in a compiled batch, the
+    same rows as its ``log`` called period by period from Python (the oracle)."""
+    from pneumanip.identification.fit import _Pressures
+
+    commands = tmp_path / "c.csv"
+    commands.write_text("t_s,x\n0,2600\n0.1,1500\n")
+    kw = {"controller": "replay", "duration_s": 0.2, "nsim": 2, "trajectory": True,
+          "overrides": {"replay.commands": str(commands)}, "vary": {"payload_kg": np.array([10.0, 30.0])}}
+    calls = _spy(monkeypatch)
+    fast = _Pressures("x", np.array([[5e5, 3e5], [4e5, 4e5]]))
+    run(Gantry(), recorder=fast, **kw)
+    assert calls
+    monkeypatch.setattr(Episode, "periods", lambda self, *logs: None)
+    slow = _Pressures("x", np.array([[5e5, 3e5], [4e5, 4e5]]))
+    run(Gantry(), recorder=slow, **kw)
+    assert fast.p.shape == slow.p.shape == (201, 2, 2)
+    np.testing.assert_array_equal(fast.p, slow.p)
+    assert np.ptp(fast.p[:, 1, 0]) > 1e4  # the pressures moved
