@@ -12,7 +12,8 @@ import argparse
 from pneumanip.episode.loop import run
 from pneumanip.scenes import get_scene
 
-BEST = "trajectory"
+BEST = get_scene("gantry").default_controller
+"""The gantry's default controller, the best one here."""
 
 
 def line(controller: str, note: str, recorder=None) -> str:
@@ -33,4 +34,5 @@ if __name__ == "__main__":
 
         rec = RerunRecorder(args.rrd)
     print(line("two-phase", "the seed's controller, reproduced: it fails on honest physics, see the gantry README"))
-    print(line(BEST, "the best controller here" + (f"; recording {args.rrd}" if args.rrd else ""), rec))
+    note = "the gantry's default, the best controller here" + (f"; recording {args.rrd}" if args.rrd else "")
+    print(line(BEST, note, rec))

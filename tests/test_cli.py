@@ -87,7 +87,7 @@ BAD = [
     (["sweep", "gantry", "--n", "4", "--out", "/nonexistent-dir/x.jsonl"], r"directory /nonexistent-dir does not exist"),
     (["sweep", "gantry", "--n", "4", "--chunk", "0"], r"--chunk must be at least 1"),
     (["tune", "gantry", "--controller", "two-phase", "--budget", "3"], r"--budget must be at least 10"),
-    (["tune", "gantry", "--controller", "magic"], r"unknown controller 'magic' for scene 'gantry' \(controllers: two-phase, servo, trajectory, replay\)"),
+    (["tune", "gantry", "--controller", "magic"], r"unknown controller 'magic' for scene 'gantry' \(controllers: trajectory, servo, two-phase, replay\)"),
     (["tune", "tsiclon", "--controller", "lqr-observer"], r"no search space for controller 'lqr-observer' on scene 'tsiclon'; tunable here: lqr"),
     (["tune", "gantry"], r"the following arguments are required: --controller"),
     (["tune", "gantry", "--controller", "servo", "--robust", "0"], r"--robust must be at least 1"),

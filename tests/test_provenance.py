@@ -37,7 +37,7 @@ def test_the_header_holds_everything_that_decides_the_numbers(made):
     out, _ = made
     header, records = sw.read_results(str(out))
     assert header["pneumanip_results"] == 1
-    assert (header["scene"], header["controller"], header["duration_s"]) == ("gantry", "two-phase", 0.05)
+    assert (header["scene"], header["controller"], header["duration_s"]) == ("gantry", "trajectory", 0.05)
     assert header["overrides"] == {"payload_kg": 40.0} and header["set"] == ["payload_kg=40kg"]
     assert (header["seed"], header["n"]) == (3, 2)
     assert header["variations"] == {"friction_scale": ["uniform", 0.5, 1.5]}
@@ -62,7 +62,7 @@ def _params(tmp_path, content):
 
 # what a resume changes -> the message naming it
 REFUSED = [
-    (["--controller", "servo"], r"--controller two-phase in the file, servo now"),
+    (["--controller", "servo"], r"--controller trajectory in the file, servo now"),
     (["--duration", "60ms"], r"--duration 0.05 in the file, 0.06 now"),
     (["--set", "payload_kg=41kg"], r"payload_kg=40 in the file, 41 now \(--set/--params\)"),
     (["--params", {"payload_kg": 40, "drives.x.friction.static_n": 30}], r"drives.x.friction.static_n=\S+ in the file, 30 now"),

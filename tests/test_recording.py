@@ -121,7 +121,7 @@ def test_entity_paths(recorded):
     # only X has a proportional valve
     assert {"drives/x/current_ma", "drives/x/dac_code"} <= entities
     assert not {e for e in entities if e.endswith(("/current_ma", "/dac_code")) and not e.startswith("drives/x/")}
-    assert {"controllers/x/phase", "controllers/x/demand_ma", "air/consumption_nl"} <= entities
+    assert {"controllers/x/demand_ma", "controllers/x/mass_kg", "air/consumption_nl"} <= entities  # the default trajectory
     # every signal of every controller: one axis's under the axis, a group's under the controller's key
     for key, ctl in spy.controllers.items():
         where = ctl.axes[0] if len(ctl.axes) == 1 else key
@@ -269,7 +269,7 @@ def test_properties_hold_every_parameter(recorded):
         else:
             assert value == repr(want), p
     info = read_properties(path, "run")
-    assert (info["scene"], info["controller"], info["seed"]) == ("gantry", "two-phase", 0)
+    assert (info["scene"], info["controller"], info["seed"]) == ("gantry", "trajectory", 0)
     assert info["bands"] == [a.band for a in Gantry.axes]
     # two columns, not one per leaf: each property field is a column of the file's chunk index
     assert set(read_properties(path, "parameters")) == {"path", "value"}

@@ -57,7 +57,7 @@ def test_describe_gives_each_axis_drive_and_parameter_its_source(capsys):
     assert info["drives"][4]["valve"] == "on-off-2" and info["drives"][0]["bore_m"] == 0.025
     assert main(["scenes", "--describe", "gantry"]) == 0
     text = capsys.readouterr().out
-    assert "two-phase (default)" in text and "drives.x.cylinder.bore_m" in text and "= 25mm" in text
+    assert "trajectory (default)" in text and "drives.x.cylinder.bore_m" in text and "= 25mm" in text
 
 
 @pytest.mark.parametrize("args, message", [

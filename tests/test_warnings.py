@@ -29,7 +29,7 @@ def test_a_supply_too_low_to_move_the_load_warns_that_the_axis_did_not_move():
 
 
 def test_an_axis_that_never_settles_warns(capsys):
-    assert main(["run", "gantry", "--duration", "0.5", "--json", "--no-progress"]) == 0  # the seed's two-phase
+    assert main(["run", "gantry", "--controller", "two-phase", "--duration", "0.5", "--json", "--no-progress"]) == 0
     said, out = _warnings(capsys)
     assert said == out["warnings"] and len(said) == 1
     assert said[0].startswith("axis x never settled: it ended ") and "outside its 0.300 mm band, after 0.5 s" in said[0]

@@ -114,7 +114,7 @@ class Gantry(Scene):
         Axis("grip", "grip", "grip", "m", 0.0, 0.01, 0.5e-3),
     )
     main_axis = "x"
-    default_controller = "two-phase"
+    default_controller = "trajectory"
     duration_s = 2.0
     model_file = "scene.xml"
     unused = ("brick", "table")
