@@ -149,3 +149,17 @@ def test_the_default_controller_settles_a_larger_grid(plant, tmp_path):
     """As the quick test, on 24 more plants."""
     err, overshoot, band = _settles(plant, tmp_path)
     assert err <= band and overshoot <= 0.01 * plant.travel_m, (err, overshoot)
+
+
+TRAJECTORY_UNMET = {
+    6: "measured: 14 mm bore, level 4.8 kg, a 15 mm move on a 70 mm stroke: overshoots 0.91 mm (6.1 % of the "
+       "travel), then settles to 0.028 mm in 0.13 s",
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("plant", [_case(i, p, TRAJECTORY_UNMET) for i, p in enumerate(draw_many(SEED, 8))])
+def test_the_trajectory_controller_with_no_priors_settles_a_generated_plant(plant, tmp_path):
+    """As the default controller's test, under ``trajectory``: rod cylinders and vertical axes included."""
+    err, overshoot, band = _settles(plant, tmp_path, controller="trajectory")
+    assert err <= band and overshoot <= 0.01 * plant.travel_m, (err, overshoot)

@@ -10,10 +10,12 @@ against the seal friction, and whose speed limit is the line's. Every control pe
 
     x^, v^  observer: encoder corrected, driven by the measured force and the friction model
     F*      = m^ (a_r + w^2 (x_r - x^) + 2 zeta w (v_r - v^)) + F_c sign(v_r) + B v_r + I
-    F*'     = m^ j_r + (F* - F) / tau_F                       (inner force loop; F from the
-                                                               two pressure sensors)
-    q*      = F*' / A + gamma A v^ (p_A / V_A + p_B / V_B)    (the chamber equation inverted:
-                                                               the flow part of (p_A - p_B)')
+    F*'     = m^ j_r + (F* - F) / tau_F                       (inner force loop; F = A_A p_A -
+                                                               A_B p_B - p_atm (A_A - A_B) from
+                                                               the two pressure sensors)
+    q*      = F*' + gamma v^ (A_A^2 p_A / V_A + A_B^2 p_B / V_B)
+                                                              (the chamber equations inverted:
+                                                               the flow part of F')
     s       = the opening whose valve-plus-line flow makes q* at the measured p_A, p_B and the
               measured supply (ISO 6358 edges in series with the lines: flow_inverse.opening_at)
 
@@ -250,14 +252,15 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, g
      alpha, hold_periods, m0, beta, rstuck, seg_min, kc, fg) = (
         g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], g[12], g[13], g[14], g[15],
         g[16], g[17], g[18], g[19], g[20], g[21], g[22], g[23], g[24], g[25])
-    area, va0, vb0, stroke, gamma, gear, x_zero = geo[0], geo[1], geo[2], geo[3], geo[4], geo[5], geo[6]
+    area, va0, vb0, stroke, gamma, gear, x_zero, area_b = (geo[0], geo[1], geo[2], geo[3], geo[4], geo[5], geo[6],
+                                                           geo[7])
     enc_sigma, p_res, p_sigma = sens[0], sens[1], sens[2]
     span = vt[1] - vt[0]
     for i in range(qpos.shape[0]):
         x = quantise(qpos[i, qi] + enc_sigma * noise[i, 0], res)
         pa = quantise(p_a[i] + p_sigma * noise[i, 1], p_res)
         pb = quantise(p_b[i] + p_sigma * noise[i, 2], p_res)
-        force = area * (pa - pb)
+        force = area * pa - area_b * pb - P_ATM * (area - area_b)  # on the piston, the rod's atmosphere taken
         s = st[i]
         n_i = nref[i]
         if s[STARTED] == 0.0:
@@ -347,9 +350,9 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, g
                 fw += fc * math.copysign(1.0, vr) + bv * vr
             fdot = m * jr + (fw - force) / tau_f
             xp = min(max(gear * x - x_zero, 0.0), stroke)
-            va, vb = va0 + area * xp, vb0 + area * (stroke - xp)
-            q = fdot / area + gamma * area * s[VH] * (pa / va + pb / vb)
-            u = opening_at(q, pa, pb, va, vb, P[i])[0] * span
+            va, vb = va0 + area * xp, vb0 + area_b * (stroke - xp)
+            q = fdot + gamma * s[VH] * (area * area * pa / va + area_b * area_b * pb / vb)
+            u = opening_at(q, pa, pb, va / area, vb / area_b, P[i])[0] * span  # the flow part of F', N/s
         out[i, 0] = u
         out[i, 1] = s[VH]
         out[i, 2] = s[MHAT]
@@ -373,8 +376,8 @@ class Trajectory(Controller):
         va0, vb0 = io.shared("dead volumes", lambda d: d.dead_volumes())
         gamma = io.shared("chamber exponent", lambda d: d.thermo.gamma)
         x_zero = io.shared("length at zero", lambda d: d.length_at_zero_m)
-        self.area = c.area_a * c.count
-        self.geo = np.array([self.area, va0, vb0, c.stroke_m, gamma, 1.0, x_zero])
+        self.area, self.area_b = c.area_a * c.count, c.area_b * c.count
+        self.geo = np.array([self.area, va0, vb0, c.stroke_m, gamma, 1.0, x_zero, self.area_b])
         self.P = plant_table(io)
         self.vt = io.shared("valve zones and DAC", lambda d: valve_table(d.valve))
         self.sens = np.array([io.encoder.noise_m, io.pressure.resolution_pa, io.pressure.noise_pa])
@@ -401,15 +404,17 @@ class Trajectory(Controller):
         """The force rate (N/s) full opening makes at rest at ``x`` with both chambers at mid-pressure."""
         pm = 0.5 * (self.P[i, P_S] + P_ATM)
         xp = min(max(self.geo[5] * x - self.geo[6], 0.0), self.geo[3])
-        va, vb = self.geo[1] + self.area * xp, self.geo[2] + self.area * (self.geo[3] - xp)
-        return self.area * rate_at(1.0, pm, pm, va, vb, self.P[i])
+        va, vb = self.geo[1] + self.area * xp, self.geo[2] + self.area_b * (self.geo[3] - xp)
+        return rate_at(1.0, pm, pm, va / self.area, vb / self.area_b, self.P[i])
 
     def plan(self, start: float, target: float, i: int) -> np.ndarray:
         """The reference ``(n, 4)`` of simulation ``i`` from ``start`` to ``target``."""
         p, pr = self.params, self.priors
         m = pr["prior_mass_kg"]
         jerk = p.jerk_fraction * min(self.force_rate_full(start, i), self.force_rate_full(target, i)) / m
-        f_avail = self.area * (self.P[i, P_S] - P_ATM) - pr["coulomb_n"] - abs(self.g[25])
+        d = target - start
+        push = self.area if d * self.geo[5] >= 0 else self.area_b  # extending pushes on A, retracting on B
+        f_avail = push * (self.P[i, P_S] - P_ATM) - pr["coulomb_n"] - abs(self.g[25])
         accel = p.accel_fraction * max(f_avail, 1.0) / m
         d = target - start
         segs = double_s(abs(d), jerk, accel, p.speed_max_m_s)
