@@ -224,3 +224,27 @@ def test_bad_data_is_one_line_and_exit_2(tmp_path, capsys, text, message):
     assert main(["identify", "gantry", "--data", _bad(tmp_path, text)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and re.search(message, err[0]), err
+
+
+@pytest.mark.slow
+def test_a_throttle_is_fitted_back_from_position_and_flow_alone(tmp_path, capsys):
+    """The DSNU stand's extend stroke made with a hidden meter-in setting of 3 on A (35 l/min) and its flow sensor's
+    lag 30 ms, recorded as a trace (position, flows, supply; no chamber pressure): fitted from 2 and 20 ms, both
+    come back within 2 %."""
+    from pathlib import Path
+
+    stand = Path(__file__).parents[1] / "examples" / "dsnu-stand"
+    common = ["--set", "drives.x.flow_control_a.direction=meter-in", "--set", "drives.x.flow_control_b.direction=meter-in"]
+    trace = tmp_path / "made.csv"
+    assert main(["run", str(stand / "stand.toml"), "--controller", "replay", "--commands", str(stand / "commands.csv"),
+                 "--duration", "2", "--trace", str(trace), "--no-progress", *common,
+                 "--set", "drives.x.flow_control_a.setting=3", "--set", "drives.x.flow_sensor_a.time_constant_s=0.03"]) == 0
+    capsys.readouterr()
+    assert main(["identify", str(stand / "stand.toml"), "--data", str(trace), "--commands", str(stand / "commands.csv"),
+                 *common, "--set", "drives.x.flow_sensor_a.time_constant_s=0.02", "--fit",
+                 "drives.x.flow_control_a.setting", "--fit", "drives.x.flow_sensor_a.time_constant_s", "--json",
+                 "--no-progress"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["params"]["drives.x.flow_control_a.setting"]["value"] == pytest.approx(3.0, rel=0.02)
+    assert rep["params"]["drives.x.flow_sensor_a.time_constant_s"]["value"] == pytest.approx(0.03, rel=0.02)
+    assert rep["rms"]["flow_lpm"] is not None and rep["rms"]["supply_pa"] is not None

@@ -192,3 +192,30 @@ def test_a_flow_sensor_reads_the_mass_through_its_port_in_its_reference_state():
 def test_a_bad_value_is_refused_naming_the_field(cls, field, value, match):
     with pytest.raises(ConfigError, match=match):
         cls(**{field: value})
+
+
+def test_the_traces_flow_columns_add_up_to_the_air_that_entered_chamber_a(tmp_path):
+    """The DSNU stand's extend stroke, isothermal chambers (``p V = m R T`` holds exactly): the flow columns
+    integrated over the rows, in kg, are the change of chamber A's air that the trace's pressure and position
+    give, ``(p_A V_A(x))_end - (p_A V_A(x))_start) / (R T)``."""
+    from pathlib import Path
+
+    from pneumanip.actuators.orifice import REFERENCE_DENSITY
+    from pneumanip.cli import main
+    from pneumanip.scenes import get_scene
+
+    stand = Path(__file__).parents[1] / "examples" / "dsnu-stand"
+    trace = tmp_path / "t.csv"
+    iso = ["--set", "drives.x.thermo.model=polytropic", "--set", "drives.x.thermo.polytropic_exponent=1"]
+    assert main(["run", str(stand / "stand.toml"), "--controller", "replay", "--commands", str(stand / "commands.csv"),
+                 "--duration", "3", "--trace", str(trace), "--no-progress", *iso]) == 0
+    rows = [r for r in trace.read_text().splitlines() if r and not r.startswith("#")]
+    head = rows[0].split(",")
+    a = np.array([[float(v) for v in r.split(",")] for r in rows[1:]])
+    col = {h: a[:, k] for k, h in enumerate(head)}
+    q = col["x_flow_a_in_lpm"] - col["x_flow_a_out_lpm"]
+    mass = np.sum(q[1:] * np.diff(col["t_s"])) * REFERENCE_DENSITY["ANR"] / 60e3
+    drive = get_scene(str(stand / "stand.toml")).configure({})["drives"]["x"]
+    pv = col["x_p_a_pa"] * drive.chamber_volumes(col["x"])[0]
+    assert mass == pytest.approx((pv[-1] - pv[0]) / (R_AIR * drive.supply_temperature_k), rel=1e-6)
+    assert col["x"][-1] > 0.01 and mass > 1e-5  # it filled A and moved: not a comparison of zeros

@@ -11,13 +11,12 @@ pneumanip/trace.py), for the axis ``x`` of stand.toml:
 and, unless --no-extras, what the stand measured besides (no chamber pressure was measured, so
 there are no x_p_a_pa / x_p_b_pa columns):
 
-  flow_a_in_lpm   flow into chamber A (FlowExtrusion), l/min as the sensor gives it
-  flow_a_out_lpm  flow out of chamber A (FlowContraction), l/min as the sensor gives it
-  supply_gauge_pa reservoir pressure (AirPressure, bar gauge), Pa gauge
+  x_flow_a_in_lpm   flow into chamber A (FlowExtrusion), l/min as the sensor gives it
+  x_flow_a_out_lpm  flow out of chamber A (FlowContraction), l/min as the sensor gives it
+  x_supply_gauge_pa reservoir pressure (AirPressure, bar gauge), Pa gauge
 
-``pneumanip identify`` replays the file's commands with ``--controller replay``, whose reader takes
-every column but t_s, ``<axis>_cmd`` and the trace's pressures and currents as an axis' command:
-write the file for it with --no-extras.
+the columns a trace of stand.toml's drive x has (its flow sensor in line A and its reservoir), which
+``pneumanip identify`` fits as channels.
 
 The data are not committed (the repository has no licence): README.md says how to fetch them.
 """
@@ -47,7 +46,7 @@ def main(argv=None) -> int:
     head = ["t_s", "x", "x_cmd"]
     cols = [r["t"], r["LeverPosition"], cmd]
     if not args.no_extras:
-        head += ["flow_a_in_lpm", "flow_a_out_lpm", "supply_gauge_pa"]
+        head += ["x_flow_a_in_lpm", "x_flow_a_out_lpm", "x_supply_gauge_pa"]
         cols += [r["FlowExtrusion"], r["FlowContraction"], r["AirPressure"] * 1e5]
     s = {k: r["settings"].get(k, float("nan")) for k in rec.SETTINGS}
     try:

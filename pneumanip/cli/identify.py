@@ -74,9 +74,11 @@ def cmd_identify(args) -> int:
     fit = identify(scene, data, args.fit or None, overrides=overrides, commands=args.commands)
     out = fit.as_dict()
     if args.out:
-        # what the record does not determine (unseen, at a bound, an error above 10 %) keeps the scene's value
-        doc = {"parameters": {p: out["params"][p]["value"] for p in fit.paths
-                              if out["params"][p]["std"] is not None and p not in fit.undetermined},
+        # the plant the fit started from (--set, --params) and what the record determined; what it does not
+        # determine (unseen, at a bound, an error above 10 %) keeps the starting value
+        doc = {"parameters": {**{p: v for p, v in overrides.items() if isinstance(v, (int, float, str, list))},
+                              **{p: out["params"][p]["value"] for p in fit.paths
+                                 if out["params"][p]["std"] is not None and p not in fit.undetermined}},
                "report": out, "made_by": provenance(args)}
         tmp = f"{args.out}.tmp{os.getpid()}"
         with open(tmp, "w") as f:
@@ -102,6 +104,10 @@ def cmd_identify(args) -> int:
     rp = "-" if fit.rms_pressure_pa is None else f"{fit.rms_pressure_pa / 1e3:.2f} kPa"
     print(f"residual RMS: position {fit.rms_position_m * 1e3:.3f} mm (initial model "
           f"{fit.rms_position_initial_m * 1e3:.3f} mm), pressures {rp}")
+    if fit.rms_flow_lpm is not None or fit.rms_supply_pa is not None:
+        rf = "-" if fit.rms_flow_lpm is None else f"{fit.rms_flow_lpm:.2f} l/min"
+        rs = "-" if fit.rms_supply_pa is None else f"{fit.rms_supply_pa / 1e3:.2f} kPa"
+        print(f"residual RMS: flows in line A {rf}, supply {rs}")
     print(f"standard errors widened over the residuals' correlation length: {fit.correlation_samples} samples")
     for a, b in fit.unidentifiable:
         print(f"cannot tell apart (correlation > 0.95): {a} and {b}")

@@ -38,7 +38,7 @@ class ReplayParams:
         v.nonnegative("ReplayParams", "until_s", self.until_s)
 
 
-TRACE_ONLY = ("_p_a_pa", "_p_b_pa", "_current_ma")
+TRACE_ONLY = ("_p_a_pa", "_p_b_pa", "_current_ma", "_flow_a_in_lpm", "_flow_a_out_lpm", "_supply_gauge_pa")
 """Suffixes of a trace's columns that are measurements, not commands."""
 
 

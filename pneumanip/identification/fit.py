@@ -8,8 +8,10 @@ the two pressures::
 
     min_theta  sum_i ((x_sim(t_i) - x_i) / sigma_x)^2 + ((p_sim(t_i) - p_i) / sigma_p)^2
 
-``sigma`` the sensors' noise (the encoder's quantisation, the pressure sensor's noise and
-step). scipy's trust-region least squares does it, with the Jacobian by forward differences:
+and, where the record has them and the drive the parts that make them, the flows into and out of
+A (its flow sensor's l/min, ``sigma_q``) and the reservoir's pressure (``sigma_p``). ``sigma`` the
+sensors' noise (the encoder's quantisation, the pressure and flow sensors' noise and step).
+scipy's trust-region least squares does it, with the Jacobian by forward differences:
 all its columns are the simulations of one MuJoCo batch, so an iteration costs one batch
 (``mujoco.sysid`` fits MuJoCo model parameters; the pneumatic ones live in pneumanip's own
 layer, outside the MjModel, so it would not see them). Parameters are fitted as
@@ -23,6 +25,9 @@ parameters correlated above 0.95 are named too: the data cannot tell them apart.
 
 The fitted model is deterministic: the per-run friction draw (``run_scale_sigma``,
 ``map_amplitude``) is off, so the mean friction is what is fitted.
+
+This module is over 400 lines because the channels a record may hold (position, pressures, flows, supply)
+are simulated, weighted and reported by the one fit that closes over them.
 """
 
 import dataclasses
@@ -150,6 +155,8 @@ class Fit:
     at_bound: dict = dataclasses.field(default_factory=dict)  # path -> "lower"/"upper": a limit, std inf
     unseen: list = dataclasses.field(default_factory=list)  # the Jacobian is blind to them: std inf
     correlation_samples: int = 1  # the residuals' correlation length, over which the errors are widened
+    rms_flow_lpm: float | None = None  # the flows into and out of A, where fitted
+    rms_supply_pa: float | None = None  # the reservoir's pressure, where fitted
     simulated: dict = dataclasses.field(default_factory=dict)
 
     def as_dict(self) -> dict:
@@ -157,7 +164,8 @@ class Fit:
                 "params": {p: {"value": float(v), "std": float(s) if math.isfinite(s) else None, "initial": float(i)}
                            for p, v, s, i in zip(self.paths, self.value, self.std, self.initial, strict=True)},
                 "rms": {"position_m": self.rms_position_m, "pressure_pa": self.rms_pressure_pa,
-                        "position_initial_m": self.rms_position_initial_m},
+                        "position_initial_m": self.rms_position_initial_m, "flow_lpm": self.rms_flow_lpm,
+                        "supply_pa": self.rms_supply_pa},
                 "unidentifiable": self.unidentifiable, "undetermined": self.undetermined,
                 "at_bound": self.at_bound, "unseen": self.unseen, "correlation_samples": self.correlation_samples,
                 "evaluations": self.evaluations, "wall_s": self.wall_s}
@@ -197,7 +205,11 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         if not isinstance(get_path(cfg, p), (int, float)) or isinstance(get_path(cfg, p), bool):
             raise ConfigError(f"--fit {p}: only numeric parameters can be fitted")
     use_p = use_pressures and data.p is not None
-    nres = data.t.size * (3 if use_p else 1)
+    the_drive = cfg["drives"][drive]
+    fsens = the_drive.flow_sensor_a
+    use_f = data.flow is not None and fsens.enabled
+    use_s = data.supply is not None and the_drive.reservoir.enabled
+    nres = data.t.size * (1 + 2 * use_p + 2 * use_f + use_s)
     if nres <= len(paths):
         raise ConfigError(f"--data {data.path}: {data.t.size} samples cannot fit {len(paths)} parameters")
     initial = np.array([float(get_path(cfg, p)) for p in paths])
@@ -206,12 +218,15 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
     enc, ps = cfg.get("encoder"), cfg.get("pressure_sensor")
     sig_x = max(enc.resolution_m / math.sqrt(12), enc.noise_m) if enc else 1e-5
     sig_p = max(ps.resolution_pa / math.sqrt(12), ps.noise_pa) if ps else 500.0
+    sig_f = max(fsens.resolution_lpm / math.sqrt(12), fsens.noise_lpm)
+    tau_path = f"drives.{drive}.flow_sensor_a.time_constant_s"
     duration = float(data.t[-1]) + 1e-9
     k_axis = [a.name for a in scene.axes].index(data.axis)
     evaluations = [0]
 
-    def simulate(values: np.ndarray, start=None) -> tuple[np.ndarray, np.ndarray]:
-        """``(x, p)`` at the data's times for each row of ``values`` and of ``start`` pressures (one batch)."""
+    def simulate(values: np.ndarray, start=None) -> tuple[np.ndarray, ...]:
+        """``(x, p, flow, supply)`` at the data's times for each row of ``values`` and of ``start`` pressures (one
+        batch): ``(n, nt)``, ``(n, nt, 2)``, ``(n, nt, 2)`` l/min into and out of A, ``(n, nt)`` gauge Pa."""
         values = np.atleast_2d(values)
         n = values.shape[0]
         rec = _Pressures(drive, None if start is None else np.broadcast_to(start, (n, 2)))
@@ -227,16 +242,26 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
             raise _Rejected(f"the model diverged at {at}: {r.error}")
         x = np.stack([np.interp(data.t, r.t, r.position[:, i, k_axis]) for i in range(n)])  # (n, nt)
         pr = np.empty((n, data.t.size, 2))
+        fl = np.empty((n, data.t.size, 2))
+        sp = np.empty((n, data.t.size))
+        tau = values[:, paths.index(tau_path)] if tau_path in paths else np.full(n, fsens.time_constant_s)
+        q = rec.flows(fsens, tau)
         for i in range(n):
             for c in range(2):
                 pr[i, :, c] = np.interp(data.t, rec.t, rec.p[:, i, c])
-        return x, pr
+                fl[i, :, c] = np.interp(data.t, rec.t_state, q[:, i, c])
+            sp[i] = np.interp(data.t, rec.t_state, rec.supply[:, i]) - P_ATM
+        return x, pr, fl, sp
 
-    def residual(x, p):
+    def residual(x, p, f, s):
         """``(n, nres)`` weighted residuals of ``n`` simulations."""
         parts = [(x - data.x) / sig_x]
         if use_p:
             parts.append(((p - data.p) / sig_p).reshape(x.shape[0], -1))
+        if use_f:
+            parts.append(((f - data.flow) / sig_f).reshape(x.shape[0], -1))
+        if use_s:
+            parts.append((s - data.supply) / sig_p)
         return np.concatenate(parts, axis=1)
 
     cache = {}
@@ -263,9 +288,9 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
     def jac(th):
         r0 = fun(th)
         try:
-            x, p = simulate(*split(th[None, :] + STEP * np.eye(len(th))))
+            sims = simulate(*split(th[None, :] + STEP * np.eye(len(th))))
             edge.clear()
-            return (residual(x, p) - r0[None, :]).T / STEP
+            return (residual(*sims) - r0[None, :]).T / STEP
         except _Rejected:  # at the edge of a parameter's range: step the other way there, column by column
             pass
         edge.clear()
@@ -312,12 +337,14 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         corr = cov / np.outer(std, std)
     pairs = [[paths[i], paths[j]] for i in range(len(paths)) for j in range(i + 1, len(paths))
              if np.isfinite(corr[i, j]) and abs(corr[i, j]) > CORRELATED]
-    x_fit, p_fit = simulate(value, None if start is None else start[0])
-    x_ini, p_ini = simulate(initial, p_start)
+    x_fit, p_fit, f_fit, s_fit = simulate(value, None if start is None else start[0])
+    x_ini, p_ini, f_ini, _ = simulate(initial, p_start)
     return Fit(scene.name, data.axis, int(data.t.size), paths, value, std, initial,
                rms_position_m=float(np.sqrt(np.mean((x_fit[0] - data.x) ** 2))),
                rms_pressure_pa=float(np.sqrt(np.mean((p_fit[0] - data.p) ** 2))) if data.p is not None else None,
                rms_position_initial_m=float(np.sqrt(np.mean((x_ini[0] - data.x) ** 2))),
+               rms_flow_lpm=float(np.sqrt(np.mean((f_fit[0] - data.flow) ** 2))) if use_f else None,
+               rms_supply_pa=float(np.sqrt(np.mean((s_fit[0] - data.supply) ** 2))) if use_s else None,
                unidentifiable=pairs, correlation=corr,
                undetermined=[p for p, v, sd in zip(paths, value, std, strict=True)
                              if sd > UNDETERMINED * abs(v)], evaluations=evaluations[0],
@@ -325,7 +352,8 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
                unseen=[p for p, b in zip(paths, blind, strict=True) if b], correlation_samples=lag,
                wall_s=time.perf_counter() - wall0,
                simulated={"t": data.t, "x_fit": x_fit[0], "x_initial": x_ini[0], "p_fit": p_fit[0],
-                          "p_initial": p_ini[0], "initial_residual": float(r_init @ r_init)})
+                          "p_initial": p_ini[0], "flow_fit": f_fit[0], "flow_initial": f_ini[0],
+                          "supply_fit": s_fit[0], "initial_residual": float(r_init @ r_init)})
 
 
 class _Rejected(Exception):
@@ -343,7 +371,9 @@ def _start_pressures(data: Data) -> np.ndarray:
 class _Pressures:
     """A recorder that starts each simulation from its own chamber pressures (``start``, ``(nsim, 2)``
     absolute, or None for the tree's) and keeps one drive's pressures at every control instant,
-    ``p`` ``(nt, nsim, 2)``. The layer sets the chambers' air from the pressures at the first step."""
+    ``p`` ``(nt, nsim, 2)``, the mass that has entered A, ``m_a`` ``(nt, nsim)``, and the reservoir's
+    pressure, ``supply`` ``(nt, nsim)``, these two at ``t_state`` (the layer's state is a step behind ``t``).
+    The layer sets the chambers' air from the pressures at the first step."""
 
     def __init__(self, drive: str, start):
         self.drive, self.start_p = drive, start
@@ -353,13 +383,37 @@ class _Pressures:
             sim.layer.set_state("p_a_pa", self.start_p[:, 0], self.drive)
             sim.layer.set_state("p_b_pa", self.start_p[:, 1], self.drive)
         self.t, self.p = [sim.time], [sim.layer.pressures(self.drive).copy()]
+        self.m_a, self.supply = [sim.layer.state("inflow_a_kg", self.drive).copy()], [self._supply(sim)]
+        self.t_state, self.dt = [sim.time], sim.dt  # after a step the layer's state is at the step's start
+
+    def _supply(self, sim):
+        d = sim.layer.drives[sim.layer.index(self.drive)]
+        if d.reservoir.enabled:
+            return sim.layer.state("reservoir_pa", self.drive).copy()
+        return np.full(sim.nsim, d.supply_pa)
 
     def log(self, *, sim, t, **_):
         self.t.append(t)
         self.p.append(sim.layer.pressures(self.drive).copy())
+        self.m_a.append(sim.layer.state("inflow_a_kg", self.drive).copy())
+        self.supply.append(self._supply(sim))
+        self.t_state.append(t - self.dt)
 
     def close(self):
         self.t, self.p = np.array(self.t), np.array(self.p)
+        self.m_a, self.supply, self.t_state = np.array(self.m_a), np.array(self.supply), np.array(self.t_state)
+
+    def flows(self, sensor, tau: np.ndarray) -> np.ndarray:
+        """``(nt, nsim, 2)`` what ``sensor`` reads into and out of A at each instant: the mean flow over the
+        period up to it, through its lag ``tau`` (``(nsim,)`` s), as the trace writes it."""
+        q = np.zeros(self.m_a.shape)
+        dt = np.diff(self.t_state)[:, None]
+        q[1:] = sensor.lpm(np.diff(self.m_a, axis=0) / np.where(dt > 0, dt, np.inf))
+        y = np.zeros_like(q)
+        gain = np.where(tau > 0, -np.expm1(-dt / np.where(tau > 0, tau, 1.0)), 1.0) if len(dt) else 1.0
+        for k in range(1, len(q)):
+            y[k] = y[k - 1] + gain[k - 1] * (q[k] - y[k - 1])
+        return np.stack([np.maximum(y, 0.0), np.maximum(-y, 0.0)], axis=-1)
 
 
 __all__ = ["FIT_DEFAULTS", "Fit", "default_fit", "identify"]

@@ -1,5 +1,7 @@
 """A recorded move of one axis, read and checked: the ``--trace`` CSV format (``t_s``, ``<axis>``,
-``<axis>_cmd`` and, where recorded, ``<drive>_p_a_pa``, ``<drive>_p_b_pa``; SI units; any sample rate)."""
+``<axis>_cmd`` and, where recorded, ``<drive>_p_a_pa``, ``<drive>_p_b_pa``, the flows of a sensor in line A
+``<drive>_flow_a_in_lpm``, ``<drive>_flow_a_out_lpm`` and the supply ``<drive>_supply_gauge_pa``; SI units but
+l/min; any sample rate)."""
 
 import array
 import dataclasses
@@ -15,7 +17,8 @@ from pneumanip.scenes.base import Scene
 @dataclasses.dataclass(frozen=True)
 class Data:
     """A recorded move of one axis: ``t`` ``(n,)`` s from its first sample (the record's clock read ``t0``
-    there), ``x`` ``(n,)`` position, ``p`` ``(n, 2)`` Pa or None, ``cmd`` ``(n,)`` the valve command."""
+    there), ``x`` ``(n,)`` position, ``p`` ``(n, 2)`` Pa or None, ``cmd`` ``(n,)`` the valve command, ``flow``
+    ``(n, 2)`` l/min into and out of A or None, ``supply`` ``(n,)`` gauge Pa or None."""
 
     path: str
     axis: str
@@ -25,6 +28,8 @@ class Data:
     p: np.ndarray | None
     cmd: np.ndarray | None = None
     t0: float = 0.0
+    flow: np.ndarray | None = None
+    supply: np.ndarray | None = None
 
     def write_commands(self, path: str) -> None:
         """The record's command column as a commands file (``--commands``): a row where it changes."""
@@ -75,8 +80,12 @@ def read_data(path: str, scene: Scene, axis: str | None = None) -> Data:
         i, c = np.argwhere(p < 0)[0]
         raise ConfigError(f"--data {path}: data row {i + 1}, column {cols[c]!r} is {p[i, c]:g} Pa: pressures are "
                           "absolute, in Pa (allowed: 0 and above)")
+    fcols = [f"{a.drive}_flow_a_in_lpm", f"{a.drive}_flow_a_out_lpm"]
+    flow = data[:, [head.index(c) for c in fcols]] if all(c in head for c in fcols) else None
+    scol = f"{a.drive}_supply_gauge_pa"
+    supply = data[:, head.index(scol)] if scol in head else None
     return Data(path, axis, a.drive, t - t[0], data[:, head.index(axis)], p, data[:, head.index(f"{axis}_cmd")],
-                float(t[0]))
+                float(t[0]), flow, supply)
 
 
 __all__ = ["Data", "read_data"]
