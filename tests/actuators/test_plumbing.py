@@ -204,7 +204,7 @@ def test_the_traces_flow_columns_add_up_to_the_air_that_entered_chamber_a(tmp_pa
     from pneumanip.cli import main
     from pneumanip.scenes import get_scene
 
-    stand = Path(__file__).parents[1] / "examples" / "dsnu-stand"
+    stand = Path(__file__).parents[2] / "examples" / "dsnu-stand"
     trace = tmp_path / "t.csv"
     iso = ["--set", "drives.x.thermo.model=polytropic", "--set", "drives.x.thermo.polytropic_exponent=1"]
     assert main(["run", str(stand / "stand.toml"), "--controller", "replay", "--commands", str(stand / "commands.csv"),

@@ -233,7 +233,7 @@ def test_a_throttle_is_fitted_back_from_position_and_flow_alone(tmp_path, capsys
     come back within 2 %."""
     from pathlib import Path
 
-    stand = Path(__file__).parents[1] / "examples" / "dsnu-stand"
+    stand = Path(__file__).parents[2] / "examples" / "dsnu-stand"
     common = ["--set", "drives.x.flow_control_a.direction=meter-in", "--set", "drives.x.flow_control_b.direction=meter-in"]
     trace = tmp_path / "made.csv"
     assert main(["run", str(stand / "stand.toml"), "--controller", "replay", "--commands", str(stand / "commands.csv"),

@@ -185,7 +185,7 @@ def test_a_recording_cut_short_is_said_in_one_line(run_files, tmp_path, keep, rc
     cut = tmp_path / "cut.rrd"
     cut.write_bytes(data[:int(len(data) * keep)])
     env = {k: v for k, v in os.environ.items() if k != "RUST_LOG"}
-    env["PYTHONPATH"] = str(Path(__file__).parents[1])
+    env["PYTHONPATH"] = str(Path(__file__).parents[2])
     r = subprocess.run([sys.executable, "-m", "pneumanip", "plot", str(cut), "-o", str(tmp_path / "cut.png")],
                        capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == rc, r.stderr
