@@ -30,3 +30,10 @@ def test_every_named_path_exists():
     assert len(named) > 50  # the scan sees the project's references (about 150)
     missing = {p: sorted(by) for p, by in named.items() if not (ROOT / p).exists()}
     assert not missing, f"named but not there: {missing}"
+
+
+def test_tests_in_the_package_folders_find_the_repository_two_levels_up():
+    """``tests/<package>/test_x.py``: ``Path(__file__).parents[1]`` is ``tests/``, not the repository."""
+    wrong = [str(f.relative_to(ROOT)) for f in sorted((ROOT / "tests").glob("*/*.py"))
+             if "Path(__file__).parents[1]" in f.read_text() or "Path(__file__).resolve().parents[1]" in f.read_text()]
+    assert not wrong, f"these take tests/ for the repository: {wrong}"
