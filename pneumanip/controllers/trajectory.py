@@ -67,17 +67,9 @@ class TrajectoryParams:
         room to correct).
       accel_fraction: fraction of ``(A (p_s - p_atm) - F_c) / m`` the reference may ask for;
         tuned (full opening gives about 60 % of the stall force through the lines).
-      speed_max_m_s: the reference's speed limit, m/s; 1, tuned by a scan of the eight moves (of
-        which only the -500 and +-1000 mm ones cruise): at 0.8 the -500 mm move settled at 1.30 times
-        its floor, whose open-loop sequence peaks at 1.29 m/s, at 0.9 1.25, at 1.0 1.22 (+-1000 mm
-        1.59 -> 1.40 s), and on those moves and +250 mm with payload 23/60 kg x supply 5/7 bar x
-        friction x0.5/1.5 (32 runs) the worst overshoot fell from 3.7 to 1.8 mm and error from 0.24
-        to 0.046 mm. Full opening sustains about 1.8 m/s on the nominal drive (fill and exhaust flows
-        balanced, force equal to the friction), so 1 m/s leaves the force loop most of the valve.
-      bandwidth_hz: the outer loop's natural frequency ``w / 2 pi``, Hz; tuned to 5 by a scan on
-        the eight moves and 48 runs of the 125 mm move with payload 23-60 kg (seed 0): at 4 the
-        slowest of the 48 settled in 0.89 s, at 6 the -25 mm move overshot 1.1 mm, at 8 a 59 kg
-        run lost stability.
+      speed_max_m_s: the reference's speed limit, m/s; 1, tuned on the gantry's moves (docs/controllers.md,
+        "How the trajectory controller was tuned"); full opening sustains about 1.8 m/s on the nominal drive.
+      bandwidth_hz: the outer loop's natural frequency ``w / 2 pi``, Hz; 5, tuned likewise.
       damping: its damping ratio ``zeta``; assumed 1, no overshoot of the error dynamics.
       force_time_constant_s: ``tau_F`` of the inner force loop, s; tuned, a few times the
         valve's 1.7 ms spool lag and the lines' delay.
@@ -98,19 +90,16 @@ class TrajectoryParams:
         target; tuned (0 drops it, 1 keeps it).
       hold_band_m: inside this error, at rest (no count for 20 ms: below 1 mm/s), after the
         reference has ended, the valve closes, and the integral rests inside it; 20 um, one encoder
-        count. (At 5 ms a slow slide between counts read as rest and closed the valve mid-slide.)
+        count.
       hold_speed_m_s: the observer's "at rest" below this estimated speed, m/s; assumed 2 mm/s (as
         servo). While the encoder shows no count for 5 periods the estimated speed is also bounded by
         one count over that time (the stiction can hold more than ``static_n``).
       stuck_rate_n_s: the least rate of the integral while the carriage sticks after the reference,
         N/s (``ki e`` alone needs seconds to reach the breakaway a few counts off); None: 8.74/s times the
-        breakaway, one breakaway in about 0.1 s (the gantry's 300 N/s, assumed, for its 34.3 N). On the first
-        200 runs of the gantry's 1000-run Monte Carlo: without the set-back below it takes p95 from 0.101 to
-        0.030 mm; with it, it changes little (p95 0.027 mm, max 0.060 mm; 0.028 and 0.038 mm at 0).
+        breakaway, one breakaway in about 0.1 s (the gantry's 300 N/s, assumed, for its 34.3 N).
       breakaway_coulomb: at a breakaway near the target the integral is set to this times the
         Coulomb friction measured on the last slide (module docstring), bounded by ``breakaway_cut``
-        times itself and itself; 1, so the carriage then slides on the position loop alone (same 200
-        runs: max 0.146 mm and settling up to 1.42 s at 0, max 0.060 mm and 0.77 s at 1).
+        times itself and itself; 1, so the carriage then slides on the position loop alone.
     """
 
     prior_mass_kg: float | None = None
