@@ -43,6 +43,7 @@ nav:
   - Physics: physics.md
   - Controllers: controllers.md
   - Fitting your axis: fitting.md
+  - "Validation: a measured cylinder": validation.md
   - Sweeps: sweeps.md
   - Sweeps on a Ray cluster: cluster.md
   - Testing your controller: testing.md

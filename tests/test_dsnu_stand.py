@@ -1,8 +1,9 @@
-"""The Festo DSNU-20 stand (examples/dsnu-stand): the catalogue-only scene against the figures measured on it.
+"""The Festo DSNU-20 stand (examples/dsnu-stand): the catalogue-only scene and the one fitted on run 1 against
+the figures measured on it.
 
 Oracles: ``measured.json``, the figures ``measure.py`` derives from the stand's public records (the records
-themselves are fetched, never shipped); with the records at hand (``PNEUMANIP_DSNU_DATA``), ``measure.py``
-run on them again.
+themselves are fetched, never shipped); ``validation.json``, the figures ``validate.py`` derived from them and
+from the two scenes; with the records at hand (``PNEUMANIP_DSNU_DATA``), both scripts run on them again.
 """
 
 import importlib.util
@@ -31,23 +32,39 @@ def _module(name: str):
     return mod
 
 
+def _replay(path: Path, *extra: str) -> dict:
+    """The records' valve commands replayed on stand.toml: each stroke as measure.py defines it."""
+    assert main(["run", str(HERE / "stand.toml"), "--controller", "replay", "--commands", str(HERE / "commands.csv"),
+                 "--trace", str(path), "--no-progress", *extra]) == 0
+    return {s["stroke"]: s for s in _module("measure").strokes(_module("validate").read_trace(path))}
+
+
 @pytest.fixture(scope="module")
 def simulated(tmp_path_factory):
-    """The records' valve commands replayed on the catalogue-only scene: each stroke as measure.py defines it."""
-    import numpy as np
+    """The catalogue-only scene (a)."""
+    return _replay(tmp_path_factory.mktemp("dsnu") / "a.csv")
 
-    trace = tmp_path_factory.mktemp("dsnu") / "sim.csv"
-    assert main(["run", str(HERE / "stand.toml"), "--controller", "replay", "--commands", str(HERE / "commands.csv"),
-                 "--trace", str(trace), "--no-progress"]) == 0
-    rows = [r for r in trace.read_text().splitlines() if r and not r.startswith("#")]
-    head = rows[0].split(",")
-    a = np.array([[float(v) for v in r.split(",")] for r in rows[1:]])
-    c = a[:, head.index("x_cmd")]
-    record = {"t": a[:, head.index("t_s")], "LeverPosition": a[:, head.index("x")],
-              "outValveWP": (c > 0).astype(float), "outValveHP": (c < 0).astype(float),
-              "FlowExtrusion": np.zeros(len(a)), "FlowContraction": np.zeros(len(a)),
-              "AirPressure": np.full(len(a), np.nan)}
-    return {s["stroke"]: s for s in _module("measure").strokes(record)}
+
+@pytest.fixture(scope="module")
+def fitted(tmp_path_factory):
+    """The scene fitted on run 1 (b): stand.toml with fit.json's plant (validate.fitted_plant)."""
+    d = tmp_path_factory.mktemp("dsnu")
+    (d / "plant.json").write_text(json.dumps(_module("validate").fitted_plant()))
+    return _replay(d / "b.csv", "--params", str(d / "plant.json"))
+
+
+VALIDATION = json.loads((HERE / "validation.json").read_text())
+KEYS = ("t5_s", "t50_s", "t95_s", "peak_speed_m_s", "peak_flow_a_in_lpm", "peak_flow_a_out_lpm")
+
+
+@pytest.mark.parametrize("key", ["a", "b"])
+def test_the_scenes_give_the_figures_of_the_validation_table(key, simulated, fitted):
+    """The table docs/validation.md shows is what the scenes give now."""
+    got = simulated if key == "a" else fitted
+    for stroke in ("extend", "retract"):
+        for k in KEYS:
+            assert got[stroke][k] == pytest.approx(VALIDATION["simulated"][key][stroke][k], rel=1e-3, abs=2e-3), \
+                (stroke, k)
 
 
 def test_the_commands_switch_the_valve_when_the_records_do():
@@ -59,18 +76,19 @@ def test_the_commands_switch_the_valve_when_the_records_do():
         assert switches[run["retract"]["switch_s"]] == -1.0
 
 
-def test_the_scene_replays_both_strokes_over_the_cylinders_stroke(simulated):
-    """Extended to the top end and back: the travel is the joint's range, 0-200 mm (the stand's dampers stop it
-    6 mm short, 193.8 mm measured: they are not part of the scene)."""
+def test_the_scene_replays_both_strokes_between_the_stands_stops(simulated):
+    """Extended to the top stop and back: the travel is the joint's range, 0-193.82 mm (the thesis' hard stop),
+    what the records measured."""
     for stroke in ("extend", "retract"):
-        assert simulated[stroke]["travel_m"] == pytest.approx(0.200, abs=2e-3)
+        assert simulated[stroke]["travel_m"] == pytest.approx(0.19382, abs=2e-4)
     for run in MEASURED["runs"].values():
         assert run["extend"]["travel_m"] == pytest.approx(0.1938, abs=1e-3)
 
 
-@pytest.mark.xfail(strict=True, reason="catalogue only, the stand moves 2-3x slower than simulated: measured t50 "
-                   "0.78 s extending and 0.28 s retracting, simulated 0.31 s and 0.14 s; the two one-way flow "
-                   "controls (39 and 51 l/min measured), the cushioning and the dampers are not in the scene")
+@pytest.mark.xfail(strict=True, reason="catalogue only: measured t50 0.781 s extending and 0.283 s retracting, "
+                   "simulated 1.864 s (+139 %) and 0.190 s (-33 %); unpublished: the throttles' direction moves "
+                   "extend's to 0.440 s (meter-in), the free path's flow retract's to 0.271 s (20 l/min for the "
+                   "GRP-160's 245) (docs/validation.md)")
 def test_catalogue_only_t50_is_within_30_percent_of_the_measured_on_each_stroke(simulated):
     for stroke in ("extend", "retract"):
         measured = [run[stroke]["t50_s"] for run in MEASURED["runs"].values()]
@@ -78,14 +96,72 @@ def test_catalogue_only_t50_is_within_30_percent_of_the_measured_on_each_stroke(
         assert simulated[stroke]["t50_s"] == pytest.approx(mean, rel=0.3), stroke
 
 
-@pytest.mark.slow
-def test_the_measured_figures_are_what_measure_py_gives_on_the_fetched_records():
+HELD_OUT = ("2", "3")
+
+
+def _within(sim: float, meas: float, rel: float, abs_s: float = 0.0) -> bool:
+    return abs(sim - meas) <= max(rel * meas, abs_s)
+
+
+def _fitted_misses(fitted) -> list[str]:
+    """What (b) misses of the targets on the held-out runs: t5, t50 within 5 % or 20 ms, t95 within 8 %."""
+    misses = []
+    for run in HELD_OUT:
+        for stroke in ("extend", "retract"):
+            m, s = MEASURED["runs"][run][stroke], fitted[stroke]
+            for key, rel, abs_s in (("t5_s", 0.05, 0.02), ("t50_s", 0.05, 0.02), ("t95_s", 0.08, 0.0)):
+                if not _within(s[key], m[key], rel, abs_s):
+                    misses.append(f"run {run} {stroke} {key[:-2]}: {s[key]:.3f} s for {m[key]:.3f}")
+    return misses
+
+
+def test_the_fit_on_run_1_replays_runs_2_and_3_at_t50_within_5_percent(fitted):
+    """The half-stroke times, the figure the stroke's speed sets, on each held-out run and stroke."""
+    for run in HELD_OUT:
+        for stroke in ("extend", "retract"):
+            assert _within(fitted[stroke]["t50_s"], MEASURED["runs"][run][stroke]["t50_s"], 0.05, 0.02), (run, stroke)
+
+
+@pytest.mark.xfail(strict=True, reason="fitted on run 1, replayed on runs 2 and 3: extend t5 0.464 s for 0.432 and "
+                   "0.434 (+30 ms), t95 1.555 s for 1.411 and 1.383 (+10 %, +12 %: the creep past the upper damper, "
+                   "a linear damper's shape); retract t5 0.128 s for 0.107 and 0.106 (+21 ms); t50 and retract t95 "
+                   "within 4 %")
+def test_the_fit_on_run_1_replays_runs_2_and_3_within_the_targets(fitted):
+    """t5 and t50 within 5 % or 20 ms, t95 within 8 %, on each held-out run and stroke."""
+    misses = _fitted_misses(fitted)
+    assert not misses, misses
+
+
+def _records() -> Path:
     folder = os.environ.get("PNEUMANIP_DSNU_DATA")
     if not folder or not all((Path(folder) / f"data11_1_{k}.mat").is_file() for k in (1, 2, 3)):
         pytest.skip("the DSNU stand's records are not here: set PNEUMANIP_DSNU_DATA to a folder holding "
                     "data11_1_{1,2,3}.mat (examples/dsnu-stand/README.md says how to fetch them)")
     pytest.importorskip("matio", reason="reading the records needs mat-io (pip install mat-io)")
-    rows = _module("measure").measure(Path(folder))
+    return Path(folder)
+
+
+@pytest.mark.slow
+def test_the_whole_comparison_on_the_fetched_records_gives_the_validation_table(tmp_path, capsys):
+    """validate.py on the records: the committed table, and (b)'s position RMS against the held-out runs."""
+    folder = _records()
+    out = tmp_path / "validation.json"
+    assert _module("validate").main([str(folder), "--json", str(out)]) == 0
+    capsys.readouterr()
+    got = json.loads(out.read_text())
+    for key in ("a", "b"):
+        for run in ("1", "2", "3"):
+            for stroke in ("extend", "retract"):
+                assert got["position_rms_m"][key][run][stroke] == pytest.approx(
+                    VALIDATION["position_rms_m"][key][run][stroke], rel=1e-3, abs=1e-5)
+    rms = {(run, stroke): got["position_rms_m"]["b"][run][stroke] for run in HELD_OUT for stroke in ("extend", "retract")}
+    assert max(rms.values()) <= 4e-3, rms  # the target: at most 4 mm of the 194 mm travel
+
+
+@pytest.mark.slow
+def test_the_measured_figures_are_what_measure_py_gives_on_the_fetched_records():
+    folder = _records()
+    rows = _module("measure").measure(folder)
     for row in rows:
         want = MEASURED["runs"][str(row["run"])][row["stroke"]]
         for key, value in want.items():
