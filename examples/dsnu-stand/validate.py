@@ -40,6 +40,8 @@ SENSITIVITY = (
     ("throttle settings 0.7 closer / 0.7 more open (flow x0.8 / x1.4)",
      ("flow_control_a.setting", "flow_control_b.setting"), ("+0.7", "-0.7")),
     ("throttle direction", ("flow_control_a.direction", "flow_control_b.direction"), ("meter-in", "meter-out")),
+    ("free flow of both flow controls (check valve with valve and line), l/min",
+     ("flow_control_a.free_flow_lpm", "flow_control_b.free_flow_lpm"), (20.0, 100.0)),
     ("valve flow, l/min", ("valve.nominal_flow_lpm",), (250.0, 1000.0)),
     ("cushion restriction, l/min", ("cushion_a.flow_lpm", "cushion_b.flow_lpm"), (2.0, 20.0)),
     ("dry friction, x0.5 / x2", ("friction.scale",), (0.5, 2.0)),
@@ -48,7 +50,8 @@ SENSITIVITY = (
     ("switching delay, s", ("valve.switching_delay_s",), (0.005, 0.03)),
 )
 """Each unpublished number of (a) and the ends of its range: the throttles' table read 0.7 settings either
-way (about x0.8 and x1.4 in flow at settings 2 and 4), the other direction, a valve between the VUVG family's
+way (about x0.8 and x1.4 in flow at settings 2 and 4), the other direction, the free path's flow (the
+GRP-160's 245 l/min through a valve, lines and a sensor that pass less), a valve between the VUVG family's
 small and large sizes, a cushion's bleed, friction, lines, the refilling line, the solenoid's delay."""
 
 
