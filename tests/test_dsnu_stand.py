@@ -123,7 +123,7 @@ def test_the_fit_on_run_1_replays_runs_2_and_3_at_t50_within_5_percent(fitted):
 
 
 @pytest.mark.xfail(strict=True, reason="fitted on run 1, replayed on runs 2 and 3: extend t5 0.464 s for 0.432 and "
-                   "0.434 (+30 ms), t95 1.555 s for 1.411 and 1.383 (+10 %, +12 %: the creep past the upper damper, "
+                   "0.434 (+32, +30 ms), t95 1.555 s for 1.411 and 1.383 (+10 %, +12 %: the creep past the upper damper, "
                    "a linear damper's shape); retract t5 0.128 s for 0.107 and 0.106 (+21 ms); t50 and retract t95 "
                    "within 4 %")
 def test_the_fit_on_run_1_replays_runs_2_and_3_within_the_targets(fitted):
