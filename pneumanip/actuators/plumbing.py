@@ -215,8 +215,9 @@ def origa_p210_cushion(**overrides) -> Cushion:
     """The Origa P210's adjustable end cushioning (its cushion screws), one end.
 
     Disabled: the screws fully open, as the seed's moves run (it states no cushioning setting, and its moves
-    stay clear of the ends). ``length_m`` 17 mm, the cushioning length Parker Origa's OSP-P catalogue gives
-    its 25 mm bore (the P210's successor); the P210's own is not in the seed. ``flow_lpm`` the package's
+    stay clear of the ends). ``length_m`` 17 mm, the cushion length Parker Origa's OSP-P catalogue gives
+    its 25 mm bore (catalogue 0980, "Loads, Forces and Moments", p. 20: OSP-P25, 17 mm; the OSP-P is the P210's
+    successor); the P210's own is not in the seed. ``flow_lpm`` the package's
     assumed figure; a closed screw is a smaller one.
     """
     return Cushion(**{"enabled": False, "length_m": 0.017, **overrides})
