@@ -153,15 +153,15 @@ class Scene(abc.ABC):
             self._timestep = float(self.model(config).opt.timestep)
         return self._timestep
 
-    def timestep(self, config: dict) -> float:
+    def timestep(self, config: dict, where: str = "") -> float:
         """MuJoCo's timestep for ``config`` (``timestep_s``, default the MJCF's), checked against the
-        control period, which stays its own: it must be a whole number of steps."""
+        control period, which stays its own: it must be a whole number of steps (``where``: the error's prefix)."""
         dt = float(config.get("timestep_s", self._mjcf_timestep(config)))
         n = self.control_period_s / dt if dt > 0 else 0.0
         if not (np.isfinite(dt) and 1e-6 <= dt <= self.control_period_s and abs(n - round(n)) < 1e-9 * n):
             what = "timestep_s" if "timestep_s" in config else "the model's timestep (MJCF <option timestep>; " \
                                                               "timestep_s replaces it)"
-            raise ConfigError(f"{what} must divide the control period ({self.control_period_s:g} s) into whole "
+            raise ConfigError(f"{where}{what} must divide the control period ({self.control_period_s:g} s) into whole "
                               f"steps, between 1e-06 s and {self.control_period_s:g} s (e.g. 0.0005, 0.0002, 0.0001), "
                               f"got {dt:g}")
         return dt

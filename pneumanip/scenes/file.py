@@ -192,10 +192,7 @@ class FileScene(Scene):
             warn_once((self.name, "dt"), f"pneumanip: warning: {self.model_path.name} steps MuJoCo at {dt * 1e3:g} ms, "
                       f"too coarse for chamber dynamics and the {period * 1e3:g} ms control period: stepped at "
                       f"{period * 1e3:g} ms (timestep_s in {self.path.name} sets another)")
-        try:
-            self.timestep(self.default_config())  # the file's timestep_s, or the model's, refused before any run
-        except ConfigError as exc:
-            raise ConfigError(f"{self.path}: {exc}") from None
+        self.timestep(self.default_config(), f"{self.path}: ")  # the file's timestep_s, or the model's, checked now
 
     # ------------------------------------------------------------------
     def _load_model(self, doc) -> Path:
@@ -327,7 +324,10 @@ class FileScene(Scene):
 
     def tree(self) -> dict:
         """The scene's tree with the file's ``[set]`` applied (validated like ``--set``)."""
-        return set_paths(super().tree(), self._set)
+        try:
+            return set_paths(super().tree(), self._set)
+        except ConfigError as exc:  # a path of no parameter here (a controller the valve kind does not take)
+            raise ConfigError(f"{self.path} [set]: {exc}") from None
 
     def default_task(self):
         starts = {a.name: self._starts.get(a.name, a.lo + 0.5 * (a.hi - a.lo)) for a in self.axes}
