@@ -103,3 +103,24 @@ def test_the_testing_page_shows_the_trajectory_figure_and_the_failure_as_they_co
         assert words == re.split(NUMBER, message)[::2], f"{name}: shown {printed!r}, the assertion says {message!r}"
         assert all(agrees(a, float(b)) for a, b in zip(numbers, re.findall(NUMBER, message), strict=True)), \
             f"{name}: shown {printed!r}, the assertion says {message!r}"
+
+
+@pytest.mark.parametrize("name, claim", [
+    ("README.md", "lift.rrd # settles in {} s to {} mm"),
+    ("docs/scenes.md", "lift.rrd # settles in {} s to {} mm"),
+    ("examples/lift/README.md", "Measured (`pneumanip run examples/lift/lift.toml`): settles in {} s to {} mm"),
+])
+def test_the_shipped_examples_settle_as_the_pages_say(name, claim):
+    text = page(name)
+    settle, error = shown(text, claim, name)
+    lift = run_scene(ROOT / "examples" / "lift" / "lift.toml").metrics["lift"][0]
+    assert agrees(settle, lift.settling_time_s), f"{name}: lift settling printed {settle}, the run gives {lift.settling_time_s}"
+    assert agrees(error, lift.steady_state_error * 1e3), f"{name}: lift error printed {error}, the run gives {lift.steady_state_error}"
+    if name == "docs/scenes.md":
+        band, by = shown(text, "both joints inside {} deg by {} s", name)
+        arm = run_scene(ROOT / "examples" / "arm" / "arm.toml")
+        for joint in ("shoulder", "elbow"):
+            m = arm.metrics[joint][0]
+            assert m.steady_state_error <= np.radians(float(band)), f"{name}: {joint} ends {np.degrees(m.steady_state_error):.3f} deg off"
+            assert m.settling_time_s is not None and m.settling_time_s <= float(by) + 0.05, \
+                f"{name}: {joint} settles in {m.settling_time_s} s, the page says by {by} s"
