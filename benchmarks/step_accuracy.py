@@ -27,7 +27,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))
 from oracles.reversing_move import errors, oracle, reversing_drive, simulate  # noqa: E402
 
-from pneumanip.actuators import _kernel as K  # noqa: E402
+from pneumanip.actuators import _kernel as kernel  # noqa: E402
 
 STEPS = (1e-3, 5e-4, 2e-4, 1e-4)
 CORRECTIONS = ("SPOOL_EXACT", "DELAY_INTERP", "DITHER_MID", "STRANG", "FLOW2", "VEL_EXTRAP", "REVERSAL")
@@ -43,12 +43,12 @@ def measure() -> dict:
         res["first order"] = {f"{dt * 1e3:g} ms": errors(simulate(dt, drive, scheme=0), ref) for dt in STEPS}
         res["second order"] = {f"{dt * 1e3:g} ms": errors(simulate(dt, drive), ref) for dt in STEPS}
         dt = STEPS[0]
-        res["alone on first order, 1 ms"] = {c: errors(simulate(dt, drive, scheme=getattr(K, c)), ref)
+        res["alone on first order, 1 ms"] = {c: errors(simulate(dt, drive, scheme=getattr(kernel, c)), ref)
                                         for c in CORRECTIONS}
-        res["left out of second order, 1 ms"] = {c: errors(simulate(dt, drive, scheme=K.SCHEME_ALL & ~getattr(K, c)),
-                                                    ref) for c in CORRECTIONS}
+        res["left out of second order, 1 ms"] = {
+            c: errors(simulate(dt, drive, scheme=kernel.SCHEME_ALL & ~getattr(kernel, c)), ref) for c in CORRECTIONS}
         res["left out of second order, 1 ms"]["(mean force instead)"] = errors(
-            simulate(dt, drive, scheme=K.SCHEME_ALL | K.MEAN_FORCE), ref)
+            simulate(dt, drive, scheme=kernel.SCHEME_ALL | kernel.MEAN_FORCE), ref)
         out[name] = res
     return out
 

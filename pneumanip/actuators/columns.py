@@ -13,7 +13,7 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from pneumanip.actuators import _kernel as K
+from pneumanip.actuators import _kernel as kernel
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.orifice import T_ISO6358
 from pneumanip.actuators.valves import PROPORTIONAL
@@ -25,90 +25,91 @@ from pneumanip.params.checks import did_you_mean
 # drive's parameters reach the kernel by one route, per simulation. ``binding`` holds what the
 # MJCF decides (timestep, gear).
 COLUMNS: tuple[tuple[str, int, Callable], ...] = (
-    ("area_a_m2", K.AREA_A, lambda d, b: d.cylinder.area_a),
-    ("area_b_m2", K.AREA_B, lambda d, b: d.cylinder.area_b),
-    ("stroke_m", K.STROKE, lambda d, b: d.cylinder.stroke_m),
-    ("count", K.COUNT, lambda d, b: d.cylinder.count),
-    ("length_at_zero_m", K.X0, lambda d, b: d.length_at_zero_m),
-    ("dead_volume_a_m3", K.VDEAD_A, lambda d, b: d.dead_volumes()[0]),
-    ("dead_volume_b_m3", K.VDEAD_B, lambda d, b: d.dead_volumes()[1]),
-    ("supply_pa", K.P_SUP, lambda d, b: d.supply_pa),
-    ("supply_temperature_k", K.T_SUP, lambda d, b: d.supply_temperature_k),
-    ("exhaust_pa", K.P_EXH, lambda d, b: d.exhaust_pa),
-    ("exhaust_temperature_k", K.T_EXH, lambda d, b: d.thermo.wall_temperature_k),
-    ("valve_kind", K.VKIND, lambda d, b: d.valve.kind),
-    ("conductance_m3_s_pa", K.C_MAX, lambda d, b: d.valve.conductance),
-    ("leak_conductance_m3_s_pa", K.C_LEAK, lambda d, b: d.valve.leak_conductance),
-    ("critical_ratio", K.B_CRIT, lambda d, b: d.valve.critical_ratio),
-    ("subsonic_index", K.M_SUB, lambda d, b: d.valve.subsonic_index),
-    ("laminar_ratio", K.R_LAM, lambda d, b: d.valve.laminar_ratio),
-    ("spool_time_constant_s", K.TAU_SPOOL, lambda d, b: d.valve.spool_time_constant_s),
-    ("hysteresis_ma", K.HYST, lambda d, b: _prop(d, "hysteresis_ma")),
-    ("full_scale_ma", K.FS_MA, lambda d, b: _prop(d, "full_scale_ma")),
-    ("levels", K.LEVELS, lambda d, b: _prop(d, "levels")),
-    ("dither_amplitude_ma", K.DITHER_A, lambda d, b: _prop(d, "dither_amplitude_ma")),
-    ("dither_hz", K.DITHER_HZ, lambda d, b: _prop(d, "dither_hz")),
-    ("zone_1_ma", K.Z1, lambda d, b: _zone(d, 0)),
-    ("zone_2_ma", K.Z2, lambda d, b: _zone(d, 1)),
-    ("zone_3_ma", K.Z3, lambda d, b: _zone(d, 2)),
-    ("zone_4_ma", K.Z4, lambda d, b: _zone(d, 3)),
-    ("positions", K.POSITIONS, lambda d, b: _onoff(d, "positions")),
-    ("switching_delay_s", K.SW_DELAY, lambda d, b: _onoff(d, "switching_delay_s")),
-    ("line_a_inverse_conductance2", K.INV_C2_TA, lambda d, b: _inv2(d.tube_a.conductance)),
-    ("line_b_inverse_conductance2", K.INV_C2_TB, lambda d, b: _inv2(d.tube_b.conductance)),
-    ("line_a_delay_steps", K.DELAY_STEPS, lambda d, b: d.tube_a.delay_s / b.dt),  # fractional
-    ("line_b_delay_steps", K.DELAY_B, lambda d, b: d.tube_b.delay_s / b.dt),
-    ("thermo", K.THERMO, lambda d, b: d.thermo.code),
-    ("polytropic_exponent", K.NPOLY, lambda d, b: d.thermo.exponent),
-    ("wall_heat_w_k", K.HA_WALL, lambda d, b: d.thermo.wall_heat_w_k),
-    ("heat_transfer_w_m2_k", K.H_CONV, lambda d, b: d.thermo.convective_coefficient),
-    ("wall_area_a_m2", K.AWALL_A, lambda d, b: d.fixed_wall_areas()[0]),
-    ("wall_area_b_m2", K.AWALL_B, lambda d, b: d.fixed_wall_areas()[1]),
-    ("barrel_perimeter_m", K.PERIM, lambda d, b: d.cylinder.count * math.pi * d.cylinder.bore_m),
-    ("wall_temperature_k", K.T_WALL, lambda d, b: d.thermo.wall_temperature_k),
-    ("static_n", K.F_STATIC, lambda d, b: d.friction.static_n),
-    ("coulomb_n", K.F_COULOMB, lambda d, b: d.friction.coulomb_n),
-    ("stribeck_velocity_m_s", K.V_STRIBECK, lambda d, b: d.friction.stribeck_velocity_m_s),
-    ("viscous_n_s_m", K.B_VISC, lambda d, b: d.friction.viscous_n_s_m),
-    ("friction_scale", K.F_SCALE, lambda d, b: d.friction.scale),  # times the run's draw (reseed)
-    ("friction_gear", K.F_GEAR, lambda d, b: abs(b.gear)),
-    ("gear", K.GEAR, lambda d, b: b.gear if b.joint_mode else 1.0),
-    ("lugre_stiffness_n_m", K.SIGMA0, lambda d, b: d.friction.lugre_stiffness_n_m),
-    ("lugre_damping_n_s_m", K.SIGMA1, lambda d, b: d.friction.lugre_damping_n_s_m),
+    ("area_a_m2", kernel.AREA_A, lambda d, b: d.cylinder.area_a),
+    ("area_b_m2", kernel.AREA_B, lambda d, b: d.cylinder.area_b),
+    ("stroke_m", kernel.STROKE, lambda d, b: d.cylinder.stroke_m),
+    ("count", kernel.COUNT, lambda d, b: d.cylinder.count),
+    ("length_at_zero_m", kernel.X0, lambda d, b: d.length_at_zero_m),
+    ("dead_volume_a_m3", kernel.VDEAD_A, lambda d, b: d.dead_volumes()[0]),
+    ("dead_volume_b_m3", kernel.VDEAD_B, lambda d, b: d.dead_volumes()[1]),
+    ("supply_pa", kernel.P_SUP, lambda d, b: d.supply_pa),
+    ("supply_temperature_k", kernel.T_SUP, lambda d, b: d.supply_temperature_k),
+    ("exhaust_pa", kernel.P_EXH, lambda d, b: d.exhaust_pa),
+    ("exhaust_temperature_k", kernel.T_EXH, lambda d, b: d.thermo.wall_temperature_k),
+    ("valve_kind", kernel.VKIND, lambda d, b: d.valve.kind),
+    ("conductance_m3_s_pa", kernel.C_MAX, lambda d, b: d.valve.conductance),
+    ("leak_conductance_m3_s_pa", kernel.C_LEAK, lambda d, b: d.valve.leak_conductance),
+    ("critical_ratio", kernel.B_CRIT, lambda d, b: d.valve.critical_ratio),
+    ("subsonic_index", kernel.M_SUB, lambda d, b: d.valve.subsonic_index),
+    ("laminar_ratio", kernel.R_LAM, lambda d, b: d.valve.laminar_ratio),
+    ("spool_time_constant_s", kernel.TAU_SPOOL, lambda d, b: d.valve.spool_time_constant_s),
+    ("hysteresis_ma", kernel.HYST, lambda d, b: _prop(d, "hysteresis_ma")),
+    ("full_scale_ma", kernel.FS_MA, lambda d, b: _prop(d, "full_scale_ma")),
+    ("levels", kernel.LEVELS, lambda d, b: _prop(d, "levels")),
+    ("dither_amplitude_ma", kernel.DITHER_A, lambda d, b: _prop(d, "dither_amplitude_ma")),
+    ("dither_hz", kernel.DITHER_HZ, lambda d, b: _prop(d, "dither_hz")),
+    ("zone_1_ma", kernel.Z1, lambda d, b: _zone(d, 0)),
+    ("zone_2_ma", kernel.Z2, lambda d, b: _zone(d, 1)),
+    ("zone_3_ma", kernel.Z3, lambda d, b: _zone(d, 2)),
+    ("zone_4_ma", kernel.Z4, lambda d, b: _zone(d, 3)),
+    ("positions", kernel.POSITIONS, lambda d, b: _onoff(d, "positions")),
+    ("switching_delay_s", kernel.SW_DELAY, lambda d, b: _onoff(d, "switching_delay_s")),
+    ("line_a_inverse_conductance2", kernel.INV_C2_TA, lambda d, b: _inv2(d.tube_a.conductance)),
+    ("line_b_inverse_conductance2", kernel.INV_C2_TB, lambda d, b: _inv2(d.tube_b.conductance)),
+    ("line_a_delay_steps", kernel.DELAY_STEPS, lambda d, b: d.tube_a.delay_s / b.dt),  # fractional
+    ("line_b_delay_steps", kernel.DELAY_B, lambda d, b: d.tube_b.delay_s / b.dt),
+    ("thermo", kernel.THERMO, lambda d, b: d.thermo.code),
+    ("polytropic_exponent", kernel.NPOLY, lambda d, b: d.thermo.exponent),
+    ("wall_heat_w_k", kernel.HA_WALL, lambda d, b: d.thermo.wall_heat_w_k),
+    ("heat_transfer_w_m2_k", kernel.H_CONV, lambda d, b: d.thermo.convective_coefficient),
+    ("wall_area_a_m2", kernel.AWALL_A, lambda d, b: d.fixed_wall_areas()[0]),
+    ("wall_area_b_m2", kernel.AWALL_B, lambda d, b: d.fixed_wall_areas()[1]),
+    ("barrel_perimeter_m", kernel.PERIM, lambda d, b: d.cylinder.count * math.pi * d.cylinder.bore_m),
+    ("wall_temperature_k", kernel.T_WALL, lambda d, b: d.thermo.wall_temperature_k),
+    ("static_n", kernel.F_STATIC, lambda d, b: d.friction.static_n),
+    ("coulomb_n", kernel.F_COULOMB, lambda d, b: d.friction.coulomb_n),
+    ("stribeck_velocity_m_s", kernel.V_STRIBECK, lambda d, b: d.friction.stribeck_velocity_m_s),
+    ("viscous_n_s_m", kernel.B_VISC, lambda d, b: d.friction.viscous_n_s_m),
+    ("friction_scale", kernel.F_SCALE, lambda d, b: d.friction.scale),  # times the run's draw (reseed)
+    ("friction_gear", kernel.F_GEAR, lambda d, b: abs(b.gear)),
+    ("gear", kernel.GEAR, lambda d, b: b.gear if b.joint_mode else 1.0),
+    ("lugre_stiffness_n_m", kernel.SIGMA0, lambda d, b: d.friction.lugre_stiffness_n_m),
+    ("lugre_damping_n_s_m", kernel.SIGMA1, lambda d, b: d.friction.lugre_damping_n_s_m),
     # derived (what every step would compute alike; math's exp and sqrt, the kernel's own):
-    ("spool_decay_per_step", K.SPOOL_DECAY, lambda d, b: math.exp(-b.dt / d.valve.spool_time_constant_s)),
-    ("spool_decay_step_s", K.DECAY_DT, lambda d, b: b.dt),
-    ("supply_temperature_root", K.ROOT_SUP, lambda d, b: math.sqrt(T_ISO6358 / d.supply_temperature_k)),
-    ("exhaust_temperature_root", K.ROOT_EXH, lambda d, b: math.sqrt(T_ISO6358 / d.thermo.wall_temperature_k)),
-    ("window_decay_a", K.WINDOW_DECAY_A, lambda d, b: _window_decay(d.tube_a.delay_s, d, b)),
-    ("window_decay_b", K.WINDOW_DECAY_B, lambda d, b: _window_decay(d.tube_b.delay_s, d, b)),
-    ("substep_decay", K.SUB_DECAY, lambda d, b: math.exp(-1.0 / (b.nsub * (d.valve.spool_time_constant_s / b.dt)))),
-    ("substep_count", K.SUB_N, lambda d, b: b.nsub),
+    ("spool_decay_per_step", kernel.SPOOL_DECAY, lambda d, b: math.exp(-b.dt / d.valve.spool_time_constant_s)),
+    ("spool_decay_step_s", kernel.DECAY_DT, lambda d, b: b.dt),
+    ("supply_temperature_root", kernel.ROOT_SUP, lambda d, b: math.sqrt(T_ISO6358 / d.supply_temperature_k)),
+    ("exhaust_temperature_root", kernel.ROOT_EXH, lambda d, b: math.sqrt(T_ISO6358 / d.thermo.wall_temperature_k)),
+    ("window_decay_a", kernel.WINDOW_DECAY_A, lambda d, b: _window_decay(d.tube_a.delay_s, d, b)),
+    ("window_decay_b", kernel.WINDOW_DECAY_B, lambda d, b: _window_decay(d.tube_b.delay_s, d, b)),
+    ("substep_decay", kernel.SUB_DECAY,
+     lambda d, b: math.exp(-1.0 / (b.nsub * (d.valve.spool_time_constant_s / b.dt)))),
+    ("substep_count", kernel.SUB_N, lambda d, b: b.nsub),
     # the plumbing (:mod:`.plumbing`), each 0 where the drive has none
-    ("flow_control_a_in_inverse_conductance2", K.FCV_A_IN, lambda d, b: d.flow_control_a.inverse_squares()[0]),
-    ("flow_control_a_out_inverse_conductance2", K.FCV_A_OUT, lambda d, b: d.flow_control_a.inverse_squares()[1]),
-    ("flow_control_b_in_inverse_conductance2", K.FCV_B_IN, lambda d, b: d.flow_control_b.inverse_squares()[0]),
-    ("flow_control_b_out_inverse_conductance2", K.FCV_B_OUT, lambda d, b: d.flow_control_b.inverse_squares()[1]),
-    ("cushion_a_length_m", K.CUSH_A_LEN, lambda d, b: d.cushion_a.packed()[0]),
-    ("cushion_a_inverse_conductance2", K.CUSH_A_INV2, lambda d, b: d.cushion_a.packed()[1]),
-    ("cushion_b_length_m", K.CUSH_B_LEN, lambda d, b: d.cushion_b.packed()[0]),
-    ("cushion_b_inverse_conductance2", K.CUSH_B_INV2, lambda d, b: d.cushion_b.packed()[1]),
-    ("damper_lower_start_m", K.DAMP_LO_X, lambda d, b: d.damper_lower.start_m),
-    ("damper_lower_n_s_m", K.DAMP_LO_C, lambda d, b: d.damper_lower.damping_n_s_m * d.damper_lower.enabled),
-    ("damper_upper_start_m", K.DAMP_HI_X, lambda d, b: d.damper_upper.start_m),
-    ("damper_upper_n_s_m", K.DAMP_HI_C, lambda d, b: d.damper_upper.damping_n_s_m * d.damper_upper.enabled),
-    ("reservoir_volume_m3", K.RES_V, lambda d, b: d.reservoir.volume_m3 * d.reservoir.enabled),
-    ("reservoir_conductance_m3_s_pa", K.RES_C, lambda d, b: d.reservoir.conductance),
+    ("flow_control_a_in_inverse_conductance2", kernel.FCV_A_IN, lambda d, b: d.flow_control_a.inverse_squares()[0]),
+    ("flow_control_a_out_inverse_conductance2", kernel.FCV_A_OUT, lambda d, b: d.flow_control_a.inverse_squares()[1]),
+    ("flow_control_b_in_inverse_conductance2", kernel.FCV_B_IN, lambda d, b: d.flow_control_b.inverse_squares()[0]),
+    ("flow_control_b_out_inverse_conductance2", kernel.FCV_B_OUT, lambda d, b: d.flow_control_b.inverse_squares()[1]),
+    ("cushion_a_length_m", kernel.CUSH_A_LEN, lambda d, b: d.cushion_a.packed()[0]),
+    ("cushion_a_inverse_conductance2", kernel.CUSH_A_INV2, lambda d, b: d.cushion_a.packed()[1]),
+    ("cushion_b_length_m", kernel.CUSH_B_LEN, lambda d, b: d.cushion_b.packed()[0]),
+    ("cushion_b_inverse_conductance2", kernel.CUSH_B_INV2, lambda d, b: d.cushion_b.packed()[1]),
+    ("damper_lower_start_m", kernel.DAMP_LO_X, lambda d, b: d.damper_lower.start_m),
+    ("damper_lower_n_s_m", kernel.DAMP_LO_C, lambda d, b: d.damper_lower.damping_n_s_m * d.damper_lower.enabled),
+    ("damper_upper_start_m", kernel.DAMP_HI_X, lambda d, b: d.damper_upper.start_m),
+    ("damper_upper_n_s_m", kernel.DAMP_HI_C, lambda d, b: d.damper_upper.damping_n_s_m * d.damper_upper.enabled),
+    ("reservoir_volume_m3", kernel.RES_V, lambda d, b: d.reservoir.volume_m3 * d.reservoir.enabled),
+    ("reservoir_conductance_m3_s_pa", kernel.RES_C, lambda d, b: d.reservoir.conductance),
 )
 PARAM_COLUMNS = {name: col for name, col, _ in COLUMNS}
 STRUCTURAL = ("valve_kind", "positions", "thermo", "line_a_delay_steps", "line_b_delay_steps")
 """Columns that shape the layer (buffers, branches): equal in every simulation of a batch."""
 
 STATE_COLUMNS = {
-    "p_a_pa": K.PA, "p_b_pa": K.PB, "m_a_kg": K.MA, "m_b_kg": K.MB, "x_m": K.XPREV,
-    "spool": K.SPOOL, "spool_seen_a": K.S_EFF, "spool_seen_b": K.S_EFF_B, "current_ma": K.CURRENT,
-    "force_n": K.FORCE, "supply_mass_kg": K.SUPPLY_MASS, "exhaust_mass_kg": K.EXHAUST_MASS,
-    "inflow_a_kg": K.CUM_A, "inflow_b_kg": K.CUM_B, "lugre_z_m": K.Z_LUGRE, "reservoir_pa": K.P_RES,
+    "p_a_pa": kernel.PA, "p_b_pa": kernel.PB, "m_a_kg": kernel.MA, "m_b_kg": kernel.MB, "x_m": kernel.XPREV,
+    "spool": kernel.SPOOL, "spool_seen_a": kernel.S_EFF, "spool_seen_b": kernel.S_EFF_B, "current_ma": kernel.CURRENT,
+    "force_n": kernel.FORCE, "supply_mass_kg": kernel.SUPPLY_MASS, "exhaust_mass_kg": kernel.EXHAUST_MASS,
+    "inflow_a_kg": kernel.CUM_A, "inflow_b_kg": kernel.CUM_B, "lugre_z_m": kernel.Z_LUGRE, "reservoir_pa": kernel.P_RES,
 }
 """Named views of the layer's state (:meth:`PneumaticLayer.state`)."""
 
@@ -148,7 +149,7 @@ def _inv2(c: float) -> float:
 
 def pack(drive: PneumaticDrive, binding: Binding) -> np.ndarray:
     """The kernel's ``(NPAR,)`` parameter row of ``drive``, from :data:`COLUMNS`."""
-    row = np.zeros(K.NPAR)
+    row = np.zeros(kernel.NPAR)
     for _, col, value in COLUMNS:
         row[col] = value(drive, binding)
     return row

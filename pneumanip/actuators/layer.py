@@ -30,7 +30,7 @@ import mujoco
 import numpy as np
 
 from pneumanip._native import jit as _jit
-from pneumanip.actuators import _kernel as K
+from pneumanip.actuators import _kernel as kernel
 from pneumanip.actuators.air import R_AIR
 from pneumanip.actuators.columns import PARAM_COLUMNS, STATE_COLUMNS, STRUCTURAL, Binding, actuator_of, pack
 from pneumanip.actuators.drive import PneumaticDrive
@@ -114,15 +114,15 @@ class PneumaticLayer:
             if len(lugre) > 1:
                 raise ConfigError(f"drive {d.name!r}: friction.model cannot vary per simulation (it shapes the layer)")
             if lugre.pop():
-                self.fkind[j] = K.FRICTION_LUGRE  # a force law: any transmission
+                self.fkind[j] = kernel.FRICTION_LUGRE  # a force law: any transmission
             elif any(c.friction.static_n > 0 or c.friction.coulomb_n > 0 for c in column):
                 trn = model.actuator_trntype[aid]
                 tid = model.actuator_trnid[aid, 0]
                 if trn == mujoco.mjtTrn.mjTRN_JOINT:
-                    self.fkind[j] = K.FRICTION_DOF
+                    self.fkind[j] = kernel.FRICTION_DOF
                     self.fid[j] = model.jnt_dofadr[tid]
                 elif trn == mujoco.mjtTrn.mjTRN_TENDON:
-                    self.fkind[j] = K.FRICTION_TENDON
+                    self.fkind[j] = kernel.FRICTION_TENDON
                     self.fid[j] = tid
                 else:
                     raise ConfigError(
@@ -137,7 +137,7 @@ class PneumaticLayer:
         self.joint_mode = bool(np.all(trn == mujoco.mjtTrn.mjTRN_JOINT)) and bool(
             np.all(np.isin(model.jnt_type[jid], (mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE))))
         self._stops = self._take_end_stops(jid, rigid_stops)
-        self._P = np.zeros((nsim, self.ndrive, K.NPAR))
+        self._P = np.zeros((nsim, self.ndrive, kernel.NPAR))
         self._MAP = np.ones((nsim, self.ndrive, NMAP))
         bindings = [Binding(self.dt, float(model.actuator_gear[a, 0]), self.joint_mode, nsubstep) for a in self.act]
         for i, ds in enumerate(per_sim):
@@ -150,24 +150,25 @@ class PneumaticLayer:
                 raise ConfigError(f"drive {names[bad[0]]!r}: {name} differs between simulations; it shapes the "
                                   "layer (valve kind and positions, thermodynamic model, line delays), so it "
                                   "cannot vary per simulation: run one batch per value")
-        self.idx = np.zeros((self.ndrive, K.NIDX), np.int64)
-        self.idx[:, K.I_ACT], self.idx[:, K.I_FKIND], self.idx[:, K.I_FID] = self.act, self.fkind, self.fid
+        self.idx = np.zeros((self.ndrive, kernel.NIDX), np.int64)
+        self.idx[:, kernel.I_ACT], self.idx[:, kernel.I_FKIND] = self.act, self.fkind
+        self.idx[:, kernel.I_FID] = self.fid
         if self.joint_mode:
-            self.idx[:, K.I_POS] = model.jnt_qposadr[jid]
-            self.idx[:, K.I_VEL] = model.jnt_dofadr[jid]
+            self.idx[:, kernel.I_POS] = model.jnt_qposadr[jid]
+            self.idx[:, kernel.I_VEL] = model.jnt_dofadr[jid]
         else:
-            self.idx[:, K.I_POS] = self.idx[:, K.I_VEL] = self.act
-        self._scale = self._P[:, :, K.F_SCALE].copy()  # each drive's own friction.scale
+            self.idx[:, kernel.I_POS] = self.idx[:, kernel.I_VEL] = self.act
+        self._scale = self._P[:, :, kernel.F_SCALE].copy()  # each drive's own friction.scale
         self.reseed(np.arange(nsim) if seeds is None else seeds)
         # the valve's record of each step, back to the longest line delay (fractional, in steps)
-        nbuf = int(np.floor(self._P[:, :, [K.DELAY_STEPS, K.DELAY_B]].max())) + 2 if self.ndrive else 2
+        nbuf = int(np.floor(self._P[:, :, [kernel.DELAY_STEPS, kernel.DELAY_B]].max())) + 2 if self.ndrive else 2
         self._BUF = np.zeros((nsim, self.ndrive, nbuf, 2))
-        self.scheme = K.SCHEME_ALL
-        self._S = K.empty_state(nsim, self.ndrive)
+        self.scheme = kernel.SCHEME_ALL
+        self._S = kernel.empty_state(nsim, self.ndrive)
         self.cmd = np.zeros((nsim, self.ndrive))
         # step() (the layer alone, serial) loads its kernel at its first call: a run steps with the loop below
         self._step = None
-        self._loop = _jit.compiled(K.steps_with_mujoco)  # a C function: one simulation's and a batch's
+        self._loop = _jit.compiled(kernel.steps_with_mujoco)  # a C function: one simulation's and a batch's
         self._frame, self._dt_cell = None, np.array([self.dt])  # what it reads, made at its first call
         self._bad, self._done = np.zeros(nsim, np.int64), np.zeros(nsim, np.int64)
         self._kick, self._scratch = np.zeros(nsim, np.int64), np.zeros((nsim, max(model.nv, 1)))
@@ -186,7 +187,7 @@ class PneumaticLayer:
         critically damped bumper returns nothing either, and no rebound is documented for the cylinders' end
         cushioning.
         """
-        stops = np.zeros((self.nsim, self.ndrive, K.NSTOP))
+        stops = np.zeros((self.nsim, self.ndrive, kernel.NSTOP))
         if not (self.joint_mode and rigid_stops):
             return stops
         m = self.model
@@ -194,7 +195,7 @@ class PneumaticLayer:
         coupled = set(m.eq_obj1id[joint_eq].tolist()) | set(m.eq_obj2id[joint_eq].tolist())
         for j, k in enumerate(jid):
             if m.jnt_limited[k] and k not in coupled:
-                stops[:, j, [K.ST_LO, K.ST_HI, K.ST_RIGID]] = (*self.model.jnt_range[k], 1.0)
+                stops[:, j, [kernel.ST_LO, kernel.ST_HI, kernel.ST_RIGID]] = (*self.model.jnt_range[k], 1.0)
                 self.model.jnt_limited[k] = 0
         return stops
 
@@ -203,7 +204,7 @@ class PneumaticLayer:
         constant (``Friction.solref_time_s``; 0: two timesteps) and impedance (``stiction_impedance``),
         in the model, which is the caller's copy (:class:`~pneumanip.sim.simulation.Simulation` makes one)."""
         for j, d in enumerate(per_sim[0]):
-            if self.fkind[j] not in (K.FRICTION_DOF, K.FRICTION_TENDON):
+            if self.fkind[j] not in (kernel.FRICTION_DOF, kernel.FRICTION_TENDON):
                 continue
             pairs = {(ds[j].friction.solref_time_s, ds[j].friction.stiction_impedance) for ds in per_sim}
             if len(pairs) > 1:
@@ -215,7 +216,7 @@ class PneumaticLayer:
                 raise ConfigError(f"drive {d.name!r}: friction.solref_time_s = {tc:g} s is below two timesteps "
                                   f"({2 * self.dt:g} s), which MuJoCo's solver does not accept; use 0 for that")
             solimp = (imp, imp, 0.001, 0.5, 2.0)
-            if self.fkind[j] == K.FRICTION_DOF:
+            if self.fkind[j] == kernel.FRICTION_DOF:
                 self.model.dof_solref[self.fid[j]] = (tc, 1.0)
                 self.model.dof_solimp[self.fid[j]] = solimp
             else:
@@ -241,28 +242,28 @@ class PneumaticLayer:
                 scale, fmap = d.friction.sample(rng)
                 self.run_scale[i, j] = scale
                 self._MAP[i, j] = fmap
-        self._P[:, :, K.F_SCALE] = self.run_scale * self._scale
+        self._P[:, :, kernel.F_SCALE] = self.run_scale * self._scale
 
     def reset(self) -> None:
         """Return every drive to its initial pressures; masses are set at the first step."""
         S = self._S
-        S[:] = K.empty_state(self.nsim, self.ndrive)
+        S[:] = kernel.empty_state(self.nsim, self.ndrive)
         self._BUF[:] = 0.0
-        self._stops[:, :, K.ST_R] = -1.0  # no impact pending
+        self._stops[:, :, kernel.ST_R] = -1.0  # no impact pending
         for i, ds in enumerate(self.drives_per_sim):
             for j, d in enumerate(ds):
                 pa, pb = d.initial_pressures()
-                S[i, j, K.PA], S[i, j, K.PB] = pa, pb
-                S[i, j, K.P_RES] = d.supply_pa
+                S[i, j, kernel.PA], S[i, j, kernel.PB] = pa, pb
+                S[i, j, kernel.P_RES] = d.supply_pa
                 if d.valve.kind == PROPORTIONAL:
                     self.cmd[i, j] = d.valve.code(d.valve.null_ma)
-                    S[i, j, K.IPLAY] = d.valve.null_ma
+                    S[i, j, kernel.IPLAY] = d.valve.null_ma
                 elif d.valve.positions == 2:  # a 5/2 valve has no centre: it starts where its pressures say
                     side = 1.0 if pa >= pb else -1.0
                     self.cmd[i, j] = side
-                    S[i, j, K.SPOOL] = S[i, j, K.GOAL] = S[i, j, K.PENDING] = side
-                    S[i, j, K.S_EFF] = S[i, j, K.S_EFF_B] = S[i, j, K.SREF] = side
-                    S[i, j, K.S_BUF_A] = S[i, j, K.S_BUF_B] = side
+                    S[i, j, kernel.SPOOL] = S[i, j, kernel.GOAL] = S[i, j, kernel.PENDING] = side
+                    S[i, j, kernel.S_EFF] = S[i, j, kernel.S_EFF_B] = S[i, j, kernel.SREF] = side
+                    S[i, j, kernel.S_BUF_A] = S[i, j, kernel.S_BUF_B] = side
                     self._BUF[i, j, :] = side
                 else:
                     self.cmd[i, j] = 0.0
@@ -273,9 +274,9 @@ class PneumaticLayer:
     def end_stop(self, drive: str) -> tuple[float, float] | None:
         """The rigid end stops (lower, upper) of ``drive``'s joint in its ``qpos`` unit, or None where it has none."""
         j = self.index(drive)
-        if not self._stops[0, j, K.ST_RIGID]:
+        if not self._stops[0, j, kernel.ST_RIGID]:
             return None
-        return float(self._stops[0, j, K.ST_LO]), float(self._stops[0, j, K.ST_HI])
+        return float(self._stops[0, j, kernel.ST_LO]), float(self._stops[0, j, kernel.ST_HI])
 
     def resume(self) -> None:
         """Take the next step as one within a run, not a reset's first: MuJoCo's whole kick, ``qvel`` read as
@@ -287,11 +288,11 @@ class PneumaticLayer:
         :meth:`step` takes it), now, as the first step after a reset would: masses written later are kept."""
         self._fresh = False
         P, S = self._P, self._S
-        x = P[:, :, K.GEAR] * pos[:, self.idx[:, K.I_POS]] - P[:, :, K.X0]
-        va, vb = K.chamber_volumes.py_func(P, np.clip(x, 0.0, P[:, :, K.STROKE]))  # numpy: no kernel to load
-        T = P[:, :, K.T_SUP]
-        S[:, :, K.MA] = S[:, :, K.PA] * va / (R_AIR * T)
-        S[:, :, K.MB] = S[:, :, K.PB] * vb / (R_AIR * T)
+        x = P[:, :, kernel.GEAR] * pos[:, self.idx[:, kernel.I_POS]] - P[:, :, kernel.X0]
+        va, vb = kernel.chamber_volumes.py_func(P, np.clip(x, 0.0, P[:, :, kernel.STROKE]))  # numpy: no kernel to load
+        T = P[:, :, kernel.T_SUP]
+        S[:, :, kernel.MA] = S[:, :, kernel.PA] * va / (R_AIR * T)
+        S[:, :, kernel.MB] = S[:, :, kernel.PB] * vb / (R_AIR * T)
 
     def step(self, t, pos, vel, ctrl, fdof, ften) -> None:
         """Advance every drive by one MuJoCo step; see the module docstring.
@@ -310,7 +311,7 @@ class PneumaticLayer:
         if self._fresh:
             self.set_masses_from_pressures(pos)
         if self._step is None:
-            self._step = _jit.compiled(K.step)  # numba's dispatcher itself, not the lazy stand-in (_native.jit)
+            self._step = _jit.compiled(kernel.step)  # numba's dispatcher itself, not the lazy stand-in (_native.jit)
         bad = self._step(self._P, self._S, self._MAP, self._BUF, self.cmd, pos, vel, ctrl, fdof, ften, self.idx,
                          float(t), self.dt, self.nsubstep, self.scheme)
         if bad:
@@ -328,7 +329,7 @@ class PneumaticLayer:
         if self._fresh:  # nothing integrated yet: the chambers are at the reset's instant
             return S
         if self._step is None:
-            self._step = _jit.compiled(K.step)
+            self._step = _jit.compiled(kernel.step)
         pos, vel = np.asarray(pos, float), np.asarray(vel, float)
         ctrl, fdof, ften = (np.zeros((self.nsim, n)) for n in (self.model.nu, self.model.nv, self.model.ntendon))
         self._step(self._P, S, self._MAP, self._BUF.copy(), self.cmd.copy(), pos, vel, ctrl, fdof, ften, self.idx,
@@ -342,7 +343,7 @@ class PneumaticLayer:
             raise ConfigError("steps_with_mujoco steps one simulation; a batch steps with steps_in_batch")
         frame, self._done[0] = self._frame_for(nstep, pos), -1  # -1 unless the loop returns (see _check)
         self._c_loop(model._address, data._address, 0, self._frame_address)
-        if frame[K.FR_FAILED] or self._done[0] < 0:
+        if frame[kernel.FR_FAILED] or self._done[0] < 0:
             self._check(lambda i: float(data.time))
 
     def steps_in_batch(self, batch, nstep: int, pos) -> None:
@@ -352,7 +353,7 @@ class PneumaticLayer:
             raise ConfigError(f"the batch has {batch.nsim} simulations, the layer {self.nsim}")
         frame, self._done[:] = self._frame_for(nstep, pos), -1
         batch.apply(self._loop.address, self._frame_address)
-        if frame[K.FR_FAILED] or self._done.min() < 0:
+        if frame[kernel.FR_FAILED] or self._done.min() < 0:
             self._check(lambda i: float(batch.bind("time")[i]))
 
     def _frame_for(self, nstep: int, pos) -> np.ndarray:
@@ -360,21 +361,21 @@ class PneumaticLayer:
         if self._frame is None:
             from pneumanip._native.mjbatch import field_offsets
 
-            self._frame = K.loop_frame(self._P, self._S, self._MAP, self._BUF, self.cmd, self.idx, self._dt_cell,
+            self._frame = kernel.loop_frame(self._P, self._S, self._MAP, self._BUF, self.cmd, self.idx, self._dt_cell,
                                         self._bad, self._done, self._kick, self._scratch, self._stops,
                                         self.model, self.nsubstep, self.joint_mode,
                                         field_offsets())
             self._frame_address, self._c_loop = self._frame.ctypes.data, self._loop.ctypes
         if self._fresh:
             self.set_masses_from_pressures(pos)
-        self._frame[K.FR_NSTEP], self._frame[K.FR_SCHEME] = nstep, self.scheme
+        self._frame[kernel.FR_NSTEP], self._frame[kernel.FR_SCHEME] = nstep, self.scheme
         return self._frame
 
     def _check(self, time_of) -> None:
         """SimulationDiverged for the first simulation the loop stopped, or that raised in it (numba prints it)."""
-        if self._frame[K.FR_FAILED]:
+        if self._frame[kernel.FR_FAILED]:
             i = int(np.flatnonzero(self._bad)[0])
-            bad, self._bad[:], self._frame[K.FR_FAILED] = int(self._bad[i]), 0, 0
+            bad, self._bad[:], self._frame[kernel.FR_FAILED] = int(self._bad[i]), 0, 0
             self._diverged(bad, time_of(i))
         if self._done.min() < 0:
             i = int(np.flatnonzero(self._done < 0)[0])
@@ -387,8 +388,8 @@ class PneumaticLayer:
         s = self._S[i, j]
         raise SimulationDiverged(
             f"simulation {i} diverged at t = {t:.4f} s in drive {self.names[j]!r}: "
-            f"p_A = {s[K.PA]:.6g} Pa, p_B = {s[K.PB]:.6g} Pa, m_A = {s[K.MA]:.3g} kg, "
-            f"m_B = {s[K.MB]:.3g} kg (allowed: 0 < p < 10 x supply, m > 0)",
+            f"p_A = {s[kernel.PA]:.6g} Pa, p_B = {s[kernel.PB]:.6g} Pa, m_A = {s[kernel.MA]:.3g} kg, "
+            f"m_B = {s[kernel.MB]:.3g} kg (allowed: 0 < p < 10 x supply, m > 0)",
             time=float(t), sim=int(i), what=f"{self.names[j]}.pressure",
         )
 
@@ -435,8 +436,8 @@ class PneumaticLayer:
     def pressures(self, drive: str) -> np.ndarray:
         """``(nsim x 2)`` absolute chamber pressures (A, B) of ``drive``, Pa."""
         j = self.index(drive)
-        return self._S[:, j, [K.PA, K.PB]]
+        return self._S[:, j, [kernel.PA, kernel.PB]]
 
     def supply_mass(self) -> np.ndarray:
         """``(nsim,)`` air drawn from the supply by all drives so far, kg."""
-        return self._S[:, :, K.SUPPLY_MASS].sum(axis=1)
+        return self._S[:, :, kernel.SUPPLY_MASS].sum(axis=1)

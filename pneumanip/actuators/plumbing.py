@@ -10,9 +10,10 @@ series, as the lines' :func:`~.orifice.series_conductance`)::
 
 with ``C_fcv`` the throttle's conductance on the controlled edge (exhaust edge for meter-out,
 supply edge for meter-in) and the free conductance on the other: the direction is the edge's (a
-chamber above the supply, whose air would flow back through the supply edge, still sees that edge's). The setting ``n`` (0 open to 10
-closed) is mapped to the throttle's flow at 6 -> 0 bar gauge by a table, linear between its
-points, and that choked flow to a conductance: ``rho_ref q(n) = rho_0 C p1`` at ``p1 = 7.013 bar``.
+chamber above the supply, whose air would flow back through the supply edge, still sees that edge's).
+The setting ``n`` (0 open to 10 closed) is mapped to the throttle's flow at 6 -> 0 bar gauge by a
+table, linear between its points, and that choked flow to a conductance:
+``rho_ref q(n) = rho_0 C p1`` at ``p1 = 7.013 bar``.
 
 **Pneumatic end cushioning** of one end of the cylinder (the DSNU's PPS, the Origa P210's
 adjustable cushioning): over the last ``length_m`` of the stroke the air leaving that end passes

@@ -7,7 +7,7 @@ import pytest
 from conftest import quiet_valve, slide_model
 from scipy.integrate import solve_ivp
 
-from pneumanip.actuators import _kernel as K
+from pneumanip.actuators import _kernel as kernel
 from pneumanip.actuators import orifice
 from pneumanip.actuators.air import K_AIR, P_ATM, R_AIR, T_ROOM
 from pneumanip.actuators.chamber import Thermodynamics
@@ -33,7 +33,7 @@ def test_chamber_volumes_count_every_cylinder_and_the_lines_in_one_formula():
     want_a = 2 * (4e-6 + a_a * x) + 2.0 * line
     want_b = 2 * (6e-6 + a_b * (0.1 - x)) + 1.0 * line
     np.testing.assert_allclose(drive.chamber_volumes(x), (want_a, want_b), rtol=1e-12)
-    va, vb = K.chamber_volumes(pack(drive, Binding(dt=1e-3, gear=1.0, joint_mode=True)), x)
+    va, vb = kernel.chamber_volumes(pack(drive, Binding(dt=1e-3, gear=1.0, joint_mode=True)), x)
     np.testing.assert_allclose((va, vb), (want_a, want_b), rtol=1e-12)
 
 
@@ -82,7 +82,7 @@ def _fixed_volume(p0, n_steps, *, thermo=0, n=1.2, supply=True, exhaust=False, V
     m = p0 * V / (R_AIR * T_ROOM)
     p, out = p0, [(p0, m)]
     for _ in range(n_steps):
-        p, dm_s, dm_e = K.flow_substep(p, m, V, h, thermo, n, 0.0, T_ROOM, 7.01325e5, T_ROOM, C if supply else 0.0,
+        p, dm_s, dm_e = kernel.flow_substep(p, m, V, h, thermo, n, 0.0, T_ROOM, 7.01325e5, T_ROOM, C if supply else 0.0,
                                        P_ATM, T_ROOM, C if exhaust else 0.0, 0.3, 0.5, orifice.R_LAMINAR)
         m += dm_s + dm_e
         out.append((p, m))
@@ -132,7 +132,7 @@ def test_charging_a_fixed_volume_matches_solve_ivp():
     ours = []
     for _ in range(n):
         for _ in range(2):  # the layer's default two substeps
-            p, dm_s, dm_e = K.flow_substep(p, mass, V, dt / 2, 0, 1.2, 0.0, Ts, ps, Ts, C, P_ATM, Ts, 0.0,
+            p, dm_s, dm_e = kernel.flow_substep(p, mass, V, dt / 2, 0, 1.2, 0.0, Ts, ps, Ts, C, P_ATM, Ts, 0.0,
                                            b, m, orifice.R_LAMINAR)
             mass += dm_s + dm_e
         ours.append(p)

@@ -13,7 +13,7 @@ import pytest
 from oracles.reversing_move import errors, oracle, reversing_drive, simulate
 from scipy.integrate import solve_ivp
 
-from pneumanip.actuators import _kernel as K
+from pneumanip.actuators import _kernel as kernel
 from pneumanip.actuators import orifice
 from pneumanip.actuators.air import K_AIR, P_ATM, R_AIR, T_ROOM
 
@@ -62,13 +62,13 @@ def test_a_stick_slip_move_at_1_ms_is_as_close_and_sticks_for_good():
 
 
 def _fixed_volume(h, case, second=True, T_end=0.02):
-    """Pressure after ``T_end`` in a 0.1 l chamber through :func:`K.flow_substep` at substep ``h``."""
+    """Pressure after ``T_end`` in a 0.1 l chamber through :func:`kernel.flow_substep` at substep ``h``."""
     V, C = 1e-4, 2.75e-8
     p0, supply, exhaust, hA = case
     m = p0 * V / (R_AIR * T_ROOM)
     p = p0
     for _ in range(int(round(T_end / h))):
-        p, ds, de = K.flow_substep(p, m, V, h, 0, 1.2, hA, T_ROOM, 7.01325e5, T_ROOM, C if supply else 0.0,
+        p, ds, de = kernel.flow_substep(p, m, V, h, 0, 1.2, hA, T_ROOM, 7.01325e5, T_ROOM, C if supply else 0.0,
                                    P_ATM, T_ROOM, C if exhaust else 0.0, 0.23, 0.5, orifice.R_LAMINAR, second)
         m += ds + de
     return p
@@ -114,14 +114,14 @@ def test_the_flow_substep_stays_physical_on_stiff_small_chambers():
     for V, (cs, ce), hA, thermo, p0, T0, h in grid:
         p, m = p0, p0 * V / (R_AIR * T0)
         for _ in range(100):
-            p, ds, de = K.flow_substep(p, m, V, h, thermo, 1.2, hA, T_ROOM, 7.01325e5, T_ROOM, cs, P_ATM, T_ROOM, ce,
+            p, ds, de = kernel.flow_substep(p, m, V, h, thermo, 1.2, hA, T_ROOM, 7.01325e5, T_ROOM, cs, P_ATM, T_ROOM, ce,
                                        0.23, 0.5, orifice.R_LAMINAR)
             m += ds + de
             assert 0.2 * P_ATM < p < 1.4e6 and m > 0.0, (V, cs, ce, hA, thermo, p0, T0, h, p, m)
 
 
 
-def _blocked_port(dt: float, scheme: int = K.SCHEME_ALL, t_end: float = 0.3) -> np.ndarray:
+def _blocked_port(dt: float, scheme: int = kernel.SCHEME_ALL, t_end: float = 0.3) -> np.ndarray:
     """The gantry's X drive with its valve closed from 3.5 bar (A) and 4.5 bar (B) absolute, the carriage at rest:
     its position on the 1 ms grid at step ``dt``."""
     from conftest import slide_model
@@ -151,5 +151,5 @@ def test_a_run_starting_under_a_net_force_is_second_order_in_the_step():
     err = {dt: np.max(np.abs(_blocked_port(dt) - ref)) for dt in (1e-3, 5e-4, 2.5e-4)}
     assert err[1e-3] < 1e-5
     assert err[1e-3] / err[5e-4] > 3.0 and err[5e-4] / err[2.5e-4] > 3.0
-    without = np.max(np.abs(_blocked_port(1e-3, K.SCHEME_ALL & ~K.HALF_KICK) - ref))
+    without = np.max(np.abs(_blocked_port(1e-3, kernel.SCHEME_ALL & ~kernel.HALF_KICK) - ref))
     assert without > 20 * err[1e-3]  # what the half kick removes

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from pneumanip.actuators import _kernel as K
+from pneumanip.actuators import _kernel as kernel
 from pneumanip.analysis.sensitivity import ASSUMPTIONS, sensitivity
 from pneumanip.cli import main
 from pneumanip.episode.loop import run
@@ -38,7 +38,7 @@ def test_the_cli_prints_one_json_object_with_every_assumption(capsys):
 def test_an_edge_in_series_with_a_line_never_overflows(C):
     """``(C^-2 + C_line^-2)^-1/2``: exact for normal C, and -> C (no division by zero) for vanishing C."""
     inv2 = 1.0 / 8.5e-9**2
-    got = K._series(C, inv2)
+    got = kernel._series(C, inv2)
     want = C / math.sqrt(1.0 + inv2 * C * C)
     assert got == pytest.approx(want, rel=1e-15) and math.isfinite(got)
     if C > 1e-100:

@@ -375,8 +375,8 @@ def test_an_object_is_not_kept_when_a_callee_came_from_numbas_cache(tmp_path):
     loop built then runs, but is not kept; a process that loaded nothing first keeps it."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "PNEUMANIP_CACHE_DIR": str(tmp_path / "cache"),
            "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
-    first = ("from pneumanip._native import jit as _jit\nfrom pneumanip.actuators import _kernel as K\n"
-             "_jit.compiled(K.step)\n")  # numba's cache now holds the layer's step
+    first = ("from pneumanip._native import jit as _jit\nfrom pneumanip.actuators import _kernel as kernel\n"
+             "_jit.compiled(kernel.step)\n")  # numba's cache now holds the layer's step
     run = ("from pneumanip.episode.loop import run\nfrom pneumanip.scenes import get_scene\n"
            "print(run(get_scene('gantry'), controller='servo', duration_s=0.05).metrics['x'][0].final.hex())\n")
     outs = []

@@ -20,7 +20,7 @@ import numpy as np
 from conftest import slide_model
 from scipy.integrate import solve_ivp
 
-from pneumanip.actuators import _kernel as K
+from pneumanip.actuators import _kernel as kernel
 from pneumanip.actuators import orifice
 from pneumanip.actuators.air import K_AIR, P_ATM, R_AIR
 from pneumanip.actuators.cylinders import origa_p210
@@ -44,7 +44,7 @@ def reversing_drive(dry_friction: bool = True, **changes) -> PneumaticDrive:
     return PneumaticDrive("x", "x", origa_p210(), valve=ProportionalValve(), friction=friction).replace(**changes)
 
 
-def simulate(dt: float, drive: PneumaticDrive, *, scheme: int = K.SCHEME_ALL, phases=PHASES,
+def simulate(dt: float, drive: PneumaticDrive, *, scheme: int = kernel.SCHEME_ALL, phases=PHASES,
              x0: float = X0) -> np.ndarray:
     """``(n, 4)``: time, piston position (m), p_A, p_B (Pa) on the 1 ms grid, by the simulator at step ``dt``
     with the layer's ``scheme``."""
