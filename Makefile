@@ -22,6 +22,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_layer.py --sweep --json bench.json
 	$(BIN)/python benchmarks/bench_floor.py
+	$(BIN)/python benchmarks/bench_commissioning.py
 
 # the docs as a site, into site/; warnings fail the build
 docs: $(STAMP)

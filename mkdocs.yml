@@ -42,6 +42,7 @@ nav:
   - Scenes: scenes.md
   - Physics: physics.md
   - Controllers: controllers.md
+  - Commissioning: commissioning.md
   - Fitting your axis: fitting.md
   - Sweeps: sweeps.md
   - Sweeps on a Ray cluster: cluster.md

@@ -28,6 +28,7 @@ CASES = [
     ("friction_reversal.py", [], "dt 0.0001"),
     ("step_accuracy.py", ["--json"], "STRANG"),
     ("bench_floor.py", ["--budget", "2", "--controllers", "servo"], "worst_ratio"),
+    ("bench_commissioning.py", ["--n", "1", "--no-write"], "worst_ratio"),
     ("bench_recording_memory.py", ["--durations", "2"], "peak"),
     ("bench_viewer.py", ["--speeds", "1", "--duration", "0.5"], "mj_forward"),
 ]
