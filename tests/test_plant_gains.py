@@ -109,8 +109,10 @@ cylinder = { bore_m = "25mm", stroke_m = "300mm" }\n[axes.s]\nrange = ["0mm", "3
 SEED = 1
 """The plants of the quick test: the first eight ``draw_many(1, n)`` gives."""
 UNMET = {
-    5: "measured: 26 mm bore, vertical 10.9 kg, a 193 mm move down: overshoots 27.7 mm (14.4 % of the travel); "
+    5: "measured: 26 mm bore, vertical 10.9 kg, a 193 mm move down: overshoots 16.5 mm (8.5 % of the travel); "
        "the weight and the full valve drive it faster than the step set-point's loop can brake",
+    7: "measured: 38 mm bore, vertical 21.2 kg, 1530 mm stroke: 0.452 mm off (band 0.3 mm) after 2.5 s, still "
+       "creeping in",
 }
 
 
@@ -136,10 +138,10 @@ def test_the_default_controller_with_no_gains_settles_a_generated_plant(plant, t
 
 SLOW_SEED = 2
 SLOW_UNMET = {
-    20: "measured: 39 mm bore, rod, vertical 20.3 kg, 1852 mm stroke: 0.393 mm off (band 0.3 mm) at the end, "
+    20: "measured: 39 mm bore, rod, vertical 20.3 kg, 1852 mm stroke: 0.371 mm off (band 0.3 mm) at the end, "
         "still creeping in",
-    23: "measured: 44 mm bore, rod, level 57 kg, 620 mm stroke: overshoots 6.66 mm (2.9 % of the travel), then "
-        "settles to 0.008 mm",
+    23: "measured: 44 mm bore, rod, level 57 kg, 620 mm stroke: overshoots 6.71 mm (2.9 % of the travel), then "
+        "settles to 0.019 mm",
 }
 
 

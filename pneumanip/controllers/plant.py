@@ -1,9 +1,8 @@
 """The plant a slide controller designs its gains for, read from the scene at the start of a move.
 
-One slide axis, linearised with the piston at its operating point (mid-stroke, or where the move
-ends), both chambers at the mean of supply and atmosphere and the valve near null (``u`` the valve
-demand in mA of opening, ``q`` the joint coordinate, ``g`` the actuator's gear, ``F`` the piston
-force)::
+One slide axis, linearised with the piston at mid-stroke, both chambers at the mean of supply and
+atmosphere and the valve near null (``u`` the valve demand in mA of opening, ``q`` the joint
+coordinate, ``g`` the actuator's gear, ``F`` the piston force)::
 
     M q''  = g F - f_bias                   M = the joint-space mass matrix' diagonal at q (mj_fullM)
     F'     = K_q u - k g q'                 f_bias = qfrc_bias at rest (gravity)
@@ -49,7 +48,7 @@ class AxisPlant:
       supply_pa: the supply, Pa absolute.
       coulomb_n, static_n, viscous_n_s_m: the drive's friction (its scale applied).
       holding_demand_ma: ``s_h`` times ``span_ma``: the valve demand that holds the axis at rest against
-        ``bias_n`` (:func:`holding_opening`), mA.
+        ``bias_n`` (:func:`holding_opening`), mA; 0 where ``bias_n`` is 0 (the seals hold a level axis).
     """
 
     mass_kg: float
@@ -76,18 +75,15 @@ class AxisPlant:
         return {**dataclasses.asdict(self), "natural_frequency_rad_s": self.natural_frequency_rad_s}
 
 
-def drive_plant(drive, mass_kg: float, bias_n: float = 0.0, gear: float = 1.0, *,
-                piston_m: float | None = None) -> AxisPlant:
-    """The :class:`AxisPlant` of ``drive`` moving ``mass_kg`` against ``bias_n`` through ``gear``, linearised with
-    the piston at ``piston_m`` (None: mid-stroke; clipped to the stroke)."""
+def drive_plant(drive, mass_kg: float, bias_n: float = 0.0, gear: float = 1.0) -> AxisPlant:
+    """The :class:`AxisPlant` of ``drive`` moving ``mass_kg`` against ``bias_n`` through ``gear``."""
     if not (mass_kg > 0.0 and math.isfinite(mass_kg)):
         raise ConfigError(f"drive {drive.name!r}: the moved mass must be > 0 kg to design gains, got {mass_kg:g}")
     if not gear > 0.0:
         raise ConfigError(f"drive {drive.name!r}: gains are designed for a positive gear, got {gear:g}")
     c = drive.cylinder
     aa, ab = c.area_a * c.count, c.area_b * c.count
-    x = 0.5 * c.stroke_m if piston_m is None else min(max(float(piston_m), 0.0), c.stroke_m)
-    va, vb = drive.chamber_volumes(x)
+    va, vb = drive.chamber_volumes(0.5 * c.stroke_m)
     pm = 0.5 * (drive.supply_pa + P_ATM)
     gamma = drive.thermo.gamma
     k = gamma * pm * (aa**2 / va + ab**2 / vb)
@@ -100,11 +96,14 @@ def drive_plant(drive, mass_kg: float, bias_n: float = 0.0, gear: float = 1.0, *
 
     kq = (force_rate(RATE_OPENING) - force_rate(0.0)) / (RATE_OPENING * span)
     f = drive.friction
+    # a level axis (no bias) is left to its seals at the closed centre: a rod's area alone is not fought, as
+    # the valve's leak moves it far slower than a move lasts
     hold = P_ATM * (aa - ab) + bias_n / gear
+    s_hold = holding_opening(drive, hold) if bias_n != 0.0 else 0.0
     return AxisPlant(mass_kg=float(mass_kg), bias_n=float(bias_n), gear=float(gear), area_a_m2=aa, area_b_m2=ab,
                      stiffness_n_per_m=k, force_rate_n_s_per_ma=float(kq), span_ma=float(span),
                      supply_pa=drive.supply_pa, coulomb_n=f.coulomb_n * f.scale, static_n=f.static_n * f.scale,
-                     viscous_n_s_m=f.viscous_n_s_m, holding_demand_ma=holding_opening(drive, hold) * float(span))
+                     viscous_n_s_m=f.viscous_n_s_m, holding_demand_ma=s_hold * float(span))
 
 
 def _rest_pressure(s: float, P: np.ndarray, chamber: int) -> float:
@@ -142,11 +141,10 @@ def holding_opening(drive, force_n: float) -> float:
     return 0.5 * (lo + hi)
 
 
-def model_plant(model, drive, joint: str, qpos=None, *, operating_q: float | None = None) -> AxisPlant:
+def model_plant(model, drive, joint: str, qpos=None) -> AxisPlant:
     """The :class:`AxisPlant` of ``drive`` on ``joint`` of ``model`` at ``qpos`` (``(nq,)``; None: the model's
     ``qpos0``): ``M`` the joint-space mass matrix' diagonal entry of the joint's dof (``mj_fullM``), ``f_bias``
-    the joint's ``qfrc_bias`` at rest, after ``mj_forward``; linearised with the joint at ``operating_q`` (None:
-    the piston at mid-stroke)."""
+    the joint's ``qfrc_bias`` at rest, after ``mj_forward``."""
     import mujoco
 
     data = mujoco.MjData(model)
@@ -161,24 +159,22 @@ def model_plant(model, drive, joint: str, qpos=None, *, operating_q: float | Non
     mujoco.mj_fullM(model, data, M)
     aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, drive.actuator)
     gear = float(model.actuator_gear[aid, 0]) if aid >= 0 else 1.0
-    piston = None if operating_q is None else gear * operating_q - drive.length_at_zero_m
-    return drive_plant(drive, float(M[dof, dof]), float(data.qfrc_bias[dof]), gear, piston_m=piston)
+    return drive_plant(drive, float(M[dof, dof]), float(data.qfrc_bias[dof]), gear)
 
 
-def axis_plant(io, operating_q: float | None = None) -> AxisPlant:
+def axis_plant(io) -> AxisPlant:
     """The :class:`AxisPlant` of the axis behind ``io`` (an AxisIO) as its first simulation stands now (a batch
     whose drives or masses differ gets the gains of its first simulation): :func:`model_plant` at its
-    ``qpos`` with its body masses, linearised at ``operating_q``."""
+    ``qpos`` with its body masses."""
     sim = io.sim
     model = copy.copy(sim.model)
     model.body_mass[:] = sim.expand("body_mass")[0]
-    return model_plant(model, io.drives[0], io.joint, sim.qpos[0], operating_q=operating_q)
+    return model_plant(model, io.drives[0], io.joint, sim.qpos[0])
 
 
-def scene_plant(scene, config: dict, axis: str | None = None, *, at_target: bool = False) -> AxisPlant:
+def scene_plant(scene, config: dict, axis: str | None = None) -> AxisPlant:
     """The :class:`AxisPlant` of ``scene``'s axis ``axis`` (default: its main axis) at the start of its task,
-    for ``config``: the compiled model at its keyframe, the axis' joint at its start; linearised at the task's
-    target where ``at_target``, else at mid-stroke."""
+    for ``config``: the compiled model at its keyframe, the axis' joint at its start."""
     import mujoco
 
     a = scene.axis(axis or scene.main_axis)
@@ -191,8 +187,7 @@ def scene_plant(scene, config: dict, axis: str | None = None, *, at_target: bool
     jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, a.joint)
     qpos[model.jnt_qposadr[jid]] = scene.default_task()[0][a.name]
     drive = next(d for d in scene.drives(config) if d.name == a.drive)
-    starts, targets = scene.default_task()
-    return model_plant(model, drive, a.joint, qpos, operating_q=float(targets[a.name]) if at_target else None)
+    return model_plant(model, drive, a.joint, qpos)
 
 
 __all__ = ["AxisPlant", "axis_plant", "drive_plant", "holding_opening", "model_plant", "scene_plant"]

@@ -17,7 +17,7 @@ then damps the pneumatic spring without holding the carriage off target against 
 seal friction. The integral starts at ``u_h``, the demand that holds the axis at rest against its
 weight (the plant's ``holding_demand_ma``: the valve's leak alone would equalise the chambers and let
 a load sink), so the position loop needs no error to carry it. Inside the hold band (``|e| <= band``,
-at rest) the valve is set to ``u_h``: the closed-centre valve (0 on a level, rodless axis) traps the
+at rest) the valve is set to ``u_h``: the closed-centre valve (0 on a level axis) traps the
 air and the seal friction holds the carriage, which avoids the stick-slip hunting a pure integrator
 shows.
 """
@@ -41,8 +41,8 @@ class ServoParams:
 
     A gain left None is designed at each reset from the plant the scene gives
     (:mod:`~pneumanip.controllers.plant`: moved mass ``M``, gear ``g``, chamber stiffness ``k``,
-    force-rate gain ``K_q``, linearised with the piston where the move ends) by pole placement: the
-    closed loop of the plant with ``u = K_p e - K_v v - K_f F`` has the characteristic polynomial::
+    force-rate gain ``K_q``) by pole placement: the closed loop of the plant with
+    ``u = K_p e - K_v v - K_f F`` has the characteristic polynomial::
 
         s^3 + K_q K_f s^2 + g (K_q K_v + k g) / M s + g K_q K_p / M
             = (s + p_1) (s^2 + 2 zeta_f w_f s + w_f^2)
@@ -167,12 +167,11 @@ class Servo(Controller):
         self.plant: AxisPlant | None = None
         self.gains: dict[str, float] = {}
 
-    def _design(self, target: float) -> None:
-        """The gains for the plant as the first simulation stands (at its start, on a reset), linearised where
-        its move ends (``target``, the joint's)."""
+    def _design(self) -> None:
+        """The gains for the plant as the first simulation stands (at its start, on a reset)."""
         p, c, dt = self.params, self.cylinder, self.period_s
         designed = any(getattr(p, n) is None for n in (*GAINS, "force_highpass_hz"))
-        self.plant = axis_plant(self.io, target) if designed else None
+        self.plant = axis_plant(self.io) if designed else None
         self.gains = design_gains(self.plant, p) if self.plant is not None else {n: getattr(p, n) for n in GAINS}
         alpha = 1.0 - math.exp(-2 * math.pi * p.velocity_filter_hz * dt)
         f_hp = p.force_highpass_hz
@@ -198,8 +197,8 @@ class Servo(Controller):
         return self.plant.holding_demand_ma if self.plant is not None else 0.0
 
     def reset(self, start: np.ndarray, target: np.ndarray) -> None:
+        self._design()
         self.target = np.array(target, dtype=float)
-        self._design(float(self.target.reshape(-1)[0]))
         n = self.target.shape[0]
         self.st = np.zeros((n, 5))
         self.u = np.zeros(n)

@@ -112,7 +112,7 @@ def describe(scene: Scene) -> dict:
             if plant is None:
                 from pneumanip.controllers.plant import scene_plant
 
-                plant = scene_plant(scene, config, at_target=True)  # where the servo designs its gains
+                plant = scene_plant(scene, config)
             c["gains"] = {k: float(v) for k, v in spec.gains(plant, config[c["name"]]).items()}
     path = getattr(scene, "path", None)
     return {
