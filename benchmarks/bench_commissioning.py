@@ -41,32 +41,42 @@ def measure(plant, folder: Path, budget: int) -> dict:
     """One plant's row: the floor and each controller's figures (SI; None where there is none)."""
     scene = get_scene(str(write(plant, folder)))
     lim = find_limit(scene, plant.start_m, plant.target_m, refine=budget)
-    row = {"plant": plant.label(), "travel_m": float(plant.travel_m),
-           "floor_s": None if lim.time_s is None else float(lim.time_s), "controllers": {}}
+    row = {
+        "plant": plant.label(),
+        "travel_m": float(plant.travel_m),
+        "floor_s": None if lim.time_s is None else float(lim.time_s),
+        "controllers": {},
+    }
     for c in CONTROLLERS:
         name = scene.default_controller if c == "default" else c
         r = run(scene, controller=name)
         a = r.summary()["axes"]["axis"]
         ts = a["settling_time_s"] if a["steady_state_error"] <= a["settling_band"] else None
-        row["controllers"][c] = {"name": name, "steady_state_error_m": float(a["steady_state_error"]),
-                                 "settling_time_s": None if ts is None else float(ts),
-                                 "overshoot_fraction": float(a["overshoot"] / plant.travel_m),
-                                 "ratio": None if ts is None or lim.time_s is None else float(ts / lim.time_s),
-                                 "settled": bool(ts is not None and a["overshoot"] <= 0.01 * plant.travel_m)}
+        row["controllers"][c] = {
+            "name": name,
+            "steady_state_error_m": float(a["steady_state_error"]),
+            "settling_time_s": None if ts is None else float(ts),
+            "overshoot_fraction": float(a["overshoot"] / plant.travel_m),
+            "ratio": None if ts is None or lim.time_s is None else float(ts / lim.time_s),
+            "settled": bool(ts is not None and a["overshoot"] <= 0.01 * plant.travel_m),
+        }
     return row
 
 
 def table(rows: list[dict]) -> str:
     """The rows as a markdown table."""
-    head = "| plant | floor, s |" + "".join(f" {c}: error, mm | settling, s | overshoot, % | / floor |"
-                                          for c in CONTROLLERS)
+    head = "| plant | floor, s |" + "".join(
+        f" {c}: error, mm | settling, s | overshoot, % | / floor |" for c in CONTROLLERS
+    )
     out = [head, "| --- | --- |" + " --- | --- | --- | --- |" * len(CONTROLLERS)]
     for r in rows:
         line = f"| {r['plant']} | {_fmt(r['floor_s'], 3)} |"
         for c in CONTROLLERS:
             d = r["controllers"][c]
-            line += (f" {d['steady_state_error_m'] * 1e3:.3f} | {_fmt(d['settling_time_s'], 2, 'never')} |"
-                     f" {100 * d['overshoot_fraction']:.1f} | {_fmt(d['ratio'], 2)} |")
+            line += (
+                f" {d['steady_state_error_m'] * 1e3:.3f} | {_fmt(d['settling_time_s'], 2, 'never')} |"
+                f" {100 * d['overshoot_fraction']:.1f} | {_fmt(d['ratio'], 2)} |"
+            )
         out.append(line)
     return "\n".join(out)
 
@@ -90,15 +100,30 @@ def main():
     if not a.no_write:
         doc = DOC.read_text()
         i, j = doc.index(BEGIN) + len(BEGIN), doc.index(END)
-        note = (f"\n\n{a.n} plants, `draw_many({a.seed}, {a.n})`, limit refinement {a.budget}: "
-                "`python benchmarks/bench_commissioning.py` (`make bench`). Into the band with overshoot at most "
-                f"1 % of the travel: the default controller on {settled['default']}, `trajectory` on "
-                f"{settled['trajectory']}.\n\n")
+        note = (
+            f"\n\n{a.n} plants, `draw_many({a.seed}, {a.n})`, limit refinement {a.budget}: "
+            "`python benchmarks/bench_commissioning.py` (`make bench`). Into the band with overshoot at most "
+            f"1 % of the travel: the default controller on {settled['default']}, `trajectory` on "
+            f"{settled['trajectory']}.\n\n"
+        )
         DOC.write_text(doc[:i] + note + text + "\n\n" + doc[j:])
-    worst = {c: max((r["controllers"][c]["ratio"] for r in rows if r["controllers"][c]["ratio"] is not None),
-                    default=None) for c in CONTROLLERS}
-    print(json.dumps({"rows": rows, "settled": settled, "worst_ratio": worst, "n": a.n, "seed": a.seed,
-                      "budget": a.budget, "wall_s": time.perf_counter() - t0}))
+    worst = {
+        c: max((r["controllers"][c]["ratio"] for r in rows if r["controllers"][c]["ratio"] is not None), default=None)
+        for c in CONTROLLERS
+    }
+    print(
+        json.dumps(
+            {
+                "rows": rows,
+                "settled": settled,
+                "worst_ratio": worst,
+                "n": a.n,
+                "seed": a.seed,
+                "budget": a.budget,
+                "wall_s": time.perf_counter() - t0,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":
