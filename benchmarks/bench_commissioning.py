@@ -1,6 +1,6 @@
 """The commissioning table: generated axes given without gains, each under its default controller and trajectory.
 
-Each plant is one of ``tests/generated_plants.py``'s (bores 10-63 mm, strokes 50 mm to 3 m, 4-8 bar,
+Each plant is one of ``tests/oracles/generated_plants.py``'s (bores 10-63 mm, strokes 50 mm to 3 m, 4-8 bar,
 0.5-200 kg, level or vertical, rod or rodless; drawn from a fixed seed), written as a scene file with no gains.
 For each: the default controller's (the scene file's, ``servo``) and ``trajectory``'s steady-state error,
 settling time into the 0.3 mm band, overshoot as a share of the travel, and the settling time over the floor
@@ -22,7 +22,7 @@ from pathlib import Path
 ROOT = Path(__file__).parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
-from generated_plants import draw_many, write  # noqa: E402
+from oracles.generated_plants import draw_many, write  # noqa: E402
 
 from pneumanip.analysis.fastest import find_limit  # noqa: E402
 from pneumanip.episode.loop import run  # noqa: E402
