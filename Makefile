@@ -20,7 +20,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_layer.py --sweep --json bench.json
+	$(BIN)/python benchmarks/bench_layer.py --sweep --identify --json bench.json
 	$(BIN)/python benchmarks/bench_floor.py
 
 # the docs as a site, into site/; warnings fail the build
