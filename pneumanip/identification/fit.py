@@ -22,7 +22,12 @@ fit pushed to the edge of its range, has no standard error (inf) and is named; p
 parameters correlated above 0.95 are named too: the data cannot tell them apart.
 
 The fitted model is deterministic: the per-run friction draw (``run_scale_sigma``,
-``map_amplitude``) is off, so the mean friction is what is fitted.
+``map_amplitude``) is off, so the mean friction is what is fitted. The search stops where it has
+settled within the standard errors (:data:`SETTLED`) or by scipy's tolerances, whichever comes first.
+
+This module is over 400 lines because the fit's parts share one set-up (the record, the codec of the
+parameters, the caches of simulations and of the last Jacobian): the simulation, the search, the
+standard errors and the report.
 """
 
 import dataclasses
@@ -269,13 +274,18 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         except _Rejected:  # a step the search must not take: costlier than any the model can run
             return np.full(nres, REJECTED)
 
-    last_jac: dict[bytes, np.ndarray] = {}  # the last Jacobian, by its theta
+    last_jac: dict[bytes, tuple] = {}  # the last Jacobian, its theta and cost, by its theta
 
     def jac(th):
         if th.tobytes() in last_jac:
-            return last_jac[th.tobytes()]
+            return last_jac[th.tobytes()][0]
+        before = next(iter(last_jac.values()), None)
         last_jac.clear()
-        last_jac[th.tobytes()] = J = columns(th)
+        J, r = columns(th), fun(th)
+        last_jac[th.tobytes()] = J, th.copy(), float(r @ r)
+        # near the minimum (the step took off under 1 % of the cost), whether it has settled within the errors
+        if before is not None and r @ r > 0.99 * before[2] and _settled(J, r, data.t.size, th - before[1]):
+            raise _Settled(th)
         return J
 
     def columns(th):
@@ -304,13 +314,16 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         r_init = residual(x_ini, p_ini)[0]
     except _Rejected as exc:
         raise FitFailed(f"identify: the starting model cannot replay {data.path}: {exc}") from None
-    sol = least_squares(fun, th0, jac=jac, method="trf", x_scale=1.0, max_nfev=max_evaluations, xtol=1e-6,
-                        ftol=1e-8)
-    th = sol.x
+    try:
+        th = least_squares(fun, th0, jac=jac, method="trf", x_scale=1.0, max_nfev=max_evaluations, xtol=1e-6,
+                           ftol=1e-8).x
+    except _Settled as settled:
+        th = settled.th
+    r_fit = fun(th)
     values, start = split(th)
     value = values[0]
     J = jac(th)  # the search's last, at its solution
-    cov_all, unseen, lag = covariance(J, sol.fun, data.t.size)
+    cov_all, unseen, lag = covariance(J, r_fit, data.t.size)
     cov_th = cov_all[:npar, :npar]  # marginal: the start pressures integrated out
     D = np.empty((npar, npar))  # d value / d theta, numerically (no simulation)
     for k in range(npar):
@@ -344,6 +357,26 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
                wall_s=time.perf_counter() - wall0,
                simulated={"t": data.t, "x_fit": x_fit[0], "x_initial": x_ini[0], "p_fit": p_fit[0],
                           "p_initial": p_ini[0], "initial_residual": float(r_init @ r_init)})
+
+
+SETTLED = 0.2
+"""The search stops once an accepted step moved every parameter by less than this fraction of its standard error
+(the standard errors of the Jacobian at the step's end): what further steps could change is well inside them."""
+
+
+def _settled(J: np.ndarray, r: np.ndarray, nt: int, step: np.ndarray) -> bool:
+    """Whether ``step`` ``(nth,)`` in theta is below :data:`SETTLED` of every theta's standard error at ``J``, ``r``."""
+    cov, unseen, _ = covariance(J, r, nt)
+    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    return not unseen.size and bool(np.all(np.abs(step) < SETTLED * std))
+
+
+class _Settled(Exception):
+    """The search has settled at ``th`` (:data:`SETTLED`)."""
+
+    def __init__(self, th: np.ndarray):
+        super().__init__()
+        self.th = th
 
 
 class _Rejected(Exception):
