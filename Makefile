@@ -20,7 +20,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_layer.py --sweep --json bench.json
+	$(BIN)/python benchmarks/bench_layer.py --sweep --identify --json bench.json
 	$(BIN)/python benchmarks/bench_floor.py
 	$(BIN)/python benchmarks/bench_commissioning.py
 
