@@ -45,6 +45,20 @@ NMAP = 16
 """Knots of the friction map along the stroke."""
 
 
+
+def coulomb_above_breakaway(static_n, coulomb_n) -> np.ndarray:
+    """Indices where a pair of dry-friction values breaks the pair's rule ``0 <= F_c <= F_s`` at its top: the
+    sliding force above the breakaway. Arrays (a sweep's runs, an excitation's cases) or numbers; a
+    :class:`Friction` checks its own pair the same way."""
+    static, coulomb = np.broadcast_arrays(np.asarray(static_n, float), np.asarray(coulomb_n, float))
+    return np.flatnonzero(coulomb > static)
+
+
+def coulomb_within_breakaway(static_n, coulomb_n) -> np.ndarray:
+    """``coulomb_n`` held to the pair's rule: at most the breakaway ``static_n`` (each pair)."""
+    return np.minimum(np.asarray(coulomb_n, float), np.asarray(static_n, float))
+
+
 @dataclasses.dataclass(frozen=True)
 class Friction:
     """Stribeck friction with seeded variation.

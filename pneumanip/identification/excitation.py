@@ -35,6 +35,7 @@ import numpy as np
 
 from pneumanip._roots import brentq
 from pneumanip.actuators.air import P_ATM
+from pneumanip.actuators.friction import coulomb_within_breakaway
 from pneumanip.actuators.orifice import iso_psi
 from pneumanip.actuators.valves import PROPORTIONAL
 from pneumanip.episode.loop import run
@@ -303,7 +304,7 @@ def check(scene: Scene, exc: Excitation, path: str, fit_paths: list[str], *, ove
     vary = {p: np.array([c.get(p, float(get_path(cfg, p))) for _, c in cases]) for p in paths}
     if "drives." + a.drive + ".friction.coulomb_n" in vary and "drives." + a.drive + ".friction.static_n" in vary:
         s, c = vary["drives." + a.drive + ".friction.static_n"], vary["drives." + a.drive + ".friction.coulomb_n"]
-        vary["drives." + a.drive + ".friction.coulomb_n"] = np.minimum(c, s)
+        vary["drives." + a.drive + ".friction.coulomb_n"] = coulomb_within_breakaway(s, c)
     r = run(scene, controller="replay", starts={exc.axis: exc.start}, duration_s=exc.duration_s, nsim=len(cases),
             seeds=np.zeros(len(cases), np.int64), vary=vary,
             overrides={**(overrides or {}), "replay.commands": path})

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from pneumanip.actuators.friction import coulomb_above_breakaway
 from pneumanip.errors import ConfigError
 from pneumanip.params.units import parse_value
 from pneumanip.scenes.base import Scene, check_scene
@@ -159,7 +160,7 @@ def plan(scene: Scene, n: int, vary: dict[str, Distribution], seed: int, overrid
     for name, drive in cfg.get("drives", {}).items():  # each run's pair of dry-friction values
         static = samples.get(f"drives.{name}.friction.static_n", drive.friction.static_n)
         coulomb = samples.get(f"drives.{name}.friction.coulomb_n", drive.friction.coulomb_n)
-        bad = np.nonzero(np.broadcast_to(coulomb, (n,)) > np.broadcast_to(static, (n,)))[0]
+        bad = coulomb_above_breakaway(np.broadcast_to(static, (n,)), np.broadcast_to(coulomb, (n,)))
         if bad.size:
             raise ConfigError(f"drive {name!r}: the varied friction gives coulomb_n above static_n in {bad.size} of "
                               f"{n} runs (first: run {bad[0]}); narrow the ranges")

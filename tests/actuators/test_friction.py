@@ -10,7 +10,7 @@ from conftest import slide_model
 
 from pneumanip.actuators.cylinders import origa_p210
 from pneumanip.actuators.drive import PneumaticDrive
-from pneumanip.actuators.friction import origa_p210_friction
+from pneumanip.actuators.friction import Friction, origa_p210_friction
 from pneumanip.actuators.valves import ProportionalValve
 from pneumanip.errors import ConfigError
 from pneumanip.sim.simulation import Simulation
@@ -87,3 +87,21 @@ def test_the_time_constant_is_two_steps_unless_set_and_never_below():
     np.testing.assert_array_equal(sim.model.dof_solref[0], [0.01, 1.0])
     with pytest.raises(ConfigError, match=r"friction.solref_time_s = 0.001 s is below two timesteps \(0.002 s\)"):
         _sim(dt=1e-3, solref_time_s=1e-3)
+
+
+def test_the_dry_friction_pairs_rule_is_the_dataclass_own():
+    """``coulomb_above_breakaway`` finds exactly the pairs ``Friction`` refuses; ``coulomb_within_breakaway``
+    makes every pair one it accepts (the oracle: the dataclass's own check, pair by pair)."""
+    from pneumanip.actuators.friction import coulomb_above_breakaway, coulomb_within_breakaway
+
+    static = np.array([10.0, 20.0, 30.0, 0.0, 5.0])
+    coulomb = np.array([5.0, 25.0, 30.0, 1.0, 0.0])
+    refused = []
+    for i, (s, c) in enumerate(zip(static, coulomb, strict=True)):
+        try:
+            Friction(static_n=s, coulomb_n=c)
+        except ConfigError:
+            refused.append(i)
+    assert coulomb_above_breakaway(static, coulomb).tolist() == refused == [1, 3]
+    for s, c in zip(static, coulomb_within_breakaway(static, coulomb), strict=True):
+        Friction(static_n=s, coulomb_n=c)  # accepted
