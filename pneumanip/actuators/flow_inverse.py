@@ -74,6 +74,14 @@ def plant_row(drive: PneumaticDrive) -> np.ndarray:
 
 
 @njit(cache=True)
+def piston_volumes(va0, vb0, area_a, area_b, stroke, x):
+    """``(V_A, V_B)``, m^3, at piston position ``x`` of a cylinder with dead volumes ``va0``, ``vb0`` (its lines'
+    included) and piston areas ``area_a``, ``area_b`` (times its count): the rule of
+    :meth:`~pneumanip.actuators.drive.PneumaticDrive.chamber_volumes`, compiled for the controllers."""
+    return va0 + area_a * x, vb0 + area_b * (stroke - x)
+
+
+@njit(cache=True)
 def _phi(p_u, p_d, T, b, m, r_lam):
     """ISO 6358 mass flow per unit sonic conductance, kg/s per m^3/(s Pa)."""
     return _iso_flow(p_u, p_d, T, 1.0, b, m, r_lam)

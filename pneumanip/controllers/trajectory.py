@@ -44,7 +44,7 @@ import numpy as np
 
 from pneumanip._native.jit import njit
 from pneumanip.actuators.air import P_ATM
-from pneumanip.actuators.flow_inverse import P_S, opening_at, plant_row, rate_at
+from pneumanip.actuators.flow_inverse import P_S, opening_at, piston_volumes, plant_row, rate_at
 from pneumanip.actuators.sensors import PressureSensor, quantise
 from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, chain, demand_to_code, valve_table
 from pneumanip.controllers.plant import AxisPlant, axis_plant
@@ -339,7 +339,7 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, g
                 fw += fc * math.copysign(1.0, vr) + bv * vr
             fdot = m * jr + (fw - force) / tau_f
             xp = min(max(gear * x - x_zero, 0.0), stroke)
-            va, vb = va0 + area * xp, vb0 + area_b * (stroke - xp)
+            va, vb = piston_volumes(va0, vb0, area, area_b, stroke, xp)
             q = fdot + gamma * s[VH] * (area * area * pa / va + area_b * area_b * pb / vb)
             u = opening_at(q, pa, pb, va / area, vb / area_b, P[i])[0] * span  # the flow part of F', N/s
         out[i, 0] = u

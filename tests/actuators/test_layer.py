@@ -242,3 +242,18 @@ def test_open_loop_move_matches_solve_ivp(dt, tol_mm):
     err_p = max(np.max(np.abs(np.array(pa) - ref[:, 1])), np.max(np.abs(np.array(pb) - ref[:, 2])))
     assert err_x < tol_mm * 1e-3, f"position error {err_x * 1e3:.4f} mm"
     assert err_p < tol_mm / 0.02 * 1e3, f"pressure error {err_p:.1f} Pa"
+
+
+def test_the_compiled_chamber_volumes_are_the_drives_own():
+    """``flow_inverse.piston_volumes`` (what the compiled controllers use) against
+    ``PneumaticDrive.chamber_volumes``, the package's rule: the same bits, rod and rodless."""
+    from pneumanip.actuators.cylinders import Cylinder
+    from pneumanip.actuators.drive import PneumaticDrive
+    from pneumanip.actuators.flow_inverse import piston_volumes
+
+    for cyl in (Cylinder(bore_m=0.025, stroke_m=1.2), Cylinder(bore_m=0.032, stroke_m=0.3, rod_m=0.012, count=2)):
+        d = PneumaticDrive("x", "x", cyl)
+        va0, vb0 = d.dead_volumes()
+        for x in np.linspace(0.0, cyl.stroke_m, 7):
+            got = piston_volumes(va0, vb0, cyl.area_a * cyl.count, cyl.area_b * cyl.count, cyl.stroke_m, x)
+            assert got == d.chamber_volumes(x)
