@@ -23,7 +23,7 @@ from pneumanip.actuators.air import mass_to_normal_litres
 from pneumanip.controllers.base import period_calls
 from pneumanip.episode.metrics import BlockMetrics, MoveMetrics
 from pneumanip.episode.plausibility import PressureExtremes, run_warnings
-from pneumanip.episode.recorder import is_recorder
+from pneumanip.episode.recorder import LogsFromC, is_recorder
 from pneumanip.episode.result import RunResult
 from pneumanip.errors import ArgumentTypeError, ConfigError, OutputError, SimulationDiverged
 from pneumanip.params.config import set_paths
@@ -187,8 +187,8 @@ def run(
       config: a ready config (overrides then apply on top of it).
       vary: per-simulation values, path -> ``(nsim,)``: simulation i runs with the tree
         ``--set path=vary[path][i]`` would give (:meth:`Scene.per_sim_configs`).
-      recorder: a :class:`~pneumanip.episode.recorder.Recorder` (``pneumanip.recording.RerunRecorder``); one with
-        ``native_log(sim, rows)`` (``Periods``' ``extra, xlog``) too logs from C once the periods are compiled.
+      recorder: a :class:`~pneumanip.episode.recorder.Recorder` (``pneumanip.recording.RerunRecorder``); a
+        :class:`~pneumanip.episode.recorder.LogsFromC` logs from C once the periods are compiled.
         An ``OSError`` from its ``log`` or ``close`` (a full disk) does not end the run: the recorder
         is closed and dropped and ``output_error`` says why; one from ``start`` is raised.
       progress: called with the fraction done, now and then.
@@ -347,7 +347,7 @@ def _loop(ep: Episode, samples: Samples, recorder, progress, watch) -> _Outcome:
         out.stopped = watch is not None and not watch(sim, sim.time)
         wall0, load0 = _time.perf_counter(), _jit.loading_s  # a viewer's window opening is not the run's time
         # no viewer, no recorder but one logging from C: after the first period, C runs many (pneumanip.sim.periods)
-        native_log = getattr(recorder, "native_log", None) if samples.keep else None
+        native_log = recorder.native_log if samples.keep and isinstance(recorder, LogsFromC) else None
         compile_periods, periods = watch is None and (recorder is None or native_log is not None), None
         with timers:
             while not out.stopped and out.periods < ncontrol:

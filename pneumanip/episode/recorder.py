@@ -46,6 +46,17 @@ class Recorder(Protocol):
         """Finish the recording; safe to call twice. Raises ``OSError`` when its output could not be written."""
 
 
+@runtime_checkable
+class LogsFromC(Recorder, Protocol):
+    """A :class:`Recorder` that can also take its samples from C, so the run's control periods need not return
+    to Python for it (:class:`~pneumanip.sim.periods.Periods`): ``run`` asks once, after the first period."""
+
+    def native_log(self, sim, rows: int):
+        """``(extra, xlog)``: the cells to read after each period, ``(address, stride)`` each (simulation 0's
+        address and the bytes to the next simulation's), and the ``(rows, nsim, len(extra))`` float64 array
+        they are logged into, row by row as the run's samples; ``log`` is then not called."""
+
+
 METHODS = ("start", "log", "close")
 """The methods of :class:`Recorder`, each of which a recorder must have, callable."""
 
