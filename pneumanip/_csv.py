@@ -1,12 +1,13 @@
 """User CSV files (``--commands``, ``--data``) read as a stream: at most :data:`MAX_FILE_BYTES`, UTF-8 (with or
 without Excel's byte-order mark), ASCII numbers only, and no line of the file ever quoted whole in a message."""
 
+import array
 import codecs
 import csv
 import re
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
-from pneumanip.errors import ConfigError
+from pneumanip.errors import ConfigError, quote
 
 MAX_FILE_BYTES = 16 << 20
 """The largest user file read (``--params``, ``--commands``, ``--data``)."""
@@ -73,4 +74,25 @@ def rows(path: str, flag: str, limit: int = MAX_FILE_BYTES) -> Iterator[tuple[in
                 yield reader.line_num, r
 
 
-__all__ = ["MAX_FILE_BYTES", "number", "rows"]
+def number_rows(stream, head: list[str], where: str, wrong_width: Callable[[int, int, list], str],
+                until: Callable[[array.array], bool] | None = None) -> array.array:
+    """Every field of the rows ``stream`` still holds (:func:`rows`' pairs, the header read) as a number, row after
+    row in one flat array. A field that is not a number is a ConfigError naming ``where``, its line and column;
+    a row of another width than ``head``, the ConfigError ``wrong_width(n, line, row)`` says (``n`` counts the
+    data rows from 1). ``until(values)`` true stops the read after the row just read."""
+    values = array.array("d")
+    for n, (i, r) in enumerate(stream, start=1):
+        if len(r) != len(head):
+            raise ConfigError(wrong_width(n, i, r))
+        for k, text in enumerate(r):
+            try:
+                values.append(number(text))
+            except ValueError:
+                raise ConfigError(f"{where}: line {i}, column {quote(head[k])}: {quote(text)} is not a number "
+                                  "(ASCII digits, a point, an exponent)") from None
+        if until is not None and until(values):
+            break
+    return values
+
+
+__all__ = ["MAX_FILE_BYTES", "number", "number_rows", "rows"]

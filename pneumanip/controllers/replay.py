@@ -8,13 +8,12 @@ A run's ``--trace`` file is read the same way (its ``<axis>_cmd`` columns), so a
 the simulator's or a rig's, replays as it was commanded.
 """
 
-import array
 import dataclasses
 import math
 
 import numpy as np
 
-from pneumanip._csv import number, rows
+from pneumanip._csv import number_rows, rows
 from pneumanip._native.jit import njit
 from pneumanip.actuators.valves import PROPORTIONAL
 from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind
@@ -83,18 +82,9 @@ def read_commands(path: str, axes: dict[str, AxisIO] | dict[str, object],
             cols[name] = k
     if not cols:
         raise ConfigError(f"{flag} {path}: no axis column (axes: {', '.join(axes)})")
-    values = array.array("d")
-    for i, r in stream:
-        if len(r) != len(head):
-            raise ConfigError(f"{flag} {path}: line {i} has {len(r)} values, the header {len(head)}")
-        for k, text in enumerate(r):
-            try:
-                values.append(number(text))
-            except ValueError:
-                raise ConfigError(f"{flag} {path}: line {i}, column {quote(head[k])}: {quote(text)} "
-                                  "is not a number (ASCII digits, a point, an exponent)") from None
-        if 0 < until_s < values[-len(head)]:
-            break  # a row after the run's end: the rest is not read
+    values = number_rows(stream, head, f"{flag} {path}",
+                         lambda n, i, r: f"{flag} {path}: line {i} has {len(r)} values, the header {len(head)}",
+                         until=lambda v: 0 < until_s < v[-len(head)])  # a row after the run's end: the rest unread
     if not values:
         raise ConfigError(f"{flag} {path}: no commands, only a header; add rows t_s,<command>,...")
     data = np.frombuffer(values, dtype=float).reshape(-1, len(head))

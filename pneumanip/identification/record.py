@@ -3,12 +3,11 @@
 ``<drive>_flow_a_in_lpm``, ``<drive>_flow_a_out_lpm`` and the supply ``<drive>_supply_gauge_pa``; SI units but
 l/min; any sample rate)."""
 
-import array
 import dataclasses
 
 import numpy as np
 
-from pneumanip._csv import number, rows
+from pneumanip._csv import number_rows, rows
 from pneumanip.controllers.replay import check_commands
 from pneumanip.errors import ConfigError, quote
 from pneumanip.scenes.base import Scene
@@ -53,16 +52,8 @@ def read_data(path: str, scene: Scene, axis: str | None = None) -> Data:
         axes = sorted({h.removesuffix("_cmd") for h in head if h.endswith("_cmd")})
         raise ConfigError(f"--data {path}: no column {missing[0]!r} for axis {axis!r}"
                           + (f" (the file has axes: {', '.join(quote(a)[1:-1] for a in axes[:20])})" if axes else ""))
-    values = array.array("d")
-    for n, (i, r) in enumerate(stream, start=1):
-        if len(r) != len(head):
-            raise ConfigError(f"--data {path}: data row {n} has {len(r)} values; the header names {len(head)}")
-        for k, text in enumerate(r):
-            try:
-                values.append(number(text))
-            except ValueError:
-                raise ConfigError(f"--data {path}: line {i}, column {quote(head[k])}: {quote(text)} is not a number "
-                                  "(ASCII digits, a point, an exponent)") from None
+    values = number_rows(stream, head, f"--data {path}", lambda n, i, r: f"--data {path}: data row {n} has "
+                         f"{len(r)} values; the header names {len(head)}")
     if not values:
         raise ConfigError(f"--data {path}: no samples (a header t_s,{axis},{axis}_cmd,... and one row per sample)")
     data = np.frombuffer(values, dtype=float).reshape(-1, len(head))
