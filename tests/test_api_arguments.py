@@ -32,6 +32,7 @@ TYPE = [
     (lambda: run(G, seeds=[1.5], nsim=1), r"run\(\): seeds must be 1 integers \(one per simulation\)"),
     (lambda: run(G, recorder=object()), r"run\(\): recorder must have start\(\), log\(\) and close\(\) methods \(a pneumanip\.episode\.recorder\.Recorder\), got object"),
     (lambda: run(G, progress=5), r"run\(\): progress must be callable or None, got int 5"),
+    (lambda: run(G, sleep=1), r"run\(\): sleep must be True, False or a list of drive names, got int 1"),
     (lambda: sw.plan("gantry", 4, {}, 0), r"plan\(\): scene must be a Scene"),
     (lambda: sw.plan(G, 2.0, {}, 0), r"plan\(\): n must be an integer, got float 2.0"),
     (lambda: sw.plan(G, 2, {"payload_kg": "uniform:23:60"}, 0), r"plan\(\): vary\['payload_kg'\] must be a Distribution"),

@@ -52,19 +52,23 @@ from pneumanip.actuators.orifice import iso_edge
 # conductance (:mod:`.plumbing`)
 
 # columns of the per-drive index table
-I_ACT, I_POS, I_VEL, I_FKIND, I_FID, NIDX = range(6)
+I_ACT, I_POS, I_VEL, I_FKIND, I_FID, I_SLEEP, NIDX = range(7)
+# I_SLEEP: 1 where the drive may sleep (:data:`SLEEP`)
 
 # state indices
 (
     PA, MA, PB, MB, XPREV, SPOOL, IPLAY, GOAL, PENDING, TIMER,
     SUPPLY_MASS, EXHAUST_MASS, CUM_A, CUM_B, FORCE, CURRENT, BUFPOS, S_EFF, SREF, Z_LUGRE, S_EFF_B,
     S_BUF_A, S_BUF_B, VPREV, P_RES,
+    ASLEEP, SLEEP_T, SLEEP_CMD, QUIET, P_RATE,
     NSTATE,
-) = range(26)
+) = range(31)
 # DELAY_STEPS and S_EFF are port A's line delay (in steps, fractional) and the mean opening it sees over
 # the coming step; DELAY_B and S_EFF_B port B's. S_BUF_A/B: that mean as the spool record gives it (S_EFF
 # minus it is an override, e.g. a linearisation's, added to every substep's opening). P_RES: the reservoir's
-# pressure (the valve's supply where the drive has one)
+# pressure (the valve's supply where the drive has one). ASLEEP: 1 while the drive sleeps (:data:`SLEEP`); SLEEP_T: the
+# time since its chambers were last integrated, SLEEP_CMD the command it fell asleep under, QUIET the steps its valve
+# and carriage have been still, P_RATE the fastest chamber's pressure rate over its last integration (Pa/s)
 
 # the valve record (BUF[..., k, :]) of each step: the spool at the step's start and its goal over the step
 REC_S0, REC_GOAL = 0, 1
@@ -89,6 +93,30 @@ HALF_KICK = 256
 """The first step after a reset a half kick (``v(dt/2) = v(0) + a(0) dt/2``), so the leapfrog starts at second
 order; without it MuJoCo's first step sets ``qvel = v(0) + a(0) dt``, which the next steps read as ``v(dt/2)``."""
 SCHEME_ALL = SPOOL_EXACT | DELAY_INTERP | STRANG | DITHER_MID | FLOW2 | VEL_EXTRAP | REVERSAL | HALF_KICK
+SLEEP = 512
+"""Idle drives sleep (the compiled loop's runs, :attr:`.layer.PneumaticLayer.sleep`; not in :data:`SCHEME_ALL`, so the
+layer's own :meth:`~.layer.PneumaticLayer.step` and a linearisation never do). A drive falls asleep once its valve's
+goal cannot change under its command (an on/off valve with no switch pending; a proportional valve whose zone is flat
+over the whole band the dither and the hysteresis play can reach), its spool and both ports' openings have settled on
+that goal, the valve record holds nothing else, and its piston has moved less than :data:`SLEEP_X` a step, for
+``nbuf + 1`` steps in a row. Asleep, it skips the chamber integration and the ports' windows: its chambers are
+integrated over all the steps slept, with the same substep scheme over the longer step (the exponential flow substep
+is exact on a linear relaxation at any length), whenever :data:`SLEEP_MAX_STEPS` steps have passed or its last rate
+would move a chamber by more than :data:`SLEEP_P_LAG`. The force, friction, dither and valve record are stepped as
+awake. It wakes, its chambers brought to the step first, when its command changes or its piston moves by
+:data:`SLEEP_X` from where its chambers were last integrated (MuJoCo moving it: a force past breakaway, another
+axis, a contact)."""
+SLEEP_X = 1e-7
+"""m of piston travel that wakes a sleeping drive: assumed, a two-hundredth of the gantry's 20 um encoder count."""
+SLEEP_P_LAG = 100.0
+"""Pa a sleeping drive's chamber pressure, as the layer's state holds it, may lag its true value by (its rate since its
+last integration): under half of the default pressure sensor's 244 Pa step (:class:`.sensors.PressureSensor`), so
+the sensor reads the same count or its neighbour."""
+SLEEP_MAX_STEPS = 50
+"""The most steps a sleeping drive's chambers go unintegrated: assumed, so that a rate that grows is seen within
+50 ms."""
+SLEEP_SETTLED = 1e-12
+"""How close (as a share of full opening) spool and openings must be to the goal for a drive to sleep."""
 MEAN_FORCE = 128
 """For the error budget only, not in :data:`SCHEME_ALL`: the pneumatic force extrapolated to the step's
 middle, the mean force a predictor-corrector of the chamber states would apply."""
@@ -310,6 +338,128 @@ def _next_e(ev, v_prev, v, q, rho, decay, moving):
 
 
 @njit(**_FN, inline="always")
+def _chambers(p, s, BUF, i, j, nbuf, xc, h_int, nsub, scheme):
+    """Both chambers of drive ``j`` of simulation ``i`` (parameters ``p``, state ``s``) over the ``h_int`` s since
+    its last integration, the piston going from ``XPREV`` to ``xc`` (clipped to the stroke): one step, or the steps
+    a sleeping drive slept, every record the ports see then holding its settled goal."""
+    stroke = p[STROKE]
+    exact = (scheme & SPOOL_EXACT) != 0
+    decay = p[SPOOL_DECAY] if h_int == p[DECAY_DT] else math.exp(-h_int / p[TAU_SPOOL])
+    rho = p[TAU_SPOOL] / h_int
+    da, db = p[DELAY_STEPS], p[DELAY_B]
+    # the packed exponentials hold for this step and the delays as packed
+    packed = h_int == p[DECAY_DT]
+    ewa, ewb = (p[WINDOW_DECAY_A], p[WINDOW_DECAY_B]) if packed else (-1.0, -1.0)
+    if (scheme & DELAY_INTERP) == 0:
+        da = math.floor(da + 0.5)
+        db = math.floor(db + 0.5)
+        ewa = ewb = -1.0
+    off_a = s[S_EFF] - s[S_BUF_A]  # an override of the opening seen (0 unless written)
+    off_b = s[S_EFF_B] - s[S_BUF_B]
+    w_last = (int(s[BUFPOS]) - 1) % nbuf  # the record of the previous call's step
+    cmax = p[C_MAX]
+    cl = p[C_LEAK]
+    x_old = min(max(s[XPREV], 0.0), stroke)
+    pa_from, pb_from = s[PA], s[PB]
+    h = h_int / nsub
+    thermo = int(p[THERMO])
+    gam = K_AIR if thermo == 0 else p[NPOLY]
+    strang = (scheme & STRANG) != 0
+    flow2 = (scheme & FLOW2) != 0
+    npoly, t_wall, p_sup, t_sup, p_exh, t_exh = p[NPOLY], p[T_WALL], p[P_SUP], p[T_SUP], p[P_EXH], p[T_EXH]
+    b_crit, m_sub, r_lam, root_sup, root_exh = p[B_CRIT], p[M_SUB], p[R_LAM], p[ROOT_SUP], p[ROOT_EXH]
+    va_old, vb_old = chamber_volumes(p, x_old)
+    # what each port sees of the spool over this step: its line delay back along the records
+    # (lines of one length: one window for both)
+    same = da == db
+    va0, aa0, ga0, aa1, ga1, basea, wholea, ea, mova = _window(BUF, i, j, w_last, nbuf, -da, rho, exact,
+                                                               decay, ewa)
+    vb0, ab0, gb0, ab1, gb1, baseb, wholeb, eb, movb = va0, aa0, ga0, aa1, ga1, basea, wholea, ea, mova
+    if not same:
+        vb0, ab0, gb0, ab1, gb1, baseb, wholeb, eb, movb = _window(BUF, i, j, w_last, nbuf, -db, rho, exact,
+                                                                   decay, ewb)
+    q = 1.0
+    if mova or movb:
+        q = p[SUB_DECAY] if packed and nsub == p[SUB_N] else math.exp(-1.0 / (nsub * rho))
+    ia = ib = 0.0
+    pa, ma, pb, mb = s[PA], s[MA], s[PB], s[MB]
+    cum_a, cum_b, sup, exh = s[CUM_A], s[CUM_B], s[SUPPLY_MASS], s[EXHAUST_MASS]
+    # the edges' series restrictions: line, flow control valve; cushions below, by position
+    inv_pa, inv_ae = p[INV_C2_TA] + p[FCV_A_IN], p[INV_C2_TA] + p[FCV_A_OUT]
+    inv_pb, inv_be = p[INV_C2_TB] + p[FCV_B_IN], p[INV_C2_TB] + p[FCV_B_OUT]
+    cush_a, cush_b = p[CUSH_A_LEN], p[CUSH_B_LEN]
+    res_v = p[RES_V]
+    p_res = s[P_RES] if res_v > 0.0 else p_sup
+    for k in range(nsub):
+        if exact or k == 0:
+            u0 = k / nsub if exact else 0.0
+            u1 = (k + 1) / nsub if exact else 1.0
+            ea = _next_e(ea, va0 + u0, va0 + u1, q, rho, decay, mova)
+            ia1 = _window_integral(va0 + u1, ea, va0, aa0, ga0, aa1, ga1, basea, wholea, rho, exact, decay)
+            mean_a = (ia1 - ia) / (u1 - u0)
+            mean_b = mean_a
+            if not same:
+                eb = _next_e(eb, vb0 + u0, vb0 + u1, q, rho, decay, movb)
+                ib1 = _window_integral(vb0 + u1, eb, vb0, ab0, gb0, ab1, gb1, baseb, wholeb, rho, exact,
+                                       decay)
+                mean_b = (ib1 - ib) / (u1 - u0)
+                ib = ib1
+            ia = ia1
+            se = off_a + mean_a
+            se_b = off_b + mean_b
+            o_ae, o_be = cmax * max(-se, 0.0) + cl, cmax * max(se_b, 0.0) + cl
+            c_pa = _series(cmax * max(se, 0.0) + cl, inv_pa)
+            c_ae = _series(o_ae, inv_ae)
+            c_pb = _series(cmax * max(-se_b, 0.0) + cl, inv_pb)
+            c_be = _series(o_be, inv_be)
+        if strang:  # the flow at the substep's middle volume: compress there, flow, compress on
+            xk = x_old + (xc - x_old) * (k + 0.5) / nsub
+        else:
+            xk = x_old + (xc - x_old) * (k + 1) / nsub
+        va, vb = chamber_volumes(p, xk)
+        ha, hb = wall_conductances(p, xk)
+        if va != va_old:  # a piston at rest compresses nothing (and pow is the substep's dearest call)
+            pa *= (va_old / va) ** gam
+        if vb != vb_old:
+            pb *= (vb_old / vb) ** gam
+        va_old = va
+        vb_old = vb
+        c_ae_k, c_be_k = c_ae, c_be
+        if cush_a > 0.0 and xk < cush_a:  # air leaving an end within its cushion passes the cushion
+            c_ae_k = _series(o_ae, inv_ae + p[CUSH_A_INV2])
+        if cush_b > 0.0 and xk > stroke - cush_b:
+            c_be_k = _series(o_be, inv_be + p[CUSH_B_INV2])
+        pa, dsa, dea = flow_substep(
+            pa, ma, va, h, thermo, npoly, ha, t_wall, p_res, t_sup, c_pa, p_exh, t_exh, c_ae_k,
+            b_crit, m_sub, r_lam, flow2, root_sup, root_exh,
+        )
+        pb, dsb, deb = flow_substep(
+            pb, mb, vb, h, thermo, npoly, hb, t_wall, p_res, t_sup, c_pb, p_exh, t_exh, c_be_k,
+            b_crit, m_sub, r_lam, flow2, root_sup, root_exh,
+        )
+        if res_v > 0.0:  # the reservoir: refilled from the supply, drawn by both supply edges
+            q_res = iso_edge(p_sup, t_sup, p_res, t_sup, p[RES_C], b_crit, m_sub, r_lam, root_sup)[0]
+            p_res += R_AIR * t_sup / res_v * (q_res * h - dsa - dsb)
+        ma += dsa + dea
+        mb += dsb + deb
+        cum_a += dsa + dea
+        cum_b += dsb + deb
+        sup += dsa + dsb
+        exh -= dea + deb
+    if strang:
+        va, vb = chamber_volumes(p, xc)
+        if va != va_old:
+            pa *= (va_old / va) ** gam
+        if vb != vb_old:
+            pb *= (vb_old / vb) ** gam
+    s[PA], s[MA], s[PB], s[MB] = pa, ma, pb, mb
+    s[CUM_A], s[CUM_B], s[SUPPLY_MASS], s[EXHAUST_MASS] = cum_a, cum_b, sup, exh
+    if res_v > 0.0:
+        s[P_RES] = p_res
+    s[P_RATE] = max(abs(pa - pa_from), abs(pb - pb_from)) / h_int
+
+
+@njit(**_FN, inline="always")
 def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, dt, nsub, scheme):
     """Every drive of simulation ``i``; returns 0, or 1 + the flat index of its first failed drive.
 
@@ -342,108 +492,25 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
             da = math.floor(da + 0.5)
             db = math.floor(db + 0.5)
             ewa = ewb = -1.0
-        if not math.isnan(s[XPREV]):
-            w_last = (int(s[BUFPOS]) - 1) % nbuf  # the record of the previous call's step
-            off_a = s[S_EFF] - s[S_BUF_A]  # an override of the opening seen (0 unless written)
-            off_b = s[S_EFF_B] - s[S_BUF_B]
-            cmax = p[C_MAX]
-            cl = p[C_LEAK]
-            x_old = min(max(s[XPREV], 0.0), stroke)
-            h = dt / nsub
-            thermo = int(p[THERMO])
-            gam = K_AIR if thermo == 0 else p[NPOLY]
-            strang = (scheme & STRANG) != 0
-            flow2 = (scheme & FLOW2) != 0
-            npoly, t_wall, p_sup, t_sup, p_exh, t_exh = p[NPOLY], p[T_WALL], p[P_SUP], p[T_SUP], p[P_EXH], p[T_EXH]
-            b_crit, m_sub, r_lam, root_sup, root_exh = p[B_CRIT], p[M_SUB], p[R_LAM], p[ROOT_SUP], p[ROOT_EXH]
-            va_old, vb_old = chamber_volumes(p, x_old)
-            # what each port sees of the spool over this step: its line delay back along the records
-            # (lines of one length: one window for both)
-            same = da == db
-            va0, aa0, ga0, aa1, ga1, basea, wholea, ea, mova = _window(BUF, i, j, w_last, nbuf, -da, rho, exact,
-                                                                       decay, ewa)
-            vb0, ab0, gb0, ab1, gb1, baseb, wholeb, eb, movb = va0, aa0, ga0, aa1, ga1, basea, wholea, ea, mova
-            if not same:
-                vb0, ab0, gb0, ab1, gb1, baseb, wholeb, eb, movb = _window(BUF, i, j, w_last, nbuf, -db, rho, exact,
-                                                                           decay, ewb)
-            q = 1.0
-            if mova or movb:
-                q = p[SUB_DECAY] if packed and nsub == p[SUB_N] else math.exp(-1.0 / (nsub * rho))
-            ia = ib = 0.0
-            pa, ma, pb, mb = s[PA], s[MA], s[PB], s[MB]
-            cum_a, cum_b, sup, exh = s[CUM_A], s[CUM_B], s[SUPPLY_MASS], s[EXHAUST_MASS]
-            # the edges' series restrictions: line, flow control valve; cushions below, by position
-            inv_pa, inv_ae = p[INV_C2_TA] + p[FCV_A_IN], p[INV_C2_TA] + p[FCV_A_OUT]
-            inv_pb, inv_be = p[INV_C2_TB] + p[FCV_B_IN], p[INV_C2_TB] + p[FCV_B_OUT]
-            cush_a, cush_b = p[CUSH_A_LEN], p[CUSH_B_LEN]
-            res_v = p[RES_V]
-            p_res = s[P_RES] if res_v > 0.0 else p_sup
-            for k in range(nsub):
-                if exact or k == 0:
-                    u0 = k / nsub if exact else 0.0
-                    u1 = (k + 1) / nsub if exact else 1.0
-                    ea = _next_e(ea, va0 + u0, va0 + u1, q, rho, decay, mova)
-                    ia1 = _window_integral(va0 + u1, ea, va0, aa0, ga0, aa1, ga1, basea, wholea, rho, exact, decay)
-                    mean_a = (ia1 - ia) / (u1 - u0)
-                    mean_b = mean_a
-                    if not same:
-                        eb = _next_e(eb, vb0 + u0, vb0 + u1, q, rho, decay, movb)
-                        ib1 = _window_integral(vb0 + u1, eb, vb0, ab0, gb0, ab1, gb1, baseb, wholeb, rho, exact,
-                                               decay)
-                        mean_b = (ib1 - ib) / (u1 - u0)
-                        ib = ib1
-                    ia = ia1
-                    se = off_a + mean_a
-                    se_b = off_b + mean_b
-                    o_ae, o_be = cmax * max(-se, 0.0) + cl, cmax * max(se_b, 0.0) + cl
-                    c_pa = _series(cmax * max(se, 0.0) + cl, inv_pa)
-                    c_ae = _series(o_ae, inv_ae)
-                    c_pb = _series(cmax * max(-se_b, 0.0) + cl, inv_pb)
-                    c_be = _series(o_be, inv_be)
-                if strang:  # the flow at the substep's middle volume: compress there, flow, compress on
-                    xk = x_old + (xc - x_old) * (k + 0.5) / nsub
-                else:
-                    xk = x_old + (xc - x_old) * (k + 1) / nsub
-                va, vb = chamber_volumes(p, xk)
-                ha, hb = wall_conductances(p, xk)
-                if va != va_old:  # a piston at rest compresses nothing (and pow is the substep's dearest call)
-                    pa *= (va_old / va) ** gam
-                if vb != vb_old:
-                    pb *= (vb_old / vb) ** gam
-                va_old = va
-                vb_old = vb
-                c_ae_k, c_be_k = c_ae, c_be
-                if cush_a > 0.0 and xk < cush_a:  # air leaving an end within its cushion passes the cushion
-                    c_ae_k = _series(o_ae, inv_ae + p[CUSH_A_INV2])
-                if cush_b > 0.0 and xk > stroke - cush_b:
-                    c_be_k = _series(o_be, inv_be + p[CUSH_B_INV2])
-                pa, dsa, dea = flow_substep(
-                    pa, ma, va, h, thermo, npoly, ha, t_wall, p_res, t_sup, c_pa, p_exh, t_exh, c_ae_k,
-                    b_crit, m_sub, r_lam, flow2, root_sup, root_exh,
-                )
-                pb, dsb, deb = flow_substep(
-                    pb, mb, vb, h, thermo, npoly, hb, t_wall, p_res, t_sup, c_pb, p_exh, t_exh, c_be_k,
-                    b_crit, m_sub, r_lam, flow2, root_sup, root_exh,
-                )
-                if res_v > 0.0:  # the reservoir: refilled from the supply, drawn by both supply edges
-                    q_res = iso_edge(p_sup, t_sup, p_res, t_sup, p[RES_C], b_crit, m_sub, r_lam, root_sup)[0]
-                    p_res += R_AIR * t_sup / res_v * (q_res * h - dsa - dsb)
-                ma += dsa + dea
-                mb += dsb + deb
-                cum_a += dsa + dea
-                cum_b += dsb + deb
-                sup += dsa + dsb
-                exh -= dea + deb
-            if strang:
-                va, vb = chamber_volumes(p, xc)
-                if va != va_old:
-                    pa *= (va_old / va) ** gam
-                if vb != vb_old:
-                    pb *= (vb_old / vb) ** gam
-            s[PA], s[MA], s[PB], s[MB] = pa, ma, pb, mb
-            s[CUM_A], s[CUM_B], s[SUPPLY_MASS], s[EXHAUST_MASS] = cum_a, cum_b, sup, exh
-            if res_v > 0.0:
-                s[P_RES] = p_res
+        c = cmd[i, j]
+        sleeps = (scheme & SLEEP) != 0 and idx[j, I_SLEEP] != 0
+        h_int = dt  # the time this call integrates the chambers over: one step, or (asleep) every step slept
+        off_a = s[S_EFF] - s[S_BUF_A]  # an override of the opening seen (0 unless written)
+        off_b = s[S_EFF_B] - s[S_BUF_B]
+        integrate = not math.isnan(s[XPREV])
+        if s[ASLEEP] != 0.0:
+            pend = s[SLEEP_T] + dt
+            wake = c != s[SLEEP_CMD] or abs(x - s[XPREV]) > SLEEP_X or off_a != 0.0 or off_b != 0.0 \
+                or not sleeps  # a step that does not sleep (the layer's own, a state's copy) wakes it
+            if wake or pend > (SLEEP_MAX_STEPS - 0.5) * dt or s[P_RATE] * (pend + dt) > SLEEP_P_LAG:
+                h_int, s[SLEEP_T] = pend, 0.0
+                if wake:
+                    s[ASLEEP], s[QUIET] = 0.0, 0.0
+            else:
+                s[SLEEP_T], integrate = pend, False
+        x_from = s[XPREV]
+        if integrate:
+            _chambers(p, s, BUF, i, j, nbuf, xc, h_int, nsub, scheme)
         # 2. force at t, friction envelope for the coming step
         force = cnt * (s[PA] * p[AREA_A] - s[PB] * p[AREA_B] - P_ATM * (p[AREA_A] - p[AREA_B]))
         v_at_t = vel
@@ -488,7 +555,8 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
                 s[Z_LUGRE] = z_new
                 ctrl[i, a] -= p[SIGMA0] * z_new + p[SIGMA1] * (z_new - z) / dt
         # 3. the valve under the new command, for the coming step
-        c = cmd[i, j]
+        goal_before = s[SREF]
+        constant = True  # the goal cannot change under this command
         if p[VKIND] == 0.0:
             levels = p[LEVELS]
             code = min(max(math.floor(c + 0.5), 0.0), levels)
@@ -508,6 +576,10 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
                 elif cur < s[IPLAY] - half:
                     s[IPLAY] = cur + half
             goal = _zone(s[IPLAY], p[Z1], p[Z2], p[Z3], p[Z4])
+            if sleeps:  # the play stays within the current's swing, widened by half its width
+                reach = abs(p[DITHER_A]) + half
+                constant = _zone(cur0 - reach, p[Z1], p[Z2], p[Z3], p[Z4]) == _zone(cur0 + reach, p[Z1], p[Z2],
+                                                                                     p[Z3], p[Z4])
         else:
             want = 1.0 if c > 0.5 else (-1.0 if c < -0.5 else 0.0)
             if p[POSITIONS] == 2.0 and want == 0.0:
@@ -519,6 +591,7 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
                 s[GOAL] = s[PENDING]
             s[TIMER] -= dt
             goal = s[GOAL]
+            constant = s[PENDING] == goal
         s[SREF] = goal
         s_old = s[SPOOL]
         s_new = goal + (s_old - goal) * decay
@@ -528,20 +601,31 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
         BUF[i, j, w, REC_S0] = s_old
         BUF[i, j, w, REC_GOAL] = goal
         # the mean each port will see over the coming step; at its end the offset in the second record is
-        # v0 again, so exp(-v0 / rho) serves (or the decay, when the window is one record)
-        va0, aa0, ga0, aa1, ga1, basea, wholea, ea, mova = _window(BUF, i, j, w, nbuf, -da, rho, exact, decay, ewa)
-        ea = ea if va0 > 0.0 else decay
-        s[S_EFF] = s[S_BUF_A] = _window_integral(va0 + 1.0, ea, va0, aa0, ga0, aa1, ga1, basea, wholea, rho, exact,
-                                                 decay)
-        if da == db:
-            s[S_EFF_B] = s[S_BUF_B] = s[S_EFF]
-        else:
-            vb0, ab0, gb0, ab1, gb1, baseb, wholeb, eb, movb = _window(BUF, i, j, w, nbuf, -db, rho, exact, decay, ewb)
-            eb = eb if vb0 > 0.0 else decay
-            s[S_EFF_B] = s[S_BUF_B] = _window_integral(vb0 + 1.0, eb, vb0, ab0, gb0, ab1, gb1, baseb, wholeb, rho,
-                                                       exact, decay)
+        # v0 again, so exp(-v0 / rho) serves (or the decay, when the window is one record). Asleep, every record
+        # in the window holds the settled goal: the means stay as they are
+        asleep = s[ASLEEP] != 0.0
+        if not asleep:
+            va0, aa0, ga0, aa1, ga1, basea, wholea, ea, mova = _window(BUF, i, j, w, nbuf, -da, rho, exact, decay, ewa)
+            ea = ea if va0 > 0.0 else decay
+            s[S_EFF] = s[S_BUF_A] = _window_integral(va0 + 1.0, ea, va0, aa0, ga0, aa1, ga1, basea, wholea, rho, exact,
+                                                     decay)
+            if da == db:
+                s[S_EFF_B] = s[S_BUF_B] = s[S_EFF]
+            else:
+                vb0, ab0, gb0, ab1, gb1, baseb, wholeb, eb, movb = _window(BUF, i, j, w, nbuf, -db, rho, exact, decay,
+                                                                           ewb)
+                eb = eb if vb0 > 0.0 else decay
+                s[S_EFF_B] = s[S_BUF_B] = _window_integral(vb0 + 1.0, eb, vb0, ab0, gb0, ab1, gb1, baseb, wholeb, rho,
+                                                           exact, decay)
         s[BUFPOS] = (w + 1) % nbuf
-        s[XPREV] = x
+        if integrate or s[ASLEEP] == 0.0:  # asleep, XPREV stays where the chambers were last integrated
+            s[XPREV] = x
+        if sleeps and not asleep:
+            still = integrate and abs(x - x_from) <= SLEEP_X and off_a == 0.0 and off_b == 0.0
+            s[QUIET] = s[QUIET] + 1.0 if still and constant and goal == goal_before else 0.0
+            if s[QUIET] > nbuf and abs(s_new - goal) <= SLEEP_SETTLED and abs(s[S_EFF] - goal) <= SLEEP_SETTLED \
+                    and abs(s[S_EFF_B] - goal) <= SLEEP_SETTLED:
+                s[ASLEEP], s[SLEEP_T], s[SLEEP_CMD] = 1.0, 0.0, c
         # 4. physically possible?
         if bad == 0:
             pmax = 10.0 * p[P_SUP]
@@ -576,6 +660,22 @@ def step(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub, sche
         if bad == 0:
             bad = b
     return bad
+
+
+@njit(**_FN, inline="always")
+def _catch_up(P, S, BUF, nsub, scheme):
+    """Every sleeping drive's chambers brought to the last step, as an awake drive's are (:func:`steps_with_mujoco`
+    called for no step: the end of a run; integrated in two pieces rather than one, steps that followed would differ
+    in their last bits). Its piston is where its chambers were last integrated (it moved less than :data:`SLEEP_X`
+    since, else it had woken)."""
+    nbuf = BUF.shape[2]
+    for i in range(S.shape[0]):
+        for j in range(S.shape[1]):
+            s = S[i, j]
+            if s[ASLEEP] != 0.0 and s[SLEEP_T] > 0.0:
+                p = P[i, j]
+                _chambers(p, s, BUF, i, j, nbuf, min(max(s[XPREV], 0.0), p[STROKE]), s[SLEEP_T], nsub, scheme)
+                s[SLEEP_T] = 0.0
 
 
 # MuJoCo's C functions and raw-memory access for compiled code, bound by bind_mujoco() before the loop below compiles
@@ -692,6 +792,8 @@ def steps_with_mujoco(model, data, sim, frame_address):
     half = fr[FR_SCRATCH] + 8 * sim * nv  # the half kick's correction, (nv,)
     dv = carray(_f64_at(half), (nv,))
     stops = carray(_f64_at(fr[FR_STOPS] + 8 * sim * ndrive * NSTOP), (ndrive, NSTOP))
+    if fr[FR_NSTEP] == 0:  # no step: the sleeping drives' chambers brought to the last one (the run's end)
+        _catch_up(P, S, BUF, nsub, scheme)
     for k in range(fr[FR_NSTEP]):
         # step()'s one simulation, inlined (0.2 us a step less than a call, the same bits; and step's own version, for
         # Python's calls, is not compiled for this loop)

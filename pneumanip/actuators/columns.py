@@ -110,6 +110,7 @@ STATE_COLUMNS = {
     "spool": kernel.SPOOL, "spool_seen_a": kernel.S_EFF, "spool_seen_b": kernel.S_EFF_B, "current_ma": kernel.CURRENT,
     "force_n": kernel.FORCE, "supply_mass_kg": kernel.SUPPLY_MASS, "exhaust_mass_kg": kernel.EXHAUST_MASS,
     "inflow_a_kg": kernel.CUM_A, "inflow_b_kg": kernel.CUM_B, "lugre_z_m": kernel.Z_LUGRE, "reservoir_pa": kernel.P_RES,
+    "asleep": kernel.ASLEEP,
 }
 """Named views of the layer's state (:meth:`PneumaticLayer.state`)."""
 

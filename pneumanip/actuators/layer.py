@@ -64,11 +64,17 @@ class PneumaticLayer:
         one at a time.
       rigid_stops: the drives' joints' ranges as rigid, inelastic end stops (:meth:`_take_end_stops`);
         False keeps the model's own (soft) limits.
+      sleep: idle drives sleep in the compiled loop (:attr:`sleep`, ``_kernel.SLEEP``); a run
+        (:func:`pneumanip.episode.loop.run`) sets it, by default on.
 
     The kernel's arrays are private: read :meth:`state` and :meth:`param` by name; valve
     commands go to :attr:`cmd`, ``(nsim x ndrive)``: DAC codes for proportional valves,
     -1/0/1 for on/off valves. :attr:`scheme` holds the step's corrections (module docstring),
-    ``_kernel.SCHEME_ALL`` by default; clearing flags is for measuring the error budget.
+    ``_kernel.SCHEME_ALL`` by default; clearing flags is for measuring the error budget. :attr:`sleep`: idle
+    drives sleep in the compiled loop's steps (:meth:`steps_with_mujoco`, :meth:`steps_in_batch`): a drive whose
+    valve cannot move under its command, with its piston still, integrates its chambers over many steps at once,
+    its pressures lagging by at most ``_kernel.SLEEP_P_LAG``; :meth:`step` and :meth:`state_at` bring it to the
+    step. False steps every drive at every step.
     """
 
     def __init__(
@@ -80,6 +86,7 @@ class PneumaticLayer:
         nsubstep: int = 2,
         seeds=None,
         rigid_stops: bool = True,
+        sleep: bool = False,
     ):
         if not isinstance(nsim, int) or nsim < 1:
             raise ConfigError(f"nsim must be an integer >= 1, got {nsim!r}")
@@ -164,6 +171,7 @@ class PneumaticLayer:
         nbuf = int(np.floor(self._P[:, :, [kernel.DELAY_STEPS, kernel.DELAY_B]].max())) + 2 if self.ndrive else 2
         self._BUF = np.zeros((nsim, self.ndrive, nbuf, 2))
         self.scheme = kernel.SCHEME_ALL
+        self.sleep = sleep
         self._S = kernel.empty_state(nsim, self.ndrive)
         self.cmd = np.zeros((nsim, self.ndrive))
         # step() (the layer alone, serial) loads its kernel at its first call: a run steps with the loop below
@@ -173,6 +181,22 @@ class PneumaticLayer:
         self._bad, self._done = np.zeros(nsim, np.int64), np.zeros(nsim, np.int64)
         self._kick, self._scratch = np.zeros(nsim, np.int64), np.zeros((nsim, max(model.nv, 1)))
         self.reset()
+
+    @property
+    def sleep(self) -> tuple[str, ...]:
+        """The drives that may sleep in the compiled loop's steps (``_kernel.SLEEP``), by name. Set it to True
+        (every drive), False (none) or a collection of drive names."""
+        return tuple(n for n, k in zip(self.names, self.idx[:, kernel.I_SLEEP], strict=True) if k)
+
+    @sleep.setter
+    def sleep(self, which) -> None:
+        if isinstance(which, bool):
+            self.idx[:, kernel.I_SLEEP] = int(which)
+            return
+        names = [which] if isinstance(which, str) else list(which)
+        for n in names:
+            self.index(n)  # an unknown name: ConfigError naming the drives
+        self.idx[:, kernel.I_SLEEP] = [int(n in names) for n in self.names]
 
     def _take_end_stops(self, jid: np.ndarray, rigid_stops: bool) -> np.ndarray:
         """``(nsim, ndrive, NSTOP)``: each drive's joint's range and 1 where the loop makes it a rigid,
@@ -368,7 +392,8 @@ class PneumaticLayer:
             self._frame_address, self._c_loop = self._frame.ctypes.data, self._loop.ctypes
         if self._fresh:
             self.set_masses_from_pressures(pos)
-        self._frame[kernel.FR_NSTEP], self._frame[kernel.FR_SCHEME] = nstep, self.scheme
+        self._frame[kernel.FR_NSTEP] = nstep
+        self._frame[kernel.FR_SCHEME] = self.scheme | (kernel.SLEEP if self.idx[:, kernel.I_SLEEP].any() else 0)
         return self._frame
 
     def _check(self, time_of) -> None:

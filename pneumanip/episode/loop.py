@@ -33,7 +33,7 @@ MAX_DURATION_S = 3600.0
 
 
 def _check_run_arguments(scene, duration_s, starts, targets, controller, seed, overrides, nsim, nthread, seeds,
-                         config, vary, recorder, progress, watch) -> None:
+                         config, vary, recorder, progress, watch, sleep=True) -> None:
     """The types (and simple ranges) of :func:`run`'s arguments, each error naming the argument."""
     from pneumanip.params import checks as v
 
@@ -67,6 +67,10 @@ def _check_run_arguments(scene, duration_s, starts, targets, controller, seed, o
                                 f"pneumanip.episode.recorder.Recorder), got {type(recorder).__name__}")
     v.arg_callable(f, "progress", progress)
     v.arg_callable(f, "watch", watch)
+    if not isinstance(sleep, bool) and not (isinstance(sleep, (list, tuple, set, frozenset))
+                                            and all(isinstance(n, str) for n in sleep)):
+        raise ArgumentTypeError(f"run(): sleep must be True, False or a list of drive names, got "
+                                f"{type(sleep).__name__} {sleep!r}")
 
 
 def check_duration(duration_s: float) -> float:
@@ -115,7 +119,7 @@ class Episode:
 
 
 def start_episode(scene: Scene, configs: list[dict], config: dict, controller: str, starts: dict, targets: dict,
-                  seeds: np.ndarray, *, nthread: int = 0) -> Episode:
+                  seeds: np.ndarray, *, nthread: int = 0, sleep: bool | list[str] = True) -> Episode:
     """The :class:`Episode` of validated trees ``configs`` (one per simulation) and controller ``controller``.
 
     Args:
@@ -126,9 +130,12 @@ def start_episode(scene: Scene, configs: list[dict], config: dict, controller: s
       starts, targets: every axis by name, SI; a value or an ``(nsim,)`` array each, checked.
       seeds: ``(nsim,)`` per-simulation seeds.
       nthread: batch threads (0: all cores).
+      sleep: which drives may sleep: True (all), False or drive names
+        (:attr:`~pneumanip.actuators.layer.PneumaticLayer.sleep`).
     """
     nsim = len(configs)
     sim = scene.build(configs, seeds=seeds, nthread=nthread)
+    sim.layer.sleep = sleep
     scene.check_stroke(sim.model, configs, starts, targets)
     ctrls = scene.build_controllers(controller, config, sim, seeds)
     axes = scene.axes
@@ -170,6 +177,7 @@ def run(
     trajectory: bool | None = None,
     bands: dict[str, float] | None = None,
     watch: Callable[[object, float], bool] | None = None,
+    sleep: bool | list[str] = True,
 ) -> RunResult:
     """Run ``scene``: every axis from its start towards its target, metrics per axis.
 
@@ -199,17 +207,21 @@ def run(
       watch: called as ``watch(sim, t)`` with the :class:`~pneumanip.sim.simulation.Simulation` at its initial state
         and after every control period (a live viewer, :mod:`pneumanip.episode.live`); it only reads. A false
         return stops the run there: the result holds what ran and ``stopped_early`` is set.
+      sleep: idle drives sleep: a drive whose valve cannot move under its command, with its piston still,
+        integrates its chambers over many steps at once (``pneumanip.actuators._kernel.SLEEP``). Its axis stays
+        within one encoder count of the run with ``sleep=False``, which steps every drive at every step; a list
+        of drive names lets only those sleep.
 
     Returns:
       The :class:`RunResult`; on divergence its ``error`` says where and when and
       the arrays hold everything up to it.
     """
     _check_run_arguments(scene, duration_s, starts, targets, controller, seed, overrides, nsim, nthread, seeds,
-                         config, vary, recorder, progress, watch)
+                         config, vary, recorder, progress, watch, sleep)
     ask = _resolve(scene, duration_s, starts, targets, controller, seed, overrides, nsim, seeds, config, vary,
                    trajectory, bands)
     ep = start_episode(scene, ask.configs, ask.config, ask.controller, ask.starts, ask.targets, ask.seeds,
-                       nthread=nthread)
+                       nthread=nthread, sleep=sleep)
     samples = Samples(scene, ep, ask)
     if recorder is not None:
         recorder.start(scene=scene, sim=ep.sim, config=ask.config, controller=ask.controller, seed=seed,
@@ -397,6 +409,7 @@ def _result(scene: Scene, ask: _Asked, ep: Episode, samples: Samples, out: _Outc
     t, pos = samples.finish()
     acc = samples.metrics
     metrics = {a.name: [acc.metrics(i, k) for i in range(nsim)] for k, a in enumerate(axes)}
+    sim.catch_up()  # a sleeping drive's air since its chambers were last integrated
     air = mass_to_normal_litres(sim.layer.supply_mass())
     out.extremes.sample(sim.layer)
     warnings = run_warnings(axes, float(t[-1]) - acc.t0, acc.moved, ep.start, ep.target, metrics, air, out.extremes,

@@ -230,6 +230,18 @@ class Simulation:
         if self._since_check >= self.check_every or self.time < self._clock - 0.5 * self.dt:
             self.check_warnings()
 
+    def catch_up(self) -> None:
+        """Bring every sleeping drive's chambers to the last step, as an awake drive's are (the compiled loop called
+        for no step): at the end of a run, before its air is counted. Steps after it may differ from the same steps
+        without it in their last bits."""
+        layer = self.layer
+        if layer.ndrive == 0 or self.layer._fresh:
+            return
+        if self.batch is None:
+            layer.steps_with_mujoco(self.model, self.data, 0, self.qpos if layer.joint_mode else self.alen)
+        else:
+            layer.steps_in_batch(self.batch, 0, self.qpos if layer.joint_mode else self.alen)
+
     def periods(self, calls: list, qidx, t_log: np.ndarray, pos: np.ndarray, extra=(), xlog=None):
         """Control periods of this simulation or batch in one C call each chunk: a
         :class:`pneumanip.sim.periods.Periods` of the period's compiled ``calls`` (the controllers'

@@ -1,0 +1,149 @@
+"""Idle drives sleep (``_kernel.SLEEP``): a drive whose valve cannot move under its command, with its piston still,
+integrates its chambers over many steps at once. The oracle is the same run with every drive stepped at every step
+(``sleep=False``): a sleeping drive's axis stays within one encoder count of it, on every scene and example."""
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from pneumanip import mjcf
+from pneumanip.actuators import _kernel as kernel
+from pneumanip.episode.loop import run, start_episode
+from pneumanip.errors import ConfigError
+from pneumanip.scenes import get_scene
+from pneumanip.scenes.gantry import gantry_drives
+from pneumanip.sim.simulation import Simulation
+
+ROOT = Path(__file__).resolve().parents[2]
+STAND = ROOT / "examples" / "dsnu-stand"
+RUNS = [("gantry", None, {}), ("gantry", "servo", {}), ("gantry", "two-phase", {}), ("tsiclon", None, {}),
+        ("tsiclon", "lqr-observer", {})] + [(str(ROOT / "examples" / e), None, {}) for e in
+                                             ("arm/arm.toml", "lift/lift.toml", "transfer/transfer.toml")] + [
+    (str(STAND / "stand.toml"), "replay", {"replay.commands": str(STAND / "commands.csv")})]
+
+
+def _pair(scene, controller, overrides):
+    awake, asleep = (run(scene, controller=controller, overrides=overrides, sleep=s) for s in (False, True))
+    assert awake.error is None and asleep.error is None, (awake.error, asleep.error)
+    return awake, asleep
+
+
+def _counts(scene) -> np.ndarray:
+    tree = scene.tree()
+    return np.array([scene.sensors(tree, a.name)[0].resolution_m for a in scene.axes])
+
+
+@pytest.mark.parametrize("name,controller,overrides", RUNS, ids=[f"{Path(n).stem}-{c or 'default'}" for n, c, _ in RUNS])
+def test_a_sleeping_drive_stays_within_one_encoder_count_of_the_drive_stepped_awake(name, controller, overrides):
+    scene = get_scene(name)
+    awake, asleep = _pair(scene, controller, overrides)
+    assert asleep.t.shape == awake.t.shape
+    worst = np.max(np.abs(asleep.position - awake.position), axis=(0, 1))
+    assert np.all(worst <= _counts(scene)), dict(zip([a.name for a in scene.axes], worst, strict=True))
+    # the air follows the axes, an encoder count apart at most (the drives that slept: the bench test below)
+    assert asleep.air_nl == pytest.approx(awake.air_nl, rel=1e-2, abs=1e-3)
+
+
+@pytest.fixture(scope="module")
+def pick():
+    return _pair(get_scene("gantry-pick"), None, {})
+
+
+def test_on_gantry_pick_every_axis_ends_within_one_encoder_count_of_the_awake_run(pick):
+    awake, asleep = pick
+    scene = get_scene("gantry-pick")
+    ends = np.abs(asleep.position[-1, 0] - awake.position[-1, 0])
+    assert np.all(ends <= _counts(scene)), dict(zip([a.name for a in scene.axes], ends, strict=True))
+
+
+@pytest.mark.xfail(strict=True, reason="measured: on gantry-pick the sleeping run's z starts its move 6 ms before the "
+                   "awake run's (the sequencer's thresholds on the true state crossed a period apart), so along the way "
+                   "x is up to 4.6 mm, z 16 mm and rot 0.56 rad from it; the awake run started 10 nm further along x "
+                   "departs as far (x 2.7 mm, z 9.9 mm, rot 0.34 rad): the scene's own sensitivity, which no "
+                   "approximation of the step escapes")
+def test_on_gantry_pick_the_sleeping_run_stays_within_one_encoder_count_all_along(pick):
+    awake, asleep = pick
+    worst = np.max(np.abs(asleep.position - awake.position), axis=(0, 1))
+    assert np.all(worst <= _counts(get_scene("gantry-pick")))
+
+
+def _sleep_share(scene, controller=None, duration_s=2.0, sleep=True):
+    """The share of the run's steps each drive slept, from the layer's own flag."""
+    tree = scene.tree()
+    starts, targets = scene.default_task()
+    ep = start_episode(scene, [tree], tree, scene.check_controller(controller), starts, targets, np.arange(1),
+                       sleep=sleep)
+    layer = ep.sim.layer
+    n = int(round(duration_s / (ep.sim.dt * ep.every)))
+    slept = np.zeros(layer.ndrive)
+    for _ in range(n):
+        ep.control_period()
+        slept += layer.state("asleep")[0]
+    return dict(zip(layer.names, slept / n, strict=True))
+
+
+def test_on_the_gantrys_x_move_the_four_idle_drives_sleep_and_x_does_not():
+    share = _sleep_share(get_scene("gantry"), "servo")
+    assert share["x"] == 0.0
+    assert all(share[d] > 0.9 for d in ("y", "z", "rot", "grip")), share
+
+
+def test_only_the_drives_named_sleep():
+    share = _sleep_share(get_scene("gantry"), "servo", sleep=["y", "grip"])
+    assert share["y"] > 0.9 and share["grip"] > 0.9 and share["z"] == share["rot"] == share["x"] == 0.0, share
+    with pytest.raises(ConfigError, match=r"unknown drive 'q'; drives: x, y, z, rot, grip"):
+        run(get_scene("gantry"), duration_s=0.01, sleep=["y", "q"])
+
+
+def test_axes_that_take_turns_wake_and_sleep_again():
+    """gantry-pick moves its axes one after another: each drive sleeps, and every one but x (which moves first)
+    wakes for its move and sleeps again."""
+    scene = get_scene("gantry-pick")
+    tree = scene.tree()
+    starts, targets = scene.default_task()
+    ep = start_episode(scene, [tree], tree, scene.check_controller(None), starts, targets, np.arange(1))
+    layer = ep.sim.layer
+    flags = []
+    for _ in range(int(round(scene.duration_s / (ep.sim.dt * ep.every)))):
+        ep.control_period()
+        flags.append(layer.state("asleep")[0].copy())
+    flags = np.array(flags)
+    wakes = (np.diff(flags, axis=0) < 0).sum(axis=0)
+    naps = (np.diff(flags, axis=0) > 0).sum(axis=0)
+    turns = dict(zip(layer.names, zip(wakes.tolist(), naps.tolist(), strict=True), strict=True))
+    assert turns["x"][1] >= 1, turns
+    assert all(turns[d][0] >= 1 and turns[d][1] >= 2 for d in ("y", "z", "rot", "grip")), turns
+
+
+def _bench(sleep: bool, push_at_s: float, push_n: float):
+    """The single axis (bench.xml) left with its valve closed and its carriage held by friction, then pushed
+    past breakaway by a force from outside the drive at ``push_at_s``: ``(x, p_a, p_b, asleep)`` every step."""
+    model = mjcf.load("bench", "bench.xml")
+    sim = Simulation(model, [gantry_drives()["x"]])
+    sim.layer.sleep = sleep
+    layer = sim.layer
+    layer.cmd[:] = layer.drives[0].valve.code(layer.drives[0].valve.null_ma)
+    dof = sim.model.jnt_dofadr[mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_JOINT, layer.drives[0].actuator)]
+    out = []
+    for k in range(1500):
+        sim.data.qfrc_applied[dof] = push_n if k * sim.dt >= push_at_s else 0.0
+        sim.step(1)
+        out.append((float(sim.data.qpos[0]), *layer.state_at(sim.time, sim.qpos, sim.qvel)[0, 0, [kernel.PA,
+                                                                                                    kernel.PB]],
+                    float(layer.state("asleep")[0, 0])))
+    return np.array(out)
+
+
+def test_a_sleeping_drive_wakes_when_mujoco_moves_its_carriage_and_follows_the_awake_one():
+    awake, asleep = _bench(False, 0.8, 120.0), _bench(True, 0.8, 120.0)
+    assert asleep[:790, 3].mean() > 0.5  # held by friction with its valve closed: it slept before the push
+    moved = np.abs(awake[:, 0] - awake[799, 0]) > 1e-4
+    assert moved.any(), "the push must break the carriage away (else the test tests nothing)"
+    first = int(np.argmax(moved))
+    assert asleep[first, 3] == 0.0  # awake as it moves
+    assert np.max(np.abs(asleep[:, 0] - awake[:, 0])) <= 1e-8  # a two-thousandth of the 20 um count
+    # the chambers brought to each step's instant (state_at): the steps slept, integrated as one, give the awake
+    # drive's pressures to within 1 Pa (a two-hundredth of the pressure sensor's 244 Pa step)
+    assert np.max(np.abs(asleep[:, 1:3] - awake[:, 1:3])) <= 1.0
