@@ -515,10 +515,13 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
             if want != s[PENDING]:
                 s[PENDING] = want
                 s[TIMER] = p[SW_DELAY]
-            if s[TIMER] < 0.5 * dt:  # the delay has run out: the spool moves in the coming step
+            rest = s[TIMER]
+            if rest < 1e-9 * dt:  # the delay has run out: the spool moves in the coming step
                 s[GOAL] = s[PENDING]
             s[TIMER] -= dt
             goal = s[GOAL]
+            if rest < (1.0 - 1e-9) * dt and goal != s[PENDING]:  # it runs out within the step: the goal's mean
+                goal += (s[PENDING] - goal) * (1.0 - rest / dt)  # over the step, so the delay is not rounded
         s[SREF] = goal
         s_old = s[SPOOL]
         s_new = goal + (s_old - goal) * decay
