@@ -251,7 +251,7 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         t_state = rec.state_times(r.t)
         for i in range(n):
             for c in range(2):
-                pr[i, :, c] = np.interp(data.t, r.t, rec.p[: r.t.size, i, c])
+                pr[i, :, c] = np.interp(data.t, t_state, rec.p[: r.t.size, i, c])
                 fl[i, :, c] = np.interp(data.t, t_state, q[: r.t.size, i, c])
             sp[i] = np.interp(data.t, t_state, rec.supply[: r.t.size, i]) - P_ATM
         return x, pr, fl, sp
@@ -421,7 +421,7 @@ class _Pressures:
     """A recorder that starts each simulation from its own chamber pressures (``start``, ``(nsim, 2)``
     absolute, or None for the tree's) and keeps one drive's pressures at every control instant,
     ``p`` ``(nt, nsim, 2)``, the mass that has entered A, ``m_a`` ``(nt, nsim)``, and the reservoir's pressure,
-    ``supply`` ``(nt, nsim)`` (the last two at :meth:`state_times`: the layer's state is a step behind ``t``),
+    ``supply`` ``(nt, nsim)`` (all three at :meth:`state_times`: the layer's state is a step behind ``t``),
     from C where the run's periods are compiled (``native_log``). The layer sets the chambers' air from the
     pressures at the first step."""
 

@@ -248,3 +248,44 @@ def test_a_throttle_is_fitted_back_from_position_and_flow_alone(tmp_path, capsys
     assert rep["params"]["drives.x.flow_control_a.setting"]["value"] == pytest.approx(3.0, rel=0.02)
     assert rep["params"]["drives.x.flow_sensor_a.time_constant_s"]["value"] == pytest.approx(0.03, rel=0.02)
     assert rep["rms"]["flow_lpm"] is not None and rep["rms"]["supply_pa"] is not None
+
+
+def _late_by_one_row(path, out, columns):
+    """``path`` with ``columns`` one row late: each row holds the previous row's value."""
+    rows = [r for r in csv.reader(open(path)) if not r[0].startswith("#")]
+    head, body = rows[0], rows[1:]
+    ks = [head.index(c) for c in columns]
+    late = [[*r] for r in body]
+    for n in range(1, len(body)):
+        for k in ks:
+            late[n][k] = body[n - 1][k]
+    with open(out, "w") as f:
+        f.write("\n".join(",".join(r) for r in [head, *late]) + "\n")
+
+
+def test_the_pressures_are_fitted_at_their_rows_time(tmp_path, capsys):
+    """A trace of ``run --trace`` (every column at its row's time) on a hidden valve capacity and mass, fitted with
+    both pressure channels: the hidden values come back within 1e-4 and the pressures within 50 Pa. The same
+    record with its pressures one 1 ms row late comes back 0.2 % off the valve's capacity with 780 Pa RMS: a pairing
+    one step out fails these tolerances."""
+    cmd = tmp_path / "c.csv"
+    v = SCENE.tree()["drives"]["x"].valve
+    cmd.write_text(f"t_s,x\n0,{int(v.code(200.0))}\n0.15,{int(v.code(v.null_ma))}\n")
+    hidden = {"drives.x.valve.nominal_flow_lpm": 280.0, "payload_kg": 52.0}
+    trace = tmp_path / "made.csv"
+    sets = [a for p, val in {**hidden, **DETERMINISTIC}.items() for a in ("--set", f"{p}={val}")]
+    assert main(["run", "gantry", "--controller", "replay", "--commands", str(cmd), "--start", "x=0.5",
+                 "--duration", "0.8", "--trace", str(trace), "--no-progress", *sets]) == 0
+    capsys.readouterr()
+    late = tmp_path / "late.csv"
+    _late_by_one_row(trace, late, ["x_p_a_pa", "x_p_b_pa"])
+    got = {}
+    for name, path in (("trace", trace), ("late", late)):
+        fit = identify(SCENE, read_data(str(path), SCENE, "x"), list(hidden), commands=str(cmd))
+        got[name] = dict(zip(fit.paths, fit.value, strict=True)), fit.rms_pressure_pa
+    values, rms_p = got["trace"]
+    for p, truth in hidden.items():
+        assert values[p] == pytest.approx(truth, rel=1e-4), (p, values[p])
+    assert rms_p < 50.0
+    values, rms_p = got["late"]
+    assert abs(values["drives.x.valve.nominal_flow_lpm"] / 280.0 - 1.0) > 1e-3 and rms_p > 500.0, got["late"]
