@@ -289,3 +289,25 @@ def test_the_pressures_are_fitted_at_their_rows_time(tmp_path, capsys):
     assert rms_p < 50.0
     values, rms_p = got["late"]
     assert abs(values["drives.x.valve.nominal_flow_lpm"] / 280.0 - 1.0) > 1e-3 and rms_p > 500.0, got["late"]
+
+
+def test_a_switching_delay_between_steps_is_fitted_back(tmp_path, capsys):
+    """The DSNU stand's extend stroke made with a hidden 23.4 ms switching delay (not a whole number of its 1 ms
+    steps), recorded as a trace (position, flows, supply): fitted from the valve's 10 ms, it comes back within
+    0.1 ms, the delay's error bar is finite and the position is reproduced to 10 um."""
+    from pathlib import Path
+
+    stand = Path(__file__).parents[2] / "examples" / "dsnu-stand"
+    common = ["--set", "drives.x.flow_control_a.direction=meter-in", "--set", "drives.x.flow_control_b.direction=meter-in"]
+    trace = tmp_path / "made.csv"
+    assert main(["run", str(stand / "stand.toml"), "--controller", "replay", "--commands", str(stand / "commands.csv"),
+                 "--duration", "1.6", "--trace", str(trace), "--no-progress", *common,
+                 "--set", "drives.x.valve.switching_delay_s=0.0234"]) == 0
+    capsys.readouterr()
+    assert main(["identify", str(stand / "stand.toml"), "--data", str(trace), "--commands", str(stand / "commands.csv"),
+                 *common, "--fit", "drives.x.valve.switching_delay_s", "--json", "--no-progress"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    delay = rep["params"]["drives.x.valve.switching_delay_s"]
+    assert delay["initial"] == 0.01
+    assert delay["value"] == pytest.approx(0.0234, abs=1e-4) and delay["std"] is not None
+    assert rep["rms"]["position_m"] < 10e-6
