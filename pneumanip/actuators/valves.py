@@ -182,7 +182,8 @@ class OnOffValve:
       subsonic_index: 0.5, ISO 6358's default.
       laminar_ratio: as for the proportional valve.
       positions: 3 for a 5/3 closed-centre valve, 2 for a 5/2.
-      switching_delay_s: 10 ms, the VUVG's switching time order.
+      switching_delay_s: 10 ms, the VUVG's switching time order; any delay, not only whole steps (the
+        step it runs out in sees the spool's goal averaged over the step).
       spool_time_constant_s: assumed 2 ms for the spool travel once it moves.
       leakage_fraction: assumed 0.001 (a soft-seal spool valve barely leaks).
     """
