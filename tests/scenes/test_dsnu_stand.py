@@ -122,13 +122,18 @@ def test_the_fit_on_run_1_replays_runs_2_and_3_at_t50_within_5_percent(fitted):
             assert _within(fitted[stroke]["t50_s"], MEASURED["runs"][run][stroke]["t50_s"], 0.05, 0.02), (run, stroke)
 
 
-@pytest.mark.xfail(strict=True, reason="fitted on run 1, replayed on runs 2 and 3: extend t5 0.464 s for 0.432 and "
-                   "0.434 (+32, +30 ms), t95 1.555 s for 1.411 and 1.383 (+10 %, +12 %: the creep past the upper damper, "
-                   "a linear damper's shape); retract t5 0.128 s for 0.107 and 0.106 (+21 ms); t50 and retract t95 "
-                   "within 4 %")
-def test_the_fit_on_run_1_replays_runs_2_and_3_within_the_targets(fitted):
-    """t5 and t50 within 5 % or 20 ms, t95 within 8 %, on each held-out run and stroke."""
-    misses = _fitted_misses(fitted)
+def test_the_fit_on_run_1_replays_runs_2_and_3_within_the_targets_but_the_extend_start(fitted):
+    """t5 and t50 within 5 % or 20 ms, t95 within 8 %, on each held-out run and stroke, extend t5 aside (below)."""
+    misses = [m for m in _fitted_misses(fitted) if " extend t5:" not in m]
+    assert not misses, misses
+
+
+@pytest.mark.xfail(strict=True, reason="fitted on run 1 (switching delay and breakaway among the parameters), "
+                   "replayed on runs 2 and 3: extend t5 0.463 s for 0.432 and 0.434 (+31, +29 ms; the target is 5 % or "
+                   "20 ms). Run 1 itself extends later: t5 0.449 s, 0.5 mm lift 0.336 s against 0.299 and 0.306 on runs "
+                   "2 and 3; (b) is 14 ms late on run 1's t5 and 17 ms on its lift (docs/validation.md)")
+def test_the_fit_on_run_1_starts_the_extend_stroke_of_runs_2_and_3_within_the_target(fitted):
+    misses = [m for m in _fitted_misses(fitted) if " extend t5:" in m]
     assert not misses, misses
 
 
@@ -166,3 +171,28 @@ def test_the_measured_figures_are_what_measure_py_gives_on_the_fetched_records()
         want = MEASURED["runs"][str(row["run"])][row["stroke"]]
         for key, value in want.items():
             assert row[key] == pytest.approx(value, rel=1e-4, abs=1e-3), (row["run"], row["stroke"], key)
+
+
+@pytest.mark.slow
+def test_an_identification_on_run_2_agrees_with_run_1s(tmp_path, capsys):
+    """fit.json's command on run 2 instead of run 1: every parameter within 10 % or three standard errors (the two
+    fits' errors combined) of run 1's."""
+    import shlex
+
+    folder = _records()
+    run2 = tmp_path / "run2.csv"
+    assert _module("convert").main([str(folder / "data11_1_2.mat"), str(run2)]) == 0
+    fit1 = json.loads((HERE / "fit.json").read_text())
+    argv = shlex.split(fit1["made_by"][0].removeprefix("made by: pneumanip "))
+    argv[argv.index("--data") + 1] = str(run2)
+    argv[argv.index("--out") + 1] = str(tmp_path / "fit2.json")
+    argv[argv.index("--commands") + 1] = str(HERE / "commands.csv")
+    argv[1] = str(HERE / "stand.toml")
+    assert main(argv) == 0
+    capsys.readouterr()
+    one, two = fit1["report"]["params"], json.loads((tmp_path / "fit2.json").read_text())["report"]["params"]
+    assert set(one) == set(two)
+    for p in one:
+        a, b = one[p], two[p]
+        se = (a["std"] ** 2 + b["std"] ** 2) ** 0.5 if a["std"] is not None and b["std"] is not None else float("inf")
+        assert abs(a["value"] - b["value"]) <= max(0.1 * abs(a["value"]), 3 * se), (p, a, b)
