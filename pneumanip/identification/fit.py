@@ -225,6 +225,7 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
     duration = float(data.t[-1]) + 1e-9
     k_axis = [a.name for a in scene.axes].index(data.axis)
     evaluations = [0]
+    others = [d for d in cfg["drives"] if d != drive]  # they may sleep; the fitted drive's channels are read each step
 
     def simulate(values: np.ndarray, start=None) -> tuple[np.ndarray, ...]:
         """``(x, p, flow, supply)`` at the data's times for each row of ``values`` and of ``start`` pressures (one
@@ -235,7 +236,7 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         try:
             r = run(scene, controller="replay", starts={data.axis: float(data.x[0])}, duration_s=duration, nsim=n,
                     seeds=np.zeros(n, np.int64), overrides=base, vary={p: values[:, k] for k, p in enumerate(paths)},
-                    recorder=rec)
+                    recorder=rec, sleep=others)
         except ConfigError as exc:  # a trial value outside its parameter's range
             raise _Rejected(str(exc)) from None
         evaluations[0] += n
@@ -251,7 +252,7 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         t_state = rec.state_times(r.t)
         for i in range(n):
             for c in range(2):
-                pr[i, :, c] = np.interp(data.t, r.t, rec.p[: r.t.size, i, c])
+                pr[i, :, c] = np.interp(data.t, t_state, rec.p[: r.t.size, i, c])
                 fl[i, :, c] = np.interp(data.t, t_state, q[: r.t.size, i, c])
             sp[i] = np.interp(data.t, t_state, rec.supply[: r.t.size, i]) - P_ATM
         return x, pr, fl, sp
@@ -421,7 +422,7 @@ class _Pressures:
     """A recorder that starts each simulation from its own chamber pressures (``start``, ``(nsim, 2)``
     absolute, or None for the tree's) and keeps one drive's pressures at every control instant,
     ``p`` ``(nt, nsim, 2)``, the mass that has entered A, ``m_a`` ``(nt, nsim)``, and the reservoir's pressure,
-    ``supply`` ``(nt, nsim)`` (the last two at :meth:`state_times`: the layer's state is a step behind ``t``),
+    ``supply`` ``(nt, nsim)`` (all three at :meth:`state_times`: the layer's state is a step behind ``t``),
     from C where the run's periods are compiled (``native_log``). The layer sets the chambers' air from the
     pressures at the first step."""
 
