@@ -44,7 +44,7 @@ import numpy as np
 
 from pneumanip._native.jit import njit
 from pneumanip.actuators.air import P_ATM
-from pneumanip.actuators.flow_inverse import P_S, opening_at, piston_volumes, plant_row, rate_at
+from pneumanip.actuators.flow_inverse import P_E, P_S, opening_at, piston_volumes, plant_row, rate_at
 from pneumanip.actuators.sensors import PressureSensor, quantise
 from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, chain, demand_to_code, valve_table
 from pneumanip.controllers.plant import AxisPlant, axis_plant
@@ -232,7 +232,9 @@ def sample_profile(segs: list[tuple[float, float]], dt: float) -> np.ndarray:
 XH, VH, INTEG, STARTED, XPREV, STILL, SXX, SXY, YINT, VF, YF, MHAT, WAS_STUCK, TAU, LAM = range(15)
 # the friction met: a slide's momentum balance (from rest to rest, integral(F) = F_c integral(sign v) + B dx)
 SEG, SX0, SFI, SSI, SDIR, SNAP_FI, SNAP_SI, SNAP_X, FCH, FBH = range(15, 25)
-NSTATE = 25
+# the reference's governor: the lag it allows (m) and the move's direction
+LAG_OK, DIRECTION = 25, 26
+NSTATE = 27
 
 
 @njit(cache=True, any_layout=True)  # one version for one simulation's qpos and a batch's
@@ -290,7 +292,12 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, g
             s[SXX] += s[VF] * s[VF]
             s[SXY] += s[VF] * s[YF]
             s[MHAT] = min(max((s[SXY] + m0w * m0) / (s[SXX] + m0w), mlo), mhi)
-        s[LAM] += beta * (min(1.0, math.sqrt(m0 / s[MHAT])) - s[LAM])
+        # the governor: a carriage behind the reference by more than the lag the loop can take up with the
+        # unplanned share of the force holds the reference back (none at twice that lag)
+        gov = 1.0
+        if moving and s[LAG_OK] > 0.0:
+            gov = min(max(2.0 - s[DIRECTION] * (xr - s[XH]) / s[LAG_OK], 0.0), 1.0)
+        s[LAM] += beta * (min(1.0, math.sqrt(m0 / s[MHAT])) * gov - s[LAM])
         s[TAU] += s[LAM]
         # the slide's momentum balance: integrals of F and sign(v) since it broke away, kept at each count
         if s[SEG] == 1.0:
@@ -341,7 +348,12 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, g
             xp = min(max(gear * x - x_zero, 0.0), stroke)
             va, vb = piston_volumes(va0, vb0, area, area_b, stroke, xp)
             q = fdot + gamma * s[VH] * (area * area * pa / va + area_b * area_b * pb / vb)
-            u = opening_at(q, pa, pb, va / area, vb / area_b, P[i])[0] * span  # the flow part of F', N/s
+            # a chamber the motion has compressed above the supply (or expanded below the exhaust) is taken at
+            # that bound: its edge to the supply (exhaust) then carries no flow in the inversion, which the flow
+            # law holds only downstream of the source (ISO 6358)
+            ps_i, pe_i = P[i, P_S], P[i, P_E]
+            pa_v, pb_v = min(max(pa, pe_i), ps_i), min(max(pb, pe_i), ps_i)
+            u = opening_at(q, pa_v, pb_v, va / area, vb / area_b, P[i])[0] * span  # the flow part of F', N/s
         out[i, 0] = u
         out[i, 1] = s[VH]
         out[i, 2] = s[MHAT]
@@ -396,8 +408,9 @@ class Trajectory(Controller):
         va, vb = self.geo[1] + self.area * xp, self.geo[2] + self.area_b * (self.geo[3] - xp)
         return rate_at(1.0, pm, pm, va / self.area, vb / self.area_b, self.P[i])
 
-    def plan(self, start: float, target: float, i: int) -> np.ndarray:
-        """The reference ``(n, 4)`` of simulation ``i`` from ``start`` to ``target``."""
+    def limits(self, start: float, target: float, i: int) -> tuple[float, float, float]:
+        """The reference's jerk, acceleration and speed limits (m/s^3, m/s^2, m/s) for simulation ``i``'s move
+        from ``start`` to ``target`` (module docstring)."""
         p, pr = self.params, self.priors
         m = pr["prior_mass_kg"]
         jerk = p.jerk_fraction * min(self.force_rate_full(start, i), self.force_rate_full(target, i)) / m
@@ -405,8 +418,13 @@ class Trajectory(Controller):
         push = self.area if d * self.geo[5] >= 0 else self.area_b  # extending pushes on A, retracting on B
         f_avail = push * (self.P[i, P_S] - P_ATM) - pr["coulomb_n"] - abs(self.g[25])
         accel = p.accel_fraction * max(f_avail, 1.0) / m
+        return jerk, accel, p.speed_max_m_s
+
+    def plan(self, start: float, target: float, i: int) -> np.ndarray:
+        """The reference ``(n, 4)`` of simulation ``i`` from ``start`` to ``target``."""
+        jerk, accel, speed = self.limits(start, target, i)
         d = target - start
-        segs = double_s(abs(d), jerk, accel, p.speed_max_m_s)
+        segs = double_s(abs(d), jerk, accel, speed)
         prof = sample_profile(segs, self.period_s) if segs else np.zeros((1, 4))
         sign = 1.0 if d >= 0 else -1.0
         prof[:, 0] = start + sign * prof[:, 0]
@@ -434,7 +452,12 @@ class Trajectory(Controller):
         ref = np.zeros((n, length, 4))
         ref[:, :, 0] = self.ref[:, -1:, 0]
         ref[:, : self.ref.shape[1]] = self.ref
-        for i, pr in zip(sims, profs, strict=True):
+        wn = self.g[0]
+        for i, pr, s in zip(sims, profs, start, strict=True):
+            # the lag the governor allows: where the loop asks w^2 lag, the unplanned share of the force
+            accel = self.limits(float(s), float(self.target[i]), int(i))[1]
+            self.st[i, LAG_OK] = (1.0 - self.params.accel_fraction) / self.params.accel_fraction * accel / wn**2
+            self.st[i, DIRECTION] = 1.0 if self.target[i] >= s else -1.0
             ref[i] = 0.0
             ref[i, :, 0] = self.target[i]
             ref[i, : pr.shape[0]] = pr
