@@ -6,7 +6,11 @@ jerk limit is the force rate the chambers can deliver, divided by the mass, at t
 the end position (the smaller of the two: near mid-stroke the chambers are large and the force
 builds slowly, and a reference that asks for more makes the short and mid-stroke moves
 oscillate), whose acceleration limit is a fraction of the force the measured supply can make
-against the seal friction, and whose speed limit is the line's. Every control period::
+against the seal friction, and whose speed limit is the line's. The last segment lets the braking
+force go while the carriage still moves at ``a^2 / (2 j)`` (at most half the cruise speed), and the
+motion compresses the braking chamber there at ``k v`` (``k`` the chambers' stiffness at the target):
+acceleration and speed are bounded so that ``k v`` stays within the share of full opening's rate the
+jerk leaves, ``(1 - jerk_fraction) R``. Every control period::
 
     x^, v^  observer: encoder corrected, driven by the measured force and the friction model
     F*      = m^ (a_r + w^2 (x_r - x^) + 2 zeta w (v_r - v^)) + F_c sign(v_r) + B v_r + I
@@ -17,7 +21,18 @@ against the seal friction, and whose speed limit is the line's. Every control pe
                                                               (the chamber equations inverted:
                                                                the flow part of F')
     s       = the opening whose valve-plus-line flow makes q* at the measured p_A, p_B and the
-              measured supply (ISO 6358 edges in series with the lines: flow_inverse.opening_at)
+              measured supply (ISO 6358 edges in series with the lines: flow_inverse.opening_at), a
+              chamber the motion has compressed past the supply (or expanded below the exhaust)
+              taken at that bound, where its edge carries no flow
+    tau    += lam g                                           (the reference's own time: lam slows it
+                                                               for a heavier mass than planned, g for
+                                                               a carriage that lags it)
+
+The governor ``g`` is 1 while the carriage lags the reference by at most ``L = (1 - accel_fraction) /
+accel_fraction a_max / w^2`` (the lag whose ``w^2 L`` the unplanned share of the force takes up) and falls
+to 0 at ``2 L``: where the valve cannot make what the reference asks (a long stroke's chambers that fill
+slowly, a supply that the lines throttle at speed), the reference waits for the carriage instead of
+running ahead and asking the loop for a catch-up and a braking the valve cannot make either.
 
 ``I`` integrates the position error near the target (after the reference, while the carriage
 sticks, at least at a fixed rate) and is set back at breakaway to the Coulomb friction the
@@ -413,12 +428,24 @@ class Trajectory(Controller):
         from ``start`` to ``target`` (module docstring)."""
         p, pr = self.params, self.priors
         m = pr["prior_mass_kg"]
-        jerk = p.jerk_fraction * min(self.force_rate_full(start, i), self.force_rate_full(target, i)) / m
+        rate = min(self.force_rate_full(start, i), self.force_rate_full(target, i))
+        jerk = p.jerk_fraction * rate / m
         d = target - start
         push = self.area if d * self.geo[5] >= 0 else self.area_b  # extending pushes on A, retracting on B
         f_avail = push * (self.P[i, P_S] - P_ATM) - pr["coulomb_n"] - abs(self.g[25])
         accel = p.accel_fraction * max(f_avail, 1.0) / m
-        return jerk, accel, p.speed_max_m_s
+        # the last segment lets the braking force go at the speed a^2 / (2 j) (at most half the cruise): the
+        # motion still compresses the braking chamber there, at k v, which the valve must outrun as well
+        v_last = (1.0 - p.jerk_fraction) * rate / self.stiffness(target, i)
+        accel = min(accel, math.sqrt(2.0 * jerk * v_last))
+        return jerk, accel, min(p.speed_max_m_s, 2.0 * v_last)
+
+    def stiffness(self, x: float, i: int) -> float:
+        """``k = gamma p_m (A_A^2 / V_A + A_B^2 / V_B)``, N/m, of the chambers at ``x`` at mid-pressure."""
+        pm = 0.5 * (self.P[i, P_S] + P_ATM)
+        xp = min(max(self.geo[5] * x - self.geo[6], 0.0), self.geo[3])
+        va, vb = piston_volumes(self.geo[1], self.geo[2], self.area, self.area_b, self.geo[3], xp)
+        return self.geo[4] * pm * (self.area**2 / va + self.area_b**2 / vb) * self.geo[5] ** 2
 
     def plan(self, start: float, target: float, i: int) -> np.ndarray:
         """The reference ``(n, 4)`` of simulation ``i`` from ``start`` to ``target``."""
