@@ -416,11 +416,16 @@ class Trajectory(Controller):
                            1.0 - math.exp(-dt / 0.02), pr["stuck_rate_n_s"], 1e-3, p.breakaway_coulomb,
                            self.plant.bias_n / self.plant.gear])
 
+    def volumes(self, x: float) -> tuple[float, float]:
+        """``(V_A, V_B)``, m^3, with the joint at ``x`` (the rule of :func:`piston_volumes`, in Python: planning
+        runs without the compiler)."""
+        xp = min(max(self.geo[5] * x - self.geo[6], 0.0), self.geo[3])
+        return self.geo[1] + self.area * xp, self.geo[2] + self.area_b * (self.geo[3] - xp)
+
     def force_rate_full(self, x: float, i: int) -> float:
         """The force rate (N/s) full opening makes at rest at ``x`` with both chambers at mid-pressure."""
         pm = 0.5 * (self.P[i, P_S] + P_ATM)
-        xp = min(max(self.geo[5] * x - self.geo[6], 0.0), self.geo[3])
-        va, vb = self.geo[1] + self.area * xp, self.geo[2] + self.area_b * (self.geo[3] - xp)
+        va, vb = self.volumes(x)
         return rate_at(1.0, pm, pm, va / self.area, vb / self.area_b, self.P[i])
 
     def limits(self, start: float, target: float, i: int) -> tuple[float, float, float]:
@@ -441,11 +446,11 @@ class Trajectory(Controller):
         return jerk, accel, min(p.speed_max_m_s, 2.0 * v_last)
 
     def stiffness(self, x: float, i: int) -> float:
-        """``k = gamma p_m (A_A^2 / V_A + A_B^2 / V_B)``, N/m, of the chambers at ``x`` at mid-pressure."""
+        """``k g``: the chambers' stiffness ``k = gamma p_m (A_A^2 / V_A + A_B^2 / V_B)`` at ``x`` at mid-pressure
+        through the gear ``g``, N/s of piston force per m/s of the joint."""
         pm = 0.5 * (self.P[i, P_S] + P_ATM)
-        xp = min(max(self.geo[5] * x - self.geo[6], 0.0), self.geo[3])
-        va, vb = piston_volumes(self.geo[1], self.geo[2], self.area, self.area_b, self.geo[3], xp)
-        return self.geo[4] * pm * (self.area**2 / va + self.area_b**2 / vb) * self.geo[5] ** 2
+        va, vb = self.volumes(x)
+        return self.geo[4] * pm * (self.area**2 / va + self.area_b**2 / vb) * self.geo[5]
 
     def plan(self, start: float, target: float, i: int) -> np.ndarray:
         """The reference ``(n, 4)`` of simulation ``i`` from ``start`` to ``target``."""
