@@ -71,3 +71,34 @@ def test_sensor_numbers_are_floats_whatever_they_were_given_as():
     enc, ps = Encoder(resolution_m=1e-5, noise_m=0), PressureSensor(resolution_pa=244, noise_pa=0)
     assert all(type(x) is float for x in (enc.resolution_m, enc.noise_m, ps.resolution_pa, ps.noise_pa))
     assert enc == Encoder(resolution_m=1e-5, noise_m=0.0) and ps == PressureSensor(resolution_pa=244.0, noise_pa=0.0)
+
+
+def _law_rows(e_rad: float, still: bool):
+    """One row of the encoder-only law at error ``e_rad``, its estimates mid-move (a pressure and a speed that
+    ask for an opening), the arm held by the seals or not: ``(opening, code, w, rate)``."""
+    law = FlowLaw(DRIVE, LEVER)
+    vt = valve_table(DRIVE.valve)
+    phi, target = np.array([0.5 + e_rad]), np.array([0.5])
+    pa, pb = np.array([4.6e5]), np.array([4.4e5])
+    w, s, sat, u = np.array([0.01]), np.zeros(1), np.zeros(1), np.zeros(1)
+    K = np.array([[1e7, 5e7, 40.0]])
+    cmd = np.zeros((1, 1))
+    arm_law.lqr_law_rows(phi, target, pa - pb, pa, pb, np.array([0.02]), w, s, sat, u, K, G, law.P,
+                         arm_law.geometry_row(DRIVE)[None], vt[None], cmd, 0, np.array([float(still)]))
+    return s[0], cmd[0, 0], w[0], u[0], law, vt
+
+
+def test_held_inside_the_hold_band_the_valve_closes():
+    """The seals hold the arm inside the hold band: the opening is 0, the code the valve's null (its own
+    current map and DAC), the integral cleared and the rate told to the observer the leak's (FlowLaw.rate)."""
+    s, code, w, u, law, vt = _law_rows(0.5 * P.hold_band_rad, still=True)
+    valve = DRIVE.valve
+    assert s == 0.0 and code == valve.code(valve.current_for_opening(0.0)) and w == 0.0
+    assert u == pytest.approx(float(law.rate(0.0, 4.6e5, 4.4e5, 0.5 + 0.5 * P.hold_band_rad)), rel=1e-12)
+
+
+@pytest.mark.parametrize("e_factor, still", [(0.5, False), (2.0, True)])
+def test_moving_or_outside_the_hold_band_the_law_runs(e_factor, still):
+    """Still moving, or held outside the band: the LQR's opening, not the closed valve."""
+    s = _law_rows(e_factor * P.hold_band_rad, still=still)[0]
+    assert s != 0.0

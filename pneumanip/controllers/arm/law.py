@@ -113,10 +113,24 @@ def lqr_update(qpos, qi, res, noise, sigma, p_a, p_b, p_res, p_sigma, target, x_
 
 
 @njit(cache=True, any_layout=True)
-def lqr_law_rows(phi, target, p, pa, pb, v, w, s, saturated, u, K, g, P, geo, vt, cmd, j):
-    """ArmLQR on estimates (the encoder-only controller's filter gives ``v``, ``p``, ``pa``, ``pb``)."""
+def lqr_law_rows(phi, target, p, pa, pb, v, w, s, saturated, u, K, g, P, geo, vt, cmd, j, still):
+    """ArmLQR on estimates (the encoder-only controller's filter gives ``v``, ``p``, ``pa``, ``pb``).
+
+    ``still``: ``(nsim,)`` 1.0 where the seals hold the arm (the encoder has not counted for the filter's
+    stuck time), else 0.0. Held inside the hold band, the valve closes: the air is trapped and the seals keep the
+    arm where it stopped, where the law's pressure, estimated open loop while the angle says nothing
+    about it, would otherwise slide it on.
+    """
     for k in range(phi.shape[0]):
-        _lqr_law(k, phi[k], phi[k] - target[k], p[k], pa[k], pb[k], v, w, s, saturated, u, K, g, P, geo, vt, cmd, j)
+        e = phi[k] - target[k]
+        if still[k] != 0.0 and abs(e) <= g[HOLD]:
+            w[k] = 0.0
+            va, vb = _volumes(phi[k], g[LEVER], geo[k])
+            s[k], saturated[k] = 0.0, 0.0
+            u[k] = rate_at(0.0, pa[k], pb[k], va, vb, P[k])
+            cmd[k, j] = dac_code(0.0, vt[k])
+            continue
+        _lqr_law(k, phi[k], e, p[k], pa[k], pb[k], v, w, s, saturated, u, K, g, P, geo, vt, cmd, j)
 
 
 @njit(cache=True, any_layout=True)  # one version for one simulation's qpos and a batch's

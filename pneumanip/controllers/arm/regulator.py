@@ -85,7 +85,9 @@ class ArmLQR(ArmController):
       the corrections the plant forces on them), input the rate the valve is commanded to
       make, estimates ``phi_dot`` and ``p``, and the chamber pressures the flow law needs;
       ``e`` and ``w`` use the encoder. Friction and pressure enter the angle only as their
-      sum, so near the target the arm hunts by stick-slip (README, "Measured").
+      sum, so near the target the pressure estimate is the model's open-loop integral and the law
+      would slide the arm on by stick-slip; inside the hold band, once the encoder shows the seals
+      hold the arm, the valve closes instead (:func:`~pneumanip.controllers.arm.law.lqr_law_rows`).
 
     Args:
       params: weights and implementation.
@@ -139,7 +141,8 @@ class ArmLQR(ArmController):
         phi = io.position()
         self.v, p, pa, pb = self.observer.update(phi, self.u, self.s)
         lqr_law_rows(phi, self.target, p, pa, pb, self.v, self.w, self.s, self.saturated, self.u, self.K, self.g,
-                     self.flow.P, self.geo, self.vt, io.sim.layer.cmd, io.j)
+                     self.flow.P, self.geo, self.vt, io.sim.layer.cmd, io.j,
+                     (self.observer.still >= self.observer.stuck_samples).astype(float))
 
     def _args(self) -> tuple:
         io = self.io
