@@ -75,7 +75,7 @@ def table(rows: list[dict]) -> str:
             d = r["controllers"][c]
             line += (
                 f" {d['steady_state_error_m'] * 1e3:.3f} | {_fmt(d['settling_time_s'], 2, 'never')} |"
-                f" {100 * d['overshoot_fraction']:.1f} | {_fmt(d['ratio'], 2)} |"
+                f" {100 * d['overshoot_fraction']:.2f} | {_fmt(d['ratio'], 2)} |"
             )
         out.append(line)
     return "\n".join(out)

@@ -81,7 +81,8 @@ class TrajectoryParams:
         start and the end position) the reference may ask for; tuned (0.5 leaves the force loop
         room to correct).
       accel_fraction: fraction of ``(A (p_s - p_atm) - F_c) / m`` the reference may ask for;
-        tuned (full opening gives about 60 % of the stall force through the lines).
+        tuned (full opening gives about 60 % of the stall force through the lines). The rest is the
+        loop's: the governor lets the carriage lag by the ``L`` whose ``w^2 L`` it is (module docstring).
       speed_max_m_s: the reference's speed limit, m/s; 1, tuned on the gantry's moves (docs/controllers.md,
         "How the trajectory controller was tuned"); full opening sustains about 1.8 m/s on the nominal drive.
       bandwidth_hz: the outer loop's natural frequency ``w / 2 pi``, Hz; 5, tuned likewise.

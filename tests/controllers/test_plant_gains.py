@@ -155,7 +155,7 @@ def test_the_default_controller_settles_a_larger_grid(plant, tmp_path):
 
 TRAJECTORY_UNMET = {
     6: "measured: 14 mm bore, level 4.8 kg, a 15 mm move on a 70 mm stroke: overshoots 0.91 mm (6.1 % of the "
-       "travel), then settles to 0.028 mm in 0.13 s",
+       "travel), then settles to 0.009 mm in 0.14 s",
 }
 
 
