@@ -112,7 +112,8 @@ UNMET = {
     5: "measured: 26 mm bore, vertical 10.9 kg, a 193 mm move down: overshoots 16.5 mm (8.5 % of the travel); "
        "the weight and the full valve drive it faster than the step set-point's loop can brake",
     7: "measured: 38 mm bore, vertical 21.2 kg, 1530 mm stroke: 0.452 mm off (band 0.3 mm) after 2.5 s, still "
-       "creeping in",
+       "creeping in: the last 17 mm take 0.9 s on the position loop alone, the integral waiting for its 0.35 mm "
+       "window (into the band at 2.63 s, 0.023 mm at 3.1 s of a 5 s run)",
 }
 
 
@@ -138,8 +139,10 @@ def test_the_default_controller_with_no_gains_settles_a_generated_plant(plant, t
 
 SLOW_SEED = 2
 SLOW_UNMET = {
-    20: "measured: 39 mm bore, rod, vertical 20.3 kg, 1852 mm stroke: 0.371 mm off (band 0.3 mm) at the end, "
-        "still creeping in",
+    20: "measured: 39 mm bore, rod, vertical 20.3 kg, 1852 mm stroke: 0.371 mm off (band 0.3 mm) at the end: "
+        "the carriage sinks past the target and sticks 0.378 mm off, outside the integral's 0.35 mm window, where "
+        "the position loop alone does not break it away (still 0.378 mm at 5 s; integrating also while it sticks "
+        "within 3.5 mm settles it, but leaves the 1269 mm lift of docs/commissioning.md 0.333 mm off)",
     23: "measured: 44 mm bore, rod, level 57 kg, 620 mm stroke: overshoots 6.71 mm (2.9 % of the travel), then "
         "settles to 0.019 mm",
 }
