@@ -168,3 +168,14 @@ def test_the_trajectory_controller_with_no_priors_settles_a_generated_plant(plan
     """As the default controller's test, under ``trajectory``: rod cylinders and vertical axes included."""
     err, overshoot, band = _settles(plant, tmp_path, controller="trajectory")
     assert err <= band and overshoot <= 0.01 * plant.travel_m, (err, overshoot)
+
+
+@pytest.mark.parametrize("k", [7, 8], ids=["28mm-rod-2172mm-54.9kg-level", "43mm-rod-1269mm-8.2kg-vertical"])
+def test_the_trajectory_controller_settles_the_commissioning_tables_long_axes(k, tmp_path):
+    """The long axes of docs/commissioning.md, whose valve cannot drive them as fast as the reference asks: the
+    reference waits for the carriage (the trajectory module's governor). Measured 0.014 mm in 1.89 s with no
+    overshoot (it ended 121.7 mm off after 10.7 % overshoot with the reference running on), and 0.071 mm in
+    1.27 s (0.400 mm off, unsettled)."""
+    plant = draw_many(3, 12)[k]
+    err, overshoot, band = _settles(plant, tmp_path, controller="trajectory")
+    assert err <= band and overshoot <= 0.01 * plant.travel_m, (err, overshoot)
