@@ -6,7 +6,11 @@ jerk limit is the force rate the chambers can deliver, divided by the mass, at t
 the end position (the smaller of the two: near mid-stroke the chambers are large and the force
 builds slowly, and a reference that asks for more makes the short and mid-stroke moves
 oscillate), whose acceleration limit is a fraction of the force the measured supply can make
-against the seal friction, and whose speed limit is the line's. Every control period::
+against the seal friction, and whose speed limit is the line's. The last segment lets the braking
+force go while the carriage still moves at ``a^2 / (2 j)`` (at most half the cruise speed), and the
+motion compresses the braking chamber there at ``k v`` (``k`` the chambers' stiffness at the target):
+acceleration and speed are bounded so that ``k v`` stays within the share of full opening's rate the
+jerk leaves, ``(1 - jerk_fraction) R``. Every control period::
 
     x^, v^  observer: encoder corrected, driven by the measured force and the friction model
     F*      = m^ (a_r + w^2 (x_r - x^) + 2 zeta w (v_r - v^)) + F_c sign(v_r) + B v_r + I
@@ -17,7 +21,18 @@ against the seal friction, and whose speed limit is the line's. Every control pe
                                                               (the chamber equations inverted:
                                                                the flow part of F')
     s       = the opening whose valve-plus-line flow makes q* at the measured p_A, p_B and the
-              measured supply (ISO 6358 edges in series with the lines: flow_inverse.opening_at)
+              measured supply (ISO 6358 edges in series with the lines: flow_inverse.opening_at), a
+              chamber the motion has compressed past the supply (or expanded below the exhaust)
+              taken at that bound, where its edge carries no flow
+    tau    += lam g                                           (the reference's own time: lam slows it
+                                                               for a heavier mass than planned, g for
+                                                               a carriage that lags it)
+
+The governor ``g`` is 1 while the carriage lags the reference by at most ``L = (1 - accel_fraction) /
+accel_fraction a_max / w^2`` (the lag whose ``w^2 L`` the unplanned share of the force takes up) and falls
+to 0 at ``2 L``: where the valve cannot make what the reference asks (a long stroke's chambers that fill
+slowly, a supply that the lines throttle at speed), the reference waits for the carriage instead of
+running ahead and asking the loop for a catch-up and a braking the valve cannot make either.
 
 ``I`` integrates the position error near the target (after the reference, while the carriage
 sticks, at least at a fixed rate) and is set back at breakaway to the Coulomb friction the
@@ -44,7 +59,7 @@ import numpy as np
 
 from pneumanip._native.jit import njit
 from pneumanip.actuators.air import P_ATM
-from pneumanip.actuators.flow_inverse import P_S, opening_at, piston_volumes, plant_row, rate_at
+from pneumanip.actuators.flow_inverse import P_E, P_S, opening_at, piston_volumes, plant_row, rate_at
 from pneumanip.actuators.sensors import PressureSensor, quantise
 from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, chain, demand_to_code, valve_table
 from pneumanip.controllers.plant import AxisPlant, axis_plant
@@ -66,7 +81,8 @@ class TrajectoryParams:
         start and the end position) the reference may ask for; tuned (0.5 leaves the force loop
         room to correct).
       accel_fraction: fraction of ``(A (p_s - p_atm) - F_c) / m`` the reference may ask for;
-        tuned (full opening gives about 60 % of the stall force through the lines).
+        tuned (full opening gives about 60 % of the stall force through the lines). The rest is the
+        loop's: the governor lets the carriage lag by the ``L`` whose ``w^2 L`` it is (module docstring).
       speed_max_m_s: the reference's speed limit, m/s; 1, tuned on the gantry's moves (docs/controllers.md,
         "How the trajectory controller was tuned"); full opening sustains about 1.8 m/s on the nominal drive.
       bandwidth_hz: the outer loop's natural frequency ``w / 2 pi``, Hz; 5, tuned likewise.
@@ -232,7 +248,9 @@ def sample_profile(segs: list[tuple[float, float]], dt: float) -> np.ndarray:
 XH, VH, INTEG, STARTED, XPREV, STILL, SXX, SXY, YINT, VF, YF, MHAT, WAS_STUCK, TAU, LAM = range(15)
 # the friction met: a slide's momentum balance (from rest to rest, integral(F) = F_c integral(sign v) + B dx)
 SEG, SX0, SFI, SSI, SDIR, SNAP_FI, SNAP_SI, SNAP_X, FCH, FBH = range(15, 25)
-NSTATE = 25
+# the reference's governor: the lag it allows (m) and the move's direction
+LAG_OK, DIRECTION = 25, 26
+NSTATE = 27
 
 
 @njit(cache=True, any_layout=True)  # one version for one simulation's qpos and a batch's
@@ -290,7 +308,12 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, g
             s[SXX] += s[VF] * s[VF]
             s[SXY] += s[VF] * s[YF]
             s[MHAT] = min(max((s[SXY] + m0w * m0) / (s[SXX] + m0w), mlo), mhi)
-        s[LAM] += beta * (min(1.0, math.sqrt(m0 / s[MHAT])) - s[LAM])
+        # the governor: a carriage behind the reference by more than the lag the loop can take up with the
+        # unplanned share of the force holds the reference back (none at twice that lag)
+        gov = 1.0
+        if moving and s[LAG_OK] > 0.0:
+            gov = min(max(2.0 - s[DIRECTION] * (xr - s[XH]) / s[LAG_OK], 0.0), 1.0)
+        s[LAM] += beta * (min(1.0, math.sqrt(m0 / s[MHAT])) * gov - s[LAM])
         s[TAU] += s[LAM]
         # the slide's momentum balance: integrals of F and sign(v) since it broke away, kept at each count
         if s[SEG] == 1.0:
@@ -341,7 +364,12 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, g
             xp = min(max(gear * x - x_zero, 0.0), stroke)
             va, vb = piston_volumes(va0, vb0, area, area_b, stroke, xp)
             q = fdot + gamma * s[VH] * (area * area * pa / va + area_b * area_b * pb / vb)
-            u = opening_at(q, pa, pb, va / area, vb / area_b, P[i])[0] * span  # the flow part of F', N/s
+            # a chamber the motion has compressed above the supply (or expanded below the exhaust) is taken at
+            # that bound: its edge to the supply (exhaust) then carries no flow in the inversion, which the flow
+            # law holds only downstream of the source (ISO 6358)
+            ps_i, pe_i = P[i, P_S], P[i, P_E]
+            pa_v, pb_v = min(max(pa, pe_i), ps_i), min(max(pb, pe_i), ps_i)
+            u = opening_at(q, pa_v, pb_v, va / area, vb / area_b, P[i])[0] * span  # the flow part of F', N/s
         out[i, 0] = u
         out[i, 1] = s[VH]
         out[i, 2] = s[MHAT]
@@ -389,24 +417,47 @@ class Trajectory(Controller):
                            1.0 - math.exp(-dt / 0.02), pr["stuck_rate_n_s"], 1e-3, p.breakaway_coulomb,
                            self.plant.bias_n / self.plant.gear])
 
+    def volumes(self, x: float) -> tuple[float, float]:
+        """``(V_A, V_B)``, m^3, with the joint at ``x`` (the rule of :func:`piston_volumes`, in Python: planning
+        runs without the compiler)."""
+        xp = min(max(self.geo[5] * x - self.geo[6], 0.0), self.geo[3])
+        return self.geo[1] + self.area * xp, self.geo[2] + self.area_b * (self.geo[3] - xp)
+
     def force_rate_full(self, x: float, i: int) -> float:
         """The force rate (N/s) full opening makes at rest at ``x`` with both chambers at mid-pressure."""
         pm = 0.5 * (self.P[i, P_S] + P_ATM)
-        xp = min(max(self.geo[5] * x - self.geo[6], 0.0), self.geo[3])
-        va, vb = self.geo[1] + self.area * xp, self.geo[2] + self.area_b * (self.geo[3] - xp)
+        va, vb = self.volumes(x)
         return rate_at(1.0, pm, pm, va / self.area, vb / self.area_b, self.P[i])
 
-    def plan(self, start: float, target: float, i: int) -> np.ndarray:
-        """The reference ``(n, 4)`` of simulation ``i`` from ``start`` to ``target``."""
+    def limits(self, start: float, target: float, i: int) -> tuple[float, float, float]:
+        """The reference's jerk, acceleration and speed limits (m/s^3, m/s^2, m/s) for simulation ``i``'s move
+        from ``start`` to ``target`` (module docstring)."""
         p, pr = self.params, self.priors
         m = pr["prior_mass_kg"]
-        jerk = p.jerk_fraction * min(self.force_rate_full(start, i), self.force_rate_full(target, i)) / m
+        rate = min(self.force_rate_full(start, i), self.force_rate_full(target, i))
+        jerk = p.jerk_fraction * rate / m
         d = target - start
         push = self.area if d * self.geo[5] >= 0 else self.area_b  # extending pushes on A, retracting on B
         f_avail = push * (self.P[i, P_S] - P_ATM) - pr["coulomb_n"] - abs(self.g[25])
         accel = p.accel_fraction * max(f_avail, 1.0) / m
+        # the last segment lets the braking force go at the speed a^2 / (2 j) (at most half the cruise): the
+        # motion still compresses the braking chamber there, at k v, which the valve must outrun as well
+        v_last = (1.0 - p.jerk_fraction) * rate / self.stiffness(target, i)
+        accel = min(accel, math.sqrt(2.0 * jerk * v_last))
+        return jerk, accel, min(p.speed_max_m_s, 2.0 * v_last)
+
+    def stiffness(self, x: float, i: int) -> float:
+        """``k g``: the chambers' stiffness ``k = gamma p_m (A_A^2 / V_A + A_B^2 / V_B)`` at ``x`` at mid-pressure
+        through the gear ``g``, N/s of piston force per m/s of the joint."""
+        pm = 0.5 * (self.P[i, P_S] + P_ATM)
+        va, vb = self.volumes(x)
+        return self.geo[4] * pm * (self.area**2 / va + self.area_b**2 / vb) * self.geo[5]
+
+    def plan(self, start: float, target: float, i: int) -> np.ndarray:
+        """The reference ``(n, 4)`` of simulation ``i`` from ``start`` to ``target``."""
+        jerk, accel, speed = self.limits(start, target, i)
         d = target - start
-        segs = double_s(abs(d), jerk, accel, p.speed_max_m_s)
+        segs = double_s(abs(d), jerk, accel, speed)
         prof = sample_profile(segs, self.period_s) if segs else np.zeros((1, 4))
         sign = 1.0 if d >= 0 else -1.0
         prof[:, 0] = start + sign * prof[:, 0]
@@ -434,7 +485,12 @@ class Trajectory(Controller):
         ref = np.zeros((n, length, 4))
         ref[:, :, 0] = self.ref[:, -1:, 0]
         ref[:, : self.ref.shape[1]] = self.ref
-        for i, pr in zip(sims, profs, strict=True):
+        wn = self.g[0]
+        for i, pr, s in zip(sims, profs, start, strict=True):
+            # the lag the governor allows: where the loop asks w^2 lag, the unplanned share of the force
+            accel = self.limits(float(s), float(self.target[i]), int(i))[1]
+            self.st[i, LAG_OK] = (1.0 - self.params.accel_fraction) / self.params.accel_fraction * accel / wn**2
+            self.st[i, DIRECTION] = 1.0 if self.target[i] >= s else -1.0
             ref[i] = 0.0
             ref[i, :, 0] = self.target[i]
             ref[i, : pr.shape[0]] = pr
