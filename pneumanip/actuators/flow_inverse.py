@@ -83,8 +83,11 @@ def piston_volumes(va0, vb0, area_a, area_b, stroke, x):
 
 @njit(cache=True)
 def _phi(p_u, p_d, T, b, m, r_lam):
-    """ISO 6358 mass flow per unit sonic conductance, kg/s per m^3/(s Pa)."""
-    return _iso_flow(p_u, p_d, T, 1.0, b, m, r_lam)
+    """ISO 6358 mass flow per unit sonic conductance from ``p_u`` to ``p_d``, kg/s per m^3/(s Pa); negative where
+    ``p_d > p_u`` (a chamber past its supply or exhaust flows back, as :func:`.orifice.signed_mass_flow`)."""
+    if p_u >= p_d:
+        return _iso_flow(p_u, p_d, T, 1.0, b, m, r_lam)
+    return -_iso_flow(p_d, p_u, T, 1.0, b, m, r_lam)
 
 
 @njit(cache=True)

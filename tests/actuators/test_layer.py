@@ -257,3 +257,31 @@ def test_the_compiled_chamber_volumes_are_the_drives_own():
         for x in np.linspace(0.0, cyl.stroke_m, 7):
             got = piston_volumes(va0, vb0, cyl.area_a * cyl.count, cyl.area_b * cyl.count, cyl.stroke_m, x)
             assert got == d.chamber_volumes(x)
+
+
+@pytest.mark.parametrize("pa, pb", [(8.2e5, 3.0e5), (4.0e5, 0.8e5), (7.5e5, 0.9e5)])
+def test_the_flow_law_past_supply_or_exhaust_flows_back_as_the_kernels_signed_edge(pa, pb):
+    """A chamber above the supply (or below the exhaust) sends air back through its open edge: the controllers'
+    flow law (``flow_inverse._flows``) against the signed ISO 6358 edge (``orifice.signed_mass_flow``) summed by
+    hand over the four edges, each in series with its line."""
+    from pneumanip.actuators import flow_inverse as fi
+    from pneumanip.actuators.orifice import signed_mass_flow
+    from pneumanip.scenes.gantry import gantry_drives
+
+    drive = gantry_drives()["x"]
+    P = fi.plant_row(drive)
+    ps, pe, T = P[fi.P_S], P[fi.P_E], P[fi.T_S]
+    b, m, rl = P[fi.B_ISO], P[fi.M_ISO], P[fi.R_LAM]
+
+    def edge(c, inv2):
+        return c / math.sqrt(1.0 + inv2 * c * c)
+
+    for s in (1.0, 0.4, -0.6):
+        up, dn = max(s, 0.0), max(-s, 0.0)
+        cm, cl = P[fi.C_MAX], P[fi.C_LEAK]
+        qa = (signed_mass_flow(ps, T, pa, T, edge(cm * up + cl, P[fi.INV2_A]), b, m, rl)
+              - signed_mass_flow(pa, T, pe, T, edge(cm * dn + cl, P[fi.INV2_A]), b, m, rl))
+        qb = (signed_mass_flow(ps, T, pb, T, edge(cm * dn + cl, P[fi.INV2_B]), b, m, rl)
+              - signed_mass_flow(pb, T, pe, T, edge(cm * up + cl, P[fi.INV2_B]), b, m, rl))
+        got = fi._flows.py_func(s, pa, pb, P)
+        assert got == pytest.approx((qa, qb), rel=1e-12, abs=1e-15), s
