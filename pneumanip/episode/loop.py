@@ -193,8 +193,8 @@ def run(
         is closed and dropped and ``output_error`` says why; one from ``start`` is raised.
       progress: called with the fraction done, now and then.
       trajectory: keep every sample in ``t`` and ``position``. False: keep none (the metrics are
-        computed as the run goes, in blocks of :data:`BLOCK` samples: memory does not grow with the
-        duration). None: keep them if they take at most :data:`MAX_TRAJECTORY_BYTES`, else refuse.
+        computed as the run goes, in blocks of :data:`BLOCK` samples or :data:`BLOCK_BYTES`: memory does not
+        grow with the duration). None: keep them if they take at most :data:`MAX_TRAJECTORY_BYTES`, else refuse.
       bands: settling bands by axis name for the metrics (default: each axis' own).
       watch: called as ``watch(sim, t)`` with the :class:`~pneumanip.sim.simulation.Simulation` at its initial state
         and after every control period (a live viewer, :mod:`pneumanip.episode.live`); it only reads. A false
@@ -284,7 +284,8 @@ class Samples:
                               f"{len(axes)} axes) would take {nbytes / 2**30:.1f} GiB; pass trajectory=False (the "
                               "metrics are computed as the run goes), or fewer simulations or a shorter duration")
         self.keep = ask.trajectory is not False
-        self.rows = ncontrol + 1 if self.keep else min(ncontrol, BLOCK) + 1
+        block = max(BLOCK, BLOCK_BYTES // ((nsim * len(axes) + 1) * 8))
+        self.rows = ncontrol + 1 if self.keep else min(ncontrol, block) + 1
         self.t = np.zeros(self.rows)
         self.pos = np.zeros((self.rows, nsim, len(axes)))
         self.pos[0] = sim.qpos[:, ep.qidx]
@@ -351,13 +352,18 @@ def _loop(ep: Episode, samples: Samples, recorder, progress, watch) -> _Outcome:
         compile_periods, periods = watch is None and (recorder is None or native_log is not None), None
         with timers:
             while not out.stopped and out.periods < ncontrol:
-                if periods is not None and samples.room:
-                    n = min(ncontrol - out.periods, samples.room, tick - out.periods % tick)
+                if periods is not None and samples.room:  # the extremes sampled in C; Python for progress only
+                    n = min(ncontrol - out.periods, samples.room)
+                    if progress is not None:
+                        n = min(n, tick - out.periods % tick)
                     k, exc = sim.run_periods(periods, ep.every, n, samples.row)
                     out.periods, samples.row = out.periods + k, samples.row + k
                     if exc is not None:
                         raise exc
-                    ticked()
+                    if k < n:  # stopped at a reset: its period is sampled here, as period by period
+                        ticked()
+                    elif progress is not None and out.periods % tick == 0:
+                        progress(out.periods / ncontrol)
                     continue
                 ep.control_period()
                 out.periods += 1
@@ -365,6 +371,9 @@ def _loop(ep: Episode, samples: Samples, recorder, progress, watch) -> _Outcome:
                 if compile_periods and periods is None:
                     logs = () if native_log is None else native_log(sim, samples.rows)  # (extra, xlog): Periods'
                     periods, compile_periods = ep.periods(samples.t, samples.pos, *logs), False
+                    if periods is not None:
+                        periods.sample_extremes(out.extremes.lo, out.extremes.hi, out.extremes.columns(sim.layer),
+                                                every=tick, count=out.periods)
                 if recorder is not None:
                     try:
                         recorder.log(sim=sim, t=sim.time, position=samples.pos[samples.row],
@@ -417,7 +426,10 @@ def _result(scene: Scene, ask: _Asked, ep: Episode, samples: Samples, out: _Outc
 
 
 BLOCK = 1024
-"""Samples held at a time by a run that keeps no trajectory (``trajectory=False``)."""
+"""The fewest samples held at a time by a run that keeps no trajectory (``trajectory=False``)."""
+BLOCK_BYTES = 1 << 17
+"""More samples of such a run are held where they fit in this many bytes (times and positions); 128 KiB,
+assumed: a 2 s run of one gantry (2001 samples of five axes, 96 kB) folds its metrics once, from one C call."""
 MAX_TRAJECTORY_BYTES = 1 << 30
 """The largest trajectory :func:`run` keeps unless told (``trajectory=True``)."""
 

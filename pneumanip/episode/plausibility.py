@@ -22,9 +22,15 @@ class PressureExtremes:
         self.hi = np.full((layer.nsim, len(layer.names)), -np.inf)
         self.supply = layer.param("supply_pa")
 
+    @staticmethod
+    def columns(layer) -> tuple[np.ndarray, np.ndarray]:
+        """The ``(nsim, ndrive)`` chamber pressures A and B, live views of the layer's state, in the order sampled."""
+        return layer.state("p_a_pa"), layer.state("p_b_pa")
+
     def sample(self, layer) -> None:
-        for name in ("p_a_pa", "p_b_pa"):
-            p = layer.state(name)
+        """Fold the pressures as they are into the extremes (compiled periods do the same in C:
+        :meth:`pneumanip.sim.periods.Periods.sample_extremes`)."""
+        for p in self.columns(layer):
             np.minimum(self.lo, p, out=self.lo)
             np.maximum(self.hi, p, out=self.hi)
 

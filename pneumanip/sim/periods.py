@@ -26,8 +26,9 @@ from pneumanip._native.jit import njit
     PF_BATCH, PF_APPLY, PF_NSIM, PF_STRIDE, PF_NEXTRA, PF_EXTRA, PF_XLOG, PF_NFAILED,
     PF_D_TIME, PF_D_QPOS, PF_SIM_DONE, PF_SIM_STATUS, PF_SIM_WHICH,
     PF_CHECK_EVERY, PF_SINCE, PF_WARN, PF_WSTRIDE, PF_NWARN, PF_NFATAL, PF_FATAL, PF_D_WARN,
+    PF_XT_EVERY, PF_XT_COUNT, PF_XT_NCOL, PF_XT_COLS, PF_XT_NDRIVE, PF_XT_LO, PF_XT_HI,
     NFRAME,
-) = range(42)
+) = range(49)
 # PF_CALLS: an int64 table, three words per call: the C function (void(void*)), its argument row, and the index in
 # that row of the word the function sets as it returns. PF_LOOP: the layer's loop (void(intp, intp, int32, intp))
 # with its frame PF_LFRAME (for PF_EVERY steps a call) and the (nsim,) count of steps it did, PF_LDONE. PF_POS,
@@ -47,6 +48,11 @@ from pneumanip._native.jit import njit
 # (+ PF_WSTRIDE x simulation), against those of the last check, PF_NWARN ((nsim, nfatal) int64); a new one stops
 # the loop after its period with status 4, for Python's check to raise. batch_periods reads them in mjData, at
 # PF_D_WARN, against their counts at its start.
+# Extremes: after every period whose number in the run (PF_XT_COUNT periods before this call) is a multiple of
+# PF_XT_EVERY (0: never), the running minimum and maximum over PF_XT_NCOL columns of state into PF_XT_LO and
+# PF_XT_HI ((nsim, PF_XT_NDRIVE) float64, C-contiguous) as np.minimum and np.maximum take them (a NaN stays);
+# PF_XT_COLS holds three words a column: simulation 0's drive 0's address, the bytes to the next simulation's
+# and to the next drive's. A period that stops the loop (a reset, a warning, a failure) is not sampled.
 OK, CALL_RAISED, LAYER_FAILED, BATCH_FAILED, WARNED = 0, 1, 2, 3, 4
 _NWARNING = mujoco.mjtWarning.mjNWARNING.value
 
@@ -99,6 +105,21 @@ def _bind() -> None:
     _call_row, _call_loop, _call_apply = call_row, call_loop, call_apply
 
 
+@njit(inline="always")  # into the loops below, after _bind
+def _extremes(fr, cols, i):
+    """Simulation ``i``'s extremes sampled (see the frame above): its running minimum and maximum of each column."""
+    ndrive = fr[PF_XT_NDRIVE]
+    lo = carray(_f64_at(fr[PF_XT_LO] + 8 * ndrive * i), (ndrive,))
+    hi = carray(_f64_at(fr[PF_XT_HI] + 8 * ndrive * i), (ndrive,))
+    for c in range(fr[PF_XT_NCOL]):
+        for j in range(ndrive):
+            x = carray(_f64_at(cols[3 * c] + i * cols[3 * c + 1] + j * cols[3 * c + 2]), (1,))[0]
+            if x < lo[j] or x != x:  # np.minimum: a NaN on either side gives NaN
+                lo[j] = x
+            if x > hi[j] or x != x:
+                hi[j] = x
+
+
 @njit("void(intp)", cfunc=True, cache=True, before=_bind)
 def control_periods(frame_address):
     """``PF_N`` control periods of one simulation or a batch as the frame at ``frame_address`` describes them
@@ -120,6 +141,8 @@ def control_periods(frame_address):
     fatal = carray(_i64_at(fr[PF_FATAL]), (nfatal + 1,))
     nwarn = carray(_i64_at(fr[PF_NWARN]), (nsim * nfatal + 1,))
     since = fr[PF_SINCE]
+    xt_every = fr[PF_XT_EVERY]
+    cols = carray(_i64_at(fr[PF_XT_COLS]), (3 * fr[PF_XT_NCOL] + 1,))
     fr[PF_STATUS] = OK
     for k in range(n):
         fr[PF_DONE] = k
@@ -170,6 +193,9 @@ def control_periods(frame_address):
                     if counts[2 * fatal[w] + 1] > nwarn[i * nfatal + w]:
                         fr[PF_DONE], fr[PF_STATUS] = k + 1, WARNED
                         return
+        if xt_every and (fr[PF_XT_COUNT] + k + 1) % xt_every == 0:
+            for i in range(nsim):
+                _extremes(fr, cols, i)
     fr[PF_DONE] = n
 
 
@@ -203,6 +229,8 @@ def batch_periods(model, data, sim, frame_address):
     for w in range(nfatal):
         start[w] = counts[2 * fatal[w] + 1]
     since = fr[PF_SINCE]
+    xt_every = fr[PF_XT_EVERY]
+    cols = carray(_i64_at(fr[PF_XT_COLS]), (3 * fr[PF_XT_NCOL] + 1,))
     status[sim] = OK
     for k in range(n):
         done[sim] = k
@@ -238,6 +266,8 @@ def batch_periods(model, data, sim, frame_address):
                 if counts[2 * fatal[w] + 1] > start[w]:
                     done[sim], status[sim] = k + 1, WARNED
                     return
+        if xt_every and (fr[PF_XT_COUNT] + k + 1) % xt_every == 0:
+            _extremes(fr, cols, sim)
     done[sim] = n
 
 
@@ -314,9 +344,40 @@ class Periods:
         f[PF_NEXTRA], f[PF_EXTRA], f[PF_XLOG] = len(extra), self.extra.ctypes.data, xlog.ctypes.data
         f[PF_POS], f[PF_TLOG] = pos.ctypes.data, t_log.ctypes.data
         self.rows = t_log.shape[0]
+        self.count = 0
+        self._xt = np.zeros(1, np.int64)  # no extremes: an empty table of columns (sample_extremes)
+        f[PF_XT_COLS] = self._xt.ctypes.data
         self._c = compiled(control_periods).ctypes
         if self.per_sim:
             self._each = compiled(batch_periods).address
+
+    def sample_extremes(self, lo: np.ndarray, hi: np.ndarray, columns, *, every: int, count: int) -> None:
+        """From the next period on, after every period whose number in the run is a multiple of ``every`` (the
+        run has done ``count`` so far), fold each of ``columns`` into its running extremes as ``np.minimum(lo,
+        column, out=lo)`` and ``np.maximum(hi, column, out=hi)`` would, in the order given.
+
+        Args:
+          lo, hi: ``(nsim, ndrive)`` float64, C-contiguous; held.
+          columns: ``(nsim, ndrive)`` float64 arrays, any strides (views of the layer's state); held.
+          every: periods between samples, >= 1.
+          count: the periods the run has done before the next :meth:`run`.
+        """
+        shape = (self.frame[PF_NSIM], lo.shape[1] if lo.ndim == 2 else -1)
+        for name, a in (("lo", lo), ("hi", hi), *((f"columns[{k}]", c) for k, c in enumerate(columns))):
+            if not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.shape == shape):
+                got = f"{a.dtype}{a.shape}" if isinstance(a, np.ndarray) else type(a).__name__
+                raise ValueError(f"sample_extremes: {name} must be float64 of shape {shape}, got {got}")
+        if not (lo.flags.c_contiguous and hi.flags.c_contiguous and lo.flags.writeable and hi.flags.writeable):
+            raise ValueError("sample_extremes: lo and hi must be writeable C-contiguous arrays")
+        if not (isinstance(every, int) and every >= 1):
+            raise ValueError(f"sample_extremes: every must be an int >= 1, got {every!r}")
+        self._xt = np.array([[c.ctypes.data, c.strides[0], c.strides[1]] for c in columns] or np.zeros((0, 3)),
+                            np.int64).reshape(-1)
+        self._xt_keep = (lo, hi, tuple(columns))
+        f = self.frame
+        f[PF_XT_EVERY], f[PF_XT_NCOL], f[PF_XT_COLS] = every, len(columns), self._xt.ctypes.data
+        f[PF_XT_NDRIVE], f[PF_XT_LO], f[PF_XT_HI] = shape[1], lo.ctypes.data, hi.ctypes.data
+        self.count = count
 
     def run(self, n: int, every: int, row: int, since: int = 0) -> tuple[int, int, int]:
         """``n`` periods of ``every`` steps (the layer's frame set for them, ``since`` steps since the last
@@ -326,7 +387,7 @@ class Periods:
         if not (0 <= row and row + n < self.rows):
             raise ValueError(f"control_periods: {n} periods from row {row} overrun the log of {self.rows}")
         f = self.frame
-        f[PF_N], f[PF_EVERY], f[PF_ROW], f[PF_SINCE] = n, every, row, since
+        f[PF_N], f[PF_EVERY], f[PF_ROW], f[PF_SINCE], f[PF_XT_COUNT] = n, every, row, since, self.count
         if self.per_sim:
             from pneumanip._native.mjbatch import _lib
 
@@ -339,4 +400,5 @@ class Periods:
         else:
             self._c(f.ctypes.data)
         status = int(f[PF_STATUS])
+        self.count += int(f[PF_DONE])
         return int(f[PF_DONE]), status, int(f[PF_NFAILED] if status == BATCH_FAILED else f[PF_WHICH])

@@ -31,6 +31,7 @@ def test_metrics_computed_block_by_block_are_those_of_the_whole_trajectory(name,
     scene = get_scene(name)
     whole = run(scene, controller=controller, duration_s=duration, nsim=nsim, trajectory=True)
     monkeypatch.setattr(episode, "BLOCK", 7)  # many blocks, and crossings at their edges
+    monkeypatch.setattr(episode, "BLOCK_BYTES", 0)
     streamed = run(scene, controller=controller, duration_s=duration, nsim=nsim, trajectory=False)
     assert streamed.t is None and streamed.position is None
     for k, a in enumerate(scene.axes):

@@ -1,8 +1,9 @@
 """Control periods compiled: a run of one simulation makes each period's calls from C, many periods a call.
 
 Oracle: the same run period by period from Python (``Episode.periods`` returning None), the loop that was the
-only one before: every sample, metric, warning and error must come out the same, bit for bit. Failures are
-provoked from inside the compiled periods by a saboteur controller whose update is compiled too.
+only one before: every sample, metric, warning, chamber-pressure extreme and error must come out the same, bit
+for bit. Failures are provoked from inside the compiled periods by a saboteur controller whose update is
+compiled too.
 """
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 
 from pneumanip._native.jit import njit
 from pneumanip.controllers.base import Controller, bind
+from pneumanip.episode import loop, plausibility
 from pneumanip.episode.loop import Episode, run
 from pneumanip.scenes import get_scene
 from pneumanip.scenes.gantry import Gantry
@@ -29,6 +31,25 @@ def _equal(a, b):
             assert x == y
 
 
+def _extremes(monkeypatch):
+    """Every run's PressureExtremes from here on, in order (``lo`` and ``hi`` as the run left them)."""
+    made = []
+
+    class Kept(plausibility.PressureExtremes):
+        def __init__(self, layer):
+            super().__init__(layer)
+            made.append(self)
+
+    monkeypatch.setattr(loop, "PressureExtremes", Kept)
+    return made
+
+
+def _same_extremes(fast, slow):
+    np.testing.assert_array_equal(fast.lo, slow.lo)
+    np.testing.assert_array_equal(fast.hi, slow.hi)
+    assert np.all(np.isfinite(fast.lo)) and np.all(np.isfinite(fast.hi))
+
+
 def _spy(monkeypatch):
     calls = []
     real = Simulation.run_periods
@@ -46,13 +67,14 @@ def _spy(monkeypatch):
 def test_compiled_periods_give_the_python_loops_bits(scene, controller, monkeypatch):
     fractions = []
     kw = {"controller": controller, "duration_s": 1.0, "trajectory": True}
-    calls = _spy(monkeypatch)
+    calls, extremes = _spy(monkeypatch), _extremes(monkeypatch)
     fast = run(get_scene(scene), progress=fractions.append, **kw)
-    assert sum(calls) == 999 and max(calls) == 10  # all but the first period, up to each warnings check
+    assert sum(calls) == 999 and max(calls) == 10  # all but the first period, up to each progress tick
     monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
     slow_fractions = []
     slow = run(get_scene(scene), progress=slow_fractions.append, **kw)
     _equal(fast, slow)
+    _same_extremes(*extremes)
     assert fractions == slow_fractions and len(fractions) == 100
     assert np.ptp(fast.position[:, 0, 0]) > (0.1 if scene == "gantry" else 0.4)  # it moved (m; the arm 30 deg, rad)
 
@@ -64,12 +86,31 @@ def test_the_encoder_only_arm_controller_steps_period_by_period(monkeypatch):
     assert r.error is None and calls == []
 
 
+@pytest.mark.parametrize("scene, controller", [("gantry", "servo"), ("tsiclon", "lqr")])
+def test_a_run_without_progress_enters_python_only_at_its_start(scene, controller, monkeypatch):
+    """No progress callback, no recorder: after the first period the whole run is one C call, the chamber
+    pressures' extremes sampled in C every hundredth of the run as the Python loop samples them."""
+    calls, extremes = _spy(monkeypatch), _extremes(monkeypatch)
+    kw = {"controller": controller, "duration_s": 2.0, "trajectory": False}
+    fast = run(get_scene(scene), **kw)
+    assert calls == [1999]
+    monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
+    slow = run(get_scene(scene), **kw)
+    _equal(fast, slow)
+    _same_extremes(*extremes)
+
+
 def test_a_run_longer_than_a_block_folds_its_metrics_alike(monkeypatch):
-    """2 s without the trajectory: 2000 samples, folded into the metrics in blocks of 1024 as the run goes."""
+    """2 s without the trajectory, in blocks of 1024 samples: 2000 samples, folded into the metrics as the run
+    goes, one C call a block."""
+    monkeypatch.setattr(loop, "BLOCK_BYTES", 0)
+    calls, extremes = _spy(monkeypatch), _extremes(monkeypatch)
     fast = run(Gantry(), duration_s=2.0, trajectory=False)
+    assert calls == [1023, 975]  # the first period of each block from Python (it folds the block before)
     monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
     slow = run(Gantry(), duration_s=2.0, trajectory=False)
     _equal(fast, slow)
+    _same_extremes(*extremes)
 
 
 @njit(cache=True, any_layout=True)
@@ -113,13 +154,15 @@ def test_a_failure_inside_the_compiled_periods_stops_the_run_where_the_python_lo
     """A chamber broken in period 251 (the layer stops at once), a joint spun (MuJoCo warns and resets; seen
     at the next warnings check, read in C): the same error, at the same time, with the same samples kept; in
     one simulation and in the first of a batch."""
-    calls = _spy(monkeypatch)
+    calls, extremes = _spy(monkeypatch), _extremes(monkeypatch)
     fast = run(_Sabotaged(251, what), duration_s=0.5, trajectory=True, nsim=nsim)
     assert calls  # the compiled periods ran
     monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
     slow = run(_Sabotaged(251, what), duration_s=0.5, trajectory=True, nsim=nsim)
     assert fast.error is not None and says in fast.error and "t = 0.25" in fast.error
     _equal(fast, slow)
+    for a in ("lo", "hi"):  # (NaN where drive x's chamber broke, on both sides)
+        np.testing.assert_array_equal(getattr(extremes[0], a), getattr(extremes[1], a))
     assert np.all(np.isfinite(fast.position)) and fast.t[-1] <= 0.252
 
 
@@ -185,12 +228,13 @@ def test_a_batch_steps_its_periods_compiled_to_the_python_loops_bits(controller,
     commands.write_text("t_s,x\n0,2600\n0.1,1500\n0.25,2300\n")
     kw = {"controller": controller, "duration_s": 0.4, "nsim": 3, "trajectory": True,
           "vary": {"payload_kg": np.array([10.0, 25.0, 40.0])}, "overrides": {"replay.commands": str(commands)}}
-    calls = _spy(monkeypatch)
+    calls, extremes = _spy(monkeypatch), _extremes(monkeypatch)
     fast = run(Gantry(), **kw)
-    assert sum(calls) == 399 and max(calls) == 4  # up to each progress tick (the warnings are read in C)
+    assert calls == [399]  # the warnings and the pressures' extremes are read in C
     monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
     slow = run(Gantry(), **kw)
     _equal(fast, slow)
+    _same_extremes(*extremes)
     assert np.ptp(fast.position[:, :, 0], axis=0).min() > 0.01  # every simulation moved
 
 
