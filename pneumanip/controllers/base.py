@@ -70,9 +70,13 @@ class AxisIO:
     def counter(self, value: int) -> None:
         self._count[0] = value
 
-    def _noisy(self) -> int:
-        """1 if any sensor is noisy, as the sensors are now (a controller may fit its own pressure sensors)."""
-        return int(bool(self.encoder.noise_m or (self.pressure is not None and self.pressure.noise_pa)))
+    def _channels(self) -> tuple[int, int]:
+        """``(first, last)``: the noise channels drawn, ``first <= c < last``, as the sensors are now (a controller may
+        fit its own pressure sensors): 0 the encoder's, 1 and 2 the pressure sensors', each where its sensor is
+        noisy. A noiseless sensor's reading adds ``0 x`` its channel, so what the channel holds does not matter."""
+        first = 0 if self.encoder.noise_m else 1
+        last = 3 if self.pressure is not None and self.pressure.noise_pa else 1
+        return first, max(first, last)
 
     @property
     def drive(self) -> PneumaticDrive:
@@ -98,12 +102,12 @@ class AxisIO:
 
     def sample(self) -> None:
         """Draw this period's sensor noise, if any sensor is noisy."""
-        _sample(self.seeds, self._count, self.channel, self.noise, self._noisy())
+        _sample(self.seeds, self._count, self.channel, self.noise, *self._channels())
 
     def native_calls(self) -> list | None:
         """:meth:`sample` as the compiled call it makes (:meth:`Controller.native_calls`), or None; valid while the
         sensors stay as they are."""
-        return bind(_sample, self.seeds, self._count, self.channel, self.noise, self._noisy())
+        return bind(_sample, self.seeds, self._count, self.channel, self.noise, *self._channels())
 
     def position(self) -> np.ndarray:
         """``(nsim,)`` encoder reading: whole counts times the resolution."""
@@ -121,10 +125,11 @@ class AxisIO:
 
 
 @njit(cache=True, any_layout=True)  # called from Python and from the compiled control periods: compiled ahead
-def _sample(seeds, count, channel, noise, noisy):
+def _sample(seeds, count, channel, noise, first, last):
+    """The next period's draw of channels ``first <= c < last`` of ``noise``, each as ``gaussian`` of all of them."""
     count[0] += 1
-    if noisy:
-        gaussian(seeds, count[0], channel, noise)
+    if last > first:
+        gaussian(seeds, count[0], channel + first, noise[:, first:last])
 
 
 @njit(cache=True, any_layout=True)  # compiled ahead: a controller that reads its sensors from Python imports no numba

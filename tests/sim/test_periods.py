@@ -219,6 +219,40 @@ def test_a_controllers_own_pressure_sensors_are_as_noisy_as_ones_given_to_it():
     assert PressureSensor().noise_pa > 0
 
 
+@pytest.mark.parametrize("encoder_m, pressure_pa, drawn", [(0.0, 500.0, [1, 2]), (1e-6, 500.0, [0, 1, 2]),
+                                                             (1e-6, None, [0]), (0.0, 0.0, [])])
+def test_a_period_draws_the_noise_of_its_noisy_sensors_alone(encoder_m, pressure_pa, drawn):
+    """The oracle ``gaussian`` of all three channels: a noisy sensor's channel holds its draw, bit for bit, from
+    Python and from the compiled call the periods make; a noiseless one's is not drawn (its reading adds 0 x the
+    channel)."""
+    import ctypes
+    import dataclasses
+
+    from pneumanip.actuators.sensors import PressureSensor, gaussian
+
+    scene = get_scene("gantry")
+    ask = loop._resolve(scene, 0.1, None, None, "servo", 0, None, 2, None, None, None, True, {})
+    io = loop.start_episode(scene, ask.configs, ask.config, ask.controller, ask.starts, ask.targets,
+                            ask.seeds).controllers["x"].io
+    io.encoder = dataclasses.replace(io.encoder, noise_m=encoder_m)
+    io.pressure = None if pressure_pa is None else PressureSensor(noise_pa=pressure_pa)
+    full, quiet = np.zeros((2, 3)), [c for c in range(3) if c not in drawn]
+    for k in (1, 2):
+        io.sample()
+        gaussian(io.seeds, k, io.channel, full)
+        np.testing.assert_array_equal(io.noise[:, drawn], full[:, drawn])
+        assert not io.noise[:, quiet].any()
+    calls = io.native_calls()
+    if calls is None:
+        pytest.skip("_sample is not compiled ahead in this process")
+    address, row, *_ = calls[0]
+    ctypes.CFUNCTYPE(None, ctypes.c_void_p)(address)(row.ctypes.data)
+    gaussian(io.seeds, 3, io.channel, full)
+    assert io.counter == 3
+    np.testing.assert_array_equal(io.noise[:, drawn], full[:, drawn])
+    assert not io.noise[:, quiet].any()
+
+
 @pytest.mark.parametrize("controller", ["servo", "replay"])
 def test_a_batch_steps_its_periods_compiled_to_the_python_loops_bits(controller, monkeypatch, tmp_path):
     """Three simulations of different payloads: the servo's periods together (MuJoCo's batch once a period, from
