@@ -347,9 +347,12 @@ def _loop(ep: Episode, samples: Samples, recorder, progress, watch) -> _Outcome:
     try:
         out.stopped = watch is not None and not watch(sim, sim.time)
         wall0, load0 = _time.perf_counter(), _jit.loading_s  # a viewer's window opening is not the run's time
-        # no viewer, no recorder but one logging from C: after the first period, C runs many (pneumanip.sim.periods)
+        # no viewer, no recorder but one logging from C: C runs many periods a call (pneumanip.sim.periods), from
+        # the start where the controllers' updates are compiled ahead and there is no recorder, else after the
+        # first period (where a recorder logging from C is asked for its cells)
         native_log = recorder.native_log if samples.keep and isinstance(recorder, LogsFromC) else None
-        compile_periods, periods = watch is None and (recorder is None or native_log is not None), None
+        compile_periods = watch is None and (recorder is None or native_log is not None)
+        periods = _compiled_periods(ep, samples, out, tick, ()) if compile_periods and recorder is None else None
         with timers:
             while not out.stopped and out.periods < ncontrol:
                 if periods is not None and samples.room:  # the extremes sampled in C; Python for progress only
@@ -370,10 +373,7 @@ def _loop(ep: Episode, samples: Samples, recorder, progress, watch) -> _Outcome:
                 samples.take(sim, ep.qidx)
                 if compile_periods and periods is None:
                     logs = () if native_log is None else native_log(sim, samples.rows)  # (extra, xlog): Periods'
-                    periods, compile_periods = ep.periods(samples.t, samples.pos, *logs), False
-                    if periods is not None:
-                        periods.sample_extremes(out.extremes.lo, out.extremes.hi, out.extremes.columns(sim.layer),
-                                                every=tick, count=out.periods)
+                    periods, compile_periods = _compiled_periods(ep, samples, out, tick, logs), False
                 if recorder is not None:
                     try:
                         recorder.log(sim=sim, t=sim.time, position=samples.pos[samples.row],
@@ -398,6 +398,17 @@ def _loop(ep: Episode, samples: Samples, recorder, progress, watch) -> _Outcome:
             except OSError as exc:
                 out.output_error = out.output_error or _output_error(exc)
     return out
+
+
+def _compiled_periods(ep: Episode, samples: Samples, out: _Outcome, tick: int, logs: tuple):
+    """``ep``'s control periods compiled from here on (:meth:`Episode.periods`), logging into ``samples`` (and
+    ``logs``, a recorder's ``native_log``) and sampling the pressures' extremes every ``tick`` periods of the run
+    as the Python loop does; None where they cannot be (yet)."""
+    periods = ep.periods(samples.t, samples.pos, *logs)
+    if periods is not None:
+        ex = out.extremes
+        periods.sample_extremes(ex.lo, ex.hi, ex.columns(ep.sim.layer), every=tick, count=out.periods)
+    return periods
 
 
 def _result(scene: Scene, ask: _Asked, ep: Episode, samples: Samples, out: _Outcome) -> RunResult:

@@ -50,6 +50,13 @@ def _same_extremes(fast, slow):
     assert np.all(np.isfinite(fast.lo)) and np.all(np.isfinite(fast.hi))
 
 
+def _warm(scene, **kw):
+    """A short run first: the controllers' updates compiled in this process, so a run compiles its periods
+    from its start."""
+    run(scene, duration_s=0.01, **kw)
+    return scene
+
+
 def _spy(monkeypatch):
     calls = []
     real = Simulation.run_periods
@@ -67,9 +74,10 @@ def _spy(monkeypatch):
 def test_compiled_periods_give_the_python_loops_bits(scene, controller, monkeypatch):
     fractions = []
     kw = {"controller": controller, "duration_s": 1.0, "trajectory": True}
+    _warm(get_scene(scene), controller=controller)
     calls, extremes = _spy(monkeypatch), _extremes(monkeypatch)
     fast = run(get_scene(scene), progress=fractions.append, **kw)
-    assert sum(calls) == 999 and max(calls) == 10  # all but the first period, up to each progress tick
+    assert calls == [10] * 100  # up to each progress tick
     monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
     slow_fractions = []
     slow = run(get_scene(scene), progress=slow_fractions.append, **kw)
@@ -88,14 +96,35 @@ def test_the_encoder_only_arm_controller_steps_period_by_period(monkeypatch):
 
 @pytest.mark.parametrize("scene, controller", [("gantry", "servo"), ("tsiclon", "lqr")])
 def test_a_run_without_progress_enters_python_only_at_its_start(scene, controller, monkeypatch):
-    """No progress callback, no recorder: after the first period the whole run is one C call, the chamber
-    pressures' extremes sampled in C every hundredth of the run as the Python loop samples them."""
+    """No progress callback, no recorder: the whole run is one C call, the chamber pressures' extremes sampled
+    in C every hundredth of the run as the Python loop samples them."""
+    _warm(get_scene(scene), controller=controller)
     calls, extremes = _spy(monkeypatch), _extremes(monkeypatch)
     kw = {"controller": controller, "duration_s": 2.0, "trajectory": False}
     fast = run(get_scene(scene), **kw)
-    assert calls == [1999]
+    assert calls == [2000]
     monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
     slow = run(get_scene(scene), **kw)
+    _equal(fast, slow)
+    _same_extremes(*extremes)
+
+
+def test_a_run_whose_updates_are_not_compiled_yet_compiles_its_periods_after_the_first(monkeypatch):
+    """The periods cannot be compiled before the controllers' first update (their functions are compiled by
+    it): the first period from Python, the rest from C, the same bits as the Python loop's."""
+    _warm(Gantry())
+    real, asked = Episode.periods, []
+
+    def not_yet(self, t_log, pos, *logs):
+        asked.append(len(asked))
+        return None if len(asked) == 1 else real(self, t_log, pos, *logs)
+
+    monkeypatch.setattr(Episode, "periods", not_yet)
+    calls, extremes = _spy(monkeypatch), _extremes(monkeypatch)
+    fast = run(Gantry(), duration_s=1.0, trajectory=True)
+    assert asked == [0, 1] and calls == [999]
+    monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
+    slow = run(Gantry(), duration_s=1.0, trajectory=True)
     _equal(fast, slow)
     _same_extremes(*extremes)
 
@@ -104,9 +133,10 @@ def test_a_run_longer_than_a_block_folds_its_metrics_alike(monkeypatch):
     """2 s without the trajectory, in blocks of 1024 samples: 2000 samples, folded into the metrics as the run
     goes, one C call a block."""
     monkeypatch.setattr(loop, "BLOCK_BYTES", 0)
+    _warm(Gantry())
     calls, extremes = _spy(monkeypatch), _extremes(monkeypatch)
     fast = run(Gantry(), duration_s=2.0, trajectory=False)
-    assert calls == [1023, 975]  # the first period of each block from Python (it folds the block before)
+    assert calls == [1024, 975]  # the first period of the next block from Python (it folds the block before)
     monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
     slow = run(Gantry(), duration_s=2.0, trajectory=False)
     _equal(fast, slow)
@@ -262,9 +292,10 @@ def test_a_batch_steps_its_periods_compiled_to_the_python_loops_bits(controller,
     commands.write_text("t_s,x\n0,2600\n0.1,1500\n0.25,2300\n")
     kw = {"controller": controller, "duration_s": 0.4, "nsim": 3, "trajectory": True,
           "vary": {"payload_kg": np.array([10.0, 25.0, 40.0])}, "overrides": {"replay.commands": str(commands)}}
+    _warm(Gantry(), **{k: kw[k] for k in ("controller", "nsim", "vary", "overrides")})
     calls, extremes = _spy(monkeypatch), _extremes(monkeypatch)
     fast = run(Gantry(), **kw)
-    assert calls == [399]  # the warnings and the pressures' extremes are read in C
+    assert calls == [400]  # the warnings and the pressures' extremes are read in C
     monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
     slow = run(Gantry(), **kw)
     _equal(fast, slow)
