@@ -342,7 +342,7 @@ class _StandInIO:
     """What :class:`~pneumanip.controllers.servo.Servo` reads of its :class:`AxisIO`, on the hand-written
     plant: the measured position and pressures, the noise sequence (AxisIO's own ``sample``), the command."""
 
-    sample, _noisy = AxisIO.sample, AxisIO._noisy
+    sample, _channels = AxisIO.sample, AxisIO._channels
 
     def __init__(self, drive, encoder, pressure, seed, sim):
         self._drive = drive

@@ -149,13 +149,12 @@ def bind(function, *args) -> list | None:
     """``[function.bind(*args)]`` where ``function`` is compiled ahead (a
     :class:`~pneumanip._native.objects.NativeCall`, which it is once called from Python), else None: a
     controller's :meth:`Controller.native_calls`."""
-    from pneumanip._native.jit import compiled
+    from pneumanip._native.jit import Lazy, compiled
     from pneumanip._native.objects import NativeCall
 
-    try:
-        function = compiled(function)  # a lazy function: what it became
-    except TypeError:  # not yet called from Python: not yet compiled for any arguments
-        return None
+    if isinstance(function, Lazy) and function._real is None:  # not yet called from Python: compiled for no
+        return None  # arguments yet (and asking would import numba)
+    function = compiled(function)  # a lazy function: what it became
     return [function.bind(*args)] if isinstance(function, NativeCall) else None
 
 
