@@ -362,13 +362,15 @@ class Periods:
           every: periods between samples, >= 1.
           count: the periods the run has done before the next :meth:`run`.
         """
-        shape = (self.frame[PF_NSIM], lo.shape[1] if lo.ndim == 2 else -1)
+        shape = (int(self.frame[PF_NSIM]), len(self._keep[1].layer.names))
         for name, a in (("lo", lo), ("hi", hi), *((f"columns[{k}]", c) for k, c in enumerate(columns))):
             if not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.shape == shape):
                 got = f"{a.dtype}{a.shape}" if isinstance(a, np.ndarray) else type(a).__name__
-                raise ValueError(f"sample_extremes: {name} must be float64 of shape {shape}, got {got}")
+                raise ValueError(f"sample_extremes: {name} must be a float64 array of shape {shape} (simulations, "
+                                 f"drives), got {got}")
         if not (lo.flags.c_contiguous and hi.flags.c_contiguous and lo.flags.writeable and hi.flags.writeable):
-            raise ValueError("sample_extremes: lo and hi must be writeable C-contiguous arrays")
+            raise ValueError("sample_extremes: lo and hi must be writeable C-contiguous arrays (C writes them in "
+                             "place)")
         if not (isinstance(every, int) and every >= 1):
             raise ValueError(f"sample_extremes: every must be an int >= 1, got {every!r}")
         self._xt = np.array([[c.ctypes.data, c.strides[0], c.strides[1]] for c in columns] or np.zeros((0, 3)),

@@ -109,6 +109,24 @@ def test_a_run_without_progress_enters_python_only_at_its_start(scene, controlle
     _same_extremes(*extremes)
 
 
+def test_extremes_that_c_cannot_write_in_place_are_refused_in_one_line():
+    scene = Gantry()
+    ask = loop._resolve(scene, 0.1, None, None, "servo", 0, None, 1, None, None, None, True, {})
+    ep = loop.start_episode(scene, ask.configs, ask.config, ask.controller, ask.starts, ask.targets, ask.seeds)
+    ep.control_period()  # its updates compiled
+    periods = ep.periods(np.zeros(101), np.zeros((101, 1, 5)))
+    lo, hi, columns = np.zeros((1, 5)), np.zeros((1, 5)), plausibility.PressureExtremes.columns(ep.sim.layer)
+    with pytest.raises(ValueError, match=r"^sample_extremes: hi must be a float64 array of shape \(1, 5\) "
+                                         r"\(simulations, drives\), got float32\(1, 5\)$"):
+        periods.sample_extremes(lo, hi.astype(np.float32), columns, every=1, count=0)
+    with pytest.raises(ValueError, match=r"^sample_extremes: columns\[1\] must be .* got float64\(5,\)$"):
+        periods.sample_extremes(lo, hi, (columns[0], columns[1][0]), every=1, count=0)
+    with pytest.raises(ValueError, match=r"^sample_extremes: lo and hi must be writeable C-contiguous arrays"):
+        periods.sample_extremes(np.zeros((1, 10))[:, ::2], hi, columns, every=1, count=0)
+    with pytest.raises(ValueError, match=r"^sample_extremes: every must be an int >= 1, got 0$"):
+        periods.sample_extremes(lo, hi, columns, every=0, count=0)
+
+
 def test_a_run_whose_updates_are_not_compiled_yet_compiles_its_periods_after_the_first(monkeypatch):
     """The periods cannot be compiled before the controllers' first update (their functions are compiled by
     it): the first period from Python, the rest from C, the same bits as the Python loop's."""
