@@ -15,7 +15,8 @@ The rows of docs/performance.md, each over ``--repeat`` rounds (a range, since t
    interpreter starting and importing mujoco;
 5. with ``--sweep``: 1000 gantry moves of 2 s (Monte Carlo, servo, benchmarks/bench_sweep.py);
 6. one warm 2 s gantry run under the servo against bare ``mj_step(nstep=2000)``, and 256 such runs as one batch,
-   set-up included, against bare ``Batch.step`` of the same model (its batch made and stepped 2000 times);
+   set-up included, against bare ``Batch.step`` of the same model (its batch made and stepped 2000 times); a
+   warm period's CPU time with and without the controllers (:func:`bench_warm_periods`);
 7. with ``--identify``: ``identify`` on a 20 s gantry excitation (benchmarks/bench_identify.py), against bare
    ``mj_step`` for as many steps as its simulations took, on one thread.
 
@@ -41,6 +42,8 @@ from _made import write_results  # benchmarks/_made.py: how the results were mad
 from mujoco import batch as mjbatch
 
 from pneumanip import mjcf
+from pneumanip._native.jit import njit
+from pneumanip.controllers.base import bind
 from pneumanip.episode.loop import run, start_episode
 from pneumanip.scenes import get_scene
 from pneumanip.scenes.gantry import gantry_drives
@@ -185,6 +188,61 @@ def bench_warm_run() -> dict:
     return {"warm_run_s": wall, "warm_run_call_s": call, "warm_bare_s": bare}
 
 
+@njit(cache=True, any_layout=True)
+def _replay(count, cmds, cmd):
+    """Period ``count[0]``'s recorded valve commands ``cmds (nperiod x ndrive)`` into ``cmd (1 x ndrive)``."""
+    k = count[0]
+    for j in range(cmd.shape[1]):
+        cmd[0, j] = cmds[k, j]
+    count[0] = k + 1
+
+
+def bench_warm_periods(nperiod: int = 2000, repeat: int = 5) -> dict:
+    """Where a warm gantry servo run's control periods spend their CPU time (``time.process_time``, which the
+    machine's load disturbs less than the wall clock), us a period, best of ``repeat``: the run's periods from
+    C (the servo's and point-to-point's compiled updates, the layer, MuJoCo, the loop's logging and checks);
+    the same periods replaying the valve commands they wrote (one call a period writing them: the same physics,
+    positions equal bit for bit, without the controllers); bare ``mj_step`` of the same model."""
+    scene = get_scene("gantry")
+    run(scene, controller="servo", duration_s=0.05, trajectory=False)  # the updates compiled
+
+    def episode():
+        cfg = scene.tree()
+        starts, targets = scene.default_task()
+        ep = start_episode(scene, scene.per_sim_configs(cfg, None, 1), cfg, "servo", starts, targets, np.arange(1))
+        return ep, np.zeros(nperiod + 1), np.zeros((nperiod + 1, 1, len(ep.qidx)))
+
+    def timed(ep, periods):
+        with stage_timers_off():
+            t = time.process_time()
+            ep.sim.run_periods(periods, ep.every, nperiod, 0)
+            return time.process_time() - t
+
+    ep, t_log, pos = episode()
+    cmd = ep.sim.layer.cmd
+    written = np.zeros((nperiod + 1, 1, cmd.shape[1]))
+    periods = ep.periods(t_log, pos, [(cmd[0, j:].ctypes.data, 0) for j in range(cmd.shape[1])], written)
+    ep.sim.run_periods(periods, ep.every, nperiod, 0)
+    cmds, moved = np.ascontiguousarray(written[1:, 0]), pos.copy()
+    _replay(np.zeros(1, np.int64), cmds[:1].copy(), np.zeros_like(cmd))  # compiled before it is bound
+    full, replayed, bare = np.inf, np.inf, np.inf
+    for _ in range(repeat):
+        ep, t_log, pos = episode()
+        full = min(full, timed(ep, ep.periods(t_log, pos)))
+        ep, t_log, pos = episode()
+        calls = bind(_replay, np.zeros(1, np.int64), cmds, ep.sim.layer.cmd)
+        replayed = min(replayed, timed(ep, ep.sim.periods(calls, ep.qidx, t_log, pos)))
+        if not np.array_equal(pos, moved):
+            raise RuntimeError("the replayed commands moved the gantry otherwise than the run")
+        data = mujoco.MjData(ep.sim.model)
+        with stage_timers_off():
+            t = time.process_time()
+            mujoco.mj_step(ep.sim.model, data, nstep=nperiod * ep.every)
+            bare = min(bare, time.process_time() - t)
+    us = 1e6 / nperiod
+    return {"warm_period_us": full * us, "warm_period_replayed_us": replayed * us, "warm_period_bare_us": bare * us}
+
+
 def bench_sweep_batch(nsim: int = 256) -> dict:
     """``nsim`` 2 s gantry runs under the servo as one batch (``run(nsim=)``, set-up included) against bare
     ``Batch.step`` of the same model (the batch made, then 2000 steps), alternating, best of three."""
@@ -267,6 +325,7 @@ def one_round(quick: bool, sweep: bool) -> dict:
     out["gantry_batch"] = [bench_batch(n, s) for n, s in ((1, 2000), (64, 300), (1024, 40 if quick else 100))]
     out.update(bench_run())
     out.update(bench_warm_run())
+    out.update(bench_warm_periods())
     out.update(bench_sweep_batch())
     out.update(bench_processes(2 if quick else 3))
     if sweep:
@@ -312,6 +371,10 @@ def main():
                  f"{_range([2.0 / r['warm_run_s'] for r in rounds], '{:.0f}')}x real time; the whole run() call "
                  f"{_range([r['warm_run_call_s'] / r['warm_bare_s'] for r in rounds], '{:.1f}')}x; bare "
                  f"{_range([2.0 / r['warm_bare_s'] for r in rounds], '{:.0f}')}x real time"))
+    rows.append(("a warm servo period's CPU time, us: the run's periods from C", [r["warm_period_us"] for r in rounds],
+                 f"replaying their valve commands (no controller) "
+                 f"{_range([r['warm_period_replayed_us'] for r in rounds])} us; bare mj_step "
+                 f"{_range([r['warm_period_bare_us'] for r in rounds])} us"))
     rows.append((f"{rounds[0]['sweep_nsim']} gantry runs of 2 s, servo, one batch, set-up included / bare Batch.step",
                  [r["sweep_s"] / r["sweep_bare_s"] for r in rounds],
                  f"{_range([r['sweep_s'] for r in rounds])} s against {_range([r['sweep_bare_s'] for r in rounds])} s"))
