@@ -1,8 +1,9 @@
 """Control periods compiled: a run of one simulation makes each period's calls from C, many periods a call.
 
 Oracle: the same run period by period from Python (``Episode.periods`` returning None), the loop that was the
-only one before: every sample, metric, warning and error must come out the same, bit for bit. Failures are
-provoked from inside the compiled periods by a saboteur controller whose update is compiled too.
+only one before: every sample, metric, warning, chamber-pressure extreme and error must come out the same, bit
+for bit. Failures are provoked from inside the compiled periods by a saboteur controller whose update is
+compiled too.
 """
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 
 from pneumanip._native.jit import njit
 from pneumanip.controllers.base import Controller, bind
+from pneumanip.episode import loop, plausibility
 from pneumanip.episode.loop import Episode, run
 from pneumanip.scenes import get_scene
 from pneumanip.scenes.gantry import Gantry
@@ -29,6 +31,32 @@ def _equal(a, b):
             assert x == y
 
 
+def _extremes(monkeypatch):
+    """Every run's PressureExtremes from here on, in order (``lo`` and ``hi`` as the run left them)."""
+    made = []
+
+    class Kept(plausibility.PressureExtremes):
+        def __init__(self, layer):
+            super().__init__(layer)
+            made.append(self)
+
+    monkeypatch.setattr(loop, "PressureExtremes", Kept)
+    return made
+
+
+def _same_extremes(fast, slow):
+    np.testing.assert_array_equal(fast.lo, slow.lo)
+    np.testing.assert_array_equal(fast.hi, slow.hi)
+    assert np.all(np.isfinite(fast.lo)) and np.all(np.isfinite(fast.hi))
+
+
+def _warm(scene, **kw):
+    """A short run first: the controllers' updates compiled in this process, so a run compiles its periods
+    from its start."""
+    run(scene, duration_s=0.01, **kw)
+    return scene
+
+
 def _spy(monkeypatch):
     calls = []
     real = Simulation.run_periods
@@ -46,13 +74,15 @@ def _spy(monkeypatch):
 def test_compiled_periods_give_the_python_loops_bits(scene, controller, monkeypatch):
     fractions = []
     kw = {"controller": controller, "duration_s": 1.0, "trajectory": True}
-    calls = _spy(monkeypatch)
+    _warm(get_scene(scene), controller=controller)
+    calls, extremes = _spy(monkeypatch), _extremes(monkeypatch)
     fast = run(get_scene(scene), progress=fractions.append, **kw)
-    assert sum(calls) == 999 and max(calls) == 10  # all but the first period, up to each warnings check
+    assert calls == [10] * 100  # up to each progress tick
     monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
     slow_fractions = []
     slow = run(get_scene(scene), progress=slow_fractions.append, **kw)
     _equal(fast, slow)
+    _same_extremes(*extremes)
     assert fractions == slow_fractions and len(fractions) == 100
     assert np.ptp(fast.position[:, 0, 0]) > (0.1 if scene == "gantry" else 0.4)  # it moved (m; the arm 30 deg, rad)
 
@@ -64,12 +94,71 @@ def test_the_encoder_only_arm_controller_steps_period_by_period(monkeypatch):
     assert r.error is None and calls == []
 
 
+@pytest.mark.parametrize("scene, controller", [("gantry", "servo"), ("tsiclon", "lqr")])
+def test_a_run_without_progress_enters_python_only_at_its_start(scene, controller, monkeypatch):
+    """No progress callback, no recorder: the whole run is one C call, the chamber pressures' extremes sampled
+    in C every hundredth of the run as the Python loop samples them."""
+    _warm(get_scene(scene), controller=controller)
+    calls, extremes = _spy(monkeypatch), _extremes(monkeypatch)
+    kw = {"controller": controller, "duration_s": 2.0, "trajectory": False}
+    fast = run(get_scene(scene), **kw)
+    assert calls == [2000]
+    monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
+    slow = run(get_scene(scene), **kw)
+    _equal(fast, slow)
+    _same_extremes(*extremes)
+
+
+def test_extremes_that_c_cannot_write_in_place_are_refused_in_one_line():
+    scene = Gantry()
+    ask = loop._resolve(scene, 0.1, None, None, "servo", 0, None, 1, None, None, None, True, {})
+    ep = loop.start_episode(scene, ask.configs, ask.config, ask.controller, ask.starts, ask.targets, ask.seeds)
+    ep.control_period()  # its updates compiled
+    periods = ep.periods(np.zeros(101), np.zeros((101, 1, 5)))
+    lo, hi, columns = np.zeros((1, 5)), np.zeros((1, 5)), plausibility.PressureExtremes.columns(ep.sim.layer)
+    with pytest.raises(ValueError, match=r"^sample_extremes: hi must be a float64 array of shape \(1, 5\) "
+                                         r"\(simulations, drives\), got float32\(1, 5\)$"):
+        periods.sample_extremes(lo, hi.astype(np.float32), columns, every=1, count=0)
+    with pytest.raises(ValueError, match=r"^sample_extremes: columns\[1\] must be .* got float64\(5,\)$"):
+        periods.sample_extremes(lo, hi, (columns[0], columns[1][0]), every=1, count=0)
+    with pytest.raises(ValueError, match=r"^sample_extremes: lo and hi must be writeable C-contiguous arrays"):
+        periods.sample_extremes(np.zeros((1, 10))[:, ::2], hi, columns, every=1, count=0)
+    with pytest.raises(ValueError, match=r"^sample_extremes: every must be an int >= 1, got 0$"):
+        periods.sample_extremes(lo, hi, columns, every=0, count=0)
+
+
+def test_a_run_whose_updates_are_not_compiled_yet_compiles_its_periods_after_the_first(monkeypatch):
+    """The periods cannot be compiled before the controllers' first update (their functions are compiled by
+    it): the first period from Python, the rest from C, the same bits as the Python loop's."""
+    _warm(Gantry())
+    real, asked = Episode.periods, []
+
+    def not_yet(self, t_log, pos, *logs):
+        asked.append(len(asked))
+        return None if len(asked) == 1 else real(self, t_log, pos, *logs)
+
+    monkeypatch.setattr(Episode, "periods", not_yet)
+    calls, extremes = _spy(monkeypatch), _extremes(monkeypatch)
+    fast = run(Gantry(), duration_s=1.0, trajectory=True)
+    assert asked == [0, 1] and calls == [999]
+    monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
+    slow = run(Gantry(), duration_s=1.0, trajectory=True)
+    _equal(fast, slow)
+    _same_extremes(*extremes)
+
+
 def test_a_run_longer_than_a_block_folds_its_metrics_alike(monkeypatch):
-    """2 s without the trajectory: 2000 samples, folded into the metrics in blocks of 1024 as the run goes."""
+    """2 s without the trajectory, in blocks of 1024 samples: 2000 samples, folded into the metrics as the run
+    goes, one C call a block."""
+    monkeypatch.setattr(loop, "BLOCK_BYTES", 0)
+    _warm(Gantry())
+    calls, extremes = _spy(monkeypatch), _extremes(monkeypatch)
     fast = run(Gantry(), duration_s=2.0, trajectory=False)
+    assert calls == [1024, 975]  # the first period of the next block from Python (it folds the block before)
     monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
     slow = run(Gantry(), duration_s=2.0, trajectory=False)
     _equal(fast, slow)
+    _same_extremes(*extremes)
 
 
 @njit(cache=True, any_layout=True)
@@ -113,13 +202,15 @@ def test_a_failure_inside_the_compiled_periods_stops_the_run_where_the_python_lo
     """A chamber broken in period 251 (the layer stops at once), a joint spun (MuJoCo warns and resets; seen
     at the next warnings check, read in C): the same error, at the same time, with the same samples kept; in
     one simulation and in the first of a batch."""
-    calls = _spy(monkeypatch)
+    calls, extremes = _spy(monkeypatch), _extremes(monkeypatch)
     fast = run(_Sabotaged(251, what), duration_s=0.5, trajectory=True, nsim=nsim)
     assert calls  # the compiled periods ran
     monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
     slow = run(_Sabotaged(251, what), duration_s=0.5, trajectory=True, nsim=nsim)
     assert fast.error is not None and says in fast.error and "t = 0.25" in fast.error
     _equal(fast, slow)
+    for a in ("lo", "hi"):  # (NaN where drive x's chamber broke, on both sides)
+        np.testing.assert_array_equal(getattr(extremes[0], a), getattr(extremes[1], a))
     assert np.all(np.isfinite(fast.position)) and fast.t[-1] <= 0.252
 
 
@@ -176,6 +267,40 @@ def test_a_controllers_own_pressure_sensors_are_as_noisy_as_ones_given_to_it():
     assert PressureSensor().noise_pa > 0
 
 
+@pytest.mark.parametrize("encoder_m, pressure_pa, drawn", [(0.0, 500.0, [1, 2]), (1e-6, 500.0, [0, 1, 2]),
+                                                             (1e-6, None, [0]), (0.0, 0.0, [])])
+def test_a_period_draws_the_noise_of_its_noisy_sensors_alone(encoder_m, pressure_pa, drawn):
+    """The oracle ``gaussian`` of all three channels: a noisy sensor's channel holds its draw, bit for bit, from
+    Python and from the compiled call the periods make; a noiseless one's is not drawn (its reading adds 0 x the
+    channel)."""
+    import ctypes
+    import dataclasses
+
+    from pneumanip.actuators.sensors import PressureSensor, gaussian
+
+    scene = get_scene("gantry")
+    ask = loop._resolve(scene, 0.1, None, None, "servo", 0, None, 2, None, None, None, True, {})
+    io = loop.start_episode(scene, ask.configs, ask.config, ask.controller, ask.starts, ask.targets,
+                            ask.seeds).controllers["x"].io
+    io.encoder = dataclasses.replace(io.encoder, noise_m=encoder_m)
+    io.pressure = None if pressure_pa is None else PressureSensor(noise_pa=pressure_pa)
+    full, quiet = np.zeros((2, 3)), [c for c in range(3) if c not in drawn]
+    for k in (1, 2):
+        io.sample()
+        gaussian(io.seeds, k, io.channel, full)
+        np.testing.assert_array_equal(io.noise[:, drawn], full[:, drawn])
+        assert not io.noise[:, quiet].any()
+    calls = io.native_calls()
+    if calls is None:
+        pytest.skip("_sample is not compiled ahead in this process")
+    address, row, *_ = calls[0]
+    ctypes.CFUNCTYPE(None, ctypes.c_void_p)(address)(row.ctypes.data)
+    gaussian(io.seeds, 3, io.channel, full)
+    assert io.counter == 3
+    np.testing.assert_array_equal(io.noise[:, drawn], full[:, drawn])
+    assert not io.noise[:, quiet].any()
+
+
 @pytest.mark.parametrize("controller", ["servo", "replay"])
 def test_a_batch_steps_its_periods_compiled_to_the_python_loops_bits(controller, monkeypatch, tmp_path):
     """Three simulations of different payloads: the servo's periods together (MuJoCo's batch once a period, from
@@ -185,12 +310,14 @@ def test_a_batch_steps_its_periods_compiled_to_the_python_loops_bits(controller,
     commands.write_text("t_s,x\n0,2600\n0.1,1500\n0.25,2300\n")
     kw = {"controller": controller, "duration_s": 0.4, "nsim": 3, "trajectory": True,
           "vary": {"payload_kg": np.array([10.0, 25.0, 40.0])}, "overrides": {"replay.commands": str(commands)}}
-    calls = _spy(monkeypatch)
+    _warm(Gantry(), **{k: kw[k] for k in ("controller", "nsim", "vary", "overrides")})
+    calls, extremes = _spy(monkeypatch), _extremes(monkeypatch)
     fast = run(Gantry(), **kw)
-    assert sum(calls) == 399 and max(calls) == 4  # up to each progress tick (the warnings are read in C)
+    assert calls == [400]  # the warnings and the pressures' extremes are read in C
     monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
     slow = run(Gantry(), **kw)
     _equal(fast, slow)
+    _same_extremes(*extremes)
     assert np.ptp(fast.position[:, :, 0], axis=0).min() > 0.01  # every simulation moved
 
 
