@@ -21,10 +21,10 @@ def load_builtin_controllers() -> None:
     global _loaded
     with _loading:
         if not _loaded:
-            from pneumanip.controllers import replay, servo, trajectory, twophase
+            from pneumanip.controllers import onoff, replay, servo, trajectory, twophase
             from pneumanip.controllers.arm import regulator
 
-            for m in (twophase, servo, trajectory, regulator, replay):
+            for m in (twophase, servo, trajectory, onoff, regulator, replay):
                 for spec in getattr(m, "SPECS", None) or (m.SPEC,):
                     registry.register_controller(spec)
             _loaded = True

@@ -182,7 +182,8 @@ class FileScene(Scene):
         self.main_axis = self.axes[0].name
         task = doc["task"]
         _keys(task, TASK_KEYS, f"{path} [task]")
-        self.default_controller = str(task.get("controller", "servo"))
+        main = self._drives[self.axes[0].drive].valve.kind == 0
+        self.default_controller = str(task.get("controller", "servo" if main else "on-off-servo"))
         self.duration_s = _num(task.get("duration_s", 2.0), "task.duration_s", "time")
         for k in {**task.get("start", {}), **task.get("target", {})}:
             self.axis(k)
@@ -446,7 +447,7 @@ class FileScene(Scene):
         for k, a in enumerate(self.axes):
             enc, ps = self.sensors(config, a.name)
             io = AxisIO(sim, a.drive, a.joint, enc, ps if spec.pressure else None, seeds, channel=4 * k, axis=a.name)
-            if config["drives"][a.drive].valve.kind == 0:
+            if config["drives"][a.drive].valve.kind == 0 or (k == 0 and spec.valve == "on-off"):
                 ctrls[a.name] = spec.make(io, config, period)
             else:
                 p2p.append((io, a))

@@ -70,8 +70,10 @@ def draw_many(seed: int, n: int) -> list[Plant]:
     return [draw(rng) for _ in range(n)]
 
 
-def write(plant: Plant, folder: Path, name: str = "axis") -> Path:
-    """The plant's MJCF and scene file in ``folder``; the scene file's path."""
+def write(plant: Plant, folder: Path, name: str = "axis", *, valve: str = "proportional") -> Path:
+    """The plant's MJCF and scene file in ``folder``; the scene file's path. ``valve``: the drive's valve kind as a
+    scene file names it ("proportional", "on-off" for a 5/3 on/off valve, "on-off-2" for a 5/2), with its
+    defaults."""
     folder.mkdir(parents=True, exist_ok=True)
     axis = "0 0 1" if plant.vertical else "1 0 0"
     (folder / f"{name}.xml").write_text(f"""<mujoco model="{name}">
@@ -94,7 +96,7 @@ model = "{name}.xml"
 [drives.axis]
 actuator = "axis"
 cylinder = {{ bore_m = {plant.bore_m:.6f}, stroke_m = {plant.stroke_m:.6f}, rod_m = {plant.rod_m:.6f} }}
-supply_gauge_pa = {plant.supply_gauge_pa:.1f}
+{"" if valve == "proportional" else f'valve = {{ kind = "{valve}" }}{chr(10)}'}supply_gauge_pa = {plant.supply_gauge_pa:.1f}
 friction = {{ static_n = {0.05 * f6:.4f}, coulomb_n = {0.035 * f6:.4f}, viscous_n_s_m = {20 * plant.bore_m / 0.025:.4f} }}
 
 [axes.axis]
