@@ -8,7 +8,11 @@ settling time into the 0.3 mm band, overshoot as a share of the travel, and the 
 the search finds none or the controller never settles). Prints a table, writes it into docs/commissioning.md
 between its markers (unless ``--no-write``), then prints one JSON object.
 
-Run: .venv/bin/python benchmarks/bench_commissioning.py [--n 12] [--seed 3] [--budget 0]
+With ``--on-off`` the same plants get the drive's on/off 5/3 valve and run under their scene file's default
+(``on-off-servo``) alone: error, overshoot and the stated band (the minimum-pulse move ``dx_min``), written between
+the on/off markers.
+
+Run: .venv/bin/python benchmarks/bench_commissioning.py [--n 12] [--seed 3] [--budget 0] [--on-off]
 (about 5 min on the shared 2-core machine at --budget 0; the limit searches are most of it).
 """
 
@@ -31,6 +35,7 @@ from pneumanip.scenes import get_scene  # noqa: E402
 DOC = ROOT / "docs" / "commissioning.md"
 BEGIN, END = "<!-- bench_commissioning: begin -->", "<!-- bench_commissioning: end -->"
 CONTROLLERS = ("default", "trajectory")
+ONOFF_BEGIN, ONOFF_END = "<!-- bench_commissioning on-off: begin -->", "<!-- bench_commissioning on-off: end -->"
 
 
 def _fmt(value, digits: int, none: str = "-") -> str:
@@ -81,14 +86,53 @@ def table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def onoff_rows(seed: int, n: int) -> list[dict]:
+    """The grid's plants with the drive's on/off 5/3 valve under the scene file's default (``on-off-servo``)."""
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k, plant in enumerate(draw_many(seed, n)):
+            r = run(get_scene(str(write(plant, Path(tmp) / str(k), valve="on-off"))))
+            a, rep = r.summary()["axes"]["axis"], r.reports["axis"][0]
+            band = rep["gains"]["minimum_pulse_move_m"]
+            out.append({"plant": plant.label(), "travel_m": float(plant.travel_m), "band_m": float(band),
+                        "error_m": float(a["steady_state_error"]),
+                        "overshoot_fraction": float(a["overshoot"] / plant.travel_m), "pulses": rep["pulses"],
+                        "settled": bool(a["steady_state_error"] <= band and a["overshoot"] <= 0.01 * plant.travel_m)})
+            print(json.dumps(out[-1]), flush=True)
+    return out
+
+
+def onoff_table(rows: list[dict]) -> str:
+    """The on/off rows as a markdown table."""
+    out = ["| plant | travel, mm | stated band dx_min, mm | error, mm | overshoot, % | pulses |",
+           "| --- | --- | --- | --- | --- | --- |"]
+    out += [f"| {r['plant']} | {r['travel_m'] * 1e3:.1f} | {r['band_m'] * 1e3:.1f} | {r['error_m'] * 1e3:.1f} |"
+            f" {100 * r['overshoot_fraction']:.1f} | {r['pulses']} |" for r in rows]
+    return "\n".join(out)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=12, help="plants in the grid")
     ap.add_argument("--seed", type=int, default=3, help="the grid's seed (generated_plants.draw_many)")
     ap.add_argument("--budget", type=int, default=0, help="the limit search's refinement steps (pneumanip limit)")
     ap.add_argument("--no-write", action="store_true", help="print only; leave docs/commissioning.md as it is")
+    ap.add_argument("--on-off", action="store_true", help="only the grid with on/off 5/3 valves (no limit search)")
     a = ap.parse_args()
     t0 = time.perf_counter()
+    if a.on_off:
+        rows = onoff_rows(a.seed, a.n)
+        text = onoff_table(rows)
+        print(text)
+        if not a.no_write:
+            doc = DOC.read_text()
+            i, j = doc.index(ONOFF_BEGIN) + len(ONOFF_BEGIN), doc.index(ONOFF_END)
+            note = (f"\n\n{a.n} plants, `draw_many({a.seed}, {a.n})`, on/off 5/3 valve: "
+                    "`python benchmarks/bench_commissioning.py --on-off`. Within the stated band with overshoot at "
+                    f"most 1 % of the travel: {sum(r['settled'] for r in rows)}.\n\n")
+            DOC.write_text(doc[:i] + note + text + "\n\n" + doc[j:])
+        print(json.dumps({"rows": rows, "n": a.n, "seed": a.seed, "wall_s": time.perf_counter() - t0}))
+        return
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for k, plant in enumerate(draw_many(a.seed, a.n)):
