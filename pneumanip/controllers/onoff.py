@@ -1,15 +1,18 @@
 """Positioning on an on/off 5/3 closed-centre valve: bang-bang with a braking point, then minimum pulses.
 
 The valve has three commands (-1, 0, 1); its spool follows a command after the switching delay ``t_sw``
-and a lag ``tau_s``. With ``e = r - x``, ``d = sign(e)`` and ``v`` the low-passed encoder speed::
+and a lag ``tau_s``. With ``e = r - x``, ``d = sign(e)``, ``v`` the low-passed encoder speed, ``F`` the
+chambers' force from the pressure sensors and ``Fdot^`` its low-passed rate::
 
-    move:   cmd = d                      until |e| <= (1 + m) d_stop(|v|)  (v towards the target)
-    brake:  cmd = -d                     until |v| <= a_b t_sw             (the delay takes out the rest)
-    settle: cmd = 0                      until at rest for t_rest
-    pulse:  cmd = sign(e) for t_on, then settle again, while |e| > dx_min / 2
-    hold:   cmd = 0                      (the closed centre traps the air; the seals hold the carriage)
+    move:   cmd = d            until |e| <= (1 + m) d_stop(|v|)       (only where |e| > 2 dx_min at the start)
+    brake:  cmd = -d           until |v| <= a_b t_sw                  (the delay takes out the rest)
+    pulse:  sigma = e - (F + Fdot^ t_sw - F_h) / (k g) - 2 zeta v / w_n
+            cmd = sign(sigma)  where |sigma| > dF_min / (2 k g), else 0; a pulse lasts at least t_on
+    hold:   cmd = 0            at rest with |e| <= dx_min / 2        (the closed centre traps the air)
 
-The braking point and the pulse come from the plant at reset (:func:`onoff_plant`), joint-side, gear ``g``::
+``sigma`` is the target's distance from the point the carriage comes to rest at on the trapped air's
+spring, the valve's delay looked ahead; ``F_h = f_bias / g`` the force that holds the axis. The braking
+point and the pulse come from the plant at reset (:func:`onoff_plant`), joint-side, gear ``g``::
 
     a_b      = (g (p_s A_rev - p_atm A_fwd) + g F_c + d f_bias) / M      braking deceleration
     t_p      = (p_s - p_atm) (A_A + A_B) / Fdot                          force reversal time
@@ -17,13 +20,15 @@ The braking point and the pulse come from the plant at reset (:func:`onoff_plant
     t_on     = t_sw + tau_s                                              the shortest full pulse
     dF_min   = Fdot t_on                                                 the force one pulse adds
     dx_min   = 2 (F_s + dF_min - F_c) / (k g)                            the most one pulse moves
+    w_n      = sqrt(k g^2 / M)
 
 ``Fdot`` is the chambers' force rate at full opening with both chambers at the mean of supply and
 atmosphere, ``k`` their stiffness at mid-stroke (:mod:`~pneumanip.controllers.plant`), ``F_s``,
 ``F_c`` the breakaway and Coulomb friction, ``m`` a braking margin. ``dx_min`` is a stick-slip step:
-a carriage held by its seals at the edge of breakaway, given ``dF_min`` more, slides on the trapped
+a carriage held by its seals at the edge of breakaway, given ``dF_min`` more, swings on the trapped
 air's spring until Coulomb friction stops it at twice the excess over ``F_c`` (a mass on a spring
-released from rest). It is the accuracy the valve gives (:func:`minimum_pulse_move`).
+released from rest). It is the accuracy the valve gives (:func:`minimum_pulse_move`); where it exceeds
+the travel, the valve cannot position the axis.
 """
 
 import dataclasses
@@ -38,7 +43,7 @@ from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec
 from pneumanip.errors import ConfigError
 from pneumanip.params import checks as v
 
-MOVE, BRAKE, SETTLE, PULSE, HOLD, BALANCE = 0.0, 1.0, 2.0, 3.0, 4.0, 5.0
+MOVE, BRAKE, PULSE, HOLD = 0.0, 1.0, 2.0, 3.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -154,14 +159,15 @@ class OnOffServoParams:
     Attributes:
       braking_margin: ``m``, the share added to ``d_stop`` before braking; assumed 0.2 (the chambers are not
         at the mean pressure the reversal time assumes).
-      pulse_s: the pulse's command time, s; None: ``t_on = t_sw + tau_s``.
-      band_m: stop pulsing inside this error, m; None: half the minimum-pulse move ``dx_min / 2``.
-      rest_s: how long the axis must be at rest before the next pulse, s; assumed 0.04, a few periods of the
-        trapped air's spring on the generated plants (``tests/oracles/generated_plants.py``).
+      pulse_s: the shortest pulse's command time, s; None: ``t_on = t_sw + tau_s``.
+      band_m: hold inside this error at rest, m; None: half the minimum-pulse move ``dx_min / 2``.
+      rest_s: how long the axis must be at rest before it holds or moves again, s; assumed 0.04.
       rest_speed_m_s: "at rest" below this estimated speed; assumed 2 mm/s (as the servo's).
-      remove_m: after settling farther than this from the target, move again instead of pulsing, m; None: 2
-        times ``dx_min`` (farther than two steps).
+      remove_m: farther than this from the target (at the start, or at rest), move and brake instead of
+        pulsing, m; None: ``2 dx_min``.
       velocity_filter_hz: the speed estimate's low-pass; assumed 40 Hz (as the servo's).
+      damping: ``zeta``, the speed's weight ``2 zeta / w_n`` in ``sigma``; 0.5, by a scan on the commissioning
+        grid (``draw_many(3, 12)``, on/off valves): at 1 and 2 the long axes end 27-149 mm short.
     """
 
     braking_margin: float = 0.2
@@ -171,6 +177,7 @@ class OnOffServoParams:
     rest_speed_m_s: float = 2e-3
     remove_m: float | None = None
     velocity_filter_hz: float = 40.0
+    damping: float = 0.5
 
     def __post_init__(self):
         n = type(self).__name__
@@ -184,16 +191,19 @@ class OnOffServoParams:
 
 
 def design(plant: OnOffPlant, p: OnOffServoParams) -> dict[str, float]:
-    """The pulse, band and re-move distance for ``plant``: those ``p`` gives, the rest by the module's rule."""
+    """The pulse, band, re-move distance and dead zone of ``sigma`` for ``plant``: those ``p`` gives, the rest by
+    the module's rule."""
     dx = minimum_pulse_move(plant)
     return {"pulse_s": plant.pulse_s if p.pulse_s is None else float(p.pulse_s),
             "band_m": 0.5 * dx if p.band_m is None else float(p.band_m),
             "remove_m": 2.0 * dx if p.remove_m is None else float(p.remove_m),
+            "dead_m": 0.5 * plant.force_rate_n_per_s * plant.pulse_s / (plant.stiffness_n_per_m * plant.gear),
             "minimum_pulse_move_m": dx}
 
 
 class OnOffServo(Controller):
-    """Bang-bang with a braking point, closed centre and minimum pulses on one on/off 5/3 valve axis."""
+    """Bang-bang with a braking point, then pulses on the trapped air's rest point, on one on/off 5/3 valve axis
+    (module docstring)."""
 
     def __init__(self, params: OnOffServoParams, io: AxisIO, period_s: float):
         self.params, self.io, self.period_s = params, io, period_s
@@ -216,6 +226,8 @@ class OnOffServo(Controller):
         self.rest = np.zeros(n)  # time at rest, s
         self.x_prev = np.full(n, np.nan)
         self.vel = np.zeros(n)
+        self.f_prev = np.full(n, np.nan)
+        self.frate = np.zeros(n)
         self.dir = np.zeros(n)
         self.cmd = np.zeros(n)
         self.npulse = np.zeros(n)
@@ -234,6 +246,12 @@ class OnOffServo(Controller):
         pl0 = self.plant
         force = pl0.area_a_m2 * pr[:, 0] - pl0.area_b_m2 * pr[:, 1] - P_ATM * (pl0.area_a_m2 - pl0.area_b_m2)
         f_hold = pl0.bias_n / pl0.gear
+        first = np.isnan(self.f_prev)
+        self.f_prev[first] = force[first]
+        self.frate += self.alpha * ((force - self.f_prev) / self.period_s - self.frate)
+        self.f_prev[:] = force
+        kj = pl0.stiffness_n_per_m * pl0.gear
+        wn = math.sqrt(pl0.stiffness_n_per_m * pl0.gear**2 / pl0.mass_kg)
         dt, p, g, pl = self.period_s, self.params, self.gains, self.plant
         first = np.isnan(self.x_prev)
         self.x_prev[first] = x[first]
@@ -244,41 +262,45 @@ class OnOffServo(Controller):
             self.clock[i] += dt
             self.rest[i] = self.rest[i] + dt if abs(vi) < p.rest_speed_m_s else 0.0
             s = self.state[i]
+            if s == MOVE and self.clock[i] <= dt:
+                self.dir[i] = 1.0 if e > 0 else -1.0
+                if abs(e) <= g["remove_m"]:  # a short move: the rest-point law alone
+                    s = self._to(i, PULSE)
             if s == MOVE:
-                if self.clock[i] <= dt:
-                    self.dir[i] = 1.0 if e > 0 else -1.0
                 d = self.dir[i]
                 towards = max(d * vi, 0.0)
                 if d * e <= (1.0 + p.braking_margin) * pl.stopping_distance(towards, d):
-                    s = self._to(i, BRAKE if towards > p.rest_speed_m_s else SETTLE)
+                    s = self._to(i, BRAKE if towards > p.rest_speed_m_s else PULSE)
             if s == BRAKE:
                 d = self.dir[i]
                 if d * vi <= pl.braking_deceleration(d) * pl.switching_delay_s:
-                    s = self._to(i, BALANCE)
-            if s == BALANCE:
-                gap = f_hold - force[i]
-                if abs(gap) <= pl.force_rate_n_per_s * pl.switching_delay_s or self.clock[i] > 1.0:
-                    s = self._to(i, SETTLE)
-                else:
-                    self.dir[i] = 1.0 if gap > 0 else -1.0
-            if s == PULSE and self.clock[i] > g["pulse_s"] + 1e-9 * dt:
-                s = self._to(i, SETTLE)
-            if s in (SETTLE, HOLD) and self.rest[i] >= p.rest_s:
-                if abs(e) > g["remove_m"]:
-                    s = self._to(i, MOVE)
-                    self.dir[i] = 1.0 if e > 0 else -1.0
-                elif abs(e) > g["band_m"]:
                     s = self._to(i, PULSE)
-                    self.dir[i] = 1.0 if e > 0 else -1.0
-                    self.npulse[i] += 1
-                else:
-                    s = self._to(i, HOLD)
-            self.cmd[i] = self.dir[i] if s in (MOVE, PULSE, BALANCE) else -self.dir[i] if s == BRAKE else 0.0
+            if s == PULSE:
+                # the carriage's rest point on the trapped air, a switching delay ahead
+                sigma = e - (force[i] + self.frate[i] * pl.switching_delay_s - f_hold) / kj - 2.0 * p.damping * vi / wn
+                on = self.dir[i] != 0.0 and self.clock[i] < g["pulse_s"]
+                if not on:
+                    c = 0.0 if abs(sigma) <= g["dead_m"] else (1.0 if sigma > 0 else -1.0)
+                    if c != 0.0 and c != self.cmd[i]:
+                        self.npulse[i] += 1
+                        self.clock[i] = 0.0
+                    self.dir[i] = c
+                if self.rest[i] >= p.rest_s and self.dir[i] == 0.0:
+                    if abs(e) > g["remove_m"]:
+                        s = self._to(i, MOVE)
+                        self.dir[i] = 1.0 if e > 0 else -1.0
+                    elif abs(e) <= g["band_m"]:
+                        s = self._to(i, HOLD)
+            if s == HOLD and self.rest[i] >= p.rest_s and abs(e) > g["band_m"]:
+                s = self._to(i, PULSE)
+            self.cmd[i] = self.dir[i] if s in (MOVE, PULSE) else -self.dir[i] if s == BRAKE else 0.0
         self.io.write(self.cmd)
 
     def _to(self, i: int, state: float) -> float:
         if state != self.state[i]:
             self.state[i], self.clock[i], self.rest[i] = state, 0.0, 0.0
+            if state == PULSE:
+                self.dir[i] = 0.0  # sigma decides the first pulse
         return state
 
     def signals(self) -> dict[str, np.ndarray]:
@@ -290,6 +312,6 @@ class OnOffServo(Controller):
 
 
 SPEC = ControllerSpec(
-    "on-off-servo", "bang-bang with a braking point, closed centre and minimum pulses (on/off 5/3 valves)",
+    "on-off-servo", "on/off 5/3 valves: bang-bang with a braking point, then pulses on the trapped air's rest point",
     lambda io, config, period_s: OnOffServo(config["on-off-servo"], io, period_s),
     params=OnOffServoParams, valve="on-off", unit="m", pressure=True)

@@ -60,26 +60,38 @@ def _move(plant, folder: Path) -> tuple[float, float, float]:
 
 GRID = draw_many(3, 12)
 """The commissioning table's plants (docs/commissioning.md), each with the drive's on/off 5/3 valve."""
+POSSIBLE = (2, 3, 4, 5, 6, 7, 8, 9, 10)
+"""Those whose stated band ``dx_min`` is less than their travel (one shortest pulse moves less than the move);
+on the 12 and 13 mm bores (0, 1, 11) it is 2.2-10.9 times the travel: the valve cannot position them."""
 
 
-def test_the_long_vertical_17mm_axis_settles_within_its_stated_band(tmp_path: Path):
-    plant = GRID[4]  # 17mm-1042mm-6.9bar-4.7kg-vertical: a 625 mm lift
+def test_the_grid_splits_where_one_minimum_pulse_exceeds_the_travel(tmp_path: Path):
+    for k, plant in enumerate(GRID):
+        scene = get_scene(str(write(plant, tmp_path / str(k), valve="on-off")))
+        drive = scene.default_config()["drives"]["axis"]
+        dx = minimum_pulse_move(drive_onoff_plant(drive, plant.mass_kg, 0.0))
+        assert (dx < plant.travel_m) == (k in POSSIBLE), (k, plant.label(), dx, plant.travel_m)
+
+
+@pytest.mark.parametrize("k", [4, 7, 8], ids=lambda k: GRID[k].label())
+def test_the_long_axes_settle_within_their_stated_band(tmp_path: Path, k):
+    plant = GRID[k]  # the 625 mm lift on 17 mm, the 1.3 m level move on 28 mm, the 655 mm lift on 43 mm
     error, overshoot, band = _move(plant, tmp_path)
     assert error <= band and overshoot <= 0.01 * plant.travel_m, (error, overshoot, band)
 
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
-    "measured on draw_many(3, 12) with on/off 5/3 valves: 1 of 12 settles within dx_min with overshoot <= 1 %; "
-    "the short moves overshoot 33-102 % of the travel (the braked chambers' trapped force throws the carriage "
-    "back: 36mm 76 %, 42mm 46 %, 35mm 42 %, 17mm-376mm 33 %, 12-13mm 61-102 %), the 50mm vertical 1.8 %, and the three long "
-    "axes (0.65-1.3 m) end 127-308 mm short within the 2.3-2.8 s given"))
-def test_the_default_controller_settles_every_generated_on_off_plant_within_its_stated_band(tmp_path: Path):
+    "measured on draw_many(3, 12) with on/off 5/3 valves, the 9 plants whose dx_min is under their travel: 3 "
+    "settle within dx_min with overshoot <= 1 %; the others end within it (0.4-13 mm off) but overshoot: "
+    "36mm 17.0 %, 42mm vertical 45.9 %, 40mm-rod 1.24 %, 50mm vertical 6.3 %, 17mm-376mm 13.0 %, 35mm 11.4 % of "
+    "the travel (a pulse's swing, up to dx_min, is most of these short travels)"))
+def test_the_default_controller_settles_every_possible_generated_on_off_plant_within_its_stated_band(
+        tmp_path: Path):
     missed = []
-    for k, plant in enumerate(GRID):
+    for k in POSSIBLE:
+        plant = GRID[k]
         error, overshoot, band = _move(plant, tmp_path / str(k))
         if not (error <= band and overshoot <= 0.01 * plant.travel_m):
             missed.append((plant.label(), error, overshoot / plant.travel_m, band))
     assert not missed, missed
-
-
