@@ -104,10 +104,11 @@ def onoff_rows(seed: int, n: int) -> list[dict]:
 
 def onoff_table(rows: list[dict]) -> str:
     """The on/off rows as a markdown table."""
-    out = ["| plant | travel, mm | stated band dx_min, mm | error, mm | overshoot, % | pulses |",
-           "| --- | --- | --- | --- | --- | --- |"]
-    out += [f"| {r['plant']} | {r['travel_m'] * 1e3:.1f} | {r['band_m'] * 1e3:.1f} | {r['error_m'] * 1e3:.1f} |"
-            f" {100 * r['overshoot_fraction']:.1f} | {r['pulses']} |" for r in rows]
+    out = ["| plant | travel, mm | stated band dx_min, mm | possible | error, mm | overshoot, % | pulses |",
+           "| --- | --- | --- | --- | --- | --- | --- |"]
+    out += [f"| {r['plant']} | {r['travel_m'] * 1e3:.1f} | {r['band_m'] * 1e3:.1f} |"
+            f" {'yes' if r['band_m'] < r['travel_m'] else 'no'} | {r['error_m'] * 1e3:.2f} |"
+            f" {100 * r['overshoot_fraction']:.2f} | {r['pulses']} |" for r in rows]
     return "\n".join(out)
 
 
@@ -127,9 +128,11 @@ def main():
         if not a.no_write:
             doc = DOC.read_text()
             i, j = doc.index(ONOFF_BEGIN) + len(ONOFF_BEGIN), doc.index(ONOFF_END)
+            possible = [r for r in rows if r["band_m"] < r["travel_m"]]
             note = (f"\n\n{a.n} plants, `draw_many({a.seed}, {a.n})`, on/off 5/3 valve: "
-                    "`python benchmarks/bench_commissioning.py --on-off`. Within the stated band with overshoot at "
-                    f"most 1 % of the travel: {sum(r['settled'] for r in rows)}.\n\n")
+                    "`python benchmarks/bench_commissioning.py --on-off`. Positioning possible (dx_min under the "
+                    f"travel) on {len(possible)}; of those, within the stated band with overshoot at most 1 % of the "
+                    f"travel: {sum(r['settled'] for r in possible)}.\n\n")
             DOC.write_text(doc[:i] + note + text + "\n\n" + doc[j:])
         print(json.dumps({"rows": rows, "n": a.n, "seed": a.seed, "wall_s": time.perf_counter() - t0}))
         return
