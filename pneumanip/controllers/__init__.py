@@ -68,7 +68,9 @@ def why_not(spec, scene) -> str:
         if kind == "on-off" and not closed:
             return (f"the main axis {axis.name!r} has an on/off valve, and no closed-loop controller fits an "
                     "on/off axis")
-        return f"the main axis {axis.name!r} has a {kind} valve, and {spec.name!r} drives a {spec.valve} one"
+        has = "an on/off" if kind == "on-off" else f"a {kind}"
+        drives = "an on/off" if spec.valve == "on-off" else f"a {spec.valve}"
+        return f"the main axis {axis.name!r} has {has} valve, and {spec.name!r} drives {drives} one"
     if spec.unit not in (None, axis.unit):
         what = {"m": "a linear axis (m)", "rad": "a rotary axis (rad)"}
         return f"the main axis {axis.name!r} is {what.get(axis.unit, axis.unit)}, and {spec.name!r} drives " \

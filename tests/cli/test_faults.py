@@ -108,11 +108,12 @@ def test_a_timestep_that_cannot_run_is_one_line_naming_where_it_was_set(tmp_path
 
 
 def test_a_set_path_the_scene_does_not_have_names_the_files_set_table(tmp_path, capsys):
-    """The transfer file's servo gains under ``[set]``, its valve made on/off: no servo takes them."""
+    """The transfer file's servo gains under ``[set]``, its valve made on/off: the servo does not fit, so none takes them."""
     path = scene_file(tmp_path, replace=('valve = { kind = "proportional" }', 'valve = { kind = "on-off" }'))
     assert main(["run", str(path), "--controller", "replay", "--commands", "c.csv", "--no-progress"]) == 2
     lines = [line for line in capsys.readouterr().err.strip().splitlines() if "note: actuator" not in line]
-    assert lines == [f"pneumanip: error: {path} [set]: unknown parameter 'servo.kp_ma_per_m'"], lines
+    assert lines == [f"pneumanip: error: {path} [set]: unknown parameter 'servo.kp_ma_per_m'; closest: "
+                     "on-off-servo.rest_speed_m_s, on-off-servo.braking_margin"], lines
 
 
 @pytest.mark.parametrize("name", ["a,b", "a=b", "a.b", "a\\tb", ""])

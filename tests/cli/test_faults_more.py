@@ -216,8 +216,8 @@ def test_a_closed_loop_controller_on_an_on_off_main_axis_says_why(tmp_path, caps
     path.write_text(path.read_text().split("[set]")[0])  # the servo's gains are not parameters of this scene
     assert main(["run", str(path), "--duration", "0.01", "--no-progress"]) == 2
     one_line(capsys.readouterr().err, r"controller 'servo' does not fit scene 'transfer': the main axis 'slide' has "
-                                       r"an on/off valve, and no closed-loop controller fits an on/off axis "
-                                       r"\(controllers that fit: replay\)$")
+                                       r"an on/off valve, and 'servo' drives a proportional one "
+                                       r"\(controllers that fit: on-off-servo, replay\)$")
     assert main(["run", "gantry", "--controller", "lqr", "--duration", "0.01", "--no-progress"]) == 2
     one_line(capsys.readouterr().err, r"controller 'lqr' does not fit scene 'gantry': the main axis 'x' is a linear "
                                        r"axis \(m\), and 'lqr' drives a rotary axis \(rad\)")
