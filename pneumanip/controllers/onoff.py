@@ -167,7 +167,9 @@ class OnOffServoParams:
         pulsing, m; None: ``2 dx_min``.
       velocity_filter_hz: the speed estimate's low-pass; assumed 40 Hz (as the servo's).
       damping: ``zeta``, the speed's weight ``2 zeta / w_n`` in ``sigma``; 0.5, by a scan on the commissioning
-        grid (``draw_many(3, 12)``, on/off valves): at 1 and 2 the long axes end 27-149 mm short.
+        grid (``draw_many(3, 12)``, on/off valves): at 1 four of its nine possible plants settle without
+        overshoot (three at 0.5), but the long moves end 27-74 mm off, the 1.3 m one at 74 mm of its 82 mm
+        band; at 2 that one ends 149 mm off, outside it.
     """
 
     braking_margin: float = 0.2
