@@ -160,6 +160,7 @@ class Fit:
     rms_flow_lpm: float | None = None  # the flows into and out of A, where fitted
     rms_supply_pa: float | None = None  # the reservoir's pressure, where fitted
     simulated: dict = dataclasses.field(default_factory=dict)
+    simulated_s: float = 0.0  # the seconds of record the simulations covered (a head's simulation covers the head)
 
     def as_dict(self) -> dict:
         return {"scene": self.scene, "axis": self.axis, "n_samples": self.n_samples,
@@ -170,7 +171,7 @@ class Fit:
                         "supply_pa": self.rms_supply_pa},
                 "unidentifiable": self.unidentifiable, "undetermined": self.undetermined,
                 "at_bound": self.at_bound, "unseen": self.unseen, "correlation_samples": self.correlation_samples,
-                "evaluations": self.evaluations, "wall_s": self.wall_s}
+                "evaluations": self.evaluations, "simulated_s": self.simulated_s, "wall_s": self.wall_s}
 
 
 def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overrides: dict | None = None,
@@ -222,9 +223,9 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
     sig_p = max(ps.resolution_pa / math.sqrt(12), ps.noise_pa) if ps else 500.0
     sig_f = max(fsens.resolution_lpm / math.sqrt(12), fsens.noise_lpm)
     tau_path = f"drives.{drive}.flow_sensor_a.time_constant_s"
-    duration = float(data.t[-1]) + 1e-9
+    part = data  # the head of the record the search fits (:func:`_heads`), the whole at its end
     k_axis = [a.name for a in scene.axes].index(data.axis)
-    evaluations = [0]
+    evaluations = [0, 0.0]  # simulations, and the seconds of record they simulated
     others = [d for d in cfg["drives"] if d != drive]  # they may sleep; the fitted drive's channels are read each step
 
     def simulate(values: np.ndarray, start=None) -> tuple[np.ndarray, ...]:
@@ -234,38 +235,39 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         n = values.shape[0]
         rec = _Pressures(drive, None if start is None else np.broadcast_to(start, (n, 2)))
         try:
-            r = run(scene, controller="replay", starts={data.axis: float(data.x[0])}, duration_s=duration, nsim=n,
-                    seeds=np.zeros(n, np.int64), overrides=base, vary={p: values[:, k] for k, p in enumerate(paths)},
-                    recorder=rec, sleep=others)
+            r = run(scene, controller="replay", starts={data.axis: float(part.x[0])},
+                    duration_s=float(part.t[-1]) + 1e-9, nsim=n, seeds=np.zeros(n, np.int64), overrides=base,
+                    vary={p: values[:, k] for k, p in enumerate(paths)}, recorder=rec, sleep=others)
         except ConfigError as exc:  # a trial value outside its parameter's range
             raise _Rejected(str(exc)) from None
         evaluations[0] += n
+        evaluations[1] += n * float(part.t[-1])
         if r.error:
             at = dict(zip(paths, values[r.failed_sim], strict=True))
             raise _Rejected(f"the model diverged at {at}: {r.error}")
-        x = np.stack([np.interp(data.t, r.t, r.position[:, i, k_axis]) for i in range(n)])  # (n, nt)
-        pr = np.empty((n, data.t.size, 2))
-        fl = np.empty((n, data.t.size, 2))
-        sp = np.empty((n, data.t.size))
+        x = np.stack([np.interp(part.t, r.t, r.position[:, i, k_axis]) for i in range(n)])  # (n, nt)
+        pr = np.empty((n, part.t.size, 2))
+        fl = np.empty((n, part.t.size, 2))
+        sp = np.empty((n, part.t.size))
         tau = values[:, paths.index(tau_path)] if tau_path in paths else np.full(n, fsens.time_constant_s)
         q = rec.flows(fsens, tau, r.t)
         t_state = rec.state_times(r.t)
         for i in range(n):
             for c in range(2):
-                pr[i, :, c] = np.interp(data.t, t_state, rec.p[: r.t.size, i, c])
-                fl[i, :, c] = np.interp(data.t, t_state, q[: r.t.size, i, c])
-            sp[i] = np.interp(data.t, t_state, rec.supply[: r.t.size, i]) - P_ATM
+                pr[i, :, c] = np.interp(part.t, t_state, rec.p[: r.t.size, i, c])
+                fl[i, :, c] = np.interp(part.t, t_state, q[: r.t.size, i, c])
+            sp[i] = np.interp(part.t, t_state, rec.supply[: r.t.size, i]) - P_ATM
         return x, pr, fl, sp
 
     def residual(x, p, f, s):
         """``(n, nres)`` weighted residuals of ``n`` simulations."""
-        parts = [(x - data.x) / sig_x]
+        parts = [(x - part.x) / sig_x]
         if use_p:
-            parts.append(((p - data.p) / sig_p).reshape(x.shape[0], -1))
+            parts.append(((p - part.p) / sig_p).reshape(x.shape[0], -1))
         if use_f:
-            parts.append(((f - data.flow) / sig_f).reshape(x.shape[0], -1))
+            parts.append(((f - part.flow) / sig_f).reshape(x.shape[0], -1))
         if use_s:
-            parts.append((s - data.supply) / sig_p)
+            parts.append((s - part.supply) / sig_p)
         return np.concatenate(parts, axis=1)
 
     singles: dict[bytes, tuple] = {}  # theta -> its simulation (x, p), or the _Rejected it raised: the last few
@@ -296,7 +298,7 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         try:
             return residual(*single(th))[0]
         except _Rejected:  # a step the search must not take: costlier than any the model can run
-            return np.full(nres, REJECTED)
+            return np.full(part.t.size * nres // data.t.size, REJECTED)
 
     last_jac: dict[bytes, tuple] = {}  # the last Jacobian, its theta and cost, by its theta
 
@@ -307,8 +309,9 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         last_jac.clear()
         J, r = columns(th), fun(th)
         last_jac[th.tobytes()] = J, th.copy(), float(r @ r)
-        # near the minimum (the step took off under 1 % of the cost), whether it has settled within the errors
-        if before is not None and r @ r > 0.99 * before[2] and _settled(J, r, data.t.size, th - before[1]):
+        # settled within the errors: the step ahead, or near the minimum (under 1 % of the cost off) the step taken
+        step = th - before[1] if before is not None and r @ r > 0.99 * before[2] else None
+        if _settled(J, r, part.t.size, step):
             raise _Settled(th)
         return J
 
@@ -338,11 +341,16 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         r_init = residual(x_ini, p_ini, f_ini, s_ini)[0]
     except _Rejected as exc:
         raise FitFailed(f"identify: the starting model cannot replay {data.path}: {exc}") from None
-    try:
-        th = least_squares(fun, th0, jac=jac, method="trf", x_scale=1.0, max_nfev=max_evaluations, xtol=1e-6,
-                           ftol=1e-8).x
-    except _Settled as settled:
-        th = settled.th
+    th = th0
+    for k in _heads(data.t):  # heads of the record first, each search starting where the last settled
+        part = _head(data, k)
+        singles.clear()
+        last_jac.clear()
+        try:
+            th = least_squares(fun, th, jac=jac, method="trf", x_scale=1.0, max_nfev=max_evaluations, xtol=1e-6,
+                               ftol=1e-8).x
+        except _Settled as settled:
+            th = settled.th
     r_fit = fun(th)
     values, start = split(th)
     value = values[0]
@@ -380,22 +388,29 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
                              if sd > UNDETERMINED * abs(v)], evaluations=evaluations[0],
                at_bound={p: b for p, b in zip(paths, bound, strict=True) if b},
                unseen=[p for p, b in zip(paths, blind, strict=True) if b], correlation_samples=lag,
-               wall_s=time.perf_counter() - wall0,
+               wall_s=time.perf_counter() - wall0, simulated_s=evaluations[1],
                simulated={"t": data.t, "x_fit": x_fit[0], "x_initial": x_ini[0], "p_fit": p_fit[0],
                           "p_initial": p_ini[0], "flow_fit": f_fit[0], "flow_initial": f_ini[0],
                           "supply_fit": s_fit[0], "initial_residual": float(r_init @ r_init)})
 
 
 SETTLED = 0.2
-"""The search stops once an accepted step moved every parameter by less than this fraction of its standard error
-(the standard errors of the Jacobian at the step's end): what further steps could change is well inside them."""
+"""The search stops once the Gauss-Newton step its Jacobian predicts, or near the minimum the accepted step that ended
+there, moves every parameter by less than this fraction of its standard error (the standard errors of that
+Jacobian): what further steps could change is well inside them. The step ahead costs no simulation; on the gantry's
+20 s excitation it ends the search on the whole record one step and one Jacobian earlier (49 to 36 whole-record
+simulations)."""
 
 
-def _settled(J: np.ndarray, r: np.ndarray, nt: int, step: np.ndarray) -> bool:
-    """Whether ``step`` ``(nth,)`` in theta is below :data:`SETTLED` of every theta's standard error at ``J``, ``r``."""
+def _settled(J: np.ndarray, r: np.ndarray, nt: int, step: np.ndarray | None) -> bool:
+    """Whether ``step`` ``(nth,)`` in theta (the accepted step that ended at ``J``, ``r``; None for none), or the
+    Gauss-Newton step ``J``, ``r`` predict, is below :data:`SETTLED` of every theta's standard error there."""
     cov, unseen, _ = covariance(J, r, nt)
+    if unseen.size:
+        return False
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    return not unseen.size and bool(np.all(np.abs(step) < SETTLED * std))
+    ahead = np.linalg.lstsq(J, -r, rcond=None)[0]
+    return bool(np.all(np.abs(ahead) < SETTLED * std) or step is not None and np.all(np.abs(step) < SETTLED * std))
 
 
 class _Settled(Exception):
@@ -408,6 +423,26 @@ class _Settled(Exception):
 
 class _Rejected(Exception):
     """A trial the model cannot run: a value outside its parameter's range, or a simulation that diverged."""
+
+
+HEAD_S = 2.5
+"""A record longer than twice this is fitted first on its first ``HEAD_S`` seconds, then on the whole from where that
+search settled: far from the optimum the head's Jacobians point the way at a fraction of the whole record's
+simulations, and the search on the whole record decides the parameters and their errors. Its length: on the
+gantry's 20 s excitation (benchmarks/bench_identify.py, one pulse each way at a quarter opening in its first 2.5 s)
+heads of 2.5, 3.5 and 5 s cost 49, 54 and 61 whole-record simulations (the search settling on the step taken alone),
+two heads (5 and 10 s) 85, against 122 without one; the values agreed within 0.04 standard errors."""
+
+
+def _heads(t: np.ndarray) -> list[int]:
+    """The sample counts of the heads the search fits in turn (:data:`HEAD_S`), the whole record last."""
+    return ([int(np.searchsorted(t, HEAD_S))] if t[-1] > 2 * HEAD_S else []) + [t.size]
+
+
+def _head(data: Data, k: int) -> Data:
+    """``data``'s first ``k`` samples."""
+    cut = {f: getattr(data, f)[:k] for f in ("t", "x", "p", "cmd", "flow", "supply") if getattr(data, f) is not None}
+    return dataclasses.replace(data, **cut)
 
 
 def _start_pressures(data: Data) -> np.ndarray:
