@@ -33,6 +33,7 @@ Jacobian): the simulation, the search, the standard errors and the report.
 """
 
 import dataclasses
+import hashlib
 import math
 import time
 from pathlib import Path
@@ -161,6 +162,9 @@ class Fit:
     rms_supply_pa: float | None = None  # the reservoir's pressure, where fitted
     simulated: dict = dataclasses.field(default_factory=dict)
     simulated_s: float = 0.0  # the seconds of record the simulations covered (a head's simulation covers the head)
+    theta: np.ndarray | None = None  # (nth,) the search's coordinates at the solution (start pressures last)
+    jacobian: np.ndarray | None = None  # (nres, nth) the weighted residuals' Jacobian there
+    key: str = ""  # the record, overrides, commands and channels the Jacobian belongs to
 
     def as_dict(self) -> dict:
         return {"scene": self.scene, "axis": self.axis, "n_samples": self.n_samples,
@@ -175,7 +179,8 @@ class Fit:
 
 
 def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overrides: dict | None = None,
-             use_pressures: bool = True, max_evaluations: int = 30, commands: str | None = None) -> Fit:
+             use_pressures: bool = True, max_evaluations: int = 30, commands: str | None = None,
+             start: Fit | None = None) -> Fit:
     """Fit ``paths`` (default :func:`default_fit`) so the scene replaying ``data``'s commands reproduces it.
 
     Args:
@@ -184,11 +189,19 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
       max_evaluations: residual evaluations of the search (each Jacobian is one batch on top).
       commands: the commands file the rig was sent (``--commands``), replayed at its own instants; without
         it, the record's sampled command column, whose changes are known to the sample instants only.
+      start: a fit of the same parameters to start from (warm): its values; its Jacobian for the first step where
+        the record has as many samples and channels (another record of the same excitation, say); and where it was
+        fitted to this record with the same overrides, commands and channels, its start pressures too, and the
+        search settles on its Jacobian: a fit already settled costs one simulation.
     """
     wall0 = time.perf_counter()
     paths = list(paths or default_fit(scene, data.axis))
     if len(set(paths)) != len(paths):
         raise ConfigError(f"--fit names a parameter twice: {paths}")
+    if start is not None and list(start.paths) != paths:
+        raise ConfigError(f"start: a fit of {list(start.paths)}; this fit is of {paths} (allowed: a fit of the same "
+                          "parameters, in the same order)")
+    key = _key(data, paths, overrides, commands, use_pressures)
     drive = data.drive
     if commands is None:  # the record's own command column, on its clock from 0
         import tempfile
@@ -336,16 +349,28 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         return J
 
     th0 = np.concatenate([codec.encode(initial), np.zeros(0 if p_start is None else 2)])
+    warm = start is not None and start.key == key and start.jacobian is not None
+    seeded = start is not None and start.jacobian is not None and start.jacobian.shape == (nres, th0.size)
+    if warm:  # its solution as it was, the start pressures with it
+        th0 = start.theta.copy()
+    elif start is not None:  # its values
+        th0[:npar] = codec.encode(np.asarray(start.value, float))
     try:
         x_ini, p_ini, f_ini, s_ini = single(th0)
         r_init = residual(x_ini, p_ini, f_ini, s_ini)[0]
     except _Rejected as exc:
         raise FitFailed(f"identify: the starting model cannot replay {data.path}: {exc}") from None
     th = th0
-    for k in _heads(data.t):  # heads of the record first, each search starting where the last settled
-        part = _head(data, k)
-        singles.clear()
+    for k in _heads(data.t) if start is None else [data.t.size]:  # a head first, then the whole record
+        if k != part.t.size:
+            part = _head(data, k)
+            singles.clear()
         last_jac.clear()
+        if seeded:  # the start's Jacobian: the first step's, and on its own record settled there already
+            r0 = fun(th)
+            last_jac[th.tobytes()] = start.jacobian, th.copy(), float(r0 @ r0)
+            if warm and _settled(start.jacobian, r0, part.t.size, None):
+                break
         try:
             th = least_squares(fun, th, jac=jac, method="trf", x_scale=1.0, max_nfev=max_evaluations, xtol=1e-6,
                                ftol=1e-8).x
@@ -388,7 +413,7 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
                              if sd > UNDETERMINED * abs(v)], evaluations=evaluations[0],
                at_bound={p: b for p, b in zip(paths, bound, strict=True) if b},
                unseen=[p for p, b in zip(paths, blind, strict=True) if b], correlation_samples=lag,
-               wall_s=time.perf_counter() - wall0, simulated_s=evaluations[1],
+               wall_s=time.perf_counter() - wall0, simulated_s=evaluations[1], theta=th, jacobian=J, key=key,
                simulated={"t": data.t, "x_fit": x_fit[0], "x_initial": x_ini[0], "p_fit": p_fit[0],
                           "p_initial": p_ini[0], "flow_fit": f_fit[0], "flow_initial": f_ini[0],
                           "supply_fit": s_fit[0], "initial_residual": float(r_init @ r_init)})
@@ -423,6 +448,17 @@ class _Settled(Exception):
 
 class _Rejected(Exception):
     """A trial the model cannot run: a value outside its parameter's range, or a simulation that diverged."""
+
+
+def _key(data: Data, paths: list[str], overrides: dict | None, commands: str | None, use_pressures: bool) -> str:
+    """What a fit's Jacobian belongs to: the record's columns, the parameters, the overrides, the commands file's
+    text and whether pressures are fitted (:func:`identify`'s ``start``)."""
+    h = hashlib.sha256()
+    for a in (data.t, data.x, data.p, data.cmd, data.flow, data.supply):
+        h.update(b"-" if a is None else np.ascontiguousarray(a, float).tobytes())
+    h.update(repr((paths, sorted((overrides or {}).items(), key=str), use_pressures)).encode())
+    h.update(b"-" if commands is None else Path(commands).read_bytes())
+    return h.hexdigest()
 
 
 HEAD_S = 2.5

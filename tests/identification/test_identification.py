@@ -14,7 +14,8 @@ import pytest
 from pneumanip.cli import main
 from pneumanip.episode.loop import run
 from pneumanip.episode.trace import TraceWriter
-from pneumanip.identification.fit import identify
+from pneumanip.errors import ConfigError
+from pneumanip.identification.fit import SETTLED, identify
 from pneumanip.identification.record import read_data
 from pneumanip.scenes import get_scene
 
@@ -163,7 +164,9 @@ def test_a_record_whose_clock_starts_late_is_fitted_from_its_first_sample(tmp_pa
     for f in (path, late):
         assert main(["identify", "gantry", "--data", str(f), "--fit", "payload_kg", "--json"]) == 0
         got.append(json.loads(capsys.readouterr().out))
-    assert got[1]["params"]["payload_kg"]["value"] == pytest.approx(got[0]["params"]["payload_kg"]["value"], rel=1e-6)
+    # each search stops within SETTLED of the standard error of the optimum; the clock's rounding moves its path
+    fitted = [g["params"]["payload_kg"] for g in got]
+    assert abs(fitted[1]["value"] - fitted[0]["value"]) < 2 * SETTLED * fitted[0]["std"], fitted
     assert got[1]["params"]["payload_kg"]["value"] == pytest.approx(50.0, rel=0.01)
     assert got[1]["wall_s"] < 5 * got[0]["wall_s"] + 5
 
@@ -311,3 +314,41 @@ def test_a_switching_delay_between_steps_is_fitted_back(tmp_path, capsys):
     assert delay["initial"] == 0.01
     assert delay["value"] == pytest.approx(0.0234, abs=1e-4) and delay["std"] is not None
     assert rep["rms"]["position_m"] < 10e-6
+
+
+def test_a_warm_start_reaches_the_same_optimum_in_fewer_simulations(tmp_path):
+    """Two records of one hidden plant (valve capacity, mass), their sensors' noise drawn apart. Started from its own
+    fit (values and Jacobian), the fit of the second stops at once, on one simulation, with the values and errors of
+    the search from the defaults (20 simulations). Started from the fit of the other record (its values, its Jacobian
+    for the first step), it reaches that optimum too, within twice the settling fraction of the standard errors (each
+    search stops within it of the optimum); near the optimum it takes as many steps as from the defaults (21
+    simulations against 20), so no saving is claimed there."""
+    cmd = tmp_path / "c.csv"
+    v = SCENE.tree()["drives"]["x"].valve
+    cmd.write_text(f"t_s,x\n0,{int(v.code(200.0))}\n0.15,{int(v.code(v.null_ma))}\n")
+    hidden = {"drives.x.valve.nominal_flow_lpm": 280.0, "payload_kg": 52.0}
+    fits = {}
+    for seed in (5, 6):
+        path = record(tmp_path, f"r{seed}", hidden=hidden, seed=seed, controller="replay", starts={"x": 0.5},
+                      duration_s=0.8, overrides={"replay.commands": str(cmd)})
+        fits[seed] = identify(SCENE, read_data(path, SCENE, "x"), list(hidden))
+    data, cold = read_data(path, SCENE, "x"), fits[6]
+    warm = identify(SCENE, data, list(hidden), start=fits[5])
+    assert np.all(np.abs(warm.value - cold.value) < 2 * SETTLED * cold.std), (warm.value, cold.value, cold.std)
+    assert warm.value == pytest.approx(list(hidden.values()), rel=0.01)
+    again = identify(SCENE, data, list(hidden), start=cold)
+    assert again.evaluations == 1 < cold.evaluations
+    assert np.array_equal(again.value, cold.value) and np.allclose(again.std, cold.std, rtol=1e-9), (again.std, cold.std)
+
+
+def test_a_warm_start_from_a_fit_of_other_parameters_is_refused(tmp_path):
+    cmd = tmp_path / "c.csv"
+    v = SCENE.tree()["drives"]["x"].valve
+    cmd.write_text(f"t_s,x\n0,{int(v.code(200.0))}\n0.15,{int(v.code(v.null_ma))}\n")
+    path = record(tmp_path, "short", hidden={"payload_kg": 52.0}, controller="replay", starts={"x": 0.5},
+                  duration_s=0.3, overrides={"replay.commands": str(cmd)})
+    data = read_data(path, SCENE, "x")
+    fit = identify(SCENE, data, ["payload_kg"])
+    with pytest.raises(ConfigError, match=r"start: a fit of \['payload_kg'\]; this fit is of "
+                                          r"\['drives.x.valve.nominal_flow_lpm'\] \(allowed: a fit of the same"):
+        identify(SCENE, data, ["drives.x.valve.nominal_flow_lpm"], start=fit)
