@@ -45,7 +45,7 @@ from pneumanip.actuators.air import P_ATM
 from pneumanip.episode.loop import run
 from pneumanip.errors import ConfigError, FitFailed
 from pneumanip.identification.record import Data
-from pneumanip.identification.uncertainty import covariance
+from pneumanip.identification.uncertainty import covariance, normal_inverse
 from pneumanip.params.config import get_path
 from pneumanip.scenes.base import Scene
 
@@ -263,12 +263,12 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         fl = np.empty((n, part.t.size, 2))
         sp = np.empty((n, part.t.size))
         tau = values[:, paths.index(tau_path)] if tau_path in paths else np.full(n, fsens.time_constant_s)
-        q = rec.flows(fsens, tau, r.t)
+        q = rec.flows(fsens, tau, r.t) if fsens.enabled else np.zeros((r.t.size, n, 2))
         t_state = rec.state_times(r.t)
         for i in range(n):
             for c in range(2):
                 pr[i, :, c] = np.interp(part.t, t_state, rec.p[: r.t.size, i, c])
-                fl[i, :, c] = np.interp(part.t, t_state, q[: r.t.size, i, c])
+                fl[i, :, c] = np.interp(part.t, t_state, q[: r.t.size, i, c]) if fsens.enabled else 0.0
             sp[i] = np.interp(part.t, t_state, rec.supply[: r.t.size, i]) - P_ATM
         return x, pr, fl, sp
 
@@ -434,7 +434,7 @@ def _settled(J: np.ndarray, r: np.ndarray, nt: int, step: np.ndarray | None) -> 
     if unseen.size:
         return False
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    ahead = np.linalg.lstsq(J, -r, rcond=None)[0]
+    ahead = -normal_inverse(J)[0] @ (J.T @ r)
     return bool(np.all(np.abs(ahead) < SETTLED * std) or step is not None and np.all(np.abs(step) < SETTLED * std))
 
 

@@ -41,7 +41,15 @@ def covariance(J: np.ndarray, r: np.ndarray, nt: int) -> tuple[np.ndarray, np.nd
         C = irfft(F[:, None, :] * np.conj(F[None, :, :]), nfft, axis=2)[:, :, 1:lag + 1]  # sum_t g_{t+l} g_t'
         G = C @ (1.0 - np.arange(1, lag + 1) / (lag + 1))
         S += G + G.T
-    U, sv, Vt = np.linalg.svd(J, full_matrices=False)
+    inv, unseen = normal_inverse(J)
+    return inv @ S @ inv, unseen, lag
+
+
+def normal_inverse(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(J'J)^+`` ``(nth, nth)`` on the directions ``J`` ``(nres, nth)`` sees, and those it does not (singular values
+    below ``1e-9`` of the largest), ``(nunseen, nth)``: from the singular values of the triangle of ``J``'s QR
+    factors, which are ``J``'s own."""
+    R = np.linalg.qr(J, mode="r") if J.shape[0] >= J.shape[1] else J
+    _, sv, Vt = np.linalg.svd(R, full_matrices=False)
     seen = sv > 1e-9 * sv[0] if sv.size and sv[0] > 0 else np.zeros(sv.size, bool)
-    inv = (Vt[seen].T / sv[seen] ** 2) @ Vt[seen]  # (J'J)^+ on the seen directions
-    return inv @ S @ inv, Vt[~seen], lag
+    return (Vt[seen].T / sv[seen] ** 2) @ Vt[seen], Vt[~seen]
