@@ -420,22 +420,25 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
 
 
 SETTLED = 0.2
-"""The search stops once the Gauss-Newton step its Jacobian predicts, or near the minimum the accepted step that ended
-there, moves every parameter by less than this fraction of its standard error (the standard errors of that
-Jacobian): what further steps could change is well inside them. The step ahead costs no simulation; on the gantry's
-20 s excitation it ends the search on the whole record one step and one Jacobian earlier (49 to 36 whole-record
-simulations)."""
+"""The search stops once near the minimum (under 1 % of the cost to gain) the Gauss-Newton step its Jacobian
+predicts, or the accepted step that ended there, moves every parameter by less than this fraction of its standard
+error (the standard errors of that Jacobian): what further steps could change is well inside them. The step ahead
+costs no simulation; on the gantry's 20 s excitation it ends the search on the whole record one step and one
+Jacobian earlier (49 to 36 whole-record simulations)."""
 
 
 def _settled(J: np.ndarray, r: np.ndarray, nt: int, step: np.ndarray | None) -> bool:
     """Whether ``step`` ``(nth,)`` in theta (the accepted step that ended at ``J``, ``r``; None for none), or the
-    Gauss-Newton step ``J``, ``r`` predict, is below :data:`SETTLED` of every theta's standard error there."""
+    Gauss-Newton step ``J``, ``r`` predict where it would take off under 1 % of the cost, is below :data:`SETTLED`
+    of every theta's standard error there (far from the optimum the errors, scaled by the residuals, are wide)."""
     cov, unseen, _ = covariance(J, r, nt)
     if unseen.size:
         return False
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     ahead = -normal_inverse(J)[0] @ (J.T @ r)
-    return bool(np.all(np.abs(ahead) < SETTLED * std) or step is not None and np.all(np.abs(step) < SETTLED * std))
+    near = float((r + J @ ahead) @ (r + J @ ahead)) > 0.99 * float(r @ r)  # it would take off under 1 % of the cost
+    return bool(near and np.all(np.abs(ahead) < SETTLED * std)
+                or step is not None and np.all(np.abs(step) < SETTLED * std))
 
 
 class _Settled(Exception):
