@@ -25,7 +25,8 @@ parameters correlated above 0.95 are named too: the data cannot tell them apart.
 
 The fitted model is deterministic: the per-run friction draw (``run_scale_sigma``,
 ``map_amplitude``) is off, so the mean friction is what is fitted. The search stops where it has
-settled within the standard errors (:data:`SETTLED`) or by scipy's tolerances, whichever comes first.
+settled within the standard errors (:data:`SETTLED`) or by scipy's tolerances, whichever comes first; a long
+record is fitted on its first seconds first (:data:`HEAD_S`), and a fit may start from another (``start``).
 
 This module is over 400 lines because the fit's parts share one set-up (the record, the channels it holds:
 position, pressures, flows, supply; the codec of the parameters, the caches of simulations and of the last
