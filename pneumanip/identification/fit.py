@@ -187,13 +187,15 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
     Args:
       overrides: the plant to start from (``--set``/``--params``), besides the fitted parameters.
       use_pressures: fit the recorded pressures too (when the data have them).
-      max_evaluations: residual evaluations of the search (each Jacobian is one batch on top).
+      max_evaluations: residual evaluations of each search, the head's and the whole record's (each Jacobian
+        is one batch on top).
       commands: the commands file the rig was sent (``--commands``), replayed at its own instants; without
         it, the record's sampled command column, whose changes are known to the sample instants only.
       start: a fit of the same parameters to start from (warm): its values; its Jacobian for the first step where
         the record has as many samples and channels (another record of the same excitation, say); and where it was
         fitted to this record with the same overrides, commands and channels, its start pressures too, and the
-        search settles on its Jacobian: a fit already settled costs one simulation.
+        search settles on its Jacobian: a fit already settled costs one simulation. A warm fit skips the head
+        (:data:`HEAD_S`).
     """
     wall0 = time.perf_counter()
     paths = list(paths or default_fit(scene, data.axis))
