@@ -285,7 +285,7 @@ def bench_identify() -> dict:
         mujoco.mj_step(model, d, nstep=data.t.size)
         per_run = time.perf_counter() - t
     return {"identify_s": wall, "identify_duration_s": float(data.t[-1]), "identify_simulations": fit.evaluations,
-            "identify_bare_one_thread_s": per_run * fit.evaluations}
+            "identify_bare_one_thread_s": per_run * fit.simulated_s / float(data.t[-1])}
 
 
 def process_seconds(args: list[str], repeat: int) -> float:

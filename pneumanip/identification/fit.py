@@ -25,7 +25,8 @@ parameters correlated above 0.95 are named too: the data cannot tell them apart.
 
 The fitted model is deterministic: the per-run friction draw (``run_scale_sigma``,
 ``map_amplitude``) is off, so the mean friction is what is fitted. The search stops where it has
-settled within the standard errors (:data:`SETTLED`) or by scipy's tolerances, whichever comes first.
+settled within the standard errors (:data:`SETTLED`) or by scipy's tolerances, whichever comes first; a long
+record is fitted on its first seconds first (:data:`HEAD_S`), and a fit may start from another (``start``).
 
 This module is over 400 lines because the fit's parts share one set-up (the record, the channels it holds:
 position, pressures, flows, supply; the codec of the parameters, the caches of simulations and of the last
@@ -33,6 +34,7 @@ Jacobian): the simulation, the search, the standard errors and the report.
 """
 
 import dataclasses
+import hashlib
 import math
 import time
 from pathlib import Path
@@ -44,7 +46,7 @@ from pneumanip.actuators.air import P_ATM
 from pneumanip.episode.loop import run
 from pneumanip.errors import ConfigError, FitFailed
 from pneumanip.identification.record import Data
-from pneumanip.identification.uncertainty import covariance
+from pneumanip.identification.uncertainty import covariance, normal_inverse
 from pneumanip.params.config import get_path
 from pneumanip.scenes.base import Scene
 
@@ -160,6 +162,10 @@ class Fit:
     rms_flow_lpm: float | None = None  # the flows into and out of A, where fitted
     rms_supply_pa: float | None = None  # the reservoir's pressure, where fitted
     simulated: dict = dataclasses.field(default_factory=dict)
+    simulated_s: float = 0.0  # the seconds of record the simulations covered (a head's simulation covers the head)
+    theta: np.ndarray | None = None  # (nth,) the search's coordinates at the solution (start pressures last)
+    jacobian: np.ndarray | None = None  # (nres, nth) the weighted residuals' Jacobian there
+    key: str = ""  # the record, overrides, commands and channels the Jacobian belongs to
 
     def as_dict(self) -> dict:
         return {"scene": self.scene, "axis": self.axis, "n_samples": self.n_samples,
@@ -170,24 +176,35 @@ class Fit:
                         "supply_pa": self.rms_supply_pa},
                 "unidentifiable": self.unidentifiable, "undetermined": self.undetermined,
                 "at_bound": self.at_bound, "unseen": self.unseen, "correlation_samples": self.correlation_samples,
-                "evaluations": self.evaluations, "wall_s": self.wall_s}
+                "evaluations": self.evaluations, "simulated_s": self.simulated_s, "wall_s": self.wall_s}
 
 
 def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overrides: dict | None = None,
-             use_pressures: bool = True, max_evaluations: int = 30, commands: str | None = None) -> Fit:
+             use_pressures: bool = True, max_evaluations: int = 30, commands: str | None = None,
+             start: Fit | None = None) -> Fit:
     """Fit ``paths`` (default :func:`default_fit`) so the scene replaying ``data``'s commands reproduces it.
 
     Args:
       overrides: the plant to start from (``--set``/``--params``), besides the fitted parameters.
       use_pressures: fit the recorded pressures too (when the data have them).
-      max_evaluations: residual evaluations of the search (each Jacobian is one batch on top).
+      max_evaluations: residual evaluations of each search, the head's and the whole record's (each Jacobian
+        is one batch on top).
       commands: the commands file the rig was sent (``--commands``), replayed at its own instants; without
         it, the record's sampled command column, whose changes are known to the sample instants only.
+      start: a fit of the same parameters to start from (warm): its values; its Jacobian for the first step where
+        the record has as many samples and channels (another record of the same excitation, say); and where it was
+        fitted to this record with the same overrides, commands and channels, its start pressures too, and the
+        search settles on its Jacobian: a fit already settled costs one simulation. A warm fit skips the head
+        (:data:`HEAD_S`).
     """
     wall0 = time.perf_counter()
     paths = list(paths or default_fit(scene, data.axis))
     if len(set(paths)) != len(paths):
         raise ConfigError(f"--fit names a parameter twice: {paths}")
+    if start is not None and list(start.paths) != paths:
+        raise ConfigError(f"start: a fit of {list(start.paths)}; this fit is of {paths} (allowed: a fit of the same "
+                          "parameters, in the same order)")
+    key = _key(data, paths, overrides, commands, use_pressures)
     drive = data.drive
     if commands is None:  # the record's own command column, on its clock from 0
         import tempfile
@@ -222,9 +239,9 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
     sig_p = max(ps.resolution_pa / math.sqrt(12), ps.noise_pa) if ps else 500.0
     sig_f = max(fsens.resolution_lpm / math.sqrt(12), fsens.noise_lpm)
     tau_path = f"drives.{drive}.flow_sensor_a.time_constant_s"
-    duration = float(data.t[-1]) + 1e-9
+    part = data  # the head of the record the search fits (:func:`_heads`), the whole at its end
     k_axis = [a.name for a in scene.axes].index(data.axis)
-    evaluations = [0]
+    evaluations = [0, 0.0]  # simulations, and the seconds of record they simulated
     others = [d for d in cfg["drives"] if d != drive]  # they may sleep; the fitted drive's channels are read each step
 
     def simulate(values: np.ndarray, start=None) -> tuple[np.ndarray, ...]:
@@ -234,38 +251,39 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         n = values.shape[0]
         rec = _Pressures(drive, None if start is None else np.broadcast_to(start, (n, 2)))
         try:
-            r = run(scene, controller="replay", starts={data.axis: float(data.x[0])}, duration_s=duration, nsim=n,
-                    seeds=np.zeros(n, np.int64), overrides=base, vary={p: values[:, k] for k, p in enumerate(paths)},
-                    recorder=rec, sleep=others)
+            r = run(scene, controller="replay", starts={data.axis: float(part.x[0])},
+                    duration_s=float(part.t[-1]) + 1e-9, nsim=n, seeds=np.zeros(n, np.int64), overrides=base,
+                    vary={p: values[:, k] for k, p in enumerate(paths)}, recorder=rec, sleep=others)
         except ConfigError as exc:  # a trial value outside its parameter's range
             raise _Rejected(str(exc)) from None
         evaluations[0] += n
+        evaluations[1] += n * float(part.t[-1])
         if r.error:
             at = dict(zip(paths, values[r.failed_sim], strict=True))
             raise _Rejected(f"the model diverged at {at}: {r.error}")
-        x = np.stack([np.interp(data.t, r.t, r.position[:, i, k_axis]) for i in range(n)])  # (n, nt)
-        pr = np.empty((n, data.t.size, 2))
-        fl = np.empty((n, data.t.size, 2))
-        sp = np.empty((n, data.t.size))
+        x = np.stack([np.interp(part.t, r.t, r.position[:, i, k_axis]) for i in range(n)])  # (n, nt)
+        pr = np.empty((n, part.t.size, 2))
+        fl = np.empty((n, part.t.size, 2))
+        sp = np.empty((n, part.t.size))
         tau = values[:, paths.index(tau_path)] if tau_path in paths else np.full(n, fsens.time_constant_s)
-        q = rec.flows(fsens, tau, r.t)
+        q = rec.flows(fsens, tau, r.t) if fsens.enabled else np.zeros((r.t.size, n, 2))
         t_state = rec.state_times(r.t)
         for i in range(n):
             for c in range(2):
-                pr[i, :, c] = np.interp(data.t, t_state, rec.p[: r.t.size, i, c])
-                fl[i, :, c] = np.interp(data.t, t_state, q[: r.t.size, i, c])
-            sp[i] = np.interp(data.t, t_state, rec.supply[: r.t.size, i]) - P_ATM
+                pr[i, :, c] = np.interp(part.t, t_state, rec.p[: r.t.size, i, c])
+                fl[i, :, c] = np.interp(part.t, t_state, q[: r.t.size, i, c]) if fsens.enabled else 0.0
+            sp[i] = np.interp(part.t, t_state, rec.supply[: r.t.size, i]) - P_ATM
         return x, pr, fl, sp
 
     def residual(x, p, f, s):
         """``(n, nres)`` weighted residuals of ``n`` simulations."""
-        parts = [(x - data.x) / sig_x]
+        parts = [(x - part.x) / sig_x]
         if use_p:
-            parts.append(((p - data.p) / sig_p).reshape(x.shape[0], -1))
+            parts.append(((p - part.p) / sig_p).reshape(x.shape[0], -1))
         if use_f:
-            parts.append(((f - data.flow) / sig_f).reshape(x.shape[0], -1))
+            parts.append(((f - part.flow) / sig_f).reshape(x.shape[0], -1))
         if use_s:
-            parts.append((s - data.supply) / sig_p)
+            parts.append((s - part.supply) / sig_p)
         return np.concatenate(parts, axis=1)
 
     singles: dict[bytes, tuple] = {}  # theta -> its simulation (x, p), or the _Rejected it raised: the last few
@@ -296,7 +314,7 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         try:
             return residual(*single(th))[0]
         except _Rejected:  # a step the search must not take: costlier than any the model can run
-            return np.full(nres, REJECTED)
+            return np.full(part.t.size * nres // data.t.size, REJECTED)
 
     last_jac: dict[bytes, tuple] = {}  # the last Jacobian, its theta and cost, by its theta
 
@@ -307,8 +325,9 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         last_jac.clear()
         J, r = columns(th), fun(th)
         last_jac[th.tobytes()] = J, th.copy(), float(r @ r)
-        # near the minimum (the step took off under 1 % of the cost), whether it has settled within the errors
-        if before is not None and r @ r > 0.99 * before[2] and _settled(J, r, data.t.size, th - before[1]):
+        # settled within the errors: the step ahead, or near the minimum (under 1 % of the cost off) the step taken
+        step = th - before[1] if before is not None and r @ r > 0.99 * before[2] else None
+        if _settled(J, r, part.t.size, step):
             raise _Settled(th)
         return J
 
@@ -333,16 +352,33 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         return J
 
     th0 = np.concatenate([codec.encode(initial), np.zeros(0 if p_start is None else 2)])
+    warm = start is not None and start.key == key and start.jacobian is not None
+    seeded = start is not None and start.jacobian is not None and start.jacobian.shape == (nres, th0.size)
+    if warm:  # its solution as it was, the start pressures with it
+        th0 = start.theta.copy()
+    elif start is not None:  # its values
+        th0[:npar] = codec.encode(np.asarray(start.value, float))
     try:
         x_ini, p_ini, f_ini, s_ini = single(th0)
         r_init = residual(x_ini, p_ini, f_ini, s_ini)[0]
     except _Rejected as exc:
         raise FitFailed(f"identify: the starting model cannot replay {data.path}: {exc}") from None
-    try:
-        th = least_squares(fun, th0, jac=jac, method="trf", x_scale=1.0, max_nfev=max_evaluations, xtol=1e-6,
-                           ftol=1e-8).x
-    except _Settled as settled:
-        th = settled.th
+    th = th0
+    for k in _heads(data.t) if start is None else [data.t.size]:  # a head first, then the whole record
+        if k != part.t.size:
+            part = _head(data, k)
+            singles.clear()
+        last_jac.clear()
+        if seeded:  # the start's Jacobian: the first step's, and on its own record settled there already
+            r0 = fun(th)
+            last_jac[th.tobytes()] = start.jacobian, th.copy(), float(r0 @ r0)
+            if warm and _settled(start.jacobian, r0, part.t.size, None):
+                break
+        try:
+            th = least_squares(fun, th, jac=jac, method="trf", x_scale=1.0, max_nfev=max_evaluations, xtol=1e-6,
+                               ftol=1e-8).x
+        except _Settled as settled:
+            th = settled.th
     r_fit = fun(th)
     values, start = split(th)
     value = values[0]
@@ -380,22 +416,32 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
                              if sd > UNDETERMINED * abs(v)], evaluations=evaluations[0],
                at_bound={p: b for p, b in zip(paths, bound, strict=True) if b},
                unseen=[p for p, b in zip(paths, blind, strict=True) if b], correlation_samples=lag,
-               wall_s=time.perf_counter() - wall0,
+               wall_s=time.perf_counter() - wall0, simulated_s=evaluations[1], theta=th, jacobian=J, key=key,
                simulated={"t": data.t, "x_fit": x_fit[0], "x_initial": x_ini[0], "p_fit": p_fit[0],
                           "p_initial": p_ini[0], "flow_fit": f_fit[0], "flow_initial": f_ini[0],
                           "supply_fit": s_fit[0], "initial_residual": float(r_init @ r_init)})
 
 
 SETTLED = 0.2
-"""The search stops once an accepted step moved every parameter by less than this fraction of its standard error
-(the standard errors of the Jacobian at the step's end): what further steps could change is well inside them."""
+"""The search stops once near the minimum (under 1 % of the cost to gain) the Gauss-Newton step its Jacobian
+predicts, or the accepted step that ended there, moves every parameter by less than this fraction of its standard
+error (the standard errors of that Jacobian): what further steps could change is well inside them. The step ahead
+costs no simulation; on the gantry's 20 s excitation it ends the search on the whole record one step and one
+Jacobian earlier (49 to 36 whole-record simulations)."""
 
 
-def _settled(J: np.ndarray, r: np.ndarray, nt: int, step: np.ndarray) -> bool:
-    """Whether ``step`` ``(nth,)`` in theta is below :data:`SETTLED` of every theta's standard error at ``J``, ``r``."""
+def _settled(J: np.ndarray, r: np.ndarray, nt: int, step: np.ndarray | None) -> bool:
+    """Whether ``step`` ``(nth,)`` in theta (the accepted step that ended at ``J``, ``r``; None for none), or the
+    Gauss-Newton step ``J``, ``r`` predict where it would take off under 1 % of the cost, is below :data:`SETTLED`
+    of every theta's standard error there (far from the optimum the errors, scaled by the residuals, are wide)."""
     cov, unseen, _ = covariance(J, r, nt)
+    if unseen.size:
+        return False
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    return not unseen.size and bool(np.all(np.abs(step) < SETTLED * std))
+    ahead = -normal_inverse(J)[0] @ (J.T @ r)
+    near = float((r + J @ ahead) @ (r + J @ ahead)) > 0.99 * float(r @ r)  # it would take off under 1 % of the cost
+    return bool(near and np.all(np.abs(ahead) < SETTLED * std)
+                or step is not None and np.all(np.abs(step) < SETTLED * std))
 
 
 class _Settled(Exception):
@@ -408,6 +454,37 @@ class _Settled(Exception):
 
 class _Rejected(Exception):
     """A trial the model cannot run: a value outside its parameter's range, or a simulation that diverged."""
+
+
+def _key(data: Data, paths: list[str], overrides: dict | None, commands: str | None, use_pressures: bool) -> str:
+    """What a fit's Jacobian belongs to: the record's columns, the parameters, the overrides, the commands file's
+    text and whether pressures are fitted (:func:`identify`'s ``start``)."""
+    h = hashlib.sha256()
+    for a in (data.t, data.x, data.p, data.cmd, data.flow, data.supply):
+        h.update(b"-" if a is None else np.ascontiguousarray(a, float).tobytes())
+    h.update(repr((paths, sorted((overrides or {}).items(), key=str), use_pressures)).encode())
+    h.update(b"-" if commands is None else Path(commands).read_bytes())
+    return h.hexdigest()
+
+
+HEAD_S = 2.5
+"""A record longer than twice this is fitted first on its first ``HEAD_S`` seconds, then on the whole from where that
+search settled: far from the optimum the head's Jacobians point the way at a fraction of the whole record's
+simulations, and the search on the whole record decides the parameters and their errors. Its length: on the
+gantry's 20 s excitation (benchmarks/bench_identify.py, one pulse each way at a quarter opening in its first 2.5 s)
+heads of 2.5, 3.5 and 5 s cost 49, 54 and 61 whole-record simulations (the search settling on the step taken alone),
+two heads (5 and 10 s) 85, against 122 without one; the values agreed within 0.04 standard errors."""
+
+
+def _heads(t: np.ndarray) -> list[int]:
+    """The sample counts of the heads the search fits in turn (:data:`HEAD_S`), the whole record last."""
+    return ([int(np.searchsorted(t, HEAD_S))] if t[-1] > 2 * HEAD_S else []) + [t.size]
+
+
+def _head(data: Data, k: int) -> Data:
+    """``data``'s first ``k`` samples."""
+    cut = {f: getattr(data, f)[:k] for f in ("t", "x", "p", "cmd", "flow", "supply") if getattr(data, f) is not None}
+    return dataclasses.replace(data, **cut)
 
 
 def _start_pressures(data: Data) -> np.ndarray:
