@@ -274,7 +274,7 @@ class PneumaticAxisEnv(gymnasium.Env):
         self._episode, self._io, self._agent, self.target = ep, io, agent, target
         self._qi = io.qi
         self._k, self._inside, self._done = 0, 0, False
-        self._air0_kg = self._air_kg = float(sim.layer.supply_mass()[0])
+        self._air0_kg = self._air_kg = float(sim.air_drawn_kg()[0])
         self._obs = self._observe()
         return self._obs.copy(), self._info()
 
@@ -295,7 +295,7 @@ class PneumaticAxisEnv(gymnasium.Env):
         except SimulationDiverged as exc:
             error = str(exc)
         if error is None:
-            air_kg = float(ep.sim.layer.supply_mass()[0])
+            air_kg = float(ep.sim.air_drawn_kg()[0])
             air = float(mass_to_normal_litres(air_kg - self._air_kg)) if self.air_weight else 0.0
             self._air_kg = air_kg
         x = float(ep.sim.qpos[0, self._qi])

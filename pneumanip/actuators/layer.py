@@ -463,6 +463,14 @@ class PneumaticLayer:
         j = self.index(drive)
         return self._S[:, j, [kernel.PA, kernel.PB]]
 
+    def snapshot(self) -> np.ndarray:
+        """A copy of every drive's state, for :meth:`restore`."""
+        return self._S.copy()
+
+    def restore(self, snapshot: np.ndarray) -> None:
+        """Every drive's state as :meth:`snapshot` took it."""
+        self._S[:] = snapshot
+
     def supply_mass(self) -> np.ndarray:
         """``(nsim,)`` air drawn from the supply by all drives so far, kg."""
         return self._S[:, :, kernel.SUPPLY_MASS].sum(axis=1)

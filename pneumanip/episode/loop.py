@@ -208,9 +208,10 @@ def run(
         and after every control period (a live viewer, :mod:`pneumanip.episode.live`); it only reads. A false
         return stops the run there: the result holds what ran and ``stopped_early`` is set.
       sleep: idle drives sleep: a drive whose valve cannot move under its command, with its piston still,
-        integrates its chambers over many steps at once (``pneumanip.actuators._kernel.SLEEP``). Its axis stays
-        within one encoder count of the run with ``sleep=False``, which steps every drive at every step; a list
-        of drive names lets only those sleep.
+        integrates its chambers over many steps at once
+        (:attr:`~pneumanip.actuators.layer.PneumaticLayer.sleep`). Its axis stays within one encoder count
+        of the run with ``sleep=False``, which steps every drive at every step; a list of drive names lets
+        only those sleep.
 
     Returns:
       The :class:`RunResult`; on divergence its ``error`` says where and when and
@@ -429,8 +430,7 @@ def _result(scene: Scene, ask: _Asked, ep: Episode, samples: Samples, out: _Outc
     t, pos = samples.finish()
     acc = samples.metrics
     metrics = {a.name: [acc.metrics(i, k) for i in range(nsim)] for k, a in enumerate(axes)}
-    sim.catch_up()  # a sleeping drive's air since its chambers were last integrated
-    air = mass_to_normal_litres(sim.layer.supply_mass())
+    air = mass_to_normal_litres(sim.air_drawn_kg())  # a sleeping drive's to the last step too
     out.extremes.sample(sim.layer)
     warnings = run_warnings(axes, float(t[-1]) - acc.t0, acc.moved, ep.start, ep.target, metrics, air, out.extremes,
                             ask.configs[0], sim.layer.names,

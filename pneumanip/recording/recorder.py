@@ -322,7 +322,7 @@ class RerunRecorder:
                 n = len(names)
                 row[k : k + n] = np.ravel(values[sig][i]) if n > 1 else values[sig][i]
                 k += n
-        row[k] = layer.state("supply_mass_kg")[i].sum()  # kg here; normal litres when sent
+        row[k] = sim.air_drawn_kg()[i]  # kg here (a sleeping drive's to the last step); normal litres when sent
 
     def _kinematics(self, sim) -> mujoco.MjData:
         """Body poses at the recorded simulation's current ``qpos``.

@@ -9,6 +9,9 @@ Here the episode hands over what every period calls, each a compiled function an
 :func:`control_periods` runs ``n`` periods of them. The same calls on the same rows as from Python, so the
 same bits. It stops early where Python has work at the period's end: a controller or the layer failed (Python
 raises as it would have), or MuJoCo reset the simulation (its time went back; Python's checks report it).
+
+This module is over 400 lines because one simulation's loop, a batch's and the pressure extremes they sample
+read one frame, whose words are defined here once with the loops that read them.
 """
 
 import ctypes

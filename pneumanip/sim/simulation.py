@@ -230,17 +230,21 @@ class Simulation:
         if self._since_check >= self.check_every or self.time < self._clock - 0.5 * self.dt:
             self.check_warnings()
 
-    def catch_up(self) -> None:
-        """Bring every sleeping drive's chambers to the last step, as an awake drive's are (the compiled loop called
-        for no step): at the end of a run, before its air is counted. Steps after it may differ from the same steps
-        without it in their last bits."""
+    def air_drawn_kg(self) -> np.ndarray:
+        """``(nsim,)`` air drawn from the supply by all drives so far, kg, a sleeping drive's counted to the last step
+        as an awake drive's is: its chambers brought there (the compiled loop called for no step) and the layer's
+        state then put back as it was, so reading it changes nothing that follows."""
         layer = self.layer
-        if layer.ndrive == 0 or self.layer._fresh:
-            return
+        if layer.ndrive == 0 or layer._fresh or not layer.state("asleep").any():
+            return layer.supply_mass()
+        saved = layer.snapshot()
         if self.batch is None:
             layer.steps_with_mujoco(self.model, self.data, 0, self.qpos if layer.joint_mode else self.alen)
         else:
             layer.steps_in_batch(self.batch, 0, self.qpos if layer.joint_mode else self.alen)
+        drawn = layer.supply_mass()
+        layer.restore(saved)
+        return drawn
 
     def periods(self, calls: list, qidx, t_log: np.ndarray, pos: np.ndarray, extra=(), xlog=None):
         """Control periods of this simulation or batch in one C call each chunk: a
