@@ -129,7 +129,10 @@ step's check of the chambers reports) rather than Python's ZeroDivisionError, te
 pieces (:func:`_simulation`, :func:`flow_substep`, :func:`_window`, :func:`.orifice.iso_edge`) are inlined into
 one function (``inline="always"``), and ``_simulation`` into the compiled loop: numba passes an array as its
 fields, and a call of ``step``, ``_simulation`` or ``flow_substep`` spilled some eighty words; the single axis' step
-with ``mj_step`` is 20 % faster, the same bits."""
+with ``mj_step`` is 20 % faster, the same bits. :func:`_chambers` (both chambers over one step, or over the steps a
+sleeping drive slept) is a call, once a drive and step: inlined into the step and the run's end as well, it made
+the loop's first compile 2.5 times as long (numba copies an inlined function's code at each place), for 1 % of
+the step's time."""
 
 
 @njit(**_FN)
@@ -337,7 +340,7 @@ def _next_e(ev, v_prev, v, q, rho, decay, moving):
     return ev * q
 
 
-@njit(**_FN, inline="always")
+@njit(**_FN)
 def _chambers(p, s, BUF, i, j, nbuf, xc, h_int, nsub, scheme):
     """Both chambers of drive ``j`` of simulation ``i`` (parameters ``p``, state ``s``) over the ``h_int`` s since
     its last integration, the piston going from ``XPREV`` to ``xc`` (clipped to the stroke): one step, or the steps
@@ -665,20 +668,19 @@ def step(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub, sche
     return bad
 
 
-@njit(**_FN, inline="always")
+@njit(**_FN)
 def _catch_up(P, S, BUF, nsub, scheme):
-    """Every sleeping drive's chambers brought to the last step, as an awake drive's are (:func:`steps_with_mujoco`
+    """Every sleeping drive's chambers of the loop's simulation brought to the last step, as an awake drive's are (:func:`steps_with_mujoco`
     called for no step: the end of a run; integrated in two pieces rather than one, steps that followed would differ
     in their last bits). Its piston is where its chambers were last integrated (it moved less than :data:`SLEEP_X`
     since, else it had woken)."""
     nbuf = BUF.shape[2]
-    for i in range(S.shape[0]):
-        for j in range(S.shape[1]):
-            s = S[i, j]
-            if s[ASLEEP] != 0.0 and s[SLEEP_T] > 0.0:
-                p = P[i, j]
-                _chambers(p, s, BUF, i, j, nbuf, min(max(s[XPREV], 0.0), p[STROKE]), s[SLEEP_T], nsub, scheme)
-                s[SLEEP_T] = 0.0
+    for j in range(S.shape[1]):  # the loop's one simulation, row 0 (a literal 0, as the step passes: one compile)
+        s = S[0, j]
+        if s[ASLEEP] != 0.0 and s[SLEEP_T] > 0.0:
+            p = P[0, j]
+            _chambers(p, s, BUF, 0, j, nbuf, min(max(s[XPREV], 0.0), p[STROKE]), s[SLEEP_T], nsub, scheme)
+            s[SLEEP_T] = 0.0
 
 
 # MuJoCo's C functions and raw-memory access for compiled code, bound by bind_mujoco() before the loop below compiles
