@@ -8,45 +8,18 @@ needed).
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-ROOT = Path(__file__).parents[2]
-
-# a run of each controller whose run path is compiled ahead; prints its end state's bits and what loaded
-_RUN = """
-import json, sys
-from pneumanip._native import objects as _native
-from pneumanip.episode.loop import run
-from pneumanip.scenes import get_scene
-out = {}
-for scene, controller in (("gantry", "two-phase"), ("gantry", "servo"), ("gantry", "trajectory"),
-                          ("tsiclon", "lqr"), ("tsiclon", "lqr-observer")):
-    r = run(get_scene(scene), controller=controller, duration_s=0.3, trajectory=False)
-    assert r.error is None, r.error
-    out[controller] = [float(v).hex() for m in r.metrics.values() for v in (m[0].final, m[0].overshoot)]
-out["numba"] = "numba" in sys.modules
-out["loaded"] = sorted(_native.loaded)
-print(json.dumps(out))
-"""
+from runs import CASES, ROOT, USE_CASES, run_in
 
 
-def _run(cache: Path, code: str = _RUN) -> dict:
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "PNEUMANIP_CACHE_DIR": str(cache)}
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=900)
-    assert out.returncode == 0, out.stderr[-3000:]
-    return json.loads(out.stdout.splitlines()[-1])
-
-
-@pytest.fixture(scope="module")
-def two_runs(tmp_path_factory):
-    """The run compiled by numba into an empty cache, then the same run loading what the first wrote."""
-    cache = tmp_path_factory.mktemp("native-cache")
-    return cache, _run(cache), _run(cache)
+def _run(cache: Path) -> dict:
+    return run_in(cache)[0]
 
 
 def test_a_loaded_run_equals_the_compiled_one_bit_for_bit_and_imports_no_numba(two_runs):
@@ -77,26 +50,40 @@ def test_every_object_says_how_it_was_made(two_runs):
 
 
 def test_a_damaged_object_is_compiled_again_and_replaced(two_runs, tmp_path):
-    cache, compiled, _ = two_runs
-    damaged = tmp_path / "cache"
-    (damaged / "native").mkdir(parents=True)
-    for f in (cache / "native").iterdir():
-        (damaged / "native" / f.name).write_bytes(b"not an object" if f.suffix == ".o" else f.read_bytes())
-    again = _run(damaged)
-    assert again["two-phase"] == compiled["two-phase"] and again["servo"] == compiled["servo"]
-    assert again["loaded"] == []  # none of the damaged ones was used
+    """The servo's object overwritten with bytes that are no object (its note kept): it is compiled again and
+    written again whole, the objects the run needs before it load, the runs' bits are the same."""
     import hashlib
 
-    for f in (damaged / "native").glob("*.o"):  # each written again, whole (numba's names may number differently)
+    cache, compiled, _ = two_runs
+    damaged = tmp_path / "cache"
+    shutil.copytree(cache, damaged)  # with its modes: the stamps' key stays private, so the sound objects load
+    broken = ("pneumanip.controllers.servo._update",)
+    for f in (damaged / "native").glob("*.o"):
+        if f.name.rsplit("-", 1)[0] in broken:
+            f.write_bytes(b"not an object")
+    again = _run(damaged)
+    for controller in ("two-phase", "servo", "trajectory", "lqr", "lqr-observer"):
+        assert again[controller] == compiled[controller]
+    assert not set(broken) & set(again["loaded"])  # the damaged one was not used
+    assert "pneumanip.actuators._kernel.steps_with_mujoco" in again["loaded"]  # the sound ones were
+    for name in broken:  # each written again, whole
+        (f,) = (damaged / "native").glob(f"{name}-*.o")
         note = json.loads(f.with_suffix(".json").read_text())
         assert f.read_bytes()[:4] == b"\x7fELF" and hashlib.sha256(f.read_bytes()).hexdigest() == note["sha256"]
 
 
-def test_a_cache_that_cannot_be_written_costs_a_compile_not_the_run(two_runs, tmp_path):
+def test_a_cache_that_cannot_be_written_costs_a_compile_not_the_run(tmp_path):
+    """The cache's folder would be inside a file: no folder can be made there (by root either). The functions
+    are compiled in the process, give numba's results, and nothing is loaded."""
+    (tmp_path / "cases.py").write_text(CASES)
     blocked = tmp_path / "a-file"
-    blocked.write_text("")  # the cache directory would be inside a file: no directory can be made there (root too)
-    again = _run(blocked / "pneumanip")
-    assert again["two-phase"] == two_runs[1]["two-phase"] and again["numba"] and again["loaded"] == []
+    blocked.write_text("")
+    env = {"PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)])}
+    got, _ = run_in(blocked / "pneumanip", USE_CASES, env=env)
+    a = np.arange(6.0).reshape(2, 3)
+    assert got["total"][0] == sum(a[i, j] * (i + 1) for i in range(2) for j in range(3))
+    assert got["checked"] == "RuntimeError" and got["checked_ok"] == 3.0 and got["loaded"] == []
+    assert not blocked.is_dir()
 
 
 def test_a_loaded_python_call_equals_numbas_dispatcher_bit_for_bit():
@@ -295,65 +282,17 @@ def test_threads_that_load_the_objects_at_once_get_the_same_runs(two_runs):
     assert len(runs) == 4 and all(r == runs[0] for r in runs) and not got["numba"]
 
 
-# a module of compiled functions outside the package, each a case of what a loaded object must not get wrong
-_CASES = '''
-import numpy as np
-from pneumanip._native.jit import njit
-
-@njit(cache=True, any_layout=True)
-def checked(x, n):
-    if n < 0:
-        raise ValueError("negative n")
-    return x[0] * n
-
-@njit(cache=True, any_layout=True)
-def checked_with_value(x, n):  # its exception carries a value: its code reads numba's run-time environment
-    if n < 0:
-        raise ValueError("negative n", n)
-    return x[0] * n
-
-@njit(cache=True, any_layout=True)
-def total(a):
-    s = 0.0
-    for i in range(a.shape[0]):
-        for j in range(a.shape[1]):
-            s += a[i, j] * (i + 1)
-    return s
-'''
-
-_USE_CASES = """
-import json, sys
-import numpy as np
-import cases
-from pneumanip._native import objects as _native
-out = {}
-for f in (cases.checked, cases.checked_with_value):
-    try:
-        f(np.ones(2), -1)
-        out[f.__name__] = "returned"
-    except RuntimeError as e:
-        out[f.__name__] = "RuntimeError"
-    out[f.__name__ + "_ok"] = f(np.ones(2), 3)
-a = np.arange(6.0).reshape(2, 3)
-out["total"] = [cases.total(a)]
-a.shape = (3, 2)  # reshaped in place: the same object, other shape
-out["total"].append(cases.total(a))
-out["loaded"] = sorted(_native.loaded)
-print(json.dumps(out))
-"""
-
-
 def test_loaded_functions_raise_refuse_what_they_cannot_hold_and_see_arrays_reshaped(tmp_path):
     """Review findings, each against numba's own behaviour: an exception inside compiled code is raised, not
     swallowed with the last result left in place; code that needs numba's run-time environment is not kept
     as an object (loading one crashed); an array reshaped in place is read with its new shape. Twice: the
     process that compiles and the one that loads."""
-    (tmp_path / "cases.py").write_text(_CASES)
+    (tmp_path / "cases.py").write_text(CASES)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)]),
            "PNEUMANIP_CACHE_DIR": str(tmp_path / "cache")}
     runs = []
     for _ in range(2):
-        out = subprocess.run([sys.executable, "-c", _USE_CASES], capture_output=True, text=True, env=env,
+        out = subprocess.run([sys.executable, "-c", USE_CASES], capture_output=True, text=True, env=env,
                              timeout=600, cwd=tmp_path)
         assert out.returncode == 0, out.stderr[-2000:]
         runs.append(json.loads(out.stdout.splitlines()[-1]))
@@ -370,9 +309,10 @@ def test_loaded_functions_raise_refuse_what_they_cannot_hold_and_see_arrays_resh
     assert not list((tmp_path / "cache" / "native").glob("cases.checked_with_value-*"))
 
 
-def test_an_object_is_not_kept_when_a_callee_came_from_numbas_cache(tmp_path):
+def test_an_object_is_not_kept_when_a_callee_came_from_numbas_cache(two_runs, tmp_path):
     """A callee loaded from numba's cache before the build may be stale (numba keys it on its own file): the
-    loop built then runs, but is not kept; a process that loaded nothing first keeps it."""
+    loop built then runs, but is not kept; it computes what the kept loop of a process that loaded nothing
+    first does (the shared cache's, built so)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "PNEUMANIP_CACHE_DIR": str(tmp_path / "cache"),
            "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
     first = ("from pneumanip._native import jit as _jit\nfrom pneumanip.actuators import _kernel as kernel\n"
@@ -380,14 +320,13 @@ def test_an_object_is_not_kept_when_a_callee_came_from_numbas_cache(tmp_path):
     run = ("from pneumanip.episode.loop import run\nfrom pneumanip.scenes import get_scene\n"
            "print(run(get_scene('gantry'), controller='servo', duration_s=0.05).metrics['x'][0].final.hex())\n")
     outs = []
-    for code in (first, first + run, run):
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=900)
+    for code, cache in ((first, tmp_path / "cache"), (first + run, tmp_path / "cache"), (run, two_runs[0])):
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             env={**env, "PNEUMANIP_CACHE_DIR": str(cache)}, timeout=900)
         assert out.returncode == 0, out.stderr[-2000:]
         outs.append(out.stdout.split())
-        loops = list((tmp_path / "cache" / "native").glob("*steps_with_mujoco*.o"))
-        if len(outs) == 2:
-            assert loops == []  # the second process loaded step from numba's cache first: its loop not kept
-    assert len(loops) == 1 and outs[1] == outs[2]
+    assert list((tmp_path / "cache" / "native").glob("*steps_with_mujoco*.o")) == []  # built, not kept
+    assert list((two_runs[0] / "native").glob("*steps_with_mujoco*.o")) and outs[1] == outs[2]
 
 
 def test_the_digest_follows_numbas_settings_and_a_functions_own_file(monkeypatch, tmp_path):

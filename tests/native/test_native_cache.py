@@ -13,11 +13,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+from runs import CASES, ROOT, USE_CASES, run_in
 
 from pneumanip._files import PRIVATE, private_folder, trusted
 
-ROOT = Path(__file__).parents[2]
 OTHER = 54321  # a uid of nobody on this machine
 _RUN = """
 import json
@@ -32,17 +33,19 @@ root_only = pytest.mark.skipif(os.getuid() != 0, reason="giving a file to anothe
 
 
 def _run(cache: Path) -> tuple[dict, str]:
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "PNEUMANIP_CACHE_DIR": str(cache)}
-    out = subprocess.run([sys.executable, "-c", _RUN], capture_output=True, text=True, env=env, timeout=900)
-    assert out.returncode == 0, (out.returncode, out.stderr[-3000:])
-    return json.loads(out.stdout.splitlines()[-1]), out.stderr
+    return run_in(cache, _RUN)
+
+
+def _cases(folder: Path, cache: Path, code: str = USE_CASES) -> tuple[dict, str]:
+    """The cases module of compiled functions, called in a fresh process with ``cache``."""
+    (folder / "cases.py").write_text(CASES)
+    return run_in(cache, code, env={"PYTHONPATH": os.pathsep.join([str(folder), str(ROOT)])})
 
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory):
-    """A cache a run filled, and that run's result."""
-    folder = tmp_path_factory.mktemp("cache") / "pneumanip"
-    return folder, _run(folder)[0]
+def cache(two_runs):
+    """A cache a run filled (made by the run, from no folder), and a run of the servo loading it."""
+    return two_runs[0], _run(two_runs[0])[0]
 
 
 def test_the_folders_a_run_makes_are_private(cache):
@@ -100,14 +103,19 @@ def test_a_planted_object_is_never_linked_and_the_run_is_the_same(cache, tmp_pat
 
 
 @root_only
-def test_a_cache_of_another_user_is_not_used_and_says_so_once(cache, tmp_path):
-    folder, first = cache
+def test_a_cache_of_another_user_is_not_used_and_says_so_once(tmp_path):
+    """A cache the compiled functions filled, given to another user: nothing of it is linked, the functions give
+    the same results, and the run says so once."""
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    first, _ = _cases(tmp_path, mine)
+    assert "cases.total" in _cases(tmp_path, mine)[0]["loaded"]  # the cache serves its own user
     theirs = tmp_path / "shared"
-    shutil.copytree(folder, theirs)
+    shutil.copytree(mine, theirs)
     for f in (theirs, *theirs.rglob("*")):
         os.chown(f, OTHER, OTHER)
-    got, err = _run(theirs)
-    assert got["x"] == first["x"] and got["loaded"] == []  # nothing of theirs was run
+    got, err = _cases(tmp_path, theirs)
+    assert got["total"] == first["total"] and got["loaded"] == []  # nothing of theirs was run
     warnings = [line for line in err.splitlines() if "is not this user's own" in line]
     assert len(warnings) == 1 and warnings[0].startswith("pneumanip: warning: the cache "), err[-2000:]
 
@@ -153,15 +161,15 @@ def test_a_damaged_object_of_ones_own_whose_note_was_made_to_match_is_never_link
 
 
 def test_a_cache_that_cannot_be_written_is_said_once(tmp_path):
-    """A full disk (every temporary file refused with ENOSPC): each kernel compiled is not kept, the run goes
-    on and says so once."""
-    folder = tmp_path / "pneumanip"
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "PNEUMANIP_CACHE_DIR": str(folder)}
-    code = ("import tempfile\n"
+    """A full disk (every temporary file refused with ENOSPC): each function compiled is not kept, the calls give
+    numba's results and say so once for all of them."""
+    full = ("import tempfile\n"
             "def refuse(*a, **k):\n"
             "    raise OSError(28, 'No space left on device')\n"
-            "tempfile.mkstemp = refuse\n" + _RUN)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=900)
-    assert out.returncode == 0, out.stderr[-2000:]
-    warnings = [line for line in out.stderr.splitlines() if "cannot be written" in line]
-    assert len(warnings) == 1 and warnings[0].startswith("pneumanip: warning: the cache "), out.stderr[-2000:]
+            "tempfile.mkstemp = refuse\n")
+    got, err = _cases(tmp_path, tmp_path / "pneumanip", full + USE_CASES)
+    a = np.arange(6.0).reshape(2, 3)
+    assert got["total"][0] == sum(a[i, j] * (i + 1) for i in range(2) for j in range(3)) and got["loaded"] == []
+    assert not list((tmp_path / "pneumanip").rglob("*.o"))
+    warnings = [line for line in err.splitlines() if "cannot be written" in line]
+    assert len(warnings) == 1 and warnings[0].startswith("pneumanip: warning: the cache "), err[-2000:]
