@@ -83,6 +83,9 @@ class TrajectoryParams:
       accel_fraction: fraction of ``(A (p_s - p_atm) - F_c) / m`` the reference may ask for;
         tuned (full opening gives about 60 % of the stall force through the lines). The rest is the
         loop's: the governor lets the carriage lag by the ``L`` whose ``w^2 L`` it is (module docstring).
+      min_move_s: the least duration of a move's reference, s: its acceleration is at most ``4 d / T^2`` for a
+        travel ``d``; 0.25, tuned on docs/commissioning.md's grid (docs/controllers.md: the overshoot's share of the
+        travel goes as ``1 / T^2``, 0.4-0.5 % at 0.25 s on the short moves, 0.6-0.7 % at 0.2 s).
       speed_max_m_s: the reference's speed limit, m/s; 1, tuned on the gantry's moves (docs/controllers.md,
         "How the trajectory controller was tuned"); full opening sustains about 1.8 m/s on the nominal drive.
       bandwidth_hz: the outer loop's natural frequency ``w / 2 pi``, Hz; 5, tuned likewise.
@@ -124,6 +127,7 @@ class TrajectoryParams:
     mass_prior_weight: float = 2.0
     jerk_fraction: float = 0.5
     accel_fraction: float = 0.5
+    min_move_s: float = 0.25
     speed_max_m_s: float = 1.0
     bandwidth_hz: float = 5.0
     damping: float = 1.0
@@ -146,7 +150,7 @@ class TrajectoryParams:
         for f in dataclasses.fields(self):
             if getattr(self, f.name) is not None:
                 v.nonnegative(n, f.name, getattr(self, f.name))
-        for name in ("prior_mass_kg", "mass_min_kg", "jerk_fraction", "accel_fraction", "speed_max_m_s",
+        for name in ("prior_mass_kg", "mass_min_kg", "jerk_fraction", "accel_fraction", "min_move_s", "speed_max_m_s",
                      "bandwidth_hz", "force_time_constant_s", "observer_hz"):
             if getattr(self, name) is not None:
                 v.positive(n, name, getattr(self, name))
@@ -444,6 +448,9 @@ class Trajectory(Controller):
         # motion still compresses the braking chamber there, at k v, which the valve must outrun as well
         v_last = (1.0 - p.jerk_fraction) * rate / self.stiffness(target, i)
         accel = min(accel, math.sqrt(2.0 * jerk * v_last))
+        # a short move lasts at least min_move_s: the force's tracking error, a share of m a for a time the force
+        # loop and the lines set, leaves a position error that grows with a, not with the travel
+        accel = min(accel, 4.0 * abs(d) / p.min_move_s**2)
         return jerk, accel, min(p.speed_max_m_s, 2.0 * v_last)
 
     def stiffness(self, x: float, i: int) -> float:
