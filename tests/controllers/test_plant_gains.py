@@ -156,10 +156,9 @@ def test_the_default_controller_settles_a_larger_grid(plant, tmp_path):
     assert err <= band and overshoot <= 0.01 * plant.travel_m, (err, overshoot)
 
 
-TRAJECTORY_UNMET = {
-    6: "measured: 14 mm bore, level 4.8 kg, a 15 mm move on a 70 mm stroke: overshoots 0.91 mm (6.1 % of the "
-       "travel), then settles to 0.009 mm in 0.14 s",
-}
+TRAJECTORY_UNMET: dict[int, str] = {}
+"""None: measured 0.005-0.055 mm off, overshoot 0-0.58 % of the travel; the 15 mm move of the 14 mm bore (6) none,
+0.009 mm in 0.23 s (6.1 % with its reference as short as the valve allows, 0.14 s)."""
 
 
 @pytest.mark.slow
@@ -176,6 +175,20 @@ def test_the_trajectory_controller_settles_the_commissioning_tables_long_axes(k,
     reference waits for the carriage (the trajectory module's governor). Measured 0.014 mm in 1.89 s with no
     overshoot (it ended 121.7 mm off after 10.7 % overshoot with the reference running on), and 0.071 mm in
     1.27 s (0.400 mm off, unsettled)."""
+    plant = draw_many(3, 12)[k]
+    err, overshoot, band = _settles(plant, tmp_path, controller="trajectory")
+    assert err <= band and overshoot <= 0.01 * plant.travel_m, (err, overshoot)
+
+
+SHORT_MOVES = {0: "12mm-rod-132mm-2.8kg-level", 3: "42mm-rod-57mm-27.1kg-vertical", 6: "50mm-154mm-16.7kg-vertical",
+               11: "13mm-rod-358mm-0.8kg-level"}
+
+
+@pytest.mark.parametrize("k", list(SHORT_MOVES), ids=list(SHORT_MOVES.values()))
+def test_the_trajectory_controller_settles_the_commissioning_tables_short_moves(k, tmp_path):
+    """The short, fast moves of docs/commissioning.md (33-92 mm), whose reference lasts the least move time
+    (``TrajectoryParams.min_move_s``). Measured overshoot 0.42, 0.40, 0.46 and 0.43 % of the travel, into the band
+    in 0.23-0.41 s; with the reference as short as the valve allows (0.12-0.20 s) 1.36, 1.41, 1.04 and 1.88 %."""
     plant = draw_many(3, 12)[k]
     err, overshoot, band = _settles(plant, tmp_path, controller="trajectory")
     assert err <= band and overshoot <= 0.01 * plant.travel_m, (err, overshoot)

@@ -50,7 +50,8 @@ def test_seed_move_settles_within_0_3mm_in_0_5s():
 
 @pytest.mark.parametrize("k", range(len(MOVES)), ids=IDS)
 def test_every_move_overshoot_1mm_steady_state_0_05mm(table, k):
-    """Measured 0.003-0.028 mm off, 0.04-0.13 mm overshoot over the eight moves."""
+    """Measured 0.011-0.028 mm off, 0-0.13 mm overshoot over the eight moves (the +-25 mm ones, whose reference
+    lasts the least move time, 0.018 and 0.027 mm off with none)."""
     m = table["trajectory"].metrics["x"][k]
     assert m.overshoot <= 1e-3
     assert m.steady_state_error <= 0.05e-3
@@ -59,7 +60,7 @@ def test_every_move_overshoot_1mm_steady_state_0_05mm(table, k):
 
 @pytest.mark.parametrize("k", range(len(MOVES)), ids=IDS)
 def test_air_no_more_than_servo(table, k):
-    """Measured 2.71-4.50 NL against the servo's 3.1-6.9 NL (closest: -25 mm, 2.89 against 3.24)."""
+    """Measured 2.48-4.50 NL against the servo's 3.10-7.15 NL (closest: +1000 mm, 4.47 against 5.56)."""
     assert table["trajectory"].air_nl[k] <= table["servo"].air_nl[k]
 
 
