@@ -158,7 +158,7 @@ def test_the_default_controller_settles_a_larger_grid(plant, tmp_path):
 
 TRAJECTORY_UNMET: dict[int, str] = {}
 """None: measured 0.005-0.055 mm off, overshoot 0-0.58 % of the travel; the 15 mm move of the 14 mm bore (6) none,
-0.009 mm in 0.23 s (6.1 % with its reference as short as the valve allows, 0.14 s)."""
+0.009 mm in 0.23 s (without the least move time 0.91 mm, 6.1 % of the travel)."""
 
 
 @pytest.mark.slow
