@@ -192,3 +192,20 @@ def test_the_trajectory_controller_settles_the_commissioning_tables_short_moves(
     plant = draw_many(3, 12)[k]
     err, overshoot, band = _settles(plant, tmp_path, controller="trajectory")
     assert err <= band and overshoot <= 0.01 * plant.travel_m, (err, overshoot)
+
+
+TABLE_UNMET = {
+    7: "measured: 28 mm rod cylinder, level 54.9 kg, a 1303 mm move: 2.718 mm off (band 0.3 mm) at the end of "
+       "its 2.8 s, still creeping in: braking on the velocity feedback's linear line 0.47 m out, the full valve "
+       "stops the carriage (1.6 m/s) 50 mm short at 1.4 s, and the position loop's 4 rad/s pole with the force "
+       "feedback's 0.48 Hz high-pass bring it in a factor e in about 0.4 s",
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("plant", [_case(i, p, TABLE_UNMET) for i, p in enumerate(draw_many(3, 12))])
+def test_the_default_controller_settles_the_commissioning_tables_plants(plant, tmp_path):
+    """The default controller's column of docs/commissioning.md: into the band, overshoot at most 1 % of the
+    travel. Measured 0.007-0.266 mm off, overshoot at most 0.11 % of the travel, on the eleven that settle."""
+    err, overshoot, band = _settles(plant, tmp_path)
+    assert err <= band and overshoot <= 0.01 * plant.travel_m, (err, overshoot)
