@@ -196,7 +196,7 @@ def test_the_trajectory_controller_settles_the_commissioning_tables_short_moves(
 
 TABLE_UNMET = {
     7: "measured: 28 mm rod cylinder, level 54.9 kg, a 1303 mm move: 2.718 mm off (band 0.3 mm) at the end of "
-       "its 2.8 s, still creeping in: braking on the velocity feedback's linear line 0.47 m out, the full valve "
+       "its 2.8 s, still creeping in: braking on the velocity feedback's linear line about 0.48 m out, the full valve "
        "stops the carriage (1.6 m/s) 50 mm short at 1.4 s, and the position loop's 4 rad/s pole with the force "
        "feedback's 0.48 Hz high-pass bring it in a factor e in about 0.4 s",
 }
