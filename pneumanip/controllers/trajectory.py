@@ -10,7 +10,10 @@ against the seal friction, and whose speed limit is the line's. The last segment
 force go while the carriage still moves at ``a^2 / (2 j)`` (at most half the cruise speed), and the
 motion compresses the braking chamber there at ``k v`` (``k`` the chambers' stiffness at the target):
 acceleration and speed are bounded so that ``k v`` stays within the share of full opening's rate the
-jerk leaves, ``(1 - jerk_fraction) R``. Every control period::
+jerk leaves, ``(1 - jerk_fraction) R``. A short move's acceleration is at most ``4 d / T^2`` for its travel ``d``,
+so its reference lasts at least ``T = min_move_s``: the force follows its demand with an error in proportion to
+``m a``, which leaves a position error that grows with ``a``, not with ``d``; bounding ``a`` by ``d`` keeps that
+error a fixed share of the travel. Every control period::
 
     x^, v^  observer: encoder corrected, driven by the measured force and the friction model
     F*      = m^ (a_r + w^2 (x_r - x^) + 2 zeta w (v_r - v^)) + F_c sign(v_r) + B v_r + I
