@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from pneumanip.actuators.flow_inverse import FlowLaw
-from pneumanip.controllers.trajectory import double_s, sample_profile
+from pneumanip.controllers.trajectory import TrajectoryParams, double_s, sample_profile
 from pneumanip.episode.loop import run
 from pneumanip.scenes import get_scene
 from pneumanip.scenes.gantry import gantry_drives
@@ -148,6 +148,11 @@ def test_double_s_reaches_the_distance_within_its_limits(distance, jerk, accel, 
     assert np.all(np.diff(prof[:, 0]) >= -1e-15)  # rest to rest without reversing
     total = sum(dt for dt, _ in segs)
     assert total >= 2 * math.sqrt(distance / accel) - 1e-12  # never faster than bang-bang on accel
+
+
+def test_a_least_move_time_of_zero_is_refused():
+    with pytest.raises(ValueError, match=r"TrajectoryParams\.min_move_s must be in \(0, inf\], got 0"):
+        TrajectoryParams(min_move_s=0.0)
 
 
 def _monte_carlo(n):
