@@ -166,6 +166,9 @@ class Fit:
     theta: np.ndarray | None = None  # (nth,) the search's coordinates at the solution (start pressures last)
     jacobian: np.ndarray | None = None  # (nres, nth) the weighted residuals' Jacobian there
     key: str = ""  # the record, overrides, commands and channels the Jacobian belongs to
+    rms_sigmas: float = 0.0  # the weighted residuals' RMS: in the sensors' standard deviations (ABOVE_NOISE)
+    searches: int = 1  # the searches from the file's values: 2 where a balanced one followed (ABOVE_NOISE)
+    balanced: bool = False  # the fit is the balanced search's
 
     def as_dict(self) -> dict:
         return {"scene": self.scene, "axis": self.axis, "n_samples": self.n_samples,
@@ -176,12 +179,13 @@ class Fit:
                         "supply_pa": self.rms_supply_pa},
                 "unidentifiable": self.unidentifiable, "undetermined": self.undetermined,
                 "at_bound": self.at_bound, "unseen": self.unseen, "correlation_samples": self.correlation_samples,
-                "evaluations": self.evaluations, "simulated_s": self.simulated_s, "wall_s": self.wall_s}
+                "rms_sigmas": self.rms_sigmas, "evaluations": self.evaluations, "searches": self.searches,
+                "balanced": self.balanced, "simulated_s": self.simulated_s, "wall_s": self.wall_s}
 
 
 def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overrides: dict | None = None,
              use_pressures: bool = True, max_evaluations: int = 30, commands: str | None = None,
-             start: Fit | None = None) -> Fit:
+             start: Fit | None = None, balanced: str = "auto") -> Fit:
     """Fit ``paths`` (default :func:`default_fit`) so the scene replaying ``data``'s commands reproduces it.
 
     Args:
@@ -196,7 +200,13 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         fitted to this record with the same overrides, commands and channels, its start pressures too, and the
         search settles on its Jacobian: a fit already settled costs one simulation. A warm fit skips the head
         (:data:`HEAD_S`).
+      balanced: a second search from the file's values, its first stage with every channel weighted to the same
+        share of the cost (:func:`_stages`), the fit the one of the two with the smaller cost: ``"auto"`` where the
+        first ends above the sensors' noise (:data:`ABOVE_NOISE`), ``"always"``, or ``"off"``. Without ``start``,
+        and where the record has more channels than the position.
     """
+    if balanced not in BALANCED:
+        raise ConfigError(f"balanced: {balanced!r} (allowed: {', '.join(BALANCED)})")
     wall0 = time.perf_counter()
     paths = list(paths or default_fit(scene, data.axis))
     if len(set(paths)) != len(paths):
@@ -275,8 +285,11 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
             sp[i] = np.interp(part.t, t_state, rec.supply[: r.t.size, i]) - P_ATM
         return x, pr, fl, sp
 
-    def residual(x, p, f, s):
-        """``(n, nres)`` weighted residuals of ``n`` simulations."""
+    weight = np.ones(1 + use_p + use_f + use_s)  # each channel's factor on its sensor's weight (:data:`BALANCED`)
+
+    def channels(x, p, f, s) -> list[np.ndarray]:
+        """The sensor-weighted residuals of ``n`` simulations, channel by channel: ``(n, nt)`` the position's, then
+        ``(n, 2 nt)`` the pressures', ``(n, 2 nt)`` the flows', ``(n, nt)`` the supply's, those fitted."""
         parts = [(x - part.x) / sig_x]
         if use_p:
             parts.append(((p - part.p) / sig_p).reshape(x.shape[0], -1))
@@ -284,7 +297,11 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
             parts.append(((f - part.flow) / sig_f).reshape(x.shape[0], -1))
         if use_s:
             parts.append((s - part.supply) / sig_p)
-        return np.concatenate(parts, axis=1)
+        return parts
+
+    def residual(x, p, f, s):
+        """``(n, nres)`` weighted residuals of ``n`` simulations (each channel times its ``weight``)."""
+        return np.concatenate([w * c for w, c in zip(weight, channels(x, p, f, s), strict=True)], axis=1)
 
     singles: dict[bytes, tuple] = {}  # theta -> its simulation (x, p), or the _Rejected it raised: the last few
 
@@ -363,26 +380,44 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         r_init = residual(x_ini, p_ini, f_ini, s_ini)[0]
     except _Rejected as exc:
         raise FitFailed(f"identify: the starting model cannot replay {data.path}: {exc}") from None
-    th = th0
-    for k in _heads(data.t) if start is None else [data.t.size]:  # a head first, then the whole record
-        if k != part.t.size:
-            part = _head(data, k)
-            singles.clear()
-        last_jac.clear()
-        if seeded:  # the start's Jacobian: the first step's, and on its own record settled there already
-            r0 = fun(th)
-            last_jac[th.tobytes()] = start.jacobian, th.copy(), float(r0 @ r0)
-            if warm and _settled(start.jacobian, r0, part.t.size, None):
-                break
-        try:
-            th = least_squares(fun, th, jac=jac, method="trf", x_scale=1.0, max_nfev=max_evaluations, xtol=1e-6,
-                               ftol=1e-8).x
-        except _Settled as settled:
-            th = settled.th
+    def search(th: np.ndarray, stages: list[tuple[int, bool]]) -> np.ndarray:
+        """theta where the searches of ``stages`` (:func:`_stages`) in turn end, from ``th``; the whole record last."""
+        nonlocal part
+        for k, balanced in stages:
+            if k != part.t.size:
+                part = _head(data, k)
+                singles.clear()
+            weight[:] = 1.0
+            if balanced:  # every channel's share of the cost where this search starts the same (:data:`BALANCED`)
+                c = np.array([float(np.sum(r ** 2)) for r in channels(*single(th))])
+                if c.min() > 0:
+                    weight[:] = np.sqrt(c.min() / c)
+            last_jac.clear()
+            if seeded:  # the start's Jacobian: the first step's, and on its own record settled there already
+                r0 = fun(th)
+                last_jac[th.tobytes()] = start.jacobian, th.copy(), float(r0 @ r0)
+                if warm and _settled(start.jacobian, r0, part.t.size, None):
+                    return th
+            try:
+                th = least_squares(fun, th, jac=jac, method="trf", x_scale=1.0, max_nfev=max_evaluations, xtol=1e-6,
+                                   ftol=1e-8).x
+            except _Settled as settled:
+                th = settled.th
+        return th
+
+    th = search(th0, _stages(data.t, False, start is None))
     r_fit = fun(th)
+    searches, won = 1, False
+    if balanced != "off" and start is None and weight.size > 1 and (
+            balanced == "always" or float(r_fit @ r_fit) > (ABOVE_NOISE ** 2) * r_fit.size):
+        th_b = search(th0, _stages(data.t, True, True))  # above the sensors' noise: a second search, balanced
+        r_b = fun(th_b)
+        searches = 2
+        if float(r_b @ r_b) < float(r_fit @ r_fit):
+            th, r_fit, won = th_b, r_b, True
     values, start = split(th)
     value = values[0]
-    J = jac(th)  # the search's last, at its solution
+    J = last_jac[th.tobytes()][0] if th.tobytes() in last_jac else columns(th)  # the last search's, at its solution
     cov_all, unseen, lag = covariance(J, r_fit, data.t.size)
     cov_th = cov_all[:npar, :npar]  # marginal: the start pressures integrated out
     D = np.empty((npar, npar))  # d value / d theta, numerically (no simulation)
@@ -417,6 +452,7 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
                at_bound={p: b for p, b in zip(paths, bound, strict=True) if b},
                unseen=[p for p, b in zip(paths, blind, strict=True) if b], correlation_samples=lag,
                wall_s=time.perf_counter() - wall0, simulated_s=evaluations[1], theta=th, jacobian=J, key=key,
+               searches=searches, balanced=won, rms_sigmas=float(np.sqrt(r_fit @ r_fit / r_fit.size)),
                simulated={"t": data.t, "x_fit": x_fit[0], "x_initial": x_ini[0], "p_fit": p_fit[0],
                           "p_initial": p_ini[0], "flow_fit": f_fit[0], "flow_initial": f_ini[0],
                           "supply_fit": s_fit[0], "initial_residual": float(r_init @ r_init)})
@@ -476,9 +512,33 @@ heads of 2.5, 3.5 and 5 s cost 49, 54 and 61 whole-record simulations (the searc
 two heads (5 and 10 s) 85, against 122 without one; the values agreed within 0.04 standard errors."""
 
 
-def _heads(t: np.ndarray) -> list[int]:
-    """The sample counts of the heads the search fits in turn (:data:`HEAD_S`), the whole record last."""
-    return ([int(np.searchsorted(t, HEAD_S))] if t[-1] > 2 * HEAD_S else []) + [t.size]
+BALANCED = ("auto", "always", "off")
+""":func:`identify`'s ``balanced``: when it runs a second, balanced search."""
+ABOVE_NOISE = 3.0
+"""A search from the file's values whose weighted residual RMS ends above this many of the sensors' standard deviations
+is followed by a second, balanced one (:func:`_stages`), and the fit is the one of the two with the smaller cost. At
+the sensors' noise no other minimum can fit much better; above it the search may sit in a neighbouring minimum, or the
+model cannot fit the record (a real cylinder's), and then the second search costs as much as the first. The gantry's
+20 s excitation (benchmarks/bench_identify.py) ends at 1.0 of them (5.1 um, 505 Pa); the 1.66 s record of
+tests/controllers/test_commissioning.py at 39 in its neighbouring minimum."""
+
+
+def _stages(t: np.ndarray, balanced: bool, cold: bool) -> list[tuple[int, bool]]:
+    """The searches in turn, ``(samples, balanced)``: from the file's values (``cold``) the head (:data:`HEAD_S`)
+    first, or, ``balanced``, the head or the whole record with every channel weighted to the same share of the cost
+    where it starts; the whole record at the sensors' weights last.
+
+    Far from the optimum the position's residual is by far the largest at the sensors' weights (an encoder's
+    micrometres against a pressure sensor's hundreds of pascals) and the least smooth: a stick-slip stop that comes a
+    little earlier or later, or a creep that starts or not, moves every later sample, so a search led by it can follow
+    the stops into a neighbouring minimum. The pressures change smoothly with the parameters; balanced, they lead.
+    """
+    n = t.size
+    if not cold:
+        return [(n, False)]
+    head = int(np.searchsorted(t, HEAD_S)) if t[-1] > 2 * HEAD_S else n
+    first = [(head, True)] if balanced else [(head, False)] if head < n else []
+    return first + [(n, False)]
 
 
 def _head(data: Data, k: int) -> Data:
