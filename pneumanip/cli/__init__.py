@@ -119,6 +119,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the valve commands the rig was sent (default: the record's sampled command column)")
     i.add_argument("--axis")
     i.add_argument("--fit", action="append", default=[], metavar="PATH", help="a parameter to fit (repeat)")
+    i.add_argument("--balanced", choices=("auto", "always", "off"), default="auto",
+                   help="a second search with the channels weighted alike: where the first ends above the sensors' "
+                        "noise (auto), always, or off")
     i.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
     i.add_argument("--params", metavar="FILE")
     i.add_argument("--out", action=OutputFile, metavar="FILE.json", help="the fitted parameters, for --params")

@@ -44,7 +44,7 @@ def cmd_excite(args) -> int:
 def cmd_identify(args) -> int:
     import numpy as np
 
-    from pneumanip.identification.fit import identify
+    from pneumanip.identification.fit import ABOVE_NOISE, identify
     from pneumanip.identification.record import read_data
     from pneumanip.scenes import get_scene
 
@@ -71,7 +71,8 @@ def cmd_identify(args) -> int:
             print(f"pneumanip: warning: --data {args.data} is sampled every {dt * 1e3:.3g} ms, coarser than the "
                   f"{scene.control_period_s * 1e3:g} ms control period: its command changes are replayed at the "
                   "sample instants; give the commands the rig was sent with --commands", file=sys.stderr)
-    fit = identify(scene, data, args.fit or None, overrides=overrides, commands=args.commands)
+    fit = identify(scene, data, args.fit or None, overrides=overrides, commands=args.commands,
+                   balanced=args.balanced)
     out = fit.as_dict()
     if args.out:
         # the plant the fit started from (--set, --params) and what the record determined; what it does not
@@ -108,6 +109,11 @@ def cmd_identify(args) -> int:
         rf = "-" if fit.rms_flow_lpm is None else f"{fit.rms_flow_lpm:.2f} l/min"
         rs = "-" if fit.rms_supply_pa is None else f"{fit.rms_supply_pa / 1e3:.2f} kPa"
         print(f"residual RMS: flows in line A {rf}, supply {rs}")
+    if fit.searches > 1:
+        kept = "kept: its cost is the smaller" if fit.balanced else "not kept: the first costs less"
+        print(f"residual RMS above {ABOVE_NOISE:g} sensor standard deviations after the first search: a second, "
+              f"balanced search ({kept})")
+    print(f"residual RMS in the sensors' standard deviations: {fit.rms_sigmas:.3g}")
     print(f"standard errors widened over the residuals' correlation length: {fit.correlation_samples} samples")
     for a, b in fit.unidentifiable:
         print(f"cannot tell apart (correlation > 0.95): {a} and {b}")

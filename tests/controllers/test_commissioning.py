@@ -39,11 +39,6 @@ def _move(capsys, scene: str, *args: str) -> dict:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: from the file's values the search ends in a neighbouring minimum, "
-                   "position residual 0.324 mm and pressures 8.59 kPa (breakaway 21.8 +- 2.9 N for 23.6, valve 267.7 "
-                   "for 262.5 l/min), and marks seven of eight parameters undetermined; started at the hidden values "
-                   "the same fit stays there with residual 0.000 mm and 0.00 kPa: the record's pressures pair at their "
-                   "instants, and the search from the defaults does not reach the optimum")
 def test_excite_identify_run_positions_the_axis_as_the_true_parameters_do(tmp_path: Path, capsys):
     from pneumanip.scenes import get_scene
 

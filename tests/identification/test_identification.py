@@ -352,3 +352,51 @@ def test_a_warm_start_from_a_fit_of_other_parameters_is_refused(tmp_path):
     with pytest.raises(ConfigError, match=r"start: a fit of \['payload_kg'\]; this fit is of "
                                           r"\['drives.x.valve.nominal_flow_lpm'\] \(allowed: a fit of the same"):
         identify(SCENE, data, ["drives.x.valve.nominal_flow_lpm"], start=fit)
+
+
+def test_balanced_names_the_allowed_values():
+    with pytest.raises(ConfigError, match=r"balanced: 'sometimes' \(allowed: auto, always, off\)"):
+        identify(SCENE, None, ["payload_kg"], balanced="sometimes")
+
+
+@pytest.mark.slow
+def test_a_fit_at_the_sensors_noise_is_one_search(fitted):
+    """The record's noise is the sensors' (the encoder's counts, 500 Pa and the pressure sensors' steps): a fit that
+    ends there is at the global minimum, and no second search follows."""
+    assert fitted.rms_sigmas < 1.5  # the residuals' RMS in the sensors' standard deviations: about 1
+    assert fitted.searches == 1 and not fitted.balanced
+
+
+@pytest.mark.slow
+def test_the_balanced_search_finds_what_the_search_at_the_sensors_weights_misses(tmp_path):
+    """A 25 mm rodless axis moving 8 kg whose friction is 1.6 times its file's (viscous 2 times), valve capacity 0.75
+    times and leakage 1.5 times: the first 1.66 s of its excitation, recorded. Oracle: the hidden values. At the
+    sensors' weights alone the search ends in a neighbouring minimum (Coulomb 12.6 N for 16.5, viscous 69 for 40 N s/m,
+    0.32 mm off); the balanced search comes back to the hidden values."""
+    from oracles.generated_plants import Plant, write
+
+    plant = Plant(bore_m=0.025, rod_m=0.0, stroke_m=0.3, supply_gauge_pa=6e5, mass_kg=8.0, vertical=False,
+                  start_m=0.06, target_m=0.22)
+    scene_file = str(write(plant, tmp_path))
+    scene = get_scene(scene_file)
+    d = scene.tree()["drives"]["axis"]
+    hidden = {"drives.axis.friction.static_n": 1.6 * d.friction.static_n,
+              "drives.axis.friction.coulomb_n": 1.6 * d.friction.coulomb_n,
+              "drives.axis.friction.viscous_n_s_m": 2.0 * d.friction.viscous_n_s_m,
+              "drives.axis.valve.nominal_flow_lpm": 0.75 * d.valve.nominal_flow_lpm,
+              "drives.axis.valve.leakage_lpm": 1.5 * d.valve.leakage_lpm}
+    still = {"drives.axis.friction.run_scale_sigma": 0.0, "drives.axis.friction.map_amplitude": 0.0}
+    cmd, rig = tmp_path / "commands.csv", tmp_path / "rig.csv"
+    assert main(["excite", scene_file, "--out", str(cmd)]) == 0
+    argv = [a for p, v in {**hidden, **still}.items() for a in ("--set", f"{p}={v!r}")]
+    assert main(["run", scene_file, "--commands", str(cmd), "--trace", str(rig), "--no-progress", *argv]) == 0
+    data = read_data(str(rig), scene, "axis")
+    one = identify(scene, data, overrides=still, commands=str(cmd), balanced="off")
+    both = identify(scene, data, overrides=still, commands=str(cmd))
+    assert one.searches == 1 and one.rms_position_m > 0.1e-3, one.as_dict()  # a neighbouring minimum
+    assert abs(one.value[one.paths.index("drives.axis.friction.coulomb_n")] / hidden["drives.axis.friction.coulomb_n"]
+               - 1) > 0.1
+    assert both.searches == 2 and both.balanced, both.as_dict()
+    assert both.rms_position_m < 5e-6 and both.rms_pressure_pa < 500.0, both.as_dict()
+    for p, v in hidden.items():
+        assert both.value[both.paths.index(p)] == pytest.approx(v, rel=0.01), p
