@@ -519,8 +519,8 @@ ABOVE_NOISE = 3.0
 is followed by a second, balanced one (:func:`_stages`), and the fit is the one of the two with the smaller cost. At
 the sensors' noise no other minimum can fit much better; above it the search may sit in a neighbouring minimum, or the
 model cannot fit the record (a real cylinder's), and then the second search costs as much as the first. The gantry's
-20 s excitation (benchmarks/bench_identify.py) ends at 1.0 of them (5.1 um, 505 Pa); the 1.66 s record of
-tests/controllers/test_commissioning.py at 39 in its neighbouring minimum."""
+20 s excitation (benchmarks/bench_identify.py) ends at 0.97 of them (5.1 um, 505 Pa); the 1.66 s record of
+tests/controllers/test_commissioning.py at 35 in its neighbouring minimum."""
 
 
 def _stages(t: np.ndarray, balanced: bool, cold: bool) -> list[tuple[int, bool]]:
