@@ -27,6 +27,8 @@ The fitted model is deterministic: the per-run friction draw (``run_scale_sigma`
 ``map_amplitude``) is off, so the mean friction is what is fitted. The search stops where it has
 settled within the standard errors (:data:`SETTLED`) or by scipy's tolerances, whichever comes first; a long
 record is fitted on its first seconds first (:data:`HEAD_S`), and a fit may start from another (``start``).
+A search from the file's values that ends above the sensors' noise is followed by a second with the channels
+weighted alike at its start, and the smaller cost wins (:data:`ABOVE_NOISE`).
 
 This module is over 400 lines because the fit's parts share one set-up (the record, the channels it holds:
 position, pressures, flows, supply; the codec of the parameters, the caches of simulations and of the last
@@ -249,7 +251,7 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
     sig_p = max(ps.resolution_pa / math.sqrt(12), ps.noise_pa) if ps else 500.0
     sig_f = max(fsens.resolution_lpm / math.sqrt(12), fsens.noise_lpm)
     tau_path = f"drives.{drive}.flow_sensor_a.time_constant_s"
-    part = data  # the head of the record the search fits (:func:`_heads`), the whole at its end
+    part = data  # the head of the record the search fits (:func:`_stages`), the whole at its end
     k_axis = [a.name for a in scene.axes].index(data.axis)
     evaluations = [0, 0.0]  # simulations, and the seconds of record they simulated
     others = [d for d in cfg["drives"] if d != drive]  # they may sleep; the fitted drive's channels are read each step
