@@ -523,8 +523,8 @@ the sensors' noise no other minimum can fit much better; above it the search may
 model cannot fit the record (a real cylinder's), and then the second search is paid for too. The gantry's 20 s
 excitation (benchmarks/bench_identify.py) ends at 0.97 of them (5.1 um, 505 Pa) and runs one search; the 1.66 s record
 of tests/controllers/test_commissioning.py at 35 in its neighbouring minimum (162 simulations, then 352 balanced);
-the DSNU stand's run 1 (examples/dsnu-stand) at 264 (136, then 379 balanced, kept: 1.17 mm, 3.45 l/min, 19.5 kPa
-against 1.14 mm, 3.36 l/min, 21.8 kPa)."""
+the DSNU stand's run 1 (examples/dsnu-stand) at 268 (348 simulations, then 167 balanced, kept at 264: 1.17 mm,
+3.45 l/min, 19.5 kPa against 1.18 mm, 3.40 l/min, 19.3 kPa)."""
 
 
 def _stages(t: np.ndarray, balanced: bool, cold: bool) -> list[tuple[int, bool]]:
