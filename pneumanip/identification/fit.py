@@ -287,7 +287,7 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
             sp[i] = np.interp(part.t, t_state, rec.supply[: r.t.size, i]) - P_ATM
         return x, pr, fl, sp
 
-    weight = np.ones(1 + use_p + use_f + use_s)  # each channel's factor on its sensor's weight (:data:`BALANCED`)
+    weight = np.ones(1 + use_p + use_f + use_s)  # each channel's factor on its sensor's weight (:func:`_stages`)
 
     def channels(x, p, f, s) -> list[np.ndarray]:
         """The sensor-weighted residuals of ``n`` simulations, channel by channel: ``(n, nt)`` the position's, then
@@ -382,15 +382,16 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         r_init = residual(x_ini, p_ini, f_ini, s_ini)[0]
     except _Rejected as exc:
         raise FitFailed(f"identify: the starting model cannot replay {data.path}: {exc}") from None
+
     def search(th: np.ndarray, stages: list[tuple[int, bool]]) -> np.ndarray:
         """theta where the searches of ``stages`` (:func:`_stages`) in turn end, from ``th``; the whole record last."""
         nonlocal part
-        for k, balanced in stages:
+        for k, alike in stages:
             if k != part.t.size:
                 part = _head(data, k)
                 singles.clear()
             weight[:] = 1.0
-            if balanced:  # every channel's share of the cost where this search starts the same (:data:`BALANCED`)
+            if alike:  # every channel's share of the cost where this search starts the same (:func:`_stages`)
                 c = np.array([float(np.sum(r ** 2)) for r in channels(*single(th))])
                 if c.min() > 0:
                     weight[:] = np.sqrt(c.min() / c)
