@@ -80,7 +80,9 @@ def test_excite_identify_run_positions_the_axis_as_the_true_parameters_do(tmp_pa
         == 0
     )
     capsys.readouterr()
-    fitted = json.loads(fit.read_text())["parameters"]
+    doc = json.loads(fit.read_text())
+    assert doc["report"]["searches"] == 2 and doc["report"]["balanced"]  # the first search's minimum was a neighbour
+    fitted = doc["parameters"]
     for path, value in hidden.items():
         assert fitted[path] == pytest.approx(value, rel=0.05), (path, fitted[path], value)
     true = _move(capsys, scene, *[a for p in rig + DETERMINISTIC for a in ("--set", p)])

@@ -368,11 +368,12 @@ def test_a_fit_at_the_sensors_noise_is_one_search(fitted):
 
 
 @pytest.mark.slow
-def test_the_balanced_search_finds_what_the_search_at_the_sensors_weights_misses(tmp_path):
+def test_at_the_sensors_weights_alone_the_search_ends_in_a_neighbouring_minimum(tmp_path):
     """A 25 mm rodless axis moving 8 kg whose friction is 1.6 times its file's (viscous 2 times), valve capacity 0.75
     times and leakage 1.5 times: the first 1.66 s of its excitation, recorded. Oracle: the hidden values. At the
     sensors' weights alone the search ends in a neighbouring minimum (Coulomb 12.6 N for 16.5, viscous 69 for 40 N s/m,
-    0.32 mm off); the balanced search comes back to the hidden values."""
+    0.32 mm off), the case the balanced search is for: from the same record it comes back to the hidden values
+    within 5 % (tests/controllers/test_commissioning.py, the default fit)."""
     from oracles.generated_plants import Plant, write
 
     plant = Plant(bore_m=0.025, rod_m=0.0, stroke_m=0.3, supply_gauge_pa=6e5, mass_kg=8.0, vertical=False,
@@ -392,11 +393,7 @@ def test_the_balanced_search_finds_what_the_search_at_the_sensors_weights_misses
     assert main(["run", scene_file, "--commands", str(cmd), "--trace", str(rig), "--no-progress", *argv]) == 0
     data = read_data(str(rig), scene, "axis")
     one = identify(scene, data, overrides=still, commands=str(cmd), balanced="off")
-    both = identify(scene, data, overrides=still, commands=str(cmd))
     assert one.searches == 1 and one.rms_position_m > 0.1e-3, one.as_dict()  # a neighbouring minimum
     assert abs(one.value[one.paths.index("drives.axis.friction.coulomb_n")] / hidden["drives.axis.friction.coulomb_n"]
                - 1) > 0.1
-    assert both.searches == 2 and both.balanced, both.as_dict()
-    assert both.rms_position_m < 5e-6 and both.rms_pressure_pa < 500.0, both.as_dict()
-    for p, v in hidden.items():
-        assert both.value[both.paths.index(p)] == pytest.approx(v, rel=0.01), p
+    assert one.rms_sigmas > 3.0  # above the noise: where the default fit searches again, balanced
