@@ -60,15 +60,17 @@ I_ACT, I_POS, I_VEL, I_FKIND, I_FID, I_SLEEP, NIDX = range(7)
     PA, MA, PB, MB, XPREV, SPOOL, IPLAY, GOAL, PENDING, TIMER,
     SUPPLY_MASS, EXHAUST_MASS, CUM_A, CUM_B, FORCE, CURRENT, BUFPOS, S_EFF, SREF, Z_LUGRE, S_EFF_B,
     S_BUF_A, S_BUF_B, VPREV, P_RES,
-    ASLEEP, SLEEP_T, SLEEP_CMD, QUIET, P_RATE,
+    ASLEEP, SLEEP_T, SLEEP_CMD, QUIET, P_RATE, F_ENV, F_X, F_V,
     NSTATE,
-) = range(31)
+) = range(34)
 # DELAY_STEPS and S_EFF are port A's line delay (in steps, fractional) and the mean opening it sees over
 # the coming step; DELAY_B and S_EFF_B port B's. S_BUF_A/B: that mean as the spool record gives it (S_EFF
 # minus it is an override, e.g. a linearisation's, added to every substep's opening). P_RES: the reservoir's
 # pressure (the valve's supply where the drive has one). ASLEEP: 1 while the drive sleeps (:data:`SLEEP`); SLEEP_T: the
 # time since its chambers were last integrated, SLEEP_CMD the command it fell asleep under, QUIET the steps its valve
-# and carriage have been still, P_RATE the fastest chamber's pressure rate over its last integration (Pa/s)
+# and carriage have been still, P_RATE the fastest chamber's pressure rate over its last integration (Pa/s). F_ENV: the
+# friction envelope last computed, at the clipped position F_X and the velocity F_V it was computed at (a step at the
+# same two, a drive held still, reuses it: the same bits; 0 where none was computed)
 
 # the valve record (BUF[..., k, :]) of each step: the spool at the step's start and its goal over the step
 REC_S0, REC_GOAL = 0, 1
@@ -340,6 +342,24 @@ def _next_e(ev, v_prev, v, q, rho, decay, moving):
     return ev * q
 
 
+@njit(**_FN, inline="always")
+def _spool_constants(p, h, scheme):
+    """The spool's constants over a step of ``h`` s: ``(decay, rho, da, db, ewa, ewb, packed)``, its decay
+    ``exp(-h / tau)``, ``rho = tau / h``, the ports' line delays in steps (rounded where ``DELAY_INTERP`` is off),
+    their windows' packed exponentials (:data:`WINDOW_DECAY_A`; -1: computed where needed) and whether ``h`` is the
+    step the packed exponentials hold for."""
+    packed = h == p[DECAY_DT]
+    decay = p[SPOOL_DECAY] if packed else math.exp(-h / p[TAU_SPOOL])
+    rho = p[TAU_SPOOL] / h
+    da, db = p[DELAY_STEPS], p[DELAY_B]
+    ewa, ewb = (p[WINDOW_DECAY_A], p[WINDOW_DECAY_B]) if packed else (-1.0, -1.0)
+    if (scheme & DELAY_INTERP) == 0:
+        da = math.floor(da + 0.5)
+        db = math.floor(db + 0.5)
+        ewa = ewb = -1.0
+    return decay, rho, da, db, ewa, ewb, packed
+
+
 @njit(**_FN)
 def _chambers(p, s, BUF, i, j, nbuf, xc, h_int, nsub, scheme):
     """Both chambers of drive ``j`` of simulation ``i`` (parameters ``p``, state ``s``) over the ``h_int`` s since
@@ -347,16 +367,7 @@ def _chambers(p, s, BUF, i, j, nbuf, xc, h_int, nsub, scheme):
     a sleeping drive slept, every record the ports see then holding its settled goal."""
     stroke = p[STROKE]
     exact = (scheme & SPOOL_EXACT) != 0
-    decay = p[SPOOL_DECAY] if h_int == p[DECAY_DT] else math.exp(-h_int / p[TAU_SPOOL])
-    rho = p[TAU_SPOOL] / h_int
-    da, db = p[DELAY_STEPS], p[DELAY_B]
-    # the packed exponentials hold for this step and the delays as packed
-    packed = h_int == p[DECAY_DT]
-    ewa, ewb = (p[WINDOW_DECAY_A], p[WINDOW_DECAY_B]) if packed else (-1.0, -1.0)
-    if (scheme & DELAY_INTERP) == 0:
-        da = math.floor(da + 0.5)
-        db = math.floor(db + 0.5)
-        ewa = ewb = -1.0
+    decay, rho, da, db, ewa, ewb, packed = _spool_constants(p, h_int, scheme)
     off_a = s[S_EFF] - s[S_BUF_A]  # an override of the opening seen (0 unless written)
     off_b = s[S_EFF_B] - s[S_BUF_B]
     w_last = (int(s[BUFPOS]) - 1) % nbuf  # the record of the previous call's step
@@ -474,6 +485,7 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
     nmap = MAP.shape[2]
     nbuf = BUF.shape[2]
     bad = 0
+    hz_last, sin_t, sin_mid = math.nan, 0.0, 0.0  # the dither's phase at t and t + dt/2: one per frequency
     for j in range(ndrive):
         p = P[i, j]
         s = S[i, j]
@@ -485,16 +497,7 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
         cnt = p[COUNT]
         # 1. chambers from the previous call to t
         exact = (scheme & SPOOL_EXACT) != 0
-        decay = p[SPOOL_DECAY] if dt == p[DECAY_DT] else math.exp(-dt / p[TAU_SPOOL])
-        rho = p[TAU_SPOOL] / dt
-        da, db = p[DELAY_STEPS], p[DELAY_B]
-        # the packed exponentials hold for this step and the delays as packed
-        packed = dt == p[DECAY_DT]
-        ewa, ewb = (p[WINDOW_DECAY_A], p[WINDOW_DECAY_B]) if packed else (-1.0, -1.0)
-        if (scheme & DELAY_INTERP) == 0:
-            da = math.floor(da + 0.5)
-            db = math.floor(db + 0.5)
-            ewa = ewb = -1.0
+        decay, rho, da, db, ewa, ewb, _ = _spool_constants(p, dt, scheme)
         c = cmd[i, j]
         sleeps = (scheme & SLEEP) != 0 and idx[j, I_SLEEP] != 0
         h_int = dt  # the time this call integrates the chambers over: one step, or (asleep) every step slept
@@ -532,12 +535,17 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
             ctrl[i, a] -= p[DAMP_LO_C] * v_at_t
         fk = idx[j, I_FKIND]
         if fk != 0:
-            u = xc / stroke * (nmap - 1)
-            k0 = min(int(u), nmap - 2)
-            w = u - k0
-            mp = MAP[i, j, k0] * (1.0 - w) + MAP[i, j, k0 + 1] * w
-            r = (vel if fk == FRICTION_LUGRE else v_at_t) / p[V_STRIBECK]
-            env = p[F_SCALE] * mp * (p[F_COULOMB] + (p[F_STATIC] - p[F_COULOMB]) * _exp_neg(r * r))
+            v_env = vel if fk == FRICTION_LUGRE else v_at_t
+            if s[F_ENV] != 0.0 and xc == s[F_X] and v_env == s[F_V]:  # held still: the envelope as computed
+                env = s[F_ENV]
+            else:
+                u = xc / stroke * (nmap - 1)
+                k0 = min(int(u), nmap - 2)
+                w = u - k0
+                mp = MAP[i, j, k0] * (1.0 - w) + MAP[i, j, k0 + 1] * w
+                r = v_env / p[V_STRIBECK]
+                env = p[F_SCALE] * mp * (p[F_COULOMB] + (p[F_STATIC] - p[F_COULOMB]) * _exp_neg(r * r))
+                s[F_ENV], s[F_X], s[F_V] = env, xc, v_env
             if (scheme & REVERSAL) != 0 and fk != FRICTION_LUGRE and vel * vp > 0.0 and abs(vel) < abs(vp) \
                     and abs(vp) > 1e-4 * p[V_STRIBECK]:
                 theta = vel / (vp - vel)
@@ -564,7 +572,12 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
             levels = p[LEVELS]
             code = min(max(math.floor(c + 0.5), 0.0), levels)
             cur0 = code * p[FS_MA] / levels
-            cur = cur0 + p[DITHER_A] * math.sin(2.0 * math.pi * p[DITHER_HZ] * t)
+            hz = p[DITHER_HZ]
+            if hz != hz_last:  # drives dithered at one frequency share its sines
+                hz_last = hz
+                sin_t = math.sin(2.0 * math.pi * hz * t)
+                sin_mid = math.sin(2.0 * math.pi * hz * (t + 0.5 * dt))
+            cur = cur0 + p[DITHER_A] * sin_t
             half = 0.5 * p[HYST]
             if cur > s[IPLAY] + half:
                 s[IPLAY] = cur - half
@@ -573,13 +586,16 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
             s[CURRENT] = cur
             if (scheme & DITHER_MID) != 0:
                 # the play at the step's middle too: its goal holds for the step, centred on the dither
-                cur = cur0 + p[DITHER_A] * math.sin(2.0 * math.pi * p[DITHER_HZ] * (t + 0.5 * dt))
+                cur = cur0 + p[DITHER_A] * sin_mid
                 if cur > s[IPLAY] + half:
                     s[IPLAY] = cur - half
                 elif cur < s[IPLAY] - half:
                     s[IPLAY] = cur + half
-            goal = _zone(s[IPLAY], p[Z1], p[Z2], p[Z3], p[Z4])
-            if sleeps:  # the play stays within the current's swing, widened by half its width
+            if s[ASLEEP] != 0.0:  # the zone is flat over every play the current can reach: the goal it slept on
+                goal = s[SREF]
+            else:
+                goal = _zone(s[IPLAY], p[Z1], p[Z2], p[Z3], p[Z4])
+            if sleeps and s[ASLEEP] == 0.0:  # the play stays within the current's swing, widened by half its width
                 reach = abs(p[DITHER_A]) + half
                 constant = _zone(cur0 - reach, p[Z1], p[Z2], p[Z3], p[Z4]) == _zone(cur0 + reach, p[Z1], p[Z2],
                                                                                      p[Z3], p[Z4])
@@ -670,10 +686,10 @@ def step(P, S, MAP, BUF, cmd, pos, vel, ctrl, fdof, ften, idx, t, dt, nsub, sche
 
 @njit(**_FN)
 def _catch_up(P, S, BUF, nsub, scheme):
-    """Every sleeping drive's chambers of the loop's simulation brought to the last step, as an awake drive's are (:func:`steps_with_mujoco`
-    called for no step: the end of a run; integrated in two pieces rather than one, steps that followed would differ
-    in their last bits). Its piston is where its chambers were last integrated (it moved less than :data:`SLEEP_X`
-    since, else it had woken)."""
+    """Every sleeping drive's chambers of the loop's simulation brought to the last step, as an awake drive's are
+    (:func:`steps_with_mujoco` called for no step: the end of a run; integrated in two pieces rather than one, steps
+    that followed would differ in their last bits). Its piston is where its chambers were last integrated (it moved
+    less than :data:`SLEEP_X` since, else it had woken)."""
     nbuf = BUF.shape[2]
     for j in range(S.shape[1]):  # the loop's one simulation, row 0 (a literal 0, as the step passes: one compile)
         s = S[0, j]

@@ -267,6 +267,8 @@ class PneumaticLayer:
                 self.run_scale[i, j] = scale
                 self._MAP[i, j] = fmap
         self._P[:, :, kernel.F_SCALE] = self.run_scale * self._scale
+        if hasattr(self, "_S"):  # no friction envelope of the old draw reused (made after the first draw)
+            self._S[:, :, kernel.F_ENV] = 0.0
 
     def reset(self) -> None:
         """Return every drive to its initial pressures; masses are set at the first step."""
