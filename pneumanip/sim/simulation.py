@@ -89,6 +89,17 @@ def contacts_possible(model: mujoco.MjModel) -> bool:
     return False
 
 
+def _since_check_after(since: int, n: int, every: int, check_every: int) -> int:
+    """The steps since the last warnings check after ``n`` periods of ``every`` steps, each adding ``every`` and
+    a check (in C, none new) restarting the count once it reaches ``check_every``."""
+    if n == 0:
+        return since
+    first = max(1, -(-(check_every - since) // every))  # the periods to the first check
+    if n < first:
+        return since + n * every
+    return (n - first) % -(-check_every // every) * every
+
+
 class Simulation:
     """``nsim`` simulations of ``model`` driven by pneumatic ``drives``.
 
@@ -265,11 +276,11 @@ class Simulation:
         layer = self.layer
         layer._frame_for(every, self.qpos if layer.joint_mode else self.alen)
         done, status, which = periods.run(n, every, row, self._since_check)
-        for _ in range(done):  # as step() counts, one period at a time (the same sums)
-            self._clock += every * self.dt
-            self._since_check += every
-            if self._since_check >= self.check_every:  # checked in C, none new (but where it stopped: below)
-                self._since_check = 0
+        clock, inc = self._clock, every * self.dt
+        for _ in range(done):  # as step() sums the clock, one period at a time (the same bits)
+            clock += inc
+        self._clock = clock
+        self._since_check = _since_check_after(self._since_check, done, every, self.check_every)
         # a period that did not complete raised before step()'s checks (the completed ones had none new, but a
         # last one that found one, or where MuJoCo reset a simulation, which completes its period)
         if status in (LAYER_FAILED, BATCH_FAILED):  # the layer stopped: its error, as steps_with_mujoco raises it
