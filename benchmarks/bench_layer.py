@@ -245,11 +245,12 @@ def bench_warm_periods(nperiod: int = 2000, repeat: int = 5) -> dict:
 
 def bench_sweep_batch(nsim: int = 256) -> dict:
     """``nsim`` 2 s gantry runs under the servo as one batch (``run(nsim=)``, set-up included) against bare
-    ``Batch.step`` of the same model (the batch made, then 2000 steps), alternating, best of three."""
+    ``Batch.step`` of the same model (the batch made, then 2000 steps), alternating, best of three; ``sweep_loop_s``
+    the run's control periods alone (its ``wall_s``), the rest of the call its set-up and results."""
     scene = get_scene("gantry")
     run(scene, controller="servo", duration_s=0.05, nsim=2, trajectory=False)
     model = as_pneumanip_steps(scene.model(scene.tree()))
-    bare, full = np.inf, np.inf
+    bare, full, loop = np.inf, np.inf, np.inf
     for _ in range(3):
         with stage_timers_off():
             t = time.perf_counter()
@@ -257,9 +258,10 @@ def bench_sweep_batch(nsim: int = 256) -> dict:
             b.step(nstep=2000)
             bare = min(bare, time.perf_counter() - t)
         t = time.perf_counter()
-        run(scene, controller="servo", duration_s=2.0, nsim=nsim, trajectory=False)
-        full = min(full, time.perf_counter() - t)
-    return {"sweep_nsim": nsim, "sweep_s": full, "sweep_bare_s": bare}
+        r = run(scene, controller="servo", duration_s=2.0, nsim=nsim, trajectory=False)
+        if time.perf_counter() - t < full:
+            full, loop = time.perf_counter() - t, r.wall_s
+    return {"sweep_nsim": nsim, "sweep_s": full, "sweep_loop_s": loop, "sweep_bare_s": bare}
 
 
 def bench_identify() -> dict:
@@ -377,7 +379,9 @@ def main():
                  f"{_range([r['warm_period_bare_us'] for r in rounds])} us"))
     rows.append((f"{rounds[0]['sweep_nsim']} gantry runs of 2 s, servo, one batch, set-up included / bare Batch.step",
                  [r["sweep_s"] / r["sweep_bare_s"] for r in rounds],
-                 f"{_range([r['sweep_s'] for r in rounds])} s against {_range([r['sweep_bare_s'] for r in rounds])} s"))
+                 f"{_range([r['sweep_s'] for r in rounds])} s (its periods "
+                 f"{_range([r['sweep_loop_s'] for r in rounds])} s) against "
+                 f"{_range([r['sweep_bare_s'] for r in rounds])} s"))
     rows.append(("pneumanip run gantry, whole process (warm), s", [r["run_gantry_s"] for r in rounds],
                  f"python -c 'import mujoco' {_range([r['import_mujoco_s'] for r in rounds])} s"))
     rows.append(("pneumanip run tsiclon (lqr), whole process (warm), s", [r["run_tsiclon_s"] for r in rounds],
