@@ -77,3 +77,14 @@ def one_line(stderr: str, *, warnings: bool = False) -> str:
         lines = [line for line in lines if not line.startswith("pneumanip: warning: ")]
     assert len(lines) == 1 and "Traceback" not in stderr, stderr
     return lines[0]
+
+
+@pytest.fixture(scope="session")
+def two_runs(tmp_path_factory):
+    """A cache of compiled kernels filled by a run of every controller (tests/native: a cold build of the loop
+    takes some 25 s, so each test that needs a filled cache copies this one). The run compiled by numba into a
+    cache folder that did not exist, then the same run loading what the first wrote: ``(folder, compiled, loaded)``."""
+    from compiled_runs import run_in
+
+    cache = tmp_path_factory.mktemp("native-cache") / "pneumanip"
+    return cache, run_in(cache)[0], run_in(cache)[0]

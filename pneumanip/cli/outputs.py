@@ -31,7 +31,9 @@ def check_writable(path: str, what: str, *, regular: bool = False) -> None:
     if not os.path.isdir(d):
         raise ConfigError(f"{what} {path}: directory {d} does not exist")
     if os.path.islink(path) and not os.path.abspath(path).startswith("/dev/"):
-        raise ConfigError(f"{what} {path}: is a symbolic link (to {os.readlink(path)[:80]}); an output is not "
+        target = os.readlink(path)  # a long one by its end: the file's name, not its folders
+        target = target if len(target) <= 80 else "..." + target[-77:]
+        raise ConfigError(f"{what} {path}: is a symbolic link (to {target}); an output is not "
                           "written through a link: give the file itself or a new name")
     if os.path.lexists(path):
         try:

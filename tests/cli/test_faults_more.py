@@ -250,6 +250,14 @@ def test_an_output_that_is_a_symbolic_link_is_refused(tmp_path, capsys):
     one_line(capsys.readouterr().err, r"--trace .*trace.csv: is a symbolic link \(to .*kept.txt\); an output is not "
                                        r"written through a link")
     assert kept.read_text() == "precious\n"
+    deep = tmp_path / ("a-long-folder-name-" * 6) / "kept.txt"  # a target over 80 characters: shown by its end
+    deep.parent.mkdir()
+    deep.write_text("precious\n")
+    link.unlink()
+    link.symlink_to(deep)
+    assert main(["run", "gantry", "--duration", "0.01", "--no-progress", "--trace", str(link)]) == 2
+    one_line(capsys.readouterr().err, r"is a symbolic link \(to \.\.\.[^ ]*-name-/kept.txt\); an output")
+    assert deep.read_text() == "precious\n"
 
 
 # --- 8. warnings and announcements ----------------------------------------------------------------------

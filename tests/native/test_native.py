@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from runs import CASES, ROOT, USE_CASES, run_in
+from compiled_runs import CASES, ROOT, USE_CASES, run_in
 
 
 def _run(cache: Path) -> dict:

@@ -1,4 +1,4 @@
-"""Runs in a fresh process against a given cache of compiled kernels, for the tests of this folder."""
+"""Runs in a fresh process against a given cache of compiled kernels (tests/native): the code, the cases module."""
 
 import json
 import os
@@ -6,7 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).parents[2]
+ROOT = Path(__file__).parents[1]
 
 RUN = """
 import json, sys
