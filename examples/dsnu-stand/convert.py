@@ -1,4 +1,4 @@
-"""One record of the DSNU-20 stand as a pneumanip trace CSV: python convert.py MAT CSV [--no-extras]
+"""One record of the DSNU-20 stand as a pneumanip trace CSV: python convert.py MAT CSV [--no-extras] [--rest-every N]
 
 The columns are those ``pneumanip identify --data`` reads (pneumanip/identification/record.py,
 pneumanip/episode/trace.py), for the axis ``x`` of stand.toml:
@@ -18,6 +18,12 @@ there are no x_p_a_pa / x_p_b_pa columns):
 the columns a trace of stand.toml's drive x has (its flow sensor in line A and its reservoir), which
 ``pneumanip identify`` fits as channels.
 
+``--rest-every N`` keeps every sample of the strokes (the ``--stroke-s`` after each valve switch, 0.8 s:
+the start, the acceleration and the run up to the dampers) and every N-th elsewhere (the carriage at rest or
+creeping into a damper). ``pneumanip identify`` weighs every sample of a record alike, so a whole record
+weighs its 8.4 s of rest and creep five times its 1.6 s of strokes; at N = 10 the strokes hold 1 600 of its
+2 440 samples (README.md, "The fit").
+
 The data are not committed (the repository has no licence): README.md says how to fetch them.
 """
 
@@ -28,6 +34,23 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import dsnu_record as rec  # noqa: E402
 
+STROKE_S = 0.8
+"""Seconds after each valve switch that ``--rest-every`` keeps whole: the records' strokes reach the
+dampers' start 1.01-1.02 s (extend) and 0.62 s (retract) after their switch (README.md, "Measured"); 0.8 s
+holds the start, the acceleration and most of the run of each."""
+
+
+def kept(t, switches, rest_every: int, stroke_s: float = STROKE_S):
+    """Indices of the samples at times ``t`` (s) to write: all within ``stroke_s`` after a switch time in
+    ``switches``, every ``rest_every``-th of the others (counted over the whole record)."""
+    import numpy as np
+
+    t = np.asarray(t, dtype=float)
+    stroke = np.zeros(t.size, dtype=bool)
+    for ts in switches:
+        stroke |= (t >= ts - 1e-9) & (t < ts + stroke_s - 1e-9)
+    return np.nonzero(stroke | (np.arange(t.size) % rest_every == rest_every - 1))[0]
+
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -35,7 +58,15 @@ def main(argv=None) -> int:
     ap.add_argument("csv", help="the CSV to write")
     ap.add_argument("--no-extras", action="store_true",
                     help="only t_s, x, x_cmd (the columns pneumanip identify replays)")
+    ap.add_argument("--rest-every", type=int, default=1, metavar="N",
+                    help="outside the strokes keep every N-th sample only (default 1: every sample)")
+    ap.add_argument("--stroke-s", type=float, default=STROKE_S, metavar="S",
+                    help=f"how long after each valve switch every sample is kept (default {STROKE_S} s)")
     args = ap.parse_args(argv)
+    if args.rest_every < 1:
+        rec.fail(f"--rest-every {args.rest_every}: allowed is a whole number of samples, 1 or more")
+    if not args.stroke_s >= 0.0:
+        rec.fail(f"--stroke-s {args.stroke_s}: allowed is a duration of 0 s or more")
     if not Path(args.mat).is_file():
         rec.fail(f"{args.mat}: no such file (how to fetch the records: examples/dsnu-stand/README.md)")
     try:
@@ -58,15 +89,19 @@ def main(argv=None) -> int:
                     f"(B side) and {s['ThrottleValve2']:g} (A side), small dampers upper "
                     f"{s['SmallDamper_upper']:g} bottom {s['SmallDamper_bottom']:g}, fault code {s['FaultCode']:.0f}\n")
             f.write("# axis x: unit=m drive=x band=0.0003\n")
+            if args.rest_every > 1:
+                f.write(f"# samples: every one within {args.stroke_s:g} s after each valve switch, every "
+                        f"{args.rest_every}th elsewhere (--rest-every {args.rest_every})\n")
             f.write(",".join(head) + "\n")
-            for i in range(r["t"].size):
+            rows = kept(r["t"], [t for t, _, _ in rec.switches(r)], args.rest_every, args.stroke_s)
+            for i in rows:
                 row = [repr(round(float(r["t"][i]), 6)), repr(float(cols[1][i])), str(int(cmd[i]))]
                 row += [repr(float(c[i])) for c in cols[3:]]
                 f.write(",".join(row) + "\n")
     except OSError as exc:
         rec.fail(f"{args.csv}: cannot write it ({exc.strerror})")
     sw = ", ".join(f"{k} at {t:.3f} s" for t, _, k in rec.switches(r))
-    print(f"wrote {args.csv}: {r['t'].size} samples, {r['t'][0]:g}..{r['t'][-1]:g} s; valve: {sw}")
+    print(f"wrote {args.csv}: {rows.size} of {r['t'].size} samples, {r['t'][0]:g}..{r['t'][-1]:g} s; valve: {sw}")
     return 0
 
 

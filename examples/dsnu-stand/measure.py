@@ -67,6 +67,44 @@ def strokes(r: dict, window: int = WINDOW) -> list[dict]:
     return out
 
 
+LIFT_M = (0.0005, 0.002)
+"""The travel (m) at which a stroke's start is read: the first half millimetre and 2 mm."""
+FLOW_ONSET_LPM = 2.0
+"""The flow sensor's reading (l/min) taken as the valve's opening: into A extending, out of A retracting."""
+ACCEL_S = 0.15
+"""The time after the first half millimetre over which the mean acceleration of the start is taken, s."""
+
+
+def starts(r: dict, window: int = WINDOW) -> list[dict]:
+    """The start of each stroke of record ``r``, times after the switch: ``lift_0.5mm_s``, ``lift_2mm_s`` (the first
+    sample past 0.5 and 2 mm of travel), ``flow_onset_s`` (the first past :data:`FLOW_ONSET_LPM` in line A) and
+    ``accel_m_s2``, the mean acceleration over the :data:`ACCEL_S` after the 0.5 mm (the speed as :func:`speed`)."""
+    t, x = r["t"], r["LeverPosition"]
+    v = speed(t, x, window)
+    sw = rec.switches(r)
+    out = []
+    for n, (ts, i0, kind) in enumerate(sw):
+        i1 = sw[n + 1][1] if n + 1 < len(sw) else t.size
+        x0 = float(np.median(x[max(0, i0 - int(round(PRE_S * 1000))):i0]))
+        moved = np.abs(x[i0:i1] - x0)
+        row = {"stroke": kind}
+        for lift in LIFT_M:
+            k = np.nonzero(moved >= lift)[0]
+            row[f"lift_{lift * 1e3:g}mm_s"] = float(t[i0 + k[0]] - ts) if k.size else float("nan")
+        flow = r["FlowExtrusion" if kind == "extend" else "FlowContraction"][i0:i1]
+        k = np.nonzero(flow >= FLOW_ONSET_LPM)[0]
+        row["flow_onset_s"] = float(t[i0 + k[0]] - ts) if k.size else float("nan")
+        k = np.nonzero(moved >= LIFT_M[0])[0]
+        if k.size:
+            j0 = i0 + k[0]
+            j1 = int(np.searchsorted(t, t[j0] + ACCEL_S - 1e-9))
+            row["accel_m_s2"] = float(abs(v[j1] - v[j0]) / (t[j1] - t[j0])) if j1 < t.size else float("nan")
+        else:
+            row["accel_m_s2"] = float("nan")
+        out.append(row)
+    return out
+
+
 COLS = (("t5_s", "t5 s", 3), ("t50_s", "t50 s", 3), ("t95_s", "t95 s", 3), ("travel_m", "travel mm", None),
         ("peak_speed_m_s", "peak speed m/s", 3), ("peak_flow_a_in_lpm", "peak flow into A l/min", 1),
         ("peak_flow_a_out_lpm", "peak flow out of A l/min", 1), ("supply_before_bar", "supply before bar", 2),

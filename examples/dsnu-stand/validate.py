@@ -1,6 +1,7 @@
 """The DSNU-20 stand, measured beside (a) the catalogue-only scene and (b) the scene fitted on run 1.
 
     python validate.py [DATA_DIR] [--json validation.json] [--plots DIR] [--sensitivity]
+                       [--start [--vary PATH=VALUE[,PATH=VALUE...]] ...]
 
 DATA_DIR (or $PNEUMANIP_DSNU_DATA) holds data11_1_{1,2,3}.mat (README.md: how to fetch them). Both
 scenes replay the records' valve commands (commands.csv, the same in all three records); (b) is
@@ -9,6 +10,11 @@ scenes replay the records' valve commands (commands.csv, the same in all three r
 only together). Per stroke it prints t5, t50, t95, peak speed and peak flows as measure.py defines them,
 and the position RMS over the stroke (from the switch to the next switch, or the record's end) against each
 record.
+
+``--start`` prints when each stroke leaves its end (measure.starts: 0.5 mm, 2 mm, the flow sensor's 2 l/min and the
+mean acceleration over the 0.15 s after the first half millimetre) in the records and in (b), and in (b) with each
+``--vary`` (comma-separated ``drives.x...=value`` settings replayed on (b), nothing refitted) or a plant file
+(``--vary plant.json``: a fit's ``--out``, its values as ``fitted_plant`` reads them).
 
 ``--json`` writes the simulated figures and the RMS against each record (figures, no samples);
 ``--plots DIR`` draws position and flows against time, measured (run 2, held out) beside (a) and
@@ -110,6 +116,30 @@ def figures(sim: dict) -> dict:
     return {s["stroke"]: {k: s[k] for k in KEYS} for s in measure.strokes(sim)}
 
 
+def start_rows(records: dict, variants: list[str]) -> list[str]:
+    """The ``--start`` table: the records, (b) and (b) with each variant."""
+    rows = [(f"run {k}", measure.starts(r)) for k, r in records.items()]
+    rows.append(("(b)", measure.starts(simulate(["--params", "FITTED"]))))
+    for var in variants:
+        if var.endswith(".json"):
+            with tempfile.TemporaryDirectory() as d:
+                plant = Path(d) / "plant.json"
+                plant.write_text(json.dumps(fitted_plant(Path(var))))
+                rows.append((var, measure.starts(simulate(["--params", str(plant)]))))
+        else:
+            extra = [a for kv in var.split(",") for a in ("--set", kv)]
+            rows.append((f"(b), {var}", measure.starts(simulate(["--params", "FITTED", *extra]))))
+    lines = ["| | extend: 0.5 mm / 2 mm s | flow into A 2 l/min s | accel m/s^2 | retract: 0.5 mm / 2 mm s | "
+             "flow out of A 2 l/min s | accel m/s^2 |", "|" + " --- |" * 7]
+    for name, st in rows:
+        cells = []
+        for s in st:
+            cells += [f"{s['lift_0.5mm_s']:.3f} / {s['lift_2mm_s']:.3f}", f"{s['flow_onset_s']:.3f}",
+                      f"{s['accel_m_s2']:.2f}"]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def table(measured: list[dict], sims: dict, rms: dict) -> str:
     mean = {s["stroke"]: s for s in measure.mean_rows(measured)}
     head = "| | stroke | t5 s | t50 s | t95 s | peak speed m/s | peak flow in l/min | peak flow out l/min | " \
@@ -187,6 +217,9 @@ def main(argv=None) -> int:
     ap.add_argument("--json", metavar="FILE", help="write the simulated figures and the RMS against each record")
     ap.add_argument("--plots", metavar="DIR", help="draw position and flow against time (PNG)")
     ap.add_argument("--sensitivity", action="store_true", help="how t50 of (a) moves with each unpublished number")
+    ap.add_argument("--start", action="store_true", help="when each stroke leaves its end, records and (b)")
+    ap.add_argument("--vary", action="append", default=[], metavar="PATH=VALUE[,...]|PLANT.json",
+                    help="with --start: (b) with these settings, or a fit's plant, as a further row (repeat)")
     args = ap.parse_args(argv)
     folder = rec.data_dir(args.data)
     records = {str(k): rec.load(folder / f"data11_1_{k}.mat") for k in (1, 2, 3)}
@@ -205,6 +238,8 @@ def main(argv=None) -> int:
         plots(folder, records["2"], sims, Path(args.plots))
     if args.sensitivity:
         print("\n".join(sensitivity()))
+    if args.start:
+        print("\n".join(start_rows(records, args.vary)))
     return 0
 
 

@@ -76,6 +76,36 @@ def test_the_commands_switch_the_valve_when_the_records_do():
         assert switches[run["retract"]["switch_s"]] == -1.0
 
 
+def test_the_fits_record_keeps_every_sample_of_the_strokes_and_every_10th_of_the_rest():
+    """convert.py --rest-every 10 on the records' clock (1 kHz, 10 s, switches at 0.999 and 6.000 s): 800 + 800
+    stroke samples and the 840 of every 10th outside them (1 000 in all, 80 in each stroke), counted by hand."""
+    import numpy as np
+
+    t = np.arange(10000) / 1000.0
+    k = _module("convert").kept(t, [0.999, 6.0], 10)
+    assert k.size == 2440
+    assert set(range(999, 1799)) <= set(k.tolist()) and set(range(6000, 6800)) <= set(k.tolist())
+    assert 998 not in k and 1800 not in k and 1809 in k and 5998 not in k and 6800 not in k and 9999 in k
+    assert _module("convert").kept(t, [0.999, 6.0], 1).size == 10000
+
+
+def test_a_strokes_start_is_read_where_a_known_motion_puts_it():
+    """measure.starts on a made-up extend: at rest to 1.3 s, then x = a (t - 1.3)^2 / 2 with a = 1 m/s^2 (0.5 mm
+    after 31.6 ms, 2 mm after 63.2 ms: the samples at 1.332 and 1.364 s), the flow into A up at 1.036 s; the
+    switch at 1.000 s. A quadratic Savitzky-Golay filter differentiates a parabola exactly: the acceleration is a."""
+    import numpy as np
+
+    t = np.arange(3000) / 1000.0
+    wp = (t >= 1.0).astype(float)
+    r = {"t": t, "LeverPosition": np.where(t > 1.3, 0.5 * (t - 1.3) ** 2, 0.0), "outValveWP": wp,
+         "outValveHP": 1.0 - wp, "FlowExtrusion": np.where(t >= 1.036, 10.0, 0.1), "FlowContraction": 0.0 * t}
+    (s,) = _module("measure").starts(r)
+    assert s["stroke"] == "extend"
+    assert s["lift_0.5mm_s"] == pytest.approx(0.332, abs=1e-9) and s["lift_2mm_s"] == pytest.approx(0.364, abs=1e-9)
+    assert s["flow_onset_s"] == pytest.approx(0.036, abs=1e-9)
+    assert s["accel_m_s2"] == pytest.approx(1.0, rel=1e-6)
+
+
 def test_the_scene_replays_both_strokes_between_the_stands_stops(simulated):
     """Extended to the top stop and back: the travel is the joint's range, 0-193.82 mm (the thesis' hard stop),
     what the records measured."""
@@ -130,8 +160,11 @@ def test_the_fit_on_run_1_replays_runs_2_and_3_within_the_targets_but_the_extend
 
 @pytest.mark.xfail(strict=True, reason="fitted on run 1 (switching delay and breakaway among the parameters), "
                    "replayed on runs 2 and 3: extend t5 0.463 s for 0.432 and 0.434 (+31, +29 ms; the target is 5 % or "
-                   "20 ms). Run 1 itself extends later: t5 0.449 s, 0.5 mm lift 0.336 s against 0.299 and 0.306 on runs "
-                   "2 and 3; (b) is 14 ms late on run 1's t5 and 17 ms on its lift (docs/validation.md)")
+                   "20 ms). (b) lifts 17 ms after run 1 and accelerates from the lift at 1.12 m/s^2 where the records do "
+                   "at 0.67-0.87, and the fit centres the stroke on its middle: fitted alike on run 2 it lifts 44 ms "
+                   "after run 2. Shorter lines, a smaller reservoir, freed friction refit as late (0.347-0.358 s to "
+                   "0.5 mm); a record weighted to the strokes reaches 0.450 s at every 10th sample of the rest, 0.456 s "
+                   "at every 5th (docs/validation.md)")
 def test_the_fit_on_run_1_starts_the_extend_stroke_of_runs_2_and_3_within_the_target(fitted):
     misses = [m for m in _fitted_misses(fitted) if " extend t5:" in m]
     assert not misses, misses
