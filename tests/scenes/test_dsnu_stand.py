@@ -164,7 +164,8 @@ def test_the_fit_on_run_1_replays_runs_2_and_3_within_the_targets_but_the_extend
                    "at 0.67-0.87, and the fit centres the stroke on its middle: fitted alike on run 2 it lifts 44 ms "
                    "after run 2. Shorter lines, a smaller reservoir, freed friction refit as late (0.347-0.358 s to "
                    "0.5 mm); a record weighted to the strokes reaches 0.450 s at every 10th sample of the rest, 0.456 s "
-                   "at every 5th (docs/validation.md)")
+                   "at every 5th; the dampers' return springs (a stand-in without preload, not in the scene) 0.445 s "
+                   "at one of four pairs of rates tried (docs/validation.md)")
 def test_the_fit_on_run_1_starts_the_extend_stroke_of_runs_2_and_3_within_the_target(fitted):
     misses = [m for m in _fitted_misses(fitted) if " extend t5:" in m]
     assert not misses, misses
