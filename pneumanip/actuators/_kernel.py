@@ -38,9 +38,9 @@ from pneumanip.actuators.orifice import iso_edge
     H_CONV, AWALL_A, AWALL_B, PERIM,
     SPOOL_DECAY, DECAY_DT, ROOT_SUP, ROOT_EXH, WINDOW_DECAY_A, WINDOW_DECAY_B, SUB_DECAY, SUB_N,
     FCV_A_IN, FCV_A_OUT, FCV_B_IN, FCV_B_OUT, CUSH_A_LEN, CUSH_A_INV2, CUSH_B_LEN, CUSH_B_INV2,
-    DAMP_LO_X, DAMP_LO_C, DAMP_HI_X, DAMP_HI_C, RES_V, RES_C,
+    DAMP_LO_X, DAMP_LO_C, DAMP_HI_X, DAMP_HI_C, DAMP_LO_F, DAMP_LO_K, DAMP_HI_F, DAMP_HI_K, RES_V, RES_C,
     NPAR,
-) = range(73)
+) = range(77)
 # derived, packed with the rest (columns.py) so no step recomputes them: SPOOL_DECAY = exp(-DECAY_DT / TAU_SPOOL),
 # the spool's decay over one step of DECAY_DT (the timestep); ROOT_SUP, ROOT_EXH = sqrt(T_ISO6358 / T) of the
 # supply's and the exhaust's temperature, the ISO 6358 flow's temperature factor of air coming from them;
@@ -48,8 +48,8 @@ from pneumanip.actuators.orifice import iso_edge
 # delay in steps); SUB_DECAY = exp(-1 / (SUB_N rho)), the spool's decay over one of SUB_N substeps
 # FCV_*: the inverse squared conductances the ports' flow control valves add to their supply (IN) and exhaust
 # (OUT) edges; CUSH_*: each end's cushioning length and inverse squared conductance (0: none); DAMP_*: the end
-# dampers' positions and damping (0: none); RES_V, RES_C: the reservoir's volume (0: none) and its line's
-# conductance (:mod:`.plumbing`)
+# dampers' positions and damping (0: none), their return springs' preload (_F, N) and rate (_K, N/m); RES_V,
+# RES_C: the reservoir's volume (0: none) and its line's conductance (:mod:`.plumbing`)
 
 # columns of the per-drive index table
 I_ACT, I_POS, I_VEL, I_FKIND, I_FID, I_SLEEP, NIDX = range(7)
@@ -530,6 +530,10 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
             ctrl[i, a] -= p[DAMP_HI_C] * v_at_t
         if p[DAMP_LO_C] > 0.0 and x < p[DAMP_LO_X] and v_at_t < 0.0:
             ctrl[i, a] -= p[DAMP_LO_C] * v_at_t
+        if x > p[DAMP_HI_X] and (p[DAMP_HI_F] > 0.0 or p[DAMP_HI_K] > 0.0):  # their return springs, either way
+            ctrl[i, a] -= p[DAMP_HI_F] + p[DAMP_HI_K] * (x - p[DAMP_HI_X])
+        if x < p[DAMP_LO_X] and (p[DAMP_LO_F] > 0.0 or p[DAMP_LO_K] > 0.0):
+            ctrl[i, a] += p[DAMP_LO_F] + p[DAMP_LO_K] * (p[DAMP_LO_X] - x)
         fk = idx[j, I_FKIND]
         if fk != 0:
             u = xc / stroke * (nmap - 1)

@@ -21,7 +21,9 @@ the cushioning restriction as well, in series with the exhaust edge as above; ai
 the cushion's check seal unrestricted.
 
 **End damper** (an adjustable shock absorber met over its own stroke): a force ``-c v`` while the
-piston is past ``start_m`` towards its end and moves towards it.
+piston is past ``start_m`` towards its end and moves towards it, and its return spring's
+``F_0 + k d`` back towards the stroke while the piston is past ``start_m`` whichever way it
+moves (``d`` the depth past ``start_m``, ``F_0`` the preload at first contact).
 
 **Reservoir**: an isothermal volume ``V`` between the regulator (the drive's supply pressure) and
 the valve, fed through a line of conductance ``C_r``::
@@ -166,11 +168,17 @@ class EndDamper:
         acts below it, the upper above it.
       damping_n_s_m: the damping ``c`` of ``F = -c v``; no data sheet gives it for a setting: each
         stand states its own (e.g. the thesis' fitted values).
+      return_force_n: the return spring's force at first contact (its preload ``F_0``, N); assumed
+        none: a stand states its absorber's (e.g. a data sheet's extended spring force).
+      return_rate_n_m: the return spring's rate ``k`` while compressed (N/m), so that it pushes back
+        with ``F_0 + k d`` at a depth ``d`` past ``start_m``; assumed none, as ``return_force_n``.
     """
 
     enabled: bool = False
     start_m: float = 0.0
     damping_n_s_m: float = 0.0
+    return_force_n: float = 0.0
+    return_rate_n_m: float = 0.0
 
     def __post_init__(self):
         name = type(self).__name__
@@ -178,6 +186,8 @@ class EndDamper:
             raise v.ConfigError(f"{name}.enabled must be true or false, got {self.enabled!r}")
         v.finite(name, "start_m", self.start_m)
         v.in_range(name, "damping_n_s_m", self.damping_n_s_m, 0.0, 1e6)
+        v.in_range(name, "return_force_n", self.return_force_n, 0.0, 1e4)
+        v.in_range(name, "return_rate_n_m", self.return_rate_n_m, 0.0, 1e7)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -163,6 +163,56 @@ def test_an_end_damper_lets_the_carriage_leave_its_end_freely():
     assert sim.qpos[0, 0] == pytest.approx(0.1 - 0.03, abs=1e-5)
 
 
+@pytest.mark.parametrize("side", ["upper", "lower"])
+def test_an_end_dampers_return_spring_pushes_the_carriage_back_as_a_harmonic_oscillator(side):
+    """The return spring alone (no damping), no air force to speak of (1 m^3 dead volumes, valve closed): a 2 kg
+    carriage 10 mm past ``start_m`` moving on into the damper at 0.1 m/s. While it is past ``start_m`` it obeys
+    ``m x'' = -sign (F_0 + k (sign (x - s)))``, a harmonic oscillator about ``x_e = s - sign F_0 / k``:
+    ``x = x_e + (x0 - x_e) cos(w t) + v0 / w sin(w t)``, ``w = sqrt(k / m)``, until it leaves at ``s``, with the
+    speed the energy gives, ``m v^2 / 2 = m v0^2 / 2 + F_0 d0 + k d0^2 / 2`` (the Weforma 1,0's 15 N and
+    640 N/m, 0.1 ms steps)."""
+    m, f0, k, v0 = 2.0, 15.0, 640.0, 0.1
+    cyl = Cylinder(bore_m=0.020, stroke_m=0.2, rod_m=0.008, dead_volume_a_m3=1.0, dead_volume_b_m3=1.0)
+    sign = 1.0 if side == "upper" else -1.0
+    s, x0 = 0.1, 0.1 + sign * 0.01
+    damper = EndDamper(enabled=True, start_m=s, return_force_n=f0, return_rate_n_m=k)
+    drive = PneumaticDrive("x", "x", cyl, valve=OnOffValve(positions=3, leakage_fraction=0.0), thermo=ISOTHERMAL,
+                           initial_gauge_pa=(0.0, 0.0), **{f"damper_{side}": damper})
+    dt = 1e-4
+    sim = Simulation(slide_model(dt=dt, stroke=0.2, mass=m, x0=x0), [drive])
+    sim.qvel[0, 0] = sign * v0
+    w = math.sqrt(k / m)
+    xe = s - sign * f0 / k
+    x, t = [], []
+    while sign * (sim.qpos[0, 0] - s) > 0.0:
+        sim.step()
+        x.append(sim.qpos[0, 0])
+        t.append(len(x) * dt)
+    t = np.array(t[:-1])
+    want = xe + (x0 - xe) * np.cos(w * t) + sign * v0 / w * np.sin(w * t)
+    assert len(t) > 500  # it went deeper first, then came back over some 50 ms
+    assert np.max(np.abs(np.array(x[:-1]) - want)) < 5e-5  # 0.5 % of the 10 mm depth, first order in dt
+    d0 = 0.01
+    v_exit = math.sqrt(v0**2 + 2.0 * (f0 * d0 + 0.5 * k * d0**2) / m)
+    assert -sign * sim.qvel[0, 0] == pytest.approx(v_exit, rel=2e-3)
+
+
+def test_an_end_dampers_return_spring_holds_a_pushed_carriage_at_its_closed_form_depth():
+    """The lower damper's spring (15 N preload, 640 N/m, damped at 200 N s/m) against chamber B held at 1 bar
+    gauge (A exhausted, 1 m^3 dead volumes: the pressures stay put): the carriage comes to rest where the spring
+    meets B's force, ``d = (F - F_0) / k`` past ``start_m``."""
+    cyl = Cylinder(bore_m=0.020, stroke_m=0.2, rod_m=0.008, dead_volume_a_m3=1.0, dead_volume_b_m3=1.0)
+    damper = EndDamper(enabled=True, start_m=0.1, damping_n_s_m=200.0, return_force_n=15.0, return_rate_n_m=640.0)
+    drive = PneumaticDrive("x", "x", cyl, valve=OnOffValve(positions=3, leakage_fraction=0.0), thermo=ISOTHERMAL,
+                           initial_gauge_pa=(0.0, 1e5), damper_lower=damper)
+    sim = Simulation(slide_model(stroke=0.2, mass=2.0, x0=0.1), [drive])
+    sim.step(3000)
+    force = 1e5 * cyl.area_b  # B's gauge pressure on the annulus, towards the lower end
+    assert force > 20.0  # past the preload
+    assert sim.qpos[0, 0] == pytest.approx(0.1 - (force - 15.0) / 640.0, abs=2e-5)
+    assert abs(sim.qvel[0, 0]) < 1e-4  # at rest: the damper damps the strokes into it only
+
+
 def test_a_reservoir_without_refill_shares_its_air_with_the_chamber_it_feeds():
     """Isothermal throughout, a line too small to matter: ``p_r V_r + p_A V_A`` is kept, so both settle on
     ``(p_r0 V_r + p_A0 V_A) / (V_r + V_A)``."""
@@ -186,6 +236,8 @@ def test_a_flow_sensor_reads_the_mass_through_its_port_in_its_reference_state():
     (FlowControlValve, "direction", "sideways", r"FlowControlValve.direction"),
     (Cushion, "length_m", 0.0, r"Cushion.length_m"),
     (EndDamper, "damping_n_s_m", -1.0, r"EndDamper.damping_n_s_m"),
+    (EndDamper, "return_force_n", -1.0, r"EndDamper.return_force_n must be in \[0, 10000\], got -1"),
+    (EndDamper, "return_rate_n_m", float("nan"), r"EndDamper.return_rate_n_m"),
     (Reservoir, "volume_m3", 1e-6, r"Reservoir.volume_m3"),
     (FlowSensor, "reference", "STP", r"FlowSensor.reference"),
 ])
