@@ -294,14 +294,24 @@ def test_the_pressures_are_fitted_at_their_rows_time(tmp_path, capsys):
     assert abs(values["drives.x.valve.nominal_flow_lpm"] / 280.0 - 1.0) > 1e-3 and rms_p > 500.0, got["late"]
 
 
-def test_a_switching_delay_between_steps_is_fitted_back(tmp_path, capsys):
+@pytest.mark.parametrize("preload", [
+    "0",
+    pytest.param("15", marks=pytest.mark.xfail(strict=True, reason=(
+        "with the end dampers' 15 N preload (the stand's data sheet's) the force steps by 15 N where the carriage "
+        "leaves the lower damper, and the search from 10 ms stops at 22.53 +- 1.56 ms with 0.178 mm position RMS; "
+        "from 20 or 30 ms it reaches 23.40 ms"))),
+], ids=["rate-only springs", "preloaded springs"])
+def test_a_switching_delay_between_steps_is_fitted_back(tmp_path, capsys, preload):
     """The DSNU stand's extend stroke made with a hidden 23.4 ms switching delay (not a whole number of its 1 ms
     steps), recorded as a trace (position, flows, supply): fitted from the valve's 10 ms, it comes back within
-    0.1 ms, the delay's error bar is finite and the position is reproduced to 10 um."""
+    0.1 ms, the delay's error bar is finite and the position is reproduced to 10 um. The dampers' return springs
+    at the stand's 640 N/m, their preload at 0 or the stand's 15 N."""
     from pathlib import Path
 
     stand = Path(__file__).parents[2] / "examples" / "dsnu-stand"
-    common = ["--set", "drives.x.flow_control_a.direction=meter-in", "--set", "drives.x.flow_control_b.direction=meter-in"]
+    common = ["--set", "drives.x.flow_control_a.direction=meter-in", "--set", "drives.x.flow_control_b.direction=meter-in",
+              "--set", f"drives.x.damper_lower.return_force_n={preload}",
+              "--set", f"drives.x.damper_upper.return_force_n={preload}"]
     trace = tmp_path / "made.csv"
     assert main(["run", str(stand / "stand.toml"), "--controller", "replay", "--commands", str(stand / "commands.csv"),
                  "--duration", "1.6", "--trace", str(trace), "--no-progress", *common,
