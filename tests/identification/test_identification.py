@@ -294,13 +294,7 @@ def test_the_pressures_are_fitted_at_their_rows_time(tmp_path, capsys):
     assert abs(values["drives.x.valve.nominal_flow_lpm"] / 280.0 - 1.0) > 1e-3 and rms_p > 500.0, got["late"]
 
 
-@pytest.mark.parametrize("preload", [
-    "0",
-    pytest.param("15", marks=pytest.mark.xfail(strict=True, reason=(
-        "with the end dampers' 15 N preload (the stand's data sheet's) the force steps by 15 N where the carriage "
-        "leaves the lower damper, and the search from 10 ms stops at 22.53 +- 1.56 ms with 0.178 mm position RMS; "
-        "from 20 or 30 ms it reaches 23.40 ms"))),
-], ids=["rate-only springs", "preloaded springs"])
+@pytest.mark.parametrize("preload", ["0", "15"], ids=["rate-only springs", "preloaded springs"])
 def test_a_switching_delay_between_steps_is_fitted_back(tmp_path, capsys, preload):
     """The DSNU stand's extend stroke made with a hidden 23.4 ms switching delay (not a whole number of its 1 ms
     steps), recorded as a trace (position, flows, supply): fitted from the valve's 10 ms, it comes back within

@@ -195,11 +195,6 @@ def test_the_measured_figures_are_what_measure_py_gives_on_the_fetched_records()
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="fit.json's command on run 2: every parameter within 10 % or three standard "
-                   "errors of run 1's but the B cushion's restriction, 2.70 +- 0.58 l/min for 6.07 +- 0.95 (3.01 errors "
-                   "apart, 56 %), a parameter the record does not determine (its error above 10 %; fit.json keeps it "
-                   "at its start); next the switching delay (37.1 +- 1.6 ms for 20.6 +- 5.9, 2.7 errors) and the "
-                   "B free flow (2.6 errors) (docs/validation.md)")
 def test_an_identification_on_run_2_agrees_with_run_1s(tmp_path, capsys):
     """fit.json's command on run 2 instead of run 1: every parameter within 10 % or three standard errors (the two
     fits' errors combined) of run 1's."""
