@@ -40,15 +40,21 @@ def speed(t: np.ndarray, x: np.ndarray, window: int = WINDOW) -> np.ndarray:
     return savgol_filter(x, window, 2, deriv=1, delta=dt)
 
 
+def _each_stroke(r: dict):
+    """Each stroke of record ``r``: its switch's time, its first and past-last sample, its kind, the samples of the
+    :data:`PRE_S` before the switch."""
+    sw = rec.switches(r)
+    for n, (ts, i0, kind) in enumerate(sw):
+        i1 = sw[n + 1][1] if n + 1 < len(sw) else r["t"].size
+        yield ts, i0, i1, kind, slice(max(0, i0 - int(round(PRE_S * 1000))), i0)
+
+
 def strokes(r: dict, window: int = WINDOW) -> list[dict]:
     """The figures of each stroke of record ``r`` (module docstring)."""
     t, x = r["t"], r["LeverPosition"]
     v = speed(t, x, window)
-    sw = rec.switches(r)
     out = []
-    for n, (ts, i0, kind) in enumerate(sw):
-        i1 = sw[n + 1][1] if n + 1 < len(sw) else t.size
-        pre = slice(max(0, i0 - int(round(PRE_S * 1000))), i0)
+    for ts, i0, i1, kind, pre in _each_stroke(r):
         end = slice(max(i0, i1 - int(round(PRE_S * 1000))), i1)
         x0, x1 = float(np.median(x[pre])), float(np.median(x[end]))
         travel = abs(x1 - x0)
@@ -81,11 +87,9 @@ def starts(r: dict, window: int = WINDOW) -> list[dict]:
     ``accel_m_s2``, the mean acceleration over the :data:`ACCEL_S` after the 0.5 mm (the speed as :func:`speed`)."""
     t, x = r["t"], r["LeverPosition"]
     v = speed(t, x, window)
-    sw = rec.switches(r)
     out = []
-    for n, (ts, i0, kind) in enumerate(sw):
-        i1 = sw[n + 1][1] if n + 1 < len(sw) else t.size
-        x0 = float(np.median(x[max(0, i0 - int(round(PRE_S * 1000))):i0]))
+    for ts, i0, i1, kind, pre in _each_stroke(r):
+        x0 = float(np.median(x[pre]))
         moved = np.abs(x[i0:i1] - x0)
         row = {"stroke": kind}
         for lift in LIFT_M:
