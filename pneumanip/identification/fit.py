@@ -48,7 +48,7 @@ from pneumanip.actuators.air import P_ATM
 from pneumanip.episode.loop import run
 from pneumanip.errors import ConfigError, FitFailed
 from pneumanip.identification.record import Data
-from pneumanip.identification.uncertainty import covariance, normal_inverse
+from pneumanip.identification.uncertainty import block_jackknife, covariance, normal_inverse
 from pneumanip.params.config import get_path
 from pneumanip.scenes.base import Scene
 
@@ -171,6 +171,7 @@ class Fit:
     rms_sigmas: float = 0.0  # the weighted residuals' RMS: in the sensors' standard deviations (ABOVE_NOISE)
     searches: int = 1  # the searches from the file's values: 2 where a balanced one followed (ABOVE_NOISE)
     balanced: bool = False  # the fit is the balanced search's
+    model_error: list = dataclasses.field(default_factory=list)  # their errors are the record's blocks' spread (BLOCKS)
 
     def as_dict(self) -> dict:
         return {"scene": self.scene, "axis": self.axis, "n_samples": self.n_samples,
@@ -182,7 +183,8 @@ class Fit:
                 "unidentifiable": self.unidentifiable, "undetermined": self.undetermined,
                 "at_bound": self.at_bound, "unseen": self.unseen, "correlation_samples": self.correlation_samples,
                 "rms_sigmas": self.rms_sigmas, "evaluations": self.evaluations, "searches": self.searches,
-                "balanced": self.balanced, "simulated_s": self.simulated_s, "wall_s": self.wall_s}
+                "balanced": self.balanced, "model_error": self.model_error, "simulated_s": self.simulated_s,
+                "wall_s": self.wall_s}
 
 
 def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overrides: dict | None = None,
@@ -430,6 +432,15 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
         D[:, k] = (codec.decode(th[:npar] + e)[0] - codec.decode(th[:npar] - e)[0]) / 2e-6
     cov = D @ cov_th @ D.T
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    rms_sigmas = float(np.sqrt(r_fit @ r_fit / r_fit.size))
+    model_error = np.zeros(npar, bool)
+    if rms_sigmas > ABOVE_NOISE and data.t.size >= 2 * BLOCKS:  # the model cannot fit: the blocks' spread too
+        cov_jk = D @ block_jackknife(J, r_fit, data.t.size, BLOCKS)[:npar, :npar] @ D.T
+        std_jk = np.sqrt(np.maximum(np.diag(cov_jk), 0.0))
+        model_error = std_jk > std
+    sandwich = std.copy()  # the correlations are the sandwich's: the blocks' spread sets the errors' size alone
+    if model_error.any():
+        std = np.maximum(std, std_jk)
     bound = codec.at_bound(th[:npar])
     for k, side in edge.items():
         if k < npar and not bound[k]:
@@ -438,8 +449,9 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
     if unseen.size:  # a parameter in a direction the record does not see: no error bar can be given
         blind = np.abs(unseen[:, :npar]).max(axis=0) > UNSEEN
     std[blind | (bound != "")] = np.inf
+    sandwich[blind | (bound != "")] = np.inf
     with np.errstate(invalid="ignore", divide="ignore"):
-        corr = cov / np.outer(std, std)
+        corr = cov / np.outer(sandwich, sandwich)
     pairs = [[paths[i], paths[j]] for i in range(len(paths)) for j in range(i + 1, len(paths))
              if np.isfinite(corr[i, j]) and abs(corr[i, j]) > CORRELATED]
     x_fit, p_fit, f_fit, s_fit = single(th)
@@ -455,7 +467,8 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
                at_bound={p: b for p, b in zip(paths, bound, strict=True) if b},
                unseen=[p for p, b in zip(paths, blind, strict=True) if b], correlation_samples=lag,
                wall_s=time.perf_counter() - wall0, simulated_s=evaluations[1], theta=th, jacobian=J, key=key,
-               searches=searches, balanced=won, rms_sigmas=float(np.sqrt(r_fit @ r_fit / r_fit.size)),
+               searches=searches, balanced=won, rms_sigmas=rms_sigmas,
+               model_error=[p for p, m, sd in zip(paths, model_error, std, strict=True) if m and np.isfinite(sd)],
                simulated={"t": data.t, "x_fit": x_fit[0], "x_initial": x_ini[0], "p_fit": p_fit[0],
                           "p_initial": p_ini[0], "flow_fit": f_fit[0], "flow_initial": f_ini[0],
                           "supply_fit": s_fit[0], "initial_residual": float(r_init @ r_init)})
@@ -517,6 +530,13 @@ two heads (5 and 10 s) 85, against 122 without one; the values agreed within 0.0
 
 BALANCED = ("auto", "always", "off")
 """:func:`identify`'s ``balanced``: when it runs a second, balanced search."""
+BLOCKS = 10
+"""A fit that ends above the sensors' noise (:data:`ABOVE_NOISE`) reports as each parameter's error the larger of the
+sandwich's and the spread of the fits with one of this many contiguous blocks of the record left out in turn
+(:func:`~pneumanip.identification.uncertainty.block_jackknife`): what the model cannot fit differs along the record.
+On the gantry's excitation with its friction map along the stroke on and fitted without it
+(benchmarks/honest_uncertainty.py) the truth lies at most 3.15, 2.33, 1.79, 2.05, 2.50, 2.66 and 2.30 errors away with
+4, 6, 8, 10, 12, 16 and 20 blocks (4.18 with the sandwich alone); fewer blocks make a noisier spread."""
 ABOVE_NOISE = 3.0
 """A search from the file's values whose weighted residual RMS ends above this many of the sensors' standard deviations
 is followed by a second, balanced one (:func:`_stages`), and the fit is the one of the two with the smaller cost. At

@@ -53,3 +53,30 @@ def normal_inverse(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     _, sv, Vt = np.linalg.svd(R, full_matrices=False)
     seen = sv > 1e-9 * sv[0] if sv.size and sv[0] > 0 else np.zeros(sv.size, bool)
     return (Vt[seen].T / sv[seen] ** 2) @ Vt[seen], Vt[~seen]
+
+
+def block_jackknife(J: np.ndarray, r: np.ndarray, nt: int, nblock: int) -> np.ndarray:
+    """The parameters' covariance ``(nth, nth)`` from the spread of fits to the record with one of ``nblock``
+    contiguous blocks of samples left out in turn: Kuensch's delete-a-block jackknife, each fit one Gauss-Newton step
+    from the whole record's optimum (``J`` ``(nres, nth)``, ``r`` ``(nres,)`` laid out as for :func:`covariance`)::
+
+        d_k = -(J_k'J_k)^+ J_k' r_k,   cov = (K - 1) / K sum_k (d_k - mean d)(d_k - mean d)'
+
+    with ``J_k``, ``r_k`` the rows of every channel outside block ``k``. Where the model cannot fit the record, what it
+    gets wrong differs along the record (a friction that varies along the stroke, a load that moves), and so do the
+    fits of its parts: their spread measures the model error that a sampling error's estimate from the residuals'
+    correlation does not. Source: H. R. Kuensch, Ann. Statist. 17 (1989) 1217-1241; B. Efron, C. Stein, Ann. Statist.
+    9 (1981) 586-596.
+    """
+    if not 2 <= nblock <= nt:
+        raise ValueError(f"nblock: {nblock} (allowed: 2 .. nt = {nt})")
+    nchan = r.size // nt - 1
+    block = np.minimum(np.arange(nt) * nblock // nt, nblock - 1)  # the block of each sample
+    rows = np.concatenate([block, np.repeat(block, nchan)])  # the position's rows, then the interleaved channels'
+    d = np.empty((nblock, J.shape[1]))
+    for k in range(nblock):
+        out = rows != k
+        inv, _ = normal_inverse(J[out])
+        d[k] = -inv @ (J[out].T @ r[out])
+    e = d - d.mean(axis=0)
+    return (nblock - 1) / nblock * (e.T @ e)
