@@ -1,14 +1,15 @@
 """Standard errors of a fit whose residuals are correlated, as a model error makes them.
 
 Oracles: the spread of the least-squares estimates over many records of a linear model with AR(1)
-noise (a Monte Carlo, against which the white-noise formula is several times too narrow), and the
-white-noise formula itself where the noise is white.
+noise (a Monte Carlo, against which the white-noise formula is several times too narrow), the
+white-noise formula itself where the noise is white, and for the delete-a-block jackknife a model error
+whose effect on the estimate is known in closed form.
 """
 
 import numpy as np
 import pytest
 
-from pneumanip.identification.uncertainty import covariance
+from pneumanip.identification.uncertainty import block_jackknife, covariance
 
 
 def _fit(t, y, sigma):
@@ -103,3 +104,44 @@ def test_the_lagged_sums_by_fft_are_the_direct_sums():
     inv = np.linalg.inv(J.T @ J)
     assert lag > 5
     np.testing.assert_allclose(cov, inv @ S @ inv, rtol=1e-9, atol=1e-12 * np.abs(cov).max())
+
+
+def test_a_model_error_that_differs_along_the_record_is_covered_by_the_blocks_spread():
+    """Ten moves, each seen through a gain the model lacks, ``1 + eps_k`` (``eps_k`` normal, 0.1: a friction that
+    varies along the stroke), fitted by one gain ``theta`` (true 1). Least squares gives ``theta - 1 = sum_k a_k eps_k``
+    plus the noise's share, ``a_k = s_k'x / x'x``: its spread is known in closed form. The delete-a-block jackknife's
+    error is that spread; the sandwich's, whose residuals are white between the moves, is narrower."""
+    rng = np.random.default_rng(11)
+    n, nmove, w, sigma, sd_eps = 3000, 10, 120, 0.01, 0.1
+    s = np.zeros((nmove, n))  # each move's response: a bump each way in turn, of three sizes
+    for k in range(nmove):
+        i = int((k + 0.5) * n / nmove) - w // 2 + np.arange(w)
+        s[k, i] = (-1) ** k * (1 + k % 3) * np.sin(np.pi * np.arange(w) / w) ** 2
+    x = s.sum(axis=0)
+    a = s @ x / (x @ x)
+    spread = np.sqrt(sd_eps**2 * (a @ a) + sigma**2 / (x @ x))
+    theta, sandwich, jackknife = [], [], []
+    for _ in range(200):
+        y = (1.0 + rng.normal(0.0, sd_eps, nmove)) @ s + rng.normal(0.0, sigma, n)
+        th, J, r = _fit_gain(x, y, sigma)
+        theta.append(th)
+        sandwich.append(np.sqrt(covariance(J, r, n)[0][0, 0]))
+        jackknife.append(np.sqrt(block_jackknife(J, r, n, 10)[0, 0]))
+    assert np.std(theta) == pytest.approx(spread, rel=0.15)  # the closed form holds
+    assert np.median(jackknife) == pytest.approx(spread, rel=0.15)
+    assert np.median(sandwich) < 0.8 * spread
+    covered = np.abs(np.array(theta) - 1.0) < 3 * np.maximum(sandwich, jackknife)
+    assert covered.mean() > 0.95
+
+
+def _fit_gain(x, y, sigma):
+    """Weighted least squares of ``y = theta x``: (theta, J, r) at the optimum, the position channel alone."""
+    J = (x / sigma)[:, None]
+    theta = float(J[:, 0] @ (y / sigma) / (J[:, 0] @ J[:, 0]))
+    return theta, J, J[:, 0] * theta - y / sigma
+
+
+def test_the_jackknife_refuses_a_block_count_it_cannot_split():
+    J, r = np.ones((10, 1)), np.zeros(10)
+    with pytest.raises(ValueError, match=r"nblock: 1 \(allowed: 2 \.\. nt = 10\)"):
+        block_jackknife(J, r, 10, 1)
