@@ -19,7 +19,9 @@ layer, outside the MjModel, so it would not see them). Parameters are fitted as
 their ratio through a logistic, so Coulomb never exceeds breakaway. Standard errors come from
 the Jacobian and the residuals at the optimum, widened over the residuals' correlation length
 (:func:`~pneumanip.identification.uncertainty.covariance`): a real record never fits exactly, and
-what the model cannot fit is correlated in time. A parameter the record does not see, or one the
+what the model cannot fit is correlated in time. Above the sensors' noise each error is the larger of that and the
+spread of the fits with one block of the record left out (:data:`BLOCKS`): a model error biases the values, and the
+bias differs along the record. A parameter the record does not see, or one the
 fit pushed to the edge of its range, has no standard error (inf) and is named; pairs of
 parameters correlated above 0.95 are named too: the data cannot tell them apart.
 
