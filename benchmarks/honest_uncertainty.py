@@ -56,6 +56,7 @@ if __name__ == "__main__":
     print(f"{data.t[-1]:.1f} s record: fitted in {wall:.1f} s, {fit.evaluations} simulations, residual "
           f"{fit.rms_position_m * 1e3:.3f} mm, {fit.rms_sigmas:.1f} sensor sigmas; at bound {fit.at_bound}, "
           f"unseen {fit.unseen}, the blocks' spread sets {fit.model_error}")
-    for p, v, s, i in zip(fit.paths, fit.value, fit.std, fit.initial, strict=True):
+    for p, v, s, s0, i in zip(fit.paths, fit.value, fit.std, fit.std_sandwich, fit.initial, strict=True):
         truth = hidden.get(p, i)
-        print(f"  {p:42s} {v:11.5g} +- {s:8.2g}  truth {truth:11.5g}  ({abs(v - truth) / s:5.2f} errors)")
+        print(f"  {p:42s} {v:11.5g} +- {s:8.2g}  truth {truth:11.5g}  ({abs(v - truth) / s:5.2f} errors; "
+              f"{abs(v - truth) / s0:5.2f} of the sandwich's {s0:8.2g})")

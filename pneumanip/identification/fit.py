@@ -174,6 +174,7 @@ class Fit:
     searches: int = 1  # the searches from the file's values: 2 where a balanced one followed (ABOVE_NOISE)
     balanced: bool = False  # the fit is the balanced search's
     model_error: list = dataclasses.field(default_factory=list)  # their errors are the record's blocks' spread (BLOCKS)
+    std_sandwich: np.ndarray | None = None  # (npar,) the sandwich's errors alone (std where model_error is empty)
 
     def as_dict(self) -> dict:
         return {"scene": self.scene, "axis": self.axis, "n_samples": self.n_samples,
@@ -471,6 +472,7 @@ def identify(scene: Scene, data: Data, paths: list[str] | None = None, *, overri
                wall_s=time.perf_counter() - wall0, simulated_s=evaluations[1], theta=th, jacobian=J, key=key,
                searches=searches, balanced=won, rms_sigmas=rms_sigmas,
                model_error=[p for p, m, sd in zip(paths, model_error, std, strict=True) if m and np.isfinite(sd)],
+               std_sandwich=sandwich,
                simulated={"t": data.t, "x_fit": x_fit[0], "x_initial": x_ini[0], "p_fit": p_fit[0],
                           "p_initial": p_ini[0], "flow_fit": f_fit[0], "flow_initial": f_ini[0],
                           "supply_fit": s_fit[0], "initial_residual": float(r_init @ r_init)})
