@@ -289,6 +289,34 @@ def _words(kind: str) -> int:
     return 1 + 2 * int(kind.split("[")[1][:-1]) if "[" in kind else 1
 
 
+@functools.cache
+def _data_word() -> int:
+    """The byte offset, in an ndarray's object, of the word holding its data address (numpy's
+    ``PyArrayObject_fields.data``, the first after the object's header), or 0 where a probe's word there does not
+    hold it. Found by value: arrays and strided views at offsets into another's memory, each against
+    ``ctypes.data``."""
+    import numpy as np
+
+    at = object.__basicsize__  # the header: reference count and type, as CPython lays out every object
+    base = np.zeros((5, 7))
+    probes = (base, base[1:, 2], base[3:, ::2], base[4], np.zeros(0, np.int64))
+    if sys.implementation.name == "cpython" and all(
+            ctypes.c_void_p.from_address(id(p) + at).value == p.ctypes.data for p in probes):
+        return at
+    return 0
+
+
+def data_address(a) -> int:
+    """ndarray ``a``'s data address (any strides), as ``a.ctypes.data`` gives it: read in the array's object
+    (0.5 us) where :func:`_data_word` found where, else ``a.ctypes.data`` (1.4 us or more)."""
+    import numpy as np
+
+    if not isinstance(a, np.ndarray):
+        raise TypeError(f"data_address: a must be a numpy array, got {type(a).__name__}")
+    at = _data_word()
+    return (ctypes.c_void_p.from_address(id(a) + at).value or 0) if at else a.ctypes.data
+
+
 class NativeCall:
     """A Python-called function compiled ahead: called with the kinds of arguments it was compiled for; returns
     nothing or a number (``returns``). To numba, when compiled code calls it, it is numba's own dispatcher of
@@ -331,6 +359,34 @@ class NativeCall:
         exec(compile(src, f"<native call of {self.__name__}>", "exec"), namespace)
         self._call = namespace["call"]
         self._c = c  # kept alive with the row
+        self._bind = self._binder(np)
+
+    def _binder(self, np):
+        """:meth:`bind`'s row writer for these kinds, unrolled over the arguments as the call is: each array checked
+        as :meth:`_pack` checks it, then every word of the row (an array's address, shape and strides, a number's
+        value, the result and the done word at 0) written by one ``struct.pack_into`` in native order."""
+        import struct
+
+        lines, words, names = [], [], [f"a{i}" for i in range(len(self.kinds))]
+        word = _data_word()
+        for i, kind in enumerate(self.kinds):
+            if "[" in kind:
+                n = self._arrays[i][1]
+                lines.append(f"if type(a{i}) is not ndarray or a{i}.dtype != dtypes[{i}] or a{i}.ndim != {n} "
+                             f"or not (a{i}.flags.writeable and a{i}.flags.aligned): refuse({i}, a{i})")
+                address = f"(at(id(a{i}) + {word}).value or 0)" if word else f"a{i}.ctypes.data"  # data_address's
+                words.append(f"{address}, *a{i}.shape, *a{i}.strides")
+            else:
+                words.append(f"a{i}" if kind == "float64" else f"index(a{i})")
+        fmt = "=" + "".join("d" if k == "float64" else "q" * _words(k) for k in self.kinds) + "qq"
+        lines += [f"row = empty({self._row.size}, int64)", f"pack(fmt, row, 0, {', '.join([*words, '0', '0'])})",
+                  "return row"]
+        src = f"def bind({', '.join(names)}):\n" + "".join(f" {line}\n" for line in lines)
+        namespace = {"ndarray": np.ndarray, "dtypes": [a and a[0] for a in self._arrays], "refuse": self._refuse,
+                     "at": ctypes.c_void_p.from_address, "index": operator.index, "empty": np.empty, "int64": np.int64,
+                     "pack": struct.pack_into, "fmt": fmt}
+        exec(compile(src, f"<native bind of {self.__name__}>", "exec"), namespace)
+        return namespace["bind"]
 
     def __call__(self, *args):
         return self._call(*args)
@@ -348,36 +404,26 @@ class NativeCall:
     def bind(self, *args) -> tuple:
         """``(address, row, done_word, args, self)``: the C function and a row of its own holding ``args``, checked
         as a call checks them, for compiled code to call (:mod:`pneumanip.sim.periods`); the caller keeps them alive."""
-        import numpy as np
-
         if len(args) != len(self.kinds):
             raise TypeError(f"{self.__name__}: {len(args)} arguments; it was compiled for {len(self.kinds)}")
-        row, at = np.zeros_like(self._row), 0
-        for i, (kind, a) in enumerate(zip(self.kinds, args, strict=True)):
-            if "[" in kind:
-                self._pack(i, at, a, row)
-            elif kind == "float64":
-                row.view(np.float64)[at] = a
-            else:
-                row[at] = operator.index(a)
-            at += _words(kind)
+        row = self._bind(*args)
         return self.address, row, len(row) - 1, args, self
 
-    def _pack(self, i: int, at: int, a, row=None) -> None:
+    def _pack(self, i: int, at: int, a) -> None:
         import numpy as np
 
         dtype, n = self._arrays[i]  # the dtype compared as an object: its name costs 2.6 us to look up
         if type(a) is not np.ndarray or a.dtype != dtype or a.ndim != n or not (a.flags.writeable and a.flags.aligned):
-            got = f"{a.dtype.name}[{a.ndim}]" if isinstance(a, np.ndarray) else type(a).__name__
-            raise TypeError(f"{self.__name__}: argument {i} is {got}; it was compiled for a writeable {self.kinds[i]}")
-        try:  # a C-contiguous array's address through its buffer: 0.3 us, where a.ctypes.data costs 1.4 us
-            address = ctypes.addressof(ctypes.c_char.from_buffer(a))
-        except (TypeError, ValueError, BufferError):  # strided or empty
-            address = a.ctypes.data
-        w = self._row if row is None else row
-        w[at], w[at + 1:at + 1 + n], w[at + 1 + n:at + 1 + 2 * n] = address, a.shape, a.strides
-        if row is None:
-            self._held[i], self._shapes[i] = a, a.shape
+            self._refuse(i, a)
+        w = self._row
+        w[at], w[at + 1:at + 1 + n], w[at + 1 + n:at + 1 + 2 * n] = data_address(a), a.shape, a.strides
+        self._held[i], self._shapes[i] = a, a.shape
+
+    def _refuse(self, i: int, a) -> None:
+        import numpy as np
+
+        got = f"{a.dtype.name}[{a.ndim}]" if isinstance(a, np.ndarray) else type(a).__name__
+        raise TypeError(f"{self.__name__}: argument {i} is {got}; it was compiled for a writeable {self.kinds[i]}")
 
     def _raised(self):
         raise RuntimeError(f"{self.__name__} raised an exception inside its compiled code (numba printed it above)")

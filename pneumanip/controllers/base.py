@@ -15,7 +15,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from pneumanip._native.jit import njit
+from pneumanip._native.jit import Lazy, compiled, njit
+from pneumanip._native.objects import NativeCall
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.sensors import Encoder, PressureSensor, gaussian, quantise
 from pneumanip.actuators.valves import ProportionalValve
@@ -149,9 +150,6 @@ def bind(function, *args) -> list | None:
     """``[function.bind(*args)]`` where ``function`` is compiled ahead (a
     :class:`~pneumanip._native.objects.NativeCall`, which it is once called from Python), else None: a
     controller's :meth:`Controller.native_calls`."""
-    from pneumanip._native.jit import Lazy, compiled
-    from pneumanip._native.objects import NativeCall
-
     if isinstance(function, Lazy) and function._real is None:  # not yet called from Python: compiled for no
         return None  # arguments yet (and asking would import numba)
     function = compiled(function)  # a lazy function: what it became

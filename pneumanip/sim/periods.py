@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 from pneumanip._native.jit import njit
+from pneumanip._native.objects import data_address
 
 # the frame control_periods reads and writes (int64[NFRAME])
 (
@@ -310,46 +311,49 @@ class Periods:
         tables = calls if self.per_sim else [calls]
         if self.per_sim and (len(tables) != nsim or len({len(t) for t in tables}) != 1):
             raise ValueError(f"control_periods: {nsim} simulations need as many lists of calls, of one length")
-        self.table = np.array([[[a, row.ctypes.data, word] for a, row, word, *_ in t] for t in tables]
+        self.table = np.array([[[a, data_address(row), word] for a, row, word, *_ in t] for t in tables]
                               if tables[0] else np.zeros((0, 3)), np.int64).reshape(-1)
         self.functions = [c[4] for c in tables[0]]
         ncall = len(tables[0])
         self.qidx = np.ascontiguousarray(qidx, np.int64)
-        f = self.frame = np.zeros(NFRAME, np.int64)
-        f[PF_NCALL], f[PF_CALLS] = ncall, self.table.ctypes.data
-        f[PF_LOOP], f[PF_LFRAME], f[PF_LDONE] = layer._loop.address, layer._frame.ctypes.data, layer._done.ctypes.data
+        f = [0] * NFRAME  # the frame's words, made one array at the end (a list's item costs a tenth of an array's)
+        f[PF_NCALL], f[PF_CALLS] = ncall, data_address(self.table)
+        f[PF_LOOP], f[PF_LFRAME] = layer._loop.address, data_address(layer._frame)
+        f[PF_LDONE] = data_address(layer._done)
         f[PF_NSIM], f[PF_NQ] = nsim, sim.model.nq
         if sim.batch is None:
             f[PF_MODEL], f[PF_DATA] = sim.model._address, sim.data._address
             f[PF_TIME] = sim.data._address + field_offsets()["d.time"]
-            f[PF_QPOS] = sim.data.qpos.ctypes.data
+            f[PF_QPOS] = data_address(sim.data.qpos)
         else:
             b = sim.batch
             f[PF_BATCH], f[PF_APPLY] = b.address, ctypes.cast(_lib().mjb_apply, ctypes.c_void_p).value
-            f[PF_TIME], f[PF_QPOS] = b.bind("time").ctypes.data, b.bind("qpos").ctypes.data
+            f[PF_TIME], f[PF_QPOS] = data_address(b.bind("time")), data_address(b.bind("qpos"))
             f[PF_STRIDE] = b.state.strides[0]
             offsets = field_offsets()
             f[PF_D_TIME], f[PF_D_QPOS] = offsets["d.time"], offsets["d.qpos"]
             self.sim_out = np.zeros((3, nsim), np.int64)  # each simulation's done, status, which
-            f[PF_SIM_DONE], f[PF_SIM_STATUS], f[PF_SIM_WHICH] = (self.sim_out.ctypes.data + 8 * nsim * k
+            f[PF_SIM_DONE], f[PF_SIM_STATUS], f[PF_SIM_WHICH] = (data_address(self.sim_out) + 8 * nsim * k
                                                                   for k in range(3))
             self._batch = b
         self.fatal = np.asarray(fatal, np.int64)
-        f[PF_CHECK_EVERY], f[PF_NWARN], f[PF_NFATAL], f[PF_FATAL] = (sim.check_every, sim._nwarn.ctypes.data,
-                                                                     self.fatal.size, self.fatal.ctypes.data)
+        f[PF_CHECK_EVERY], f[PF_NWARN], f[PF_NFATAL], f[PF_FATAL] = (sim.check_every, data_address(sim._nwarn),
+                                                                     self.fatal.size, data_address(self.fatal))
         if sim.batch is None:
-            f[PF_WARN] = sim.data.warning.number.ctypes.data - 4  # the counts: each warning's second int32
+            f[PF_WARN] = data_address(sim.data.warning.number) - 4  # the counts: each warning's second int32
         else:
             t = sim.batch._template
-            f[PF_WARN], f[PF_WSTRIDE] = sim.batch.warning.ctypes.data, sim.batch.warning.strides[0]
-            f[PF_D_WARN] = t.warning.number.ctypes.data - 4 - t._address
-        f[PF_NAXIS], f[PF_QIDX] = self.qidx.size, self.qidx.ctypes.data
-        f[PF_NEXTRA], f[PF_EXTRA], f[PF_XLOG] = len(extra), self.extra.ctypes.data, xlog.ctypes.data
-        f[PF_POS], f[PF_TLOG] = pos.ctypes.data, t_log.ctypes.data
+            f[PF_WARN], f[PF_WSTRIDE] = data_address(sim.batch.warning), sim.batch.warning.strides[0]
+            f[PF_D_WARN] = data_address(t.warning.number) - 4 - t._address
+        f[PF_NAXIS], f[PF_QIDX] = self.qidx.size, data_address(self.qidx)
+        f[PF_NEXTRA], f[PF_EXTRA], f[PF_XLOG] = len(extra), data_address(self.extra), data_address(xlog)
+        f[PF_POS], f[PF_TLOG] = data_address(pos), data_address(t_log)
         self.rows = t_log.shape[0]
         self.count = 0
         self._xt = np.zeros(1, np.int64)  # no extremes: an empty table of columns (sample_extremes)
-        f[PF_XT_COLS] = self._xt.ctypes.data
+        f[PF_XT_COLS] = data_address(self._xt)
+        self.frame = np.array(f, np.int64)
+        self._address = data_address(self.frame)
         self._c = compiled(control_periods).ctypes
         if self.per_sim:
             self._each = compiled(batch_periods).address
@@ -376,12 +380,12 @@ class Periods:
                              "place)")
         if not (isinstance(every, int) and every >= 1):
             raise ValueError(f"sample_extremes: every must be an int >= 1, got {every!r}")
-        self._xt = np.array([[c.ctypes.data, c.strides[0], c.strides[1]] for c in columns] or np.zeros((0, 3)),
+        self._xt = np.array([[data_address(c), c.strides[0], c.strides[1]] for c in columns] or np.zeros((0, 3)),
                             np.int64).reshape(-1)
         self._xt_keep = (lo, hi, tuple(columns))
         f = self.frame
-        f[PF_XT_EVERY], f[PF_XT_NCOL], f[PF_XT_COLS] = every, len(columns), self._xt.ctypes.data
-        f[PF_XT_NDRIVE], f[PF_XT_LO], f[PF_XT_HI] = shape[1], lo.ctypes.data, hi.ctypes.data
+        f[PF_XT_EVERY], f[PF_XT_NCOL], f[PF_XT_COLS] = every, len(columns), data_address(self._xt)
+        f[PF_XT_NDRIVE], f[PF_XT_LO], f[PF_XT_HI] = shape[1], data_address(lo), data_address(hi)
         self.count = count
 
     def run(self, n: int, every: int, row: int, since: int = 0) -> tuple[int, int, int]:
@@ -397,13 +401,13 @@ class Periods:
             from pneumanip._native.mjbatch import _lib
 
             self.sim_out[:] = 0
-            failed = _lib().mjb_apply(self._batch.address, None, 0, self._each, f.ctypes.data, 1)
+            failed = _lib().mjb_apply(self._batch.address, None, 0, self._each, self._address, 1)
             done, status, which = self.sim_out
             bad = np.flatnonzero(status)
             f[PF_DONE], f[PF_STATUS] = done.min(), BATCH_FAILED if failed else status[bad[0]] if bad.size else OK
             f[PF_WHICH], f[PF_NFAILED] = which[bad[0]] if bad.size else 0, failed
         else:
-            self._c(f.ctypes.data)
+            self._c(self._address)
         status = int(f[PF_STATUS])
         self.count += int(f[PF_DONE])
         return int(f[PF_DONE]), status, int(f[PF_NFAILED] if status == BATCH_FAILED else f[PF_WHICH])

@@ -89,6 +89,18 @@ def contacts_possible(model: mujoco.MjModel) -> bool:
     return False
 
 
+def clock_after(clock: float, n: int, inc: float) -> float:
+    """``clock`` after ``n`` periods adding ``inc`` each, one at a time as :meth:`Simulation.step` adds them: the same
+    bits, since ``np.add.accumulate`` adds in order (2000 periods: about 10 us, where a Python loop takes 60)."""
+    if n < 16:
+        for _ in range(n):
+            clock += inc
+        return clock
+    terms = np.full(n + 1, inc)
+    terms[0] = clock
+    return float(np.add.accumulate(terms)[-1])
+
+
 def _since_check_after(since: int, n: int, every: int, check_every: int) -> int:
     """The steps since the last warnings check after ``n`` periods of ``every`` steps, each adding ``every`` and
     a check (in C, none new) restarting the count once it reaches ``check_every``."""
@@ -276,10 +288,7 @@ class Simulation:
         layer = self.layer
         layer._frame_for(every, self.qpos if layer.joint_mode else self.alen)
         done, status, which = periods.run(n, every, row, self._since_check)
-        clock, inc = self._clock, every * self.dt
-        for _ in range(done):  # as step() sums the clock, one period at a time (the same bits)
-            clock += inc
-        self._clock = clock
+        self._clock = clock_after(self._clock, done, every * self.dt)
         self._since_check = _since_check_after(self._since_check, done, every, self.check_every)
         # a period that did not complete raised before step()'s checks (the completed ones had none new, but a
         # last one that found one, or where MuJoCo reset a simulation, which completes its period)
