@@ -359,6 +359,65 @@ def test_bind_packs_the_row_a_call_packs():
         call.bind(seeds, 7, 1, out.astype(np.float32))
 
 
+def test_bind_packs_floats_ints_and_strided_views_as_a_call_packs_them():
+    """Every word kind in a bound row (a float, an int, a strided view, a 2-d array) is the word calling from Python
+    writes (the oracle), and the done word and result start at 0."""
+    from pneumanip._native.jit import compiled
+    from pneumanip._native.objects import NativeCall
+    from pneumanip.controllers.servo import Servo
+
+    scene = get_scene("gantry")
+    cfg = scene.tree()
+    ep = loop.start_episode(scene, scene.per_sim_configs(cfg, None, 1), cfg, "servo", *scene.default_task(),
+                            np.arange(1))
+    servo = next(c for c in ep.controllers.values() if isinstance(c, Servo))
+    args = servo._args()
+    assert {type(a) for a in args} >= {float, int, np.ndarray}
+    servo.update(0.0)
+    from pneumanip.controllers import servo as servo_module
+
+    call = compiled(servo_module._update)
+    if not isinstance(call, NativeCall):
+        pytest.skip("the servo's update is not compiled ahead in this process")
+    row = call.bind(*args)[1]
+    call(*args)
+    np.testing.assert_array_equal(row[:-2], call._row[:-2])
+    assert row[-2:].tolist() == [0, 0]
+    from pneumanip.actuators import sensors
+
+    seeds, out = np.arange(2, dtype=np.uint64), np.zeros((2, 7))[:, 1::2]  # a strided view at an offset
+    sensors.gaussian(seeds, 7, 1, out)
+    gaussian = compiled(sensors.gaussian)
+    row = gaussian.bind(seeds, 7, 1, out)[1]
+    gaussian(seeds, 7, 1, out)
+    np.testing.assert_array_equal(row[:-2], gaussian._row[:-2])
+
+
+def test_data_address_is_ctypes_data_for_any_strides():
+    """An array's address read in its object is numpy's own (``ctypes.data``, the oracle), views at offsets too;
+    anything but an array is refused in one line."""
+    from pneumanip._native.objects import data_address
+
+    base = np.arange(60.0).reshape(5, 12)
+    for a in (base, base[2:, 3], base[1:, ::3], base.T, base[4], np.zeros(0), np.zeros((2, 3), np.uint64)[:, 1]):
+        assert data_address(a) == a.ctypes.data
+    with pytest.raises(TypeError, match="data_address: a must be a numpy array, got list"):
+        data_address([1.0])
+
+
+@pytest.mark.parametrize("n", [0, 1, 15, 16, 2000, 7919])
+def test_the_clock_after_compiled_periods_is_the_clock_step_sums(n):
+    """:func:`clock_after` adds the period ``n`` times in order: the bits of a Python loop of ``+=`` (the oracle,
+    as ``Simulation.step`` sums its clock), for periods whose sum rounds at every step."""
+    from pneumanip.sim.simulation import clock_after
+
+    for clock, inc in ((0.0, 0.02), (0.3, 0.001), (12.345, 1e-3 / 3), (1e3, 0.0005)):
+        expected = clock
+        for _ in range(n):
+            expected += inc
+        assert clock_after(clock, n, inc).hex() == expected.hex()
+
+
 def test_a_recorder_logging_from_c_logs_what_its_log_would(monkeypatch, tmp_path):
     """identify's recorder of one drive's pressures (``native_log``): logged from C in a compiled batch, the
     same rows as its ``log`` called period by period from Python (the oracle)."""
