@@ -1,7 +1,7 @@
 """Compiled ahead: numba's machine code kept as object files, loaded later without numba.
 
 numba compiles :func:`steps_with_mujoco` (the layer and MuJoCo's ``mj_step`` in one C function) in
-about 7 s, and even from numba's own cache a run pays numba's import, its target's start-up (which
+some 20 s, and even from numba's own cache a run pays numba's import, its target's start-up (which
 imports scipy.linalg) and the cache's load: about 0.9 s of a 1.5 s run. Here such a function is
 compiled once by numba, its whole LLVM module (every callee linked in) emitted as one ELF object
 and written to a user cache directory, and every later process loads that object with llvmlite's
@@ -29,6 +29,10 @@ numba's extension modules; those are loaded here as plain extension modules (``n
 and numba's runtime), without importing the numba package, and their functions declared to the
 linker under the names numba's code uses, as numba itself does. Compiling and writing objects is
 :mod:`pneumanip._native.build`'s (it imports numba).
+
+This module is over 400 lines because what loads an object and what calls it share one linker and its state:
+the digest that names an object, the checks before one is linked (note, SHA-256, stamp), llvmlite's engine
+with numba's C helpers, and :class:`NativeCall` with the argument rows it packs for compiled periods.
 """
 
 import ctypes
