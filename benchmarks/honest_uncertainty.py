@@ -45,8 +45,14 @@ def scenario(tmp: Path, hidden: dict, amplitude: float, seed: int) -> str:
 
 
 if __name__ == "__main__":
-    three = "three" in sys.argv[1:]
-    seed = int(sys.argv[sys.argv.index("--seed") + 1]) if "--seed" in sys.argv else 5
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("case", nargs="?", choices=["default", "three"], default="default",
+                    help="the default fit on the map's record, or breakaway, Coulomb and payload without the map")
+    ap.add_argument("--seed", type=int, default=5, help="the friction map's draw and the sensors' noise")
+    args = ap.parse_args()
+    three, seed = args.case == "three", args.seed
     hidden = THREE if three else HIDDEN
     amplitude = 0.0 if three else SCENE.tree()["drives"]["x"].friction.map_amplitude
     data = read_data(scenario(Path(tempfile.mkdtemp()), hidden, amplitude, seed), SCENE, "x")
