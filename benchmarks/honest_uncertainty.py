@@ -19,30 +19,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "tests" / "identification"))
 
-from test_identification import SCENE, record  # noqa: E402
+from test_honest_errors import HIDDEN, THREE, scenario  # noqa: E402
+from test_identification import SCENE  # noqa: E402
 
-from pneumanip.cli import main  # noqa: E402
 from pneumanip.identification.fit import identify  # noqa: E402
 from pneumanip.identification.record import read_data  # noqa: E402
-
-HIDDEN = {"drives.x.friction.static_n": 40.0, "payload_kg": 52.0}
-"""The hidden plant: breakaway 40 N, payload 52 kg; the rest as the scene file has it."""
-
-
-THREE = {"drives.x.friction.static_n": 47.0, "drives.x.friction.coulomb_n": 31.0, "payload_kg": 58.0}
-"""The hidden plant of ``three``, without the map."""
-
-
-def scenario(tmp: Path, hidden: dict, amplitude: float, seed: int) -> str:
-    """The record: ``excite``'s commands replayed on the ``hidden`` plant with its friction map at ``amplitude``."""
-    cmd = tmp / "commands.csv"
-    assert main(["excite", "gantry", "--out", str(cmd)]) == 0
-    text = cmd.read_text()
-    start = float(text.split("start x=")[1].split(",")[0])
-    t_end = float(text.split("duration ")[1].split(" s")[0])
-    return record(tmp, "map", hidden=hidden, seed=seed, controller="replay", starts={"x": start}, duration_s=t_end,
-                  overrides={"replay.commands": str(cmd), "drives.x.friction.map_amplitude": amplitude})
-
 
 if __name__ == "__main__":
     import argparse

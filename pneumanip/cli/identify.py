@@ -44,7 +44,7 @@ def cmd_excite(args) -> int:
 def cmd_identify(args) -> int:
     import numpy as np
 
-    from pneumanip.identification.fit import ABOVE_NOISE, identify
+    from pneumanip.identification.fit import ABOVE_NOISE, BLOCKS, identify
     from pneumanip.identification.record import read_data
     from pneumanip.scenes import get_scene
 
@@ -115,6 +115,10 @@ def cmd_identify(args) -> int:
               f"balanced search ({kept})")
     print(f"residual RMS in the sensors' standard deviations: {fit.rms_sigmas:.3g}")
     print(f"standard errors widened over the residuals' correlation length: {fit.correlation_samples} samples")
+    if fit.model_error:
+        print(f"the model cannot fit the record (above {ABOVE_NOISE:g} sensor standard deviations): the errors of "
+              f"{', '.join(fit.model_error)} are the spread of fits to the record with one of its {BLOCKS} blocks "
+              "left out, larger than the residuals' own")
     for a, b in fit.unidentifiable:
         print(f"cannot tell apart (correlation > 0.95): {a} and {b}")
     for p in fit.undetermined:

@@ -65,8 +65,9 @@ def block_jackknife(J: np.ndarray, r: np.ndarray, nt: int, nblock: int) -> np.nd
     with ``J_k``, ``r_k`` the rows of every channel outside block ``k``. Where the model cannot fit the record, what it
     gets wrong differs along the record (a friction that varies along the stroke, a load that moves), and so do the
     fits of its parts: their spread measures the model error that a sampling error's estimate from the residuals'
-    correlation does not. Source: H. R. Kuensch, Ann. Statist. 17 (1989) 1217-1241; B. Efron, C. Stein, Ann. Statist.
-    9 (1981) 586-596.
+    correlation does not. One step from the optimum stands in for each block's converged fit: on a nonlinear model
+    with errors of a few percent of the values the two agree within a few percent (``tests/identification``).
+    Source: H. R. Kuensch, Ann. Statist. 17 (1989) 1217-1241; B. Efron, C. Stein, Ann. Statist. 9 (1981) 586-596.
     """
     if not 2 <= nblock <= nt:
         raise ValueError(f"nblock: {nblock} (allowed: 2 .. nt = {nt})")

@@ -145,3 +145,35 @@ def test_the_jackknife_refuses_a_block_count_it_cannot_split():
     J, r = np.ones((10, 1)), np.zeros(10)
     with pytest.raises(ValueError, match=r"nblock: 1 \(allowed: 2 \.\. nt = 10\)"):
         block_jackknife(J, r, 10, 1)
+
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_jackknifes_one_step_per_block_is_the_blocks_own_refits_on_a_nonlinear_model(seed):
+    """A decaying response ``y = a exp(-b t)`` seen through a gain the model lacks that differs between the
+    record's ten blocks (``1 + eps_k``, eps 0.02: errors of 0.3-6.7 % of the values): the delete-a-block covariance
+    from one Gauss-Newton step per block against the blocks' own fits, each a converged ``least_squares`` from the
+    whole record's optimum. Measured: errors within 0.6-3.8 %, covariance within 6 %."""
+    from scipy.optimize import least_squares
+
+    rng = np.random.default_rng(seed)
+    n, nblock, sigma = 2000, 10, 0.002
+    t = np.linspace(0.0, 4.0, n)
+    block = np.minimum(np.arange(n) * nblock // n, nblock - 1)
+    y = (1.0 + rng.normal(0.0, 0.02, nblock))[block] * 1.5 * np.exp(-0.8 * t) + rng.normal(0.0, sigma, n)
+
+    def res(th, keep=slice(None)):
+        return (th[0] * np.exp(-th[1] * t[keep]) - y[keep]) / sigma
+
+    def jac(th, keep=slice(None)):
+        e = np.exp(-th[1] * t[keep])
+        return np.stack([e, -th[0] * t[keep] * e], axis=1) / sigma
+
+    tight = {"xtol": 1e-14, "ftol": 1e-14, "gtol": 1e-14}
+    fit = least_squares(res, [1.0, 1.0], jac=jac, **tight)
+    refits = np.array([least_squares(res, fit.x, jac=jac, args=(block != k,), **tight).x for k in range(nblock)])
+    e = refits - refits.mean(axis=0)
+    refitted = (nblock - 1) / nblock * (e.T @ e)
+    one_step = block_jackknife(jac(fit.x), res(fit.x), n, nblock)
+    np.testing.assert_allclose(np.sqrt(np.diag(one_step)), np.sqrt(np.diag(refitted)), rtol=0.05)
+    assert one_step[0, 1] == pytest.approx(refitted[0, 1], rel=0.08)
