@@ -34,6 +34,27 @@ def _viewer(args):
     return LiveViewer(speed)
 
 
+def _from_header(header, scene, duration, starts, overrides, path):
+    """The duration and starts of a replay: what the command line gives, else what the commands file says it was
+    made for (its start's chamber pressures with it), else the scene's."""
+    told = [f"from {a} = {x:g}" for a, x in header.starts.items() if a not in starts]
+    for axis, x in header.starts.items():
+        if axis not in starts:
+            scene.axis(axis)
+            starts[axis] = x
+            if axis in header.initial_gauge_pa:
+                overrides.setdefault(f"drives.{scene.axis(axis).drive}.initial_gauge_pa",
+                                     header.initial_gauge_pa[axis])
+    scene.check_positions(starts, "start")
+    if duration is None and header.duration_s is not None:
+        duration = header.duration_s
+        told.append(f"for {duration:g} s")
+    if told:
+        print(f"pneumanip: replaying {path} {' '.join(told)}, as its header says (--start, --duration set "
+              "otherwise)", file=sys.stderr)
+    return duration, starts
+
+
 def cmd_run(args) -> int:
     from pneumanip.episode.loop import run
     from pneumanip.scenes import get_scene
@@ -51,13 +72,14 @@ def cmd_run(args) -> int:
     duration = parse_duration(args)
     scene.check_controller(args.controller)
     if args.controller == "replay":  # the file is read, and refused, before anything runs, up to the run's end
-        from pneumanip.controllers.replay import read_commands
+        from pneumanip.controllers.replay import read_commands, read_header
 
-        overrides.setdefault("replay.until_s", duration or scene.duration_s)
-        params = scene.configure(overrides)["replay"]
-        if not params.commands:
+        path = scene.configure(overrides)["replay"].commands
+        if not path:
             raise ConfigError("controller 'replay' needs a commands file: --commands FILE.csv")
-        read_commands(params.commands, {a.name: a for a in scene.axes}, params.until_s)
+        duration, starts = _from_header(read_header(path), scene, duration, starts, overrides, path)
+        overrides.setdefault("replay.until_s", duration or scene.duration_s)
+        read_commands(path, {a.name: a for a in scene.axes}, scene.configure(overrides)["replay"].until_s)
     viewer = _viewer(args)
     recorder = None
     check_distinct({"--rrd": args.rrd, "--trace": args.trace})

@@ -5,11 +5,14 @@ command of each named axis from that time on (a DAC code for a proportional valv
 for an on/off valve); lines starting with ``#`` are comments. Axes not named hold their rest
 command (a proportional valve's null code, a 5/3 valve's centre, a 5/2 valve where it starts).
 A run's ``--trace`` file is read the same way (its ``<axis>_cmd`` columns), so a recorded move,
-the simulator's or a rig's, replays as it was commanded.
+the simulator's or a rig's, replays as it was commanded. A file ``pneumanip excite`` writes says in its
+``#`` lines where the axis starts, for how long and, where the rest command holds a load, with which
+chamber pressures (:func:`read_header`); ``pneumanip run`` starts there unless told otherwise.
 """
 
 import dataclasses
 import math
+import re
 
 import numpy as np
 
@@ -94,6 +97,56 @@ def read_commands(path: str, axes: dict[str, AxisIO] | dict[str, object],
     if t.size and (np.any(np.diff(t) <= 0) or t[0] < 0):
         raise ConfigError(f"{flag} {path}: t_s must start at >= 0 and increase from row to row")
     return t, {name: data[:, k].copy() for name, k in cols.items()}
+
+
+@dataclasses.dataclass(frozen=True)
+class Header:
+    """What a commands file's ``#`` lines say of the run it was made for: the axis' start, the run's duration (s),
+    and the chamber gauge pressures (A, B) the rest command holds the load with; empty where the file says none."""
+
+    starts: dict = dataclasses.field(default_factory=dict)
+    duration_s: float | None = None
+    initial_gauge_pa: dict = dataclasses.field(default_factory=dict)
+
+
+HEADER_LINES, HEADER_LINE_CHARS = 64, 1024
+"""How far :func:`read_header` reads: the ``#`` lines of a file ``excite`` writes are a few, and short."""
+_START = re.compile(r"# start (\w+)=(\S+), duration (\S+) s$")
+_REST = re.compile(r"# rest command -?\d+ .*chamber gauge pressures (\S+), (\S+) Pa$")
+
+
+def read_header(path: str) -> Header:
+    """The run a commands file was made for, from its ``#`` lines before the header row (as
+    :meth:`~pneumanip.identification.excitation.Excitation.write` writes them).
+
+    Raises:
+      ConfigError: a ``# start`` or ``# rest command`` line whose numbers do not read, naming the file and line
+      (a file that cannot be opened says nothing: :func:`read_commands` names why).
+    """
+    starts, duration, pressures = {}, None, {}
+    axis = None
+    try:
+        f = open(path, errors="replace")
+    except OSError:
+        return Header()  # no file to read: read_commands says so
+    with f:
+        for n in range(1, HEADER_LINES + 1):
+            line = f.readline(HEADER_LINE_CHARS)  # bounded: a file with no line ends is read_commands' to refuse
+            if not line.startswith("#"):
+                break
+            line = line.rstrip("\r\n")
+            try:
+                if m := _START.match(line):
+                    axis, duration = m[1], float(m[3])
+                    starts[axis] = float(m[2])
+                elif (m := _REST.match(line)) and axis is not None:
+                    pressures[axis] = (float(m[1]), float(m[2]))
+            except ValueError:
+                raise ConfigError(f"--commands {path}: line {n} ({quote(line[:60])}): its numbers do not read") \
+                    from None
+            if duration is not None and not (math.isfinite(duration) and duration > 0):
+                raise ConfigError(f"--commands {path}: line {n}: duration {duration:g} s; allowed: a positive time")
+    return Header(starts, duration, pressures)
 
 
 def check_commands(path: str, axis: str, c: np.ndarray, valve) -> None:

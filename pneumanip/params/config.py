@@ -113,6 +113,10 @@ def _coerce(old, value, path: str):
         if not isinstance(value, str):
             raise ConfigError(f"{path} must be text, got {short_repr(value)}")
         return value
+    if isinstance(value, str) and (old is None or isinstance(old, tuple)) and value.strip()[:1] == "[" \
+            and value.strip()[-1:] == "]":  # a list from the command line: [0.5bar, 0.2bar]
+        inner = value.strip()[1:-1]
+        value = [item.strip() for item in inner.split(",")] if inner.strip() else []
     if isinstance(old, tuple) and isinstance(value, (tuple, list)):
         if len(value) != len(old):
             raise ConfigError(f"{path} takes {len(old)} values, got {len(value)}: {short_repr(value)}")

@@ -54,6 +54,10 @@ def test_excite_identify_run_positions_the_axis_as_the_true_parameters_do(tmp_pa
                 scene,
                 "--commands",
                 str(cmd),
+                "--start",  # the file's first three pulses, from the scene's start
+                f"axis={PLANT.start_m!r}",
+                "--duration",
+                "1.66",
                 "--trace",
                 str(data),
                 "--no-progress",

@@ -157,3 +157,38 @@ def test_an_impact_on_the_end_stop_ends_the_same_at_any_step(tmp_path, capsys):
     assert x[1e-3].min() >= 0.0 and ref.min() >= 0.0
     err = np.abs(x[1e-3] - ref)
     assert err[:hit - 1].max() < 0.01e-3 and err[hit - 1:].max() < 0.05e-3
+
+
+def test_an_excitation_file_replays_from_the_start_and_for_the_time_its_header_says(tmp_path, capsys):
+    """The lift (a vertical axis whose rest command holds its load): ``run --commands FILE`` alone against the same
+    replay run with the header's start, duration and chamber pressures given, bit for bit."""
+    from pneumanip.controllers.replay import read_header
+    from pneumanip.episode.loop import run
+    from pneumanip.episode.trace import TraceWriter
+
+    scene = str(__import__("pathlib").Path(__file__).parents[2] / "examples" / "lift" / "lift.toml")
+    cmd, alone, told = tmp_path / "c.csv", tmp_path / "alone.csv", tmp_path / "told.csv"
+    assert main(["excite", scene, "--out", str(cmd)]) == 0
+    header = read_header(str(cmd))
+    (axis, start), = header.starts.items()
+    pa, pb = header.initial_gauge_pa[axis]
+    capsys.readouterr()
+    assert main(["run", scene, "--commands", str(cmd), "--trace", str(alone), "--json", "--no-progress"]) == 0
+    out = capsys.readouterr()
+    assert json.loads(out.out)["duration_s"] == pytest.approx(header.duration_s)
+    assert f"from {axis} = {start:g} for {header.duration_s:g} s, as its header says" in out.err
+    sc = get_scene(scene)
+    run(sc, controller="replay", starts={axis: start}, duration_s=header.duration_s, recorder=TraceWriter(str(told)),
+        overrides={"replay.commands": str(cmd), f"drives.{sc.axis(axis).drive}.initial_gauge_pa": (pa, pb)})
+    (h1, a), (h2, b) = _read(alone), _read(told)
+    assert h1 == h2 and a.shape == b.shape and a[-1, 0] == pytest.approx(header.duration_s, abs=1e-9)
+    np.testing.assert_array_equal(a, b)
+    assert a[0, h1.index(axis)] == pytest.approx(start, abs=1e-6)
+
+
+def test_a_header_whose_numbers_do_not_read_is_one_line_and_exit_2(tmp_path, capsys):
+    path = tmp_path / "c.csv"
+    path.write_text("# start x=0.6q, duration 2 s\nt_s,x\n0,2048\n")
+    assert main(["run", "gantry", "--commands", str(path), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "line 1" in err and "0.6q" in err, err

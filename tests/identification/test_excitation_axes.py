@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from pneumanip.cli import main
+from pneumanip.controllers.replay import read_header
 from pneumanip.episode.loop import run
 from pneumanip.episode.trace import TraceWriter
 from pneumanip.identification.excitation import MARGIN, balance, excitation, load_force
@@ -25,11 +26,9 @@ DETERMINISTIC = {"friction.run_scale_sigma": 0.0, "friction.map_amplitude": 0.0}
 
 
 def _header(path):
-    text = open(path).read()
-    start = float(text.split("start ")[1].split("=")[1].split(",")[0])
-    dur = float(text.split("duration ")[1].split(" s")[0])
-    pa, pb = text.split("chamber gauge pressures ")[1].split(" Pa")[0].split(", ")
-    return start, dur, (float(pa), float(pb))
+    h = read_header(str(path))
+    (start,), (p0,) = h.starts.values(), h.initial_gauge_pa.values()
+    return start, h.duration_s, p0
 
 
 @pytest.mark.parametrize("name", list(SCENES))

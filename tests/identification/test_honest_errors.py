@@ -14,6 +14,7 @@ import pytest
 from test_identification import SCENE, record
 
 from pneumanip.cli import main
+from pneumanip.controllers.replay import read_header
 from pneumanip.identification.fit import identify
 from pneumanip.identification.record import read_data
 
@@ -32,10 +33,9 @@ def scenario(tmp: Path, hidden: dict, amplitude: float, seed: int = 5) -> str:
     """The record: ``excite``'s commands replayed on the ``hidden`` plant with its friction map at ``amplitude``."""
     cmd = tmp / "commands.csv"
     assert main(["excite", "gantry", "--out", str(cmd)]) == 0
-    text = cmd.read_text()
-    start = float(text.split("start x=")[1].split(",")[0])
-    t_end = float(text.split("duration ")[1].split(" s")[0])
-    return record(tmp, "map", hidden=hidden, seed=seed, controller="replay", starts={"x": start}, duration_s=t_end,
+    header = read_header(str(cmd))
+    return record(tmp, "map", hidden=hidden, seed=seed, controller="replay", starts=header.starts,
+                  duration_s=header.duration_s,
                   overrides={"replay.commands": str(cmd), "drives.x.friction.map_amplitude": amplitude})
 
 

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from pneumanip.cli import main
+from pneumanip.controllers.replay import read_header
 from pneumanip.episode.loop import run
 from pneumanip.episode.trace import TraceWriter
 from pneumanip.errors import ConfigError
@@ -53,9 +54,8 @@ def excitation_data(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("ident")
     cmd = tmp / "commands.csv"
     assert main(["excite", "gantry", "--out", str(cmd)]) == 0
-    start = float(open(cmd).read().split("start x=")[1].split(",")[0])
-    t_end = float(open(cmd).read().split("duration ")[1].split(" s")[0])
-    path = record(tmp, "excitation", controller="replay", starts={"x": start}, duration_s=t_end,
+    header = read_header(str(cmd))
+    path = record(tmp, "excitation", controller="replay", starts=header.starts, duration_s=header.duration_s,
                   overrides={"replay.commands": str(cmd)})
     return tmp, path
 
@@ -394,7 +394,8 @@ def test_at_the_sensors_weights_alone_the_search_ends_in_a_neighbouring_minimum(
     cmd, rig = tmp_path / "commands.csv", tmp_path / "rig.csv"
     assert main(["excite", scene_file, "--out", str(cmd)]) == 0
     argv = [a for p, v in {**hidden, **still}.items() for a in ("--set", f"{p}={v!r}")]
-    assert main(["run", scene_file, "--commands", str(cmd), "--trace", str(rig), "--no-progress", *argv]) == 0
+    assert main(["run", scene_file, "--commands", str(cmd), "--start", f"axis={plant.start_m!r}", "--duration", "1.66",
+                 "--trace", str(rig), "--no-progress", *argv]) == 0
     data = read_data(str(rig), scene, "axis")
     one = identify(scene, data, overrides=still, commands=str(cmd), balanced="off")
     assert one.searches == 1 and one.rms_position_m > 0.1e-3, one.as_dict()  # a neighbouring minimum

@@ -46,3 +46,14 @@ def test_units_convert_decimal_prefixes_exactly():
     assert parse_value("1500ms") == 1.5
     assert parse_value("5bar") == 5e5
     assert abs(parse_value("30deg") - math.pi / 6) <= 1e-16
+
+
+def test_a_list_from_the_command_line_sets_an_optional_pair_with_units():
+    """``--set drives.x.initial_gauge_pa=[3bar, 100kPa]``: a field whose default is None (the pressures the
+    drive computes) takes a list as text, each item with its unit, checked as the field checks a pair."""
+    new = set_path(TREE, "drives.x.initial_gauge_pa", "[3bar, 100kPa]")
+    assert get_path(new, "drives.x.initial_gauge_pa") == (3e5, 1e5)
+    with pytest.raises(ConfigError, match=r"initial_gauge_pa takes two pressures \(A, B\), got \(300000.0,\)"):
+        set_path(TREE, "drives.x.initial_gauge_pa", "[3bar]")
+    with pytest.raises(ConfigError, match=r"initial_gauge_pa\[1\] is a pressure, but 'kg' measures a mass"):
+        set_path(TREE, "drives.x.initial_gauge_pa", "[3bar, 2kg]")
