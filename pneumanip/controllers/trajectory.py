@@ -162,6 +162,11 @@ class TrajectoryParams:
             v.in_range(n, "prior_mass_kg", self.prior_mass_kg, self.mass_min_kg, self.mass_max_kg)
 
 
+PRIOR_FACTOR = 1.5
+"""A run whose measured Coulomb friction or mass estimate ends more than this factor off its prior says so
+(:meth:`Trajectory.report`): assumed; with the plant's own priors the measured Coulomb friction comes back at
+0.80-1.14 times the plant's and the mass estimate within 0.9-1.2 of it (docs/commissioning.md)."""
+
 PLANT_PRIORS = ("prior_mass_kg", "mass_min_kg", "mass_max_kg", "coulomb_n", "static_n", "viscous_n_s_m",
                 "integral_limit_n", "ki_n_per_m_s", "stuck_rate_n_s")
 """What :func:`plant_priors` takes from the plant where the parameters leave it None."""
@@ -257,7 +262,8 @@ XH, VH, INTEG, STARTED, XPREV, STILL, SXX, SXY, YINT, VF, YF, MHAT, WAS_STUCK, T
 SEG, SX0, SFI, SSI, SDIR, SNAP_FI, SNAP_SI, SNAP_X, FCH, FBH = range(15, 25)
 # the reference's governor: the lag it allows (m) and the move's direction
 LAG_OK, DIRECTION = 25, 26
-NSTATE = 27
+NMEASURED = 27  # slides whose Coulomb friction was measured
+NSTATE = 28
 
 
 @njit(cache=True, any_layout=True)  # one version for one simulation's qpos and a batch's
@@ -346,6 +352,7 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, ref, nref, st, P, g
                 dx = s[SNAP_X] - s[SX0]
                 if abs(dx) >= seg_min and abs(s[SNAP_SI]) > 0.0:
                     s[FCH] = min(max((s[SNAP_FI] - bv * dx) / s[SNAP_SI], 0.0), 3.0 * fs)
+                    s[NMEASURED] += 1.0
                 s[SEG] = 0.0
             s[WAS_STUCK] = 1.0
         s[XPREV] = x
@@ -538,8 +545,29 @@ class Trajectory(Controller):
         gains = {**self.priors, "bandwidth_hz": p.bandwidth_hz, "damping": p.damping,
                  "force_time_constant_s": p.force_time_constant_s,
                  "gravity_n": float(self.g[25])}
-        return {"mass_estimate_kg": float(self.st[sim, MHAT]), "coulomb_estimate_n": float(self.st[sim, FCH]),
-                "breakaway_n": float(self.st[sim, FBH]), "gains": gains, "plant": self.plant.as_dict()}
+        out = {"mass_estimate_kg": float(self.st[sim, MHAT]), "coulomb_estimate_n": float(self.st[sim, FCH]),
+               "breakaway_n": float(self.st[sim, FBH]), "gains": gains, "plant": self.plant.as_dict()}
+        warnings = self._prior_warnings(sim)
+        return {**out, "warnings": warnings} if warnings else out
+
+    def _prior_warnings(self, sim: int) -> list[str]:
+        """Where what the axis showed is more than :data:`PRIOR_FACTOR` times off the priors the controller used:
+        which, by how much, and what to set. The Coulomb friction first: measured from the slides' momentum balance
+        it needs no mass, while the mass estimate takes the friction prior as true."""
+        axis, pr, st = self.io.axis, self.priors, self.st[sim]
+        fc, m = float(st[FCH]), float(st[MHAT])
+        fc_off = st[NMEASURED] > 0 and not 1 / PRIOR_FACTOR <= fc / pr["coulomb_n"] <= PRIOR_FACTOR
+        if fc_off:
+            return [f"trajectory: axis {axis} met {fc:.3g} N of Coulomb friction, {fc / pr['coulomb_n']:.2g} times the "
+                    f"{pr['coulomb_n']:.3g} N its feed-forward and observer assumed (trajectory.coulomb_n; its mass "
+                    f"estimate, {m:.3g} kg, takes that as true): --set trajectory.coulomb_n={fc:.3g}, or fit the "
+                    "axis (excite, identify, --params)"]
+        m0 = pr["prior_mass_kg"]
+        if st[SXX] > 0 and not 1 / PRIOR_FACTOR <= m / m0 <= PRIOR_FACTOR:
+            return [f"trajectory: axis {axis} moved {m:.3g} kg by its estimate, {m / m0:.2g} times the {m0:.3g} kg its "
+                    f"reference was planned for (trajectory.prior_mass_kg): --set trajectory.prior_mass_kg={m:.3g}, "
+                    "or fit the axis (excite, identify, --params)"]
+        return []
 
 
 SPEC = ControllerSpec(

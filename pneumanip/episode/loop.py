@@ -440,6 +440,8 @@ def _result(scene: Scene, ask: _Asked, ep: Episode, samples: Samples, out: _Outc
         rep = [c.report(i) for i in range(nsim)]
         if any(rep):
             reports[label] = rep
+        for i, r in enumerate(rep):  # what a controller found the plant to be, where its design assumed otherwise
+            warnings[i] += r.get("warnings", [])
     return RunResult(
         reports=reports,
         scene=scene.name, controller=ask.controller, seed=ask.seed, duration_s=float(t[-1]),
