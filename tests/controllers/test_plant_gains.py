@@ -198,7 +198,8 @@ TABLE_UNMET = {
     7: "measured: 28 mm rod cylinder, level 54.9 kg, a 1303 mm move: 2.718 mm off (band 0.3 mm) at the end of "
        "its 2.8 s, still creeping in: braking on the velocity feedback's linear line about 0.48 m out, the full valve "
        "stops the carriage (1.6 m/s) 50 mm short at 1.4 s, and the position loop's 4 rad/s pole with the force "
-       "feedback's 0.48 Hz high-pass bring it in a factor e in about 0.4 s",
+       "feedback's 0.48 Hz high-pass bring it in a factor e in about 0.4 s; a set-point shaped by a braking curve at "
+       "half the plant's deceleration (2.21 m/s^2), its speed fed forward, ends 1.92 mm off (docs/commissioning.md)",
 }
 
 
