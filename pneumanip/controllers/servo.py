@@ -5,11 +5,23 @@ acceleration, with the acceleration measured as the chambers' force
 ``F = A_A p_A - A_B p_B`` from two pressure sensors), plus integral action,
 dead-band compensation and a hold band::
 
+    r_s, v_s, a_s = the shaped set-point (below), its speed and acceleration
     e   = r - x_meas
     v^  = low-pass(d x_meas / dt)                    (first order, f_v)
-    u   = K_p e - K_v v^ - K_f (F^ - F_lp) + I
+    F_d = F^ - M / g a_s                             (the force less what the set-point's acceleration asks)
+    u   = K_p (r_s - x_meas) - K_v (v^ - v_s) - K_f (F_d - F_lp) + I
     I  += K_i e dt          (only within the integration window |e| <= w,
                              clamped to u_h +- its limit; frozen inside the hold band)
+
+The set-point is shaped by a braking curve: ``r_s`` runs towards the target ``r`` at ``a_b`` and its speed never
+exceeds ``sqrt(2 a_b (|r - r_s| - d_c / 2))``, linear at ``k_s`` within ``d_c = a_b / k_s^2``, with ``a_b`` a
+share of the deceleration the plant's full opening gives against its friction and weight (:func:`brake_accel`).
+A step set-point brakes on the linear line ``v = (K_p / K_v) e``, which asks a deceleration
+``(K_p / K_v)^2 |e|`` that grows with the distance: a long, heavy move at full speed then asks for more than
+the valve makes, and the full valve stops the carriage short of the target, from where the slow position pole
+creeps it in. A move within ``e_c = a_b (K_v / K_p)^2``, where that line asks no more than ``a_b``, keeps the
+step (``r_s = r`` at once). The set-point's acceleration is taken out of the force the force feedback damps, so
+its high-pass does not hold the braking force when the set-point stops.
 
 ``F_lp`` is the force low-passed at ``f_hp``, starting from the force that holds the
 axis at its start (its weight), so the force feedback builds that force at once and
@@ -68,6 +80,14 @@ class ServoParams:
         of the travel (the long, light and gravity-assisted moves that saturate the valve), at 1 none by 1 %.
       ki_ratio_per_s: ``K_i / K_p`` of the design, 1/s; 1, by the same scan: at 0.3 (the gantry's 0.177 and
         above) the vertical axes sink against the valve's leak and stop outside their band, at 3 some hunt.
+      brake_fraction: ``a_b`` over the deceleration the plant's full opening gives, ``(g (A_min (p_s - p_atm) -
+        F_c) - |f_bias|) / M`` (:func:`brake_accel`); 0.35, by a scan on docs/commissioning.md's 1.3 m move of
+        54.9 kg (0.5: 0.56 mm off at its end, 0.35: 0.11 mm) and the gantry's 250 mm move (0.5 overshoots
+        10 mm, 0.35 none).
+      brake_corner_rad_s: ``k_s``, the braking curve's linear slope near the target, 1/s; 10, by the same scan
+        (at a fraction of 0.5, 5 left that move 0.69 mm off, 20 0.57 mm with 19 mm of overshoot on the gantry's).
+      brake_accel_m_s2: ``a_b``, the braking curve's deceleration, m/s^2 (rad/s^2 on a hinge); None: designed
+        (``brake_fraction``).
       integral_limit_ma: anti-windup clamp, mA; assumed 80, 40 % of the 200 mA linear zone.
       integral_window_m: integrate only this close to the target, m; the
         integral must not wind up during the fast part of a move.
@@ -89,6 +109,9 @@ class ServoParams:
     force_pole_max_rad_s: float = 67.0
     force_damping: float = 1.0
     ki_ratio_per_s: float = 1.0
+    brake_fraction: float = 0.35
+    brake_accel_m_s2: float | None = None
+    brake_corner_rad_s: float = 10.0
     integral_limit_ma: float = 80.0
     integral_window_m: float = 0.35e-3
     hold_band_m: float = 20e-6
@@ -102,8 +125,12 @@ class ServoParams:
             if getattr(self, f.name) is not None:
                 v.nonnegative(n, f.name, getattr(self, f.name))
         for name in ("velocity_filter_hz", "position_pole_ratio", "force_pole_ratio", "force_pole_max_rad_s",
-                     "force_damping"):
+                     "force_damping", "brake_fraction", "brake_corner_rad_s"):
             v.positive(n, name, getattr(self, name))
+        if self.brake_accel_m_s2 is not None:
+            v.positive(n, "brake_accel_m_s2", self.brake_accel_m_s2)
+            if not math.isfinite(self.brake_accel_m_s2):
+                raise ValueError(f"{n}.brake_accel_m_s2 must be finite, got {self.brake_accel_m_s2}")
 
 
 GAINS = ("kp_ma_per_m", "kv_ma_s_per_m", "kf_ma_per_n", "ki_ma_per_m_s")
@@ -123,10 +150,23 @@ def design_gains(plant: AxisPlant, p: ServoParams) -> dict[str, float]:
     return {name: designed[name] if getattr(p, name) is None else float(getattr(p, name)) for name in GAINS}
 
 
+def brake_accel(plant: AxisPlant, p: ServoParams) -> float:
+    """``a_b``, the braking curve's deceleration (m/s^2): ``p.brake_accel_m_s2`` where given, else
+    ``brake_fraction`` of what full opening makes on the smaller piston area against the Coulomb friction and
+    the weight, ``(g (A_min (p_s - p_atm) - F_c) - |f_bias|) / M`` (at least 1 N's worth)."""
+    if p.brake_accel_m_s2 is not None:
+        return float(p.brake_accel_m_s2)
+    force = plant.gear * (min(plant.area_a_m2, plant.area_b_m2) * (plant.supply_pa - P_ATM) - plant.coulomb_n)
+    return p.brake_fraction * max(force - abs(plant.bias_n), 1.0) / plant.mass_kg
+
+
 @njit(cache=True, any_layout=True)  # one version for one simulation's qpos and a batch's
 def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, st, u_out, g, vt, cmd):
-    kp, kv, kf, ki, ilim, win, hband, hspeed, alpha, beta, dt, area_a, area_b, f_hold, u_hold = (
-        g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], g[12], g[13], g[14])
+    kp, kv, kf, ki, ilim, win, hband, hspeed, alpha, beta, dt, area_a, area_b, f_hold, u_hold, a_b, k_s = (
+        g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], g[12], g[13], g[14], g[15], g[16])
+    m_g = g[17]
+    e_c = a_b * (kv / kp) ** 2 if kp > 0.0 else math.inf
+    d_c = a_b / k_s**2  # the braking curve's corner: linear at k_s within, sqrt(2 a_b (|d| - d_c / 2)) beyond
     enc_sigma, p_res, p_sigma = sens[0], sens[1], sens[2]
     span = vt[1] - vt[0]
     for i in range(qpos.shape[0]):
@@ -134,12 +174,25 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, st, u_out, g, vt, c
         pa = quantise(p_a[i] + p_sigma * noise[i, 1], p_res)
         pb = quantise(p_b[i] + p_sigma * noise[i, 2], p_res)
         force = area_a * pa - area_b * pb
-        s = st[i]  # x_prev, v, integral, f_lp, started
+        s = st[i]  # x_prev, v, integral, f_lp, started, r_s, v_s
         if s[4] == 0.0:
-            s[0], s[2], s[3], s[4] = x, u_hold, f_hold, 1.0
+            s[0], s[2], s[3], s[4], s[5], s[6] = x, u_hold, f_hold, 1.0, x, 0.0
+            if abs(target[i] - x) <= e_c:  # the step's linear braking asks no more than a_b
+                s[5] = target[i]
         s[1] += alpha * ((x - s[0]) / dt - s[1])
         s[0] = x
-        s[3] += beta * (force - s[3])
+        # the shaped set-point r_s, v_s: towards the target at a_b, its speed never above sqrt(2 a_b |target - r_s|)
+        d = target[i] - s[5]
+        v_old = s[6]
+        if d != 0.0 or s[6] != 0.0:
+            curve = k_s * abs(d) if abs(d) <= d_c else math.sqrt(2.0 * a_b * (abs(d) - 0.5 * d_c))
+            vs = min(abs(s[6]) + a_b * dt, curve) if s[6] * d >= 0.0 else 0.0
+            s[6] = math.copysign(vs, d)
+            s[5] += s[6] * dt
+            if (target[i] - s[5]) * d <= 0.0 or abs(d) <= 1e-9:
+                s[5], s[6] = target[i], 0.0
+        f_dyn = force - m_g * (s[6] - v_old) / dt  # the force less what the set-point's acceleration asks
+        s[3] += beta * (f_dyn - s[3])
         e = target[i] - x
         hold = abs(e) <= hband and abs(s[1]) < hspeed
         if not hold and abs(e) <= win:
@@ -147,7 +200,7 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, st, u_out, g, vt, c
         if hold:
             u = u_hold
         else:
-            u = kp * e - kv * s[1] - kf * (force - s[3]) + s[2]
+            u = kp * (s[5] - x) - kv * (s[1] - s[6]) - kf * (f_dyn - s[3]) + s[2]
             u = min(max(u, -span), span)
         u_out[i] = u
         cmd[i, j] = demand_to_code(u, vt, True)
@@ -178,12 +231,18 @@ class Servo(Controller):
         if f_hp is None:
             f_hp = self.plant.natural_frequency_rad_s / (2 * math.pi)
         self.gains["force_highpass_hz"] = f_hp
+        self.gains["brake_accel_m_s2"] = brake_accel(self.plant if self.plant is not None else axis_plant(self.io), p)
         beta = 1.0 - math.exp(-2 * math.pi * f_hp * dt)
         gn = self.gains
         self.g = np.array([gn["kp_ma_per_m"], gn["kv_ma_s_per_m"], gn["kf_ma_per_n"], gn["ki_ma_per_m_s"],
                            p.integral_limit_ma, p.integral_window_m, p.hold_band_m, p.hold_speed_m_s,
                            alpha, beta, dt, c.area_a * c.count, c.area_b * c.count, self._holding_force(),
-                           self._holding_demand()])
+                           self._holding_demand(), self.gains["brake_accel_m_s2"], p.brake_corner_rad_s,
+                           self._plant().mass_kg / self._plant().gear])
+
+    def _plant(self) -> AxisPlant:
+        """The plant the gains were designed for, else the axis' as it stands (the gains all given)."""
+        return self.plant if self.plant is not None else axis_plant(self.io)
 
     def _holding_force(self) -> float:
         """The chambers' force ``A_A p_A - A_B p_B`` that holds the axis at its start (its weight through the
@@ -200,13 +259,17 @@ class Servo(Controller):
         self._design()
         self.target = np.array(target, dtype=float)
         n = self.target.shape[0]
-        self.st = np.zeros((n, 5))
+        self.st = np.zeros((n, 7))
         self.u = np.zeros(n)
 
     def retarget(self, sims, target) -> None:
         """New set-points for simulations ``sims``; the integral starts afresh."""
         self.target[sims] = target
         self.st[sims, 2] = self.g[14]
+        self.st[sims, 5], self.st[sims, 6] = self.st[sims, 0], self.st[sims, 1]
+        e_c = self.g[15] * (self.g[1] / self.g[0]) ** 2 if self.g[0] > 0.0 else math.inf
+        step = np.abs(self.target[sims] - self.st[sims, 0]) <= e_c
+        self.st[sims, 5] = np.where(step, self.target[sims], self.st[sims, 5])
 
     def update(self, t: float) -> None:
         self.io.sample()
@@ -237,4 +300,4 @@ SPEC = ControllerSpec(
     params=ServoParams, valve="proportional", unit="m", pressure=True,
     gains=lambda plant, params: {**design_gains(plant, params), "force_highpass_hz": (
         params.force_highpass_hz if params.force_highpass_hz is not None
-        else plant.natural_frequency_rad_s / (2 * math.pi))})
+        else plant.natural_frequency_rad_s / (2 * math.pi)), "brake_accel_m_s2": brake_accel(plant, params)})

@@ -99,7 +99,9 @@ cylinder = { bore_m = "25mm", stroke_m = "300mm" }\n[axes.s]\nrange = ["0mm", "3
     plant = report["plant"]
     assert report["gains"] == pytest.approx(design_gains(drive_plant(DRIVE.replace(
         name="s", actuator="s", cylinder=Cylinder(bore_m=0.025, stroke_m=0.3), friction=Friction()), 5.0), ServoParams())
-        | {"force_highpass_hz": math.sqrt(plant["stiffness_n_per_m"] / 5.0) / (2 * math.pi)}, rel=1e-6)
+        | {"force_highpass_hz": math.sqrt(plant["stiffness_n_per_m"] / 5.0) / (2 * math.pi),
+           "brake_accel_m_s2": ServoParams().brake_fraction * (min(plant["area_a_m2"], plant["area_b_m2"]) * (
+               plant["supply_pa"] - 101325.0) - plant["coulomb_n"] - (5.0 * 9.81 if vertical else 0.0)) / 5.0}, rel=1e-6)
     assert plant["mass_kg"] == pytest.approx(5.0, rel=1e-9)
     assert plant["bias_n"] == pytest.approx(5.0 * 9.81 if vertical else 0.0, abs=1e-9)
 
@@ -109,11 +111,11 @@ cylinder = { bore_m = "25mm", stroke_m = "300mm" }\n[axes.s]\nrange = ["0mm", "3
 SEED = 1
 """The plants of the quick test: the first eight ``draw_many(1, n)`` gives."""
 UNMET = {
-    5: "measured: 26 mm bore, vertical 10.9 kg, a 193 mm move down: overshoots 16.5 mm (8.5 % of the travel); "
-       "the weight and the full valve drive it faster than the step set-point's loop can brake",
-    7: "measured: 38 mm bore, vertical 21.2 kg, 1530 mm stroke: 0.452 mm off (band 0.3 mm) after 2.5 s, still "
-       "creeping in: the last 17 mm take 0.9 s on the position loop alone, the integral waiting for its 0.35 mm "
-       "window (into the band at 2.63 s, 0.023 mm at 3.1 s of a 5 s run)",
+    1: "measured: 11 mm bore, vertical 0.9 kg, a 279 mm move: into the band at 0.6 s, then it slides 0.37 mm past "
+       "the target and sticks there (band 0.3 mm), just outside the integral's 0.35 mm window, where the position "
+       "loop alone does not break it away (0.031 mm with a step set-point, whose braking leaves it inside)",
+    7: "measured: 38mm bore, vertical 21.2 kg, 1530 mm stroke: 0.505 mm off (band 0.3 mm) at the end of its 5 s, "
+       "creeping in on the position loop alone, the integral waiting for its 0.35 mm window",
 }
 
 
@@ -138,14 +140,8 @@ def test_the_default_controller_with_no_gains_settles_a_generated_plant(plant, t
 
 
 SLOW_SEED = 2
-SLOW_UNMET = {
-    20: "measured: 39 mm bore, rod, vertical 20.3 kg, 1852 mm stroke: 0.371 mm off (band 0.3 mm) at the end: "
-        "the carriage sinks past the target and sticks 0.378 mm off, outside the integral's 0.35 mm window, where "
-        "the position loop alone does not break it away (still 0.378 mm at 5 s; integrating also while it sticks "
-        "within 3.5 mm settles it, but leaves the 1269 mm lift of docs/commissioning.md 0.333 mm off)",
-    23: "measured: 44 mm bore, rod, level 57 kg, 620 mm stroke: overshoots 6.71 mm (2.9 % of the travel), then "
-        "settles to 0.019 mm",
-}
+SLOW_UNMET: dict[int, str] = {}
+"""None: measured 0.002-0.184 mm off, overshoot at most 0.41 % of the travel."""
 
 
 @pytest.mark.slow
@@ -194,19 +190,14 @@ def test_the_trajectory_controller_settles_the_commissioning_tables_short_moves(
     assert err <= band and overshoot <= 0.01 * plant.travel_m, (err, overshoot)
 
 
-TABLE_UNMET = {
-    7: "measured: 28 mm rod cylinder, level 54.9 kg, a 1303 mm move: 2.718 mm off (band 0.3 mm) at the end of "
-       "its 2.8 s, still creeping in: braking on the velocity feedback's linear line about 0.48 m out, the full valve "
-       "stops the carriage (1.6 m/s) 50 mm short at 1.4 s, and the position loop's 4 rad/s pole with the force "
-       "feedback's 0.48 Hz high-pass bring it in a factor e in about 0.4 s; a set-point shaped by a braking curve at "
-       "half the plant's deceleration (2.21 m/s^2), its speed fed forward, ends 1.92 mm off (docs/commissioning.md)",
-}
+TABLE_UNMET: dict[int, str] = {}
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("plant", [_case(i, p, TABLE_UNMET) for i, p in enumerate(draw_many(3, 12))])
 def test_the_default_controller_settles_the_commissioning_tables_plants(plant, tmp_path):
     """The default controller's column of docs/commissioning.md: into the band, overshoot at most 1 % of the
-    travel. Measured 0.007-0.266 mm off, overshoot at most 0.11 % of the travel, on the eleven that settle."""
+    travel. Measured 0.002-0.294 mm off, overshoot at most 0.73 % of the travel; the 1.3 m move of 54.9 kg
+    0.110 mm (2.72 mm with a step set-point, docs/commissioning.md)."""
     err, overshoot, band = _settles(plant, tmp_path)
     assert err <= band and overshoot <= 0.01 * plant.travel_m, (err, overshoot)

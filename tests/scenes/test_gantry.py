@@ -63,16 +63,14 @@ def test_two_phase_does_switch_phase_at_80_percent_of_the_travel():
     assert 0.8 - 0.02 <= covered <= 0.8 + 0.02  # within one control period of the switch point
 
 
-SERVO_UNMET = {(0.05, 1.05): "measured: the 1 m move holds 0.0519 mm (0.0480 with every drive stepped awake): "
-                           "the servo parks at the edge of 0.05 mm here, and the other axes' nanometres move it a "
-                           "fraction of a count"}
+SERVO_UNMET: dict[tuple[float, float], str] = {}
 
 
 @pytest.mark.parametrize("start, target", [
     pytest.param(s, t, marks=[pytest.mark.xfail(strict=True, reason=SERVO_UNMET[(s, t)])] if (s, t) in SERVO_UNMET
                  else []) for s, t in MOVES], ids=IDS)
 def test_servo_steady_state_within_0_05mm(start, target):
-    """Measured 0.007-0.052 mm over the eight moves."""
+    """Measured 0.007-0.030 mm over the eight moves."""
     _, m = move("servo", start, target)
     assert m.steady_state_error <= SERVO_BAND
 
