@@ -114,7 +114,7 @@ UNMET = {
     1: "measured: 11 mm bore, vertical 0.9 kg, a 279 mm move: into the band at 0.6 s, then it slides 0.37 mm past "
        "the target and sticks there (band 0.3 mm), just outside the integral's 0.35 mm window, where the position "
        "loop alone does not break it away (0.031 mm with a step set-point, whose braking leaves it inside)",
-    7: "measured: 38mm bore, vertical 21.2 kg, 1530 mm stroke: 0.505 mm off (band 0.3 mm) at the end of its 5 s, "
+    7: "measured: 38 mm bore, vertical 21.2 kg, 1530 mm stroke: 0.505 mm off (band 0.3 mm) at the end of the run, "
        "creeping in on the position loop alone, the integral waiting for its 0.35 mm window",
 }
 
