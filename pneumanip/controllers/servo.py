@@ -34,6 +34,7 @@ air and the seal friction holds the carriage, which avoids the stick-slip huntin
 shows.
 """
 
+import copy
 import dataclasses
 import math
 
@@ -162,11 +163,8 @@ def brake_accel(plant: AxisPlant, p: ServoParams) -> float:
 
 @njit(cache=True, any_layout=True)  # one version for one simulation's qpos and a batch's
 def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, st, u_out, g, vt, cmd):
-    kp, kv, kf, ki, ilim, win, hband, hspeed, alpha, beta, dt, area_a, area_b, f_hold, u_hold, a_b, k_s = (
-        g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], g[12], g[13], g[14], g[15], g[16])
-    m_g = g[17]
-    e_c = a_b * (kv / kp) ** 2 if kp > 0.0 else math.inf
-    d_c = a_b / k_s**2  # the braking curve's corner: linear at k_s within, sqrt(2 a_b (|d| - d_c / 2)) beyond
+    kp, kv, kf, ki, ilim, win, hband, hspeed, alpha, beta, dt, area_a, area_b, f_hold, u_hold, k_s = (
+        g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], g[12], g[13], g[14], g[15])
     enc_sigma, p_res, p_sigma = sens[0], sens[1], sens[2]
     span = vt[1] - vt[0]
     for i in range(qpos.shape[0]):
@@ -174,7 +172,10 @@ def _update(qpos, qi, res, p_a, p_b, j, sens, noise, target, st, u_out, g, vt, c
         pa = quantise(p_a[i] + p_sigma * noise[i, 1], p_res)
         pb = quantise(p_b[i] + p_sigma * noise[i, 2], p_res)
         force = area_a * pa - area_b * pb
-        s = st[i]  # x_prev, v, integral, f_lp, started, r_s, v_s
+        s = st[i]  # x_prev, v, integral, f_lp, started, r_s, v_s, a_b, M / g
+        a_b, m_g = s[7], s[8]
+        e_c = a_b * (kv / kp) ** 2 if kp > 0.0 else math.inf
+        d_c = a_b / k_s**2  # the braking curve's corner: linear at k_s within, sqrt(2 a_b (|d| - d_c / 2)) beyond
         if s[4] == 0.0:
             s[0], s[2], s[3], s[4], s[5], s[6] = x, u_hold, f_hold, 1.0, x, 0.0
             if abs(target[i] - x) <= e_c:  # the step's linear braking asks no more than a_b
@@ -237,8 +238,7 @@ class Servo(Controller):
         self.g = np.array([gn["kp_ma_per_m"], gn["kv_ma_s_per_m"], gn["kf_ma_per_n"], gn["ki_ma_per_m_s"],
                            p.integral_limit_ma, p.integral_window_m, p.hold_band_m, p.hold_speed_m_s,
                            alpha, beta, dt, c.area_a * c.count, c.area_b * c.count, self._holding_force(),
-                           self._holding_demand(), self.gains["brake_accel_m_s2"], p.brake_corner_rad_s,
-                           self._plant().mass_kg / self._plant().gear])
+                           self._holding_demand(), p.brake_corner_rad_s])
 
     def _plant(self) -> AxisPlant:
         """The plant the gains were designed for, else the axis' as it stands (the gains all given)."""
@@ -255,11 +255,40 @@ class Servo(Controller):
         """``u_h``, mA: the plant's holding demand where the plant was read, else 0 (gains all given)."""
         return self.plant.holding_demand_ma if self.plant is not None else 0.0
 
+    def _braking(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(a_b, M / g)``, each ``(n,)``: the braking curve's deceleration and the moved mass over the gear of
+        every simulation, its own masses, drive and start (:func:`brake_accel`)."""
+        import mujoco
+
+        io, p = self.io, self.params
+        sim = io.sim
+        model = copy.copy(sim.model)
+        masses = sim.expand("body_mass")
+        data = mujoco.MjData(model)
+        aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, io.drives[0].actuator)
+        gear = float(model.actuator_gear[aid, 0]) if aid >= 0 else 1.0
+        dof = int(model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, io.joint)])
+        full = np.zeros((model.nv, model.nv))
+        a_b, m_g = np.zeros(n), np.zeros(n)
+        for i in range(n):
+            model.body_mass[:] = masses[i]
+            data.qpos[:] = sim.qpos[i]
+            mujoco.mj_forward(model, data)
+            mujoco.mj_fullM(model, data, full)
+            d = io.drives[i]
+            c = d.cylinder
+            plant = dataclasses.replace(self._plant(), mass_kg=float(full[dof, dof]), bias_n=float(data.qfrc_bias[dof]),
+                                        gear=gear, area_a_m2=c.area_a * c.count, area_b_m2=c.area_b * c.count,
+                                        supply_pa=d.supply_pa, coulomb_n=d.friction.coulomb_n * d.friction.scale)
+            a_b[i], m_g[i] = brake_accel(plant, p), plant.mass_kg / gear
+        return a_b, m_g
+
     def reset(self, start: np.ndarray, target: np.ndarray) -> None:
         self._design()
         self.target = np.array(target, dtype=float)
         n = self.target.shape[0]
-        self.st = np.zeros((n, 7))
+        self.st = np.zeros((n, 9))
+        self.st[:, 7], self.st[:, 8] = self._braking(n)
         self.u = np.zeros(n)
 
     def retarget(self, sims, target) -> None:
@@ -267,7 +296,7 @@ class Servo(Controller):
         self.target[sims] = target
         self.st[sims, 2] = self.g[14]
         self.st[sims, 5], self.st[sims, 6] = self.st[sims, 0], self.st[sims, 1]
-        e_c = self.g[15] * (self.g[1] / self.g[0]) ** 2 if self.g[0] > 0.0 else math.inf
+        e_c = self.st[sims, 7] * (self.g[1] / self.g[0]) ** 2 if self.g[0] > 0.0 else np.inf
         step = np.abs(self.target[sims] - self.st[sims, 0]) <= e_c
         self.st[sims, 5] = np.where(step, self.target[sims], self.st[sims, 5])
 
