@@ -130,8 +130,6 @@ class ServoParams:
             v.positive(n, name, getattr(self, name))
         if self.brake_accel_m_s2 is not None:
             v.positive(n, "brake_accel_m_s2", self.brake_accel_m_s2)
-            if not math.isfinite(self.brake_accel_m_s2):
-                raise ValueError(f"{n}.brake_accel_m_s2 must be finite, got {self.brake_accel_m_s2}")
 
 
 GAINS = ("kp_ma_per_m", "kv_ma_s_per_m", "kf_ma_per_n", "ki_ma_per_m_s")

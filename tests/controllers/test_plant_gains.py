@@ -68,6 +68,8 @@ def test_a_gain_set_by_hand_wins_and_the_rest_are_designed():
         set_paths({"servo": ServoParams()}, {"servo.kp_ma_per_m": True})
     with pytest.raises(ConfigError, match=r"ServoParams.kp_ma_per_m must be in \[0, inf\], got -1"):
         ServoParams(kp_ma_per_m=-1.0)
+    with pytest.raises(ConfigError, match=r"ServoParams.brake_accel_m_s2 must be in \(0, inf\], got 0"):
+        ServoParams(brake_accel_m_s2=0.0)
 
 
 def test_trajectory_priors_are_the_plants_unless_given():
