@@ -282,13 +282,19 @@ def load(path):
     return df
 
 
+OPTIONAL = ("error", "warnings", "axes", "air_consumption_nl")
+"""The record fields a JSON line has only where the run has one; a Parquet of nested records, one schema for all
+its runs, holds None where a run has none."""
+
+
 def records_from_rows(rows: list[dict]) -> list[dict]:
     """Run records (``{"index", "seed", "params", "axes", ...}``, as in the JSON lines) from a flat table's rows;
-    rows that are records already (a Parquet of nested records) pass through."""
+    rows that are records already (a Parquet of nested records) pass through, less the :data:`OPTIONAL` fields
+    they hold as None."""
     out = []
     for row in rows:
         if "axes" in row or not any("." in k for k in row):
-            out.append(row)
+            out.append({k: v for k, v in row.items() if v is not None or k not in OPTIONAL})
             continue
         rec = {"index": row.get("index"), "seed": row.get("seed"), "failed": bool(row.get("failed")),
                "params": {}, "axes": {}}

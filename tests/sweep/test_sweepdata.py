@@ -118,6 +118,22 @@ def test_a_failed_run_and_a_run_written_twice():
         columns(None, [{**recs[1], "params": {"x.final": 1.0}}])
 
 
+def test_a_parquet_of_nested_records_reads_back_as_the_json_lines(tmp_path):
+    """Records with and without an error, warnings, axes and air (a failed run, a run that warned, one that did
+    not) in one Parquet of nested records, whose schema fills the fields a run lacks with None: read as written."""
+    import pyarrow as pa
+
+    axes = {"x": {"steady_state_error": 1e-4, "settling_time_s": None, "overshoot": 0.0, "final": 0.2}}
+    recs = [{"index": 0, "seed": 5, "params": {"payload_kg": 30.0}, "failed": True, "error": "diverged at t = 1 s"},
+            {"index": 1, "seed": 6, "params": {"payload_kg": 40.0}, "failed": False, "air_consumption_nl": 1.5,
+             "axes": axes, "warnings": ["axis x never settled"]},
+            {"index": 2, "seed": 7, "params": {"payload_kg": 50.0}, "failed": False, "air_consumption_nl": 1.25,
+             "axes": axes}]
+    pq.write_table(pa.Table.from_struct_array(pa.array(recs)), tmp_path / "runs.parquet")  # every record's fields
+    assert pq.read_table(tmp_path / "runs.parquet").to_pylist()[2]["warnings"] is None  # what the schema holds
+    assert read_sweep(tmp_path / "runs.parquet") == recs
+
+
 def test_load_without_pandas_names_the_extra(swept, monkeypatch):
     monkeypatch.setitem(sys.modules, "pandas", None)
     with pytest.raises(ConfigError, match=r"needs pandas: install the data extra \(pip install 'pneumanip\[data\]'\)"):
