@@ -90,8 +90,11 @@ class ServoParams:
       brake_accel_m_s2: ``a_b``, the braking curve's deceleration, m/s^2 (rad/s^2 on a hinge); None: designed
         (``brake_fraction``).
       integral_limit_ma: anti-windup clamp, mA; assumed 80, 40 % of the 200 mA linear zone.
-      integral_window_m: integrate only this close to the target, m; the
-        integral must not wind up during the fast part of a move.
+      integral_window_m: integrate only this close to the target, m, where the braking curve's set-point moves at
+        most ``k_s`` times it (10 mm/s), so the integral does not wind up during the fast part of a move; 1 mm,
+        by a scan on the 44 generated plants of tests/controllers/test_plant_gains.py: at 0.35 mm two of them
+        stop 0.37 and 0.51 mm off (band 0.3 mm) just outside the window, held by their seals, at 0.5 mm two
+        others, at 2 mm three (one overshooting 1.8 % of its travel), at 1 mm none.
       hold_band_m: close the valve inside this error at rest; 20 um, one encoder count.
       hold_speed_m_s: "at rest" below this estimated speed; assumed 2 mm/s, a tenth of
         an encoder count per control period.
@@ -114,7 +117,7 @@ class ServoParams:
     brake_accel_m_s2: float | None = None
     brake_corner_rad_s: float = 10.0
     integral_limit_ma: float = 80.0
-    integral_window_m: float = 0.35e-3
+    integral_window_m: float = 1e-3
     hold_band_m: float = 20e-6
     hold_speed_m_s: float = 2e-3
     velocity_filter_hz: float = 40.0

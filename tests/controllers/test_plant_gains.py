@@ -112,13 +112,8 @@ cylinder = { bore_m = "25mm", stroke_m = "300mm" }\n[axes.s]\nrange = ["0mm", "3
 
 SEED = 1
 """The plants of the quick test: the first eight ``draw_many(1, n)`` gives."""
-UNMET = {
-    1: "measured: 11 mm bore, vertical 0.9 kg, a 279 mm move: into the band at 0.6 s, then it slides 0.37 mm past "
-       "the target and sticks there (band 0.3 mm), just outside the integral's 0.35 mm window, where the position "
-       "loop alone does not break it away (0.031 mm with a step set-point, whose braking leaves it inside)",
-    7: "measured: 38 mm bore, vertical 21.2 kg, 1530 mm stroke: 0.505 mm off (band 0.3 mm) at the end of the run, "
-       "creeping in on the position loop alone, the integral waiting for its 0.35 mm window",
-}
+UNMET: dict[int, str] = {}
+"""None: measured 0.003-0.271 mm off, overshoot at most 0.10 % of the travel."""
 
 
 def _settles(plant, tmp_path, controller=None):
@@ -143,7 +138,7 @@ def test_the_default_controller_with_no_gains_settles_a_generated_plant(plant, t
 
 SLOW_SEED = 2
 SLOW_UNMET: dict[int, str] = {}
-"""None: measured 0.002-0.184 mm off, overshoot at most 0.41 % of the travel."""
+"""None: measured 0.002-0.204 mm off, overshoot at most 0.41 % of the travel."""
 
 
 @pytest.mark.slow
@@ -199,7 +194,8 @@ TABLE_UNMET: dict[int, str] = {}
 @pytest.mark.parametrize("plant", [_case(i, p, TABLE_UNMET) for i, p in enumerate(draw_many(3, 12))])
 def test_the_default_controller_settles_the_commissioning_tables_plants(plant, tmp_path):
     """The default controller's column of docs/commissioning.md: into the band, overshoot at most 1 % of the
-    travel. Measured 0.002-0.294 mm off, overshoot at most 0.73 % of the travel; the 1.3 m move of 54.9 kg
-    0.110 mm (2.72 mm with a step set-point, docs/commissioning.md)."""
+    travel. Measured 0.011-0.300 mm off (the 1.27 m vertical axis of 43 mm bore 0.2999 mm, at its band's edge),
+    overshoot at most 0.07 % of the travel; the 1.3 m move of 54.9 kg 0.030 mm (2.72 mm with a step set-point,
+    docs/commissioning.md)."""
     err, overshoot, band = _settles(plant, tmp_path)
     assert err <= band and overshoot <= 0.01 * plant.travel_m, (err, overshoot)
