@@ -17,7 +17,7 @@ stand-in for its IO (the same encoder, pressure ADC and noise sequence).
 
 The reference is that solve_ivp at Radau rtol 1e-10, checked against pneumanip at a 10 us step.
 Each method runs at the coarsest setting whose positions at the control instants stay within
-0.05 mm of the reference over the move: pneumanip at 1 ms (or the coarsest step that passes),
+0.15 mm of the reference over the move: pneumanip at 1 ms (or the coarsest step that passes),
 solve_ivp with each of RK45, LSODA and Radau at the loosest rtol from 1e-2 down that passes (atol
 the rtol times each state's scale). Prints wall times (best of ``--repeat``, after a warm-up that
 compiles numba; pneumanip's is ``RunResult.wall_s``, the loop without building the model), errors,
@@ -26,18 +26,19 @@ the speed ratio solve_ivp / pneumanip, and one JSON object.
 What the errors mean (measured, seed 0): the loop is closed through a 20 um encoder, and a reading
 one count off shifts the 40 Hz velocity estimate by 20 um / 1 ms, about 57 mA of valve demand for a
 period. So two integrations that differ by nanometres keep agreeing only until one of them sees a
-count flip a period earlier; from then on they differ by about a count (10-30 um) and stay within
-that, the loop pulling both to the target. Radau at rtol 1e-9 and 1e-8 (runs of ``reference_run``
-beside this script's) agree with 1e-10 within 1 um
-until 1.54 s and 1.11 s (max 0.013 and 0.015 mm, near the target); pneumanip at 10 us within 1 um
-until 0.36 s (0.02 um at 0.15 s: the same equations), max 0.019 mm; at 0.1 ms max 0.028 mm. Every
-method lands in that band, so 0.05 mm (2.5 counts) separates only what leaves it (LSODA above
-rtol 1e-6); the "1 um until" column says how long each follows the reference before a flip. The
-final positions differ by a few um: each run stops, held by the seals, somewhere inside the hold
-band. Loosening RK45 and Radau past 1e-2 changes nothing (RK45 at 1e-2, 1e-1 and 1, Radau at 1e-2
-and 1e-1: the same right-hand-side calls and errors): RK45 takes one step per piece between
-restarts, 8 calls, so its cost is the restart, about 0.8 ms per solve_ivp call and two calls per
-period (the delayed spool's kink splits each), not the tolerance.
+count flip a period earlier. A flip before the servo's braking, which reverses the valve fully from
+0.24 to 0.34 s, is carried through it open loop: the two runs part by up to 0.12 mm at 0.36-0.42 s,
+then the loop pulls both to the target. pneumanip's runs started 0.05-5 um apart along X part by
+0.015-0.112 mm; pneumanip at 10 us (the same equations: within 1 um of the reference until 0.25 s)
+by 0.050 mm, at 0.1-1 ms by 0.057-0.116 mm; Radau at rtol 1e-6 to 1e-9 (runs of ``reference_run``
+beside this script's) by at most 0.015 mm from 1e-10, RK45 at 1e-2 by 0.029 mm. Every method lands
+in that band, so 0.15 mm (7.5 counts) separates only what leaves it (LSODA above rtol 1e-6: 0.154 mm
+at 1e-5, 0.36-0.64 mm at 1e-4 to 1e-2); the "1 um until" column says how long each follows the
+reference before a flip. The final positions differ by a few um: each run stops, held by the seals,
+somewhere inside the hold band. Loosening RK45 and Radau past 1e-2 changes nothing (RK45 at 1e-2 to
+1e-5, Radau at 1e-2 and 1e-3: the same errors): RK45 takes one step per piece between restarts, so
+its cost is the restart, about 0.8 ms per solve_ivp call and two calls per period (the delayed
+spool's kink splits each), not the tolerance.
 
 Run: ``.venv/bin/python benchmarks/bench_closed_loop.py [--repeat 3] [--json out.json]``
 (about 100 s on the shared 2-core machine, 23-28 s of it the rtol 1e-10 reference).
@@ -68,8 +69,9 @@ from pneumanip.controllers.servo import Servo  # noqa: E402
 from pneumanip.episode.loop import run, start_episode  # noqa: E402
 from pneumanip.scenes import get_scene  # noqa: E402
 
-TOL_M = 0.05e-3
-"""Equal accuracy: positions at the control instants within 0.05 mm of the reference."""
+TOL_M = 0.15e-3
+"""Equal accuracy: positions at the control instants within 0.15 mm of the reference, above the 0.12 mm two exact
+integrations part by after an encoder count read a period apart (module docstring)."""
 PERIOD_S = 1e-3
 SEED = 0
 
@@ -476,7 +478,10 @@ def main():
         else:
             rows.append(dict(method=f"solve_ivp {method}", setting="none passes to rtol 1e-8", passes=False))
 
-    layer = next(r for r in rows if r["method"] == "pneumanip" and r["passes"])
+    layer = next((r for r in rows if r["method"] == "pneumanip" and r["passes"]), None)
+    if layer is None:
+        sys.exit(f"bench_closed_loop: no pneumanip step down to 0.1 ms stays within {TOL_M * 1e3:g} mm of the "
+                 "reference")
     best = min((r for r in rows if r["method"].startswith("solve_ivp") and r["passes"]), key=lambda r: r["wall_s"])
     print()
     print(f"{'method':<18} {'setting':<12} {'wall s':>8} {'max err mm':>11} {'in motion mm':>13} "
