@@ -70,7 +70,7 @@ SERVO_UNMET: dict[tuple[float, float], str] = {}
     pytest.param(s, t, marks=[pytest.mark.xfail(strict=True, reason=SERVO_UNMET[(s, t)])] if (s, t) in SERVO_UNMET
                  else []) for s, t in MOVES], ids=IDS)
 def test_servo_steady_state_within_0_05mm(start, target):
-    """Measured 0.007-0.030 mm over the eight moves."""
+    """Measured 0.006-0.028 mm over the eight moves."""
     _, m = move("servo", start, target)
     assert m.steady_state_error <= SERVO_BAND
 
