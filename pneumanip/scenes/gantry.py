@@ -74,8 +74,9 @@ K_p = 12000, K_v = 1700, K_f = 2), then tuned on the nonlinear plant by ``pneuma
 servo --budget 250 --robust 4 --duration 2.5 --band 0.05mm`` (seed 0; the 125 mm move with payload, supply
 and friction varied), and the velocity and integral gains raised to 13000 and 12000 by a scan on the eight
 moves of the gantry README (``docs/gantry_moves.py``): no overshoot, every move within 0.044 mm, settled in
-1.1-2.3 s; the force high-pass at 1 Hz, near X's 0.7 Hz pneumatic mode. The servo's design rule (:class:`ServoParams`)
-takes its real pole and its pair's frequency from these gains on X's plant."""
+1.1-2.3 s on a step set-point (under the braking curve 0.006-0.028 mm in 0.72-1.83 s); the force high-pass at
+1 Hz, near X's 0.7 Hz pneumatic mode. The servo's design rule (:class:`ServoParams`) takes its real pole and its
+pair's frequency from these gains on X's plant."""
 
 
 GANTRY_TRAJECTORY = dict(prior_mass_kg=SEED_MOVING_MASS_KG, mass_min_kg=15.0, mass_max_kg=200.0,
