@@ -93,8 +93,9 @@ class ServoParams:
       integral_window_m: integrate only this close to the target, m, where the braking curve's set-point moves at
         most ``k_s`` times it (10 mm/s), so the integral does not wind up during the fast part of a move; 1 mm,
         by a scan on the 44 generated plants of tests/controllers/test_plant_gains.py: at 0.35 mm two of them
-        stop 0.37 and 0.51 mm off (band 0.3 mm) just outside the window, held by their seals, at 0.5 mm two
-        others, at 2 mm three (one overshooting 1.8 % of its travel), at 1 mm none.
+        end 0.37 and 0.51 mm off (band 0.3 mm), just outside the window (one stuck by its seals, one creeping
+        in on the position loop alone), at 0.5 mm two others, at 2 mm three (one overshooting 1.8 % of its
+        travel), at 1 mm none.
       hold_band_m: close the valve inside this error at rest; 20 um, one encoder count.
       hold_speed_m_s: "at rest" below this estimated speed; assumed 2 mm/s, a tenth of
         an encoder count per control period.
