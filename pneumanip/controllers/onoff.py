@@ -1,34 +1,60 @@
-"""Positioning on an on/off 5/3 closed-centre valve: bang-bang with a braking point, then minimum pulses.
+"""Positioning on an on/off 5/3 closed-centre valve: full opening to a braking point short of the target, the
+trapped air's rest point, then single shortest pulses from rest that never cross the target.
 
 The valve has three commands (-1, 0, 1); its spool follows a command after the switching delay ``t_sw``
-and a lag ``tau_s``. With ``e = r - x``, ``d = sign(e)``, ``v`` the low-passed encoder speed, ``F`` the
-chambers' force from the pressure sensors and ``Fdot^`` its low-passed rate::
+and a lag ``tau_s``. With ``e = r - x``, ``d`` the move's direction (``sign(e)`` at its start), ``v`` the
+low-passed encoder speed and ``F`` the chambers' force from the pressure sensors, the axis approaches from one
+side and aims to rest ``a = dx_min / 2`` short of the target, inside the band ``|e| <= dx_min``::
 
-    move:   cmd = d            until |e| <= (1 + m) d_stop(|v|)       (only where |e| > 2 dx_min at the start)
-    brake:  cmd = -d           until |v| <= a_b t_sw                  (the delay takes out the rest)
-    pulse:  sigma = e - (F + Fdot^ t_sw - F_h) / (k g) - 2 zeta v / w_n
-            cmd = sign(sigma)  where |sigma| > dF_min / (2 k g), else 0; a pulse lasts at least t_on
-    hold:   cmd = 0            at rest with |e| <= dx_min / 2        (the closed centre traps the air)
+    move:    cmd = d      until d e <= (1 + m) d_stop(v*, acc) + a     (where |e| > 2 dx_min, at the start or at rest)
+    brake:   cmd = -d     until d v <= a_b t_sw                        (the delay takes out the rest)
+    settle:  rest point to the aim, the swing short of the target (below), until at rest
+    pulse:   at rest:  |e| <= dx_min: hold;  |e| > 2 dx_min: move;  else one shortest pulse, cmd = sign(e) for t_on
+    hold:    cmd = 0      at rest with |e| <= dx_min                   (the closed centre traps the air)
 
-``sigma`` is the target's distance from the point the carriage comes to rest at on the trapped air's
-spring, the valve's delay looked ahead; ``F_h = f_bias / g`` the force that holds the axis. The braking
-point and the pulse come from the plant at reset (:func:`onoff_plant`), joint-side, gear ``g``::
+The braking point comes from the state the sensors give, the valve's delay ahead; joint-side, gear ``g``::
 
-    a_b      = (g (p_s A_rev - p_atm A_fwd) + g F_c + d f_bias) / M      braking deceleration
-    t_p      = (p_s - p_atm) (A_A + A_B) / Fdot                          force reversal time
-    d_stop   = v (t_sw + tau_s + t_p / 2) + v^2 / (2 a_b)                stopping distance from speed v
+    acc      = (d (g F - f_bias) - g F_c) / M                            acceleration along the move
+    v*       = v + max(acc, 0) / (2 pi f_v)                              the speed the estimate's low-pass lags
+    t_d      = t_sw + tau_s,   v_1 = v* + acc t_d                        the valve still open for its delay
+    j        = g (Fdot + k g v_1) / M                                    the deceleration's rate once reversed
+    a_b      = (g (p_s A_rev - p_atm A_fwd) + g F_c + d f_bias) / M      the most the supply decelerates
+    d_stop   = v* t_d + acc t_d^2 / 2 + the run at acceleration acc - j t down to -a_b, then -a_b, to rest
+
+Once reversed, the chambers' force falls at the valve's rate ``Fdot`` and by the trapped air's compression
+``k g v``; the deceleration is bounded by the supply's. Against runs on the commissioning grid's possible axes
+(``benchmarks/onoff_stopping.py``, docs/commissioning.md) the model falls at most ``0.05 dx_min`` short of the
+stop: the aim ``a`` takes that, so ``m`` is 0.
+
+Settling, each along the move: the rest point's lead ``q`` over the carriage on the trapped air, the opening
+still to come looked ahead, its swing ``R`` (a mass on that spring with Coulomb friction, the valve shut) and
+the gap to the aim::
+
+    q        = d (F + Fdot p - F_h) / (k g),  u = d v / w_n,  c_f = F_c / (k g),  w_n = sqrt(k g^2 / M)
+    R(q, u)  = q - c_f + sqrt((q - c_f)^2 + u^2)            u >= 0  (how far forward it runs from here)
+             = q - 3 c_f + sqrt((q + c_f)^2 + u^2)          u < 0   (back, then forward again)
+    cmd      = -d   where R(q, u) > d e                              (the swing would pass the target)
+             = d    where d e - a - q > delta / 2 and R(q + delta, u) <= d e
+             = -d   where q - (d e - a) > delta / 2,  else 0;  a pulse lasts at least t_on
+
+``p`` is the opening the valve has still to give, in seconds of full opening: the commands of the last ``t_sw``
+and the spool's lag; ``F_h = f_bias / g`` the force that holds the axis; ``delta = Fdot t_on / (k g)`` the
+shift of the rest point one shortest pulse makes. The pulse and the band come from the plant at reset
+(:func:`onoff_plant`)::
+
     t_on     = t_sw + tau_s                                              the shortest full pulse
     dF_min   = Fdot t_on                                                 the force one pulse adds
     dx_min   = 2 (F_s + dF_min - F_c) / (k g)                            the most one pulse moves
-    w_n      = sqrt(k g^2 / M)
 
 ``Fdot`` is the chambers' force rate at full opening with both chambers at the mean of supply and
 atmosphere, ``k`` their stiffness at mid-stroke (:mod:`~pneumanip.controllers.plant`), ``F_s``,
 ``F_c`` the breakaway and Coulomb friction, ``m`` a braking margin. ``dx_min`` is a stick-slip step:
 a carriage held by its seals at the edge of breakaway, given ``dF_min`` more, swings on the trapped
 air's spring until Coulomb friction stops it at twice the excess over ``F_c`` (a mass on a spring
-released from rest). It is the accuracy the valve gives (:func:`minimum_pulse_move`); where it exceeds
-the travel, the valve cannot position the axis.
+released from rest). A carriage at rest is held by at most ``F_s``, so one shortest pulse from rest moves it
+at most ``dx_min``: fired only where ``|e| > dx_min``, it never crosses the target, and the axis comes to rest
+up to ``dx_min`` short of it. That is the accuracy the valve gives (:func:`minimum_pulse_move`); where it
+exceeds the travel, the valve cannot position the axis.
 """
 
 import dataclasses
@@ -43,7 +69,7 @@ from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec
 from pneumanip.errors import ConfigError
 from pneumanip.params import checks as v
 
-MOVE, BRAKE, PULSE, HOLD = 0.0, 1.0, 2.0, 3.0
+MOVE, BRAKE, PULSE, HOLD, SETTLE = 0.0, 1.0, 2.0, 3.0, 4.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,20 +108,28 @@ class OnOffPlant:
         f = self.gear * (self.supply_pa * rev - P_ATM * fwd + self.coulomb_n) + direction * self.bias_n
         return max(f / self.mass_kg, 1e-2)
 
-    @property
-    def reversal_s(self) -> float:
-        """``t_p``: the time the valve takes to turn the chambers' force from one end to the other, s."""
-        return (self.supply_pa - P_ATM) * (self.area_a_m2 + self.area_b_m2) / self.force_rate_n_per_s
-
-    def stopping_distance(self, speed: float, direction: float) -> float:
-        """``d_stop``, m (rad): how far the axis runs from ``speed`` once the valve is reversed."""
-        t = self.switching_delay_s + self.spool_time_constant_s + 0.5 * self.reversal_s
-        return speed * t + speed**2 / (2.0 * self.braking_deceleration(direction))
+    def stopping_distance(self, speed: float, acceleration: float, direction: float) -> float:
+        """``d_stop``, m (rad): how far the axis runs along ``direction`` from ``speed`` and ``acceleration``
+        (along it) once the valve is reversed: ``acceleration`` for the valve's delay ``t_d``, then a deceleration
+        that builds at ``j`` up to ``a_b`` (module docstring)."""
+        td = self.switching_delay_s + self.spool_time_constant_s
+        a0 = acceleration
+        v1 = speed + a0 * td
+        y = speed * td + 0.5 * a0 * td * td
+        if v1 <= 0.0:
+            return y
+        ab = self.braking_deceleration(direction)
+        j = self.gear * (self.force_rate_n_per_s + self.stiffness_n_per_m * self.gear * v1) / self.mass_kg
+        tr = (a0 + ab) / j  # the ramp's end, where the deceleration reaches a_b
+        ts = (a0 + math.sqrt(a0 * a0 + 2.0 * j * v1)) / j  # where the ramp alone would stop the axis
+        if ts <= tr:
+            return y + v1 * ts + a0 * ts**2 / 2 - j * ts**3 / 6
+        v_r = v1 + a0 * tr - j * tr**2 / 2
+        return y + v1 * tr + a0 * tr**2 / 2 - j * tr**3 / 6 + v_r**2 / (2.0 * ab)
 
     def as_dict(self) -> dict:
         """The plant's numbers with the derived ones (JSON-able)."""
-        return {**dataclasses.asdict(self), "pulse_s": self.pulse_s, "reversal_s": self.reversal_s,
-                "minimum_pulse_move_m": minimum_pulse_move(self)}
+        return {**dataclasses.asdict(self), "pulse_s": self.pulse_s, "minimum_pulse_move_m": minimum_pulse_move(self)}
 
 
 def minimum_pulse_move(plant: OnOffPlant) -> float:
@@ -157,29 +191,28 @@ class OnOffServoParams:
     """Settings of :class:`OnOffServo`; a value left None is designed from the plant at reset.
 
     Attributes:
-      braking_margin: ``m``, the share added to ``d_stop`` before braking; assumed 0.2 (the chambers are not
-        at the mean pressure the reversal time assumes).
+      braking_margin: ``m``, the share added to ``d_stop`` before braking; 0: the aim short of the target takes
+        the stopping model's error (module docstring).
       pulse_s: the shortest pulse's command time, s; None: ``t_on = t_sw + tau_s``.
-      band_m: hold inside this error at rest, m; None: half the minimum-pulse move ``dx_min / 2``.
-      rest_s: how long the axis must be at rest before it holds or moves again, s; assumed 0.04.
+      band_m: hold inside this error at rest, m; None: the minimum-pulse move ``dx_min``, the most one pulse
+        from rest moves the axis (so a pulse fired outside it never crosses the target).
+      aim_m: how far short of the target the braking point and the rest point aim, m; None: ``dx_min / 2``,
+        the band's middle.
+      rest_s: how long the axis must be at rest before it holds, pulses or moves again, s; assumed 0.04.
       rest_speed_m_s: "at rest" below this estimated speed; assumed 2 mm/s (as the servo's).
       remove_m: farther than this from the target (at the start, or at rest), move and brake instead of
         pulsing, m; None: ``2 dx_min``.
-      velocity_filter_hz: the speed estimate's low-pass; assumed 40 Hz (as the servo's).
-      damping: ``zeta``, the speed's weight ``2 zeta / w_n`` in ``sigma``; 0.5, by a scan on the commissioning
-        grid (``draw_many(3, 12)``, on/off valves): at 1 four of its nine possible plants settle without
-        overshoot (three at 0.5), but the long moves end 27-74 mm off, the 1.3 m one at 74 mm of its 82 mm
-        band; at 2 that one ends 149 mm off, outside it.
+      velocity_filter_hz: the speed estimate's low-pass ``f_v``; assumed 40 Hz (as the servo's).
     """
 
-    braking_margin: float = 0.2
+    braking_margin: float = 0.0
     pulse_s: float | None = None
     band_m: float | None = None
+    aim_m: float | None = None
     rest_s: float = 0.04
     rest_speed_m_s: float = 2e-3
     remove_m: float | None = None
     velocity_filter_hz: float = 40.0
-    damping: float = 0.5
 
     def __post_init__(self):
         n = type(self).__name__
@@ -192,20 +225,30 @@ class OnOffServoParams:
                 v.positive(n, name, getattr(self, name))
 
 
+def swing(lead: float, speed: float, friction: float) -> float:
+    """``R(q, u)``: how far forward a carriage on the trapped air's spring runs with the valve shut, its rest point
+    ``lead`` ahead, ``speed`` ``u = v / w_n`` and Coulomb friction ``friction`` ``c_f = F_c / (k g)`` (all lengths,
+    along the move; module docstring); 0 where it never comes forward of where it is."""
+    if speed >= 0.0:
+        return max(lead - friction + math.hypot(lead - friction, speed), 0.0)
+    return max(lead - 3.0 * friction + math.hypot(lead + friction, speed), 0.0)
+
+
 def design(plant: OnOffPlant, p: OnOffServoParams) -> dict[str, float]:
-    """The pulse, band, re-move distance and dead zone of ``sigma`` for ``plant``: those ``p`` gives, the rest by
-    the module's rule."""
+    """The pulse, band, aim, re-move distance and a pulse's shift of the rest point for ``plant``: those ``p``
+    gives, the rest by the module's rule."""
     dx = minimum_pulse_move(plant)
-    return {"pulse_s": plant.pulse_s if p.pulse_s is None else float(p.pulse_s),
-            "band_m": 0.5 * dx if p.band_m is None else float(p.band_m),
+    pulse = plant.pulse_s if p.pulse_s is None else float(p.pulse_s)
+    return {"pulse_s": pulse, "band_m": dx if p.band_m is None else float(p.band_m),
+            "aim_m": 0.5 * dx if p.aim_m is None else float(p.aim_m),
             "remove_m": 2.0 * dx if p.remove_m is None else float(p.remove_m),
-            "dead_m": 0.5 * plant.force_rate_n_per_s * plant.pulse_s / (plant.stiffness_n_per_m * plant.gear),
+            "pulse_shift_m": plant.force_rate_n_per_s * pulse / (plant.stiffness_n_per_m * plant.gear),
             "minimum_pulse_move_m": dx}
 
 
 class OnOffServo(Controller):
-    """Bang-bang with a braking point, then pulses on the trapped air's rest point, on one on/off 5/3 valve axis
-    (module docstring)."""
+    """Full opening to a braking point short of the target, the trapped air's rest point, then single shortest
+    pulses from rest that never cross the target, on one on/off 5/3 valve axis (module docstring)."""
 
     def __init__(self, params: OnOffServoParams, io: AxisIO, period_s: float):
         self.params, self.io, self.period_s = params, io, period_s
@@ -224,16 +267,19 @@ class OnOffServo(Controller):
         self.target = np.array(target, dtype=float)
         n = self.target.shape[0]
         self.state = np.full(n, MOVE)
-        self.clock = np.zeros(n)  # time in the state, s
+        self.clock = np.zeros(n)  # time in the state, or since the pulse began, s
         self.rest = np.zeros(n)  # time at rest, s
         self.x_prev = np.full(n, np.nan)
         self.vel = np.zeros(n)
-        self.f_prev = np.full(n, np.nan)
-        self.frate = np.zeros(n)
-        self.dir = np.zeros(n)
+        self.way = np.zeros(n)  # the move's direction d
+        self.dir = np.zeros(n)  # the command a pulse holds
         self.cmd = np.zeros(n)
         self.npulse = np.zeros(n)
+        nhist = max(1, round(self.plant.switching_delay_s / self.period_s))
+        self.hist = np.zeros((n, nhist))  # the commands of the last switching delay, oldest first
+        self.spool = np.zeros(n)  # the opening the spool's lag gives the commands that reached it
         self.alpha = 1.0 - math.exp(-2 * math.pi * self.params.velocity_filter_hz * self.period_s)
+        self.beta = 1.0 - math.exp(-self.period_s / max(self.plant.spool_time_constant_s, 1e-9))
 
     def retarget(self, sims, target) -> None:
         """New set-points for simulations ``sims``: each moves again."""
@@ -241,79 +287,121 @@ class OnOffServo(Controller):
         self.state[sims] = MOVE
         self.clock[sims] = 0.0
 
-    def update(self, t: float) -> None:
+    def sense(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Read the sensors and advance the estimates: ``(x, F, p)``, each ``(nsim,)``: the positions, the
+        chambers' force (piston-side) and the opening the valve has still to give (s of full opening)."""
         self.io.sample()
         x = self.io.position()
         pr = self.io.pressures()
-        pl0 = self.plant
-        force = pl0.area_a_m2 * pr[:, 0] - pl0.area_b_m2 * pr[:, 1] - P_ATM * (pl0.area_a_m2 - pl0.area_b_m2)
-        f_hold = pl0.bias_n / pl0.gear
-        first = np.isnan(self.f_prev)
-        self.f_prev[first] = force[first]
-        self.frate += self.alpha * ((force - self.f_prev) / self.period_s - self.frate)
-        self.f_prev[:] = force
-        kj = pl0.stiffness_n_per_m * pl0.gear
-        wn = math.sqrt(pl0.stiffness_n_per_m * pl0.gear**2 / pl0.mass_kg)
-        dt, p, g, pl = self.period_s, self.params, self.gains, self.plant
+        pl = self.plant
+        force = pl.area_a_m2 * pr[:, 0] - pl.area_b_m2 * pr[:, 1] - P_ATM * (pl.area_a_m2 - pl.area_b_m2)
         first = np.isnan(self.x_prev)
         self.x_prev[first] = x[first]
-        self.vel += self.alpha * ((x - self.x_prev) / dt - self.vel)
+        self.vel += self.alpha * ((x - self.x_prev) / self.period_s - self.vel)
         self.x_prev[:] = x
+        self.spool += self.beta * (self.hist[:, 0] - self.spool)
+        return x, force, self.hist.sum(axis=1) * self.period_s + self.spool * pl.spool_time_constant_s
+
+    def stopping_distance(self, i: int, force: float) -> float:
+        """``d_stop`` of simulation ``i`` as it moves now along its direction, the chambers' force ``force``:
+        :meth:`OnOffPlant.stopping_distance` from ``v*`` and ``acc`` (module docstring), m (rad)."""
+        pl, d = self.plant, self.way[i]
+        acc = (d * (pl.gear * force - pl.bias_n) - pl.gear * pl.coulomb_n) / pl.mass_kg
+        lag = 1.0 / (2 * math.pi * self.params.velocity_filter_hz)
+        return pl.stopping_distance(max(d * self.vel[i], 0.0) + max(acc, 0.0) * lag, acc, d)
+
+    def write(self) -> None:
+        """Send the commands and keep them for the valve's delay."""
+        self.hist[:, :-1] = self.hist[:, 1:]
+        self.hist[:, -1] = self.cmd
+        self.io.write(self.cmd)
+
+    def update(self, t: float) -> None:
+        x, force, pending = self.sense()
+        dt, p, g, pl = self.period_s, self.params, self.gains, self.plant
         for i in range(x.shape[0]):
             e, vi = self.target[i] - x[i], self.vel[i]
             self.clock[i] += dt
             self.rest[i] = self.rest[i] + dt if abs(vi) < p.rest_speed_m_s else 0.0
             s = self.state[i]
             if s == MOVE and self.clock[i] <= dt:
-                self.dir[i] = 1.0 if e > 0 else -1.0
-                if abs(e) <= g["remove_m"]:  # a short move: the rest-point law alone
+                self.way[i] = 1.0 if e > 0 else -1.0
+                if abs(e) <= g["remove_m"]:  # a short move: single pulses from rest
                     s = self._to(i, PULSE)
-            if s == MOVE:
-                d = self.dir[i]
-                towards = max(d * vi, 0.0)
-                if d * e <= (1.0 + p.braking_margin) * pl.stopping_distance(towards, d):
-                    s = self._to(i, BRAKE if towards > p.rest_speed_m_s else PULSE)
-            if s == BRAKE:
-                d = self.dir[i]
-                if d * vi <= pl.braking_deceleration(d) * pl.switching_delay_s:
-                    s = self._to(i, PULSE)
+            d = self.way[i]
+            if s == MOVE and d * e <= (1.0 + p.braking_margin) * self.stopping_distance(i, force[i]) + g["aim_m"]:
+                s = self._to(i, BRAKE if d * vi > p.rest_speed_m_s else SETTLE)
+            if s == BRAKE and d * vi <= pl.braking_deceleration(d) * pl.switching_delay_s:
+                s = self._to(i, SETTLE)
+            if s == SETTLE:
+                f_net = force[i] + pl.force_rate_n_per_s * pending[i] - pl.bias_n / pl.gear
+                s = self._settle(i, d * e, d * f_net, d * vi)
             if s == PULSE:
-                # the carriage's rest point on the trapped air, a switching delay ahead
-                sigma = e - (force[i] + self.frate[i] * pl.switching_delay_s - f_hold) / kj - 2.0 * p.damping * vi / wn
-                on = self.dir[i] != 0.0 and self.clock[i] < g["pulse_s"]
-                if not on:
-                    c = 0.0 if abs(sigma) <= g["dead_m"] else (1.0 if sigma > 0 else -1.0)
-                    if c != 0.0 and c != self.cmd[i]:
-                        self.npulse[i] += 1
-                        self.clock[i] = 0.0
-                    self.dir[i] = c
-                if self.rest[i] >= p.rest_s and self.dir[i] == 0.0:
-                    if abs(e) > g["remove_m"]:
-                        s = self._to(i, MOVE)
-                        self.dir[i] = 1.0 if e > 0 else -1.0
-                    elif abs(e) <= g["band_m"]:
-                        s = self._to(i, HOLD)
+                s = self._step(i, e)
             if s == HOLD and self.rest[i] >= p.rest_s and abs(e) > g["band_m"]:
                 s = self._to(i, PULSE)
-            self.cmd[i] = self.dir[i] if s in (MOVE, PULSE) else -self.dir[i] if s == BRAKE else 0.0
-        self.io.write(self.cmd)
+            self.cmd[i] = self.dir[i] if s in (PULSE, SETTLE) else d if s == MOVE else -d if s == BRAKE else 0.0
+        self.write()
+
+    def _settle(self, i: int, ahead: float, f_net: float, speed: float) -> float:
+        """The rest point to the aim, the swing short of the target (module docstring): ``ahead`` the target's
+        distance, ``f_net`` the chambers' net force with the opening still to come, ``speed``, each along the
+        move; at rest, single pulses."""
+        p, g, pl = self.params, self.gains, self.plant
+        on = self.dir[i] != 0.0 and self.clock[i] < g["pulse_s"]
+        if self.rest[i] >= p.rest_s and not on:
+            return self._to(i, PULSE)
+        if not on:
+            kj = pl.stiffness_n_per_m * pl.gear
+            q, u, cf = f_net / kj, speed / math.sqrt(kj * pl.gear / pl.mass_kg), pl.coulomb_n / kj
+            gap, delta = ahead - g["aim_m"], g["pulse_shift_m"]
+            c = 0.0
+            if swing(q, u, cf) > ahead or q - gap > 0.5 * delta:
+                c = -1.0
+            elif gap - q > 0.5 * delta and swing(q + delta, u, cf) <= ahead:
+                c = 1.0
+            c *= self.way[i]
+            if c != 0.0 and c != self.cmd[i]:
+                self.npulse[i] += 1
+                self.clock[i] = 0.0
+            self.dir[i] = c
+        return SETTLE
+
+    def _step(self, i: int, e: float) -> float:
+        """At rest: hold inside the band, move again from farther than ``remove_m``, else one shortest pulse
+        towards the target; a pulse, once begun, lasts ``t_on``."""
+        p, g = self.params, self.gains
+        if self.dir[i] != 0.0 and self.clock[i] >= g["pulse_s"]:
+            self.dir[i] = 0.0
+        if self.dir[i] != 0.0 or self.rest[i] < p.rest_s or self.clock[i] < g["pulse_s"] + p.rest_s:
+            return PULSE
+        if abs(e) <= g["band_m"]:
+            return self._to(i, HOLD)
+        if abs(e) > g["remove_m"]:
+            self.way[i] = 1.0 if e > 0 else -1.0
+            return self._to(i, MOVE)
+        self.dir[i] = 1.0 if e > 0 else -1.0
+        self.clock[i] = 0.0
+        self.npulse[i] += 1
+        return PULSE
 
     def _to(self, i: int, state: float) -> float:
         if state != self.state[i]:
-            self.state[i], self.clock[i], self.rest[i] = state, 0.0, 0.0
-            if state == PULSE:
-                self.dir[i] = 0.0  # sigma decides the first pulse
+            self.state[i], self.clock[i], self.rest[i], self.dir[i] = state, 0.0, 0.0, 0.0
         return state
 
     def signals(self) -> dict[str, np.ndarray]:
         return {"command": self.cmd, "state": self.state, "velocity_m_s": self.vel}
 
     def report(self, sim: int = 0) -> dict:
-        """The design the run used, the plant it was made for, and the pulses simulation ``sim`` took."""
-        return {"gains": dict(self.gains), "plant": self.plant.as_dict(), "pulses": int(self.npulse[sim])}
+        """The design the run used, the plant it was made for, the pulses simulation ``sim`` took, and the accuracy
+        the design gives: at rest up to ``accuracy_m`` (the band) short of the target, on the near side."""
+        return {"gains": dict(self.gains), "plant": self.plant.as_dict(), "pulses": int(self.npulse[sim]),
+                "accuracy_m": self.gains["band_m"], "accuracy_side": "near"}
 
 
 SPEC = ControllerSpec(
-    "on-off-servo", "on/off 5/3 valves: bang-bang with a braking point, then pulses on the trapped air's rest point",
+    "on-off-servo", "on/off 5/3 valves: full opening to a braking point short of the target, the trapped air's rest "
+    "point, then single pulses from rest that never cross it",
     lambda io, config, period_s: OnOffServo(config["on-off-servo"], io, period_s),
     params=OnOffServoParams, valve="on-off", unit="m", pressure=True)
