@@ -55,6 +55,9 @@ released from rest). A carriage at rest is held by at most ``F_s``, so one short
 at most ``dx_min``: fired only where ``|e| > dx_min``, it never crosses the target, and the axis comes to rest
 up to ``dx_min`` short of it. That is the accuracy the valve gives (:func:`minimum_pulse_move`); where it
 exceeds the travel, the valve cannot position the axis.
+
+The module is over 400 lines because the plant's closed forms (braking, swing, pulse) and the per-period law
+that applies them are one design, read together.
 """
 
 import dataclasses
