@@ -32,6 +32,9 @@ _C_CURRENT = (227, 119, 194)
 _TAB10 = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
           (227, 119, 194), (188, 189, 34), (23, 190, 207), (255, 187, 120)]
 _WIDE, _THIN = 2.0, 1.0
+_BENEATH = _THIN + 2.0
+"""Width of a position drawn beneath its thin target: where the axis holds at its target, a pixel of
+the position shows either side of the target's line."""
 
 
 def chamber_colours(k: int) -> tuple[tuple[int, int, int], tuple[int, int, int]]:
@@ -102,14 +105,15 @@ def shown_series(axes, drives) -> list[tuple]:
     """The ``display/`` entities: ``(path, names, colours, widths, columns, factor, constants)`` each.
 
     An entity's series are the row's ``columns`` (of :func:`data_series`) times ``factor``, then the
-    ``constants`` (the settling band); one instance each.
+    ``constants`` (the settling band); one instance each, drawn in that order. A target is drawn thin on
+    top of its wider position, so both show where they coincide.
     """
     na, nd = len(axes), len(drives)
     shown = []
     for k, a in enumerate(axes):
         unit, f = display_unit(a.unit)
         shown.append((shown_position(a.name), [label(a.name, "position", unit), label(a.name, "target", unit)],
-                      [_C_POSITION, _C_TARGET], [_WIDE, _WIDE], [k, na + k], f, []))
+                      [_C_POSITION, _C_TARGET], [_BENEATH, _THIN], [k, na + k], f, []))
         shown.append((shown_error(a.name), [label(a.name, "error", unit)] + [label(a.name, "band", unit)] * 2,
                       [_C_ERROR, _C_BAND, _C_BAND], [_WIDE, _THIN, _THIN], [2 * na + k], f,
                       [a.band * f, -a.band * f]))

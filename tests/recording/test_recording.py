@@ -25,6 +25,7 @@ from pneumanip.recording import (
     read_poses,
     read_properties,
     read_scalars,
+    read_static,
 )
 from pneumanip.scenes.gantry import Gantry
 
@@ -224,6 +225,16 @@ def test_the_panels_show_the_data_in_engineering_units(recorded):
         _, shown = read_scalars(path, f"display/drives/{d}/pressure")
         np.testing.assert_allclose(shown, np.column_stack([pa, pb]) * 1e-5, rtol=1e-15, atol=0)
         assert 1.0 < shown.min() and shown.max() < 7.2  # bar absolute, between the atmosphere and the supply
+
+
+def test_each_target_is_drawn_thin_on_its_wider_position(recorded):
+    # a panel draws an entity's series in order, the target on top: where an axis holds at its target,
+    # a pixel of the position shows either side of the target's line only if it is 2 px wider
+    path, _, _ = recorded
+    for axis in Gantry.axes:
+        (widths,) = read_static(path, f"display/axes/{axis.name}/position", ["SeriesLines:widths"])
+        position, target = widths
+        assert position >= target + 2.0, (axis.name, position, target)
 
 
 def test_on_off_valve_commands_are_the_layers(recorded):
