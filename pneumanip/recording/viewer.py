@@ -175,6 +175,15 @@ def drawn_pixels(image: np.ndarray) -> int:
     return int(np.sum(im.max(-1) - im.min(-1) >= 80))
 
 
+def drawn_columns(image: np.ndarray, rgb, tol: int = 40) -> float:
+    """The fraction of a view's columns holding a pixel of colour ``rgb`` (each channel within ``tol``).
+
+    How far across the view a line of that colour is in sight.
+    """
+    near = np.all(np.abs(image.astype(int) - np.asarray(rgb, int)[:3]) <= tol, axis=-1)
+    return float(near.any(axis=0).mean())
+
+
 def _open(mask: np.ndarray, r: int) -> np.ndarray:
     shifts = [(dy, dx) for dy in range(-r, r + 1) for dx in range(-r, r + 1)]
     eroded = mask.copy()
@@ -186,4 +195,5 @@ def _open(mask: np.ndarray, r: int) -> np.ndarray:
     return opened
 
 
-__all__ = ["HeadlessViewer", "drawn_pixels", "machine_fraction", "renderer_missing", "rerun_executable"]
+__all__ = ["HeadlessViewer", "drawn_columns", "drawn_pixels", "machine_fraction", "renderer_missing",
+           "rerun_executable"]

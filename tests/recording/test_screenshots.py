@@ -3,28 +3,42 @@
 Skipped where no renderer is installed (no ``rerun`` binary, no Vulkan driver: on Debian or Ubuntu
 ``apt-get install mesa-vulkan-drivers`` gives a software one). Oracles: the floor's own colour and
 the viewer's background (the rest of the 3D view is the machine); grey is the plots' grid, axes and
-text, so a panel's coloured pixels are its lines.
+text, so a panel's coloured pixels are its lines; the colour the recording gives a series, and the
+run's span, which a panel's time axis covers, so a series logged all the run draws across its panel.
 """
 
 import mujoco
 import pytest
 
 from pneumanip.cli import main
+from pneumanip.recording import read_static
 from pneumanip.recording.geometry import geom_colour
 from pneumanip.scenes import get_scene
 
 pytest.importorskip("PIL", reason="reading screenshots needs Pillow (with matplotlib, the plot extra)")
-from pneumanip.recording.viewer import HeadlessViewer, drawn_pixels, machine_fraction, renderer_missing  # noqa: E402
+from pneumanip.recording.viewer import (  # noqa: E402
+    HeadlessViewer,
+    drawn_columns,
+    drawn_pixels,
+    machine_fraction,
+    renderer_missing,
+)
 
 MISSING = renderer_missing()
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(MISSING is not None, reason=f"no renderer: {MISSING}")]
 
 
 @pytest.fixture(scope="module")
-def viewer(tmp_path_factory):
-    """The headless viewer with the demo recording open (``make demo``: the gantry's default run)."""
-    rrd = tmp_path_factory.mktemp("shots") / "demo.rrd"
-    assert main(["run", "gantry", "--rrd", str(rrd), "--no-progress", "--json"]) == 0
+def rrd(tmp_path_factory):
+    """The demo recording (``make demo``: the gantry's default run)."""
+    path = tmp_path_factory.mktemp("shots") / "demo.rrd"
+    assert main(["run", "gantry", "--rrd", str(path), "--no-progress", "--json"]) == 0
+    return path
+
+
+@pytest.fixture(scope="module")
+def viewer(rrd):
+    """The headless viewer with the demo recording open."""
     with HeadlessViewer((1600, 900)) as v:
         v.open(rrd)
         yield v
@@ -55,3 +69,15 @@ def test_every_time_series_panel_of_every_tab_has_drawn_data(viewer):
             assert pixels >= 150, (tab, name, pixels)
             seen += 1
     assert seen >= 5 * 4 + 2  # four panels per axis, the controllers' and the air drawn
+
+
+def test_every_axis_position_draws_across_its_panel_where_it_holds_at_its_target(viewer, rrd):
+    # the demo holds z at its target all the run, and x once settled: the target's line lies on the
+    # position's there and must leave it in sight; the y-axis labels and the legend take the rest
+    for axis in get_scene("gantry").axes:
+        (colours,) = read_static(rrd, f"display/axes/{axis.name}/position", ["SeriesLines:colors"])
+        rgb = [int(colours[0]) >> shift & 0xFF for shift in (24, 16, 8)]  # RGBA packed, the position first
+        viewer.show_tab(axis.name)
+        (view,) = [v for name, kind, v in viewer.views(axis.name) if kind == "TimeSeries" and "position" in name]
+        columns = drawn_columns(viewer.screenshot(view), rgb)
+        assert columns >= 0.5, (axis.name, rgb, columns)
