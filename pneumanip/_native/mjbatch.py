@@ -205,7 +205,8 @@ def field_offsets() -> dict[str, int]:
     out = {}
     for prefix, obj, struct in (("d.", data, "mjData"), ("m.", model, "mjModel")):
         order = [f.name for f in structs.STRUCTS[struct].fields]
-        want = ("qpos", "qvel", "ctrl", "actuator_length", "actuator_velocity") if struct == "mjData" else (
+        want = ("qpos", "qvel", "ctrl", "actuator_length", "actuator_velocity", "qfrc_applied", "qfrc_bias",
+                "qfrc_passive") if struct == "mjData" else (
             "dof_frictionloss", "tendon_frictionloss")
         def nonempty(k, obj=obj, order=order):
             value = getattr(obj, order[k], None)

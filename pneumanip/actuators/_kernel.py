@@ -52,8 +52,9 @@ from pneumanip.actuators.orifice import iso_edge
 # RES_C: the reservoir's volume (0: none) and its line's conductance (:mod:`.plumbing`)
 
 # columns of the per-drive index table
-I_ACT, I_POS, I_VEL, I_FKIND, I_FID, I_SLEEP, NIDX = range(7)
-# I_SLEEP: 1 where the drive may sleep (:data:`SLEEP`)
+I_ACT, I_POS, I_VEL, I_FKIND, I_FID, I_SLEEP, I_TREE, NIDX = range(8)
+# I_SLEEP: 1 where the drive may sleep (:data:`SLEEP`); I_TREE: 1 where its joint's tree may sleep in MuJoCo
+# (:func:`_hold_trees`), else 0
 
 # state indices
 (
@@ -107,7 +108,8 @@ is exact on a linear relaxation at any length), whenever :data:`SLEEP_MAX_STEPS`
 would move a chamber by more than :data:`SLEEP_P_LAG`. The force, friction, dither and valve record are stepped as
 awake. It wakes, its chambers brought to the step first, when its command changes or its piston moves by
 :data:`SLEEP_X` from where its chambers were last integrated (MuJoCo moving it: a force past breakaway, another
-axis, a contact)."""
+axis, a contact). Where its joint's tree may sleep in MuJoCo (:data:`I_TREE`), the loop lets the tree sleep only
+while every drive on it sleeps and its joint's friction and ends hold it (:func:`_hold_trees`)."""
 SLEEP_X = 1e-7
 """m of piston travel that wakes a sleeping drive: assumed, a two-hundredth of the gantry's 20 um encoder count."""
 SLEEP_P_LAG = 100.0
@@ -767,11 +769,14 @@ def bind_mujoco() -> None:
     FR_NSTEP, FR_NSUB, FR_SCHEME, FR_JOINT_MODE,
     FR_D_TIME, FR_D_QPOS, FR_D_QVEL, FR_D_CTRL, FR_D_ALEN, FR_D_AVEL, FR_M_FDOF, FR_M_FTEN,
     FR_FAILED, FR_KICK, FR_SCRATCH, FR_STOPS,
+    FR_TREES, FR_D_APPLIED, FR_D_BIAS, FR_D_PASSIVE,
     NFRAME,
-) = range(33)
+) = range(37)
 # FR_FAILED: set to 1 by any simulation that failed (each writes the same value), cleared by the caller.
 # FR_KICK: (nsim,) int64, 1 where the next step is the first after a reset (cleared by it); FR_SCRATCH: (nsim, nv)
-# float64, the loop's own; FR_STOPS: (nsim, ndrive, NSTOP) float64, each drive's joint's end stops (:func:`_end_stops`)
+# float64, the loop's own; FR_STOPS: (nsim, ndrive, NSTOP) float64, each drive's joint's end stops (:func:`_end_stops`;
+# ST_LO, ST_HI the joint's range wherever it has one, -inf and inf where not, ST_RIGID 1 where the loop stops it
+# there); FR_TREES: 1 where some drive's tree may sleep in MuJoCo (:func:`_hold_trees`)
 ST_LO, ST_HI, ST_RIGID, ST_X, ST_R, NSTOP = range(6)
 
 
@@ -817,6 +822,10 @@ def steps_with_mujoco(model, data, sim, frame_address):
     half = fr[FR_SCRATCH] + 8 * sim * nv  # the half kick's correction, (nv,)
     dv = carray(_f64_at(half), (nv,))
     stops = carray(_f64_at(fr[FR_STOPS] + 8 * sim * ndrive * NSTOP), (ndrive, NSTOP))
+    trees = fr[FR_TREES] != 0
+    applied = carray(_f64_pointer_at(data + fr[FR_D_APPLIED]), (nv,))
+    bias = carray(_f64_pointer_at(data + fr[FR_D_BIAS]), (nv,))
+    passive = carray(_f64_pointer_at(data + fr[FR_D_PASSIVE]), (nv,))
     if fr[FR_NSTEP] == 0:  # no step: the sleeping drives' chambers brought to the last one (the run's end)
         _catch_up(P, S, BUF, nsub, scheme)
     for k in range(fr[FR_NSTEP]):
@@ -828,6 +837,8 @@ def steps_with_mujoco(model, data, sim, frame_address):
             done_out[sim] = k
             fr[FR_FAILED] = 1
             return
+        if trees:
+            _hold_trees(P, S, idx, stops, pos, ctrl, fdof, applied, bias, passive)
         first = kick[sim] != 0 and (scheme & HALF_KICK) != 0
         kick[sim] = 0
         if first:
@@ -851,6 +862,42 @@ def steps_with_mujoco(model, data, sim, frame_address):
         if joint_mode:
             _end_stops(model, data, P, S, stops, idx, pos, qvel, half, dv, dt)
     done_out[sim] = fr[FR_NSTEP]
+
+
+@njit(**_FN, inline="always")
+def _hold_trees(P, S, idx, stops, qpos, ctrl, fdof, applied, bias, passive):
+    """Keep awake in MuJoCo the tree of every drive that is awake or whose joint its friction and its ends may not
+    hold, before ``mj_step``: ``-0.0`` in ``qfrc_applied`` at the joint's dof, which wakes a sleeping tree in that
+    step's position stage and keeps an awake one from falling asleep (MuJoCo compares the field bytewise to zero),
+    and adds nothing to any force; ``0.0`` lets it sleep. A dof whose ``qfrc_applied`` is not zero (the user's) is
+    left as it is: MuJoCo keeps its tree awake itself.
+
+    A sleeping drive's joint is held while the net force on it ``N = qfrc_passive - qfrc_bias + gear ctrl`` (every
+    drive on the dof; at rest, with the tree frozen, only the drives' forces change) keeps within its dry friction
+    ``F`` (its ``frictionloss``, the envelope at rest) less the most the sleeping drives' forces may lag their
+    chambers, ``m = |gear| n (A_A + A_B)`` :data:`SLEEP_P_LAG`: ``|N| <= F - m``; at the lower end of its range
+    ``N <= F - m`` (the end takes the rest), at the upper ``N >= m - F``. So the tree wakes before the force
+    could break the joint away, which a frozen tree would not show the layer."""
+    ndrive = idx.shape[0]
+    for j in range(ndrive):
+        if idx[j, I_TREE] == 0:
+            continue
+        d = idx[j, I_VEL]
+        hold = S[0, j, ASLEEP] == 0.0
+        if not hold:
+            net = passive[d] - bias[d]
+            room = fdof[0, d]
+            for i in range(ndrive):
+                if idx[i, I_VEL] == d:
+                    p = P[0, i]
+                    net += p[GEAR] * ctrl[0, idx[i, I_ACT]]
+                    room -= abs(p[GEAR]) * p[COUNT] * (p[AREA_A] + p[AREA_B]) * SLEEP_P_LAG
+            x = qpos[0, idx[j, I_POS]]
+            held = abs(net) <= room or (x <= stops[j, ST_LO] and net <= room) or (x >= stops[j, ST_HI]
+                                                                                  and net >= -room)
+            hold = not held
+        if applied[d] == 0.0:
+            applied[d] = -0.0 if hold else 0.0
 
 
 @njit(**_FN, inline="always")
@@ -934,9 +981,11 @@ def loop_frame(P, S, MAP, BUF, cmd, idx, dt_cell, bad, done, kick, scratch, stop
     frame[[FR_NSIM, FR_NDRIVE, FR_NBUF]] = S.shape[0], S.shape[1], BUF.shape[2]
     frame[[FR_NQ, FR_NV, FR_NU, FR_NTENDON]] = model.nq, model.nv, model.nu, model.ntendon
     frame[FR_NSUB], frame[FR_JOINT_MODE] = nsub, int(joint_mode)
+    frame[FR_TREES] = int(joint_mode and bool(np.any(idx[:, I_TREE])))
     for k, name in ((FR_D_TIME, "d.time"), (FR_D_QPOS, "d.qpos"), (FR_D_QVEL, "d.qvel"), (FR_D_CTRL, "d.ctrl"),
                     (FR_D_ALEN, "d.actuator_length"), (FR_D_AVEL, "d.actuator_velocity"),
-                    (FR_M_FDOF, "m.dof_frictionloss"), (FR_M_FTEN, "m.tendon_frictionloss")):
+                    (FR_M_FDOF, "m.dof_frictionloss"), (FR_M_FTEN, "m.tendon_frictionloss"),
+                    (FR_D_APPLIED, "d.qfrc_applied"), (FR_D_BIAS, "d.qfrc_bias"), (FR_D_PASSIVE, "d.qfrc_passive")):
         frame[k] = offsets[name]
     return frame
 

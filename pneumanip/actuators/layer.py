@@ -50,6 +50,20 @@ def _per_sim(drives, nsim: int) -> list[list[PneumaticDrive]]:
     return [drives] * nsim
 
 
+def _actuator_trees(m: mujoco.MjModel, a: int) -> list[int]:
+    """The kinematic trees actuator ``a`` of ``m`` acts on, by its transmission."""
+    trn, ids, kind = int(m.actuator_trntype[a]), m.actuator_trnid[a], mujoco.mjtTrn
+    if trn in (int(kind.mjTRN_JOINT), int(kind.mjTRN_JOINTINPARENT)) or (trn == int(kind.mjTRN_SO3) and ids[1] < 0):
+        bodies = [m.jnt_bodyid[ids[0]]]
+    elif trn == int(kind.mjTRN_TENDON):
+        return [int(t) for t in m.tendon_treeid[ids[0], :min(int(m.tendon_treenum[ids[0]]), 2)]]
+    elif trn == int(kind.mjTRN_BODY):
+        bodies = [ids[0]]
+    else:  # sites: site, slider-crank, and any other a site names
+        bodies = [m.site_bodyid[i] for i in ids if i >= 0]
+    return [int(m.body_treeid[b]) for b in bodies if m.body_treeid[b] >= 0]
+
+
 class PneumaticLayer:
     """Pneumatic drives of ``nsim`` simulations of one MuJoCo model.
 
@@ -74,7 +88,7 @@ class PneumaticLayer:
     drives sleep in the compiled loop's steps (:meth:`steps_with_mujoco`, :meth:`steps_in_batch`): a drive whose
     valve cannot move under its command, with its piston still, integrates its chambers over many steps at once,
     its pressures lagging by at most ``_kernel.SLEEP_P_LAG``; :meth:`step` and :meth:`state_at` bring it to the
-    step. False steps every drive at every step.
+    step. False steps every drive at every step. :meth:`let_trees_sleep` lets the drives' trees sleep in MuJoCo too.
     """
 
     def __init__(
@@ -199,7 +213,8 @@ class PneumaticLayer:
         self.idx[:, kernel.I_SLEEP] = [int(n in names) for n in self.names]
 
     def _take_end_stops(self, jid: np.ndarray, rigid_stops: bool) -> np.ndarray:
-        """``(nsim, ndrive, NSTOP)``: each drive's joint's range and 1 where the loop makes it a rigid,
+        """``(nsim, ndrive, NSTOP)``: each drive's joint's range (-inf and inf where it has none; zeros without
+        ``joint_mode``) and 1 where the loop makes it a rigid,
         perfectly inelastic stop (``_kernel._end_stops``, which keeps its own columns there): every limited hinge
         or slide joint a drive acts on, whose MuJoCo limit is switched off in the model (the caller's copy) so
         that only the loop's stop acts; none with ``rigid_stops`` False. A joint an equality couples to another
@@ -212,9 +227,13 @@ class PneumaticLayer:
         cushioning.
         """
         stops = np.zeros((self.nsim, self.ndrive, kernel.NSTOP))
-        if not (self.joint_mode and rigid_stops):
+        if not self.joint_mode:
             return stops
         m = self.model
+        for j, k in enumerate(jid):
+            stops[:, j, [kernel.ST_LO, kernel.ST_HI]] = m.jnt_range[k] if m.jnt_limited[k] else (-np.inf, np.inf)
+        if not rigid_stops:
+            return stops
         joint_eq = m.eq_type == mujoco.mjtEq.mjEQ_JOINT
         coupled = set(m.eq_obj1id[joint_eq].tolist()) | set(m.eq_obj2id[joint_eq].tolist())
         for j, k in enumerate(jid):
@@ -222,6 +241,58 @@ class PneumaticLayer:
                 stops[:, j, [kernel.ST_LO, kernel.ST_HI, kernel.ST_RIGID]] = (*self.model.jnt_range[k], 1.0)
                 self.model.jnt_limited[k] = 0
         return stops
+
+    def let_trees_sleep(self) -> tuple[int, ...]:
+        """Let the tree of every drive's joint sleep in MuJoCo once all its drives sleep, in the model (the
+        caller's copy, before its ``MjData`` or batch is made and before the first step); returns those trees.
+
+        MuJoCo's island sleeping (``mjENBL_SLEEP``) is turned on where the model has it off, and every tree
+        without a drive then never sleeps (``mjSLEEP_NEVER``), as with it off; where the model has it on, those
+        trees keep their own rules. A drive's tree may sleep (``mjSLEEP_ALLOWED``) where it drives a hinge or slide
+        joint (``joint_mode``), every actuator acting on the tree is a drive and no tendon with stiffness or damping
+        reaches it (MuJoCo's own reasons for ``auto`` to keep a tree awake), unless the model says ``never``. Its
+        drives' dofs, and the dofs a joint equality ties to theirs, weigh nothing in MuJoCo's velocity test
+        (``dof_length`` 0): their rest is the drives' to judge (a drive sleeps once its piston has moved under
+        ``_kernel.SLEEP_X`` a step, and the tree falls asleep ``mjMINAWAKE`` steps after its last drive), which
+        the velocities a rigid end stop leaves on a joint coupled to the stopped one through the mass matrix do
+        not disturb. The compiled loop then holds the tree awake while any of its drives is awake or its joint's
+        friction and ends may not hold it (``_kernel._hold_trees``), which also wakes it."""
+        m = self.model
+        if self._frame is not None:
+            raise ConfigError("let_trees_sleep must come before the layer's first step")
+        if not self.joint_mode or np.any(m.tendon_treenum > 2):  # MuJoCo never lets such a tendon's trees sleep
+            return ()
+        jid = m.actuator_trnid[self.act, 0]
+        tree_of_joint = m.body_treeid[m.jnt_bodyid]
+        driven = set(tree_of_joint[jid].tolist())
+        acted = {}  # tree -> the actuators acting on it
+        for a in range(m.nu):
+            for t in _actuator_trees(m, a):
+                acted.setdefault(t, set()).add(a)
+        for k in range(m.ntendon):
+            if m.tendon_stiffness[k] != 0.0 or m.tendon_damping[k] != 0.0:
+                for t in m.tendon_treeid[k, :min(int(m.tendon_treenum[k]), 2)]:
+                    acted.setdefault(int(t), set()).add(-1)  # not a drive: the tree stays as MuJoCo has it
+        trees = tuple(sorted(t for t in driven if acted.get(t, set()) <= set(self.act.tolist())
+                             and m.tree_sleep_policy[t] != mujoco.mjtSleepPolicy.mjSLEEP_NEVER))
+        if not trees:
+            return ()
+        if not m.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP:
+            m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
+            m.tree_sleep_policy[:] = mujoco.mjtSleepPolicy.mjSLEEP_NEVER
+        joint_eq = np.flatnonzero(m.eq_type == mujoco.mjtEq.mjEQ_JOINT)
+        for j, k in enumerate(jid):
+            if tree_of_joint[k] not in trees:
+                continue
+            self.idx[j, kernel.I_TREE] = 1
+            m.dof_length[m.jnt_dofadr[k]] = 0.0
+            for e in joint_eq:
+                if k in (m.eq_obj1id[e], m.eq_obj2id[e]):
+                    for tied in (m.eq_obj1id[e], m.eq_obj2id[e]):
+                        if tied >= 0:
+                            m.dof_length[m.jnt_dofadr[tied]] = 0.0
+        m.tree_sleep_policy[list(trees)] = mujoco.mjtSleepPolicy.mjSLEEP_ALLOWED
+        return trees
 
     def _stiffen_friction(self, per_sim) -> None:
         """Set the friction constraint of every joint or tendon a drive's dry friction acts on: its time

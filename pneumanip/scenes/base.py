@@ -167,16 +167,16 @@ class Scene(abc.ABC):
         return dt
 
     def build(self, configs: list[dict], *, seeds: np.ndarray, nthread: int = 0,
-              rigid_stops: bool = True) -> Simulation:
-        """The Simulation of one validated tree per simulation (see :func:`per_sim_configs`); ``rigid_stops`` as
-        for :class:`~pneumanip.sim.simulation.Simulation`."""
+              rigid_stops: bool = True, sleep: bool | list[str] = False) -> Simulation:
+        """The Simulation of one validated tree per simulation (see :func:`per_sim_configs`); ``rigid_stops`` and
+        ``sleep`` as for :class:`~pneumanip.sim.simulation.Simulation`."""
         from pneumanip.sim.simulation import Simulation
 
         model = self.model(configs[0])
         model.opt.timestep = self.timestep(configs[0])
         sim = Simulation(model, [self.drives(c) for c in configs], nsim=len(configs),
                          nthread=nthread, seeds=seeds, keyframe=self.keyframe,
-                         rigid_stops=rigid_stops and self.rigid_stops)
+                         rigid_stops=rigid_stops and self.rigid_stops, sleep=sleep)
         self.apply_model(sim, configs)
         return sim
 

@@ -127,6 +127,10 @@ class Simulation:
       seeds: ``(nsim,)`` seeds of the per-run variation of the layer (default 0, 1, ...).
       keyframe: name of the keyframe to start from, or None for the model's defaults.
       rigid_stops: the drives' joints' ranges as the layer's rigid end stops, or (False) MuJoCo's limits.
+      sleep: idle drives sleep (the layer's :attr:`~pneumanip.actuators.layer.PneumaticLayer.sleep`: True, False
+        or drive names), and a tree whose drives all sleep sleeps in MuJoCo
+        (:meth:`~pneumanip.actuators.layer.PneumaticLayer.let_trees_sleep`, decided here: it shapes the copy
+        and the batch); False steps every drive and every drive's tree at every step.
     """
 
     def __init__(
@@ -140,13 +144,16 @@ class Simulation:
         seeds=None,
         keyframe: str | None = "home",
         rigid_stops: bool = True,
+        sleep: bool | list[str] = False,
     ):
         self.model = copy.copy(model)
         if not contacts_possible(self.model):
             self.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
         self.nsim = nsim
         self.layer = PneumaticLayer(self.model, drives, nsim=nsim, nsubstep=nsubstep, seeds=seeds,
-                                    rigid_stops=rigid_stops)
+                                    rigid_stops=rigid_stops, sleep=sleep)
+        self.sleeping_trees = self.layer.let_trees_sleep() if sleep else ()
+        """The ids of the kinematic trees that may sleep in MuJoCo once all their drives sleep."""
         from pneumanip._native.mjbatch import field_offsets
 
         field_offsets()  # what the compiled loop reads, found once per process, now: not in a run's first step
@@ -174,8 +181,8 @@ class Simulation:
             # pistons on joints are read from qpos/qvel, so the batch need not keep derived fields
             # current; other transmissions need actuator_length after each step: a persistent batch;
             # so does island sleeping, whose state (which bodies sleep, for how long) lives in mjData
-            sleep = bool(self.model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP)
-            persistent = not self.layer.joint_mode or sleep
+            islands_sleep = bool(self.model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP)
+            persistent = not self.layer.joint_mode or islands_sleep
             b = self.batch = CBatch(self.model, nsim=nsim, nthread=nthread, persistent=persistent)
             self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
             self.alen, self.avel = b.bind("actuator_length"), b.bind("actuator_velocity")

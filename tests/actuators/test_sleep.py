@@ -1,7 +1,10 @@
 """Idle drives sleep (``_kernel.SLEEP``): a drive whose valve cannot move under its command, with its piston still,
-integrates its chambers over many steps at once. The oracle is the same run with every drive stepped at every step
-(``sleep=False``): a sleeping drive's axis stays within one encoder count of it, on every scene and example."""
+integrates its chambers over many steps at once, and a tree whose drives all sleep sleeps in MuJoCo
+(``PneumaticLayer.let_trees_sleep``, ``_kernel._hold_trees``). The oracle is the same run with every drive and tree
+stepped at every step (``sleep=False``): a sleeping drive's axis stays within one encoder count of it, on every scene
+and example."""
 
+import dataclasses
 from pathlib import Path
 
 import mujoco
@@ -10,6 +13,7 @@ import pytest
 
 from pneumanip import mjcf
 from pneumanip.actuators import _kernel as kernel
+from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.episode.loop import run, start_episode
 from pneumanip.errors import ConfigError
 from pneumanip.scenes import get_scene
@@ -147,3 +151,125 @@ def test_a_sleeping_drive_wakes_when_mujoco_moves_its_carriage_and_follows_the_a
     # the chambers brought to each step's instant (state_at): the steps slept, integrated as one, give the awake
     # drive's pressures to within 1 Pa (a two-hundredth of the pressure sensor's 244 Pa step)
     assert np.max(np.abs(asleep[:, 1:3] - awake[:, 1:3])) <= 1.0
+
+
+# -- trees asleep in MuJoCo ---------------------------------------------------------------------------------------
+
+
+def _settled_axis(sleep: bool, command_at: int | None = None, code: float = 3000.0, nstep: int = 1500):
+    """The single axis (bench.xml) with its valve closed, its carriage held by friction, and from step
+    ``command_at`` the valve at ``code``: ``(x, p_a, p_b, tree asleep, constraint rows)`` after every step."""
+    sim = Simulation(mjcf.load("bench", "bench.xml"), [gantry_drives()["x"]], sleep=sleep)
+    valve = sim.layer.drives[0].valve
+    sim.layer.cmd[:] = valve.code(valve.null_ma)
+    out = []
+    for k in range(nstep):
+        if k == command_at:
+            sim.layer.cmd[:] = code
+        sim.step(1)
+        pa, pb = sim.layer.state_at(sim.time, sim.qpos, sim.qvel)[0, 0, [kernel.PA, kernel.PB]]
+        out.append((float(sim.data.qpos[0]), pa, pb, float(sim.data.tree_asleep[0] >= 0), sim.data.nefc))
+    return np.array(out)
+
+
+def test_a_settled_axis_sleeps_in_mujoco_without_its_friction_row_and_keeps_the_awake_runs_state():
+    awake, asleep = _settled_axis(False), _settled_axis(True)
+    assert awake[:, 3].max() == 0.0 and asleep[:, 3].mean() > 0.95  # the tree sleeps once its drive has
+    both = (asleep[1:, 3] == 1.0) & (asleep[:-1, 3] == 1.0)  # asleep through the whole step
+    assert awake[:, 4].min() == 1 and asleep[1:, 4][both].max() == 0  # its friction row left the solver
+    # the awake carriage creeps 33 nm on its soft friction constraint, which the sleeping one does not
+    assert np.max(np.abs(asleep[:, 0] - awake[:, 0])) <= 1e-7  # a two-hundredth of the 20 um count
+    assert np.max(np.abs(asleep[:, 1:3] - awake[:, 1:3])) <= 1.0  # Pa: a two-hundredth of the sensor's step
+
+
+def test_a_command_wakes_the_tree_in_the_step_it_comes_and_the_move_follows_the_awake_one():
+    awake, asleep = _settled_axis(False, command_at=800), _settled_axis(True, command_at=800)
+    assert asleep[799, 3] == 1.0 and asleep[800, 3] == 0.0  # asleep until the step the command changed in
+    assert abs(awake[-1, 0] - awake[799, 0]) > 0.1, "the command must move the carriage (else this tests nothing)"
+    assert np.max(np.abs(asleep[:, 0] - awake[:, 0])) <= 1e-7
+    assert np.max(np.abs(asleep[:, 1:3] - awake[:, 1:3])) <= 1.0
+
+
+VERTICAL = """<mujoco><option timestep="0.001"/>
+  <default><joint solimpfriction="0.99 0.999 0.001"/><geom contype="0" conaffinity="0"/></default>
+  <worldbody><body name="carriage"><joint name="x" type="slide" axis="0 0 1" range="0 1.2"/>
+    <geom type="box" size="0.06 0.05 0.02" mass="10"/></body></worldbody>
+  <actuator><motor name="x" joint="x"/></actuator>
+  <keyframe><key name="home" qpos="0.6"/></keyframe>
+</mujoco>"""
+
+
+def _leaking_vertical_axis(sleep: bool, nstep: int = 2500):
+    """X's drive holding 10 kg on a vertical stroke, its valve closed at null and its chambers starting 2 bar apart
+    (the weight's force): the valve's leakage evens them out until friction no longer holds the load.
+    ``(x, p_a, p_b, tree asleep)`` after every step."""
+    drive = dataclasses.replace(gantry_drives()["x"], initial_gauge_pa=(4e5, 2e5))
+    sim = Simulation(mujoco.MjModel.from_xml_string(VERTICAL), [drive], sleep=sleep)
+    sim.layer.cmd[:] = drive.valve.code(drive.valve.null_ma)
+    out = []
+    for _ in range(nstep):
+        sim.step(1)
+        pa, pb = sim.layer.state_at(sim.time, sim.qpos, sim.qvel)[0, 0, [kernel.PA, kernel.PB]]
+        out.append((float(sim.data.qpos[0]), pa, pb, float(sim.data.tree_asleep[0] >= 0)))
+    return np.array(out)
+
+
+def test_a_vertical_axis_whose_chambers_leak_wakes_its_tree_before_the_load_slides():
+    awake, asleep = _leaking_vertical_axis(False), _leaking_vertical_axis(True)
+    slides = [int(np.argmax(r[:, 0] < 0.6 - 1e-4)) for r in (awake, asleep)]  # the load 0.1 mm down
+    assert 1000 < slides[0] < 2400, "the load must slide within the run, after a hold (else this tests nothing)"
+    breakaway = int(np.argmax(np.abs(np.diff(awake[:, 0])) > 1e-7))  # the awake load past 0.1 mm/s
+    woke = int(np.flatnonzero(asleep[:breakaway, 3])[-1]) + 1
+    assert asleep[:breakaway, 3].mean() > 0.9 and woke < breakaway  # asleep on the hold, awake before it moves
+    assert abs(slides[1] - slides[0]) <= 2  # steps
+    assert np.max(np.abs(asleep[:, 0] - awake[:, 0])) <= 20e-6  # one count, along the slide too
+    assert np.max(np.abs(asleep[:, 1:3] - awake[:, 1:3])) <= 244.0  # one step of the pressure sensor
+
+
+def test_on_the_gantrys_move_its_tree_sleeps_after_its_five_drives_and_leaves_the_solver():
+    """The 2 s trajectory run (the scene's default) settles at about 0.5 s: the tree the X carriage moves, which
+    holds every drive's joint, falls asleep ``mjMINAWAKE`` steps after the last of them."""
+    scene = get_scene("gantry")
+    tree = scene.tree()
+    starts, targets = scene.default_task()
+    ep = start_episode(scene, [tree], tree, scene.check_controller(None), starts, targets, np.arange(1))
+    assert ep.sim.sleeping_trees == (0,)
+    drives, trees, rows = [], [], []
+    for _ in range(int(round(scene.duration_s / (ep.sim.dt * ep.every)))):
+        ep.control_period()
+        drives.append(ep.sim.layer.state("asleep")[0].all())
+        trees.append(ep.sim.data.tree_asleep[0] >= 0)
+        rows.append(ep.sim.data.nefc)
+    drives, trees, rows = np.array(drives), np.array(trees), np.array(rows)
+    assert trees.mean() > 0.5
+    assert np.all(drives[trees])  # never asleep while a drive is awake
+    assert int(np.argmax(trees)) == int(np.argmax(drives)) + mujoco.mjMINAWAKE - 1
+    assert rows[1:][trees[1:] & trees[:-1]].max() == 0 and rows.max() >= 5  # the friction rows left the solver
+
+
+TREES = """<mujoco><option timestep="0.001"/>
+  <worldbody>
+    <body name="driven"><joint name="a" type="slide" axis="1 0 0"/><geom size="0.05" mass="1"/></body>
+    <body name="motor" pos="1 0 0"><joint name="b" type="slide" axis="1 0 0"/><geom size="0.05" mass="1"/></body>
+    <body name="passive" pos="2 0 0"><joint name="c" type="slide" axis="1 0 0"/><geom size="0.05" mass="1"/></body>
+  </worldbody>
+  <actuator><motor name="a" joint="a"/><motor name="b" joint="b"/></actuator>
+</mujoco>"""
+
+
+@pytest.mark.parametrize("model_sleeps", [False, True])
+def test_only_a_tree_whose_every_actuator_is_a_drive_may_sleep_the_others_keep_mujocos_rules(model_sleeps):
+    model = mujoco.MjModel.from_xml_string(TREES)
+    if model_sleeps:
+        model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
+    compiled = model.tree_sleep_policy.copy()  # MuJoCo's own: the actuated trees never, the passive allowed
+    assert list(compiled) == [mujoco.mjtSleepPolicy.mjSLEEP_AUTO_NEVER] * 2 + [mujoco.mjtSleepPolicy.mjSLEEP_AUTO_ALLOWED]
+    drive = PneumaticDrive("a", "a", gantry_drives()["x"].cylinder)
+    sim = Simulation(model, [drive], keyframe=None, sleep=True)
+    m = sim.model
+    assert sim.sleeping_trees == (0,) and m.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP
+    assert m.tree_sleep_policy[0] == mujoco.mjtSleepPolicy.mjSLEEP_ALLOWED
+    others = compiled[1:] if model_sleeps else [mujoco.mjtSleepPolicy.mjSLEEP_NEVER] * 2  # as they were, or never
+    assert list(m.tree_sleep_policy[1:]) == list(others)
+    assert list(m.dof_length) == [0.0, 1.0, 1.0]
+    assert Simulation(model, [drive], keyframe=None).sleeping_trees == () and model.dof_length[0] == 1.0  # the copy's, not the model's
