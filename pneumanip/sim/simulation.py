@@ -14,7 +14,9 @@ MuJoCo's C ``mj_step`` (:meth:`PneumaticLayer.steps_with_mujoco`): called
 through ctypes with the ``MjData`` of one simulation, and for many run by
 MuJoCo's C batch on its own threads (``mjb_apply``, :mod:`pneumanip._native.mjbatch`),
 each simulation's layer inside its thread. The same function either way, so a
-batch equals its simulations run one at a time, bit for bit. Both paths expose
+batch equals its simulations run one at a time, bit for bit, wherever no drive's tree
+sleeps in MuJoCo: one simulation lets it (``Simulation(..., sleep=True)``, as a run
+does), a batch only where its model has MuJoCo's sleeping on. Both paths expose
 the same ``(nsim, ...)`` arrays, so everything above this module is one code path.
 One simulation or a batch can go further (:meth:`Simulation.periods`): many control
 periods in one C call, each the controllers' compiled updates and then the loop
@@ -129,8 +131,9 @@ class Simulation:
       rigid_stops: the drives' joints' ranges as the layer's rigid end stops, or (False) MuJoCo's limits.
       sleep: idle drives sleep (the layer's :attr:`~pneumanip.actuators.layer.PneumaticLayer.sleep`: True, False
         or drive names), and a tree whose drives all sleep sleeps in MuJoCo
-        (:meth:`~pneumanip.actuators.layer.PneumaticLayer.let_trees_sleep`, decided here: it shapes the copy
-        and the batch); False steps every drive and every drive's tree at every step.
+        (:meth:`~pneumanip.actuators.layer.PneumaticLayer.let_trees_sleep`, decided here: it shapes the copy and
+        the batch), in one simulation, and in a batch where the model has MuJoCo's sleeping on (its batch keeps
+        one ``MjData`` per simulation then anyway); False steps every drive and every drive's tree at every step.
     """
 
     def __init__(
@@ -152,7 +155,10 @@ class Simulation:
         self.nsim = nsim
         self.layer = PneumaticLayer(self.model, drives, nsim=nsim, nsubstep=nsubstep, seeds=seeds,
                                     rigid_stops=rigid_stops, sleep=sleep)
-        self.sleeping_trees = self.layer.let_trees_sleep() if sleep else ()
+        # a batch keeps a sleeping tree's state only with one MjData per simulation (persistent), whose memory
+        # stepped a period at a time costs more than sleep saves (docs/performance.md): only where it is so anyway
+        islands_sleep = bool(self.model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP)
+        self.sleeping_trees = self.layer.let_trees_sleep() if sleep and (nsim == 1 or islands_sleep) else ()
         """The ids of the kinematic trees that may sleep in MuJoCo once all their drives sleep."""
         from pneumanip._native.mjbatch import field_offsets
 
@@ -181,7 +187,6 @@ class Simulation:
             # pistons on joints are read from qpos/qvel, so the batch need not keep derived fields
             # current; other transmissions need actuator_length after each step: a persistent batch;
             # so does island sleeping, whose state (which bodies sleep, for how long) lives in mjData
-            islands_sleep = bool(self.model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP)
             persistent = not self.layer.joint_mode or islands_sleep
             b = self.batch = CBatch(self.model, nsim=nsim, nthread=nthread, persistent=persistent)
             self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")

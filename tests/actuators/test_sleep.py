@@ -273,3 +273,35 @@ def test_only_a_tree_whose_every_actuator_is_a_drive_may_sleep_the_others_keep_m
     assert list(m.tree_sleep_policy[1:]) == list(others)
     assert list(m.dof_length) == [0.0, 1.0, 1.0]
     assert Simulation(model, [drive], keyframe=None).sleeping_trees == () and model.dof_length[0] == 1.0  # the copy's, not the model's
+
+
+def _bench_batch(seeds, islands_sleep: bool, nstep: int = 1200):
+    """The settled single axis as one simulation or a batch (``seeds``, one each) of bench.xml, MuJoCo's sleeping on
+    or off in the model, its valve opened at step 300 and closed at 850, at the end stop: each simulation's carriage
+    after every step and whether its tree slept before the command and at the stop."""
+    model = mjcf.load("bench", "bench.xml")
+    if islands_sleep:
+        model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
+    sim = Simulation(model, [gantry_drives()["x"]], nsim=len(seeds), nthread=2, seeds=seeds, sleep=True)
+    valve = sim.layer.drives[0].valve
+    sim.layer.cmd[:] = valve.code(valve.null_ma)
+    x, slept = [], []
+    for k in range(nstep):
+        if k in (300, 850):
+            sim.layer.cmd[:] = 3000.0 if k == 300 else valve.code(valve.null_ma)
+        sim.step(1)
+        x.append(sim.qpos[:, 0].copy())
+        if sim.batch is None and k in (299, nstep - 1):
+            slept.append(bool(sim.data.tree_asleep[0] >= 0))
+    return sim, np.array(x), slept
+
+
+def test_a_batch_lets_its_trees_sleep_where_its_model_sleeps_and_then_equals_its_runs_one_at_a_time():
+    batch, x_batch, _ = _bench_batch([3, 4], True)
+    assert batch.sleeping_trees == (0,) and batch.batch.persistent
+    for i, seed in enumerate((3, 4)):
+        one, x_one, slept = _bench_batch([seed], True)
+        assert one.sleeping_trees == (0,) and slept == [True, True]  # asleep held, woken, asleep at the stop
+        np.testing.assert_array_equal(x_batch[:, i], x_one[:, 0])  # oracle: the simulation run alone
+    assert np.ptp(x_batch[:, 0]) > 0.1  # the command moved it
+    assert _bench_batch([3, 4], False)[0].sleeping_trees == () and _bench_batch([3], False)[0].sleeping_trees == (0,)
