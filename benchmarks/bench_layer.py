@@ -14,10 +14,11 @@ The rows of docs/performance.md, each over ``--repeat`` rounds (a range, since t
 4. whole processes, warm caches: ``pneumanip run gantry`` and ``pneumanip scenes``, against the
    interpreter starting and importing mujoco;
 5. with ``--sweep``: 1000 gantry moves of 2 s (Monte Carlo, servo, benchmarks/bench_sweep.py);
-6. one warm 2 s gantry run under the servo and under the trajectory controller against bare
-   ``mj_step(nstep=2000)``, and 256 such runs as one batch, set-up included, against bare ``Batch.step`` of the
-   same model (its batch made and stepped 2000 times); a warm period's CPU time with and without the controllers
-   (:func:`bench_warm_periods`);
+6. one warm 2 s gantry run under the servo and under the trajectory controller, the latter also with the
+   gantry's model sleeping in MuJoCo (``Gantry.sleep``, so its tree sleeps once its drives do), against bare
+   ``mj_step(nstep=2000)``, and 256 such runs as one batch, set-up included (under the servo, and with the model
+   sleeping under both), against bare ``Batch.step`` of the same model (its batch made and stepped 2000 times); a
+   warm period's CPU time with and without the controllers (:func:`bench_warm_periods`);
 7. with ``--identify``: ``identify`` on a 20 s gantry excitation (benchmarks/bench_identify.py), against bare
    ``mj_step`` for as many steps as its simulations took, on one thread.
 
@@ -168,11 +169,24 @@ def bench_run() -> dict:
             "bare_with_friction_realtime_factor": friction, "bare_timed_realtime_factor": timed}
 
 
-def bench_warm_run(controller: str = "servo") -> dict:
-    """One warm 2 s gantry run under ``controller`` (its kernels loaded, as in a sweep, tune or gym loop): the whole
-    ``run()`` call and the run's own time (``wall_s``) against bare ``mj_step(nstep=2000)`` of the same model,
-    alternating, best of five; the keys ``warm_*`` for the servo, ``warm_<controller>_*`` for another."""
+def _key(stem: str, controller: str, islands: bool) -> str:
+    """A result's key: ``stem`` for the servo on the gantry as it comes, ``stem_<controller>`` for another controller,
+    ``..._islands`` with the gantry's model sleeping in MuJoCo."""
+    return stem + ("" if controller == "servo" else f"_{controller}") + ("_islands" if islands else "")
+
+
+def _gantry(islands: bool):
+    """The gantry scene, its model sleeping in MuJoCo (``Gantry.sleep``) where ``islands``."""
     scene = get_scene("gantry")
+    scene.sleep = islands
+    return scene
+
+
+def bench_warm_run(controller: str = "servo", islands: bool = False) -> dict:
+    """One warm 2 s gantry run under ``controller`` (its kernels loaded, as in a sweep, tune or gym loop), its model
+    sleeping in MuJoCo where ``islands``: the whole ``run()`` call and the run's own time (``wall_s``) against bare
+    ``mj_step(nstep=2000)`` of the same model, alternating, best of five; keys as :func:`_key` makes them."""
+    scene = _gantry(islands)
     run(scene, controller=controller, duration_s=0.05, trajectory=False)
     model = as_pneumanip_steps(scene.model(scene.tree()))
     data = mujoco.MjData(model)
@@ -186,7 +200,7 @@ def bench_warm_run(controller: str = "servo") -> dict:
         t = time.perf_counter()
         r = run(scene, controller=controller, duration_s=2.0, trajectory=False)
         call, wall = min(call, time.perf_counter() - t), min(wall, r.wall_s)
-    key = "warm" if controller == "servo" else f"warm_{controller}"
+    key = _key("warm", controller, islands)
     return {f"{key}_run_s": wall, f"{key}_run_call_s": call, f"{key}_bare_s": bare}
 
 
@@ -199,14 +213,14 @@ def _replay(count, cmds, cmd):
     count[0] = k + 1
 
 
-def bench_warm_periods(nperiod: int = 2000, repeat: int = 5, controller: str = "servo") -> dict:
-    """Where a warm gantry run's control periods under ``controller`` spend their CPU time (``time.process_time``,
-    which the machine's load disturbs less than the wall clock), us a period, best of ``repeat``: the run's periods
-    from C (the controllers' compiled updates, the layer, MuJoCo, the loop's logging and checks); the same periods
-    replaying the valve commands they wrote (one call a period writing them: the same physics, positions equal bit
-    for bit, without the controllers); bare ``mj_step`` of the same model; the keys ``warm_period_*`` for the
-    servo, ``warm_<controller>_period_*`` for another."""
-    scene = get_scene("gantry")
+def bench_warm_periods(nperiod: int = 2000, repeat: int = 5, controller: str = "servo", islands: bool = False) -> dict:
+    """Where a warm gantry run's control periods under ``controller`` (its model sleeping in MuJoCo where
+    ``islands``) spend their CPU time (``time.process_time``, which the machine's load disturbs less than the wall
+    clock), us a period, best of ``repeat``: the run's periods from C (the controllers' compiled updates, the layer,
+    MuJoCo, the loop's logging and checks); the same periods replaying the valve commands they wrote (one call a
+    period writing them: the same physics, positions equal bit for bit, without the controllers); bare ``mj_step``
+    of the same model, every tree awake; keys as :func:`_key` makes them (``warm_period...``)."""
+    scene = _gantry(islands)
     run(scene, controller=controller, duration_s=0.05, trajectory=False)  # the updates compiled
 
     def episode():
@@ -238,7 +252,7 @@ def bench_warm_periods(nperiod: int = 2000, repeat: int = 5, controller: str = "
         replayed = min(replayed, timed(ep, ep.sim.periods(calls, ep.qidx, t_log, pos)))
         if not np.array_equal(pos, moved):
             raise RuntimeError("the replayed commands moved the gantry otherwise than the run")
-        awake = copy.copy(ep.sim.model)  # MuJoCo's sleeping off, as in the gantry's own model: no tree sleeps
+        awake = copy.copy(ep.sim.model)  # MuJoCo's sleeping off: no tree sleeps
         awake.opt.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
         data = mujoco.MjData(awake)
         with stage_timers_off():
@@ -246,18 +260,19 @@ def bench_warm_periods(nperiod: int = 2000, repeat: int = 5, controller: str = "
             mujoco.mj_step(awake, data, nstep=nperiod * ep.every)
             bare = min(bare, time.process_time() - t)
     us = 1e6 / nperiod
-    key = "warm_period" if controller == "servo" else f"warm_{controller}_period"
+    key = _key("warm_period", controller, islands)
     return {f"{key}_us": full * us, f"{key}_replayed_us": replayed * us, f"{key}_bare_us": bare * us}
 
 
-def bench_sweep_batch(nsim: int = 256, controller: str = "servo") -> dict:
-    """``nsim`` 2 s gantry runs under ``controller`` as one batch (``run(nsim=)``, set-up included) against bare
-    ``Batch.step`` of the same model (the batch made, then 2000 steps), alternating, best of three; ``sweep_loop_s``
-    the run's control periods alone (its ``wall_s``), the rest of the call its set-up and results; the keys
-    ``sweep_*`` for the servo, ``sweep_<controller>_*`` for another."""
-    scene = get_scene("gantry")
+def bench_sweep_batch(nsim: int = 256, controller: str = "servo", islands: bool = False) -> dict:
+    """``nsim`` 2 s gantry runs under ``controller`` as one batch (``run(nsim=)``, set-up included), the model
+    sleeping in MuJoCo where ``islands`` (its batch then keeps one ``MjData`` per simulation), against bare
+    ``Batch.step`` of the scene's model as it comes (the batch made, then 2000 steps), alternating, best of three;
+    ``sweep_loop_s`` the run's control periods alone (its ``wall_s``), the rest of the call its set-up and results;
+    keys as :func:`_key` makes them."""
+    scene = _gantry(islands)
     run(scene, controller=controller, duration_s=0.05, nsim=2, trajectory=False)
-    model = as_pneumanip_steps(scene.model(scene.tree()))
+    model = as_pneumanip_steps(get_scene("gantry").model(scene.tree()))
     bare, full, loop = np.inf, np.inf, np.inf
     for _ in range(3):
         with stage_timers_off():
@@ -269,7 +284,7 @@ def bench_sweep_batch(nsim: int = 256, controller: str = "servo") -> dict:
         r = run(scene, controller=controller, duration_s=2.0, nsim=nsim, trajectory=False)
         if time.perf_counter() - t < full:
             full, loop = time.perf_counter() - t, r.wall_s
-    key = "sweep" if controller == "servo" else f"sweep_{controller}"
+    key = _key("sweep", controller, islands)
     return {"sweep_nsim": nsim, f"{key}_s": full, f"{key}_loop_s": loop, f"{key}_bare_s": bare}
 
 
@@ -337,10 +352,13 @@ def one_round(quick: bool, sweep: bool) -> dict:
     out.update(bench_run())
     out.update(bench_warm_run())
     out.update(bench_warm_run("trajectory"))
+    out.update(bench_warm_run("trajectory", islands=True))
     out.update(bench_warm_periods())
     out.update(bench_warm_periods(controller="trajectory"))
+    out.update(bench_warm_periods(controller="trajectory", islands=True))
     out.update(bench_sweep_batch())
-    out.update(bench_sweep_batch(controller="trajectory"))
+    out.update(bench_sweep_batch(islands=True))
+    out.update(bench_sweep_batch(controller="trajectory", islands=True))
     out.update(bench_processes(2 if quick else 3))
     if sweep:
         out.update(bench_sweep())
@@ -385,28 +403,26 @@ def main():
                  f"{_range([2.0 / r['warm_run_s'] for r in rounds], '{:.0f}')}x real time; the whole run() call "
                  f"{_range([r['warm_run_call_s'] / r['warm_bare_s'] for r in rounds], '{:.1f}')}x; bare "
                  f"{_range([2.0 / r['warm_bare_s'] for r in rounds], '{:.0f}')}x real time"))
-    calls = [r["warm_trajectory_run_call_s"] / r["warm_trajectory_bare_s"] for r in rounds]
-    rows.append(("the same under the trajectory controller (the scene's default)",
-                 [r["warm_trajectory_run_s"] / r["warm_trajectory_bare_s"] for r in rounds],
-                 f"{_range([2.0 / r['warm_trajectory_run_s'] for r in rounds], '{:.0f}')}x real time; the whole "
-                 f"run() call {_range(calls, '{:.1f}')}x"))
-    rows.append(("a warm servo period's CPU time, us: the run's periods from C", [r["warm_period_us"] for r in rounds],
-                 f"replaying their valve commands (no controller) "
-                 f"{_range([r['warm_period_replayed_us'] for r in rounds])} us; bare mj_step "
-                 f"{_range([r['warm_period_bare_us'] for r in rounds])} us"))
-    rows.append(("the same under the trajectory controller", [r["warm_trajectory_period_us"] for r in rounds],
-                 f"replaying their valve commands {_range([r['warm_trajectory_period_replayed_us'] for r in rounds])}"
-                 f" us; bare mj_step {_range([r['warm_trajectory_period_bare_us'] for r in rounds])} us"))
-    rows.append((f"{rounds[0]['sweep_nsim']} gantry runs of 2 s, servo, one batch, set-up included / bare Batch.step",
-                 [r["sweep_s"] / r["sweep_bare_s"] for r in rounds],
-                 f"{_range([r['sweep_s'] for r in rounds])} s (its periods "
-                 f"{_range([r['sweep_loop_s'] for r in rounds])} s) against "
-                 f"{_range([r['sweep_bare_s'] for r in rounds])} s"))
-    rows.append(("the same under the trajectory controller", [r["sweep_trajectory_s"] / r["sweep_trajectory_bare_s"]
-                                                              for r in rounds],
-                 f"{_range([r['sweep_trajectory_s'] for r in rounds])} s (its periods "
-                 f"{_range([r['sweep_trajectory_loop_s'] for r in rounds])} s) against "
-                 f"{_range([r['sweep_trajectory_bare_s'] for r in rounds])} s"))
+    for key, what in (("warm_trajectory", "the same under the trajectory controller (the scene's default)"),
+                      ("warm_trajectory_islands", "the same, the model sleeping in MuJoCo (Gantry.sleep)")):
+        rows.append((what, [r[f"{key}_run_s"] / r[f"{key}_bare_s"] for r in rounds],
+                     f"{_range([2.0 / r[f'{key}_run_s'] for r in rounds], '{:.0f}')}x real time; the whole run() call "
+                     f"{_range([r[f'{key}_run_call_s'] / r[f'{key}_bare_s'] for r in rounds], '{:.1f}')}x"))
+    for key, what in (("warm_period", "a warm servo period's CPU time, us: the run's periods from C"),
+                      ("warm_period_trajectory", "the same under the trajectory controller"),
+                      ("warm_period_trajectory_islands", "the same, the model sleeping in MuJoCo")):
+        replayed = _range([r[f"{key}_replayed_us"] for r in rounds])
+        rows.append((what, [r[f"{key}_us"] for r in rounds],
+                     f"replaying their valve commands (no controller) {replayed} us; bare mj_step "
+                     f"{_range([r[f'{key}_bare_us'] for r in rounds])} us"))
+    for key, what in (("sweep", f"{rounds[0]['sweep_nsim']} gantry runs of 2 s, servo, one batch, set-up included / "
+                                "bare Batch.step"),
+                      ("sweep_islands", "the same, the model sleeping in MuJoCo (one MjData per simulation)"),
+                      ("sweep_trajectory_islands", "the same under the trajectory controller")):
+        rows.append((what, [r[f"{key}_s"] / r[f"{key}_bare_s"] for r in rounds],
+                     f"{_range([r[f'{key}_s'] for r in rounds])} s (its periods "
+                     f"{_range([r[f'{key}_loop_s'] for r in rounds])} s) against "
+                     f"{_range([r[f'{key}_bare_s'] for r in rounds])} s"))
     rows.append(("pneumanip run gantry, whole process (warm), s", [r["run_gantry_s"] for r in rounds],
                  f"python -c 'import mujoco' {_range([r['import_mujoco_s'] for r in rounds])} s"))
     rows.append(("pneumanip run tsiclon (lqr), whole process (warm), s", [r["run_tsiclon_s"] for r in rounds],

@@ -243,28 +243,26 @@ class PneumaticLayer:
         return stops
 
     def let_trees_sleep(self) -> tuple[int, ...]:
-        """Let the tree of every drive's joint sleep in MuJoCo once all its drives sleep, in the model (the
-        caller's copy, before its ``MjData`` or batch is made and before the first step); returns those trees.
+        """Where the model has MuJoCo's island sleeping on (``mjENBL_SLEEP``), let the tree of every drive's joint
+        sleep once all its drives sleep, in the model (the caller's copy, before its ``MjData`` or batch is made
+        and before the first step); returns those trees (none where sleeping is off).
 
-        MuJoCo's island sleeping (``mjENBL_SLEEP``) is turned on where the model has it off, and every tree
-        without a drive then never sleeps (``mjSLEEP_NEVER``), as with it off; where the model has it on, those
-        trees keep their own rules. A drive's tree may sleep (``mjSLEEP_ALLOWED``) where it drives a hinge or slide
-        joint (``joint_mode``), every actuator acting on the tree is a drive and no tendon with stiffness or damping
-        reaches it (MuJoCo's own reasons for ``auto`` to keep a tree awake), unless the model says ``never``. Its
-        drives' dofs, and the dofs a joint equality ties to theirs, weigh nothing in MuJoCo's velocity test
-        (``dof_length`` 0): their rest is the drives' to judge (a drive sleeps once its piston has moved under
-        ``_kernel.SLEEP_X`` a step, and the tree falls asleep ``mjMINAWAKE`` steps after its last drive), which
-        the velocities a rigid end stop leaves on a joint coupled to the stopped one through the mass matrix do
-        not disturb. The compiled loop then holds the tree awake while any of its drives is awake or its joint's
-        friction and ends may not hold it (``_kernel._hold_trees``), which also wakes it."""
+        A drive's tree may sleep (``mjSLEEP_ALLOWED``) where it drives a hinge or slide joint (``joint_mode``),
+        every actuator acting on the tree is a drive and no tendon with stiffness or damping reaches it (MuJoCo's
+        own reasons for ``auto`` to keep a tree awake), unless the model says ``never``; trees without drives keep
+        MuJoCo's rules. Its drives' dofs, and the dofs a joint equality ties to theirs, weigh nothing in MuJoCo's
+        velocity test (``dof_length`` 0): their rest is the drives' to judge (a drive sleeps once its piston has
+        moved under ``_kernel.SLEEP_X`` a step), which the velocities a rigid end stop leaves on joints coupled to
+        the stopped one through the mass matrix do not disturb. The compiled loop holds the tree awake while any
+        of its drives is awake or its joint's friction and ends may not hold it (``_kernel._hold_trees``)."""
         m = self.model
         if self._frame is not None:
             raise ConfigError("let_trees_sleep must come before the layer's first step")
-        if not self.joint_mode or np.any(m.tendon_treenum > 2):  # MuJoCo never lets such a tendon's trees sleep
+        if not (m.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP and self.joint_mode) or np.any(
+                m.tendon_treenum > 2):  # MuJoCo never lets such a tendon's trees sleep
             return ()
         jid = m.actuator_trnid[self.act, 0]
         tree_of_joint = m.body_treeid[m.jnt_bodyid]
-        driven = set(tree_of_joint[jid].tolist())
         acted = {}  # tree -> the actuators acting on it
         for a in range(m.nu):
             for t in _actuator_trees(m, a):
@@ -273,13 +271,9 @@ class PneumaticLayer:
             if m.tendon_stiffness[k] != 0.0 or m.tendon_damping[k] != 0.0:
                 for t in m.tendon_treeid[k, :min(int(m.tendon_treenum[k]), 2)]:
                     acted.setdefault(int(t), set()).add(-1)  # not a drive: the tree stays as MuJoCo has it
-        trees = tuple(sorted(t for t in driven if acted.get(t, set()) <= set(self.act.tolist())
-                             and m.tree_sleep_policy[t] != mujoco.mjtSleepPolicy.mjSLEEP_NEVER))
-        if not trees:
-            return ()
-        if not m.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP:
-            m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
-            m.tree_sleep_policy[:] = mujoco.mjtSleepPolicy.mjSLEEP_NEVER
+        drives = set(self.act.tolist())
+        trees = tuple(sorted(t for t in set(tree_of_joint[jid].tolist()) if acted.get(t, set()) <= drives
+                             and int(m.tree_sleep_policy[t]) != int(mujoco.mjtSleepPolicy.mjSLEEP_NEVER)))
         joint_eq = np.flatnonzero(m.eq_type == mujoco.mjtEq.mjEQ_JOINT)
         for j, k in enumerate(jid):
             if tree_of_joint[k] not in trees:

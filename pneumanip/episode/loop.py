@@ -131,8 +131,8 @@ def start_episode(scene: Scene, configs: list[dict], config: dict, controller: s
       seeds: ``(nsim,)`` per-simulation seeds.
       nthread: batch threads (0: all cores).
       sleep: which drives may sleep: True (all), False or drive names
-        (:attr:`~pneumanip.actuators.layer.PneumaticLayer.sleep`), and with them their trees in MuJoCo
-        (:class:`~pneumanip.sim.simulation.Simulation`'s ``sleep``).
+        (:attr:`~pneumanip.actuators.layer.PneumaticLayer.sleep`), and with them, where the model sleeps,
+        their trees in MuJoCo (:class:`~pneumanip.sim.simulation.Simulation`'s ``sleep``).
     """
     nsim = len(configs)
     sim = scene.build(configs, seeds=seeds, nthread=nthread, sleep=sleep)
@@ -209,10 +209,11 @@ def run(
         return stops the run there: the result holds what ran and ``stopped_early`` is set.
       sleep: idle drives sleep: a drive whose valve cannot move under its command, with its piston still,
         integrates its chambers over many steps at once
-        (:attr:`~pneumanip.actuators.layer.PneumaticLayer.sleep`), and a kinematic tree whose drives all sleep
-        sleeps in MuJoCo (:meth:`~pneumanip.actuators.layer.PneumaticLayer.let_trees_sleep`). Its axis stays
-        within one encoder count of the run with ``sleep=False``, which steps every drive and every tree at
-        every step; a list of drive names lets only those sleep.
+        (:attr:`~pneumanip.actuators.layer.PneumaticLayer.sleep`), and where the scene's model has MuJoCo's
+        island sleeping on, a kinematic tree whose drives all sleep sleeps in MuJoCo too
+        (:meth:`~pneumanip.actuators.layer.PneumaticLayer.let_trees_sleep`). Its axis stays within one encoder
+        count of the run with ``sleep=False``, which steps every drive and every tree at every step; a list of
+        drive names lets only those sleep.
 
     Returns:
       The :class:`RunResult`; on divergence its ``error`` says where and when and

@@ -14,9 +14,7 @@ MuJoCo's C ``mj_step`` (:meth:`PneumaticLayer.steps_with_mujoco`): called
 through ctypes with the ``MjData`` of one simulation, and for many run by
 MuJoCo's C batch on its own threads (``mjb_apply``, :mod:`pneumanip._native.mjbatch`),
 each simulation's layer inside its thread. The same function either way, so a
-batch equals its simulations run one at a time, bit for bit, wherever no drive's tree
-sleeps in MuJoCo: one simulation lets it (``Simulation(..., sleep=True)``, as a run
-does), a batch only where its model has MuJoCo's sleeping on. Both paths expose
+batch equals its simulations run one at a time, bit for bit. Both paths expose
 the same ``(nsim, ...)`` arrays, so everything above this module is one code path.
 One simulation or a batch can go further (:meth:`Simulation.periods`): many control
 periods in one C call, each the controllers' compiled updates and then the loop
@@ -130,10 +128,10 @@ class Simulation:
       keyframe: name of the keyframe to start from, or None for the model's defaults.
       rigid_stops: the drives' joints' ranges as the layer's rigid end stops, or (False) MuJoCo's limits.
       sleep: idle drives sleep (the layer's :attr:`~pneumanip.actuators.layer.PneumaticLayer.sleep`: True, False
-        or drive names), and a tree whose drives all sleep sleeps in MuJoCo
-        (:meth:`~pneumanip.actuators.layer.PneumaticLayer.let_trees_sleep`, decided here: it shapes the copy and
-        the batch), in one simulation, and in a batch where the model has MuJoCo's sleeping on (its batch keeps
-        one ``MjData`` per simulation then anyway); False steps every drive and every drive's tree at every step.
+        or drive names), and, where the model has MuJoCo's island sleeping on (``mjENBL_SLEEP``), a tree whose
+        drives all sleep sleeps in MuJoCo too (:meth:`~pneumanip.actuators.layer.PneumaticLayer.let_trees_sleep`,
+        decided here: it shapes the copy and the batch); False steps every drive and every drive's tree at every
+        step.
     """
 
     def __init__(
@@ -155,10 +153,8 @@ class Simulation:
         self.nsim = nsim
         self.layer = PneumaticLayer(self.model, drives, nsim=nsim, nsubstep=nsubstep, seeds=seeds,
                                     rigid_stops=rigid_stops, sleep=sleep)
-        # a batch keeps a sleeping tree's state only with one MjData per simulation (persistent), whose memory
-        # stepped a period at a time costs more than sleep saves (docs/performance.md): only where it is so anyway
         islands_sleep = bool(self.model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP)
-        self.sleeping_trees = self.layer.let_trees_sleep() if sleep and (nsim == 1 or islands_sleep) else ()
+        self.sleeping_trees = self.layer.let_trees_sleep() if sleep and islands_sleep else ()
         """The ids of the kinematic trees that may sleep in MuJoCo once all their drives sleep."""
         from pneumanip._native.mjbatch import field_offsets
 

@@ -1,8 +1,8 @@
 """Idle drives sleep (``_kernel.SLEEP``): a drive whose valve cannot move under its command, with its piston still,
-integrates its chambers over many steps at once, and a tree whose drives all sleep sleeps in MuJoCo
-(``PneumaticLayer.let_trees_sleep``, ``_kernel._hold_trees``). The oracle is the same run with every drive and tree
-stepped at every step (``sleep=False``): a sleeping drive's axis stays within one encoder count of it, on every scene
-and example."""
+integrates its chambers over many steps at once, and where the model has MuJoCo's sleeping on, a tree whose drives
+all sleep sleeps in MuJoCo (``PneumaticLayer.let_trees_sleep``, ``_kernel._hold_trees``). The oracle is the same run
+with every drive and tree stepped at every step (``sleep=False``): a sleeping drive's axis stays within one encoder
+count of it, on every scene and example."""
 
 import dataclasses
 from pathlib import Path
@@ -156,10 +156,17 @@ def test_a_sleeping_drive_wakes_when_mujoco_moves_its_carriage_and_follows_the_a
 # -- trees asleep in MuJoCo ---------------------------------------------------------------------------------------
 
 
+def _sleeping(model: mujoco.MjModel) -> mujoco.MjModel:
+    """``model`` with MuJoCo's island sleeping on (``mjENBL_SLEEP``)."""
+    model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
+    return model
+
+
 def _settled_axis(sleep: bool, command_at: int | None = None, code: float = 3000.0, nstep: int = 1500):
-    """The single axis (bench.xml) with its valve closed, its carriage held by friction, and from step
-    ``command_at`` the valve at ``code``: ``(x, p_a, p_b, tree asleep, constraint rows)`` after every step."""
-    sim = Simulation(mjcf.load("bench", "bench.xml"), [gantry_drives()["x"]], sleep=sleep)
+    """The single axis (bench.xml, MuJoCo's sleeping on) with its valve closed, its carriage held by friction, and
+    from step ``command_at`` the valve at ``code``: ``(x, p_a, p_b, tree asleep, constraint rows)`` after every
+    step."""
+    sim = Simulation(_sleeping(mjcf.load("bench", "bench.xml")), [gantry_drives()["x"]], sleep=sleep)
     valve = sim.layer.drives[0].valve
     sim.layer.cmd[:] = valve.code(valve.null_ma)
     out = []
@@ -190,7 +197,7 @@ def test_a_command_wakes_the_tree_in_the_step_it_comes_and_the_move_follows_the_
     assert np.max(np.abs(asleep[:, 1:3] - awake[:, 1:3])) <= 1.0
 
 
-VERTICAL = """<mujoco><option timestep="0.001"/>
+VERTICAL = """<mujoco><option timestep="0.001"><flag sleep="enable"/></option>
   <default><joint solimpfriction="0.99 0.999 0.001"/><geom contype="0" conaffinity="0"/></default>
   <worldbody><body name="carriage"><joint name="x" type="slide" axis="0 0 1" range="0 1.2"/>
     <geom type="box" size="0.06 0.05 0.02" mass="10"/></body></worldbody>
@@ -227,9 +234,12 @@ def test_a_vertical_axis_whose_chambers_leak_wakes_its_tree_before_the_load_slid
 
 
 def test_on_the_gantrys_move_its_tree_sleeps_after_its_five_drives_and_leaves_the_solver():
-    """The 2 s trajectory run (the scene's default) settles at about 0.5 s: the tree the X carriage moves, which
-    holds every drive's joint, falls asleep ``mjMINAWAKE`` steps after the last of them."""
+    """The 2 s trajectory run (the scene's default) settles at about 0.5 s: with the gantry's model sleeping in
+    MuJoCo, the tree the X carriage moves, which holds every drive's joint, falls asleep ``mjMINAWAKE`` steps after
+    the last of them, and the run stays within one encoder count of the awake run."""
     scene = get_scene("gantry")
+    assert get_scene("gantry").build([scene.tree()], seeds=np.arange(1), sleep=True).sleeping_trees == ()  # off
+    scene.sleep = True
     tree = scene.tree()
     starts, targets = scene.default_task()
     ep = start_episode(scene, [tree], tree, scene.check_controller(None), starts, targets, np.arange(1))
@@ -245,6 +255,9 @@ def test_on_the_gantrys_move_its_tree_sleeps_after_its_five_drives_and_leaves_th
     assert np.all(drives[trees])  # never asleep while a drive is awake
     assert int(np.argmax(trees)) == int(np.argmax(drives)) + mujoco.mjMINAWAKE - 1
     assert rows[1:][trees[1:] & trees[:-1]].max() == 0 and rows.max() >= 5  # the friction rows left the solver
+    awake, asleep = _pair(scene, None, {})
+    worst = np.max(np.abs(asleep.position - awake.position), axis=(0, 1))
+    assert np.all(worst <= _counts(scene)), dict(zip([a.name for a in scene.axes], worst, strict=True))
 
 
 TREES = """<mujoco><option timestep="0.001"/>
@@ -257,32 +270,30 @@ TREES = """<mujoco><option timestep="0.001"/>
 </mujoco>"""
 
 
-@pytest.mark.parametrize("model_sleeps", [False, True])
-def test_only_a_tree_whose_every_actuator_is_a_drive_may_sleep_the_others_keep_mujocos_rules(model_sleeps):
+def test_only_a_tree_whose_every_actuator_is_a_drive_may_sleep_the_others_keep_mujocos_rules():
     model = mujoco.MjModel.from_xml_string(TREES)
-    if model_sleeps:
-        model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
     compiled = model.tree_sleep_policy.copy()  # MuJoCo's own: the actuated trees never, the passive allowed
     assert list(compiled) == [mujoco.mjtSleepPolicy.mjSLEEP_AUTO_NEVER] * 2 + [mujoco.mjtSleepPolicy.mjSLEEP_AUTO_ALLOWED]
     drive = PneumaticDrive("a", "a", gantry_drives()["x"].cylinder)
-    sim = Simulation(model, [drive], keyframe=None, sleep=True)
+    off = Simulation(model, [drive], keyframe=None, sleep=True)  # the model's sleeping off: nothing changes
+    assert off.sleeping_trees == () and list(off.model.tree_sleep_policy) == list(compiled)
+    sim = Simulation(_sleeping(model), [drive], keyframe=None, sleep=True)
     m = sim.model
-    assert sim.sleeping_trees == (0,) and m.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP
-    assert m.tree_sleep_policy[0] == mujoco.mjtSleepPolicy.mjSLEEP_ALLOWED
-    others = compiled[1:] if model_sleeps else [mujoco.mjtSleepPolicy.mjSLEEP_NEVER] * 2  # as they were, or never
-    assert list(m.tree_sleep_policy[1:]) == list(others)
+    assert sim.sleeping_trees == (0,)
+    assert list(m.tree_sleep_policy) == [mujoco.mjtSleepPolicy.mjSLEEP_ALLOWED, *compiled[1:]]
     assert list(m.dof_length) == [0.0, 1.0, 1.0]
-    assert Simulation(model, [drive], keyframe=None).sleeping_trees == () and model.dof_length[0] == 1.0  # the copy's, not the model's
+    assert Simulation(model, [drive], keyframe=None).sleeping_trees == () and model.dof_length[0] == 1.0  # the copy's
+    spec = mujoco.MjSpec.from_string(TREES)
+    spec.body("driven").sleep = mujoco.mjtSleepPolicy.mjSLEEP_NEVER  # the model's own word: never
+    assert Simulation(_sleeping(spec.compile()), [drive], keyframe=None, sleep=True).sleeping_trees == ()
 
 
-def _bench_batch(seeds, islands_sleep: bool, nstep: int = 1200):
-    """The settled single axis as one simulation or a batch (``seeds``, one each) of bench.xml, MuJoCo's sleeping on
-    or off in the model, its valve opened at step 300 and closed at 850, at the end stop: each simulation's carriage
-    after every step and whether its tree slept before the command and at the stop."""
-    model = mjcf.load("bench", "bench.xml")
-    if islands_sleep:
-        model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
-    sim = Simulation(model, [gantry_drives()["x"]], nsim=len(seeds), nthread=2, seeds=seeds, sleep=True)
+def _bench_batch(seeds, nstep: int = 1200):
+    """The settled single axis as one simulation or a batch (``seeds``, one each) of bench.xml, MuJoCo's sleeping on,
+    its valve opened at step 300 and closed at 850, at the end stop: each simulation's carriage after every step and
+    whether its tree slept before the command and at the stop."""
+    sim = Simulation(_sleeping(mjcf.load("bench", "bench.xml")), [gantry_drives()["x"]], nsim=len(seeds), nthread=2,
+                     seeds=seeds, sleep=True)
     valve = sim.layer.drives[0].valve
     sim.layer.cmd[:] = valve.code(valve.null_ma)
     x, slept = [], []
@@ -296,12 +307,11 @@ def _bench_batch(seeds, islands_sleep: bool, nstep: int = 1200):
     return sim, np.array(x), slept
 
 
-def test_a_batch_lets_its_trees_sleep_where_its_model_sleeps_and_then_equals_its_runs_one_at_a_time():
-    batch, x_batch, _ = _bench_batch([3, 4], True)
+def test_a_batch_whose_trees_sleep_equals_its_runs_one_at_a_time():
+    batch, x_batch, _ = _bench_batch([3, 4])
     assert batch.sleeping_trees == (0,) and batch.batch.persistent
     for i, seed in enumerate((3, 4)):
-        one, x_one, slept = _bench_batch([seed], True)
+        one, x_one, slept = _bench_batch([seed])
         assert one.sleeping_trees == (0,) and slept == [True, True]  # asleep held, woken, asleep at the stop
         np.testing.assert_array_equal(x_batch[:, i], x_one[:, 0])  # oracle: the simulation run alone
     assert np.ptp(x_batch[:, 0]) > 0.1  # the command moved it
-    assert _bench_batch([3, 4], False)[0].sleeping_trees == () and _bench_batch([3], False)[0].sleeping_trees == (0,)
