@@ -38,14 +38,17 @@ def _from_header(header, scene, duration, starts, overrides, path):
     """The duration and starts of a replay: what the command line gives, else what the commands file says it was
     made for (its start's chamber pressures with it), else the scene's."""
     told = [f"from {a} = {x:g}" for a, x in header.starts.items() if a not in starts]
-    for axis, x in header.starts.items():
-        if axis not in starts:
-            scene.axis(axis)
-            starts[axis] = x
-            if axis in header.initial_gauge_pa:
-                overrides.setdefault(f"drives.{scene.axis(axis).drive}.initial_gauge_pa",
-                                     header.initial_gauge_pa[axis])
-    scene.check_positions(starts, "start")
+    try:
+        for axis, x in header.starts.items():
+            if axis not in starts:
+                scene.axis(axis)
+                starts[axis] = x
+                if axis in header.initial_gauge_pa:
+                    overrides.setdefault(f"drives.{scene.axis(axis).drive}.initial_gauge_pa",
+                                         header.initial_gauge_pa[axis])
+        scene.check_positions(starts, "start")
+    except ConfigError as exc:
+        raise ConfigError(f"--commands {path}: its header's start: {exc}") from None
     if duration is None and header.duration_s is not None:
         duration = header.duration_s
         told.append(f"for {duration:g} s")

@@ -123,6 +123,8 @@ def _coerce(old, value, path: str):
         return tuple(_coerce(o, v, f"{path}[{i}]") for i, (o, v) in enumerate(zip(old, value, strict=True)))
     if old is None and isinstance(value, (tuple, list)):  # an optional tuple of numbers, e.g. initial_gauge_pa
         return tuple(_coerce(0.0, v, f"{path}[{i}]") for i, v in enumerate(value))
+    if isinstance(value, str) and value.strip()[:1] == "[":
+        raise ConfigError(f"{path}: a list is written [A, B], each with its unit; got {short_repr(value)}")
     raise ConfigError(f"{path} cannot be set from the command line (it is a {type(old).__name__})")
 
 

@@ -192,3 +192,13 @@ def test_a_header_whose_numbers_do_not_read_is_one_line_and_exit_2(tmp_path, cap
     assert main(["run", "gantry", "--commands", str(path), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "line 1" in err and "0.6q" in err, err
+
+
+@pytest.mark.parametrize("line, says", [("# start x=5, duration 2 s", r"its header's start: start x=5 m is outside"),
+                                        ("# start q=0.5, duration 2 s", r"its header's start: unknown axis 'q'")])
+def test_a_header_whose_start_the_scene_refuses_names_the_file(tmp_path, capsys, line, says):
+    path = tmp_path / "c.csv"
+    path.write_text(f"{line}\nt_s,x\n0,2048\n")
+    assert main(["run", "gantry", "--commands", str(path), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"--commands {path}" in err and __import__("re").search(says, err), err

@@ -57,3 +57,9 @@ def test_a_list_from_the_command_line_sets_an_optional_pair_with_units():
         set_path(TREE, "drives.x.initial_gauge_pa", "[3bar]")
     with pytest.raises(ConfigError, match=r"initial_gauge_pa\[1\] is a pressure, but 'kg' measures a mass"):
         set_path(TREE, "drives.x.initial_gauge_pa", "[3bar, 2kg]")
+
+
+def test_a_list_without_its_closing_bracket_says_how_a_list_is_written():
+    with pytest.raises(ConfigError, match=r"initial_gauge_pa: a list is written \[A, B\], each with its unit; "
+                                          r"got '\[3bar,1bar'"):
+        set_path(TREE, "drives.x.initial_gauge_pa", "[3bar,1bar")
