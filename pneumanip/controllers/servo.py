@@ -272,6 +272,7 @@ class Servo(Controller):
         dof = int(model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, io.joint)])
         full = np.zeros((model.nv, model.nv))
         a_b, m_g = np.zeros(n), np.zeros(n)
+        base = self._plant()
         for i in range(n):
             model.body_mass[:] = masses[i]
             data.qpos[:] = sim.qpos[i]
@@ -279,7 +280,7 @@ class Servo(Controller):
             mujoco.mj_fullM(model, data, full)
             d = io.drives[i]
             c = d.cylinder
-            plant = dataclasses.replace(self._plant(), mass_kg=float(full[dof, dof]), bias_n=float(data.qfrc_bias[dof]),
+            plant = dataclasses.replace(base, mass_kg=float(full[dof, dof]), bias_n=float(data.qfrc_bias[dof]),
                                         gear=gear, area_a_m2=c.area_a * c.count, area_b_m2=c.area_b * c.count,
                                         supply_pa=d.supply_pa, coulomb_n=d.friction.coulomb_n * d.friction.scale)
             a_b[i], m_g[i] = brake_accel(plant, p), plant.mass_kg / gear
