@@ -103,7 +103,8 @@ def cmd_run(args) -> int:
     progress = Progress(not args.no_progress and (duration or scene.duration_s) > 1.0, args.scene)
     try:
         result = run(scene, duration_s=duration, starts=starts, targets=targets, controller=args.controller,
-                     seed=args.seed, overrides=overrides, recorder=recorder, progress=progress, trajectory=False,
+                     seed=args.seed, overrides=overrides, recorder=recorder,
+                     progress=progress if progress.enabled else None, trajectory=False,
                      watch=viewer)
     except KeyboardInterrupt as exc:
         progress.done()

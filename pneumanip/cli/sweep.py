@@ -170,7 +170,8 @@ def _run_sweep(args, scene, todo, summary, results_file, overrides, duration, ex
     try:
         sw.sweep(scene, todo, controller=args.controller, duration_s=duration, overrides=overrides,
                  out=results_file, chunk=args.chunk, on_result=on_result, executor=executor,
-                 on_records=summary.add, keep=False, on_partial=lambda k: show(count[0] + k))
+                 on_records=summary.add, keep=False,
+                 on_partial=(lambda k: show(count[0] + k)) if progress.enabled else None)
     except KeyboardInterrupt as exc:
         progress.done()
         code, word = stop_status(exc)
