@@ -236,22 +236,29 @@ def sample_profile(segs: list[tuple[float, float]], dt: float) -> np.ndarray:
     total = sum(d for d, _ in segs)
     n = int(math.ceil(total / dt)) + 1
     t = np.arange(n) * dt
-    out = np.zeros((n, 4))
-    x = vv = a = 0.0
-    t0 = 0.0
-    for d, j in segs:
-        sel = (t >= t0) & (t < t0 + d)
-        tau = t[sel] - t0
-        out[sel, 0] = x + vv * tau + a * tau**2 / 2 + j * tau**3 / 6
-        out[sel, 1] = vv + a * tau + j * tau**2 / 2
-        out[sel, 2] = a + j * tau
-        out[sel, 3] = j
+    # each segment's start (time, position, speed, acceleration), then the end's rest
+    t0, x0, v0, a0 = np.zeros(len(segs) + 1), np.zeros(len(segs) + 1), np.zeros(len(segs) + 1), np.zeros(len(segs) + 1)
+    x = vv = a = start = 0.0
+    for k, (d, j) in enumerate(segs):
+        t0[k], x0[k], v0[k], a0[k] = start, x, vv, a
         x += vv * d + a * d**2 / 2 + j * d**3 / 6
         vv += a * d + j * d**2 / 2
         a += j * d
-        t0 += d
-    out[t >= t0, 0] = x
-    out[t >= t0, 1:] = 0.0
+        start += d
+    t0[-1], x0[-1] = start, x
+    jerk = np.array([j for _, j in segs] + [0.0])
+    # the segment each sample falls in: start <= t < start + d (a segment of no length holds none)
+    k = np.searchsorted(t0, t, side="right") - 1
+    out = np.zeros((n, 4))
+    inside = k < len(segs)
+    k_in = k[inside]
+    tau = t[inside] - t0[k_in]
+    j_in = jerk[k_in]
+    out[inside, 0] = x0[k_in] + v0[k_in] * tau + a0[k_in] * tau**2 / 2 + j_in * tau**3 / 6
+    out[inside, 1] = v0[k_in] + a0[k_in] * tau + j_in * tau**2 / 2
+    out[inside, 2] = a0[k_in] + j_in * tau
+    out[inside, 3] = j_in
+    out[~inside, 0] = x
     return out
 
 
