@@ -123,11 +123,12 @@ class Gantry(Scene):
     unused = ("brick", "table")
     """What the X move does not touch, left out of its model: the resting brick's elliptic-cone contacts
     cost bare MuJoCo more than the whole gantry (measured: 6.3 against 3.6 us a step)."""
-    sleep = False
+    sleep = True
     """MuJoCo's island sleeping (``mjENBL_SLEEP``): bodies at rest are not stepped until touched, and in a run the
-    tree whose drives all sleep neither (:meth:`~pneumanip.actuators.layer.PneumaticLayer.let_trees_sleep`). Off:
-    a batch of a sleeping model keeps one ``MjData`` per simulation, which cost the 256-run servo batch more CPU
-    than sleeping saves (docs/performance.md, "Sleeping trees in a batch")."""
+    tree whose drives all sleep neither (:meth:`~pneumanip.actuators.layer.PneumaticLayer.let_trees_sleep`). On:
+    once X has settled, the tree that holds all five drives' joints leaves MuJoCo's step, within one encoder count
+    of the run stepped awake (tests/actuators/test_sleep.py). A batch of a sleeping model keeps one ``MjData`` per
+    simulation, which costs a batch in which no tree sleeps about 8 % (docs/performance.md)."""
     variations = {"payload_kg": "uniform:23:60", "drives.x.supply_gauge_pa": "uniform:5bar:7bar",
                   "friction_scale": "uniform:0.5:1.5"}
     per_sim_paths = ("friction_scale", "payload_kg")
