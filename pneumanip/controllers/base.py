@@ -59,8 +59,8 @@ class AxisIO:
         self.channel = channel
         self.noise = np.zeros((sim.nsim, 3))
         self._x, self._p = np.zeros(sim.nsim), np.zeros((sim.nsim, 2))  # the readings' buffers
-        self._count = np.zeros(1, np.int64)  # the periods sampled: the noise's counter (a cell, so compiled code
-        # counts too: native_calls)
+        self._count = np.zeros(sim.nsim, np.int64)  # the periods sampled: the noise's counter, a cell for each
+        # simulation, so compiled code counts too, for all at once (native_calls) or each on its own (native_calls_of)
 
     @property
     def counter(self) -> int:
@@ -69,7 +69,7 @@ class AxisIO:
 
     @counter.setter
     def counter(self, value: int) -> None:
-        self._count[0] = value
+        self._count[:] = value
 
     def _channels(self) -> tuple[int, int]:
         """``(first, last)``: the noise channels drawn, ``first <= c < last``, as the sensors are now (a controller may
@@ -110,6 +110,11 @@ class AxisIO:
         sensors stay as they are."""
         return bind(_sample, self.seeds, self._count, self.channel, self.noise, *self._channels())
 
+    def native_calls_of(self, sim: int) -> list | None:
+        """As :meth:`native_calls`, for simulation ``sim`` alone (its seed, counter and noise row)."""
+        i = slice(sim, sim + 1)
+        return bind(_sample, self.seeds[i], self._count[i], self.channel, self.noise[i], *self._channels())
+
     def position(self) -> np.ndarray:
         """``(nsim,)`` encoder reading: whole counts times the resolution."""
         _read_encoder(self.sim.qpos, self.qi, self.encoder.resolution_m, self.encoder.noise_m, self.noise, self._x)
@@ -127,8 +132,10 @@ class AxisIO:
 
 @njit(cache=True, any_layout=True)  # called from Python and from the compiled control periods: compiled ahead
 def _sample(seeds, count, channel, noise, first, last):
-    """The next period's draw of channels ``first <= c < last`` of ``noise``, each as ``gaussian`` of all of them."""
-    count[0] += 1
+    """The next period's draw of channels ``first <= c < last`` of ``noise``, each as ``gaussian`` of all of them;
+    ``count`` the simulations' counters, one value."""
+    for i in range(count.shape[0]):
+        count[i] += 1
     if last > first:
         gaussian(seeds, count[0], channel + first, noise[:, first:last])
 

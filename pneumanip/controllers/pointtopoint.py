@@ -61,12 +61,16 @@ class PointToPoint(Controller):
     def update(self, t: float) -> None:
         _update(*self._args())
 
-    def _args(self) -> tuple:
-        return (self.sim.qpos, self.qi, self.res, self.lo, self.hi, self.band, self.target,
-                self.sim.layer.cmd, self.jd, self.cmd)
+    def _args(self, i: slice = slice(None)) -> tuple:
+        """The update's arguments, the per-simulation ones of simulations ``i``."""
+        return (self.sim.qpos[i], self.qi, self.res, self.lo, self.hi, self.band, self.target[i],
+                self.sim.layer.cmd[i], self.jd, self.cmd[i])
 
     def native_calls(self) -> list | None:
         return bind(_update, *self._args())
+
+    def native_calls_of(self, sim: int) -> list | None:
+        return bind(_update, *self._args(slice(sim, sim + 1)))
 
     def signals(self) -> dict[str, np.ndarray]:
         return {f"command_{k}": self.cmd[:, k] for k in range(self.cmd.shape[1])}

@@ -307,13 +307,17 @@ class Servo(Controller):
         self.io.sample()
         _update(*self._args())
 
-    def _args(self) -> tuple:
+    def _args(self, i: slice = slice(None)) -> tuple:
+        """The update's arguments, the per-simulation ones of simulations ``i``."""
         io = self.io
-        return (io.sim.qpos, io.qi, io.encoder.resolution_m, io.p_a, io.p_b, io.j, self.sens, io.noise,
-                self.target, self.st, self.u, self.g, self.vt, io.sim.layer.cmd)
+        return (io.sim.qpos[i], io.qi, io.encoder.resolution_m, io.p_a[i], io.p_b[i], io.j, self.sens, io.noise[i],
+                self.target[i], self.st[i], self.u[i], self.g, self.vt, io.sim.layer.cmd[i])
 
     def native_calls(self) -> list | None:
         return chain(self.io.native_calls(), bind(_update, *self._args()))
+
+    def native_calls_of(self, sim: int) -> list | None:
+        return chain(self.io.native_calls_of(sim), bind(_update, *self._args(slice(sim, sim + 1))))
 
     def signals(self) -> dict[str, np.ndarray]:
         return {"demand_ma": self.u, "velocity_m_s": self.st[:, 1]}

@@ -534,14 +534,18 @@ class Trajectory(Controller):
         self.io.sample()
         _update(*self._args())
 
-    def _args(self) -> tuple:
+    def _args(self, i: slice = slice(None)) -> tuple:
+        """The update's arguments, the per-simulation ones of simulations ``i``."""
         io = self.io
-        return (io.sim.qpos, io.qi, io.encoder.resolution_m, io.p_a, io.p_b, io.j, self.sens, io.noise,
-                self.target, self.ref, self.nref, self.st, self.P, self.geo, self.g, self.vt,
-                io.sim.layer.cmd, self.out)
+        return (io.sim.qpos[i], io.qi, io.encoder.resolution_m, io.p_a[i], io.p_b[i], io.j, self.sens, io.noise[i],
+                self.target[i], self.ref[i], self.nref[i], self.st[i], self.P[i], self.geo, self.g, self.vt,
+                io.sim.layer.cmd[i], self.out[i])
 
     def native_calls(self) -> list | None:
         return chain(self.io.native_calls(), bind(_update, *self._args()))
+
+    def native_calls_of(self, sim: int) -> list | None:
+        return chain(self.io.native_calls_of(sim), bind(_update, *self._args(slice(sim, sim + 1))))
 
     def signals(self) -> dict[str, np.ndarray]:
         return {"demand_ma": self.out[:, 0], "velocity_m_s": self.out[:, 1], "mass_kg": self.out[:, 2]}

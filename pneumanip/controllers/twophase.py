@@ -117,13 +117,18 @@ class TwoPhase(Controller):
         self.io.sample()
         _update(*self._args())
 
-    def _args(self) -> tuple:
+    def _args(self, i: slice = slice(None)) -> tuple:
+        """The update's arguments, the per-simulation ones of simulations ``i``."""
         io = self.io
-        return (io.sim.qpos, io.qi, io.encoder.resolution_m, io.noise, io.encoder.noise_m, self.start, self.target,
-                self.phase2, self.integral, self.u, self.g, self.vt, io.sim.layer.cmd, io.j)
+        return (io.sim.qpos[i], io.qi, io.encoder.resolution_m, io.noise[i], io.encoder.noise_m, self.start[i],
+                self.target[i], self.phase2[i], self.integral[i], self.u[i], self.g, self.vt, io.sim.layer.cmd[i],
+                io.j)
 
     def native_calls(self) -> list | None:
         return chain(self.io.native_calls(), bind(_update, *self._args()))
+
+    def native_calls_of(self, sim: int) -> list | None:
+        return chain(self.io.native_calls_of(sim), bind(_update, *self._args(slice(sim, sim + 1))))
 
     def signals(self) -> dict[str, np.ndarray]:
         """Per-simulation signals for logging: phase (1 or 2) and demand (mA)."""

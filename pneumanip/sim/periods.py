@@ -207,8 +207,8 @@ def control_periods(frame_address):
 def batch_periods(model, data, sim, frame_address):
     """``PF_N`` control periods of simulation ``sim`` of a batch, as :func:`control_periods` makes them but with
     its own calls, on its own: MuJoCo's ``mjfBatchFunc``, which ``mjb_apply`` runs on the batch's threads with the
-    simulation's state in ``data``. Each period's time is written to the simulation's state row (what its calls
-    read) before its calls; the row's whole state is saved after the last period."""
+    simulation's state in ``data``. Each period's time and ``qpos`` are written to the simulation's state row (what
+    its calls read) before its calls; the row's whole state is saved after the last period."""
     fr = carray(_i64_at(frame_address), (NFRAME,))
     ncall, nsim, stride = fr[PF_NCALL], fr[PF_NSIM], fr[PF_STRIDE]
     calls = carray(_i64_at(fr[PF_CALLS] + 8 * 3 * ncall * sim), (3 * ncall + 1,))
@@ -223,6 +223,8 @@ def batch_periods(model, data, sim, frame_address):
     time = carray(_f64_at(data + fr[PF_D_TIME]), (1,))
     qpos = carray(_f64_at(carray(_i64_at(data + fr[PF_D_QPOS]), (1,))[0]), (fr[PF_NQ],))
     row_time = carray(_f64_at(fr[PF_TIME] + sim * stride), (1,))
+    nq = fr[PF_NQ]
+    row_qpos = carray(_f64_at(fr[PF_QPOS] + sim * stride), (nq,))
     done = carray(_i64_at(fr[PF_SIM_DONE]), (nsim,))
     status = carray(_i64_at(fr[PF_SIM_STATUS]), (nsim,))
     which = carray(_i64_at(fr[PF_SIM_WHICH]), (nsim,))
@@ -239,6 +241,8 @@ def batch_periods(model, data, sim, frame_address):
     for k in range(n):
         done[sim] = k
         row_time[0] = time[0]
+        for q in range(nq):
+            row_qpos[q] = qpos[q]
         for c in range(ncall):
             row, word = calls[3 * c + 1], calls[3 * c + 2]
             flag = carray(_i64_at(row + 8 * word), (1,))

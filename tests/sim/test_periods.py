@@ -301,19 +301,35 @@ def test_a_period_draws_the_noise_of_its_noisy_sensors_alone(encoder_m, pressure
     assert not io.noise[:, quiet].any()
 
 
-@pytest.mark.parametrize("controller", ["servo", "replay"])
-def test_a_batch_steps_its_periods_compiled_to_the_python_loops_bits(controller, monkeypatch, tmp_path):
-    """Three simulations of different payloads: the servo's periods together (MuJoCo's batch once a period, from
-    C), the replay's each simulation on its own (its periods in the batch's threads); the oracle the same batch
-    period by period from Python."""
+@pytest.mark.parametrize("controller, split", [("servo", True), ("trajectory", True), ("two-phase", True),
+                                               ("replay", True), ("servo", False)])
+def test_a_batch_steps_its_periods_compiled_to_the_python_loops_bits(controller, split, monkeypatch, tmp_path):
+    """Three simulations of different payloads, each simulation's periods on its own in the batch's threads (every
+    controller's update split by simulation: ``Controller.native_calls_of``), or, where a controller cannot split
+    (``split`` False: the servo made to say so), all simulations' periods together, MuJoCo's batch once a period,
+    from C; the oracle the same batch period by period from Python."""
     commands = tmp_path / "c.csv"
     commands.write_text("t_s,x\n0,2600\n0.1,1500\n0.25,2300\n")
     kw = {"controller": controller, "duration_s": 0.4, "nsim": 3, "trajectory": True,
           "vary": {"payload_kg": np.array([10.0, 25.0, 40.0])}, "overrides": {"replay.commands": str(commands)}}
     _warm(Gantry(), **{k: kw[k] for k in ("controller", "nsim", "vary", "overrides")})
+    if not split:
+        from pneumanip.controllers.servo import Servo
+
+        monkeypatch.setattr(Servo, "native_calls_of", lambda self, sim: None)
+    per_sim = []
+    real = loop.Episode.periods
+
+    def seen(self, *args):
+        periods = real(self, *args)
+        per_sim.append(periods.per_sim)
+        return periods
+
+    monkeypatch.setattr(Episode, "periods", seen)
     calls, extremes = _spy(monkeypatch), _extremes(monkeypatch)
     fast = run(Gantry(), **kw)
     assert calls == [400]  # the warnings and the pressures' extremes are read in C
+    assert per_sim == [split]
     monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
     slow = run(Gantry(), **kw)
     _equal(fast, slow)
