@@ -14,11 +14,11 @@ The rows of docs/performance.md, each over ``--repeat`` rounds (a range, since t
 4. whole processes, warm caches: ``pneumanip run gantry`` and ``pneumanip scenes``, against the
    interpreter starting and importing mujoco;
 5. with ``--sweep``: 1000 gantry moves of 2 s (Monte Carlo, servo, benchmarks/bench_sweep.py);
-6. one warm 2 s gantry run under the servo and under the trajectory controller, the latter also with the
-   gantry's model sleeping in MuJoCo (``Gantry.sleep``, so its tree sleeps once its drives do), against bare
-   ``mj_step(nstep=2000)``, and 256 such runs as one batch, set-up included (under the servo, and with the model
-   sleeping under both), against bare ``Batch.step`` of the same model (its batch made and stepped 2000 times); a
-   warm period's CPU time with and without the controllers (:func:`bench_warm_periods`);
+6. one warm 2 s gantry run under the servo and under the trajectory controller, the gantry's model sleeping in
+   MuJoCo as it comes (``Gantry.sleep``: its tree sleeps once its drives do) and with its sleeping off, against bare
+   ``mj_step(nstep=2000)``, and 256 such runs as one batch, set-up included, against bare ``Batch.step`` of the same
+   model (its batch made and stepped 2000 times); a warm period's CPU time with and without the controllers
+   (:func:`bench_warm_periods`). The bare side always steps the model awake, as its MJCF comes;
 7. with ``--identify``: ``identify`` on a 20 s gantry excitation (benchmarks/bench_identify.py), against bare
    ``mj_step`` for as many steps as its simulations took, on one thread.
 
@@ -58,6 +58,13 @@ def as_pneumanip_steps(model: mujoco.MjModel) -> mujoco.MjModel:
     model = copy.copy(model)
     if not contacts_possible(model):
         model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    return model
+
+
+def awake(model: mujoco.MjModel) -> mujoco.MjModel:
+    """A copy of ``model`` with MuJoCo's island sleeping off, as its MJCF comes: the bare side of every row."""
+    model = copy.copy(model)
+    model.opt.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
     return model
 
 
@@ -108,7 +115,7 @@ def bench_batch(nsim: int, nstep: int) -> dict:
     ``Batch.step()`` of the same model and batch size, alternating, best of three each."""
     scene = get_scene("gantry")
     tree = scene.tree()
-    as_it_comes = scene.model(tree)  # the scene's own model (no brick or table for the X move)
+    as_it_comes = awake(scene.model(tree))  # the scene's own model (no brick or table for the X move)
     b, bt = (mjbatch.Batch(m, nsim=nsim, nthread=0) for m in (as_pneumanip_steps(as_it_comes), as_it_comes))
     b.step()
     bt.step()
@@ -141,7 +148,7 @@ def bench_run() -> dict:
     scene = get_scene("gantry")
     run(scene, duration_s=0.02, trajectory=False)  # its kernels loaded (or, after a source change, compiled)
     r = run(scene, duration_s=2.0, trajectory=False)
-    as_it_comes = scene.model(scene.tree())
+    as_it_comes = awake(scene.model(scene.tree()))
     data = mujoco.MjData(as_it_comes)
     t = time.perf_counter()
     for _ in range(2000):
@@ -158,37 +165,38 @@ def bench_run() -> dict:
     # model as the layer leaves it after the same run, stepped from the same start without the layer
     sim = scene.build([scene.tree()], seeds=np.arange(1))
     sim.step(2000)
-    data = mujoco.MjData(sim.model)
-    mujoco.mj_resetDataKeyframe(sim.model, data, sim._key)
+    with_friction = awake(sim.model)
+    data = mujoco.MjData(with_friction)
+    mujoco.mj_resetDataKeyframe(with_friction, data, sim._key)
     with stage_timers_off():
         t = time.perf_counter()
         for _ in range(2000):
-            mujoco.mj_step(sim.model, data)
+            mujoco.mj_step(with_friction, data)
         friction = 2.0 / (time.perf_counter() - t)
     return {"run_realtime_factor": r.realtime_factor, "bare_realtime_factor": bare,
             "bare_with_friction_realtime_factor": friction, "bare_timed_realtime_factor": timed}
 
 
 def _key(stem: str, controller: str, islands: bool) -> str:
-    """A result's key: ``stem`` for the servo on the gantry as it comes, ``stem_<controller>`` for another controller,
-    ``..._islands`` with the gantry's model sleeping in MuJoCo."""
-    return stem + ("" if controller == "servo" else f"_{controller}") + ("_islands" if islands else "")
+    """A result's key: ``stem`` for the servo on the gantry as it comes (its model sleeping in MuJoCo),
+    ``stem_<controller>`` for another controller, ``..._awake`` with the model's sleeping off."""
+    return stem + ("" if controller == "servo" else f"_{controller}") + ("" if islands else "_awake")
 
 
 def _gantry(islands: bool):
-    """The gantry scene, its model sleeping in MuJoCo (``Gantry.sleep``) where ``islands``."""
+    """The gantry scene, its model sleeping in MuJoCo (``Gantry.sleep``, as it comes) where ``islands``."""
     scene = get_scene("gantry")
     scene.sleep = islands
     return scene
 
 
-def bench_warm_run(controller: str = "servo", islands: bool = False) -> dict:
+def bench_warm_run(controller: str = "servo", islands: bool = True) -> dict:
     """One warm 2 s gantry run under ``controller`` (its kernels loaded, as in a sweep, tune or gym loop), its model
     sleeping in MuJoCo where ``islands``: the whole ``run()`` call and the run's own time (``wall_s``) against bare
-    ``mj_step(nstep=2000)`` of the same model, alternating, best of five; keys as :func:`_key` makes them."""
+    ``mj_step(nstep=2000)`` of the same model awake, alternating, best of five; keys as :func:`_key` makes them."""
     scene = _gantry(islands)
     run(scene, controller=controller, duration_s=0.05, trajectory=False)
-    model = as_pneumanip_steps(scene.model(scene.tree()))
+    model = as_pneumanip_steps(awake(scene.model(scene.tree())))
     data = mujoco.MjData(model)
     bare, call, wall = np.inf, np.inf, np.inf
     for _ in range(5):
@@ -213,7 +221,7 @@ def _replay(count, cmds, cmd):
     count[0] = k + 1
 
 
-def bench_warm_periods(nperiod: int = 2000, repeat: int = 5, controller: str = "servo", islands: bool = False) -> dict:
+def bench_warm_periods(nperiod: int = 2000, repeat: int = 5, controller: str = "servo", islands: bool = True) -> dict:
     """Where a warm gantry run's control periods under ``controller`` (its model sleeping in MuJoCo where
     ``islands``) spend their CPU time (``time.process_time``, which the machine's load disturbs less than the wall
     clock), us a period, best of ``repeat``: the run's periods from C (the controllers' compiled updates, the layer,
@@ -252,27 +260,26 @@ def bench_warm_periods(nperiod: int = 2000, repeat: int = 5, controller: str = "
         replayed = min(replayed, timed(ep, ep.sim.periods(calls, ep.qidx, t_log, pos)))
         if not np.array_equal(pos, moved):
             raise RuntimeError("the replayed commands moved the gantry otherwise than the run")
-        awake = copy.copy(ep.sim.model)  # MuJoCo's sleeping off: no tree sleeps
-        awake.opt.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
-        data = mujoco.MjData(awake)
+        bare_model = awake(ep.sim.model)  # no tree sleeps
+        data = mujoco.MjData(bare_model)
         with stage_timers_off():
             t = time.process_time()
-            mujoco.mj_step(awake, data, nstep=nperiod * ep.every)
+            mujoco.mj_step(bare_model, data, nstep=nperiod * ep.every)
             bare = min(bare, time.process_time() - t)
     us = 1e6 / nperiod
     key = _key("warm_period", controller, islands)
     return {f"{key}_us": full * us, f"{key}_replayed_us": replayed * us, f"{key}_bare_us": bare * us}
 
 
-def bench_sweep_batch(nsim: int = 256, controller: str = "servo", islands: bool = False) -> dict:
+def bench_sweep_batch(nsim: int = 256, controller: str = "servo", islands: bool = True) -> dict:
     """``nsim`` 2 s gantry runs under ``controller`` as one batch (``run(nsim=)``, set-up included), the model
     sleeping in MuJoCo where ``islands`` (its batch then keeps one ``MjData`` per simulation), against bare
-    ``Batch.step`` of the scene's model as it comes (the batch made, then 2000 steps), alternating, best of three;
+    ``Batch.step`` of the scene's model awake (the batch made, then 2000 steps), alternating, best of three;
     ``sweep_loop_s`` the run's control periods alone (its ``wall_s``), the rest of the call its set-up and results;
     keys as :func:`_key` makes them."""
     scene = _gantry(islands)
     run(scene, controller=controller, duration_s=0.05, nsim=2, trajectory=False)
-    model = as_pneumanip_steps(get_scene("gantry").model(scene.tree()))
+    model = as_pneumanip_steps(awake(get_scene("gantry").model(scene.tree())))
     bare, full, loop = np.inf, np.inf, np.inf
     for _ in range(3):
         with stage_timers_off():
@@ -350,15 +357,15 @@ def one_round(quick: bool, sweep: bool) -> dict:
     out = {"single_axis": bench_single(5000 if quick else 50000)}
     out["gantry_batch"] = [bench_batch(n, s) for n, s in ((1, 2000), (64, 300), (1024, 40 if quick else 100))]
     out.update(bench_run())
-    out.update(bench_warm_run())
-    out.update(bench_warm_run("trajectory"))
-    out.update(bench_warm_run("trajectory", islands=True))
+    for controller in ("servo", "trajectory"):
+        for islands in (True, False):
+            out.update(bench_warm_run(controller, islands))
     out.update(bench_warm_periods())
     out.update(bench_warm_periods(controller="trajectory"))
-    out.update(bench_warm_periods(controller="trajectory", islands=True))
+    out.update(bench_warm_periods(controller="trajectory", islands=False))
     out.update(bench_sweep_batch())
-    out.update(bench_sweep_batch(islands=True))
-    out.update(bench_sweep_batch(controller="trajectory", islands=True))
+    out.update(bench_sweep_batch(controller="trajectory"))
+    out.update(bench_sweep_batch(islands=False))
     out.update(bench_processes(2 if quick else 3))
     if sweep:
         out.update(bench_sweep())
@@ -398,27 +405,25 @@ def main():
                  f"bare MuJoCo {_range([r['bare_realtime_factor'] for r in rounds], '{:.0f}')}x, with the layer's "
                  f"friction loss {_range([r['bare_with_friction_realtime_factor'] for r in rounds], '{:.0f}')}x; "
                  f"MuJoCo as it comes {_range([r['bare_timed_realtime_factor'] for r in rounds], '{:.0f}')}x"))
-    rows.append(("one warm 2 s gantry run, servo: the run / bare mj_step(nstep=2000)",
-                 [r["warm_run_s"] / r["warm_bare_s"] for r in rounds],
-                 f"{_range([2.0 / r['warm_run_s'] for r in rounds], '{:.0f}')}x real time; the whole run() call "
-                 f"{_range([r['warm_run_call_s'] / r['warm_bare_s'] for r in rounds], '{:.1f}')}x; bare "
-                 f"{_range([2.0 / r['warm_bare_s'] for r in rounds], '{:.0f}')}x real time"))
-    for key, what in (("warm_trajectory", "the same under the trajectory controller (the scene's default)"),
-                      ("warm_trajectory_islands", "the same, the model sleeping in MuJoCo (Gantry.sleep)")):
+    for key, what in (("warm", "one warm 2 s gantry run, servo: the run / bare mj_step(nstep=2000)"),
+                      ("warm_trajectory", "the same under the trajectory controller (the scene's default)"),
+                      ("warm_awake", "the servo's, the model's sleeping off (Gantry.sleep = False)"),
+                      ("warm_trajectory_awake", "the trajectory controller's, the model's sleeping off")):
         rows.append((what, [r[f"{key}_run_s"] / r[f"{key}_bare_s"] for r in rounds],
                      f"{_range([2.0 / r[f'{key}_run_s'] for r in rounds], '{:.0f}')}x real time; the whole run() call "
-                     f"{_range([r[f'{key}_run_call_s'] / r[f'{key}_bare_s'] for r in rounds], '{:.1f}')}x"))
+                     f"{_range([r[f'{key}_run_call_s'] / r[f'{key}_bare_s'] for r in rounds], '{:.1f}')}x; bare "
+                     f"{_range([2.0 / r[f'{key}_bare_s'] for r in rounds], '{:.0f}')}x real time"))
     for key, what in (("warm_period", "a warm servo period's CPU time, us: the run's periods from C"),
                       ("warm_period_trajectory", "the same under the trajectory controller"),
-                      ("warm_period_trajectory_islands", "the same, the model sleeping in MuJoCo")):
+                      ("warm_period_trajectory_awake", "the same, the model's sleeping off")):
         replayed = _range([r[f"{key}_replayed_us"] for r in rounds])
         rows.append((what, [r[f"{key}_us"] for r in rounds],
                      f"replaying their valve commands (no controller) {replayed} us; bare mj_step "
                      f"{_range([r[f'{key}_bare_us'] for r in rounds])} us"))
     for key, what in (("sweep", f"{rounds[0]['sweep_nsim']} gantry runs of 2 s, servo, one batch, set-up included / "
                                 "bare Batch.step"),
-                      ("sweep_islands", "the same, the model sleeping in MuJoCo (one MjData per simulation)"),
-                      ("sweep_trajectory_islands", "the same under the trajectory controller")):
+                      ("sweep_trajectory", "the same under the trajectory controller"),
+                      ("sweep_awake", "the servo's, the model's sleeping off (no MjData kept per simulation)")):
         rows.append((what, [r[f"{key}_s"] / r[f"{key}_bare_s"] for r in rounds],
                      f"{_range([r[f'{key}_s'] for r in rounds])} s (its periods "
                      f"{_range([r[f'{key}_loop_s'] for r in rounds])} s) against "
