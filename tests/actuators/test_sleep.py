@@ -278,8 +278,7 @@ def test_on_the_gantrys_move_its_tree_sleeps_after_its_five_drives_and_leaves_th
     MuJoCo, the tree the X carriage moves, which holds every drive's joint, falls asleep ``mjMINAWAKE`` steps after
     the last of them, and the run stays within one encoder count of the awake run."""
     scene = get_scene("gantry")
-    assert get_scene("gantry").build([scene.tree()], seeds=np.arange(1), sleep=True).sleeping_trees == ()  # off
-    scene.sleep = True
+    assert scene.sleep  # the scene's own setting
     tree = scene.tree()
     starts, targets = scene.default_task()
     ep = start_episode(scene, [tree], tree, scene.check_controller(None), starts, targets, np.arange(1))
@@ -298,6 +297,27 @@ def test_on_the_gantrys_move_its_tree_sleeps_after_its_five_drives_and_leaves_th
     awake, asleep = _pair(scene, None, {})
     worst = np.max(np.abs(asleep.position - awake.position), axis=(0, 1))
     assert np.all(worst <= _counts(scene)), dict(zip([a.name for a in scene.axes], worst, strict=True))
+
+
+def test_a_model_in_which_no_tree_may_sleep_steps_with_mujocos_sleeping_off_to_the_bit():
+    """The gantry's one tree holds all five drives: with X kept awake (as ``identify`` keeps the drive it fits) no
+    tree may ever sleep, so the model steps with MuJoCo's sleeping off and its batch keeps no ``MjData`` per
+    simulation. Oracle: the same batch of the scene with its sleeping off, bit for bit; gantry-pick's brick, which
+    has no drive, may still sleep, so its model keeps the flag."""
+    others = ["y", "z", "rot", "grip"]
+    scene, off = get_scene("gantry"), get_scene("gantry")
+    off.sleep = False
+    sim = scene.build([scene.tree()] * 2, seeds=np.arange(2), sleep=others)
+    assert not sim.model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP and not sim.batch.persistent
+    asleep = scene.build([scene.tree()] * 2, seeds=np.arange(2), sleep=True)
+    assert asleep.model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP and asleep.batch.persistent
+    kw = {"duration_s": 0.6, "nsim": 2, "sleep": others, "vary": {"payload_kg": np.array([30.0, 50.0])}}
+    a, b = run(scene, **kw), run(off, **kw)
+    np.testing.assert_array_equal(a.position, b.position)
+    np.testing.assert_array_equal(a.air_nl, b.air_nl)
+    pick = get_scene("gantry-pick")
+    kept = pick.build([pick.tree()] * 2, seeds=np.arange(2), sleep=False)
+    assert kept.model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP and kept.batch.persistent
 
 
 TREES = """<mujoco><option timestep="0.001"/>
