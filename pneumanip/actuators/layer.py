@@ -288,6 +288,19 @@ class PneumaticLayer:
         m.tree_sleep_policy[list(trees)] = mujoco.mjtSleepPolicy.mjSLEEP_ALLOWED
         return trees
 
+    def a_tree_may_sleep(self) -> bool:
+        """Whether any kinematic tree of the model may ever sleep in MuJoCo: one MuJoCo lets sleep (after
+        :meth:`let_trees_sleep`), no drive on it kept awake (a drive that may not sleep holds its tree awake:
+        ``_kernel._hold_trees``). A model with sleeping on in which none may steps as the same model with sleeping
+        off, to the bit."""
+        m = self.model
+        allowed = (int(mujoco.mjtSleepPolicy.mjSLEEP_ALLOWED), int(mujoco.mjtSleepPolicy.mjSLEEP_AUTO_ALLOWED))
+        held = set()
+        if self.joint_mode and self.ndrive:
+            trees = m.body_treeid[m.jnt_bodyid[m.actuator_trnid[self.act, 0]]]
+            held = {int(t) for t, may in zip(trees, self.idx[:, kernel.I_SLEEP], strict=True) if not may}
+        return any(int(m.tree_sleep_policy[t]) in allowed and t not in held for t in range(m.ntree))
+
     def _stiffen_friction(self, per_sim) -> None:
         """Set the friction constraint of every joint or tendon a drive's dry friction acts on: its time
         constant (``Friction.solref_time_s``; 0: two timesteps) and impedance (``stiction_impedance``),

@@ -15,6 +15,7 @@ import math
 import tempfile
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from pneumanip.errors import ConfigError
@@ -93,6 +94,9 @@ def _text(scene: Scene, config: dict, model: Path, extra: dict) -> str:
         lines.append(f"without = {json.dumps(list(scene.unused))}  # what the task does not use")
     if "timestep_s" in config:
         lines.append(f"timestep_s = {_value(float(config['timestep_s']), 'time')}")
+    sleeps = bool(scene.model(config).opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP)
+    if sleeps != bool(mujoco.MjModel.from_xml_path(str(model)).opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP):
+        lines.append(f"sleep = {'true' if sleeps else 'false'}  # MuJoCo's island sleeping, as the scene has it")
     for d in config["drives"].values():
         lines += ["", *_drive_lines(d)]
     for a in scene.axes:
@@ -119,6 +123,9 @@ def _same_model(scene: Scene, config: dict, file_scene, file_config: dict) -> No
     if a.model.opt.timestep != b.model.opt.timestep:
         raise ConfigError(f"scene {scene.name!r} cannot be exported: its timestep {a.model.opt.timestep:g} s would "
                           f"be {b.model.opt.timestep:g} s in a file")
+    if a.model.opt.enableflags != b.model.opt.enableflags:
+        raise ConfigError(f"scene {scene.name!r} cannot be exported: its MuJoCo enable flags {a.model.opt.enableflags} "
+                          f"would be {b.model.opt.enableflags} in a file")
     for f in MODEL_FIELDS:
         x, y = getattr(a.model, f), getattr(b.model, f)
         if x.shape != y.shape or not np.array_equal(x, y):

@@ -8,6 +8,7 @@ The file's vocabulary is the parameter tree's: every key below a drive is the do
     model = "lift.xml"                      # MJCF, relative to this file
     without = ["crate"]                     # optional: bodies or world geoms of it the task does not use
     timestep_s = "1ms"                      # optional: MuJoCo's step for this scene
+    sleep = true                            # optional: MuJoCo's island sleeping on (false: off; default: the MJCF's)
 
     [drives.lift]
     actuator = "lift"                       # optional: the MJCF actuator it drives (below)
@@ -65,7 +66,7 @@ from pneumanip.params.units import BARE, DIMENSIONS, _article, axis_dimension, f
 from pneumanip.scenes.base import Axis, Scene
 
 VALVES = {"proportional": ProportionalValve, "on-off": OnOffValve, "on-off-2": lambda: OnOffValve(positions=2)}
-TOP = ("name", "description", "model", "without", "timestep_s", "drives", "axes", "task", "set")
+TOP = ("name", "description", "model", "without", "timestep_s", "sleep", "drives", "axes", "task", "set")
 AXIS_KEYS = ("joint", "drive", "range", "band", "encoder", "pressure_sensor")
 TASK_KEYS = ("start", "target", "controller", "duration_s")
 
@@ -175,6 +176,12 @@ class FileScene(Scene):
         if not isinstance(without, list) or not all(isinstance(n, str) for n in without):
             raise ConfigError(f"{path}: without must be a list of body or geom names, got {without!r}")
         self.unused = tuple(without)
+        sleep = doc.get("sleep")
+        if sleep is not None and not isinstance(sleep, bool):
+            raise ConfigError(f"{path}: sleep must be true or false (MuJoCo's island sleeping), "
+                              f"got {short_repr(sleep)}")
+        self.sleep = sleep
+        """MuJoCo's island sleeping (``mjENBL_SLEEP``) in the model: on, off, or None as the MJCF says."""
         self._spec_model = self._load_model(doc)
         self._bindings: dict[str, tuple[str, int, bool, str]] = {}
         self._drives, self._gears = self._read_drives(doc)
@@ -416,6 +423,9 @@ class FileScene(Scene):
                 warn_once((self.name, d.actuator), f"pneumanip: note: actuator {d.actuator!r} of "
                           f"{self.model_path.name} converted ({', '.join(changed)}) for drive {d.name!r}; the file "
                           "is unchanged")
+        if self.sleep is not None:
+            spec.option.enableflags = (spec.option.enableflags | int(mujoco.mjtEnableBit.mjENBL_SLEEP)) if self.sleep \
+                else spec.option.enableflags & ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
         try:
             return spec.compile()
         except (ValueError, RecursionError) as exc:

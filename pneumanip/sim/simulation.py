@@ -30,7 +30,6 @@ import mujoco
 import numpy as np
 
 from pneumanip._native.mjbatch import CBatch
-from pneumanip.actuators import _kernel as kernel
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.layer import PneumaticLayer
 from pneumanip.errors import ConfigError, SimulationDiverged
@@ -157,7 +156,7 @@ class Simulation:
         islands_sleep = bool(self.model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP)
         self.sleeping_trees = self.layer.let_trees_sleep() if sleep and islands_sleep else ()
         """The ids of the kinematic trees that may sleep in MuJoCo once all their drives sleep."""
-        if islands_sleep and not self._a_tree_may_sleep():  # nothing would: a batch need not keep its MjData
+        if islands_sleep and not self.layer.a_tree_may_sleep():  # nothing would: a batch need not keep its MjData
             self.model.opt.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
             islands_sleep = False
         from pneumanip._native.mjbatch import field_offsets
@@ -199,18 +198,6 @@ class Simulation:
         self.reset()
 
     # --------------------------------------------------------------------
-    def _a_tree_may_sleep(self) -> bool:
-        """Whether any kinematic tree may ever sleep in MuJoCo: one MuJoCo lets sleep, no drive on it kept awake
-        (a drive that may not sleep holds its tree awake: ``_kernel._hold_trees``). A model with sleeping on in
-        which none may steps as the same model with sleeping off, to the bit."""
-        m, layer = self.model, self.layer
-        allowed = (int(mujoco.mjtSleepPolicy.mjSLEEP_ALLOWED), int(mujoco.mjtSleepPolicy.mjSLEEP_AUTO_ALLOWED))
-        held = set()
-        if layer.joint_mode and layer.ndrive:
-            trees = m.body_treeid[m.jnt_bodyid[m.actuator_trnid[layer.act, 0]]]
-            held = {int(t) for t, may in zip(trees, layer.idx[:, kernel.I_SLEEP], strict=True) if not may}
-        return any(int(m.tree_sleep_policy[t]) in allowed and t not in held for t in range(m.ntree))
-
     @property
     def time(self) -> float:
         """Simulation time, s (every simulation of a batch shares it; a reset one restarts)."""

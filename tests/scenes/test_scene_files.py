@@ -17,6 +17,7 @@ from pneumanip.actuators.valves import ProportionalValve
 from pneumanip.cli import main
 from pneumanip.episode.loop import run
 from pneumanip.scenes import get_scene
+from pneumanip.scenes.file import FileScene
 
 EXAMPLE = Path(__file__).parents[2] / "examples" / "transfer" / "transfer.toml"
 
@@ -109,6 +110,7 @@ BAD = [
     ("FIELD", r"unknown parameter 'drives.slide.supply_gauge'"),
     ("WITHOUT", r"no body or geom 'slid' to leave out.*did you mean 'slide'"),
     ("WITHOUT-TYPE", r"without must be a list of body or geom names, got 'slide'"),
+    ("SLEEP-TYPE", r"sleep must be true or false \(MuJoCo's island sleeping\), got 'yes'"),
     ("UNUSED", r"\[drives.spare\]: leaves out actuator and no axis uses it"),
     ("TAKEN", r"the one on joint 'slide', 'slide', is already the actuator of drive 'slide' \(allowed: one drive per actuator\)"),
 ]
@@ -124,6 +126,7 @@ def test_a_bad_scene_file_is_one_line_and_exit_2(tmp_path, capsys, text, message
             "FIELD": good.replace('supply_gauge_pa = "6bar"', 'supply_gauge = "6bar"'),
             "WITHOUT": good.replace('model = "transfer.xml"', 'model = "transfer.xml"\nwithout = ["slid"]'),
             "WITHOUT-TYPE": good.replace('model = "transfer.xml"', 'model = "transfer.xml"\nwithout = "slide"'),
+            "SLEEP-TYPE": good.replace('model = "transfer.xml"', 'model = "transfer.xml"\nsleep = "yes"'),
             "UNUSED": good.replace("[axes.slide]", '[drives.spare]\ncylinder = { bore_m = "25mm", stroke_m = "1m" }\n'
                                    "[axes.slide]"),
             "TAKEN": good.replace("[axes.slide]", '[drives.spare]\ncylinder = { bore_m = "25mm", stroke_m = "1m" }\n'
@@ -135,6 +138,16 @@ def test_a_bad_scene_file_is_one_line_and_exit_2(tmp_path, capsys, text, message
     assert main(["run", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and re.search(message, err[0]), err
+
+
+@pytest.mark.parametrize("sleep, flag", [("", False), ("sleep = true", True), ("sleep = false", False)])
+def test_a_files_sleep_sets_mujocos_island_sleeping_in_its_model(tmp_path, sleep, flag):
+    """The key against the compiled model's own flag (``mjENBL_SLEEP``); without it, the MJCF's (off here)."""
+    (tmp_path / "transfer.xml").write_bytes((EXAMPLE.parent / "transfer.xml").read_bytes())
+    path = tmp_path / "s.toml"
+    path.write_text(EXAMPLE.read_text().replace('model = "transfer.xml"', f'model = "transfer.xml"\n{sleep}'))
+    scene = FileScene(str(path))
+    assert bool(scene.model(scene.tree()).opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP) == flag
 
 
 def _reacher_scene(tmp_path) -> Path:
