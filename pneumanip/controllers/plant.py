@@ -72,7 +72,8 @@ class AxisPlant:
 
     def as_dict(self) -> dict:
         """The plant's numbers with the natural frequency (JSON-able)."""
-        return {**dataclasses.asdict(self), "natural_frequency_rad_s": self.natural_frequency_rad_s}
+        return {**{f.name: getattr(self, f.name) for f in dataclasses.fields(self)},  # floats: no deep copy
+                "natural_frequency_rad_s": self.natural_frequency_rad_s}
 
 
 def drive_plant(drive, mass_kg: float, bias_n: float = 0.0, gear: float = 1.0) -> AxisPlant:

@@ -298,6 +298,7 @@ class Scene(abc.ABC):
         an axis driven through another transmission (a tendon, a site) is not checked here."""
         import mujoco
 
+        actuators: dict[str, int] = {}
         for a in self.axes:
             jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, a.joint)
             for what, values in (("start", starts), ("target", targets)):
@@ -306,7 +307,9 @@ class Scene(abc.ABC):
                 q = np.asarray(values[a.name], dtype=float)
                 for k, cfg in enumerate(configs):
                     d = cfg["drives"][a.drive]
-                    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, d.actuator)
+                    aid = actuators.get(d.actuator)
+                    if aid is None:
+                        aid = actuators[d.actuator] = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, d.actuator)
                     if aid < 0 or jid < 0 or model.actuator_trntype[aid] != mujoco.mjtTrn.mjTRN_JOINT \
                             or model.actuator_trnid[aid, 0] != jid:
                         continue
