@@ -130,6 +130,13 @@ class AxisIO:
         self.sim.layer.cmd[:, self.j] = cmd
 
 
+def rows_of(i: slice | None):
+    """A per-simulation array's rows ``i`` (a view), or, for None, the array itself: a compiled call made from Python
+    packs an argument anew when it is another object than its last call's (``NativeCall``), so the period by
+    period loop passes the arrays themselves."""
+    return (lambda a: a) if i is None else (lambda a: a[i])
+
+
 @njit(cache=True, any_layout=True)  # called from Python and from the compiled control periods: compiled ahead
 def _sample(seeds, count, channel, noise, first, last):
     """The next period's draw of channels ``first <= c < last`` of ``noise``, each as ``gaussian`` of all of them;

@@ -15,7 +15,7 @@ import numpy as np
 
 from pneumanip._native.jit import njit
 from pneumanip.actuators.sensors import quantise
-from pneumanip.controllers.base import AxisIO, Controller, bind
+from pneumanip.controllers.base import AxisIO, Controller, bind, rows_of
 
 
 @njit(cache=True, any_layout=True)  # one version for one simulation's qpos and a batch's
@@ -61,10 +61,11 @@ class PointToPoint(Controller):
     def update(self, t: float) -> None:
         _update(*self._args())
 
-    def _args(self, i: slice = slice(None)) -> tuple:
-        """The update's arguments, the per-simulation ones of simulations ``i``."""
-        return (self.sim.qpos[i], self.qi, self.res, self.lo, self.hi, self.band, self.target[i],
-                self.sim.layer.cmd[i], self.jd, self.cmd[i])
+    def _args(self, i: slice | None = None) -> tuple:
+        """The update's arguments, the per-simulation ones of simulations ``i`` (None: all)."""
+        r = rows_of(i)
+        return (r(self.sim.qpos), self.qi, self.res, self.lo, self.hi, self.band, r(self.target),
+                r(self.sim.layer.cmd), self.jd, r(self.cmd))
 
     def native_calls(self) -> list | None:
         return bind(_update, *self._args())

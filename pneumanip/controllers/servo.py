@@ -43,7 +43,16 @@ import numpy as np
 from pneumanip._native.jit import njit
 from pneumanip.actuators.air import P_ATM
 from pneumanip.actuators.sensors import PressureSensor, quantise
-from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, chain, demand_to_code, valve_table
+from pneumanip.controllers.base import (
+    AxisIO,
+    Controller,
+    ControllerSpec,
+    bind,
+    chain,
+    demand_to_code,
+    rows_of,
+    valve_table,
+)
 from pneumanip.controllers.plant import AxisPlant, axis_plant
 from pneumanip.params import checks as v
 
@@ -307,11 +316,12 @@ class Servo(Controller):
         self.io.sample()
         _update(*self._args())
 
-    def _args(self, i: slice = slice(None)) -> tuple:
-        """The update's arguments, the per-simulation ones of simulations ``i``."""
+    def _args(self, i: slice | None = None) -> tuple:
+        """The update's arguments, the per-simulation ones of simulations ``i`` (None: all)."""
+        r = rows_of(i)
         io = self.io
-        return (io.sim.qpos[i], io.qi, io.encoder.resolution_m, io.p_a[i], io.p_b[i], io.j, self.sens, io.noise[i],
-                self.target[i], self.st[i], self.u[i], self.g, self.vt, io.sim.layer.cmd[i])
+        return (r(io.sim.qpos), io.qi, io.encoder.resolution_m, r(io.p_a), r(io.p_b), io.j, self.sens, r(io.noise),
+                r(self.target), r(self.st), r(self.u), self.g, self.vt, r(io.sim.layer.cmd))
 
     def native_calls(self) -> list | None:
         return chain(self.io.native_calls(), bind(_update, *self._args()))

@@ -23,7 +23,16 @@ import numpy as np
 
 from pneumanip._native.jit import njit
 from pneumanip.actuators.sensors import quantise
-from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, chain, demand_to_code, valve_table
+from pneumanip.controllers.base import (
+    AxisIO,
+    Controller,
+    ControllerSpec,
+    bind,
+    chain,
+    demand_to_code,
+    rows_of,
+    valve_table,
+)
 from pneumanip.params import checks as v
 
 
@@ -117,11 +126,12 @@ class TwoPhase(Controller):
         self.io.sample()
         _update(*self._args())
 
-    def _args(self, i: slice = slice(None)) -> tuple:
-        """The update's arguments, the per-simulation ones of simulations ``i``."""
+    def _args(self, i: slice | None = None) -> tuple:
+        """The update's arguments, the per-simulation ones of simulations ``i`` (None: all)."""
+        r = rows_of(i)
         io = self.io
-        return (io.sim.qpos[i], io.qi, io.encoder.resolution_m, io.noise[i], io.encoder.noise_m, self.start[i],
-                self.target[i], self.phase2[i], self.integral[i], self.u[i], self.g, self.vt, io.sim.layer.cmd[i],
+        return (r(io.sim.qpos), io.qi, io.encoder.resolution_m, r(io.noise), io.encoder.noise_m, r(self.start),
+                r(self.target), r(self.phase2), r(self.integral), r(self.u), self.g, self.vt, r(io.sim.layer.cmd),
                 io.j)
 
     def native_calls(self) -> list | None:

@@ -109,6 +109,47 @@ def test_a_run_without_progress_enters_python_only_at_its_start(scene, controlle
     _same_extremes(*extremes)
 
 
+def test_the_command_line_without_its_progress_bar_runs_its_periods_in_one_call(monkeypatch, capsys):
+    """``pneumanip run`` with ``--no-progress`` (or not on a terminal) passes no progress callback: one C call of
+    the whole run, as ``run()`` makes it."""
+    from pneumanip.cli import main
+
+    _warm(get_scene("gantry"))
+    calls = _spy(monkeypatch)
+    assert main(["run", "gantry", "--no-progress", "--json"]) == 0
+    capsys.readouterr()
+    assert calls == [2000]
+
+
+@pytest.mark.parametrize("controller", ["servo", "trajectory", "two-phase"])
+def test_a_period_stepped_from_python_packs_no_argument_anew(controller):
+    """A compiled call made from Python packs an argument again where it is another array than its last call's
+    (``NativeCall``): the period by period loop (a recorder, a viewer, the gym env) hands every update the same
+    arrays each period, so after the first period each call holds the arrays it held."""
+    from importlib import import_module
+
+    from pneumanip._native.objects import NativeCall
+    from pneumanip.controllers import base
+    from pneumanip.episode.loop import start_episode
+
+    scene = get_scene("gantry")
+    tree = scene.tree()
+    starts, targets = scene.default_task()
+    ep = start_episode(scene, [tree] * 2, tree, controller, starts, targets, np.arange(2))
+    ep.control_period()
+    modules = {"servo": "servo", "trajectory": "trajectory", "two-phase": "twophase"}
+    lazies = [import_module(f"pneumanip.controllers.{modules[controller]}")._update,
+              import_module("pneumanip.controllers.pointtopoint")._update, base._sample]
+    natives = [n for n in (f if isinstance(f, NativeCall) else getattr(f, "_real", None) for f in lazies)
+               if isinstance(n, NativeCall)]  # a lazy function, once real, is rebound to its native call
+    if not natives:
+        pytest.skip("the updates are not compiled ahead in this process")
+    held = [list(n._held) for n in natives]
+    for _ in range(3):
+        ep.control_period()
+    assert all(x is y for n, h in zip(natives, held, strict=True) for x, y in zip(n._held, h, strict=True))
+
+
 def test_extremes_that_c_cannot_write_in_place_are_refused_in_one_line():
     scene = Gantry()
     ask = loop._resolve(scene, 0.1, None, None, "servo", 0, None, 1, None, None, None, True, {})
