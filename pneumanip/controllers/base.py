@@ -130,13 +130,6 @@ class AxisIO:
         self.sim.layer.cmd[:, self.j] = cmd
 
 
-def rows_of(i: slice | None):
-    """A per-simulation array's rows ``i`` (a view), or, for None, the array itself: a compiled call made from Python
-    packs an argument anew when it is another object than its last call's (``NativeCall``), so the period by
-    period loop passes the arrays themselves."""
-    return (lambda a: a) if i is None else (lambda a: a[i])
-
-
 @njit(cache=True, any_layout=True)  # called from Python and from the compiled control periods: compiled ahead
 def _sample(seeds, count, channel, noise, first, last):
     """The next period's draw of channels ``first <= c < last`` of ``noise``, each as ``gaussian`` of all of them;
@@ -244,6 +237,13 @@ class Controller(abc.ABC):
         where ``update`` does more, or its functions are not compiled ahead. Valid until the next
         :meth:`reset` or :meth:`retarget` (their arrays may be replaced)."""
         return None
+
+    @staticmethod
+    def rows_of(i: slice | None):
+        """A per-simulation array's rows ``i`` (a view), or, for None, the array itself: a compiled call made from
+        Python packs an argument anew when it is another object than its last call's (``NativeCall``), so the
+        period by period loop passes the arrays themselves."""
+        return (lambda a: a) if i is None else (lambda a: a[i])
 
     def native_calls_of(self, sim: int) -> list | None:
         """As :meth:`native_calls`, for simulation ``sim`` of a batch alone: calls that read and write only its

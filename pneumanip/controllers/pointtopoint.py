@@ -15,7 +15,7 @@ import numpy as np
 
 from pneumanip._native.jit import njit
 from pneumanip.actuators.sensors import quantise
-from pneumanip.controllers.base import AxisIO, Controller, bind, rows_of
+from pneumanip.controllers.base import AxisIO, Controller, bind
 
 
 @njit(cache=True, any_layout=True)  # one version for one simulation's qpos and a batch's
@@ -63,7 +63,7 @@ class PointToPoint(Controller):
 
     def _args(self, i: slice | None = None) -> tuple:
         """The update's arguments, the per-simulation ones of simulations ``i`` (None: all)."""
-        r = rows_of(i)
+        r = self.rows_of(i)
         return (r(self.sim.qpos), self.qi, self.res, self.lo, self.hi, self.band, r(self.target),
                 r(self.sim.layer.cmd), self.jd, r(self.cmd))
 

@@ -43,16 +43,7 @@ import numpy as np
 from pneumanip._native.jit import njit
 from pneumanip.actuators.air import P_ATM
 from pneumanip.actuators.sensors import PressureSensor, quantise
-from pneumanip.controllers.base import (
-    AxisIO,
-    Controller,
-    ControllerSpec,
-    bind,
-    chain,
-    demand_to_code,
-    rows_of,
-    valve_table,
-)
+from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, chain, demand_to_code, valve_table
 from pneumanip.controllers.plant import AxisPlant, axis_plant
 from pneumanip.params import checks as v
 
@@ -318,7 +309,7 @@ class Servo(Controller):
 
     def _args(self, i: slice | None = None) -> tuple:
         """The update's arguments, the per-simulation ones of simulations ``i`` (None: all)."""
-        r = rows_of(i)
+        r = self.rows_of(i)
         io = self.io
         return (r(io.sim.qpos), io.qi, io.encoder.resolution_m, r(io.p_a), r(io.p_b), io.j, self.sens, r(io.noise),
                 r(self.target), r(self.st), r(self.u), self.g, self.vt, r(io.sim.layer.cmd))

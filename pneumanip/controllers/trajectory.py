@@ -64,16 +64,7 @@ from pneumanip._native.jit import njit
 from pneumanip.actuators.air import P_ATM
 from pneumanip.actuators.flow_inverse import P_E, P_S, opening_at, piston_volumes, plant_row, rate_at
 from pneumanip.actuators.sensors import PressureSensor, quantise
-from pneumanip.controllers.base import (
-    AxisIO,
-    Controller,
-    ControllerSpec,
-    bind,
-    chain,
-    demand_to_code,
-    rows_of,
-    valve_table,
-)
+from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, chain, demand_to_code, valve_table
 from pneumanip.controllers.plant import AxisPlant, axis_plant
 from pneumanip.params import checks as v
 
@@ -545,7 +536,7 @@ class Trajectory(Controller):
 
     def _args(self, i: slice | None = None) -> tuple:
         """The update's arguments, the per-simulation ones of simulations ``i`` (None: all)."""
-        r = rows_of(i)
+        r = self.rows_of(i)
         io = self.io
         return (r(io.sim.qpos), io.qi, io.encoder.resolution_m, r(io.p_a), r(io.p_b), io.j, self.sens, r(io.noise),
                 r(self.target), r(self.ref), r(self.nref), r(self.st), r(self.P), self.geo, self.g, self.vt,

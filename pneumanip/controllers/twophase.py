@@ -23,16 +23,7 @@ import numpy as np
 
 from pneumanip._native.jit import njit
 from pneumanip.actuators.sensors import quantise
-from pneumanip.controllers.base import (
-    AxisIO,
-    Controller,
-    ControllerSpec,
-    bind,
-    chain,
-    demand_to_code,
-    rows_of,
-    valve_table,
-)
+from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, chain, demand_to_code, valve_table
 from pneumanip.params import checks as v
 
 
@@ -128,7 +119,7 @@ class TwoPhase(Controller):
 
     def _args(self, i: slice | None = None) -> tuple:
         """The update's arguments, the per-simulation ones of simulations ``i`` (None: all)."""
-        r = rows_of(i)
+        r = self.rows_of(i)
         io = self.io
         return (r(io.sim.qpos), io.qi, io.encoder.resolution_m, r(io.noise), io.encoder.noise_m, r(self.start),
                 r(self.target), r(self.phase2), r(self.integral), r(self.u), self.g, self.vt, r(io.sim.layer.cmd),
