@@ -46,13 +46,18 @@ def get_controller(name: str):
     return registry.controllers[name]
 
 
-def fits(spec, scene) -> bool:
-    """Whether controller ``spec`` can drive ``scene``'s main axis."""
+def _main_valve(scene) -> str:
+    """The kind of valve on ``scene``'s main axis: "proportional" or "on-off"."""
     from pneumanip.actuators.valves import PROPORTIONAL  # with numpy: not needed to list the built-in scenes
 
+    drive = scene.default_config()["drives"][scene.axis(scene.main_axis).drive]
+    return "proportional" if drive.valve.kind == PROPORTIONAL else "on-off"
+
+
+def fits(spec, scene, valve: str | None = None) -> bool:
+    """Whether controller ``spec`` can drive ``scene``'s main axis (``valve``: its kind, where known already)."""
     axis = scene.axis(scene.main_axis)
-    drive = scene.default_config()["drives"][axis.drive]
-    kind = "proportional" if drive.valve.kind == PROPORTIONAL else "on-off"
+    kind = valve or _main_valve(scene)
     return (spec.valve in (None, kind) and spec.unit in (None, axis.unit)
             and (spec.scenes is None or scene.name in spec.scenes))
 
@@ -88,8 +93,9 @@ def controllers_for(scene) -> tuple[str, ...]:
     """The registered controllers that fit ``scene``: the scene's default first, then by name, those that
     drive the whole scene (``replay``) last."""
     load_builtin_controllers()
+    valve = _main_valve(scene)  # the scene's tree made once, not once a controller
     names = [n for n in sorted(registry.controllers, key=lambda n: (registry.controllers[n].whole_scene, n))
-             if fits(registry.controllers[n], scene)]
+             if fits(registry.controllers[n], scene, valve)]
     if scene.default_controller in names:
         names.remove(scene.default_controller)
         names.insert(0, scene.default_controller)

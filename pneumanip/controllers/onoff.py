@@ -175,8 +175,10 @@ def onoff_plant(io: AxisIO) -> OnOffPlant:
     import mujoco
 
     sim = io.sim
-    model = copy.copy(sim.model)
-    model.body_mass[:] = sim.expand("body_mass")[0]
+    model = sim.model  # one simulation's masses are its model's; a batch's first ones go into a copy
+    if sim.batch is not None:
+        model = copy.copy(sim.model)
+        model.body_mass[:] = sim.expand("body_mass")[0]
     data = mujoco.MjData(model)
     data.qpos[:] = sim.qpos[0]
     mujoco.mj_forward(model, data)

@@ -168,8 +168,10 @@ def axis_plant(io) -> AxisPlant:
     whose drives or masses differ gets the gains of its first simulation): :func:`model_plant` at its
     ``qpos`` with its body masses."""
     sim = io.sim
-    model = copy.copy(sim.model)
-    model.body_mass[:] = sim.expand("body_mass")[0]
+    model = sim.model  # one simulation's masses are its model's; a batch's first ones go into a copy
+    if sim.batch is not None:
+        model = copy.copy(sim.model)
+        model.body_mass[:] = sim.expand("body_mass")[0]
     return model_plant(model, io.drives[0], io.joint, sim.qpos[0])
 
 

@@ -264,7 +264,7 @@ class Servo(Controller):
 
         io, p = self.io, self.params
         sim = io.sim
-        model = copy.copy(sim.model)
+        model = sim.model if sim.batch is None else copy.copy(sim.model)  # one simulation's masses are its model's
         masses = sim.expand("body_mass")
         data = mujoco.MjData(model)
         aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, io.drives[0].actuator)
@@ -274,7 +274,8 @@ class Servo(Controller):
         a_b, m_g = np.zeros(n), np.zeros(n)
         base = self._plant()
         for i in range(n):
-            model.body_mass[:] = masses[i]
+            if sim.batch is not None:
+                model.body_mass[:] = masses[i]
             data.qpos[:] = sim.qpos[i]
             mujoco.mj_forward(model, data)
             mujoco.mj_fullM(model, data, full)
