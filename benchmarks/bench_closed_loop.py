@@ -351,7 +351,7 @@ class _StandInIO:
         self.axis, self.qi, self.j, self.joint, self.drives = "x", sim.qpos_index("x"), 0, "x", [drive]
         self.encoder, self.pressure = encoder, pressure
         # the model and its start for the controller's design (controllers.plant.axis_plant), the qpos written here
-        self.sim = types.SimpleNamespace(qpos=sim.qpos[:1].copy(), model=sim.model, expand=sim.expand,
+        self.sim = types.SimpleNamespace(qpos=sim.qpos[:1].copy(), model=sim.model, expand=sim.expand, batch=None,
                                          layer=types.SimpleNamespace(cmd=np.zeros((1, 1))))
         self.p_a, self.p_b = np.zeros(1), np.zeros(1)
         self.seeds = np.array([seed], dtype=np.uint64)
