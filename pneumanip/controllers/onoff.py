@@ -170,15 +170,12 @@ def drive_onoff_plant(drive, mass_kg: float, bias_n: float = 0.0, gear: float = 
 def onoff_plant(io: AxisIO) -> OnOffPlant:
     """The :class:`OnOffPlant` of the axis behind ``io`` as its first simulation stands now: the joint-space mass
     matrix' diagonal and ``qfrc_bias`` at its ``qpos`` with its body masses (as :func:`.plant.axis_plant`)."""
-    import copy
-
     import mujoco
 
+    from pneumanip.controllers.plant import first_model
+
     sim = io.sim
-    model = sim.model  # one simulation's masses are its model's; a batch's first ones go into a copy
-    if sim.batch is not None:
-        model = copy.copy(sim.model)
-        model.body_mass[:] = sim.expand("body_mass")[0]
+    model = first_model(sim)
     data = mujoco.MjData(model)
     data.qpos[:] = sim.qpos[0]
     mujoco.mj_forward(model, data)

@@ -163,16 +163,21 @@ def model_plant(model, drive, joint: str, qpos=None) -> AxisPlant:
     return drive_plant(drive, float(M[dof, dof]), float(data.qfrc_bias[dof]), gear)
 
 
+def first_model(sim):
+    """The model with the body masses of ``sim``'s first simulation: one simulation's own model, a batch's copy
+    with its first masses (the caller only reads it)."""
+    if sim.batch is None:
+        return sim.model
+    model = copy.copy(sim.model)
+    model.body_mass[:] = sim.expand("body_mass")[0]
+    return model
+
+
 def axis_plant(io) -> AxisPlant:
     """The :class:`AxisPlant` of the axis behind ``io`` (an AxisIO) as its first simulation stands now (a batch
     whose drives or masses differ gets the gains of its first simulation): :func:`model_plant` at its
     ``qpos`` with its body masses."""
-    sim = io.sim
-    model = sim.model  # one simulation's masses are its model's; a batch's first ones go into a copy
-    if sim.batch is not None:
-        model = copy.copy(sim.model)
-        model.body_mass[:] = sim.expand("body_mass")[0]
-    return model_plant(model, io.drives[0], io.joint, sim.qpos[0])
+    return model_plant(first_model(io.sim), io.drives[0], io.joint, io.sim.qpos[0])
 
 
 def scene_plant(scene, config: dict, axis: str | None = None) -> AxisPlant:
@@ -193,4 +198,4 @@ def scene_plant(scene, config: dict, axis: str | None = None) -> AxisPlant:
     return model_plant(model, drive, a.joint, qpos)
 
 
-__all__ = ["AxisPlant", "axis_plant", "drive_plant", "holding_opening", "model_plant", "scene_plant"]
+__all__ = ["AxisPlant", "axis_plant", "drive_plant", "first_model", "holding_opening", "model_plant", "scene_plant"]
