@@ -64,6 +64,21 @@ def _actuator_trees(m: mujoco.MjModel, a: int) -> list[int]:
     return [int(m.body_treeid[b]) for b in bodies if m.body_treeid[b] >= 0]
 
 
+def _initial_state(d: PneumaticDrive) -> tuple:
+    """A drive's start in the layer's state: ``((p_A, p_B, p_reservoir), command, ((state column, value), ...))``,
+    valves at null (a 5/2 valve, which has no centre, where its pressures say: every spool column and record on that
+    side)."""
+    pa, pb = d.initial_pressures()
+    if d.valve.kind == PROPORTIONAL:
+        return (pa, pb, d.supply_pa), d.valve.code(d.valve.null_ma), ((kernel.IPLAY, d.valve.null_ma),)
+    if d.valve.positions == 2:
+        side = 1.0 if pa >= pb else -1.0
+        cols = (kernel.SPOOL, kernel.GOAL, kernel.PENDING, kernel.S_EFF, kernel.S_EFF_B, kernel.SREF, kernel.S_BUF_A,
+                kernel.S_BUF_B)
+        return (pa, pb, d.supply_pa), side, tuple((c, side) for c in cols)
+    return (pa, pb, d.supply_pa), 0.0, ()
+
+
 class PneumaticLayer:
     """Pneumatic drives of ``nsim`` simulations of one MuJoCo model.
 
@@ -354,23 +369,19 @@ class PneumaticLayer:
         S[:] = kernel.empty_state(self.nsim, self.ndrive)
         self._BUF[:] = 0.0
         self._stops[:, :, kernel.ST_R] = -1.0  # no impact pending
-        for i, ds in enumerate(self.drives_per_sim):
-            for j, d in enumerate(ds):
-                pa, pb = d.initial_pressures()
-                S[i, j, kernel.PA], S[i, j, kernel.PB] = pa, pb
-                S[i, j, kernel.P_RES] = d.supply_pa
-                if d.valve.kind == PROPORTIONAL:
-                    self.cmd[i, j] = d.valve.code(d.valve.null_ma)
-                    S[i, j, kernel.IPLAY] = d.valve.null_ma
-                elif d.valve.positions == 2:  # a 5/2 valve has no centre: it starts where its pressures say
-                    side = 1.0 if pa >= pb else -1.0
-                    self.cmd[i, j] = side
-                    S[i, j, kernel.SPOOL] = S[i, j, kernel.GOAL] = S[i, j, kernel.PENDING] = side
-                    S[i, j, kernel.S_EFF] = S[i, j, kernel.S_EFF_B] = S[i, j, kernel.SREF] = side
-                    S[i, j, kernel.S_BUF_A] = S[i, j, kernel.S_BUF_B] = side
-                    self._BUF[i, j, :] = side
-                else:
-                    self.cmd[i, j] = 0.0
+        for j in range(self.ndrive):  # each distinct drive's start worked out once: simulations mostly share drives
+            sims: dict[int, list[int]] = {}
+            for i, ds in enumerate(self.drives_per_sim):
+                sims.setdefault(id(ds[j]), []).append(i)
+            for rows in sims.values():
+                d = self.drives_per_sim[rows[0]][j]
+                pressures, cmd, at_start = _initial_state(d)
+                S[rows, j, kernel.PA], S[rows, j, kernel.PB], S[rows, j, kernel.P_RES] = pressures
+                self.cmd[rows, j] = cmd
+                for col, value in at_start:
+                    S[rows, j, col] = value
+                if d.valve.kind != PROPORTIONAL and d.valve.positions == 2:
+                    self._BUF[rows, j, :] = cmd
         self._fresh = self.ndrive > 0  # masses are set from the first step's positions
         # the first step a half kick (_kernel.HALF_KICK); RK4's qvel is the velocity at the step's end, no leapfrog's
         self._kick[:] = self.ndrive > 0 and self.model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4

@@ -83,7 +83,7 @@ class AxisIO:
     def drive(self) -> PneumaticDrive:
         """The drive, shared by every simulation; ConfigError if its values differ between them."""
         d0 = self.drives[0]
-        if any(d != d0 for d in self.drives[1:]):
+        if any(d is not d0 and d != d0 for d in self.drives[1:]):  # simulations mostly share the drive itself
             raise ConfigError(f"drive {self.name!r} differs between simulations, and this controller is designed "
                               "for one drive per batch: vary only what it does not read, or run one batch per value")
         return d0
@@ -96,7 +96,7 @@ class AxisIO:
         """
         v0 = value(self.drives[0])
         for d in self.drives[1:]:
-            if not np.array_equal(np.asarray(value(d)), np.asarray(v0)):
+            if d is not self.drives[0] and not np.array_equal(np.asarray(value(d)), np.asarray(v0)):
                 raise ConfigError(f"drive {self.name!r}: {what} differs between simulations; the controller is "
                                   f"designed for one value, so it cannot vary per simulation (run one batch per value)")
         return v0

@@ -477,9 +477,10 @@ class Trajectory(Controller):
         va, vb = self.volumes(x)
         return self.geo[4] * pm * (self.area**2 / va + self.area_b**2 / vb) * self.geo[5]
 
-    def plan(self, start: float, target: float, i: int) -> np.ndarray:
-        """The reference ``(n, 4)`` of simulation ``i`` from ``start`` to ``target``."""
-        jerk, accel, speed = self.limits(start, target, i)
+    def plan(self, start: float, target: float, i: int, limits: tuple[float, float, float] | None = None) -> np.ndarray:
+        """The reference ``(n, 4)`` of simulation ``i`` from ``start`` to ``target`` under ``limits`` (default: its
+        :meth:`limits`)."""
+        jerk, accel, speed = self.limits(start, target, i) if limits is None else limits
         d = target - start
         segs = double_s(abs(d), jerk, accel, speed)
         prof = sample_profile(segs, self.period_s) if segs else np.zeros((1, 4))
@@ -503,16 +504,17 @@ class Trajectory(Controller):
 
     def _replan(self, sims, start) -> None:
         """New references for simulations ``sims`` from ``start``, beginning this period."""
-        profs = [self.plan(float(s), float(self.target[i]), int(i)) for i, s in zip(sims, start, strict=True)]
+        limits = [self.limits(float(s), float(self.target[i]), int(i)) for i, s in zip(sims, start, strict=True)]
+        profs = [self.plan(float(s), float(self.target[i]), int(i), lim)
+                 for i, s, lim in zip(sims, start, limits, strict=True)]
         n = self.target.shape[0]
         length = max([self.ref.shape[1]] + [pr.shape[0] for pr in profs])
         ref = np.zeros((n, length, 4))
         ref[:, :, 0] = self.ref[:, -1:, 0]
         ref[:, : self.ref.shape[1]] = self.ref
         wn = self.g[0]
-        for i, pr, s in zip(sims, profs, start, strict=True):
+        for i, pr, s, (_, accel, _) in zip(sims, profs, start, limits, strict=True):
             # the lag the governor allows: where the loop asks w^2 lag, the unplanned share of the force
-            accel = self.limits(float(s), float(self.target[i]), int(i))[1]
             self.st[i, LAG_OK] = (1.0 - self.params.accel_fraction) / self.params.accel_fraction * accel / wn**2
             self.st[i, DIRECTION] = 1.0 if self.target[i] >= s else -1.0
             ref[i] = 0.0

@@ -301,29 +301,37 @@ class Scene(abc.ABC):
         actuators: dict[str, int] = {}
         for a in self.axes:
             jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, a.joint)
+            groups: dict[int, list[int]] = {}  # the trees by drive: one check of every start of trees sharing it
+            for k, cfg in enumerate(configs):
+                groups.setdefault(id(cfg["drives"][a.drive]), []).append(k)
             for what, values in (("start", starts), ("target", targets)):
                 if a.name not in values:
                     continue
                 q = np.asarray(values[a.name], dtype=float)
-                for k, cfg in enumerate(configs):
-                    d = cfg["drives"][a.drive]
+                qs = np.broadcast_to(q, (len(configs),)) if q.ndim == 0 else q
+                first = None  # (tree, q, piston, drive) of the first tree whose piston is outside its stroke
+                for ks in groups.values():
+                    d = configs[ks[0]]["drives"][a.drive]
                     aid = actuators.get(d.actuator)
                     if aid is None:
                         aid = actuators[d.actuator] = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, d.actuator)
                     if aid < 0 or jid < 0 or model.actuator_trntype[aid] != mujoco.mjtTrn.mjTRN_JOINT \
                             or model.actuator_trnid[aid, 0] != jid:
                         continue
-                    qk = q if q.ndim == 0 else q[k]
-                    x = float(model.actuator_gear[aid, 0]) * float(qk) - d.length_at_zero_m
+                    x = float(model.actuator_gear[aid, 0]) * qs[ks] - d.length_at_zero_m
+                    tol = 1e-9 * max(d.cylinder.stroke_m, 1e-3)
+                    out = np.flatnonzero(~((-tol <= x) & (x <= d.cylinder.stroke_m + tol)))
+                    if out.size and (first is None or ks[out[0]] < first[0]):
+                        first = (ks[out[0]], float(qs[ks[out[0]]]), float(x[out[0]]), d)
+                if first is not None:
+                    k, qk, x, d = first
                     stroke = d.cylinder.stroke_m
-                    tol = 1e-9 * max(stroke, 1e-3)
-                    if not -tol <= x <= stroke + tol:
-                        sim = f" (simulation {k})" if len(configs) > 1 and q.ndim else ""
-                        raise ConfigError(
-                            f"{what} {a.name}={float(qk):g} {a.unit}{sim} puts drive {d.name!r}'s piston at {x:g} m, "
-                            f"outside drives.{a.drive}.cylinder.stroke_m = {stroke:g} m (allowed: a {what} whose "
-                            f"piston position is within 0..{stroke:g} m; set a longer stroke, the drive's "
-                            "length_at_zero_m or another " + what + ")")
+                    sim = f" (simulation {k})" if len(configs) > 1 and q.ndim else ""
+                    raise ConfigError(
+                        f"{what} {a.name}={qk:g} {a.unit}{sim} puts drive {d.name!r}'s piston at {x:g} m, "
+                        f"outside drives.{a.drive}.cylinder.stroke_m = {stroke:g} m (allowed: a {what} whose "
+                        f"piston position is within 0..{stroke:g} m; set a longer stroke, the drive's "
+                        "length_at_zero_m or another " + what + ")")
 
 
 def check_scene(func: str, value) -> Scene:
