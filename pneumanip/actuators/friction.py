@@ -43,7 +43,10 @@ from pneumanip.params import checks as v
 
 NMAP = 16
 """Knots of the friction map along the stroke."""
-
+_MODES = np.arange(1, 4)
+"""The map's modes along the stroke: 1, 2 and 3 half waves."""
+_MODE_ARGS = np.pi * _MODES[:, None] * np.linspace(0.0, 1.0, NMAP)[None, :]
+"""Each mode's phase along the map's points, before its random phase."""
 
 
 def coulomb_above_breakaway(static_n, coulomb_n) -> np.ndarray:
@@ -128,11 +131,9 @@ class Friction:
         if self.map_amplitude == 0.0:
             return scale, np.ones(NMAP)
         # a few smooth modes along the stroke, random phases: seals and tube wear
-        u = np.linspace(0.0, 1.0, NMAP)
-        k = np.arange(1, 4)
-        amp = rng.normal(0.0, 1.0, k.size) / k
-        phase = rng.uniform(0.0, 2 * np.pi, k.size)
-        shape = (amp[:, None] * np.sin(np.pi * k[:, None] * u[None, :] + phase[:, None])).sum(0)
+        amp = rng.normal(0.0, 1.0, _MODES.size) / _MODES
+        phase = rng.uniform(0.0, 2 * np.pi, _MODES.size)
+        shape = (amp[:, None] * np.sin(_MODE_ARGS + phase[:, None])).sum(0)
         shape /= max(np.abs(shape).max(), 1e-12)
         return scale, 1.0 + self.map_amplitude * shape
 

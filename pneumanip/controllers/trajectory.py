@@ -477,13 +477,23 @@ class Trajectory(Controller):
         va, vb = self.volumes(x)
         return self.geo[4] * pm * (self.area**2 / va + self.area_b**2 / vb) * self.geo[5]
 
-    def plan(self, start: float, target: float, i: int, limits: tuple[float, float, float] | None = None) -> np.ndarray:
+    def plan(self, start: float, target: float, i: int, limits: tuple[float, float, float] | None = None,
+             profiles: dict | None = None) -> np.ndarray:
         """The reference ``(n, 4)`` of simulation ``i`` from ``start`` to ``target`` under ``limits`` (default: its
-        :meth:`limits`)."""
+        :meth:`limits`); ``profiles`` holds the sampled profiles of segments already planned, by their segments
+        (a batch's simulations with one move and one plant sample one)."""
         jerk, accel, speed = self.limits(start, target, i) if limits is None else limits
         d = target - start
         segs = double_s(abs(d), jerk, accel, speed)
-        prof = sample_profile(segs, self.period_s) if segs else np.zeros((1, 4))
+        if not segs:
+            prof = np.zeros((1, 4))
+        elif profiles is None:
+            prof = sample_profile(segs, self.period_s)
+        else:
+            key = tuple(segs)
+            if key not in profiles:
+                profiles[key] = sample_profile(segs, self.period_s)
+            prof = profiles[key].copy()
         sign = 1.0 if d >= 0 else -1.0
         prof[:, 0] = start + sign * prof[:, 0]
         prof[:, 1:] *= sign
@@ -505,7 +515,8 @@ class Trajectory(Controller):
     def _replan(self, sims, start) -> None:
         """New references for simulations ``sims`` from ``start``, beginning this period."""
         limits = [self.limits(float(s), float(self.target[i]), int(i)) for i, s in zip(sims, start, strict=True)]
-        profs = [self.plan(float(s), float(self.target[i]), int(i), lim)
+        profiles: dict = {}
+        profs = [self.plan(float(s), float(self.target[i]), int(i), lim, profiles)
                  for i, s, lim in zip(sims, start, limits, strict=True)]
         n = self.target.shape[0]
         length = max([self.ref.shape[1]] + [pr.shape[0] for pr in profs])
