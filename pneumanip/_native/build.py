@@ -4,6 +4,7 @@ and compile the C function through which Python calls a function of arrays and n
 Only a process that compiles imports this module (and numba); one that loads objects needs ``_native`` alone.
 """
 
+import dis
 import hashlib
 import json
 import sys
@@ -90,9 +91,10 @@ _RETURNS = {"none": "none", "float64": "float64", "int64": "int64", "bool": "boo
 
 
 def build_call(qualname: str, dispatcher, kinds: tuple[str, ...], cache: bool) -> NativeCall | None:
-    """Compile the C function that calls numba's ``dispatcher`` (already compiled for ``kinds`` as any-layout
-    arrays) with the arguments read from a row of words, its result (if a number) written to the row's last
-    word; save its object where ``cache``. None where it returns something else (numba's dispatcher runs)."""
+    """Compile the C function that runs the function of numba's ``dispatcher`` (already compiled for ``kinds`` as
+    any-layout arrays; its body inlined under its own flags where it raises nothing itself) with the arguments read
+    from a row of words, its result (if a number) written to the row's last word; save its object where ``cache``.
+    None where it returns something else (numba's dispatcher runs)."""
     import numba
     from numba import types
 
@@ -108,14 +110,20 @@ def build_call(qualname: str, dispatcher, kinds: tuple[str, ...], cache: bool) -
     for kind in kinds:
         args.append(f"r_{kind.replace('[', '_').replace(']', '')}(row + {8 * at})")
         at += _words(kind)
-    namespace = {"fn": dispatcher, "store": None if returns == "none" else _number_writer(signature.return_type),
+    # the function's body inlined into the C function, compiled under its own flags: a call into numba's compiled
+    # version passes every array as a struct of words (0.1 us a call at a controller's eighteen arguments). Not a
+    # function that raises: an exception carrying values, raised in the C function's own code, never returns to Python
+    flags = {k: v for k, v in dispatcher.targetoptions.items() if k in ("error_model", "fastmath", "boundscheck")}
+    raises = any(op.opname == "RAISE_VARARGS" for op in dis.get_instructions(dispatcher.py_func))
+    fn = dispatcher if raises else numba.njit(inline="always", **flags)(dispatcher.py_func)
+    namespace = {"fn": fn, "store": None if returns == "none" else _number_writer(signature.return_type),
                  **{f"r_{k.replace('[', '_').replace(']', '')}": r for k, r in readers.items()}}
     call = f"fn({', '.join(args)})"
     body = call if returns == "none" else f"store(row + {8 * at}, {call})"
     namespace["done"] = _number_writer(types.int64)
     # the word after the result: 1 once the function returned (NativeCall clears it before each call)
     exec(f"def native_call(row):\n    {body}\n    done(row + {8 * (at + 1)}, 1)\n", namespace)
-    cfunc = numba.cfunc("void(intp)", cache=False)(namespace["native_call"])
+    cfunc = numba.cfunc("void(intp)", cache=False, **({} if raises else flags))(namespace["native_call"])
     path = save(qualname, _signature(kinds), (), cfunc, returns, own_source(dispatcher.py_func)) if cache else None
     return NativeCall(dispatcher.py_func, cfunc.address, kinds, returns, path)
 

@@ -47,7 +47,7 @@ from pathlib import Path
 
 from pneumanip._files import cache_dir, object_folder  # noqa: F401  (the cache, reached from here too)
 
-FORMAT = 1  # this module's way of writing objects; a change here changes every digest
+FORMAT = 2  # this module's way of writing objects; a change here changes every digest
 _PACKAGE = Path(__file__).parents[1]  # the package: every digest holds its sources
 _engine = None  # llvmlite's JIT linker, holding every loaded object's code for the life of the process
 _lock = threading.RLock()  # LLVM's linker is not thread-safe, and llvmlite's calls let other threads run
