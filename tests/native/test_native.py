@@ -111,6 +111,37 @@ def test_a_loaded_python_call_equals_numbas_dispatcher_bit_for_bit():
     assert not np.array_equal(again, outs[1])  # another counter, other samples
 
 
+def test_a_native_call_of_many_arrays_equals_numbas_dispatcher_bit_for_bit_mid_move():
+    """The trajectory's update (eighteen arguments, its body inlined into the C function) through its native call
+    and through numba's own dispatcher of its Python function, on copies of one state 0.3 s into the gantry's X
+    move (the flow inversion running): every array it writes equal bit for bit."""
+    import copy
+
+    import numba
+
+    from pneumanip._native import jit as _jit
+    from pneumanip._native import objects as _native
+    from pneumanip.controllers import trajectory as tr
+    from pneumanip.episode.loop import run, start_episode
+    from pneumanip.scenes import get_scene
+
+    scene = get_scene("gantry")
+    run(scene, controller="trajectory", duration_s=0.01, trajectory=False)  # its update compiled (or loaded)
+    cfg = scene.tree()
+    starts, targets = scene.default_task()
+    ep = start_episode(scene, scene.per_sim_configs(cfg, None, 1), cfg, "trajectory", starts, targets, np.arange(1))
+    ep.sim.step(300)  # 0.3 s of the move with the valve as the reset left it: the carriage at rest mid-stroke
+    ctl = ep.controllers["x"]
+    ctl.st[0, tr.STILL] = 0.0  # not holding: the force loop and the flow inversion run
+    assert isinstance(_jit.compiled(tr._update), _native.NativeCall)
+    native_args, reference_args = copy.deepcopy(ctl._args()), copy.deepcopy(ctl._args())
+    tr._update(*native_args)
+    numba.njit(tr._update.py_func)(*reference_args)
+    for a, b in zip(native_args, reference_args, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert native_args[-1][0, 0] != 0.0  # a demand was written (the test saw the inversion's result)
+
+
 def test_a_loaded_function_returns_what_numbas_dispatcher_does_and_compiled_code_still_calls_it():
     """The flow law's rate (the trajectory's planning calls it): a number back through the row; a numba function
     calling it."""
