@@ -203,6 +203,7 @@ class PneumaticLayer:
         self.sleep = sleep
         self._S = kernel.empty_state(nsim, self.ndrive)
         self.cmd = np.zeros((nsim, self.ndrive))
+        self._starts = None  # the drives' start, made at the first reset (_initial_states)
         # step() (the layer alone, serial) loads its kernel at its first call: a run steps with the loop below
         self._step = None
         self._loop = _jit.compiled(kernel.steps_with_mujoco)  # a C function: one simulation's and a batch's
@@ -369,22 +370,43 @@ class PneumaticLayer:
         S[:] = kernel.empty_state(self.nsim, self.ndrive)
         self._BUF[:] = 0.0
         self._stops[:, :, kernel.ST_R] = -1.0  # no impact pending
-        for j in range(self.ndrive):  # each distinct drive's start worked out once: simulations mostly share drives
-            sims: dict[int, list[int]] = {}
-            for i, ds in enumerate(self.drives_per_sim):
-                sims.setdefault(id(ds[j]), []).append(i)
-            for rows in sims.values():
-                d = self.drives_per_sim[rows[0]][j]
-                pressures, cmd, at_start = _initial_state(d)
-                S[rows, j, kernel.PA], S[rows, j, kernel.PB], S[rows, j, kernel.P_RES] = pressures
-                self.cmd[rows, j] = cmd
-                for col, value in at_start:
-                    S[rows, j, col] = value
-                if d.valve.kind != PROPORTIONAL and d.valve.positions == 2:
-                    self._BUF[rows, j, :] = cmd
+        if self._starts is None:
+            self._starts = self._initial_states()
+        pressures, cmd, columns, (bi, bj, side) = self._starts
+        S[:, :, kernel.PA], S[:, :, kernel.PB], S[:, :, kernel.P_RES] = pressures
+        self.cmd[:] = cmd
+        for col, (ii, jj, values) in columns.items():
+            S[ii, jj, col] = values
+        self._BUF[bi, bj] = side[:, None, None]
         self._fresh = self.ndrive > 0  # masses are set from the first step's positions
         # the first step a half kick (_kernel.HALF_KICK); RK4's qvel is the velocity at the step's end, no leapfrog's
         self._kick[:] = self.ndrive > 0 and self.model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
+
+    def _initial_states(self) -> tuple:
+        """Every simulation's drives' start as :meth:`reset` writes it (the drives do not change after the layer is
+        made; each distinct drive worked out once): ``(p_A, p_B, p_reservoir)`` and the commands, ``(nsim, ndrive)``
+        each; per state column, the simulations, drives and values :func:`_initial_state` sets; the simulations,
+        drives and side of every 5/2 valve, whose valve record starts on that side."""
+        pressures, cmd = np.zeros((3, self.nsim, self.ndrive)), np.zeros((self.nsim, self.ndrive))
+        columns: dict[int, tuple[list, list, list]] = {}
+        two = ([], [], [])
+        starts: dict[int, tuple] = {}
+        for i, ds in enumerate(self.drives_per_sim):
+            for j, d in enumerate(ds):
+                start = starts.get(id(d))
+                if start is None:
+                    start = starts[id(d)] = _initial_state(d)
+                pressures[:, i, j], cmd[i, j], at_start = start
+                for col, value in at_start:
+                    for where, v in zip(columns.setdefault(col, ([], [], [])), (i, j, value), strict=True):
+                        where.append(v)
+                if d.valve.kind != PROPORTIONAL and d.valve.positions == 2:
+                    for where, v in zip(two, (i, j, cmd[i, j]), strict=True):
+                        where.append(v)
+        as_arrays = {col: (np.array(ii, np.intp), np.array(jj, np.intp), np.array(vv, float))
+                     for col, (ii, jj, vv) in columns.items()}
+        return pressures, cmd, as_arrays, (np.array(two[0], np.intp), np.array(two[1], np.intp),
+                                           np.array(two[2], float))
 
     def end_stop(self, drive: str) -> tuple[float, float] | None:
         """The rigid end stops (lower, upper) of ``drive``'s joint in its ``qpos`` unit, or None where it has none."""
