@@ -18,6 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from pneumanip._interrupts import interrupts_kept
 from pneumanip._native import jit as _jit
 from pneumanip.actuators.air import mass_to_normal_litres
 from pneumanip.controllers.base import period_calls
@@ -223,13 +224,14 @@ def run(
                          config, vary, recorder, progress, watch, sleep)
     ask = _resolve(scene, duration_s, starts, targets, controller, seed, overrides, nsim, seeds, config, vary,
                    trajectory, bands)
-    ep = start_episode(scene, ask.configs, ask.config, ask.controller, ask.starts, ask.targets, ask.seeds,
-                       nthread=nthread, sleep=sleep)
-    samples = Samples(scene, ep, ask)
-    if recorder is not None:
-        recorder.start(scene=scene, sim=ep.sim, config=ask.config, controller=ask.controller, seed=seed,
-                       axes=scene.axes, target=ep.target, controllers=ep.controllers)
-    outcome = _loop(ep, samples, recorder, progress, watch)
+    with interrupts_kept():  # Ctrl-C stops the run wherever it lands (a finaliser, a compile's callback)
+        ep = start_episode(scene, ask.configs, ask.config, ask.controller, ask.starts, ask.targets, ask.seeds,
+                           nthread=nthread, sleep=sleep)
+        samples = Samples(scene, ep, ask)
+        if recorder is not None:
+            recorder.start(scene=scene, sim=ep.sim, config=ask.config, controller=ask.controller, seed=seed,
+                           axes=scene.axes, target=ep.target, controllers=ep.controllers)
+        outcome = _loop(ep, samples, recorder, progress, watch)
     return _result(scene, ask, ep, samples, outcome)
 
 

@@ -239,3 +239,45 @@ def test_reseed_keeps_the_scenes_friction_scale():
     sim.layer.reseed(np.array([0, 1]))
     np.testing.assert_array_equal(sim.layer.param("friction_scale"), before)
     np.testing.assert_allclose(before, 2.0 * sim.layer.run_scale)
+
+
+def test_ctrl_c_that_lands_in_a_finaliser_still_stops_a_run_in_a_plain_python_process():
+    """A signal's handler runs between two lines of Python, inside a finaliser too, where its KeyboardInterrupt can
+    only be printed. Oracles: the child's own words (it says "finished" if it went on to its end), and the same
+    finaliser before the run, where Python prints its exception and goes on. The finaliser raises as the handler
+    would have, at the run's first progress report."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = (
+        "import sys\n"
+        "from pneumanip.episode.loop import run\n"
+        "from pneumanip.scenes.gantry import Gantry\n"
+        "class Finaliser:\n"
+        "    def __del__(self):\n"
+        "        raise KeyboardInterrupt\n"
+        "said = []\n"
+        "def progress(f):\n"
+        "    if not said:\n"
+        "        said.append(1)\n"
+        "        Finaliser()  # collected at once: its KeyboardInterrupt is unraisable\n"
+        "if sys.argv[1] == 'before':\n"
+        "    Finaliser()\n"
+        "    print('went on', flush=True)\n"
+        "run(Gantry(), duration_s=20.0 if sys.argv[1] == 'inside' else 0.01, progress=progress)\n"
+        "print('finished', flush=True)\n"
+    )
+    root = Path(__file__).resolve().parents[2]
+    env = {**os.environ, "PYTHONPATH": str(root)}
+
+    def child(where):
+        return subprocess.run([sys.executable, "-c", script, where], capture_output=True, text=True, timeout=300,
+                              env=env)
+
+    before = child("before")
+    assert "went on" in before.stdout and "Exception ignored in" in before.stderr, before.stderr[-2000:]
+    inside = child("inside")
+    assert "finished" not in inside.stdout, inside.stderr[-2000:]
+    assert inside.returncode != 0 and inside.stderr.rstrip().endswith("KeyboardInterrupt")
