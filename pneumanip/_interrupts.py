@@ -15,11 +15,15 @@ import sys
 import threading
 
 _in_hook = threading.Event()  # set while the main thread is in the hook, where a raise would be printed again
+_scheduled = threading.Event()  # an interrupt is on its way (one a block)
 
 
 def _delivered_again(info) -> None:
     if not isinstance(info.exc_value, KeyboardInterrupt):
         return sys.__unraisablehook__(info)
+    if _scheduled.is_set():  # one is on its way: a second would break the clean-up the first starts
+        return
+    _scheduled.set()
     _in_hook.set()
     try:
         threading.Thread(target=_interrupt_main_once_out, name="pneumanip-ctrl-c", daemon=True).start()
@@ -48,6 +52,7 @@ def interrupts_kept():
         yield
         return
     sys.unraisablehook = _delivered_again
+    _scheduled.clear()
     try:
         yield
     finally:
