@@ -2,7 +2,8 @@
 
 Layers, bottom up (:data:`LAYERS` is the one list of them)::
 
-    errors, _files, _roots, _version, _csv, _face   plain helpers
+    errors, _files, _roots, _version,       plain helpers
+    _csv, _face, _interrupts
     params                                  the parameter tree, units, checks
     _native                                 numba applied lazily, compiled objects, MuJoCo's C batch
     mjcf                                    the shipped models
@@ -29,7 +30,7 @@ import pytest
 
 ROOT = Path(__file__).parents[1] / "pneumanip"
 LAYERS = [
-    {"errors", "_files", "_roots", "_version", "_csv", "_face"},
+    {"errors", "_files", "_roots", "_version", "_csv", "_face", "_interrupts"},
     {"params", "params.*"},
     {"_native", "_native.*"},
     {"mjcf"},
