@@ -304,7 +304,9 @@ class Samples:
         block = max(BLOCK, BLOCK_BYTES // ((nsim * len(axes) + 1) * 8))
         self.rows = ncontrol + 1 if self.keep else min(ncontrol, block) + 1
         self.t = np.zeros(self.rows)
-        self.pos = np.zeros((self.rows, nsim, len(axes)))
+        # (rows, nsim, naxis) over memory of (nsim, rows, naxis): each simulation's samples together, as a batch
+        # writes them (a simulation after another)
+        self.pos = np.zeros((nsim, self.rows, len(axes))).transpose(1, 0, 2)
         self.pos[0] = sim.qpos[:, ep.qidx]
         band = np.array([ask.bands.get(a.name, a.band) for a in axes], dtype=float)
         self.metrics = BlockMetrics(self.pos[0], ep.target, ep.start, band, self.t[0])

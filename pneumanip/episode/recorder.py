@@ -54,7 +54,9 @@ class LogsFromC(Recorder, Protocol):
     def native_log(self, sim, rows: int):
         """``(extra, xlog)``: the cells to read after each period, ``(address, stride)`` each (simulation 0's
         address and the bytes to the next simulation's), and the ``(rows, nsim, len(extra))`` float64 array
-        they are logged into, row by row as the run's samples; ``log`` is then not called."""
+        they are logged into, row by row as the run's samples (any strides with a row's cells adjacent; a batch
+        writes fastest into a simulation's rows together, ``np.zeros((nsim, rows, n)).transpose(1, 0, 2)``);
+        ``log`` is then not called."""
 
 
 METHODS = ("start", "log", "close")

@@ -616,7 +616,7 @@ class _Pressures:
 
     def native_log(self, sim, rows: int):
         """``(extra, xlog)`` for :class:`~pneumanip.sim.periods.Periods`: the cells into ``logged``."""
-        self.logged = np.zeros((rows, sim.nsim, len(self.cells)))
+        self.logged = np.zeros((sim.nsim, rows, len(self.cells))).transpose(1, 0, 2)  # a simulation's rows together
         self.logged[: len(self.rows)] = self.rows
         cells = [sim.layer.state(name, self.drive) for name in self.cells]
         return [(c.ctypes.data, c.strides[0]) for c in cells], self.logged

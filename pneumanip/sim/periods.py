@@ -31,16 +31,19 @@ from pneumanip._native.objects import data_address
     PF_D_TIME, PF_D_QPOS, PF_SIM_DONE, PF_SIM_STATUS, PF_SIM_WHICH,
     PF_CHECK_EVERY, PF_SINCE, PF_WARN, PF_WSTRIDE, PF_NWARN, PF_NFATAL, PF_FATAL, PF_D_WARN,
     PF_XT_EVERY, PF_XT_COUNT, PF_XT_NCOL, PF_XT_COLS, PF_XT_NDRIVE, PF_XT_LO, PF_XT_HI,
+    PF_ROWS, PF_POS_RS, PF_POS_SS, PF_XLOG_RS, PF_XLOG_SS,
     NFRAME,
-) = range(49)
+) = range(54)
 # PF_CALLS: an int64 table, three words per call: the C function (void(void*)), its argument row, and the index in
 # that row of the word the function sets as it returns. PF_LOOP: the layer's loop (void(intp, intp, int32, intp))
 # with its frame PF_LFRAME (for PF_EVERY steps a call) and the (nsim,) count of steps it did, PF_LDONE. PF_POS,
-# PF_TLOG: the log (rows x nsim x naxis, rows), written from row PF_ROW + 1 on. PF_BATCH: MuJoCo's batch
+# PF_TLOG: the log (rows x nsim x naxis, rows), written from row PF_ROW + 1 on; PF_ROWS its rows, PF_POS_RS and
+# PF_POS_SS the doubles from one row and one simulation to the next (a simulation's samples lie together where
+# a batch logs: a period's write then follows its last one, not a row of every simulation on). PF_BATCH: MuJoCo's batch
 # (``mjBatch*``) whose simulations the loop steps through PF_APPLY (``mjb_apply``), or 0 for one simulation
 # (PF_MODEL, PF_DATA); PF_TIME and PF_QPOS then address simulation 0's time and qpos, each next simulation's
 # PF_STRIDE bytes on. PF_EXTRA: PF_NEXTRA more doubles logged each period, two words each (simulation 0's address,
-# the bytes to the next one's), into PF_XLOG (rows x nsim x nextra). Out: PF_DONE periods completed; PF_STATUS 0
+# the bytes to the next one's), into PF_XLOG (rows x nsim x nextra; PF_XLOG_RS, PF_XLOG_SS as for PF_POS). Out: PF_DONE periods completed; PF_STATUS 0
 # (all done, or stopped at a reset), 1 (call PF_WHICH did not return: an exception in its compiled code), 2 (the
 # layer's loop failed), 3 (the batch reported PF_NFAILED simulations failed in the loop).
 # :func:`batch_periods` reads the same frame, for each simulation on its own: PF_CALLS then holds nsim tables of
@@ -124,6 +127,17 @@ def _extremes(fr, cols, i):
                 hi[j] = x
 
 
+@njit(inline="always")  # into the loops below, after _bind
+def _logs(fr):
+    """The position and extra logs as flat arrays over their whole span, each with its row and simulation
+    strides (doubles)."""
+    rows, nsim, naxis, nextra = fr[PF_ROWS], fr[PF_NSIM], fr[PF_NAXIS], fr[PF_NEXTRA]
+    prs, pss, xrs, xss = fr[PF_POS_RS], fr[PF_POS_SS], fr[PF_XLOG_RS], fr[PF_XLOG_SS]
+    pos = carray(_f64_at(fr[PF_POS]), ((rows - 1) * prs + (nsim - 1) * pss + naxis,))
+    xlog = carray(_f64_at(fr[PF_XLOG]), ((rows - 1) * xrs + (nsim - 1) * xss + nextra + 1,))
+    return pos, prs, pss, xlog, xrs, xss
+
+
 @njit("void(intp)", cfunc=True, cache=True, before=_bind)
 def control_periods(frame_address):
     """``PF_N`` control periods of one simulation or a batch as the frame at ``frame_address`` describes them
@@ -138,9 +152,8 @@ def control_periods(frame_address):
     extra = carray(_i64_at(fr[PF_EXTRA]), (2 * nextra + 1,))
     row0 = fr[PF_ROW]
     n = fr[PF_N]
-    pos = carray(_f64_at(fr[PF_POS]), ((row0 + n + 1) * nsim * naxis,))
-    xlog = carray(_f64_at(fr[PF_XLOG]), ((row0 + n + 1) * nsim * nextra + 1,))
-    tlog = carray(_f64_at(fr[PF_TLOG]), (row0 + n + 1,))
+    pos, prs, pss, xlog, xrs, xss = _logs(fr)
+    tlog = carray(_f64_at(fr[PF_TLOG]), (fr[PF_ROWS],))
     nfatal = fr[PF_NFATAL]
     fatal = carray(_i64_at(fr[PF_FATAL]), (nfatal + 1,))
     nwarn = carray(_i64_at(fr[PF_NWARN]), (nsim * nfatal + 1,))
@@ -182,9 +195,9 @@ def control_periods(frame_address):
         for i in range(nsim):
             qpos = carray(_f64_at(fr[PF_QPOS] + i * stride), (fr[PF_NQ],))
             for a in range(naxis):
-                pos[(r * nsim + i) * naxis + a] = qpos[qidx[a]]
+                pos[r * prs + i * pss + a] = qpos[qidx[a]]
             for e in range(nextra):
-                xlog[(r * nsim + i) * nextra + e] = carray(_f64_at(extra[2 * e] + i * extra[2 * e + 1]), (1,))[0]
+                xlog[r * xrs + i * xss + e] = carray(_f64_at(extra[2 * e] + i * extra[2 * e + 1]), (1,))[0]
         if t_after < t_before:  # MuJoCo reset a simulation: Python's checks report it
             fr[PF_DONE] = k + 1
             return
@@ -217,9 +230,8 @@ def batch_periods(model, data, sim, frame_address):
     qidx = carray(_i64_at(fr[PF_QIDX]), (naxis + 1,))
     extra = carray(_i64_at(fr[PF_EXTRA]), (2 * nextra + 1,))
     row0, n = fr[PF_ROW], fr[PF_N]
-    pos = carray(_f64_at(fr[PF_POS]), ((row0 + n + 1) * nsim * naxis,))
-    xlog = carray(_f64_at(fr[PF_XLOG]), ((row0 + n + 1) * nsim * nextra + 1,))
-    tlog = carray(_f64_at(fr[PF_TLOG]), (row0 + n + 1,))
+    pos, prs, pss, xlog, xrs, xss = _logs(fr)
+    tlog = carray(_f64_at(fr[PF_TLOG]), (fr[PF_ROWS],))
     time = carray(_f64_at(data + fr[PF_D_TIME]), (1,))
     qpos = carray(_f64_at(carray(_i64_at(data + fr[PF_D_QPOS]), (1,))[0]), (fr[PF_NQ],))
     row_time = carray(_f64_at(fr[PF_TIME] + sim * stride), (1,))
@@ -261,9 +273,9 @@ def batch_periods(model, data, sim, frame_address):
         if sim == 0:
             tlog[r] = time[0]
         for a in range(naxis):
-            pos[(r * nsim + sim) * naxis + a] = qpos[qidx[a]]
+            pos[r * prs + sim * pss + a] = qpos[qidx[a]]
         for e in range(nextra):
-            xlog[(r * nsim + sim) * nextra + e] = carray(_f64_at(extra[2 * e] + sim * extra[2 * e + 1]), (1,))[0]
+            xlog[r * xrs + sim * xss + e] = carray(_f64_at(extra[2 * e] + sim * extra[2 * e + 1]), (1,))[0]
         if time[0] < t_before:  # MuJoCo reset the simulation: Python's checks report it
             done[sim] = k + 1
             return
@@ -303,9 +315,14 @@ class Periods:
 
         nsim = sim.nsim
         xlog = np.zeros((t_log.shape[0], nsim, 0)) if xlog is None else xlog
-        for a in (t_log, pos, xlog):
-            if not (a.flags.c_contiguous and a.dtype == np.float64 and a.shape[0] == t_log.shape[0]):
-                raise ValueError("control_periods logs into C-contiguous float64 arrays of one number of rows")
+        if not (t_log.flags.c_contiguous and t_log.dtype == np.float64 and t_log.flags.writeable):
+            raise ValueError("control_periods logs its times into a writeable C-contiguous float64 array")
+        for a in (pos, xlog):
+            if not (a.dtype == np.float64 and a.ndim == 3 and a.shape[0] == t_log.shape[0] and a.flags.writeable
+                    and (a.shape[2] < 2 or a.strides[2] == 8) and min(a.strides) >= 0
+                    and all(st % 8 == 0 for st in a.strides)):
+                raise ValueError("control_periods logs into writeable float64 arrays (rows, simulations, "
+                                 "columns) of the times' rows, each row's columns adjacent")
         if pos.shape[1] != nsim or xlog.shape[1:] != (nsim, len(extra)):
             raise ValueError(f"control_periods logs {nsim} simulations: pos {pos.shape}, xlog {xlog.shape}")
         layer = sim.layer
@@ -352,7 +369,9 @@ class Periods:
         f[PF_NAXIS], f[PF_QIDX] = self.qidx.size, data_address(self.qidx)
         f[PF_NEXTRA], f[PF_EXTRA], f[PF_XLOG] = len(extra), data_address(self.extra), data_address(xlog)
         f[PF_POS], f[PF_TLOG] = data_address(pos), data_address(t_log)
-        self.rows = t_log.shape[0]
+        self.rows = f[PF_ROWS] = t_log.shape[0]
+        f[PF_POS_RS], f[PF_POS_SS] = pos.strides[0] // 8, pos.strides[1] // 8
+        f[PF_XLOG_RS], f[PF_XLOG_SS] = xlog.strides[0] // 8, xlog.strides[1] // 8
         self.count = 0
         self._xt = np.zeros(1, np.int64)  # no extremes: an empty table of columns (sample_extremes)
         f[PF_XT_COLS] = data_address(self._xt)

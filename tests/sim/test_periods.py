@@ -168,6 +168,31 @@ def test_extremes_that_c_cannot_write_in_place_are_refused_in_one_line():
         periods.sample_extremes(lo, hi, columns, every=0, count=0)
 
 
+@pytest.mark.parametrize("nsim", [1, 3])
+def test_periods_log_alike_into_a_log_of_any_layout_and_refuse_one_whose_rows_are_not_adjacent(nsim):
+    """The same periods from the same start logged into a log of rows (``(rows, nsim, naxis)`` C-contiguous) and
+    into one of simulations (``(nsim, rows, naxis)`` memory, as a run lays it out): the same samples, bit for bit;
+    a log whose row's columns are not adjacent is refused before C writes into it."""
+    scene = Gantry()
+
+    def logged(layout):
+        ask = loop._resolve(scene, 0.1, None, None, "servo", 0, None, nsim, None, None, None, True, {})
+        ep = loop.start_episode(scene, ask.configs, ask.config, ask.controller, ask.starts, ask.targets, ask.seeds)
+        ep.control_period()  # its updates compiled
+        t = np.zeros(201)
+        pos = np.zeros((201, nsim, 5)) if layout == "rows" else np.zeros((nsim, 201, 5)).transpose(1, 0, 2)
+        assert ep.sim.run_periods(ep.periods(t, pos), ep.every, 200, 0) == (200, None)
+        return t, np.array(pos), ep
+
+    (t1, rows, ep), (t2, sims, _) = logged("rows"), logged("sims")
+    np.testing.assert_array_equal(t1, t2)
+    np.testing.assert_array_equal(rows, sims)
+    assert np.ptp(rows[1:, :, 0], axis=0).min() > 1e-3  # every simulation moved in X
+    with pytest.raises(ValueError, match=r"^control_periods logs into writeable float64 arrays \(rows, "
+                                         r"simulations, columns\) of the times' rows, each row's columns adjacent$"):
+        ep.periods(np.zeros(201), np.zeros((201, nsim, 10))[:, :, ::2])
+
+
 def test_a_run_whose_updates_are_not_compiled_yet_compiles_its_periods_after_the_first(monkeypatch):
     """The periods cannot be compiled before the controllers' first update (their functions are compiled by
     it): the first period from Python, the rest from C, the same bits as the Python loop's."""
