@@ -127,15 +127,27 @@ class Friction:
 
     def sample(self, rng: np.random.Generator) -> tuple[float, np.ndarray]:
         """Draw a run's scale and its map along the stroke, ``(s_run, m[NMAP])``."""
+        scale, modes = self.draw(rng)
+        return scale, stroke_maps(np.array([self.map_amplitude]), modes[None])[0]
+
+    def draw(self, rng: np.random.Generator) -> tuple[float, np.ndarray]:
+        """A run's random numbers, in the order :meth:`sample` takes them: its scale, and its map's modes
+        ``(2, 3)`` (each mode's normal amplitude draw and its phase; zeros without a map), for
+        :func:`stroke_maps`."""
         scale = float(np.exp(rng.normal(0.0, self.run_scale_sigma))) if self.run_scale_sigma else 1.0
         if self.map_amplitude == 0.0:
-            return scale, np.ones(NMAP)
-        # a few smooth modes along the stroke, random phases: seals and tube wear
-        amp = rng.normal(0.0, 1.0, _MODES.size) / _MODES
-        phase = rng.uniform(0.0, 2 * np.pi, _MODES.size)
-        shape = (amp[:, None] * np.sin(_MODE_ARGS + phase[:, None])).sum(0)
-        shape /= max(np.abs(shape).max(), 1e-12)
-        return scale, 1.0 + self.map_amplitude * shape
+            return scale, np.zeros((2, _MODES.size))
+        return scale, np.stack([rng.normal(0.0, 1.0, _MODES.size), rng.uniform(0.0, 2 * np.pi, _MODES.size)])
+
+
+def stroke_maps(amplitude: np.ndarray, modes: np.ndarray) -> np.ndarray:
+    """The friction maps along the stroke ``(n, NMAP)`` of ``n`` runs: a few smooth modes, random phases (seals and
+    tube wear), scaled to the map amplitudes ``(n,)``; ``modes`` ``(n, 2, 3)`` as :meth:`Friction.draw` gives them.
+    A run of amplitude 0 has ones."""
+    amp = modes[:, 0] / _MODES
+    shape = (amp[:, :, None] * np.sin(_MODE_ARGS + modes[:, 1, :, None])).sum(1)
+    shape /= np.maximum(np.abs(shape).max(1), 1e-12)[:, None]
+    return 1.0 + amplitude[:, None] * shape
 
 
 def origa_p210_friction(**overrides) -> Friction:

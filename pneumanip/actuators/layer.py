@@ -34,7 +34,7 @@ from pneumanip.actuators import _kernel as kernel
 from pneumanip.actuators.air import R_AIR
 from pneumanip.actuators.columns import PARAM_COLUMNS, STATE_COLUMNS, STRUCTURAL, Binding, actuator_of, pack
 from pneumanip.actuators.drive import PneumaticDrive
-from pneumanip.actuators.friction import NMAP
+from pneumanip.actuators.friction import NMAP, stroke_maps
 from pneumanip.actuators.valves import PROPORTIONAL
 from pneumanip.errors import ConfigError, SimulationDiverged
 from pneumanip.params.checks import did_you_mean
@@ -354,12 +354,13 @@ class PneumaticLayer:
             raise ConfigError(f"seeds must be >= 0, got {int(seeds.min())}")
         self.seeds = seeds
         self.run_scale = np.ones((self.nsim, self.ndrive))
-        for i in range(self.nsim):
+        amplitude, modes = np.zeros((self.nsim, self.ndrive)), np.zeros((self.nsim, self.ndrive, 2, 3))
+        for i in range(self.nsim):  # each simulation's draws from its own generator; their maps in one go
             rng = np.random.default_rng([int(seeds[i]), 0x5EED])
             for j, d in enumerate(self.drives_per_sim[i]):
-                scale, fmap = d.friction.sample(rng)
-                self.run_scale[i, j] = scale
-                self._MAP[i, j] = fmap
+                self.run_scale[i, j], modes[i, j] = d.friction.draw(rng)
+                amplitude[i, j] = d.friction.map_amplitude
+        self._MAP[:] = stroke_maps(amplitude.reshape(-1), modes.reshape(-1, 2, 3)).reshape(self._MAP.shape)
         self._P[:, :, kernel.F_SCALE] = self.run_scale * self._scale
         if hasattr(self, "_S"):  # no friction envelope of the old draw reused (made after the first draw)
             self._S[:, :, kernel.F_ENV] = 0.0

@@ -513,11 +513,19 @@ class Trajectory(Controller):
         self._replan(np.arange(n), self.start)
 
     def _replan(self, sims, start) -> None:
-        """New references for simulations ``sims`` from ``start``, beginning this period."""
-        limits = [self.limits(float(s), float(self.target[i]), int(i)) for i, s in zip(sims, start, strict=True)]
+        """New references for simulations ``sims`` from ``start``, beginning this period; simulations with one move
+        and one plant (:meth:`limits` and :meth:`plan` read of a simulation its row of ``P`` alone) share one."""
+        planned: dict = {}
         profiles: dict = {}
-        profs = [self.plan(float(s), float(self.target[i]), int(i), lim, profiles)
-                 for i, s, lim in zip(sims, start, limits, strict=True)]
+        limits, profs = [], []
+        for i, s in zip(sims, start, strict=True):
+            move = (float(s), float(self.target[i]))
+            key = (*move, self.P[i].tobytes())
+            if key not in planned:
+                lim = self.limits(*move, int(i))
+                planned[key] = lim, self.plan(*move, int(i), lim, profiles)
+            limits.append(planned[key][0])
+            profs.append(planned[key][1])
         n = self.target.shape[0]
         length = max([self.ref.shape[1]] + [pr.shape[0] for pr in profs])
         ref = np.zeros((n, length, 4))

@@ -105,3 +105,49 @@ def test_the_dry_friction_pairs_rule_is_the_dataclass_own():
     assert coulomb_above_breakaway(static, coulomb).tolist() == refused == [1, 3]
     for s, c in zip(static, coulomb_within_breakaway(static, coulomb), strict=True):
         Friction(static_n=s, coulomb_n=c)  # accepted
+
+
+def _map_one_by_one(friction, rng):
+    """A run's friction scale and map drawn and shaped alone, in scalars: mode by mode, point by point."""
+    import math
+
+    scale = math.exp(rng.normal(0.0, friction.run_scale_sigma)) if friction.run_scale_sigma else 1.0
+    if friction.map_amplitude == 0.0:
+        return scale, np.ones(16)
+    amp = [a / k for a, k in zip(rng.normal(0.0, 1.0, 3), (1, 2, 3), strict=True)]
+    phase = rng.uniform(0.0, 2 * np.pi, 3)
+    points = np.linspace(0.0, 1.0, 16)
+    shape = [0.0] * 16
+    for m in range(3):  # the sum of the modes in their order, as the maps sum them
+        for p in range(16):
+            shape[p] += amp[m] * math.sin(np.pi * (m + 1) * points[p] + phase[m])
+    peak = max(max(abs(s) for s in shape), 1e-12)
+    return scale, np.array([1.0 + friction.map_amplitude * (s / peak) for s in shape])
+
+
+def test_a_batchs_friction_draws_are_each_simulations_own_shaped_as_one_run_alone_shapes_them():
+    """The layer draws every simulation's friction scales and maps from the simulation's own generator, drive after
+    drive, and shapes the maps of all in one go: the same numbers as each run's drawn and shaped alone in scalars
+    (a second method), the drives of one tree mixing maps with none and a per-run scale with none."""
+    from pneumanip.actuators.layer import PneumaticLayer
+
+    frictions = [origa_p210_friction(), origa_p210_friction(map_amplitude=0.0),
+                 origa_p210_friction(run_scale_sigma=0.0, map_amplitude=0.4), origa_p210_friction(map_amplitude=0.9)]
+    drives = [PneumaticDrive(f"d{k}", f"d{k}", origa_p210(), friction=f) for k, f in enumerate(frictions)]
+    seeds = np.array([0, 7, 123456789, 3, 3])
+    layer = PneumaticLayer.__new__(PneumaticLayer)  # the draws alone: no model to step
+    layer.nsim, layer.ndrive, layer.drives_per_sim = len(seeds), len(drives), [drives] * len(seeds)
+    layer._MAP, layer._P, layer._scale = np.zeros((len(seeds), len(drives), 16)), np.zeros((len(seeds), 4, 200)), 1.0
+    layer.reseed(seeds)
+    for i, seed in enumerate(seeds):
+        rng = np.random.default_rng([int(seed), 0x5EED])
+        for j, f in enumerate(frictions):
+            scale, fmap = _map_one_by_one(f, rng)
+            assert layer.run_scale[i, j] == scale
+            np.testing.assert_array_equal(layer._MAP[i, j], fmap)
+    for f in frictions:  # one run's sample alone, as its layer's
+        scale, fmap = f.sample(np.random.default_rng(5))
+        alone = _map_one_by_one(f, np.random.default_rng(5))
+        assert scale == alone[0] and fmap.tolist() == alone[1].tolist()
+    np.testing.assert_array_equal(layer._MAP[3], layer._MAP[4])  # one seed, one draw
+    assert not np.array_equal(layer._MAP[0, 0], layer._MAP[1, 0]) and np.ptp(layer._MAP[:, 3]) > 0.5
