@@ -39,13 +39,14 @@ from pneumanip._native.objects import data_address
 # with its frame PF_LFRAME (for PF_EVERY steps a call) and the (nsim,) count of steps it did, PF_LDONE. PF_POS,
 # PF_TLOG: the log (rows x nsim x naxis, rows), written from row PF_ROW + 1 on; PF_ROWS its rows, PF_POS_RS and
 # PF_POS_SS the doubles from one row and one simulation to the next (a simulation's samples lie together where
-# a batch logs: a period's write then follows its last one, not a row of every simulation on). PF_BATCH: MuJoCo's batch
-# (``mjBatch*``) whose simulations the loop steps through PF_APPLY (``mjb_apply``), or 0 for one simulation
+# a batch logs: a period's write then follows its last one, not a row of every simulation on). PF_BATCH: MuJoCo's
+# batch (``mjBatch*``) whose simulations the loop steps through PF_APPLY (``mjb_apply``), or 0 for one simulation
 # (PF_MODEL, PF_DATA); PF_TIME and PF_QPOS then address simulation 0's time and qpos, each next simulation's
 # PF_STRIDE bytes on. PF_EXTRA: PF_NEXTRA more doubles logged each period, two words each (simulation 0's address,
-# the bytes to the next one's), into PF_XLOG (rows x nsim x nextra; PF_XLOG_RS, PF_XLOG_SS as for PF_POS). Out: PF_DONE periods completed; PF_STATUS 0
-# (all done, or stopped at a reset), 1 (call PF_WHICH did not return: an exception in its compiled code), 2 (the
-# layer's loop failed), 3 (the batch reported PF_NFAILED simulations failed in the loop).
+# the bytes to the next one's), into PF_XLOG (rows x nsim x nextra; PF_XLOG_RS, PF_XLOG_SS as for PF_POS). Out:
+# PF_DONE periods completed; PF_STATUS 0 (all done, or stopped at a reset), 1 (call PF_WHICH did not return: an
+# exception in its compiled code), 2 (the layer's loop failed), 3 (the batch reported PF_NFAILED simulations failed
+# in the loop).
 # :func:`batch_periods` reads the same frame, for each simulation on its own: PF_CALLS then holds nsim tables of
 # ncall calls (each simulation's), PF_D_TIME and PF_D_QPOS are the offsets in mjData of its time and of its qpos
 # pointer, and each simulation's PF_DONE, PF_STATUS and PF_WHICH go to the (nsim,) int64 arrays PF_SIM_DONE,
