@@ -200,13 +200,13 @@ def field_offsets() -> dict[str, int]:
         '<mujoco><worldbody><body><joint name="j" type="slide"/><geom size=".1" mass="1"/></body>'
         '<site name="a"/><body pos="0 0 1"><site name="b"/></body></worldbody>'
         '<tendon><spatial name="t"><site site="a"/><site site="b"/></spatial></tendon>'
-        '<actuator><motor joint="j"/></actuator></mujoco>')
+        '<actuator><motor joint="j"/></actuator><sensor><jointpos joint="j"/></sensor></mujoco>')
     data = mujoco.MjData(model)
     out = {}
     for prefix, obj, struct in (("d.", data, "mjData"), ("m.", model, "mjModel")):
         order = [f.name for f in structs.STRUCTS[struct].fields]
         want = ("qpos", "qvel", "ctrl", "actuator_length", "actuator_velocity", "qfrc_applied", "qfrc_bias",
-                "qfrc_passive") if struct == "mjData" else (
+                "qfrc_passive", "xfrc_applied", "tree_asleep") if struct == "mjData" else (
             "dof_frictionloss", "tendon_frictionloss")
         def nonempty(k, obj=obj, order=order):
             value = getattr(obj, order[k], None)

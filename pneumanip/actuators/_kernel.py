@@ -707,7 +707,7 @@ def _catch_up(P, S, BUF, nsub, scheme):
 
 # MuJoCo's C functions and raw-memory access for compiled code, bound by bind_mujoco() before the loop below compiles
 _mj_step = _mj_fwd_position = _mj_fwd_velocity = _mj_integrate_pos = _mj_solve_m = None
-_f64_at = _i64_at = _f64_pointer_at = carray = None
+_f64_at = _i64_at = _f64_pointer_at = _i32_pointer_at = carray = None
 
 
 def mujoco_library() -> tuple[str]:
@@ -723,10 +723,11 @@ def bind_mujoco() -> None:
     """Make MuJoCo's C ``mj_step``, ``mj_fwdPosition``, ``mj_fwdVelocity``, ``mj_integratePos`` and ``mj_solveM``
     callable from compiled code
     (its library's symbols loaded into numba's JIT and each declared by name, not by address, so the compiled
-    loop can be cached), and define the three reads of raw memory :func:`steps_with_mujoco` needs: an address as
-    a ``float64*`` or ``int64*``, and the ``float64*`` stored at an address (a pointer field of ``mjData``)."""
+    loop can be cached), and define the reads of raw memory :func:`steps_with_mujoco` needs: an address as
+    a ``float64*`` or ``int64*``, and the ``float64*`` or ``int32*`` stored at an address (a pointer field of
+    ``mjData``)."""
     global _mj_step, _mj_fwd_position, _mj_fwd_velocity, _mj_integrate_pos, _mj_solve_m
-    global _f64_at, _i64_at, _f64_pointer_at, carray
+    global _f64_at, _i64_at, _f64_pointer_at, _i32_pointer_at, carray
     if _mj_step is not None:
         return
     import llvmlite.binding as llvm
@@ -759,6 +760,7 @@ def bind_mujoco() -> None:
     _f64_at = cast_to(types.CPointer(types.float64), False)
     _i64_at = cast_to(types.CPointer(types.int64), False)
     _f64_pointer_at = cast_to(types.CPointer(types.float64), True)
+    _i32_pointer_at = cast_to(types.CPointer(types.int32), True)
 
 
 # the frame steps_with_mujoco reads (int64[NFRAME]): the layer's arrays by address, sizes, the step, the offsets
@@ -770,13 +772,18 @@ def bind_mujoco() -> None:
     FR_D_TIME, FR_D_QPOS, FR_D_QVEL, FR_D_CTRL, FR_D_ALEN, FR_D_AVEL, FR_M_FDOF, FR_M_FTEN,
     FR_FAILED, FR_KICK, FR_SCRATCH, FR_STOPS,
     FR_TREES, FR_D_APPLIED, FR_D_BIAS, FR_D_PASSIVE,
+    FR_FROZEN, FR_FRESH, FR_NTREE, FR_NBODY, FR_D_TREE_ASLEEP, FR_D_XFRC,
     NFRAME,
-) = range(37)
+) = range(43)
 # FR_FAILED: set to 1 by any simulation that failed (each writes the same value), cleared by the caller.
 # FR_KICK: (nsim,) int64, 1 where the next step is the first after a reset (cleared by it); FR_SCRATCH: (nsim, nv)
 # float64, the loop's own; FR_STOPS: (nsim, ndrive, NSTOP) float64, each drive's joint's end stops (:func:`_end_stops`;
 # ST_LO, ST_HI the joint's range wherever it has one, -inf and inf where not, ST_RIGID 1 where the loop stops it
-# there); FR_TREES: 1 where some drive's tree may sleep in MuJoCo (:func:`_hold_trees`)
+# there); FR_TREES: 1 where some drive's tree may sleep in MuJoCo (:func:`_hold_trees`). FR_FROZEN: 1 where a step
+# of the model with every tree asleep may be taken without MuJoCo (:func:`_frozen`; the caller's to set before each
+# call), FR_FRESH: (nsim,) int64, 1 where no step has been taken since the caller set it (the loop clears it);
+# FR_NTREE, FR_NBODY the model's trees and bodies, FR_D_TREE_ASLEEP and FR_D_XFRC the offsets of mjData's
+# ``tree_asleep`` and ``xfrc_applied``
 ST_LO, ST_HI, ST_RIGID, ST_X, ST_R, NSTOP = range(6)
 
 
@@ -826,6 +833,10 @@ def steps_with_mujoco(model, data, sim, frame_address):
     applied = carray(_f64_pointer_at(data + fr[FR_D_APPLIED]), (nv,))
     bias = carray(_f64_pointer_at(data + fr[FR_D_BIAS]), (nv,))
     passive = carray(_f64_pointer_at(data + fr[FR_D_PASSIVE]), (nv,))
+    frozen_ok = fr[FR_FROZEN] != 0
+    fresh = carray(_i64_at(fr[FR_FRESH]), (nsim,))
+    tree_asleep = carray(_i32_pointer_at(data + fr[FR_D_TREE_ASLEEP]), (fr[FR_NTREE] if frozen_ok else 0,))
+    xfrc = carray(_f64_pointer_at(data + fr[FR_D_XFRC]), (6 * fr[FR_NBODY] if frozen_ok else 0,))
     if fr[FR_NSTEP] == 0:  # no step: the sleeping drives' chambers brought to the last one (the run's end)
         _catch_up(P, S, BUF, nsub, scheme)
     for k in range(fr[FR_NSTEP]):
@@ -847,7 +858,11 @@ def steps_with_mujoco(model, data, sim, frame_address):
         if joint_mode:
             for j in range(ndrive):
                 stops[j, ST_X] = pos[0, idx[j, I_POS]]
-        _mj_step(model, data)
+        if frozen_ok and fresh[sim] == 0 and not first and _frozen(tree_asleep, applied, xfrc):
+            time[0] += dt  # MuJoCo's step of a model whose every tree sleeps, and stays asleep: its time alone
+        else:
+            _mj_step(model, data)
+        fresh[sim] = 0
         if first:  # v(dt/2) = v(0) + dt a(0) / 2, x(dt) = x(0) + dt v(dt/2): half of MuJoCo's kick taken back
             for d in range(nv):
                 dv[d] = 0.5 * (dv[d] - qvel[d])
@@ -862,6 +877,30 @@ def steps_with_mujoco(model, data, sim, frame_address):
         if joint_mode:
             _end_stops(model, data, P, S, stops, idx, pos, qvel, half, dv, dt)
     done_out[sim] = fr[FR_NSTEP]
+
+
+@njit(**_FN, inline="always")
+def _frozen(tree_asleep, applied, xfrc):
+    """Whether MuJoCo's next step would only advance the time: every tree asleep, and nothing that wakes one
+    (``qfrc_applied`` and ``xfrc_applied`` bytewise zero, as MuJoCo compares them: a ``-0.0`` wakes).
+
+    Such a step changes no other field of ``mjData`` (its stage timers' counts aside): a sleeping tree's
+    positions, velocities and every quantity computed from them stay frozen, whatever the controls, until a
+    tree wakes. The caller takes it only where the model can hold nothing else that moves (no plugin, no
+    callback, no sensor but of frozen quantities, :meth:`~pneumanip.actuators.layer.PneumaticLayer.frozen_steps`)
+    and never as the first step since Python last ran (which may have changed anything)."""
+    if tree_asleep.shape[0] == 0:
+        return False
+    for t in range(tree_asleep.shape[0]):
+        if tree_asleep[t] < 0:
+            return False
+    for d in range(applied.shape[0]):
+        if applied[d] != 0.0 or math.copysign(1.0, applied[d]) < 0.0:
+            return False
+    for k in range(xfrc.shape[0]):
+        if xfrc[k] != 0.0 or math.copysign(1.0, xfrc[k]) < 0.0:
+            return False
+    return True
 
 
 @njit(**_FN, inline="always")
@@ -964,15 +1003,15 @@ def _unit_response(model, data, scratch, col, d):
 
 
 def loop_frame(P, S, MAP, BUF, cmd, idx, dt_cell, bad, done, kick, scratch, stops, model, nsub: int, joint_mode: bool,
-                offsets: dict) -> np.ndarray:
+                offsets: dict, fresh) -> np.ndarray:
     """The frame :func:`steps_with_mujoco` reads: the addresses of the layer's arrays (C-contiguous, kept
     alive by the caller), ``dt_cell`` (``(1,)``: the step), the ``(nsim,)`` int64 ``bad`` and ``done`` it
     writes, the ``(nsim,)`` int64 ``kick`` (1: the next step is a first, :data:`HALF_KICK`) and its ``(nsim, nv)``
     float64 ``scratch``, the ``(nsim, ndrive, NSTOP)`` float64 ``stops``, the model's sizes and ``offsets`` of the
-    ``mjData``/``mjModel`` fields (``pneumanip._native.mjbatch``).
+    ``mjData``/``mjModel`` fields (``pneumanip._native.mjbatch``), the ``(nsim,)`` int64 ``fresh``.
     ``FR_NSTEP`` and ``FR_SCHEME`` are the caller's to set before each call."""
     arrays = {FR_P: P, FR_S: S, FR_MAP: MAP, FR_BUF: BUF, FR_CMD: cmd, FR_IDX: idx, FR_DT: dt_cell, FR_BAD: bad,
-              FR_DONE: done, FR_KICK: kick, FR_SCRATCH: scratch, FR_STOPS: stops}
+              FR_DONE: done, FR_KICK: kick, FR_SCRATCH: scratch, FR_STOPS: stops, FR_FRESH: fresh}
     frame = np.zeros(NFRAME, np.int64)
     for k, a in arrays.items():
         if not a.flags.c_contiguous:
@@ -982,10 +1021,12 @@ def loop_frame(P, S, MAP, BUF, cmd, idx, dt_cell, bad, done, kick, scratch, stop
     frame[[FR_NQ, FR_NV, FR_NU, FR_NTENDON]] = model.nq, model.nv, model.nu, model.ntendon
     frame[FR_NSUB], frame[FR_JOINT_MODE] = nsub, int(joint_mode)
     frame[FR_TREES] = int(joint_mode and bool(np.any(idx[:, I_TREE])))
+    frame[FR_NTREE], frame[FR_NBODY] = model.ntree, model.nbody
     for k, name in ((FR_D_TIME, "d.time"), (FR_D_QPOS, "d.qpos"), (FR_D_QVEL, "d.qvel"), (FR_D_CTRL, "d.ctrl"),
                     (FR_D_ALEN, "d.actuator_length"), (FR_D_AVEL, "d.actuator_velocity"),
                     (FR_M_FDOF, "m.dof_frictionloss"), (FR_M_FTEN, "m.tendon_frictionloss"),
-                    (FR_D_APPLIED, "d.qfrc_applied"), (FR_D_BIAS, "d.qfrc_bias"), (FR_D_PASSIVE, "d.qfrc_passive")):
+                    (FR_D_APPLIED, "d.qfrc_applied"), (FR_D_BIAS, "d.qfrc_bias"), (FR_D_PASSIVE, "d.qfrc_passive"),
+                    (FR_D_TREE_ASLEEP, "d.tree_asleep"), (FR_D_XFRC, "d.xfrc_applied")):
         frame[k] = offsets[name]
     return frame
 

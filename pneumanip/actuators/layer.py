@@ -79,6 +79,24 @@ def _initial_state(d: PneumaticDrive) -> tuple:
     return (pa, pb, d.supply_pa), 0.0, ()
 
 
+_STEPPED = ("control", "passive", "act_dyn", "act_gain", "act_bias", "sensor", "contactfilter")
+"""MuJoCo's callbacks a step runs (``mjcb_*``; its clock, ``mjcb_time``, aside: it times, it moves nothing)."""
+_FROZEN_SENSORS = frozenset(int(t) for t in (
+    mujoco.mjtSensor.mjSENS_JOINTPOS, mujoco.mjtSensor.mjSENS_JOINTVEL, mujoco.mjtSensor.mjSENS_ACTUATORPOS,
+    mujoco.mjtSensor.mjSENS_ACTUATORVEL))
+"""Sensors of quantities a sleeping tree holds still."""
+
+
+def _may_freeze(model: mujoco.MjModel) -> bool:
+    """Whether a step of ``model`` with every tree asleep is MuJoCo's time advanced alone, as far as the model
+    goes (:attr:`PneumaticLayer.frozen_steps`)."""
+    opt, enable = model.opt, mujoco.mjtEnableBit
+    return (bool(opt.enableflags & enable.mjENBL_SLEEP) and not opt.enableflags & enable.mjENBL_ENERGY
+            and bool(opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT)  # no contacts to keep or drop
+            and model.nplugin == 0 and opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
+            and all(int(t) in _FROZEN_SENSORS for t in model.sensor_type))
+
+
 class PneumaticLayer:
     """Pneumatic drives of ``nsim`` simulations of one MuJoCo model.
 
@@ -210,6 +228,8 @@ class PneumaticLayer:
         self._frame, self._dt_cell = None, np.array([self.dt])  # what it reads, made at its first call
         self._bad, self._done = np.zeros(nsim, np.int64), np.zeros(nsim, np.int64)
         self._kick, self._scratch = np.zeros(nsim, np.int64), np.zeros((nsim, max(model.nv, 1)))
+        self._since_python = np.ones(nsim, np.int64)  # the loop's FR_FRESH: 1 until a step since the frame was set
+        self._frozen_model = False  # _may_freeze, with the frame
         self.reset()
 
     @property
@@ -502,13 +522,27 @@ class PneumaticLayer:
             self._frame = kernel.loop_frame(self._P, self._S, self._MAP, self._BUF, self.cmd, self.idx, self._dt_cell,
                                         self._bad, self._done, self._kick, self._scratch, self._stops,
                                         self.model, self.nsubstep, self.joint_mode,
-                                        field_offsets())
+                                        field_offsets(), self._since_python)
+            self._frozen_model = self.joint_mode and bool(self._frame[kernel.FR_TREES]) and _may_freeze(self.model)
             self._frame_address, self._c_loop = self._frame.ctypes.data, self._loop.ctypes
         if self._fresh:
             self.set_masses_from_pressures(pos)
         self._frame[kernel.FR_NSTEP] = nstep
         self._frame[kernel.FR_SCHEME] = self.scheme | (kernel.SLEEP if self.idx[:, kernel.I_SLEEP].any() else 0)
+        self._frame[kernel.FR_FROZEN] = self.frozen_steps
+        self._since_python[:] = 1
         return self._frame
+
+    @property
+    def frozen_steps(self) -> bool:
+        """Whether the compiled loop may take a step of the model whose every tree sleeps (and stays asleep) as
+        MuJoCo's step takes it, the time advanced and nothing else (``_kernel._frozen``), from the second step of a
+        call on: where its drives' trees may sleep in MuJoCo, the model has no plugin, no energy, no contacts (its
+        collision stage off: a ``Simulation`` turns it off where no two geoms can touch), no sensor but of
+        joints' and actuators' positions and velocities (frozen with their trees), steps with a one-stage
+        integrator at the layer's step, and no MuJoCo callback that a step would run is set."""
+        return (self._frozen_model and self.model.opt.timestep == self.dt
+                and not any(getattr(mujoco, f"get_mjcb_{name}")() is not None for name in _STEPPED))
 
     def _check(self, time_of) -> None:
         """SimulationDiverged for the first simulation the loop stopped, or that raised in it (numba prints it)."""

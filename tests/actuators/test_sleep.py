@@ -375,3 +375,134 @@ def test_a_batch_whose_trees_sleep_equals_its_runs_one_at_a_time():
         assert one.sleeping_trees == (0,) and slept == [True, True]  # asleep held, woken, asleep at the stop
         np.testing.assert_array_equal(x_batch[:, i], x_one[:, 0])  # oracle: the simulation run alone
     assert np.ptp(x_batch[:, 0]) > 0.1  # the command moved it
+
+
+# -- steps of a model asleep ----------------------------------------------------------------------------------------
+
+
+def _data_arrays(data: mujoco.MjData) -> dict:
+    """Every array and number of ``data`` but its stage timers (which count MuJoCo's steps) and the constraint
+    and contact arrays in its arena (beyond their counts, kept here, they hold whatever the arena held last)."""
+    out = {}
+    for name in dir(data):
+        value = getattr(data, name, None) if not name.startswith(("_", "efc_", "contact")) else None
+        if isinstance(value, np.ndarray | int | float):
+            out[name] = np.copy(value)
+    return out
+
+
+def _blocks(scene_name, controller, nsim, frozen, monkeypatch, push=None):
+    """``scene_name``'s 2 s run under ``controller`` in blocks of 250 periods from C (Python between them, where
+    ``push`` = (block, body, N) holds a force on a body along x for that block), the frozen steps of a model
+    asleep taken (``frozen``) or every step MuJoCo's own: the log, the layer's state, MuJoCo's state rows or its
+    ``mjData``'s arrays, and the steps MuJoCo took (one simulation)."""
+    from pneumanip.actuators.layer import PneumaticLayer
+
+    if not frozen:
+        monkeypatch.setattr(PneumaticLayer, "frozen_steps", property(lambda self: False))
+    scene = get_scene(scene_name)
+    tree = scene.tree()
+    starts, targets = scene.default_task()
+    ep = start_episode(scene, [tree] * nsim, tree, scene.check_controller(controller), starts, targets,
+                       np.arange(nsim))
+    run(scene, controller=controller, duration_s=0.01)  # the controllers' updates compiled: periods from C
+    n = 2000
+    t, pos = np.zeros(n + 1), np.zeros((nsim, n + 1, len(ep.qidx))).transpose(1, 0, 2)
+    periods = ep.periods(t, pos)
+    for b in range(n // 250):
+        if push is not None and nsim == 1:
+            ep.sim.data.xfrc_applied[push[1], 0] = push[2] if b == push[0] else 0.0
+        assert ep.sim.run_periods(periods, ep.every, 250, 250 * b) == (250, None)
+    state = ep.sim.batch.state.copy() if ep.sim.batch is not None else _data_arrays(ep.sim.data)
+    steps = None if ep.sim.batch is not None else ep.sim.data.timer[mujoco.mjtTimer.mjTIMER_STEP].number
+    return np.array(pos), ep.sim.layer.state_at(ep.sim.time, ep.sim.qpos, ep.sim.qvel), state, steps
+
+
+@pytest.mark.parametrize("scene_name, controller, nsim, push", [
+    ("gantry", "trajectory", 1, None), ("gantry", "servo", 1, (6, 1, 300.0)), ("gantry", "trajectory", 3, None)])
+def test_a_step_of_a_model_whose_every_tree_sleeps_is_mujocos_own_to_the_bit(scene_name, controller, nsim, push,
+                                                                             monkeypatch):
+    """Once every tree sleeps and nothing wakes one, the compiled loop advances MuJoCo's time alone instead of
+    calling ``mj_step``. Oracle: MuJoCo's own step, every step: the same log, drives and MuJoCo state to the bit
+    (every ``mjData`` array and count, one simulation; the batch's state rows), on the gantry's moves, and with a
+    push on the X carriage from Python between two blocks (which the first step after Python wakes)."""
+    frozen = _blocks(scene_name, controller, nsim, True, monkeypatch, push)
+    monkeypatch.undo()
+    stepped = _blocks(scene_name, controller, nsim, False, monkeypatch, push)
+    np.testing.assert_array_equal(frozen[0], stepped[0])
+    np.testing.assert_array_equal(frozen[1], stepped[1])
+    if nsim == 1:
+        assert frozen[2].keys() == stepped[2].keys()
+        for name in frozen[2]:
+            np.testing.assert_array_equal(frozen[2][name], stepped[2][name], err_msg=name)
+        assert stepped[3] == 2000 and frozen[3] < 1800, (frozen[3], stepped[3])  # it took steps of its own
+    else:
+        np.testing.assert_array_equal(frozen[2], stepped[2])
+    assert np.ptp(frozen[0][:, :, 0]) > 0.05  # X moved
+
+
+def test_a_model_that_may_hold_something_moving_while_asleep_steps_with_mujoco_every_step(monkeypatch):
+    """A sensor of the clock, contacts, the energy's computation, an integrator of several stages or a MuJoCo
+    callback a step runs: the loop calls ``mj_step`` every step (``PneumaticLayer.frozen_steps``); the single axis as it comes,
+    its joint's position sensed, takes the time alone."""
+
+    def frozen(model):
+        sim = Simulation(_sleeping(model), [gantry_drives()["x"]], sleep=True)
+        sim.step(1)  # the loop's frame made
+        return sim, sim.layer.frozen_steps
+
+    def changed(change):
+        model = mjcf.load("bench", "bench.xml")
+        change(model)
+        return frozen(model)[1]
+
+    spec = mujoco.MjSpec.from_file(str(ROOT / "pneumanip" / "mjcf" / "bench" / "bench.xml"))
+    spec.add_sensor(type=mujoco.mjtSensor.mjSENS_JOINTPOS, objtype=mujoco.mjtObj.mjOBJ_JOINT,
+                    objname=spec.joints[0].name)
+    sim, ok = frozen(spec.compile())
+    assert ok and sim.model.nsensor >= 1
+    floor = mujoco.MjSpec.from_file(str(ROOT / "pneumanip" / "mjcf" / "bench" / "bench.xml"))
+    floor.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[2.0, 2.0, 0.1], pos=[0.0, 0.0, -1.0], contype=1,
+                             conaffinity=1)
+    ball = floor.worldbody.add_body(pos=[0.0, 0.0, -0.5])
+    ball.add_freejoint()
+    ball.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.05, 0.0, 0.0], contype=1, conaffinity=1)
+    sim, ok = frozen(floor.compile())
+    assert not ok and not sim.model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT  # contacts possible
+    spec.add_sensor(type=mujoco.mjtSensor.mjSENS_CLOCK)
+    assert not frozen(spec.compile())[1]
+    assert not changed(lambda m: setattr(m.opt, "enableflags", m.opt.enableflags | mujoco.mjtEnableBit.mjENBL_ENERGY))
+    assert not changed(lambda m: setattr(m.opt, "integrator", mujoco.mjtIntegrator.mjINT_RK4))
+    monkeypatch.setattr(mujoco, "get_mjcb_passive", lambda: object())  # a callback set
+    assert not sim.layer.frozen_steps
+
+
+def test_an_axis_woken_by_a_command_from_python_and_asleep_again_steps_as_mujoco_steps_it(monkeypatch):
+    """The single axis stepped 100 steps a call: asleep, a command from Python between two calls (the first step
+    after Python is MuJoCo's), the move, the valve closed, asleep again at the end stop. Oracle: every step
+    MuJoCo's own: the same carriage, chambers and ``mjData`` to the bit."""
+    from pneumanip.actuators.layer import PneumaticLayer
+
+    def axis(frozen):
+        with monkeypatch.context() as m:
+            if not frozen:
+                m.setattr(PneumaticLayer, "frozen_steps", property(lambda self: False))
+            sim = Simulation(_sleeping(mjcf.load("bench", "bench.xml")), [gantry_drives()["x"]], sleep=True)
+            valve = sim.layer.drives[0].valve
+            sim.layer.cmd[:] = valve.code(valve.null_ma)
+            x = []
+            for k in range(30):
+                if k in (8, 17):
+                    sim.layer.cmd[:] = 3000.0 if k == 8 else valve.code(valve.null_ma)
+                sim.step(100)
+                x.append(float(sim.data.qpos[0]))
+            steps = sim.data.timer[mujoco.mjtTimer.mjTIMER_STEP].number
+            return np.array(x), sim.layer.state_at(sim.time, sim.qpos, sim.qvel), _data_arrays(sim.data), steps
+
+    frozen, stepped = axis(True), axis(False)
+    np.testing.assert_array_equal(frozen[0], stepped[0])
+    np.testing.assert_array_equal(frozen[1], stepped[1])
+    for name in stepped[2]:
+        np.testing.assert_array_equal(frozen[2][name], stepped[2][name], err_msg=name)
+    assert stepped[3] == 3000 and frozen[3] < 2000, (frozen[3], stepped[3])
+    assert np.ptp(frozen[0]) > 0.1  # the command moved it
