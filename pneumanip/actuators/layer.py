@@ -79,8 +79,10 @@ def _initial_state(d: PneumaticDrive) -> tuple:
     return (pa, pb, d.supply_pa), 0.0, ()
 
 
-_STEPPED = ("control", "passive", "act_dyn", "act_gain", "act_bias", "sensor", "contactfilter")
-"""MuJoCo's callbacks a step runs (``mjcb_*``; its clock, ``mjcb_time``, aside: it times, it moves nothing)."""
+_STEPPED = tuple(getattr(mujoco, f"get_mjcb_{name}") for name in ("control", "passive", "act_dyn", "act_gain",
+                                                                    "act_bias", "sensor", "contactfilter"))
+"""What MuJoCo's callbacks a step runs are (``mjcb_*``; its clock, ``mjcb_time``, aside: it times, it moves
+nothing), each read by its getter."""
 _FROZEN_SENSORS = frozenset(int(t) for t in (
     mujoco.mjtSensor.mjSENS_JOINTPOS, mujoco.mjtSensor.mjSENS_JOINTVEL, mujoco.mjtSensor.mjSENS_ACTUATORPOS,
     mujoco.mjtSensor.mjSENS_ACTUATORVEL))
@@ -514,8 +516,9 @@ class PneumaticLayer:
         if frame[kernel.FR_FAILED] or self._done.min() < 0:
             self._check(lambda i: float(batch.bind("time")[i]))
 
-    def _frame_for(self, nstep: int, pos) -> np.ndarray:
-        """The frame the compiled loop reads for ``nstep`` steps (made once: its arrays stay in place)."""
+    def _frame_for(self, nstep: int, pos, *, periods: bool = False) -> np.ndarray:
+        """The frame the compiled loop reads for ``nstep`` steps a call (made once: its arrays stay in place);
+        ``periods``: for the calls of control periods from C (:meth:`.Simulation.run_periods`), many a frame."""
         if self._frame is None:
             from pneumanip._native.mjbatch import field_offsets
 
@@ -529,7 +532,7 @@ class PneumaticLayer:
             self.set_masses_from_pressures(pos)
         self._frame[kernel.FR_NSTEP] = nstep
         self._frame[kernel.FR_SCHEME] = self.scheme | (kernel.SLEEP if self.idx[:, kernel.I_SLEEP].any() else 0)
-        self._frame[kernel.FR_FROZEN] = self.frozen_steps
+        self._frame[kernel.FR_FROZEN] = (nstep > 1 or periods) and self.frozen_steps  # a call of one step: its first
         self._since_python[:] = 1
         return self._frame
 
@@ -542,7 +545,7 @@ class PneumaticLayer:
         joints' and actuators' positions and velocities (frozen with their trees), steps with a one-stage
         integrator at the layer's step, and no MuJoCo callback that a step would run is set."""
         return (self._frozen_model and self.model.opt.timestep == self.dt
-                and not any(getattr(mujoco, f"get_mjcb_{name}")() is not None for name in _STEPPED))
+                and not any(callback() is not None for callback in _STEPPED))
 
     def _check(self, time_of) -> None:
         """SimulationDiverged for the first simulation the loop stopped, or that raised in it (numba prints it)."""

@@ -297,7 +297,7 @@ class Simulation:
         from pneumanip.sim.periods import BATCH_FAILED, CALL_RAISED, LAYER_FAILED, WARNED
 
         layer = self.layer
-        layer._frame_for(every, self.qpos if layer.joint_mode else self.alen)
+        layer._frame_for(every, self.qpos if layer.joint_mode else self.alen, periods=True)
         done, status, which = periods.run(n, every, row, self._since_check)
         self._clock = clock_after(self._clock, done, every * self.dt)
         self._since_check = _since_check_after(self._since_check, done, every, self.check_every)

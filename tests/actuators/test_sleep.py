@@ -441,7 +441,7 @@ def test_a_step_of_a_model_whose_every_tree_sleeps_is_mujocos_own_to_the_bit(sce
     assert np.ptp(frozen[0][:, :, 0]) > 0.05  # X moved
 
 
-def test_a_model_that_may_hold_something_moving_while_asleep_steps_with_mujoco_every_step(monkeypatch):
+def test_a_model_that_may_hold_something_moving_while_asleep_steps_with_mujoco_every_step():
     """A sensor of the clock, contacts, the energy's computation, an integrator of several stages or a MuJoCo
     callback a step runs: the loop calls ``mj_step`` every step (``PneumaticLayer.frozen_steps``); the single axis as it comes,
     its joint's position sensed, takes the time alone."""
@@ -459,8 +459,8 @@ def test_a_model_that_may_hold_something_moving_while_asleep_steps_with_mujoco_e
     spec = mujoco.MjSpec.from_file(str(ROOT / "pneumanip" / "mjcf" / "bench" / "bench.xml"))
     spec.add_sensor(type=mujoco.mjtSensor.mjSENS_JOINTPOS, objtype=mujoco.mjtObj.mjOBJ_JOINT,
                     objname=spec.joints[0].name)
-    sim, ok = frozen(spec.compile())
-    assert ok and sim.model.nsensor >= 1
+    sensed, ok = frozen(spec.compile())
+    assert ok and sensed.model.nsensor >= 1
     floor = mujoco.MjSpec.from_file(str(ROOT / "pneumanip" / "mjcf" / "bench" / "bench.xml"))
     floor.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[2.0, 2.0, 0.1], pos=[0.0, 0.0, -1.0], contype=1,
                              conaffinity=1)
@@ -473,8 +473,12 @@ def test_a_model_that_may_hold_something_moving_while_asleep_steps_with_mujoco_e
     assert not frozen(spec.compile())[1]
     assert not changed(lambda m: setattr(m.opt, "enableflags", m.opt.enableflags | mujoco.mjtEnableBit.mjENBL_ENERGY))
     assert not changed(lambda m: setattr(m.opt, "integrator", mujoco.mjtIntegrator.mjINT_RK4))
-    monkeypatch.setattr(mujoco, "get_mjcb_passive", lambda: object())  # a callback set
-    assert not sim.layer.frozen_steps
+    mujoco.set_mjcb_passive(lambda m, d: None)  # a callback set
+    try:
+        assert not sensed.layer.frozen_steps
+    finally:
+        mujoco.set_mjcb_passive(None)
+    assert sensed.layer.frozen_steps
 
 
 def test_an_axis_woken_by_a_command_from_python_and_asleep_again_steps_as_mujoco_steps_it(monkeypatch):
