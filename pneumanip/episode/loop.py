@@ -317,11 +317,15 @@ class Samples:
         """Samples the block takes before it is folded."""
         return self.rows - 1 - self.row
 
-    def take(self, sim, qidx) -> None:
-        """The state after a control period run from Python (a full block is folded first)."""
-        if self.row == self.rows - 1:  # its last sample stays, as the next block's first
+    def make_room(self) -> None:
+        """A full block folded into the metrics, its last sample kept as the next block's first."""
+        if self.row == self.rows - 1:
             self.metrics.fold(self.t, self.pos)
             self.t[0], self.pos[0], self.row = self.t[self.row], self.pos[self.row], 0
+
+    def take(self, sim, qidx) -> None:
+        """The state after a control period run from Python (a full block is folded first)."""
+        self.make_room()
         self.row += 1
         self.t[self.row] = sim.time
         self.pos[self.row] = sim.qpos[:, qidx]
@@ -374,7 +378,8 @@ def _loop(ep: Episode, samples: Samples, recorder, progress, watch) -> _Outcome:
         periods = _compiled_periods(ep, samples, out, tick, ()) if compile_periods and recorder is None else None
         with timers:
             while not out.stopped and out.periods < ncontrol:
-                if periods is not None and samples.room:  # the extremes sampled in C; Python for progress only
+                if periods is not None:  # the extremes sampled in C; Python for progress and full blocks only
+                    samples.make_room()
                     n = min(ncontrol - out.periods, samples.room)
                     if progress is not None:
                         n = min(n, tick - out.periods % tick)

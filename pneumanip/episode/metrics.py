@@ -19,6 +19,8 @@ import dataclasses
 
 import numpy as np
 
+from pneumanip._native.jit import njit
+
 
 @dataclasses.dataclass(frozen=True)
 class MoveMetrics:
@@ -70,14 +72,16 @@ class BlockMetrics:
     of samples folded in as the run goes, bit for bit what the whole trajectory gives.
 
     Each block starts with the last sample of the one before, so the sample after the last one outside
-    the band (the settling time's interpolation) is always at hand.
+    the band (the settling time's interpolation) is always at hand. A block is folded in one compiled pass
+    over each simulation's samples (:func:`_fold`), as they lie in memory.
     """
 
     def __init__(self, x0, target, start, band, t0):
-        self.target, self.band, self.t0, self.start = target, band, float(t0), start
-        self.direction = np.sign(target - x0)
+        self.target, self.start, self.band = np.array(target, float), np.array(start, float), np.array(band, float)
+        self.t0 = float(t0)
+        self.direction = np.sign(self.target - x0)
         self.direction[self.direction == 0] = 1.0
-        shape = target.shape
+        shape = self.target.shape
         self.over = np.full(shape, -np.inf)
         self.moved = np.zeros(shape)
         self.final = np.array(x0, float)
@@ -85,26 +89,18 @@ class BlockMetrics:
         self.e_out = np.full(shape, np.nan)
         self.t_next = np.full(shape, np.nan)
         self.e_next = np.full(shape, np.nan)
-        self.any_out = np.zeros(shape, bool)
-        self.last_out = np.zeros(shape, bool)
+        self.any_out = np.zeros(shape, np.int64)  # 1: a sample was outside the band; the last sample is
+        self.last_out = np.zeros(shape, np.int64)
 
     def fold(self, t, x) -> None:
-        e = x - self.target
-        np.maximum(self.over, np.max(self.direction * e, axis=0), out=self.over)
-        np.maximum(self.moved, np.max(np.abs(x - self.start), axis=0), out=self.moved)
-        self.final = x[-1].copy()
-        outside = np.abs(e) > self.band
-        has = outside.any(axis=0)
-        if has.any():
-            n = len(t)
-            k = n - 1 - np.argmax(outside[::-1], axis=0)  # the last sample outside, where there is one
-            kn = np.minimum(k + 1, n - 1)
-            ii, jj = np.nonzero(has)
-            kk, kkn = k[ii, jj], kn[ii, jj]
-            self.t_out[ii, jj], self.e_out[ii, jj] = t[kk], np.abs(e[kk, ii, jj])
-            self.t_next[ii, jj], self.e_next[ii, jj] = t[kkn], np.abs(e[kkn, ii, jj])
-            self.any_out |= has
-        self.last_out = outside[-1]
+        """Fold in the samples ``x (n, nsim, naxis)`` at times ``t (n,)`` (any strides)."""
+        t = np.asarray(t, float)
+        x = np.asarray(x, float)
+        if not x.flags.writeable:  # the compiled fold takes writeable arrays (it writes none of these)
+            x = x.copy()
+        _fold(t if t.flags.writeable else t.copy(), x, self.target, self.start, self.direction, self.band,
+              self.over, self.moved, self.final, self.t_out, self.e_out, self.t_next, self.e_next, self.any_out,
+              self.last_out)
 
     def metrics(self, i: int, k: int) -> MoveMetrics:
         final, target, band = float(self.final[i, k]), float(self.target[i, k]), float(self.band[k])
@@ -119,3 +115,37 @@ class BlockMetrics:
             settle = float(t0 + w * (t1 - t0) - self.t0)
         return MoveMetrics(target=target, final=final, steady_state_error=float(abs(final - target)),
                            settling_time_s=settle, settling_band=band, overshoot=float(max(0.0, self.over[i, k])))
+
+
+@njit(cache=True, any_layout=True)  # called from Python only: compiled ahead
+def _fold(t, x, target, start, direction, band, over, moved, final, t_out, e_out, t_next, e_next, any_out, last_out):
+    """:class:`BlockMetrics`' running metrics with the block ``x (n, nsim, naxis)`` folded in, as numpy's
+    ``np.maximum(over, np.max(direction * (x - target), axis=0))`` and the like give them (a NaN propagates):
+    for each simulation and axis, one pass over its samples."""
+    n, nsim, naxis = x.shape
+    for i in range(nsim):
+        for k in range(naxis):
+            r, s0, d, b = target[i, k], start[i, k], direction[i, k], band[k]
+            hi, far, last = -np.inf, 0.0, -1
+            for j in range(n):
+                v = x[j, i, k]
+                e = v - r
+                de = d * e
+                if de > hi or de != de:
+                    hi = de
+                dx = abs(v - s0)
+                if dx > far or dx != dx:
+                    far = dx
+                if abs(e) > b:
+                    last = j
+            if hi > over[i, k] or hi != hi:
+                over[i, k] = hi
+            if far > moved[i, k] or far != far:
+                moved[i, k] = far
+            final[i, k] = x[n - 1, i, k]
+            if last >= 0:
+                nxt = min(last + 1, n - 1)
+                t_out[i, k], e_out[i, k] = t[last], abs(x[last, i, k] - r)
+                t_next[i, k], e_next[i, k] = t[nxt], abs(x[nxt, i, k] - r)
+                any_out[i, k] = 1
+            last_out[i, k] = 1 if last == n - 1 else 0

@@ -220,7 +220,7 @@ def test_a_run_longer_than_a_block_folds_its_metrics_alike(monkeypatch):
     _warm(Gantry())
     calls, extremes = _spy(monkeypatch), _extremes(monkeypatch)
     fast = run(Gantry(), duration_s=2.0, trajectory=False)
-    assert calls == [1024, 975]  # the first period of the next block from Python (it folds the block before)
+    assert calls == [1024, 976]  # the block folded between the calls, from Python
     monkeypatch.setattr(Episode, "periods", lambda self, t_log, pos: None)
     slow = run(Gantry(), duration_s=2.0, trajectory=False)
     _equal(fast, slow)
