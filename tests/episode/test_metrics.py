@@ -55,7 +55,7 @@ def test_metrics_folded_block_by_block_are_those_of_the_whole_record_nan_and_lay
     band = np.array([5e-3, 1e-2, 0.1])
     acc = BlockMetrics(x[0], target, start, band, t[0])
     cuts = np.sort(rng.choice(np.arange(1, n - 1), 5, replace=False))
-    for a, b in zip([0, *cuts], [*cuts, n - 1]):
+    for a, b in zip([0, *cuts], [*cuts, n - 1], strict=True):
         acc.fold(t[a:b + 1], x[a:b + 1])
     for i in range(nsim):
         for k in range(naxis):
