@@ -303,7 +303,7 @@ def _window(BUF, i, j, w0, nbuf, start, rho, exact, decay, e_frac):
     a0, g0 = BUF[i, j, r0, REC_S0], BUF[i, j, r0, REC_GOAL]
     a1, g1 = a0, g0
     if m0 < 0.0:
-        r1 = (r0 + 1) % nbuf
+        r1 = r0 + 1 if r0 + 1 < nbuf else 0
         a1, g1 = BUF[i, j, r1, REC_S0], BUF[i, j, r1, REC_GOAL]
     moving = exact and (a0 != g0 or a1 != g1)
     e0 = 1.0
@@ -372,7 +372,9 @@ def _chambers(p, s, BUF, i, j, nbuf, xc, h_int, nsub, scheme):
     decay, rho, da, db, ewa, ewb, packed = _spool_constants(p, h_int, scheme)
     off_a = s[S_EFF] - s[S_BUF_A]  # an override of the opening seen (0 unless written)
     off_b = s[S_EFF_B] - s[S_BUF_B]
-    w_last = (int(s[BUFPOS]) - 1) % nbuf  # the record of the previous call's step
+    w_last = int(s[BUFPOS]) - 1  # the record of the previous call's step (a ring: no division, it is slow)
+    if w_last < 0:
+        w_last = nbuf - 1
     cmax = p[C_MAX]
     cl = p[C_LEAK]
     x_old = min(max(s[XPREV], 0.0), stroke)
@@ -645,7 +647,7 @@ def _simulation(i, P, S, MAP, BUF, cmd, pos, vel_src, ctrl, fdof, ften, idx, t, 
                 eb = eb if vb0 > 0.0 else decay
                 s[S_EFF_B] = s[S_BUF_B] = _window_integral(vb0 + 1.0, eb, vb0, ab0, gb0, ab1, gb1, baseb, wholeb, rho,
                                                            exact, decay)
-        s[BUFPOS] = (w + 1) % nbuf
+        s[BUFPOS] = w + 1 if w + 1 < nbuf else 0  # the ring's next record (no division: every step's)
         if integrate or s[ASLEEP] == 0.0:  # asleep, XPREV stays where the chambers were last integrated
             s[XPREV] = x
         if sleeps and not asleep:
@@ -707,7 +709,7 @@ def _catch_up(P, S, BUF, nsub, scheme):
 
 # MuJoCo's C functions and raw-memory access for compiled code, bound by bind_mujoco() before the loop below compiles
 _mj_step = _mj_fwd_position = _mj_fwd_velocity = _mj_integrate_pos = _mj_solve_m = None
-_f64_at = _i64_at = _f64_pointer_at = _i32_pointer_at = carray = None
+_f64_at = _i64_at = _f64_pointer_at = _i32_pointer_at = _i64_pointer_at = carray = None
 
 
 def mujoco_library() -> tuple[str]:
@@ -724,10 +726,10 @@ def bind_mujoco() -> None:
     callable from compiled code
     (its library's symbols loaded into numba's JIT and each declared by name, not by address, so the compiled
     loop can be cached), and define the reads of raw memory :func:`steps_with_mujoco` needs: an address as
-    a ``float64*`` or ``int64*``, and the ``float64*`` or ``int32*`` stored at an address (a pointer field of
-    ``mjData``)."""
+    a ``float64*`` or ``int64*``, and the ``float64*``, ``int32*`` or ``int64*`` stored at an address (a pointer field
+    of ``mjData``; ``int64*`` to read doubles as their bits)."""
     global _mj_step, _mj_fwd_position, _mj_fwd_velocity, _mj_integrate_pos, _mj_solve_m
-    global _f64_at, _i64_at, _f64_pointer_at, _i32_pointer_at, carray
+    global _f64_at, _i64_at, _f64_pointer_at, _i32_pointer_at, _i64_pointer_at, carray
     if _mj_step is not None:
         return
     import llvmlite.binding as llvm
@@ -761,6 +763,7 @@ def bind_mujoco() -> None:
     _i64_at = cast_to(types.CPointer(types.int64), False)
     _f64_pointer_at = cast_to(types.CPointer(types.float64), True)
     _i32_pointer_at = cast_to(types.CPointer(types.int32), True)
+    _i64_pointer_at = cast_to(types.CPointer(types.int64), True)
 
 
 # the frame steps_with_mujoco reads (int64[NFRAME]): the layer's arrays by address, sizes, the step, the offsets
@@ -836,7 +839,9 @@ def steps_with_mujoco(model, data, sim, frame_address):
     frozen_ok = fr[FR_FROZEN] != 0
     fresh = carray(_i64_at(fr[FR_FRESH]), (nsim,))
     tree_asleep = carray(_i32_pointer_at(data + fr[FR_D_TREE_ASLEEP]), (fr[FR_NTREE] if frozen_ok else 0,))
-    xfrc = carray(_f64_pointer_at(data + fr[FR_D_XFRC]), (6 * fr[FR_NBODY] if frozen_ok else 0,))
+    # qfrc_applied and xfrc_applied as their bits, for _frozen
+    applied_bits = carray(_i64_pointer_at(data + fr[FR_D_APPLIED]), (nv if frozen_ok else 0,))
+    xfrc_bits = carray(_i64_pointer_at(data + fr[FR_D_XFRC]), (6 * fr[FR_NBODY] if frozen_ok else 0,))
     if fr[FR_NSTEP] == 0:  # no step: the sleeping drives' chambers brought to the last one (the run's end)
         _catch_up(P, S, BUF, nsub, scheme)
     for k in range(fr[FR_NSTEP]):
@@ -858,7 +863,7 @@ def steps_with_mujoco(model, data, sim, frame_address):
         if joint_mode:
             for j in range(ndrive):
                 stops[j, ST_X] = pos[0, idx[j, I_POS]]
-        if frozen_ok and fresh[sim] == 0 and not first and _frozen(tree_asleep, applied, xfrc):
+        if frozen_ok and fresh[sim] == 0 and not first and _frozen(tree_asleep, applied_bits, xfrc_bits):
             time[0] += dt  # MuJoCo's step of a model whose every tree sleeps, and stays asleep: its time alone
         else:
             _mj_step(model, data)
@@ -880,9 +885,10 @@ def steps_with_mujoco(model, data, sim, frame_address):
 
 
 @njit(**_FN, inline="always")
-def _frozen(tree_asleep, applied, xfrc):
+def _frozen(tree_asleep, applied_bits, xfrc_bits):
     """Whether MuJoCo's next step would only advance the time: every tree asleep, and nothing that wakes one
-    (``qfrc_applied`` and ``xfrc_applied`` bytewise zero, as MuJoCo compares them: a ``-0.0`` wakes).
+    (``qfrc_applied`` and ``xfrc_applied`` bytewise zero, as MuJoCo compares them: a ``-0.0`` wakes; read here as
+    the doubles' bits, ``int64``, which are zero for ``0.0`` alone).
 
     Such a step changes no other field of ``mjData`` (its stage timers' counts aside): a sleeping tree's
     positions, velocities and every quantity computed from them stay frozen, whatever the controls, until a
@@ -894,13 +900,12 @@ def _frozen(tree_asleep, applied, xfrc):
     for t in range(tree_asleep.shape[0]):
         if tree_asleep[t] < 0:
             return False
-    for d in range(applied.shape[0]):
-        if applied[d] != 0.0 or math.copysign(1.0, applied[d]) < 0.0:
-            return False
-    for k in range(xfrc.shape[0]):
-        if xfrc[k] != 0.0 or math.copysign(1.0, xfrc[k]) < 0.0:
-            return False
-    return True
+    bits = 0
+    for d in range(applied_bits.shape[0]):
+        bits |= applied_bits[d]
+    for k in range(xfrc_bits.shape[0]):  # no early exit: the loop vectorises
+        bits |= xfrc_bits[k]
+    return bits == 0
 
 
 @njit(**_FN, inline="always")
