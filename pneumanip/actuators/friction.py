@@ -134,10 +134,15 @@ class Friction:
         """A run's random numbers, in the order :meth:`sample` takes them: its scale, and its map's modes
         ``(2, 3)`` (each mode's normal amplitude draw and its phase; zeros without a map), for
         :func:`stroke_maps`."""
-        scale = float(np.exp(rng.normal(0.0, self.run_scale_sigma))) if self.run_scale_sigma else 1.0
+        sigma, modes = self.run_scale_sigma, np.zeros((2, _MODES.size))
         if self.map_amplitude == 0.0:
-            return scale, np.zeros((2, _MODES.size))
-        return scale, np.stack([rng.normal(0.0, 1.0, _MODES.size), rng.uniform(0.0, 2 * np.pi, _MODES.size)])
+            return (float(np.exp(rng.normal(0.0, sigma))) if sigma else 1.0), modes
+        # the scale's normal and the modes' in one draw: rng.normal(0, s) is 0 + s z of the same z, in order
+        z = rng.standard_normal(_MODES.size + (1 if sigma else 0))
+        scale = float(np.exp(0.0 + sigma * z[0])) if sigma else 1.0
+        modes[0] = z[-_MODES.size:]
+        modes[1] = rng.uniform(0.0, 2 * np.pi, _MODES.size)
+        return scale, modes
 
 
 def stroke_maps(amplitude: np.ndarray, modes: np.ndarray) -> np.ndarray:

@@ -411,25 +411,35 @@ class PneumaticLayer:
         each; per state column, the simulations, drives and values :func:`_initial_state` sets; the simulations,
         drives and side of every 5/2 valve, whose valve record starts on that side."""
         pressures, cmd = np.zeros((3, self.nsim, self.ndrive)), np.zeros((self.nsim, self.ndrive))
-        columns: dict[int, tuple[list, list, list]] = {}
-        two = ([], [], [])
-        starts: dict[int, tuple] = {}
+        where: dict[int, tuple[PneumaticDrive, list, list]] = {}  # each distinct drive, and where it is
         for i, ds in enumerate(self.drives_per_sim):
             for j, d in enumerate(ds):
-                start = starts.get(id(d))
-                if start is None:
-                    start = starts[id(d)] = _initial_state(d)
-                pressures[:, i, j], cmd[i, j], at_start = start
-                for col, value in at_start:
-                    for where, v in zip(columns.setdefault(col, ([], [], [])), (i, j, value), strict=True):
-                        where.append(v)
-                if d.valve.kind != PROPORTIONAL and d.valve.positions == 2:
-                    for where, v in zip(two, (i, j, cmd[i, j]), strict=True):
-                        where.append(v)
-        as_arrays = {col: (np.array(ii, np.intp), np.array(jj, np.intp), np.array(vv, float))
+                at = where.get(id(d))
+                if at is None:
+                    at = where[id(d)] = (d, [], [])
+                at[1].append(i)
+                at[2].append(j)
+        columns: dict[int, tuple[list, list, list]] = {}
+        two = ([], [], [])
+        for d, ii, jj in where.values():
+            ii, jj = np.array(ii, np.intp), np.array(jj, np.intp)
+            start_p, start_cmd, at_start = _initial_state(d)
+            pressures[:, ii, jj] = np.array(start_p)[:, None]
+            cmd[ii, jj] = start_cmd
+            for col, value in at_start:
+                for into, v in zip(columns.setdefault(col, ([], [], [])), (ii, jj, np.full(ii.size, value)),
+                                   strict=True):
+                    into.append(v)
+            if d.valve.kind != PROPORTIONAL and d.valve.positions == 2:
+                for into, v in zip(two, (ii, jj, np.full(ii.size, start_cmd)), strict=True):
+                    into.append(v)
+
+        def joined(parts, dtype):
+            return np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype)
+
+        as_arrays = {col: (joined(ii, np.intp), joined(jj, np.intp), joined(vv, float))
                      for col, (ii, jj, vv) in columns.items()}
-        return pressures, cmd, as_arrays, (np.array(two[0], np.intp), np.array(two[1], np.intp),
-                                           np.array(two[2], float))
+        return pressures, cmd, as_arrays, (joined(two[0], np.intp), joined(two[1], np.intp), joined(two[2], float))
 
     def end_stop(self, drive: str) -> tuple[float, float] | None:
         """The rigid end stops (lower, upper) of ``drive``'s joint in its ``qpos`` unit, or None where it has none."""

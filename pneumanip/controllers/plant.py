@@ -164,12 +164,13 @@ def model_plant(model, drive, joint: str, qpos=None) -> AxisPlant:
 
 
 def first_model(sim):
-    """The model with the body masses of ``sim``'s first simulation: one simulation's own model, a batch's copy
-    with its first masses (the caller only reads it)."""
-    if sim.batch is None:
+    """The model with the body masses of ``sim``'s first simulation: one simulation's own model, a batch's where its
+    first masses are the model's, else a copy with them (the caller only reads it)."""
+    first = sim.expand("body_mass")[0] if sim.batch is not None else None
+    if first is None or np.array_equal(first, sim.model.body_mass):
         return sim.model
     model = copy.copy(sim.model)
-    model.body_mass[:] = sim.expand("body_mass")[0]
+    model.body_mass[:] = first
     return model
 
 

@@ -264,8 +264,9 @@ class Servo(Controller):
 
         io, p = self.io, self.params
         sim = io.sim
-        model = sim.model if sim.batch is None else copy.copy(sim.model)  # one simulation's masses are its model's
         masses = sim.expand("body_mass")
+        own = sim.batch is not None and not all(np.array_equal(m, sim.model.body_mass) for m in masses)
+        model = copy.copy(sim.model) if own else sim.model  # a batch's masses differ: written into a copy
         data = mujoco.MjData(model)
         aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, io.drives[0].actuator)
         gear = float(model.actuator_gear[aid, 0]) if aid >= 0 else 1.0
@@ -273,8 +274,13 @@ class Servo(Controller):
         full = np.zeros((model.nv, model.nv))
         a_b, m_g = np.zeros(n), np.zeros(n)
         base = self._plant()
+        done = {}  # simulations alike (masses, start, drive) brake alike: worked out once
         for i in range(n):
-            if sim.batch is not None:
+            key = (masses[i].tobytes(), sim.qpos[i].tobytes(), id(io.drives[i]))
+            if key in done:
+                a_b[i], m_g[i] = done[key]
+                continue
+            if own:
                 model.body_mass[:] = masses[i]
             data.qpos[:] = sim.qpos[i]
             mujoco.mj_forward(model, data)
@@ -284,7 +290,7 @@ class Servo(Controller):
             plant = dataclasses.replace(base, mass_kg=float(full[dof, dof]), bias_n=float(data.qfrc_bias[dof]),
                                         gear=gear, area_a_m2=c.area_a * c.count, area_b_m2=c.area_b * c.count,
                                         supply_pa=d.supply_pa, coulomb_n=d.friction.coulomb_n * d.friction.scale)
-            a_b[i], m_g[i] = brake_accel(plant, p), plant.mass_kg / gear
+            a_b[i], m_g[i] = done[key] = brake_accel(plant, p), plant.mass_kg / gear
         return a_b, m_g
 
     def reset(self, start: np.ndarray, target: np.ndarray) -> None:

@@ -440,7 +440,7 @@ def _result(scene: Scene, ask: _Asked, ep: Episode, samples: Samples, out: _Outc
     sim, axes, nsim = ep.sim, scene.axes, ep.sim.nsim
     t, pos = samples.finish()
     acc = samples.metrics
-    metrics = {a.name: [acc.metrics(i, k) for i in range(nsim)] for k, a in enumerate(axes)}
+    metrics = {a.name: per_sim for a, per_sim in zip(axes, acc.every_metric(), strict=True)}
     air = mass_to_normal_litres(sim.air_drawn_kg())  # a sleeping drive's to the last step too
     out.extremes.sample(sim.layer)
     warnings = run_warnings(axes, float(t[-1]) - acc.t0, acc.moved, ep.start, ep.target, metrics, air, out.extremes,

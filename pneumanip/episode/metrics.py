@@ -102,6 +102,25 @@ class BlockMetrics:
               self.over, self.moved, self.final, self.t_out, self.e_out, self.t_next, self.e_next, self.any_out,
               self.last_out)
 
+    def every_metric(self) -> list[list[MoveMetrics]]:
+        """:meth:`metrics` of every axis (outer) and simulation (inner), worked out for all at once (the same
+        numbers: the same operations, each rounded as there)."""
+        nsim, naxis = self.final.shape
+        band = np.broadcast_to(self.band, (nsim, naxis))
+        e0, e1 = self.e_out, self.e_next
+        with np.errstate(divide="ignore", invalid="ignore"):
+            w = np.where(e0 != e1, (e0 - band) / (e0 - e1), 1.0)
+        crossed = self.t_out + w * (self.t_next - self.t_out) - self.t0
+        settle = np.where(self.last_out != 0, np.nan, np.where(self.any_out != 0, crossed, 0.0))
+        columns = (self.target, self.final, np.abs(self.final - self.target), settle, band,
+                   np.where(self.over > 0.0, self.over, 0.0))  # max(0.0, over): a NaN gives 0.0
+        tables = [c.T.tolist() for c in columns]
+        last = (self.last_out != 0).T.tolist()
+        return [[MoveMetrics(target=r, final=f, steady_state_error=e, settling_time_s=None if out else st,
+                             settling_band=b, overshoot=o)
+                 for r, f, e, st, b, o, out in zip(*(t[k] for t in tables), last[k], strict=True)]
+                for k in range(naxis)]
+
     def metrics(self, i: int, k: int) -> MoveMetrics:
         final, target, band = float(self.final[i, k]), float(self.target[i, k]), float(self.band[k])
         if self.last_out[i, k]:

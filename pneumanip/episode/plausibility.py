@@ -54,7 +54,14 @@ def run_warnings(axes, duration, moved, start, target, metrics, air, extremes, c
     out: list[list[str]] = [[] for _ in range(nsim)]
     flow = sum(d.valve.nominal_flow_lpm for d in config["drives"].values())  # normal l/min, all valves
     air_max = AIR_MARGIN * flow * max(duration, 1e-3) / 60.0
-    for i in range(nsim):
+    band, counts = np.array([a.band for a in axes]), STILL_COUNTS * np.asarray(resolutions, float)
+    # the simulations with anything to say, found for all at once (the sentences below, simulation by simulation)
+    flagged = ((np.abs(target - start) > band) & (moved < counts)).any(1)
+    flagged |= np.array([[m.settling_time_s is None for m in metrics[a.name]] for a in axes]).reshape(len(axes),
+                                                                                                       nsim).any(0)
+    flagged |= ~np.isfinite(air) | (air > air_max)
+    flagged |= ((extremes.lo < PRESSURE_LIMITS[0]) | (extremes.hi > PRESSURE_LIMITS[1] * extremes.supply)).any(1)
+    for i in np.flatnonzero(flagged):
         for k, a in enumerate(axes):
             asked = abs(target[i, k] - start[i, k])
             m = metrics[a.name][i]

@@ -52,6 +52,8 @@ def test_metrics_folded_block_by_block_are_those_of_the_whole_record_nan_and_lay
     x[:] = target + (start - target) * w + rng.normal(0, 2e-3, (n, nsim, naxis))
     x[:, 1, 1] = np.round(x[:, 1, 1], 1)  # ties and exact hits of the band
     x[200, 2, 0] = np.nan
+    x[-1, 3, 2] = target[3, 2] + 1.0  # ends outside the band: not settled
+    x[:, 4, 1] = target[4, 1]  # always inside: settled at once
     band = np.array([5e-3, 1e-2, 0.1])
     acc = BlockMetrics(x[0], target, start, band, t[0])
     cuts = np.sort(rng.choice(np.arange(1, n - 1), 5, replace=False))
@@ -62,3 +64,6 @@ def test_metrics_folded_block_by_block_are_those_of_the_whole_record_nan_and_lay
             assert acc.metrics(i, k) == move_metrics(t, x[:, i, k], target[i, k], band[k]), (i, k)
     assert np.array_equal(acc.moved, np.max(np.abs(x - start), axis=0), equal_nan=True)
     assert np.isnan(acc.moved[2, 0]) and np.isnan(acc.over[2, 0])
+    table = acc.every_metric()
+    assert table[2][3].settling_time_s is None and table[1][4].settling_time_s == 0.0
+    assert table == [[acc.metrics(i, k) for i in range(nsim)] for k in range(naxis)]
