@@ -145,18 +145,19 @@ def _fold(t, x, target, start, direction, band, over, moved, final, t_out, e_out
     for i in range(nsim):
         for k in range(naxis):
             r, s0, d, b = target[i, k], start[i, k], direction[i, k], band[k]
-            hi, far, last = -np.inf, 0.0, -1
-            for j in range(n):
+            hi, far, last, nan_hi, nan_far = -np.inf, 0.0, -1, False, False
+            for j in range(n):  # without branches: a NaN is noted, and made the extreme after the pass
                 v = x[j, i, k]
                 e = v - r
                 de = d * e
-                if de > hi or de != de:
-                    hi = de
                 dx = abs(v - s0)
-                if dx > far or dx != dx:
-                    far = dx
-                if abs(e) > b:
-                    last = j
+                nan_hi |= de != de
+                nan_far |= dx != dx
+                hi = de if de > hi else hi
+                far = dx if dx > far else far
+                last = j if abs(e) > b else last
+            hi = np.nan if nan_hi else hi
+            far = np.nan if nan_far else far
             if hi > over[i, k] or hi != hi:
                 over[i, k] = hi
             if far > moved[i, k] or far != far:
