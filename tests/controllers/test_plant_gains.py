@@ -199,3 +199,27 @@ def test_the_default_controller_settles_the_commissioning_tables_plants(plant, t
     docs/commissioning.md)."""
     err, overshoot, band = _settles(plant, tmp_path)
     assert err <= band and overshoot <= 0.01 * plant.travel_m, (err, overshoot)
+
+
+def test_each_simulations_braking_curve_in_a_batch_is_its_own_single_runs():
+    """The servo's braking deceleration and moved mass over the gear in a batch whose simulations differ in payload
+    and start, two of them alike: each simulation's as a single run of its payload and start works them out
+    (the same numbers: one plant, one deceleration)."""
+    from pneumanip.controllers.servo import Servo
+    from pneumanip.episode.loop import start_episode
+
+    scene = get_scene("gantry")
+    tree = scene.tree()
+    payload, x0 = np.array([40.0, 60.0, 40.0, 40.0]), np.array([0.1, 0.1, 0.1, 0.3])
+    starts, targets = scene.default_task()
+
+    def braking(configs, x):
+        ep = start_episode(scene, configs, configs[0], "servo", {**starts, "x": x}, targets, np.arange(len(configs)))
+        servo = next(c for c in ep.controllers.values() if isinstance(c, Servo))
+        return servo.st[:, 7:9].copy()
+
+    batch = braking(scene.per_sim_configs(tree, {"payload_kg": payload}, payload.size), x0)
+    for i in range(payload.size):
+        alone = braking(scene.per_sim_configs(tree, {"payload_kg": payload[i:i + 1]}, 1), x0[i:i + 1])
+        assert np.array_equal(batch[i], alone[0]), i
+    assert batch[0, 1] < batch[1, 1] and np.array_equal(batch[0], batch[2])  # the heavier payload, more mass
