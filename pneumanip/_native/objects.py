@@ -413,6 +413,33 @@ class NativeCall:
         row = self._bind(*args)
         return self.address, row, len(row) - 1, args, self
 
+    def bind_each(self, nsim: int, args: tuple, each: tuple[bool, ...]) -> list[tuple] | None:
+        """:meth:`bind` for each of ``nsim`` simulations at once: simulation ``i``'s arguments are ``args``, those
+        marked in ``each`` (arrays of ``nsim`` rows) as their rows ``i:i + 1``. Row ``i`` is simulation 0's, checked
+        and written as :meth:`bind` writes it, with each marked array's address ``i`` of its first strides on: the
+        words :meth:`bind` writes for those rows, made in one go. None where a marked array's first stride is not
+        a whole number of its elements (a row's alignment could then differ from the first's)."""
+        import numpy as np
+
+        if len(args) != len(self.kinds) or len(each) != len(args):
+            raise TypeError(f"{self.__name__}: {len(args)} arguments; it was compiled for {len(self.kinds)}")
+        step = np.zeros(self._row.size, np.int64)
+        first, at = [], 0
+        for a, marked, kind in zip(args, each, self.kinds, strict=True):
+            if marked:
+                if not (isinstance(a, np.ndarray) and a.ndim >= 1 and a.shape[0] == nsim):
+                    raise TypeError(f"{self.__name__}: an argument of every simulation needs {nsim} rows, got "
+                                    f"{getattr(a, 'shape', type(a).__name__)}")
+                if a.strides[0] % a.itemsize:
+                    return None
+                step[at] = a.strides[0]
+                a = a[0:1]
+            first.append(a)
+            at += _words(kind)
+        row = self._bind(*first)
+        table = row + np.arange(nsim, dtype=np.int64)[:, None] * step
+        return [(self.address, table[i], row.size - 1, args, self) for i in range(nsim)]
+
     def _pack(self, i: int, at: int, a) -> None:
         import numpy as np
 

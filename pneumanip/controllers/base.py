@@ -115,6 +115,11 @@ class AxisIO:
         i = slice(sim, sim + 1)
         return bind(_sample, self.seeds[i], self._count[i], self.channel, self.noise[i], *self._channels())
 
+    def native_calls_each(self, nsim: int) -> list | None:
+        """:meth:`native_calls_of` of every simulation, made at once (:func:`bind_each`)."""
+        return bind_each(_sample, nsim, EachSim(self.seeds), EachSim(self._count), self.channel, EachSim(self.noise),
+                         *self._channels())
+
     def position(self) -> np.ndarray:
         """``(nsim,)`` encoder reading: whole counts times the resolution."""
         _read_encoder(self.sim.qpos, self.qi, self.encoder.resolution_m, self.encoder.noise_m, self.noise, self._x)
@@ -163,6 +168,45 @@ def bind(function, *args) -> list | None:
     return [function.bind(*args)] if isinstance(function, NativeCall) else None
 
 
+class EachSim:
+    """An argument of a call bound for every simulation at once (:func:`bind_each`): an array of a row per
+    simulation, of which simulation ``i`` gets rows ``i:i + 1``."""
+
+    __slots__ = ("array",)
+
+    def __init__(self, array: np.ndarray):
+        self.array = array
+
+
+EACH = EachSim
+"""What :meth:`Controller.rows_of` takes to mark every per-simulation argument for :func:`bind_each`."""
+
+
+def bind_each(function, nsim: int, *args) -> list | None:
+    """``[bind(function, *args of simulation i) for i in range(nsim)]``, an :class:`EachSim` argument being its
+    array's rows ``i:i + 1`` for simulation ``i``: the same rows, written in one go
+    (:meth:`~pneumanip._native.objects.NativeCall.bind_each`); None where ``function`` is not compiled ahead."""
+    if isinstance(function, Lazy) and function._real is None:
+        return None
+    function = compiled(function)
+    if not isinstance(function, NativeCall):
+        return None
+    each = tuple(isinstance(a, EachSim) for a in args)
+    calls = function.bind_each(nsim, tuple(a.array if m else a for a, m in zip(args, each, strict=True)), each)
+    if calls is None:
+        return [bind(function, *(a.array[i:i + 1] if m else a for a, m in zip(args, each, strict=True)))
+                for i in range(nsim)]
+    return [[call] for call in calls]
+
+
+def chain_each(*calls: list | None) -> list | None:
+    """:func:`chain` of each simulation's calls, from lists of every simulation's (``bind_each``'s, a
+    ``native_calls_each``'s); None where any is None."""
+    if any(c is None for c in calls):
+        return None
+    return [[call for c in calls for call in c[i]] for i in range(len(calls[0]))] if calls else []
+
+
 def chain(*calls: list | None) -> list | None:
     """The compiled calls of a period, in order (each a :func:`bind` or an ``AxisIO.native_calls``), or None where
     any of them is None: a controller's :meth:`Controller.native_calls`."""
@@ -173,10 +217,8 @@ def period_calls(controllers: list, nsim: int) -> list | None:
     """What a control period of ``controllers`` calls, compiled, in order: for a batch whose controllers all split
     by simulation (:meth:`Controller.native_calls_of`), one list per simulation; else one list
     (:meth:`Controller.native_calls`); None where any controller's update is more than compiled calls."""
-    own = [[c.native_calls_of(i) for c in controllers] for i in range(nsim)] if nsim > 1 else [[None]]
-    if all(calls is not None for cs in own for calls in cs):
-        return [[call for calls in cs for call in calls] for cs in own]
-    return chain(*(c.native_calls() for c in controllers))
+    each = chain_each(*(c.native_calls_each(nsim) for c in controllers)) if nsim > 1 else None
+    return each if each is not None else chain(*(c.native_calls() for c in controllers))
 
 
 def valve_table(valve: ProportionalValve) -> np.ndarray:
@@ -239,10 +281,13 @@ class Controller(abc.ABC):
         return None
 
     @staticmethod
-    def rows_of(i: slice | None):
-        """A per-simulation array's rows ``i`` (a view), or, for None, the array itself: a compiled call made from
-        Python packs an argument anew when it is another object than its last call's (``NativeCall``), so the
-        period by period loop passes the arrays themselves."""
+    def rows_of(i):
+        """A per-simulation array's rows ``i`` (a slice: a view), or, for None, the array itself: a compiled call
+        made from Python packs an argument anew when it is another object than its last call's (``NativeCall``),
+        so the period by period loop passes the arrays themselves; for :data:`EACH`, the array marked as every
+        simulation's (:func:`bind_each`)."""
+        if i is EACH:
+            return EachSim
         return (lambda a: a) if i is None else (lambda a: a[i])
 
     def native_calls_of(self, sim: int) -> list | None:
@@ -250,6 +295,13 @@ class Controller(abc.ABC):
         rows, so that each simulation can run its periods on its own (:func:`pneumanip.sim.periods.batch_periods`);
         None (the default) where the update cannot be split so."""
         return None
+
+    def native_calls_each(self, nsim: int) -> list | None:
+        """:meth:`native_calls_of` of every simulation ``0 <= i < nsim``, a list of each one's calls; None where
+        any is None. A controller whose calls take its arguments' rows (:meth:`rows_of`) makes them at once
+        (:func:`bind_each`)."""
+        calls = [self.native_calls_of(i) for i in range(nsim)]
+        return None if any(c is None for c in calls) else calls
 
     def retarget(self, sims: np.ndarray, target) -> None:
         """New set-points for simulations ``sims`` mid-run (``(len(sims),)``, or ``(len(sims), k)``)."""

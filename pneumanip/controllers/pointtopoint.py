@@ -15,7 +15,7 @@ import numpy as np
 
 from pneumanip._native.jit import njit
 from pneumanip.actuators.sensors import quantise
-from pneumanip.controllers.base import AxisIO, Controller, bind
+from pneumanip.controllers.base import EACH, AxisIO, Controller, bind, bind_each
 
 
 @njit(cache=True, any_layout=True)  # one version for one simulation's qpos and a batch's
@@ -72,6 +72,9 @@ class PointToPoint(Controller):
 
     def native_calls_of(self, sim: int) -> list | None:
         return bind(_update, *self._args(slice(sim, sim + 1)))
+
+    def native_calls_each(self, nsim: int) -> list | None:
+        return bind_each(_update, nsim, *self._args(EACH))
 
     def signals(self) -> dict[str, np.ndarray]:
         return {f"command_{k}": self.cmd[:, k] for k in range(self.cmd.shape[1])}

@@ -19,7 +19,7 @@ import numpy as np
 from pneumanip._csv import number_rows, rows
 from pneumanip._native.jit import njit
 from pneumanip.actuators.valves import PROPORTIONAL
-from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind
+from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, EachSim, bind, bind_each
 from pneumanip.errors import ConfigError, quote
 from pneumanip.params import checks as v
 
@@ -200,6 +200,11 @@ class Replay(Controller):
         i = slice(sim, sim + 1)
         t, table, has, cols, rest, cmd = self._args()
         return bind(_update, self.ios[0].sim.times()[i], t, table, has, cols, rest[i], cmd[i])
+
+    def native_calls_each(self, nsim: int) -> list | None:
+        t, table, has, cols, rest, cmd = self._args()
+        return bind_each(_update, nsim, EachSim(self.ios[0].sim.times()), t, table, has, cols, EachSim(rest),
+                         EachSim(cmd))
 
     def signals(self):
         return {}

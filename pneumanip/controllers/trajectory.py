@@ -64,7 +64,18 @@ from pneumanip._native.jit import njit
 from pneumanip.actuators.air import P_ATM
 from pneumanip.actuators.flow_inverse import P_E, P_S, opening_at, piston_volumes, plant_row, rate_at
 from pneumanip.actuators.sensors import PressureSensor, quantise
-from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, chain, demand_to_code, valve_table
+from pneumanip.controllers.base import (
+    EACH,
+    AxisIO,
+    Controller,
+    ControllerSpec,
+    bind,
+    bind_each,
+    chain,
+    chain_each,
+    demand_to_code,
+    valve_table,
+)
 from pneumanip.controllers.plant import AxisPlant, axis_plant
 from pneumanip.params import checks as v
 
@@ -568,6 +579,9 @@ class Trajectory(Controller):
 
     def native_calls_of(self, sim: int) -> list | None:
         return chain(self.io.native_calls_of(sim), bind(_update, *self._args(slice(sim, sim + 1))))
+
+    def native_calls_each(self, nsim: int) -> list | None:
+        return chain_each(self.io.native_calls_each(nsim), bind_each(_update, nsim, *self._args(EACH)))
 
     def signals(self) -> dict[str, np.ndarray]:
         return {"demand_ma": self.out[:, 0], "velocity_m_s": self.out[:, 1], "mass_kg": self.out[:, 2]}

@@ -23,7 +23,18 @@ import numpy as np
 
 from pneumanip._native.jit import njit
 from pneumanip.actuators.sensors import quantise
-from pneumanip.controllers.base import AxisIO, Controller, ControllerSpec, bind, chain, demand_to_code, valve_table
+from pneumanip.controllers.base import (
+    EACH,
+    AxisIO,
+    Controller,
+    ControllerSpec,
+    bind,
+    bind_each,
+    chain,
+    chain_each,
+    demand_to_code,
+    valve_table,
+)
 from pneumanip.params import checks as v
 
 
@@ -130,6 +141,9 @@ class TwoPhase(Controller):
 
     def native_calls_of(self, sim: int) -> list | None:
         return chain(self.io.native_calls_of(sim), bind(_update, *self._args(slice(sim, sim + 1))))
+
+    def native_calls_each(self, nsim: int) -> list | None:
+        return chain_each(self.io.native_calls_each(nsim), bind_each(_update, nsim, *self._args(EACH)))
 
     def signals(self) -> dict[str, np.ndarray]:
         """Per-simulation signals for logging: phase (1 or 2) and demand (mA)."""

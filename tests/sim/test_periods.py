@@ -382,7 +382,7 @@ def test_a_batch_steps_its_periods_compiled_to_the_python_loops_bits(controller,
     if not split:
         from pneumanip.controllers.servo import Servo
 
-        monkeypatch.setattr(Servo, "native_calls_of", lambda self, sim: None)
+        monkeypatch.setattr(Servo, "native_calls_each", lambda self, nsim: None)
     per_sim = []
     real = loop.Episode.periods
 
@@ -401,6 +401,36 @@ def test_a_batch_steps_its_periods_compiled_to_the_python_loops_bits(controller,
     _equal(fast, slow)
     _same_extremes(*extremes)
     assert np.ptp(fast.position[:, :, 0], axis=0).min() > 0.01  # every simulation moved
+
+
+@pytest.mark.parametrize("controller", ["servo", "trajectory", "two-phase", "replay"])
+def test_calls_bound_for_every_simulation_at_once_are_each_simulations_own(controller, tmp_path):
+    """``native_calls_each`` (rows written in one go from the first simulation's) against ``native_calls_of`` of
+    each simulation (each row checked and packed on its own): the same functions, rows and done words, for a
+    batch of four whose payloads differ."""
+    commands = tmp_path / "c.csv"
+    commands.write_text("t_s,x\n0,2600\n0.1,1500\n")
+    scene = Gantry()
+    kw = {"controller": controller, "nsim": 4, "vary": {"payload_kg": np.array([10.0, 25.0, 40.0, 25.0])},
+          "overrides": {"replay.commands": str(commands)}}
+    _warm(scene, **kw)
+    from pneumanip.params.config import set_paths
+
+    cfg = set_paths(scene.tree(), kw["overrides"])
+    ep = loop.start_episode(scene, scene.per_sim_configs(cfg, kw["vary"], 4), cfg, scene.check_controller(controller),
+                            *scene.default_task(), np.arange(4))
+    checked = 0
+    for c in ep.controllers.values():
+        each = c.native_calls_each(4)
+        assert each is not None, type(c).__name__
+        assert each[0][0][1].base is each[3][0][1].base is not None  # one table of rows, written in one go
+        for i in range(4):
+            own = c.native_calls_of(i)
+            assert [(a, w, f) for a, _, w, _, f in each[i]] == [(a, w, f) for a, _, w, _, f in own]
+            for (_, row, *_), (_, row_own, *_) in zip(each[i], own, strict=True):
+                np.testing.assert_array_equal(row, row_own)
+                checked += 1
+    assert checked >= 4  # every simulation has its calls
 
 
 def test_a_recorded_run_steps_period_by_period(monkeypatch):
