@@ -145,6 +145,87 @@ class Friction:
         return scale, modes
 
 
+RUN_KEY = 0x5EED
+"""What follows a simulation's seed in the entropy of its friction draws' generator, ``default_rng([seed,
+RUN_KEY])``."""
+
+# numpy's SeedSequence (Melissa O'Neill's seed_seq_fe, a pool of four 32-bit words) and PCG64's seeding, for
+# run_generators below
+_INIT_A, _MULT_A, _INIT_B, _MULT_B = 0x43B0D7E5, 0x931E8875, 0x8B51F9DD, 0x58F38DED
+_MIX_L, _MIX_R, _MASK32 = 0xCA01F9DD, 0x4973F715, 0xFFFFFFFF
+_PCG_MULT, _MASK128 = 0x2360ED051FC65DA44385DF649FCCF645, (1 << 128) - 1
+
+
+def _pools(entropy: np.ndarray) -> list[np.ndarray]:
+    """SeedSequence's pool of each row of ``entropy`` (``(n, k)`` uint32 words, ``k <= 4``): four ``(n,)`` uint32."""
+    h = _INIT_A
+
+    def hashmix(value):
+        nonlocal h
+        value = value ^ np.uint32(h)
+        h = (h * _MULT_A) & _MASK32
+        value = value * np.uint32(h)
+        return value ^ (value >> np.uint32(16))
+
+    def mix(x, y):
+        r = np.uint32(_MIX_L) * x - np.uint32(_MIX_R) * y
+        return r ^ (r >> np.uint32(16))
+
+    zero = np.zeros(entropy.shape[0], np.uint32)
+    pool = [hashmix(entropy[:, i] if i < entropy.shape[1] else zero) for i in range(4)]
+    for src in range(4):
+        for dst in range(4):
+            if src != dst:
+                pool[dst] = mix(pool[dst], hashmix(pool[src]))
+    return pool
+
+
+def _pcg64_states(seeds: np.ndarray) -> list[dict]:
+    """``np.random.default_rng([seed, RUN_KEY]).bit_generator.state`` of each of ``seeds`` (``(n,)`` int64 >= 0),
+    worked out for all at once: SeedSequence's entropy words (a seed's 32-bit words, low first, then
+    :data:`RUN_KEY`'s), its pool, the four 64-bit words it generates, and PCG64's seeding from them."""
+    states: list[dict | None] = [None] * seeds.size
+    wide = seeds >= 1 << 32
+    for rows in (np.flatnonzero(~wide), np.flatnonzero(wide)):
+        if not rows.size:
+            continue
+        s = seeds[rows].astype(np.uint64)
+        words = [s & np.uint64(_MASK32), s >> np.uint64(32)] if wide[rows[0]] else [s]
+        entropy = np.stack([*(w.astype(np.uint32) for w in words), np.full(rows.size, RUN_KEY, np.uint32)], axis=1)
+        pool, h, out = _pools(entropy), _INIT_B, []
+        for k in range(8):  # generate_state(4, uint64): eight 32-bit words, paired low first
+            value = pool[k % 4] ^ np.uint32(h)
+            h = (h * _MULT_B) & _MASK32
+            value = value * np.uint32(h)
+            out.append((value ^ (value >> np.uint32(16))).astype(np.uint64))
+        w64 = [(out[2 * k] | (out[2 * k + 1] << np.uint64(32))).tolist() for k in range(4)]
+        for n, row in enumerate(rows.tolist()):
+            seed, inc = (w64[0][n] << 64) | w64[1][n], (((w64[2][n] << 64) | w64[3][n]) << 1 | 1) & _MASK128
+            state = ((inc + seed) * _PCG_MULT + inc) & _MASK128  # PCG's srandom: a step from 0, the seed added, a step
+            states[row] = {"bit_generator": "PCG64", "state": {"state": state, "inc": inc}, "has_uint32": 0,
+                           "uinteger": 0}
+    return states
+
+
+def run_generators(seeds):
+    """Each simulation's generator of its friction draws, in turn: ``np.random.default_rng([seed, RUN_KEY])`` of
+    each of ``seeds``, as one generator whose state is set for each seed before it is yielded (draw from it before
+    taking the next). The states are worked out for all seeds at once (numpy makes one generator in about 25 us);
+    where the first differs from numpy's own (a numpy whose seeding differs), every generator is numpy's."""
+    seeds = np.asarray(seeds, dtype=np.int64).reshape(-1)
+    if not seeds.size:
+        return
+    states = _pcg64_states(seeds)
+    rng = np.random.default_rng([int(seeds[0]), RUN_KEY])
+    if rng.bit_generator.state != states[0]:
+        for seed in seeds.tolist():
+            yield np.random.default_rng([seed, RUN_KEY])
+        return
+    for state in states:
+        rng.bit_generator.state = state
+        yield rng
+
+
 def stroke_maps(amplitude: np.ndarray, modes: np.ndarray) -> np.ndarray:
     """The friction maps along the stroke ``(n, NMAP)`` of ``n`` runs: a few smooth modes, random phases (seals and
     tube wear), scaled to the map amplitudes ``(n,)``; ``modes`` ``(n, 2, 3)`` as :meth:`Friction.draw` gives them.

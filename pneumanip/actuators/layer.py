@@ -34,7 +34,7 @@ from pneumanip.actuators import _kernel as kernel
 from pneumanip.actuators.air import R_AIR
 from pneumanip.actuators.columns import PARAM_COLUMNS, STATE_COLUMNS, STRUCTURAL, Binding, actuator_of, pack
 from pneumanip.actuators.drive import PneumaticDrive
-from pneumanip.actuators.friction import NMAP, stroke_maps
+from pneumanip.actuators.friction import NMAP, run_generators, stroke_maps
 from pneumanip.actuators.valves import PROPORTIONAL
 from pneumanip.errors import ConfigError, SimulationDiverged
 from pneumanip.params.checks import did_you_mean
@@ -377,8 +377,8 @@ class PneumaticLayer:
         self.seeds = seeds
         self.run_scale = np.ones((self.nsim, self.ndrive))
         amplitude, modes = np.zeros((self.nsim, self.ndrive)), np.zeros((self.nsim, self.ndrive, 2, 3))
-        for i in range(self.nsim):  # each simulation's draws from its own generator; their maps in one go
-            rng = np.random.default_rng([int(seeds[i]), 0x5EED])
+        # each simulation's draws from its own generator, default_rng([seed, RUN_KEY]); their maps in one go
+        for i, rng in enumerate(run_generators(seeds)):
             for j, d in enumerate(self.drives_per_sim[i]):
                 self.run_scale[i, j], modes[i, j] = d.friction.draw(rng)
                 amplitude[i, j] = d.friction.map_amplitude

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from conftest import slide_model
 
+from pneumanip.actuators import friction
 from pneumanip.actuators.cylinders import origa_p210
 from pneumanip.actuators.drive import PneumaticDrive
 from pneumanip.actuators.friction import Friction, origa_p210_friction
@@ -140,7 +141,7 @@ def test_a_batchs_friction_draws_are_each_simulations_own_shaped_as_one_run_alon
     layer._MAP, layer._P, layer._scale = np.zeros((len(seeds), len(drives), 16)), np.zeros((len(seeds), 4, 200)), 1.0
     layer.reseed(seeds)
     for i, seed in enumerate(seeds):
-        rng = np.random.default_rng([int(seed), 0x5EED])
+        rng = np.random.default_rng([int(seed), friction.RUN_KEY])
         for j, f in enumerate(frictions):
             scale, fmap = _map_one_by_one(f, rng)
             assert layer.run_scale[i, j] == scale
@@ -151,3 +152,21 @@ def test_a_batchs_friction_draws_are_each_simulations_own_shaped_as_one_run_alon
         assert scale == alone[0] and fmap.tolist() == alone[1].tolist()
     np.testing.assert_array_equal(layer._MAP[3], layer._MAP[4])  # one seed, one draw
     assert not np.array_equal(layer._MAP[0, 0], layer._MAP[1, 0]) and np.ptp(layer._MAP[:, 3]) > 0.5
+
+
+def test_each_simulations_generator_is_numpys_own_of_its_seed_and_numpys_where_the_seeding_differs(monkeypatch):
+    """``run_generators`` against ``np.random.default_rng([seed, RUN_KEY])`` (numpy's SeedSequence and PCG64, the
+    oracle): the state and the next draws of each, for seeds of one and two 32-bit words and the words' edges; a
+    seeding worked out wrong falls back to numpy's generators, the same draws."""
+    rng = np.random.default_rng(11)
+    seeds = np.concatenate([np.arange(40), rng.integers(0, 2**63 - 1, 40), [2**32 - 1, 2**32, 2**32 + 1, 2**63 - 1]])
+
+    def draws(generators):
+        return [(g.bit_generator.state, g.standard_normal(3).tolist(), g.uniform(size=2).tolist()) for g in generators]
+
+    oracle = draws(np.random.default_rng([int(s), friction.RUN_KEY]) for s in seeds)
+    assert draws(friction.run_generators(seeds)) == oracle
+    wrong = friction._pcg64_states
+    monkeypatch.setattr(friction, "_pcg64_states", lambda s: [{**st, "state": {**st["state"], "state": 1}}
+                                                              for st in wrong(s)])
+    assert draws(friction.run_generators(seeds)) == oracle
