@@ -89,8 +89,8 @@ class BlockMetrics:
         self.e_out = np.full(shape, np.nan)
         self.t_next = np.full(shape, np.nan)
         self.e_next = np.full(shape, np.nan)
-        self.any_out = np.zeros(shape, np.int64)  # 1: a sample was outside the band; the last sample is
-        self.last_out = np.zeros(shape, np.int64)
+        self.any_out = np.zeros(shape, np.int64)  # 1 where a sample was outside the band (int64: compiled ahead)
+        self.last_out = np.zeros(shape, np.int64)  # 1 where the last sample is
 
     def fold(self, t, x) -> None:
         """Fold in the samples ``x (n, nsim, naxis)`` at times ``t (n,)`` (any strides)."""
